@@ -1,0 +1,1 @@
+//! Command-line shells around the model: `simulate`, `analyze`, `plot`, `replay`.
