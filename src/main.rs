@@ -1,8 +1,82 @@
-//! `valve_sim`: subcommand dispatch. `run` (the ROS node) is the default.
-fn main() -> anyhow::Result<()> {
-    let p = valve_sim::model::ValveParams::preset("mpye_5_1_8_hf")?;
-    let mut v = valve_sim::model::Valve::new(p)?;
-    let o = v.step(7.5);
-    println!("{o:?}");
-    Ok(())
+//! `valve_sim`: subcommand dispatch. `run` (the ROS node) is the default, so
+//! `valve_sim --ros-args ...` and plain `valve_sim` start the node.
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+use valve_sim::cli::{self, ExitStatus};
+use valve_sim::node;
+
+#[derive(Parser)]
+#[command(
+    name = "valve_sim",
+    version,
+    about = "Simulated proportional electro-pneumatic spool valve (ROS 2 node)"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run the ROS 2 node (default). Accepts `--ros-args ...`.
+    Run(node::RunArgs),
+    /// Headless simulation to CSV (and MCAP), as fast as the machine allows.
+    Simulate(cli::simulate::Args),
+    /// Re-run or republish a recorded MCAP file.
+    Replay(cli::replay::Args),
+    /// Transfer-function and flow-curve analysis of a preset (text or JSON).
+    Analyze(cli::analyze::Args),
+    /// PNG plots of a step response and of the flow curves.
+    Plot(cli::plot::Args),
+}
+
+const SUBCOMMANDS: &[&str] = &[
+    "run",
+    "simulate",
+    "replay",
+    "analyze",
+    "plot",
+    "help",
+    "-h",
+    "--help",
+    "-V",
+    "--version",
+];
+
+fn finish<E: ExitStatus>(result: Result<ExitCode, E>) -> ExitCode {
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("valve_sim: {e}");
+            ExitCode::from(e.exit_code())
+        }
+    }
+}
+
+fn main() -> ExitCode {
+    let mut argv: Vec<String> = std::env::args().collect();
+    // `run` is the default subcommand.
+    if argv
+        .get(1)
+        .is_none_or(|a| !SUBCOMMANDS.contains(&a.as_str()))
+    {
+        argv.insert(1, "run".to_string());
+    }
+    let cli = match Cli::try_parse_from(argv) {
+        Ok(cli) => cli,
+        Err(e) => {
+            let code = if e.use_stderr() { 2 } else { 0 };
+            let _ = e.print();
+            return ExitCode::from(code);
+        }
+    };
+    match cli.command {
+        Command::Run(a) => finish(node::run(a)),
+        Command::Simulate(a) => finish(cli::simulate::run(a)),
+        Command::Replay(a) => finish(cli::replay::run(a)),
+        Command::Analyze(a) => finish(cli::analyze::run(a)),
+        Command::Plot(a) => finish(cli::plot::run(a)),
+    }
 }
