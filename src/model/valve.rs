@@ -14,6 +14,14 @@ pub enum FlowRegime {
     Choked = 3,
 }
 
+/// What happened to a setpoint command.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CommandOutcome {
+    Accepted,
+    Clamped,
+    Rejected,
+}
+
 /// Everything the valve outputs at one tick. SI units.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Output {
