@@ -1,0 +1,11 @@
+#!/usr/bin/env bash
+# Benchmark of the running node (not run by tests/run.sh): same cached environment as the tests,
+# release binary. Arguments go to node_bench.py, e.g.
+#   tests/bench/run.sh --duration 60 --record both
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+# shellcheck source=tests/setup_env.sh
+. tests/setup_env.sh
+vs_setup_all
+cargo build --locked --release
+exec env "${VS_ENV[@]}" "$VALVE_SIM_VENV/bin/python" tests/bench/node_bench.py "$@"
