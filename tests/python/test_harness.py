@@ -48,9 +48,14 @@ def test_sensor_qos_subscription_matches_a_default_publisher(make_ros_peer):
 
 def test_service_call_between_two_contexts(make_ros_peer):
     a, b = make_ros_peer("server"), make_ros_peer("client")
-    a.node.create_service(Trigger, "/harness_trigger", lambda _req, resp: setattr(resp, "message", "pong") or resp)
+
+    def pong(_req: Trigger.Request, resp: Trigger.Response) -> Trigger.Response:
+        resp.success, resp.message = True, "pong"
+        return resp
+
+    a.node.create_service(Trigger, "/harness_trigger", pong)
     resp = b.call(Trigger, "/harness_trigger", Trigger.Request())
-    assert resp.message == "pong"
+    assert resp.success and resp.message == "pong"
 
 
 def test_domains_are_isolated(ros_domain):
