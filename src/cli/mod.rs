@@ -4,6 +4,7 @@
 
 pub mod analyze;
 pub mod plot;
+pub mod profile;
 pub mod replay;
 pub mod simulate;
 

@@ -1,20 +1,245 @@
-//! `valve_sim plot`. PLACEHOLDER: not built yet.
+//! `valve_sim plot`: PNG plots of a step response (setpoint, spool position, mass flow, chamber
+//! pressure, one panel each over a shared time axis).
+//!
+//! Text is rendered with plotters' `ttf` feature, which finds a sans-serif font through
+//! fontconfig (DejaVu Sans on the project's machines, Debian package `fonts-dejavu-core`).
 
+use std::io;
+use std::path::PathBuf;
 use std::process::ExitCode;
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use super::ExitStatus;
+use crate::cli::profile::Profile;
+use crate::cli::simulate::{self, run_ticks, tick_count, CommandEvent, TickSink, ValveArgs};
+use crate::model::{Output, Valve};
 
 /// Arguments of `valve_sim plot`.
 #[derive(Debug, clap::Args)]
-pub struct Args {}
+pub struct Args {
+    #[command(subcommand)]
+    pub plot: Plot,
+}
+
+/// Which plot to draw.
+#[derive(Debug, clap::Subcommand)]
+pub enum Plot {
+    /// Step response: setpoint, spool position, mass flow and chamber pressure over time.
+    Step(StepArgs),
+}
+
+/// Arguments of `valve_sim plot step`.
+#[derive(Debug, clap::Args)]
+pub struct StepArgs {
+    #[command(flatten)]
+    pub valve: ValveArgs,
+    /// Setpoint profile (same syntax as `simulate --input`).
+    #[arg(long, value_name = "PROFILE", default_value = "step:to=7.5,at=0.01")]
+    pub input: String,
+    /// Simulated time, s.
+    #[arg(long, value_name = "T", default_value_t = 0.1)]
+    pub duration: f64,
+    #[command(flatten)]
+    pub image: ImageArgs,
+}
+
+/// Output file and size of a plot.
+#[derive(Debug, clap::Args)]
+pub struct ImageArgs {
+    /// PNG output file.
+    #[arg(long, value_name = "FILE.png")]
+    pub out: PathBuf,
+    /// Image width, px.
+    #[arg(long, default_value_t = 1200, value_parser = clap::value_parser!(u32).range(MIN_PX..=MAX_PX))]
+    pub width: u32,
+    /// Image height, px.
+    #[arg(long, default_value_t = 1000, value_parser = clap::value_parser!(u32).range(MIN_PX..=MAX_PX))]
+    pub height: u32,
+}
+
+const MIN_PX: i64 = 300;
+const MAX_PX: i64 = 8000;
 
 /// Errors of `valve_sim plot`.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
-    #[error("`plot` is not implemented yet")]
-    NotImplemented,
+    #[error(transparent)]
+    Sim(#[from] simulate::Error),
+    #[error("--out `{path}`: drawing failed: {message}")]
+    Draw { path: PathBuf, message: String },
 }
 
-impl super::ExitStatus for Error {}
+impl ExitStatus for Error {
+    fn exit_code(&self) -> u8 {
+        match self {
+            Error::Sim(e) => e.exit_code(),
+            Error::Draw { .. } => 1,
+        }
+    }
+}
 
-pub fn run(_args: Args) -> Result<ExitCode, Error> {
-    Err(Error::NotImplemented)
+pub fn run(args: Args) -> Result<ExitCode, Error> {
+    match args.plot {
+        Plot::Step(a) => step(&a)?,
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Collects every command event and output of a run (for plotting).
+#[derive(Debug, Default)]
+pub struct Collect {
+    pub commands: Vec<CommandEvent>,
+    pub outputs: Vec<Output>,
+}
+
+impl TickSink for Collect {
+    fn tick(&mut self, command: Option<&CommandEvent>, out: &Output) -> io::Result<()> {
+        self.commands.extend(command);
+        self.outputs.push(*out);
+        Ok(())
+    }
+    fn finish(&mut self) -> io::Result<()> {
+        Ok(())
+    }
+}
+
+fn step(a: &StepArgs) -> Result<(), Error> {
+    let params = a.valve.params()?;
+    let profile: Profile = a.input.parse().map_err(simulate::Error::from)?;
+    let ticks = tick_count(a.duration, params.rate_hz)?;
+    let title = format!(
+        "Step response: preset {}, flow model {}, input {}",
+        params.preset,
+        params.flow_model.name(),
+        a.input
+    );
+    let mut valve = Valve::new(params).map_err(simulate::Error::from)?;
+    let mut run = Collect::default();
+    run_ticks(&mut valve, &profile, ticks, &mut run).expect("Collect never fails");
+    draw_step(&a.image, &title, &run).map_err(|message| Error::Draw {
+        path: a.image.out.clone(),
+        message,
+    })
+}
+
+/// One line of a panel: label, colour, points.
+type Series<'a> = (&'a str, RGBColor, Vec<(f64, f64)>);
+
+const BLUE_: RGBColor = RGBColor(31, 119, 180);
+const ORANGE_: RGBColor = RGBColor(255, 127, 14);
+const GREEN_: RGBColor = RGBColor(44, 160, 44);
+const RED_: RGBColor = RGBColor(214, 39, 40);
+
+fn draw_step(img: &ImageArgs, title: &str, run: &Collect) -> Result<(), String> {
+    let rows = &run.outputs;
+    let root = BitMapBackend::new(&img.out, (img.width, img.height)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    let body = root
+        .titled(title, ("sans-serif", 22))
+        .map_err(|e| e.to_string())?;
+    let panels = body.split_evenly((4, 1));
+    let t_ms: Vec<f64> = rows.iter().map(|o| o.time_s * 1e3).collect();
+    let series = |f: fn(&Output) -> f64| -> Vec<(f64, f64)> {
+        t_ms.iter().zip(rows).map(|(&t, o)| (t, f(o))).collect()
+    };
+    let t_end = t_ms.last().copied().unwrap_or(1.0);
+    // The command as a staircase: each event holds until the next one (or the end).
+    let mut command = Vec::with_capacity(2 * run.commands.len());
+    for (i, c) in run.commands.iter().enumerate() {
+        let until = run.commands.get(i + 1).map_or(t_end, |n| n.time_s * 1e3);
+        command.push((c.time_s * 1e3, c.voltage));
+        command.push((until, c.voltage));
+    }
+    let content: [(&str, Vec<Series>); 4] = [
+        (
+            "setpoint / V",
+            vec![
+                ("applied (output)", BLUE_, series(|o| o.applied_voltage)),
+                ("command (event)", ORANGE_, command),
+            ],
+        ),
+        (
+            "spool position / mm",
+            vec![("x", BLUE_, series(|o| o.spool_position * 1e3))],
+        ),
+        (
+            "mass flow into A / g/s",
+            vec![("G", GREEN_, series(|o| o.mass_flow * 1e3))],
+        ),
+        (
+            "pressure / bar abs",
+            vec![
+                ("chamber A", RED_, series(|o| o.pressure_a * 1e-5)),
+                ("chamber B", BLUE_, series(|o| o.pressure_b * 1e-5)),
+            ],
+        ),
+    ];
+    let last = content.len() - 1;
+    for (i, (area, (y_desc, lines))) in panels.iter().zip(content).enumerate() {
+        let x_desc = (i == last).then_some("time / ms");
+        panel(area, (0.0, t_end), y_desc, x_desc, &lines)?;
+    }
+    root.present().map_err(|e| e.to_string())
+}
+
+/// The y range of some series, padded by 8 % (and widened if flat).
+fn y_range(lines: &[Series]) -> (f64, f64) {
+    let (lo, hi) = lines
+        .iter()
+        .flat_map(|(_, _, pts)| pts.iter().map(|p| p.1))
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), y| {
+            (lo.min(y), hi.max(y))
+        });
+    if !lo.is_finite() || !hi.is_finite() {
+        return (-1.0, 1.0);
+    }
+    let pad = ((hi - lo) * 0.08).max(1e-9 + (hi.abs() + lo.abs()) * 1e-3);
+    (lo - pad, hi + pad)
+}
+
+/// One panel: axes with labels, mesh, lines and a legend.
+fn panel(
+    area: &DrawingArea<BitMapBackend, Shift>,
+    x: (f64, f64),
+    y_desc: &str,
+    x_desc: Option<&str>,
+    lines: &[Series],
+) -> Result<(), String> {
+    let (y0, y1) = y_range(lines);
+    let mut chart = ChartBuilder::on(area)
+        .margin(8)
+        .margin_right(24)
+        .x_label_area_size(if x_desc.is_some() { 48 } else { 28 })
+        .y_label_area_size(80)
+        .build_cartesian_2d(x.0..x.1, y0..y1)
+        .map_err(|e| e.to_string())?;
+    let mut mesh = chart.configure_mesh();
+    mesh.y_desc(y_desc)
+        .label_style(("sans-serif", 15))
+        .axis_desc_style(("sans-serif", 17))
+        .light_line_style(RGBColor(235, 235, 235));
+    if let Some(d) = x_desc {
+        mesh.x_desc(d);
+    }
+    mesh.draw().map_err(|e| e.to_string())?;
+    for (label, color, pts) in lines {
+        let color = *color;
+        chart
+            .draw_series(LineSeries::new(pts.iter().copied(), color.stroke_width(2)))
+            .map_err(|e| e.to_string())?
+            .label(*label)
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+            });
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::LowerRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 15))
+        .draw()
+        .map_err(|e| e.to_string())
 }

@@ -1,20 +1,455 @@
-//! `valve_sim simulate`. PLACEHOLDER: not built yet.
+//! `valve_sim simulate`: headless run of the model on an input profile, as fast as the machine
+//! allows, one CSV row per output tick.
+//!
+//! The per-tick loop ([`run_ticks`]) feeds every tick to a [`TickSink`]; the CSV writer
+//! ([`CsvSink`]), the progress bar and any recorder are sinks, combined as tuples, so a second
+//! output (the MCAP recorder) plugs in without touching the loop. Sinks see the command events
+//! (time, voltage, outcome) as well as the outputs, because a recorder logs the command stream.
 
+use std::fmt;
+use std::fs::File;
+use std::io::{self, BufWriter, IsTerminal, Write};
+use std::path::PathBuf;
 use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+use crate::cli::profile::{Profile, ProfileError};
+use crate::model::params::ParamKind;
+use crate::model::{
+    param_specs, CommandOutcome, ConfigError, FlowModel, Output, ParamValue, Valve, ValveParams,
+};
+
+/// The preset used when `--preset` is not given.
+pub const DEFAULT_PRESET: &str = "mpye_5_1_8_hf";
+
+/// Upper bound on the number of output ticks of one run (1e9 ticks is a CSV of ~300 GB).
+pub const MAX_TICKS: u64 = 1_000_000_000;
+
+/// Valve selection shared by the CLI subcommands: preset, flow model and `--set` overrides.
+#[derive(Debug, Clone, clap::Args)]
+pub struct ValveArgs {
+    /// Parameter preset.
+    #[arg(long, default_value = DEFAULT_PRESET, value_name = "P")]
+    pub preset: String,
+    /// Override one parameter, validated against its unit and range (repeatable; applied in
+    /// order, after `--flow-model`).
+    #[arg(long = "set", value_name = "NAME=VALUE")]
+    pub set: Vec<String>,
+    /// Flow model per metering edge (default: the preset's).
+    #[arg(long, value_name = "M", value_parser = clap::builder::PossibleValuesParser::new(FlowModel::NAMES))]
+    pub flow_model: Option<String>,
+}
+
+impl ValveArgs {
+    /// The validated parameter set these arguments describe.
+    pub fn params(&self) -> Result<ValveParams, Error> {
+        let mut params = ValveParams::preset(&self.preset).map_err(Error::Preset)?;
+        if let Some(model) = &self.flow_model {
+            params
+                .set("flow_model", &ParamValue::Str(model.clone()))
+                .map_err(Error::Preset)?;
+        }
+        for arg in &self.set {
+            let (name, value) = arg
+                .split_once('=')
+                .ok_or_else(|| Error::SetSyntax(arg.clone()))?;
+            let (name, value) = (name.trim(), value.trim());
+            parse_value(name, value)
+                .and_then(|v| params.set(name, &v))
+                .map_err(|source| Error::Set {
+                    arg: arg.clone(),
+                    source,
+                })?;
+        }
+        Ok(params)
+    }
+}
+
+/// Parses a `--set` value by the parameter's kind.
+fn parse_value(name: &str, value: &str) -> Result<ParamValue, ConfigError> {
+    let spec = param_specs()
+        .iter()
+        .find(|s| s.name == name)
+        .ok_or_else(|| ConfigError::Unknown(name.to_string()))?;
+    let parse_err = |expected: &str| ConfigError::Parse {
+        name: name.to_string(),
+        value: value.to_string(),
+        expected: expected.to_string(),
+    };
+    Ok(match spec.kind {
+        ParamKind::Float { .. } => {
+            ParamValue::F64(value.parse().map_err(|_| parse_err("a number"))?)
+        }
+        ParamKind::Int { .. } => {
+            ParamValue::I64(value.parse().map_err(|_| parse_err("an integer"))?)
+        }
+        ParamKind::Choice(_) => ParamValue::Str(value.to_string()),
+    })
+}
 
 /// Arguments of `valve_sim simulate`.
 #[derive(Debug, clap::Args)]
-pub struct Args {}
-
-/// Errors of `valve_sim simulate`.
-#[derive(Debug, thiserror::Error)]
-pub enum Error {
-    #[error("`simulate` is not implemented yet")]
-    NotImplemented,
+pub struct Args {
+    #[command(flatten)]
+    pub valve: ValveArgs,
+    /// Setpoint profile: `step:to=V[,from=5][,at=0]`, `ramp:to=V,end=T[,from=5][,start=0]`,
+    /// `sine:amplitude=A,freq=F[,offset=5][,phase=0]`, `chirp:amplitude=A,f0=F0,f1=F1,end=T[,offset=5]`,
+    /// or `csv:PATH` / `PATH.csv` with (t, voltage) rows held until the next row.
+    #[arg(long, value_name = "PROFILE")]
+    pub input: String,
+    /// Simulated time, s (rounded to the nearest output tick).
+    #[arg(long, value_name = "T")]
+    pub duration: f64,
+    /// CSV output file (`-` for standard output).
+    #[arg(long, value_name = "FILE.csv")]
+    pub out: PathBuf,
 }
 
-impl super::ExitStatus for Error {}
+/// Errors of `valve_sim simulate` (and of the valve arguments shared with `plot`).
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    #[error("--preset/--flow-model: {0}")]
+    Preset(ConfigError),
+    #[error("--set `{0}`: expected NAME=VALUE")]
+    SetSyntax(String),
+    #[error("--set `{arg}`: {source}")]
+    Set { arg: String, source: ConfigError },
+    #[error("{0}")]
+    Config(#[from] ConfigError),
+    #[error("--input: {0}")]
+    Profile(#[from] ProfileError),
+    #[error("--duration = {value} s is invalid: allowed a finite time giving 1 to {MAX_TICKS} ticks at rate_hz = {rate_hz} Hz")]
+    Duration { value: f64, rate_hz: f64 },
+    #[error("--out `{path}`: cannot create: {source}")]
+    Create { path: PathBuf, source: io::Error },
+    #[error("--out `{path}`: write failed: {source}")]
+    Write { path: PathBuf, source: io::Error },
+}
 
-pub fn run(_args: Args) -> Result<ExitCode, Error> {
-    Err(Error::NotImplemented)
+impl super::ExitStatus for Error {
+    fn exit_code(&self) -> u8 {
+        match self {
+            Error::Write { .. } => 1,
+            _ => 2,
+        }
+    }
+}
+
+/// A setpoint command sent to the valve before a tick's step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CommandEvent {
+    /// Index of the tick whose step the command precedes (the output carries `tick + 1`).
+    pub tick: u64,
+    /// Simulated time at which the command was given (start of that tick), s.
+    pub time_s: f64,
+    /// The setpoint as sent, V (before clamping or rejection).
+    pub voltage: f64,
+    /// What the model did with it.
+    pub outcome: CommandOutcome,
+}
+
+/// A consumer of the per-tick stream of a simulation run.
+pub trait TickSink {
+    /// One output tick: the command event that preceded the step, if any, and the step's output.
+    fn tick(&mut self, command: Option<&CommandEvent>, out: &Output) -> io::Result<()>;
+    /// The run is over (all ticks delivered): flush and finalize.
+    fn finish(&mut self) -> io::Result<()>;
+}
+
+impl<A: TickSink, B: TickSink> TickSink for (A, B) {
+    fn tick(&mut self, command: Option<&CommandEvent>, out: &Output) -> io::Result<()> {
+        self.0.tick(command, out)?;
+        self.1.tick(command, out)
+    }
+    fn finish(&mut self) -> io::Result<()> {
+        self.0.finish()?;
+        self.1.finish()
+    }
+}
+
+/// An optional sink (`None` ignores the stream).
+impl<S: TickSink> TickSink for Option<S> {
+    fn tick(&mut self, command: Option<&CommandEvent>, out: &Output) -> io::Result<()> {
+        self.as_mut().map_or(Ok(()), |s| s.tick(command, out))
+    }
+    fn finish(&mut self) -> io::Result<()> {
+        self.as_mut().map_or(Ok(()), |s| s.finish())
+    }
+}
+
+/// Drives `valve` through `ticks` output ticks of the profile.
+///
+/// Before each tick's step the profile is sampled at the tick's start time `i / rate_hz`; when
+/// the value differs from the last command sent (always at the first tick) it is sent to the
+/// valve as a command event, effective for this step. So a step at `at` takes effect in the tick
+/// that starts at or after `at`, and the output at the end of that tick shows its first effect.
+pub fn run_ticks<S: TickSink + ?Sized>(
+    valve: &mut Valve,
+    profile: &Profile,
+    ticks: u64,
+    sink: &mut S,
+) -> io::Result<()> {
+    let rate_hz = valve.params().rate_hz;
+    let mut last_sent: Option<u64> = None;
+    for i in 0..ticks {
+        let time_s = i as f64 / rate_hz;
+        let voltage = profile.voltage_at(time_s);
+        let command = (last_sent != Some(voltage.to_bits())).then(|| {
+            last_sent = Some(voltage.to_bits());
+            CommandEvent {
+                tick: i,
+                time_s,
+                voltage,
+                outcome: valve.command(voltage),
+            }
+        });
+        let out = valve.step();
+        sink.tick(command.as_ref(), &out)?;
+    }
+    sink.finish()
+}
+
+/// CSV column names with units, in the order [`CsvSink`] writes them. Names follow
+/// `msg/ValveState.msg`; counts, codes and the normalized opening are dimensionless.
+pub const CSV_HEADER: [&str; 23] = [
+    "tick",
+    "time_s",
+    "command_voltage_v",
+    "applied_voltage_v",
+    "control_force_n",
+    "spool_position_m",
+    "spool_velocity_m_per_s",
+    "normalized_opening",
+    "mass_flow_supply_to_a_kg_per_s",
+    "mass_flow_a_to_exhaust_kg_per_s",
+    "mass_flow_supply_to_b_kg_per_s",
+    "mass_flow_b_to_exhaust_kg_per_s",
+    "mass_flow_kg_per_s",
+    "volume_flow_m3_per_s",
+    "standard_volume_flow_m3_per_s",
+    "pressure_a_pa",
+    "pressure_b_pa",
+    "supply_pressure_pa",
+    "exhaust_pressure_pa",
+    "flow_regime",
+    "gas_dynamic_force_n",
+    "clamped_commands",
+    "rejected_commands",
+];
+
+/// Writes one CSV row per tick: every [`Output`] field, floats in shortest round-trip form
+/// (so the CSV holds the exact `f64` values), with no allocation per row.
+pub struct CsvSink<W: Write> {
+    w: W,
+    floats: ryu::Buffer,
+    ints: itoa::Buffer,
+}
+
+impl<W: Write> CsvSink<W> {
+    /// Wraps `w` (give it a buffered writer) and writes the header line.
+    pub fn new(mut w: W) -> io::Result<Self> {
+        w.write_all(CSV_HEADER.join(",").as_bytes())?;
+        w.write_all(b"\n")?;
+        Ok(CsvSink {
+            w,
+            floats: ryu::Buffer::new(),
+            ints: itoa::Buffer::new(),
+        })
+    }
+
+    fn f(&mut self, v: f64) -> io::Result<()> {
+        self.w.write_all(self.floats.format(v).as_bytes())?;
+        self.w.write_all(b",")
+    }
+
+    fn u(&mut self, v: u64) -> io::Result<()> {
+        self.w.write_all(self.ints.format(v).as_bytes())
+    }
+
+    /// The underlying writer.
+    pub fn into_inner(self) -> W {
+        self.w
+    }
+}
+
+impl<W: Write> TickSink for CsvSink<W> {
+    fn tick(&mut self, _command: Option<&CommandEvent>, out: &Output) -> io::Result<()> {
+        // Exhaustive destructuring: a new Output field fails to compile here until it has a
+        // column (and a CSV_HEADER entry, checked by the column-count test).
+        let Output {
+            tick,
+            time_s,
+            command_voltage,
+            applied_voltage,
+            control_force,
+            spool_position,
+            spool_velocity,
+            opening,
+            edge_mass_flow,
+            mass_flow,
+            volume_flow,
+            standard_volume_flow,
+            pressure_a,
+            pressure_b,
+            supply_pressure,
+            exhaust_pressure,
+            flow_regime,
+            gas_dynamic_force,
+            clamped_commands,
+            rejected_commands,
+        } = *out;
+        self.u(tick)?;
+        self.w.write_all(b",")?;
+        for v in [
+            time_s,
+            command_voltage,
+            applied_voltage,
+            control_force,
+            spool_position,
+            spool_velocity,
+            opening,
+        ]
+        .into_iter()
+        .chain(edge_mass_flow)
+        .chain([
+            mass_flow,
+            volume_flow,
+            standard_volume_flow,
+            pressure_a,
+            pressure_b,
+            supply_pressure,
+            exhaust_pressure,
+        ]) {
+            self.f(v)?;
+        }
+        self.u(flow_regime as u64)?;
+        self.w.write_all(b",")?;
+        self.f(gas_dynamic_force)?;
+        self.u(clamped_commands)?;
+        self.w.write_all(b",")?;
+        self.u(rejected_commands)?;
+        self.w.write_all(b"\n")
+    }
+
+    fn finish(&mut self) -> io::Result<()> {
+        self.w.flush()
+    }
+}
+
+/// Progress bar on stderr, shown only when stderr is a terminal and the run has already taken
+/// more than a second of wall time (short runs stay silent).
+pub struct ProgressSink {
+    total: u64,
+    done: u64,
+    started: Instant,
+    bar: Option<indicatif::ProgressBar>,
+    enabled: bool,
+}
+
+impl ProgressSink {
+    /// Ticks between wall-clock checks (keeps `Instant::now` off the per-tick path).
+    const CHECK_EVERY: u64 = 4096;
+
+    pub fn new(total: u64) -> Self {
+        ProgressSink {
+            total,
+            done: 0,
+            started: Instant::now(),
+            bar: None,
+            enabled: io::stderr().is_terminal(),
+        }
+    }
+}
+
+impl TickSink for ProgressSink {
+    fn tick(&mut self, _command: Option<&CommandEvent>, _out: &Output) -> io::Result<()> {
+        self.done += 1;
+        if !self.enabled || !self.done.is_multiple_of(Self::CHECK_EVERY) {
+            return Ok(());
+        }
+        match &self.bar {
+            Some(bar) => bar.set_position(self.done),
+            None if self.started.elapsed() > Duration::from_secs(1) => {
+                let bar = indicatif::ProgressBar::new(self.total).with_style(
+                    indicatif::ProgressStyle::with_template(
+                        "{elapsed_precise} [{bar:40}] {pos}/{len} ticks, eta {eta}",
+                    )
+                    .expect("static template"),
+                );
+                bar.set_position(self.done);
+                self.bar = Some(bar);
+            }
+            None => {}
+        }
+        Ok(())
+    }
+
+    fn finish(&mut self) -> io::Result<()> {
+        if let Some(bar) = self.bar.take() {
+            bar.finish_and_clear();
+        }
+        Ok(())
+    }
+}
+
+/// The number of output ticks for `duration` seconds at `rate_hz`.
+pub fn tick_count(duration: f64, rate_hz: f64) -> Result<u64, Error> {
+    let ticks = (duration * rate_hz).round();
+    if duration.is_finite() && ticks >= 1.0 && ticks <= MAX_TICKS as f64 {
+        Ok(ticks as u64)
+    } else {
+        Err(Error::Duration {
+            value: duration,
+            rate_hz,
+        })
+    }
+}
+
+/// Where the CSV goes.
+enum OutPath<'a> {
+    Stdout,
+    File(&'a PathBuf),
+}
+
+impl fmt::Display for OutPath<'_> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            OutPath::Stdout => f.write_str("standard output"),
+            OutPath::File(p) => write!(f, "{}", p.display()),
+        }
+    }
+}
+
+pub fn run(args: Args) -> Result<ExitCode, Error> {
+    // Validate everything before creating the output file.
+    let params = args.valve.params()?;
+    let profile: Profile = args.input.parse()?;
+    let ticks = tick_count(args.duration, params.rate_hz)?;
+    let mut valve = Valve::new(params)?;
+    let target = if args.out.as_os_str() == "-" {
+        OutPath::Stdout
+    } else {
+        OutPath::File(&args.out)
+    };
+    let writer: Box<dyn Write> = match target {
+        OutPath::Stdout => Box::new(io::stdout().lock()),
+        OutPath::File(path) => Box::new(File::create(path).map_err(|source| Error::Create {
+            path: path.clone(),
+            source,
+        })?),
+    };
+    let write_err = |source| Error::Write {
+        path: args.out.clone(),
+        source,
+    };
+    let started = Instant::now();
+    let csv = CsvSink::new(BufWriter::with_capacity(1 << 16, writer)).map_err(write_err)?;
+    let mut sinks = (csv, ProgressSink::new(ticks));
+    run_ticks(&mut valve, &profile, ticks, &mut sinks).map_err(write_err)?;
+    eprintln!(
+        "valve_sim simulate: {ticks} ticks ({:.6} s simulated) in {:.3} s wall -> {target}",
+        ticks as f64 / valve.params().rate_hz,
+        started.elapsed().as_secs_f64()
+    );
+    Ok(ExitCode::SUCCESS)
 }

@@ -1,0 +1,79 @@
+//! `valve_sim plot`: the PNGs decode, have the requested size and show the plotted series.
+
+use std::path::Path;
+use std::process::Command;
+
+const BIN: &str = env!("CARGO_BIN_EXE_valve_sim");
+
+/// Decodes a PNG into (width, height, RGB(A) pixels as RGB triples).
+fn decode(path: &Path) -> (u32, u32, Vec<[u8; 3]>) {
+    let decoder = png::Decoder::new(std::fs::File::open(path).unwrap());
+    let mut reader = decoder.read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    let channels = info.color_type.samples();
+    assert!(
+        channels >= 3,
+        "colour image expected, got {:?}",
+        info.color_type
+    );
+    let px = buf[..info.buffer_size()]
+        .chunks(channels)
+        .map(|c| [c[0], c[1], c[2]])
+        .collect();
+    (info.width, info.height, px)
+}
+
+fn count(px: &[[u8; 3]], rgb: [u8; 3]) -> usize {
+    px.iter().filter(|p| **p == rgb).count()
+}
+
+#[test]
+fn step_plot_is_a_png_of_the_requested_size_with_all_series() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("step.png");
+    let r = Command::new(BIN)
+        .args(["plot", "step", "--width", "900", "--height", "700", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let (w, h, px) = decode(&out);
+    assert_eq!((w, h), (900, 700));
+    // every panel's line colour is drawn (setpoint/position blue, command orange,
+    // mass flow green, pressure red), and there is text and axes in black
+    for (name, rgb) in [
+        ("blue", [31, 119, 180]),
+        ("orange", [255, 127, 14]),
+        ("green", [44, 160, 44]),
+        ("red", [214, 39, 40]),
+    ] {
+        assert!(count(&px, rgb) > 100, "{name} series missing");
+    }
+    assert!(count(&px, [0, 0, 0]) > 1000, "axes and labels missing");
+    assert!(
+        count(&px, [255, 255, 255]) > px.len() / 2,
+        "white background"
+    );
+}
+
+#[test]
+fn bad_plot_arguments_exit_2() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("x.png");
+    for args in [
+        &["plot", "step", "--width", "10"][..],
+        &["plot", "step", "--input", "step:to=x"][..],
+        &["plot", "step", "--set", "rate_hz=0"][..],
+    ] {
+        let r = Command::new(BIN)
+            .args(args)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&r.stderr);
+        assert_eq!(r.status.code(), Some(2), "{args:?}: {stderr}");
+        assert!(!out.exists(), "{args:?} wrote a file");
+    }
+}
