@@ -84,3 +84,153 @@ pub mod definitions {
     pub const FLUID_PRESSURE: &str =
         "std_msgs/Header header\nfloat64 fluid_pressure\nfloat64 variance\n";
 }
+
+/// rosgraph_msgs/msg/Clock, published on `/clock` in the `sim` and `lockstep` clock modes.
+/// (ros2-client's own `/clock` reader uses `builtin_interfaces/Time`, which Fast DDS does not
+/// match, so the node defines the real type.)
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct Clock {
+    pub clock: Time,
+}
+
+/// diagnostic_msgs/msg/KeyValue.
+#[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct KeyValue {
+    pub key: String,
+    pub value: String,
+}
+
+/// diagnostic_msgs/msg/DiagnosticStatus.
+#[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct DiagnosticStatus {
+    /// One of [`DiagnosticStatus::OK`], `WARN`, `ERROR`, `STALE`.
+    pub level: u8,
+    pub name: String,
+    pub message: String,
+    pub hardware_id: String,
+    pub values: Vec<KeyValue>,
+}
+
+impl DiagnosticStatus {
+    pub const OK: u8 = 0;
+    pub const WARN: u8 = 1;
+    pub const ERROR: u8 = 2;
+    pub const STALE: u8 = 3;
+}
+
+/// diagnostic_msgs/msg/DiagnosticArray.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct DiagnosticArray {
+    pub header: Header,
+    pub status: Vec<DiagnosticStatus>,
+}
+
+/// std_srvs/srv/Trigger request (empty: CDR still carries one placeholder byte, as rosidl
+/// generates `uint8 structure_needs_at_least_one_member` for empty messages).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct TriggerRequest {
+    pub structure_needs_at_least_one_member: u8,
+}
+
+/// std_srvs/srv/Trigger response.
+#[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct TriggerResponse {
+    pub success: bool,
+    pub message: String,
+}
+
+/// valve_sim_msgs/srv/Step request (srv/Step.srv).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct StepRequest {
+    pub command_voltage: f64,
+    pub ticks: u32,
+}
+
+/// valve_sim_msgs/srv/Step response (srv/Step.srv).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct StepResponse {
+    pub success: bool,
+    pub message: String,
+    pub state: ValveState,
+}
+
+macro_rules! impl_message {
+    ($($t:ty),*) => { $(impl ros2_client::Message for $t {})* };
+}
+impl_message!(
+    Time,
+    Header,
+    Float64,
+    FluidPressure,
+    ValveState,
+    Clock,
+    KeyValue,
+    DiagnosticStatus,
+    DiagnosticArray,
+    TriggerRequest,
+    TriggerResponse,
+    StepRequest,
+    StepResponse
+);
+
+impl ValveState {
+    /// The published state of one model output.
+    pub fn from_output(o: &crate::model::Output, header: Header) -> Self {
+        ValveState {
+            header,
+            tick: o.tick,
+            command_voltage: o.command_voltage,
+            applied_voltage: o.applied_voltage,
+            control_force: o.control_force,
+            spool_position: o.spool_position,
+            spool_velocity: o.spool_velocity,
+            normalized_opening: o.opening,
+            mass_flow_supply_to_a: o.edge_mass_flow[0],
+            mass_flow_a_to_exhaust: o.edge_mass_flow[1],
+            mass_flow_supply_to_b: o.edge_mass_flow[2],
+            mass_flow_b_to_exhaust: o.edge_mass_flow[3],
+            mass_flow: o.mass_flow,
+            volume_flow: o.volume_flow,
+            standard_volume_flow: o.standard_volume_flow,
+            pressure_a: o.pressure_a,
+            pressure_b: o.pressure_b,
+            supply_pressure: o.supply_pressure,
+            exhaust_pressure: o.exhaust_pressure,
+            flow_regime: o.flow_regime as u8,
+            gas_dynamic_force: o.gas_dynamic_force,
+            clamped_commands: o.clamped_commands,
+            rejected_commands: o.rejected_commands,
+        }
+    }
+}
+
+/// The four plain topics and the state of one tick, as published (and recorded).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TickMessages {
+    pub spool_position: Float64,
+    pub mass_flow: Float64,
+    pub chamber_pressure: FluidPressure,
+    pub state: ValveState,
+}
+
+impl TickMessages {
+    /// `frame_id` goes into both headers (the node's name).
+    pub fn new(o: &crate::model::Output, stamp: Time, frame_id: &str) -> Self {
+        let header = Header {
+            stamp,
+            frame_id: frame_id.to_string(),
+        };
+        TickMessages {
+            spool_position: Float64 {
+                data: o.spool_position,
+            },
+            mass_flow: Float64 { data: o.mass_flow },
+            chamber_pressure: FluidPressure {
+                header: header.clone(),
+                fluid_pressure: o.pressure_a,
+                variance: 0.0,
+            },
+            state: ValveState::from_output(o, header),
+        }
+    }
+}

@@ -1,0 +1,329 @@
+//! `/diagnostics` (diagnostic_msgs/DiagnosticArray), once a second: the real-time loop, the
+//! commands, the watchdog and the recording, each with an OK/WARN/ERROR level. A level reflects
+//! what happened in the last second (counters that grew), the values carry the totals.
+
+use crate::msgs::{DiagnosticArray, DiagnosticStatus, Header, KeyValue, Time};
+
+use super::params::{ClockMode, Config};
+use super::rt::{LoopStats, Window};
+use super::sink::{Level, RecorderStatus};
+use std::sync::atomic::Ordering::Relaxed;
+
+/// Totals read once per report.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Counters {
+    pub ticks: u64,
+    pub late_ticks: u64,
+    pub missed_ticks: u64,
+    pub non_finite_outputs: u64,
+    pub commands: u64,
+    pub clamped: u64,
+    pub rejected: u64,
+    /// Commands lost because the loop's control queue was full.
+    pub commands_dropped: u64,
+    /// Samples on `command_voltage` that did not decode as std_msgs/Float64.
+    pub undecodable_commands: u64,
+    pub publish_dropped: u64,
+    pub publish_failed: u64,
+    pub record_dropped: u64,
+    pub watchdog_trips: u64,
+}
+
+impl Counters {
+    pub fn read(stats: &LoopStats) -> Self {
+        Counters {
+            ticks: stats.ticks.load(Relaxed),
+            late_ticks: stats.late_ticks.load(Relaxed),
+            missed_ticks: stats.missed_ticks.load(Relaxed),
+            non_finite_outputs: stats.non_finite_outputs.load(Relaxed),
+            commands: stats.commands.load(Relaxed),
+            clamped: stats.clamped.load(Relaxed),
+            rejected: stats.rejected.load(Relaxed),
+            watchdog_trips: stats.watchdog_trips.load(Relaxed),
+            ..Counters::default()
+        }
+    }
+}
+
+/// Everything one report is built from.
+pub struct Inputs<'a> {
+    pub counters: Counters,
+    pub window: Window,
+    pub watchdog_tripped: bool,
+    pub config: &'a Config,
+    /// `None` when no recorder is attached.
+    pub recorder: Option<RecorderStatus>,
+    pub stamp: Time,
+}
+
+/// Builds reports, remembering the previous totals to see what grew.
+#[derive(Debug, Default)]
+pub struct Reporter {
+    prev: Counters,
+    pub node_name: String,
+}
+
+fn kv(key: &str, value: impl ToString) -> KeyValue {
+    KeyValue {
+        key: key.to_string(),
+        value: value.to_string(),
+    }
+}
+
+fn status(
+    level: Level,
+    name: &str,
+    hw: &str,
+    message: String,
+    values: Vec<KeyValue>,
+) -> DiagnosticStatus {
+    DiagnosticStatus {
+        level: level as u8,
+        name: name.to_string(),
+        message,
+        hardware_id: hw.to_string(),
+        values,
+    }
+}
+
+impl Reporter {
+    pub fn new(node_name: &str) -> Self {
+        Reporter {
+            prev: Counters::default(),
+            node_name: node_name.to_string(),
+        }
+    }
+
+    pub fn report(&mut self, i: &Inputs) -> DiagnosticArray {
+        let c = i.counters;
+        let p = self.prev;
+        self.prev = c;
+        let grew = |now: u64, before: u64| now > before;
+        let n = &self.node_name;
+        let hw = format!("valve_sim:{}", i.config.node.preset);
+        let w = i.window;
+        let timed = i.config.node.clock_mode != ClockMode::Lockstep;
+
+        let (level, message) = if grew(c.non_finite_outputs, p.non_finite_outputs) {
+            (Level::Error, "model produced non-finite output".to_string())
+        } else if grew(c.missed_ticks, p.missed_ticks) {
+            (
+                Level::Error,
+                format!(
+                    "{} ticks missed (loop stalled)",
+                    c.missed_ticks - p.missed_ticks
+                ),
+            )
+        } else if grew(c.late_ticks, p.late_ticks) {
+            (
+                Level::Warn,
+                format!(
+                    "{} late ticks in the last second",
+                    c.late_ticks - p.late_ticks
+                ),
+            )
+        } else if grew(
+            c.publish_dropped + c.publish_failed,
+            p.publish_dropped + p.publish_failed,
+        ) {
+            (
+                Level::Warn,
+                "publishing fell behind; messages dropped".to_string(),
+            )
+        } else {
+            (
+                Level::Ok,
+                format!("running, {} mode", i.config.node.clock_mode.name()),
+            )
+        };
+        let mut values = vec![
+            kv("clock_mode", i.config.node.clock_mode.name()),
+            kv("rate_hz", i.config.valve.rate_hz),
+            kv("ticks", c.ticks),
+            kv("ticks_last_second", c.ticks - p.ticks),
+            kv("late_ticks", c.late_ticks),
+            kv("missed_ticks", c.missed_ticks),
+        ];
+        if timed {
+            values.extend([
+                kv("jitter_p50_us", w.p50_us),
+                kv("jitter_p99_us", w.p99_us),
+                kv("jitter_max_us", w.max_us),
+            ]);
+        }
+        values.extend([
+            kv("max_step_us", w.max_step_us),
+            kv("non_finite_outputs", c.non_finite_outputs),
+            kv("publish_dropped", c.publish_dropped),
+            kv("publish_failed", c.publish_failed),
+        ]);
+        let loop_status = status(level, &format!("{n}: real-time loop"), &hw, message, values);
+
+        let (level, message) = if grew(c.rejected, p.rejected) || grew(c.clamped, p.clamped) {
+            (
+                Level::Warn,
+                format!(
+                    "{} rejected (non-finite) and {} clamped (outside 0-10 V) commands in the last second",
+                    c.rejected - p.rejected.min(c.rejected),
+                    c.clamped - p.clamped.min(c.clamped)
+                ),
+            )
+        } else if grew(c.commands_dropped, p.commands_dropped) {
+            (
+                Level::Warn,
+                "commands arrive faster than the loop takes them; some dropped".to_string(),
+            )
+        } else if grew(c.undecodable_commands, p.undecodable_commands) {
+            (
+                Level::Warn,
+                "undecodable samples on command_voltage ignored".to_string(),
+            )
+        } else {
+            (Level::Ok, "ok".to_string())
+        };
+        let commands = status(
+            level,
+            &format!("{n}: commands"),
+            &hw,
+            message,
+            vec![
+                kv("received", c.commands),
+                kv("clamped", c.clamped),
+                kv("rejected", c.rejected),
+                kv("dropped", c.commands_dropped),
+                kv("undecodable", c.undecodable_commands),
+            ],
+        );
+
+        let timeout = i.config.node.command_timeout;
+        let (level, message) = if timeout <= 0.0 {
+            (Level::Ok, "disabled (command_timeout = 0)".to_string())
+        } else if i.watchdog_tripped {
+            (
+                Level::Warn,
+                format!(
+                    "tripped: no command for {timeout} s, fail-safe {} V applied",
+                    i.config.node.failsafe_voltage
+                ),
+            )
+        } else {
+            (Level::Ok, format!("armed, timeout {timeout} s"))
+        };
+        let watchdog = status(
+            level,
+            &format!("{n}: watchdog"),
+            &hw,
+            message,
+            vec![
+                kv("command_timeout_s", timeout),
+                kv("failsafe_voltage", i.config.node.failsafe_voltage),
+                kv("tripped", i.watchdog_tripped),
+                kv("trips", c.watchdog_trips),
+            ],
+        );
+
+        let (level, message) = match (&i.recorder, i.config.node.record) {
+            (_, false) => (Level::Ok, "off (record = false)".to_string()),
+            (None, true) => (
+                Level::Warn,
+                "record = true but no recorder is attached".to_string(),
+            ),
+            (Some(r), true) if r.level == Level::Ok && grew(c.record_dropped, p.record_dropped) => {
+                (
+                    Level::Warn,
+                    format!(
+                        "{}; {} events dropped in the last second",
+                        r.message,
+                        c.record_dropped - p.record_dropped
+                    ),
+                )
+            }
+            (Some(r), true) => (r.level, r.message.clone()),
+        };
+        let recording = status(
+            level,
+            &format!("{n}: recording"),
+            &hw,
+            message,
+            vec![
+                kv("record", i.config.node.record),
+                kv("record_dir", &i.config.node.record_dir),
+                kv("dropped", c.record_dropped),
+            ],
+        );
+
+        DiagnosticArray {
+            header: Header {
+                stamp: i.stamp,
+                frame_id: String::new(),
+            },
+            status: vec![loop_status, commands, watchdog, recording],
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn inputs(config: &Config, c: Counters, tripped: bool) -> Inputs<'_> {
+        Inputs {
+            counters: c,
+            window: Window::default(),
+            watchdog_tripped: tripped,
+            config,
+            recorder: None,
+            stamp: Time::default(),
+        }
+    }
+
+    #[test]
+    fn levels_follow_what_grew() {
+        let (mut config, _) = Config::from_assignments(&[]).unwrap();
+        config.node.record = false;
+        let mut r = Reporter::new("/valve_sim");
+        let a = r.report(&inputs(&config, Counters::default(), false));
+        assert!(
+            a.status.iter().all(|s| s.level == DiagnosticStatus::OK),
+            "{a:?}"
+        );
+        let bad = Counters {
+            rejected: 2,
+            late_ticks: 1,
+            ..Counters::default()
+        };
+        let b = r.report(&inputs(&config, bad, false));
+        assert_eq!(b.status[0].level, DiagnosticStatus::WARN);
+        assert_eq!(b.status[1].level, DiagnosticStatus::WARN);
+        assert!(b.status[1].values.contains(&kv("rejected", 2)));
+        // Nothing new in the next second: back to OK, totals kept.
+        let c = r.report(&inputs(&config, bad, false));
+        assert_eq!(c.status[1].level, DiagnosticStatus::OK);
+        assert!(c.status[1].values.contains(&kv("rejected", 2)));
+        let missed = Counters {
+            missed_ticks: 5,
+            ..bad
+        };
+        assert_eq!(
+            r.report(&inputs(&config, missed, false)).status[0].level,
+            DiagnosticStatus::ERROR
+        );
+        config.node.command_timeout = 0.5;
+        assert_eq!(
+            r.report(&inputs(&config, missed, true)).status[2].level,
+            DiagnosticStatus::WARN
+        );
+        config.node.record = true;
+        let mut i = inputs(&config, missed, false);
+        assert_eq!(r.report(&i).status[3].level, DiagnosticStatus::WARN);
+        i.recorder = Some(RecorderStatus {
+            level: Level::Error,
+            message: "disk full".into(),
+        });
+        let d = r.report(&i);
+        assert_eq!(
+            (d.status[3].level, d.status[3].message.as_str()),
+            (DiagnosticStatus::ERROR, "disk full")
+        );
+    }
+}
