@@ -173,23 +173,24 @@ fn sinks_see_command_events_when_the_setpoint_changes() {
     assert_eq!(a.commands.len(), 2);
     assert_eq!(
         (
-            a.commands[0].tick,
+            a.commands[0].effective_tick,
             a.commands[0].time_s,
             a.commands[0].voltage
         ),
-        (0, 0.0, 5.0)
+        (1, 0.0, 5.0)
     );
     assert_eq!(a.commands[0].outcome, CommandOutcome::Accepted);
     assert_eq!(
         (
-            a.commands[1].tick,
+            a.commands[1].effective_tick,
             a.commands[1].time_s,
             a.commands[1].voltage
         ),
-        (10, 0.01, 11.0)
+        (11, 0.01, 11.0)
     );
     assert_eq!(a.commands[1].outcome, CommandOutcome::Clamped);
     // the command takes effect in the step right after it
+    assert_eq!(a.outputs[10].tick, 11);
     assert_eq!(a.outputs[9].command_voltage, 5.0);
     assert_eq!(a.outputs[10].command_voltage, 11.0);
     assert_eq!(a.outputs[10].applied_voltage, 10.0);

@@ -138,8 +138,9 @@ impl super::ExitStatus for Error {
 /// A setpoint command sent to the valve before a tick's step.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CommandEvent {
-    /// Index of the tick whose step the command precedes (the output carries `tick + 1`).
-    pub tick: u64,
+    /// The output tick that first shows the command's effect: the command is given at the start
+    /// of that tick's step (same meaning as the node's `CommandEvent::effective_tick`).
+    pub effective_tick: u64,
     /// Simulated time at which the command was given (start of that tick), s.
     pub time_s: f64,
     /// The setpoint as sent, V (before clamping or rejection).
@@ -197,7 +198,7 @@ pub fn run_ticks<S: TickSink + ?Sized>(
         let command = (last_sent != Some(voltage.to_bits())).then(|| {
             last_sent = Some(voltage.to_bits());
             CommandEvent {
-                tick: i,
+                effective_tick: i + 1,
                 time_s,
                 voltage,
                 outcome: valve.command(voltage),
