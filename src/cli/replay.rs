@@ -1,20 +1,200 @@
-//! `valve_sim replay`. PLACEHOLDER: not built yet.
+//! `valve_sim replay`: re-simulate a recording and check it bit for bit (default), print what
+//! it holds (`--info`).
 
+use std::path::PathBuf;
 use std::process::ExitCode;
+
+use crate::model::param_specs;
+use crate::record::meta::{RunInfo, FINAL_METADATA, RUN_METADATA};
+use crate::record::reader::{scan, ReadError};
+use crate::record::verify::{verify, Divergence, Outcome, VerifyError};
 
 /// Arguments of `valve_sim replay`.
 #[derive(Debug, clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// The recording (`recordings/valve_sim_<UTC>.mcap`).
+    pub file: PathBuf,
+    /// Print duration, topics with types and counts, preset and parameters; do not replay.
+    #[arg(long)]
+    pub info: bool,
+    /// Check the readable part of a recording that was not finalized (killed) instead of
+    /// refusing it.
+    #[arg(long)]
+    pub allow_truncated: bool,
+}
 
 /// Errors of `valve_sim replay`.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
-    #[error("`replay` is not implemented yet")]
-    NotImplemented,
+    #[error(transparent)]
+    File(#[from] VerifyError),
+    #[error("{0}")]
+    Diverged(Box<Divergence>),
+    #[error("`{path}` is not finalized or damaged: {reason}")]
+    Incomplete { path: String, reason: String },
 }
 
-impl super::ExitStatus for Error {}
+impl super::ExitStatus for Error {
+    fn exit_code(&self) -> u8 {
+        match self {
+            Error::Diverged(_) | Error::Incomplete { .. } => 1,
+            _ => 2,
+        }
+    }
+}
 
-pub fn run(_args: Args) -> Result<ExitCode, Error> {
-    Err(Error::NotImplemented)
+impl From<ReadError> for Error {
+    fn from(e: ReadError) -> Self {
+        Error::File(VerifyError::Read(e))
+    }
+}
+
+pub fn run(args: Args) -> Result<ExitCode, Error> {
+    if args.info {
+        return info(&args);
+    }
+    match verify(&args.file, args.allow_truncated)? {
+        Outcome::Identical(r) => {
+            let run = r.info.as_ref().map_or(String::new(), |i| {
+                format!(
+                    " ({} run, clock {}, preset {})",
+                    i.source, i.clock_mode, i.params.preset
+                )
+            });
+            println!(
+                "replay: identical{run}: {} steps re-simulated, {} output messages reproduced bit \
+                 for bit; {} commands, {} parameter changes, {} resets applied{}{}",
+                r.steps,
+                r.messages_checked,
+                r.commands_applied,
+                r.parameter_changes,
+                r.resets,
+                if r.dropped_ticks > 0 {
+                    format!("; {} ticks were dropped while recording", r.dropped_ticks)
+                } else {
+                    String::new()
+                },
+                if r.complete {
+                    ""
+                } else {
+                    "; the file was not finalized (readable part only)"
+                }
+            );
+            Ok(ExitCode::SUCCESS)
+        }
+        Outcome::Diverged(d, _) => Err(Error::Diverged(d)),
+    }
+}
+
+fn seconds(ns: u64) -> String {
+    format!("{}.{:09}", ns / 1_000_000_000, ns % 1_000_000_000)
+}
+
+fn info(args: &Args) -> Result<ExitCode, Error> {
+    let s = scan(&args.file)?;
+    let size = std::fs::metadata(&args.file).map(|m| m.len()).unwrap_or(0);
+    println!("file:      {} ({size} bytes)", args.file.display());
+    println!(
+        "status:    {}",
+        match &s.problem {
+            None => "complete (finalized: summary and indexes)".to_string(),
+            Some(e) => format!("INCOMPLETE: {e}"),
+        }
+    );
+    println!("profile:   {:?}, written by {:?}", s.profile, s.library);
+    if let Some((a, b)) = s.time_range() {
+        println!(
+            "duration:  {} s (log time {} .. {} s)",
+            seconds(b - a),
+            seconds(a),
+            seconds(b)
+        );
+    }
+    println!("messages:  {}", s.messages);
+    println!("topics:");
+    let width = s
+        .channels
+        .values()
+        .map(|c| c.topic.len())
+        .max()
+        .unwrap_or(0);
+    for c in s.channels.values() {
+        let rate = match (c.first_log_time, c.last_log_time) {
+            (Some(a), Some(b)) if b > a && c.count > 1 => {
+                format!("{:10.1} Hz", (c.count - 1) as f64 * 1e9 / (b - a) as f64)
+            }
+            _ => String::new(),
+        };
+        println!(
+            "  {:width$}  {:34} {:>9} msgs {rate}",
+            c.topic, c.schema_name, c.count
+        );
+    }
+    match s.metadata(RUN_METADATA) {
+        None => {
+            println!("run:       not a valve_sim recording (no `{RUN_METADATA}` metadata record)")
+        }
+        Some(m) => {
+            let g = |k: &str| m.get(k).map_or("?", |v| v.as_str());
+            println!(
+                "run:       {} `{}` in namespace `{}`, clock {}, valve_sim {} ({})",
+                g("source"),
+                g("node_name"),
+                g("namespace"),
+                g("clock_mode"),
+                g("program_version"),
+                g("ros_distro")
+            );
+            println!(
+                "model:     preset {}, flow model {}, rate {} Hz, {} substeps",
+                g("preset"),
+                g("flow_model"),
+                g("rate_hz"),
+                g("substeps")
+            );
+            println!("parameters:");
+            for (k, v) in m
+                .iter()
+                .filter_map(|(k, v)| k.strip_prefix("param.").map(|k| (k, v)))
+            {
+                let unit = param_specs()
+                    .iter()
+                    .find(|p| p.name == k)
+                    .map_or("", |p| p.unit);
+                println!("  {k} = {v} {unit}");
+            }
+            for (k, v) in m
+                .iter()
+                .filter_map(|(k, v)| k.strip_prefix("extra.").map(|k| (k, v)))
+            {
+                println!("  ({k} = {v})");
+            }
+            if let Err(e) = RunInfo::from_metadata(m) {
+                println!("  WARNING: cannot be replayed: {e}");
+            }
+        }
+    }
+    if let Some(f) = s.metadata(FINAL_METADATA) {
+        let g = |k: &str| f.get(k).map_or("?", |v| v.as_str());
+        println!(
+            "recorder:  {} ticks written, {} ticks and {} input events dropped",
+            g("ticks_written"),
+            g("dropped_ticks"),
+            g("dropped_events")
+        );
+        let changes = g("parameter_changes");
+        if !changes.is_empty() {
+            println!("parameter changes (step name=value):");
+            for line in changes.lines() {
+                println!("  {line}");
+            }
+        }
+    }
+    match s.problem {
+        None => Ok(ExitCode::SUCCESS),
+        Some(e) => Err(Error::Incomplete {
+            path: args.file.display().to_string(),
+            reason: e.to_string(),
+        }),
+    }
 }

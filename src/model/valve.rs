@@ -58,6 +58,7 @@ pub struct Valve {
     x: f64,
     v: f64,
     mass_a: f64,
+    setpoint: f64,
     last: Output,
 }
 
@@ -69,6 +70,7 @@ impl Valve {
             x: 0.0,
             v: 0.0,
             mass_a: 0.0,
+            setpoint: 5.0,
             last: Output::default(),
         };
         v.reset();
@@ -89,6 +91,7 @@ impl Valve {
         self.x = 0.0;
         self.v = 0.0;
         self.mass_a = self.params.exhaust_pressure * self.params.volume_a / (R_AIR * T_AIR);
+        self.setpoint = 5.0;
         self.last = Output {
             command_voltage: 5.0,
             applied_voltage: 5.0,
@@ -96,19 +99,25 @@ impl Valve {
         };
     }
 
-    pub fn step(&mut self, setpoint_v: f64) -> Output {
+    /// A new setpoint, V; takes effect at the next step.
+    pub fn command(&mut self, setpoint_v: f64) -> CommandOutcome {
+        if !setpoint_v.is_finite() {
+            self.last.rejected_commands += 1;
+            return CommandOutcome::Rejected;
+        }
+        self.setpoint = setpoint_v;
+        if (0.0..=10.0).contains(&setpoint_v) {
+            CommandOutcome::Accepted
+        } else {
+            self.last.clamped_commands += 1;
+            CommandOutcome::Clamped
+        }
+    }
+
+    pub fn step(&mut self) -> Output {
         let p = &self.params;
         let mut out = self.last;
-        out.command_voltage = if setpoint_v.is_finite() {
-            setpoint_v
-        } else {
-            out.command_voltage
-        };
-        if !setpoint_v.is_finite() {
-            out.rejected_commands += 1;
-        } else if !(0.0..=10.0).contains(&setpoint_v) {
-            out.clamped_commands += 1;
-        }
+        out.command_voltage = self.setpoint;
         out.applied_voltage = out.command_voltage.clamp(0.0, 10.0);
         let target = (out.applied_voltage - 5.0) / 5.0 * p.x_max;
         let wn = 2.0 * std::f64::consts::PI * p.natural_frequency_hz;

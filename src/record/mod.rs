@@ -1,1 +1,20 @@
-//! MCAP recording and reading.
+//! MCAP recording and reading, in rosbag2's MCAP conventions (`docs/recording.md`).
+//!
+//! - [`recorder`]: [`Recorder`] and its non-blocking [`RecorderHandle`] (off the real-time loop).
+//! - [`reader`]: streaming reader of recordings (complete or truncated).
+//! - [`schema`]: `ros2msg` schemas and `offered_qos_profiles`.
+//! - [`topics`]: the messages written per tick and the replay schedule.
+//! - [`meta`]: the `valve_sim` metadata records.
+
+pub mod meta;
+pub mod reader;
+pub mod recorder;
+pub mod schema;
+pub mod topics;
+pub mod verify;
+
+pub use meta::RunInfo;
+pub use recorder::{
+    CommandRecord, Compression, RecordError, RecordOptions, Recorder, RecorderHandle, RecorderStats,
+};
+pub use topics::{Origin, Role, ScheduleEvent, TickMessages, TopicNames};

@@ -1,0 +1,258 @@
+//! rosbag2 MCAP conventions (as `rosbag2_storage_mcap` writes them): `ros2msg` schema texts with
+//! their dependencies, and the `offered_qos_profiles` channel metadata.
+
+use std::collections::BTreeMap;
+
+use crate::msgs::definitions;
+
+/// MCAP header profile of rosbag2 files.
+pub const PROFILE: &str = "ros2";
+/// Message encoding of every channel.
+pub const MESSAGE_ENCODING: &str = "cdr";
+/// Schema encoding of every schema.
+pub const SCHEMA_ENCODING: &str = "ros2msg";
+
+/// `valve_sim_msgs/msg/ScheduleEvent` (msg/ScheduleEvent.msg).
+pub const SCHEDULE_EVENT_MSG: &str = include_str!("../../msg/ScheduleEvent.msg");
+
+/// A message type the recorder writes: its ROS name and its `ros2msg` schema text.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MsgType {
+    Float64,
+    FluidPressure,
+    ValveState,
+    ScheduleEvent,
+}
+
+/// Top-level text of a dependency, by its `pkg/Type` name as it appears in a `.msg` file.
+fn dependency_text(name: &str) -> Option<&'static str> {
+    match name {
+        "std_msgs/Header" => Some(definitions::HEADER),
+        "builtin_interfaces/Time" => Some(definitions::TIME),
+        _ => None,
+    }
+}
+
+/// Dependencies named in a `.msg` text, in order of first appearance, as `pkg/Type`.
+/// `Header` alone means `std_msgs/Header` (rosidl's rule); other bare names are same-package
+/// types, which none of our messages use.
+fn dependencies(text: &str) -> Vec<&'static str> {
+    let mut deps = Vec::new();
+    for line in text.lines() {
+        let line = line.split('#').next().unwrap_or("").trim();
+        let Some(ty) = line.split_whitespace().next() else {
+            continue;
+        };
+        let ty = ty.split('[').next().unwrap_or(ty);
+        let full = match ty {
+            "Header" | "std_msgs/Header" => "std_msgs/Header",
+            "builtin_interfaces/Time" => "builtin_interfaces/Time",
+            _ => continue,
+        };
+        if !deps.contains(&full) {
+            deps.push(full);
+        }
+    }
+    deps
+}
+
+/// The rosbag2 full text: the type's own text, then depth first, each dependency once:
+/// a newline, 80 `=`, `MSG: pkg/Type`, and its text.
+pub fn full_definition(top: &str) -> String {
+    fn append(out: &mut String, text: &str, seen: &mut Vec<&'static str>) {
+        out.push_str(text);
+        for dep in dependencies(text) {
+            if seen.contains(&dep) {
+                continue;
+            }
+            seen.push(dep);
+            out.push('\n');
+            out.push_str(&"=".repeat(80));
+            out.push_str("\nMSG: ");
+            out.push_str(dep);
+            out.push('\n');
+            append(out, dependency_text(dep).unwrap_or(""), seen);
+        }
+    }
+    let mut out = String::new();
+    append(&mut out, top, &mut Vec::new());
+    out
+}
+
+impl MsgType {
+    /// Schema name, `pkg/msg/Type`.
+    pub fn name(self) -> &'static str {
+        match self {
+            MsgType::Float64 => "std_msgs/msg/Float64",
+            MsgType::FluidPressure => "sensor_msgs/msg/FluidPressure",
+            MsgType::ValveState => "valve_sim_msgs/msg/ValveState",
+            MsgType::ScheduleEvent => "valve_sim_msgs/msg/ScheduleEvent",
+        }
+    }
+
+    /// The type's own `.msg` text.
+    pub fn text(self) -> &'static str {
+        match self {
+            MsgType::Float64 => definitions::FLOAT64,
+            MsgType::FluidPressure => definitions::FLUID_PRESSURE,
+            MsgType::ValveState => definitions::VALVE_STATE,
+            MsgType::ScheduleEvent => SCHEDULE_EVENT_MSG,
+        }
+    }
+
+    /// The schema data: the full text with dependencies.
+    pub fn schema(self) -> String {
+        full_definition(self.text())
+    }
+}
+
+/// Reliability of an offered QoS profile.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Reliability {
+    Reliable,
+    BestEffort,
+}
+
+/// Durability of an offered QoS profile.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Durability {
+    Volatile,
+    TransientLocal,
+}
+
+/// The QoS a publisher offered, as rosbag2 stores it per channel.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Qos {
+    pub reliability: Reliability,
+    pub durability: Durability,
+    /// Keep-last depth.
+    pub depth: u32,
+}
+
+impl Qos {
+    /// ROS default: reliable, volatile, keep-last 10 (what `ros2 topic pub` offers).
+    pub const DEFAULT: Qos = Qos {
+        reliability: Reliability::Reliable,
+        durability: Durability::Volatile,
+        depth: 10,
+    };
+
+    /// `offered_qos_profiles` YAML, a one-element list in the encoding of the selected distro:
+    /// Humble's rosbag2 reads and writes integer enums (metadata version < 9); Jazzy and later
+    /// write the rmw strings (version 9) and, in a file without a `rosbag2` metadata record,
+    /// read the policies as strings (history alone also accepts an integer).
+    /// Durations are `RMW_DURATION_INFINITE` (`{sec: 9223372036, nsec: 854775807}`), what an
+    /// rmw reports for a publisher that sets no deadline, lifespan or lease.
+    pub fn offered_qos_profiles_yaml(&self) -> String {
+        let strings = !cfg!(feature = "humble");
+        let (history, reliability, durability, liveliness) = if strings {
+            (
+                "keep_last".to_string(),
+                match self.reliability {
+                    Reliability::Reliable => "reliable",
+                    Reliability::BestEffort => "best_effort",
+                }
+                .to_string(),
+                match self.durability {
+                    Durability::Volatile => "volatile",
+                    Durability::TransientLocal => "transient_local",
+                }
+                .to_string(),
+                "automatic".to_string(),
+            )
+        } else {
+            (
+                "1".to_string(),
+                match self.reliability {
+                    Reliability::Reliable => "1",
+                    Reliability::BestEffort => "2",
+                }
+                .to_string(),
+                match self.durability {
+                    Durability::TransientLocal => "1",
+                    Durability::Volatile => "2",
+                }
+                .to_string(),
+                "1".to_string(),
+            )
+        };
+        let inf = "\n    sec: 9223372036\n    nsec: 854775807";
+        format!(
+            "- history: {history}\n  depth: {depth}\n  reliability: {reliability}\n  \
+             durability: {durability}\n  deadline:{inf}\n  lifespan:{inf}\n  \
+             liveliness: {liveliness}\n  liveliness_lease_duration:{inf}\n  \
+             avoid_ros_namespace_conventions: false",
+            depth = self.depth
+        )
+    }
+
+    /// Channel metadata as rosbag2 writes it.
+    pub fn channel_metadata(&self) -> BTreeMap<String, String> {
+        BTreeMap::from([
+            (
+                "offered_qos_profiles".to_string(),
+                self.offered_qos_profiles_yaml(),
+            ),
+            ("topic_type_hash".to_string(), String::new()),
+        ])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn state_schema_has_header_then_time_depth_first() {
+        let s = MsgType::ValveState.schema();
+        let sep = "=".repeat(80);
+        let expected = format!(
+            "{}\n{sep}\nMSG: std_msgs/Header\n{}\n{sep}\nMSG: builtin_interfaces/Time\n{}",
+            definitions::VALVE_STATE,
+            definitions::HEADER,
+            definitions::TIME
+        );
+        assert_eq!(s, expected);
+    }
+
+    #[test]
+    fn float64_and_schedule_have_no_dependencies() {
+        assert_eq!(MsgType::Float64.schema(), "float64 data\n");
+        assert_eq!(MsgType::ScheduleEvent.schema(), SCHEDULE_EVENT_MSG);
+    }
+
+    #[test]
+    fn fluid_pressure_schema_lists_each_dependency_once() {
+        let s = MsgType::FluidPressure.schema();
+        assert_eq!(s.matches("MSG: std_msgs/Header\n").count(), 1);
+        assert_eq!(s.matches("MSG: builtin_interfaces/Time\n").count(), 1);
+        assert!(s.starts_with(definitions::FLUID_PRESSURE));
+    }
+
+    #[test]
+    fn qos_yaml_is_a_list_with_every_policy() {
+        let y = Qos::DEFAULT.offered_qos_profiles_yaml();
+        let v: serde_yaml::Value = serde_yaml::from_str(&y).unwrap();
+        let p = &v.as_sequence().unwrap()[0];
+        for key in [
+            "history",
+            "depth",
+            "reliability",
+            "durability",
+            "deadline",
+            "lifespan",
+            "liveliness",
+            "liveliness_lease_duration",
+            "avoid_ros_namespace_conventions",
+        ] {
+            assert!(p.get(key).is_some(), "missing {key}");
+        }
+        assert_eq!(p["depth"].as_u64(), Some(10));
+        assert_eq!(p["deadline"]["nsec"].as_u64(), Some(854_775_807));
+        let best = Qos {
+            reliability: Reliability::BestEffort,
+            ..Qos::DEFAULT
+        };
+        assert_ne!(best.offered_qos_profiles_yaml(), y);
+    }
+}

@@ -1,0 +1,112 @@
+//! `valve_sim replay` as a user runs it: exit codes and messages.
+
+mod record_common;
+
+use std::process::{Command, Output};
+
+use record_common::*;
+use valve_sim::msgs::Float64;
+use valve_sim::record::verify::encode;
+use valve_sim::record::Compression;
+
+fn replay(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_valve_sim"))
+        .arg("replay")
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+fn text(o: &Output) -> (String, String) {
+    (
+        String::from_utf8_lossy(&o.stdout).into_owned(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn replay_cli_reports_identity_divergence_and_bad_files() {
+    let dir = tmpdir("cli");
+    let (path, outs) = record(&dir, Compression::Zstd, 500);
+    let p = path.to_str().unwrap();
+
+    let o = replay(&[p]);
+    let (out, err) = text(&o);
+    assert_eq!(o.status.code(), Some(0), "{out}{err}");
+    assert!(
+        out.contains("identical") && out.contains("500 steps"),
+        "{out}"
+    );
+    assert!(out.contains("2000 output messages"), "{out}");
+
+    let o = replay(&["--info", p]);
+    let (out, err) = text(&o);
+    assert_eq!(o.status.code(), Some(0), "{out}{err}");
+    for needle in [
+        "complete",
+        "/left/state",
+        "valve_sim_msgs/msg/ValveState",
+        "/left/command_voltage",
+        "preset mpye_5_1_8_hf",
+        "supply_pressure = 700000.0 Pa",
+        "150 supply_pressure=550000.0",
+        "duration:",
+    ] {
+        assert!(out.contains(needle), "missing {needle:?} in\n{out}");
+    }
+
+    let bad = dir.join("tampered.mcap");
+    rewrite(&path, &bad, |topic, seq, data| {
+        if topic == "/left/mass_flow" && seq == 321 {
+            *data = encode(&Float64 {
+                data: outs[321].mass_flow * 2.0 + 1e-9,
+            });
+        }
+    });
+    let o = replay(&[bad.to_str().unwrap()]);
+    let (out, err) = text(&o);
+    assert_eq!(o.status.code(), Some(1), "{out}{err}");
+    assert!(
+        err.contains("first divergence on `/left/mass_flow`"),
+        "{err}"
+    );
+    assert!(
+        err.contains("step 321") && err.contains("field `data`"),
+        "{err}"
+    );
+
+    let bytes = std::fs::read(&path).unwrap();
+    let cut = dir.join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    let o = replay(&[cut.to_str().unwrap()]);
+    let (_, err) = text(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("truncated") && err.lines().count() == 1,
+        "{err}"
+    );
+    let o = replay(&["--allow-truncated", cut.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{:?}", text(&o));
+    let o = replay(&["--info", cut.to_str().unwrap()]);
+    let (out, err) = text(&o);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        out.contains("INCOMPLETE") && out.contains("/left/state"),
+        "{out}"
+    );
+    assert!(err.contains("not finalized"), "{err}");
+
+    let junk = dir.join("junk.mcap");
+    std::fs::write(&junk, b"definitely not an mcap file").unwrap();
+    for args in [
+        vec![junk.to_str().unwrap()],
+        vec!["--info", junk.to_str().unwrap()],
+    ] {
+        let o = replay(&args);
+        let (_, err) = text(&o);
+        assert_eq!(o.status.code(), Some(2), "{err}");
+        assert!(err.contains("is not an MCAP file"), "{err}");
+        assert!(!err.contains("panicked"), "{err}");
+    }
+    std::fs::remove_dir_all(dir).unwrap();
+}

@@ -1,0 +1,152 @@
+//! Helpers shared by the record_* integration tests: a node-like run recorded with the
+//! library, and a record-by-record copy that can tamper with messages.
+#![allow(dead_code)] // each test binary uses a subset
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use mcap::records::{MessageHeader, Record};
+use valve_sim::model::{Output, ParamValue, Valve, ValveParams};
+use valve_sim::record::reader::Reader;
+use valve_sim::record::{
+    CommandRecord, Compression, Origin, RecordOptions, Recorder, RecorderHandle, RunInfo,
+    TopicNames,
+};
+
+pub const PERIOD_NS: i64 = 1_000_000;
+
+pub fn tmpdir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("valve_sim_test_{name}_{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+pub fn info(clock_mode: &str) -> RunInfo {
+    RunInfo {
+        source: "test".into(),
+        node_name: "valve".into(),
+        namespace: "/left".into(),
+        clock_mode: clock_mode.into(),
+        params: ValveParams::preset("mpye_5_1_8_hf").unwrap(),
+        topics: TopicNames::for_node("/left", "valve"),
+        extra: BTreeMap::new(),
+    }
+}
+
+pub fn options(dir: &Path, compression: Compression) -> RecordOptions {
+    RecordOptions {
+        dir: dir.to_path_buf(),
+        file_name: Some("run.mcap".into()),
+        compression,
+        chunk_size: 64 * 1024,
+        flush_interval: Duration::from_millis(100),
+        sync: false,
+        ..RecordOptions::default()
+    }
+}
+
+/// Drive the model the way the node does (commands, a parameter change, a reset), record it,
+/// and return the outputs it produced live.
+pub fn drive(h: &RecorderHandle, steps: u64) -> Vec<Output> {
+    let mut params = ValveParams::preset("mpye_5_1_8_hf").unwrap();
+    let mut valve = Valve::new(params.clone()).unwrap();
+    let commands = [
+        (0, 7.5),
+        (40, f64::NAN),
+        (41, 12.0),
+        (80, -3.0),
+        (120, 2.5),
+        (121, 2.5),
+        (300, 6.0),
+    ];
+    let mut outs = Vec::new();
+    for step in 0..steps {
+        let now = (step as i64 + 1000) * PERIOD_NS;
+        for &(s, v) in commands.iter().filter(|c| c.0 == step) {
+            valve.command(v);
+            h.command(CommandRecord {
+                step,
+                receive_time_ns: now + 17,
+                source_time_ns: now - 1000,
+                voltage: v,
+                origin: Origin::Topic,
+            });
+            assert_eq!(s, step);
+        }
+        if step == 150 {
+            let v = ParamValue::F64(5.5e5);
+            params.set("supply_pressure", &v).unwrap();
+            valve.update_params(params.clone()).unwrap();
+            h.parameter(step, now, "supply_pressure", &v);
+        }
+        if step == 250 {
+            valve.reset();
+            h.reset(step, now);
+        }
+        let out = valve.step();
+        h.tick(step, &out, now + PERIOD_NS);
+        outs.push(out);
+    }
+    outs
+}
+
+pub fn record(dir: &Path, compression: Compression, steps: u64) -> (PathBuf, Vec<Output>) {
+    let (rec, h) = Recorder::start(&options(dir, compression), &info("wall")).unwrap();
+    let outs = drive(&h, steps);
+    let stats = rec.finish().unwrap();
+    assert_eq!(stats.dropped_ticks, 0);
+    assert_eq!(stats.error, None);
+    (dir.join("run.mcap"), outs)
+}
+
+pub fn body<T: serde::de::DeserializeOwned>(data: &[u8]) -> T {
+    assert_eq!(&data[..4], &[0, 1, 0, 0], "CDR little-endian encapsulation");
+    rustdds::cdr_encoding::from_bytes::<T, byteorder::LittleEndian>(&data[4..])
+        .unwrap()
+        .0
+}
+
+/// Copy `src` to `dst` record by record, letting `edit` change a message's bytes.
+pub fn rewrite(src: &Path, dst: &Path, mut edit: impl FnMut(&str, u32, &mut Vec<u8>)) {
+    let mut r = Reader::open(src).unwrap();
+    let mut w = mcap::WriteOptions::new()
+        .profile("ros2")
+        .create(std::io::BufWriter::new(std::fs::File::create(dst).unwrap()))
+        .unwrap();
+    let mut schemas = BTreeMap::new();
+    let mut channels = BTreeMap::new();
+    let mut topics = BTreeMap::new();
+    while let Some(rec) = r.next_record().unwrap() {
+        match rec {
+            Record::Schema { header, data } => {
+                let id = w.add_schema(&header.name, &header.encoding, &data).unwrap();
+                schemas.insert(header.id, id);
+            }
+            Record::Channel(c) => {
+                let id = w
+                    .add_channel(
+                        schemas[&c.schema_id],
+                        &c.topic,
+                        &c.message_encoding,
+                        &c.metadata,
+                    )
+                    .unwrap();
+                channels.insert(c.id, id);
+                topics.insert(c.id, c.topic);
+            }
+            Record::Metadata(m) => w.write_metadata(&m).unwrap(),
+            Record::Message { header, data } => {
+                let mut data = data.into_owned();
+                edit(&topics[&header.channel_id], header.sequence, &mut data);
+                let h = MessageHeader {
+                    channel_id: channels[&header.channel_id],
+                    ..header
+                };
+                w.write_to_known_channel(&h, &data).unwrap();
+            }
+            _ => {}
+        }
+    }
+    w.finish().unwrap();
+}
