@@ -90,8 +90,8 @@ impl Valve {
     pub fn reset(&mut self) {
         self.x = 0.0;
         self.v = 0.0;
-        self.mass_a = self.params.exhaust_pressure * self.params.volume_a / (R_AIR * T_AIR);
         self.setpoint = 5.0;
+        self.mass_a = self.params.exhaust_pressure * self.params.volume_a / (R_AIR * T_AIR);
         self.last = Output {
             command_voltage: 5.0,
             applied_voltage: 5.0,
@@ -99,7 +99,7 @@ impl Valve {
         };
     }
 
-    /// A new setpoint, V; takes effect at the next step.
+    /// A setpoint command (V); takes effect at the next [`Valve::step`].
     pub fn command(&mut self, setpoint_v: f64) -> CommandOutcome {
         if !setpoint_v.is_finite() {
             self.last.rejected_commands += 1;
