@@ -262,7 +262,7 @@ fn bad_input_exits_2_naming_the_field() {
     run(
         &["--set", "damping=soft"],
         "step:to=6",
-        &["damping", "soft", "number"],
+        &["damping", "soft", "float"],
     );
     run(
         &["--set", "no_such_param=1"],

@@ -14,10 +14,10 @@ use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use crate::cli::profile::{Profile, ProfileError};
-use crate::model::params::ParamKind;
 use crate::model::{
-    param_specs, CommandOutcome, ConfigError, FlowModel, Output, ParamValue, Valve, ValveParams,
+    CommandOutcome, ConfigError, FlowModel, Output, ParamValue, Valve, ValveParams,
 };
+use crate::record::meta::parse_value;
 
 /// The preset used when `--preset` is not given.
 pub const DEFAULT_PRESET: &str = "mpye_5_1_8_hf";
@@ -63,28 +63,6 @@ impl ValveArgs {
         }
         Ok(params)
     }
-}
-
-/// Parses a `--set` value by the parameter's kind.
-fn parse_value(name: &str, value: &str) -> Result<ParamValue, ConfigError> {
-    let spec = param_specs()
-        .iter()
-        .find(|s| s.name == name)
-        .ok_or_else(|| ConfigError::Unknown(name.to_string()))?;
-    let parse_err = |expected: &str| ConfigError::Parse {
-        name: name.to_string(),
-        value: value.to_string(),
-        expected: expected.to_string(),
-    };
-    Ok(match spec.kind {
-        ParamKind::Float { .. } => {
-            ParamValue::F64(value.parse().map_err(|_| parse_err("a number"))?)
-        }
-        ParamKind::Int { .. } => {
-            ParamValue::I64(value.parse().map_err(|_| parse_err("an integer"))?)
-        }
-        ParamKind::Choice(_) => ParamValue::Str(value.to_string()),
-    })
 }
 
 /// Arguments of `valve_sim simulate`.
