@@ -83,10 +83,12 @@ else
     skip fmt --quick
     skip clippy --quick
 fi
-step build cargo build --locked "${profile_flag[@]}"
+# --all-targets: one feature resolution (dev-dependencies included) for the binary and the
+# tests, so `cargo test` reuses every dependency instead of rebuilding half of them.
+step build cargo build --locked --all-targets "${profile_flag[@]}"
 bin_ok=$((rc == 0))
 if [ $quick = 0 ]; then
-    step cargo-test cargo test --locked "${profile_flag[@]}"
+    step cargo-test cargo test --locked --no-fail-fast "${profile_flag[@]}"
 else
     skip cargo-test --quick
 fi
