@@ -110,3 +110,107 @@ fn replay_cli_reports_identity_divergence_and_bad_files() {
     }
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+fn simulate(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_valve_sim"))
+        .arg("simulate")
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn simulate_records_by_default_and_replays_bit_exact() {
+    let dir = tmpdir("sim");
+    std::fs::create_dir_all(&dir).unwrap();
+    let csv = dir.join("out.csv");
+    let rec_dir = dir.join("recordings");
+    let o = simulate(&[
+        "--input",
+        "chirp:amplitude=4.5,f0=1,f1=80,end=1.5",
+        "--duration",
+        "1.5",
+        "--out",
+        csv.to_str().unwrap(),
+        "--record-dir",
+        rec_dir.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{:?}", text(&o));
+    let files: Vec<_> = std::fs::read_dir(&rec_dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    assert_eq!(files.len(), 1);
+    let name = files[0].file_name().unwrap().to_str().unwrap().to_string();
+    assert!(
+        name.starts_with("valve_sim_") && name.ends_with("Z.mcap"),
+        "{name}"
+    );
+    let o = replay(&[files[0].to_str().unwrap()]);
+    let (out, err) = text(&o);
+    assert_eq!(o.status.code(), Some(0), "{out}{err}");
+    assert!(
+        out.contains("1500 steps") && out.contains("6000 output messages"),
+        "{out}"
+    );
+    assert!(out.contains("1500 commands"), "{out}");
+
+    // An explicit file and another compression; --no-record writes nothing.
+    let mcap = dir.join("explicit.mcap");
+    let o = simulate(&[
+        "--input",
+        "step:to=8,at=0.1",
+        "--duration",
+        "0.5",
+        "--out",
+        csv.to_str().unwrap(),
+        "--mcap",
+        mcap.to_str().unwrap(),
+        "--compression",
+        "lz4",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{:?}", text(&o));
+    assert_eq!(replay(&[mcap.to_str().unwrap()]).status.code(), Some(0));
+    let o = simulate(&[
+        "--input",
+        "step:to=8",
+        "--duration",
+        "0.5",
+        "--out",
+        csv.to_str().unwrap(),
+        "--no-record",
+        "--record-dir",
+        dir.join("none").to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{:?}", text(&o));
+    assert!(!dir.join("none").exists());
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn simulate_with_an_unwritable_record_dir_exits_2_before_writing_anything() {
+    let dir = tmpdir("sim_unwritable");
+    std::fs::create_dir_all(&dir).unwrap();
+    let blocker = dir.join("file");
+    std::fs::write(&blocker, b"").unwrap();
+    let csv = dir.join("out.csv");
+    let o = simulate(&[
+        "--input",
+        "step:to=8",
+        "--duration",
+        "0.5",
+        "--out",
+        csv.to_str().unwrap(),
+        "--record-dir",
+        blocker.join("sub").to_str().unwrap(),
+    ]);
+    let (_, err) = text(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(err.contains("cannot record to"), "{err}");
+    assert!(
+        !csv.exists(),
+        "the CSV must not be created when recording cannot start"
+    );
+    std::fs::remove_dir_all(dir).unwrap();
+}

@@ -103,6 +103,8 @@ pub struct Args {
     /// CSV output file (`-` for standard output).
     #[arg(long, value_name = "FILE.csv")]
     pub out: PathBuf,
+    #[command(flatten)]
+    pub record: crate::record::simulate::RecordArgs,
 }
 
 /// Errors of `valve_sim simulate` (and of the valve arguments shared with `plot`).
@@ -124,6 +126,8 @@ pub enum Error {
     Create { path: PathBuf, source: io::Error },
     #[error("--out `{path}`: write failed: {source}")]
     Write { path: PathBuf, source: io::Error },
+    #[error(transparent)]
+    Record(#[from] crate::record::RecordError),
 }
 
 impl super::ExitStatus for Error {
@@ -426,6 +430,15 @@ pub fn run(args: Args) -> Result<ExitCode, Error> {
     let profile: Profile = args.input.parse()?;
     let ticks = tick_count(args.duration, params.rate_hz)?;
     let mut valve = Valve::new(params)?;
+    let mcap = match args.record.options() {
+        Some(o) => Some(crate::record::simulate::McapSink::start(
+            &o,
+            valve.params(),
+            &args.input,
+            args.duration,
+        )?),
+        None => None,
+    };
     let target = if args.out.as_os_str() == "-" {
         OutPath::Stdout
     } else {
@@ -444,7 +457,7 @@ pub fn run(args: Args) -> Result<ExitCode, Error> {
     };
     let started = Instant::now();
     let csv = CsvSink::new(BufWriter::with_capacity(1 << 16, writer)).map_err(write_err)?;
-    let mut sinks = (csv, ProgressSink::new(ticks));
+    let mut sinks = ((csv, ProgressSink::new(ticks)), mcap);
     run_ticks(&mut valve, &profile, ticks, &mut sinks).map_err(write_err)?;
     eprintln!(
         "valve_sim simulate: {ticks} ticks ({:.6} s simulated) in {:.3} s wall -> {target}",

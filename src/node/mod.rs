@@ -129,8 +129,9 @@ pub struct RecorderHandle {
 /// The recording seam: returns the recorder for this run, or `None` when `record` is false or
 /// no recorder is built in. (src/record plugs in here.)
 pub fn attach_recorder(info: &RunInfo) -> Result<Option<RecorderHandle>, Error> {
-    let _ = info;
-    Ok(None)
+    crate::record::node::attach(info)
+        .map(Some)
+        .map_err(|e| Error::Config(e.to_string()))
 }
 
 /// Entry point of `valve_sim run`.

@@ -26,11 +26,11 @@ use mcap::records::{MessageHeader, Metadata};
 use serde::Serialize;
 
 use crate::model::{Output, ParamValue};
-use crate::msgs::{Float64, Time};
+use crate::msgs::{Float64, TickMessages, Time};
 
 use super::meta::{value_text, RunInfo, FINAL_METADATA, RUN_METADATA};
 use super::schema::{Qos, MESSAGE_ENCODING, PROFILE, SCHEMA_ENCODING};
-use super::topics::{Origin, Role, ScheduleEvent, TickMessages};
+use super::topics::{Origin, Role, ScheduleEvent};
 
 /// Queue slots kept free of ticks for input events.
 pub const RESERVED_SLOTS: usize = 64;
@@ -88,6 +88,8 @@ pub struct RecordOptions {
     pub flush_interval: Duration,
     /// `fdatasync` after each flush (survives power loss, not only a crash).
     pub sync: bool,
+    /// Wait for queue room instead of dropping (`simulate`, lock-step: no real time to keep).
+    pub lossless: bool,
     /// QoS recorded as offered for the command topic (the sender's, if known).
     pub command_qos: Qos,
     /// QoS the node offers on its output topics.
@@ -104,6 +106,7 @@ impl Default for RecordOptions {
             queue_capacity: 8192,
             flush_interval: Duration::from_millis(500),
             sync: true,
+            lossless: false,
             command_qos: Qos::DEFAULT,
             output_qos: Qos::DEFAULT,
         }
@@ -237,6 +240,7 @@ struct Shared {
     messages_written: AtomicU64,
     dropped_ticks: AtomicU64,
     dropped_events: AtomicU64,
+    dropped_upstream: AtomicU64,
     bytes: AtomicU64,
     failed: AtomicBool,
     closed: AtomicBool,
@@ -249,12 +253,21 @@ pub struct RecorderHandle {
     tx: SyncSender<Event>,
     shared: Arc<Shared>,
     tick_limit: usize,
+    lossless: bool,
     path: PathBuf,
 }
 
 impl RecorderHandle {
     fn push(&self, ev: Event, limit: usize) -> bool {
         if self.shared.closed.load(Ordering::Relaxed) {
+            return false;
+        }
+        if self.lossless {
+            self.shared.queued.fetch_add(1, Ordering::AcqRel);
+            if self.tx.send(ev).is_ok() {
+                return true;
+            }
+            self.shared.queued.fetch_sub(1, Ordering::AcqRel);
             return false;
         }
         if self.shared.queued.fetch_add(1, Ordering::AcqRel) >= limit {
@@ -307,6 +320,12 @@ impl RecorderHandle {
         if !self.push(ev, usize::MAX) && !self.shared.closed.load(Ordering::Relaxed) {
             self.shared.dropped_events.fetch_add(1, Ordering::Relaxed);
         }
+    }
+
+    /// Events a producer's own queue dropped before they reached the recorder (the node's
+    /// record sink): written to the final metadata record.
+    pub fn note_upstream_drops(&self, n: u64) {
+        self.shared.dropped_upstream.store(n, Ordering::Relaxed);
     }
 
     /// Current health.
@@ -464,12 +483,13 @@ impl Recorder {
             tx,
             shared: shared.clone(),
             tick_limit: opts.queue_capacity - RESERVED_SLOTS,
+            lossless: opts.lossless,
             path: path.clone(),
         };
         let mut worker = Worker {
             writer: Some(writer),
             channels,
-            msgs: TickMessages::new(&info.node_name),
+            frame_id: info.node_name.clone(),
             buf: Vec::with_capacity(512),
             shared,
             command_seq: 0,
@@ -524,7 +544,8 @@ impl Drop for Recorder {
 struct Worker<W: Write + Seek> {
     writer: Option<mcap::Writer<W>>,
     channels: [u16; 6],
-    msgs: TickMessages,
+    /// Header frame id of the stamped messages (the node's name, as the node publishes).
+    frame_id: String,
     buf: Vec<u8>,
     shared: Arc<Shared>,
     command_seq: u32,
@@ -635,8 +656,7 @@ impl<W: Write + Seek> Worker<W> {
                 out,
                 stamp_ns,
             } => {
-                let mut msgs = std::mem::take(&mut self.msgs);
-                msgs.update(&out, Time::from_nanos(stamp_ns));
+                let msgs = TickMessages::new(&out, Time::from_nanos(stamp_ns), &self.frame_id);
                 let seq = step as u32;
                 self.write(
                     Role::SpoolPosition,
@@ -654,7 +674,6 @@ impl<W: Write + Seek> Worker<W> {
                     &msgs.chamber_pressure,
                 );
                 self.write(Role::State, seq, stamp_ns, stamp_ns, &msgs.state);
-                self.msgs = msgs;
                 self.shared.ticks_written.fetch_add(1, Ordering::Relaxed);
             }
             Event::Command(c) => {
@@ -729,6 +748,7 @@ impl<W: Write + Seek> Worker<W> {
             ("messages_written", &s.messages_written),
             ("dropped_ticks", &s.dropped_ticks),
             ("dropped_events", &s.dropped_events),
+            ("dropped_upstream", &s.dropped_upstream),
         ]
         .into_iter()
         .map(|(k, v)| (k.to_string(), v.load(Ordering::Relaxed).to_string()))

@@ -1,74 +1,9 @@
-//! What the recorder writes per tick and per input event: the ROS messages built from a model
-//! [`Output`] (the same ones the node publishes) and the replay schedule entries.
+//! What the recorder writes: the channels of a run (by role) and the replay schedule entries.
+//! Per tick it writes [`crate::msgs::TickMessages`], the same messages the node publishes.
 
 use serde::{Deserialize, Serialize};
 
-use crate::model::{Output, ParamValue};
-use crate::msgs::{Float64, FluidPressure, Header, Time, ValveState};
-
-/// The four messages published per output tick. Built once with the node's frame id and then
-/// refreshed in place every tick ([`TickMessages::update`]): no allocation per tick.
-#[derive(Debug, Clone, PartialEq, Default)]
-pub struct TickMessages {
-    pub spool_position: Float64,
-    pub mass_flow: Float64,
-    pub chamber_pressure: FluidPressure,
-    pub state: ValveState,
-}
-
-impl TickMessages {
-    /// `frame_id` goes into the headers of `chamber_pressure` and `state` (the node's name).
-    pub fn new(frame_id: &str) -> Self {
-        let header = Header {
-            stamp: Time::default(),
-            frame_id: frame_id.to_string(),
-        };
-        TickMessages {
-            chamber_pressure: FluidPressure {
-                header: header.clone(),
-                ..FluidPressure::default()
-            },
-            state: ValveState {
-                header,
-                ..ValveState::default()
-            },
-            ..TickMessages::default()
-        }
-    }
-
-    /// Fill every message from one tick's output, stamped `stamp`.
-    pub fn update(&mut self, out: &Output, stamp: Time) {
-        self.spool_position.data = out.spool_position;
-        self.mass_flow.data = out.mass_flow;
-        self.chamber_pressure.header.stamp = stamp;
-        self.chamber_pressure.fluid_pressure = out.pressure_a;
-        self.chamber_pressure.variance = 0.0;
-        let s = &mut self.state;
-        s.header.stamp = stamp;
-        s.tick = out.tick;
-        s.command_voltage = out.command_voltage;
-        s.applied_voltage = out.applied_voltage;
-        s.control_force = out.control_force;
-        s.spool_position = out.spool_position;
-        s.spool_velocity = out.spool_velocity;
-        s.normalized_opening = out.opening;
-        s.mass_flow_supply_to_a = out.edge_mass_flow[0];
-        s.mass_flow_a_to_exhaust = out.edge_mass_flow[1];
-        s.mass_flow_supply_to_b = out.edge_mass_flow[2];
-        s.mass_flow_b_to_exhaust = out.edge_mass_flow[3];
-        s.mass_flow = out.mass_flow;
-        s.volume_flow = out.volume_flow;
-        s.standard_volume_flow = out.standard_volume_flow;
-        s.pressure_a = out.pressure_a;
-        s.pressure_b = out.pressure_b;
-        s.supply_pressure = out.supply_pressure;
-        s.exhaust_pressure = out.exhaust_pressure;
-        s.flow_regime = out.flow_regime as u8;
-        s.gas_dynamic_force = out.gas_dynamic_force;
-        s.clamped_commands = out.clamped_commands;
-        s.rejected_commands = out.rejected_commands;
-    }
-}
+use crate::model::ParamValue;
 
 /// The role of a recorded channel. Its topic name is whatever the run used (remapped,
 /// namespaced); the `valve_sim` metadata record maps roles to topics.
@@ -220,39 +155,6 @@ pub enum Origin {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn update_copies_every_output_field() {
-        let out = Output {
-            tick: 7,
-            spool_position: 1.0,
-            spool_velocity: 2.0,
-            mass_flow: 3.0,
-            pressure_a: 4.0,
-            pressure_b: 5.0,
-            edge_mass_flow: [6.0, 7.0, 8.0, 9.0],
-            clamped_commands: 10,
-            rejected_commands: 11,
-            ..Output::default()
-        };
-        let mut m = TickMessages::new("valve_sim");
-        m.update(&out, Time::from_nanos(1_500_000_000));
-        assert_eq!(m.spool_position.data, 1.0);
-        assert_eq!(m.mass_flow.data, 3.0);
-        assert_eq!(m.chamber_pressure.fluid_pressure, 4.0);
-        assert_eq!(m.chamber_pressure.header.frame_id, "valve_sim");
-        assert_eq!(
-            m.state.header.stamp,
-            Time {
-                sec: 1,
-                nanosec: 500_000_000
-            }
-        );
-        assert_eq!(m.state.tick, 7);
-        assert_eq!(m.state.mass_flow_b_to_exhaust, 9.0);
-        assert_eq!(m.state.pressure_b, 5.0);
-        assert_eq!(m.state.rejected_commands, 11);
-    }
 
     #[test]
     fn topic_names_follow_the_namespace() {

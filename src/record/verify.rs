@@ -10,13 +10,13 @@ use mcap::records::Record;
 use serde::de::DeserializeOwned;
 use serde::Serialize;
 
-use crate::model::{ConfigError, Output, Valve, ValveParams};
-use crate::msgs::{Float64, FluidPressure, ValveState};
+use crate::model::{param_specs, ConfigError, Output, Valve, ValveParams};
+use crate::msgs::{Float64, FluidPressure, Header, TickMessages, Time, ValveState};
 
 use super::meta::{MetaError, RunInfo, FINAL_METADATA, RUN_METADATA};
 use super::reader::{ReadError, Reader};
 use super::schema::{MESSAGE_ENCODING, PROFILE};
-use super::topics::{Role, ScheduleEvent, TickMessages};
+use super::topics::{Role, ScheduleEvent};
 
 /// CDR little-endian encapsulation header of every ROS 2 message.
 pub const CDR_HEADER: [u8; 4] = [0, 1, 0, 0];
@@ -96,6 +96,9 @@ pub struct Report {
     /// Ticks the recorder dropped (from the final record): their messages are missing, the
     /// re-simulation runs through them.
     pub dropped_ticks: u64,
+    /// Events the node's own record queue dropped under overload (ticks or inputs: if inputs
+    /// were among them, the re-simulation diverges).
+    pub dropped_upstream: u64,
 }
 
 /// Result of a replay.
@@ -148,7 +151,6 @@ struct State {
     roles: BTreeMap<u16, Role>,
     model: Option<Model>,
     pending: VecDeque<ScheduleEvent>,
-    msgs: TickMessages,
     last_step: u64,
     report: Report,
 }
@@ -206,7 +208,6 @@ impl State {
             roles: BTreeMap::new(),
             model: None,
             pending: VecDeque::new(),
-            msgs: TickMessages::default(),
             last_step: 0,
             report: Report::default(),
         }
@@ -244,7 +245,6 @@ impl State {
                     return Err(self.foreign(format!("it has two `{RUN_METADATA}` records")));
                 }
                 let info = RunInfo::from_metadata(&m.metadata)?;
-                self.msgs = TickMessages::new(&info.node_name);
                 self.model = Some(Model {
                     valve: Valve::new(info.params.clone())?,
                     params: info.params.clone(),
@@ -265,6 +265,7 @@ impl State {
                     return Err(VerifyError::DroppedEvents(n("dropped_events")));
                 }
                 self.report.dropped_ticks = n("dropped_ticks");
+                self.report.dropped_upstream = n("dropped_upstream");
             }
             Record::Message { header, data } => {
                 if self.model.is_none() {
@@ -355,8 +356,12 @@ impl State {
                                 ev.parameter_name, ev.parameter_type
                             ))
                         })?;
-                        m.params.set(&ev.parameter_name, &v)?;
-                        m.valve.update_params(m.params.clone())?;
+                        // Node settings (watchdog, recording) are not model parameters: their
+                        // effects (watchdog trips) are in the schedule themselves.
+                        if param_specs().iter().any(|s| s.name == ev.parameter_name) {
+                            m.params.set(&ev.parameter_name, &v)?;
+                            m.valve.update_params(m.params.clone())?;
+                        }
                         self.report.parameter_changes += 1;
                     }
                     ScheduleEvent::KIND_RESET => {
@@ -386,21 +391,16 @@ impl State {
     ) -> Result<Option<Divergence>, VerifyError> {
         let seq = step as u32;
         self.report.messages_checked += 1;
-        self.msgs.update(out, Default::default());
-        let m = &self.msgs;
+        // The recorded header is kept: stamps and frame ids are not model outputs.
+        let ours = |h: &Header| TickMessages::new(out, h.stamp, &h.frame_id);
+        let plain = || TickMessages::new(out, Time::default(), "");
         let (recorded, recomputed) = match role {
-            Role::SpoolPosition => check::<Float64>(topic, seq, data, |_| m.spool_position)?,
-            Role::MassFlow => check::<Float64>(topic, seq, data, |_| m.mass_flow)?,
+            Role::SpoolPosition => check::<Float64>(topic, seq, data, |_| plain().spool_position)?,
+            Role::MassFlow => check::<Float64>(topic, seq, data, |_| plain().mass_flow)?,
             Role::ChamberPressure => {
-                check::<FluidPressure>(topic, seq, data, |rec| FluidPressure {
-                    header: rec.header.clone(),
-                    ..m.chamber_pressure.clone()
-                })?
+                check::<FluidPressure>(topic, seq, data, |rec| ours(&rec.header).chamber_pressure)?
             }
-            Role::State => check::<ValveState>(topic, seq, data, |rec| ValveState {
-                header: rec.header.clone(),
-                ..m.state.clone()
-            })?,
+            Role::State => check::<ValveState>(topic, seq, data, |rec| ours(&rec.header).state)?,
             Role::Command | Role::Schedule => return Ok(None),
         };
         let Some(recomputed) = recomputed else {
@@ -426,8 +426,7 @@ fn to_json<T: Serialize>(v: &T) -> serde_json::Value {
     serde_json::to_value(v).unwrap_or(serde_json::Value::Null)
 }
 
-/// Decode the recorded message, build ours from it (the recorded header is kept: stamps and
-/// frame ids are not model outputs), and compare the bytes. Returns the recorded message as
+/// Decode the recorded message, build ours from it and compare the bytes. Returns the recorded message as
 /// JSON and, if the bytes differ, ours.
 fn check<T: Serialize + DeserializeOwned>(
     topic: &str,
