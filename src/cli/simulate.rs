@@ -14,10 +14,10 @@ use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use crate::cli::profile::{Profile, ProfileError};
-use crate::model::params::ParamKind;
 use crate::model::{
-    param_specs, CommandOutcome, ConfigError, FlowModel, Output, ParamValue, Valve, ValveParams,
+    CommandOutcome, ConfigError, FlowModel, Output, ParamValue, Valve, ValveParams,
 };
+use crate::record::meta::parse_value;
 
 /// The preset used when `--preset` is not given.
 pub const DEFAULT_PRESET: &str = "mpye_5_1_8_hf";
@@ -63,28 +63,6 @@ impl ValveArgs {
         }
         Ok(params)
     }
-}
-
-/// Parses a `--set` value by the parameter's kind.
-fn parse_value(name: &str, value: &str) -> Result<ParamValue, ConfigError> {
-    let spec = param_specs()
-        .iter()
-        .find(|s| s.name == name)
-        .ok_or_else(|| ConfigError::Unknown(name.to_string()))?;
-    let parse_err = |expected: &str| ConfigError::Parse {
-        name: name.to_string(),
-        value: value.to_string(),
-        expected: expected.to_string(),
-    };
-    Ok(match spec.kind {
-        ParamKind::Float { .. } => {
-            ParamValue::F64(value.parse().map_err(|_| parse_err("a number"))?)
-        }
-        ParamKind::Int { .. } => {
-            ParamValue::I64(value.parse().map_err(|_| parse_err("an integer"))?)
-        }
-        ParamKind::Choice(_) => ParamValue::Str(value.to_string()),
-    })
 }
 
 /// Arguments of `valve_sim simulate`.
@@ -142,8 +120,9 @@ impl super::ExitStatus for Error {
 /// A setpoint command sent to the valve before a tick's step.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CommandEvent {
-    /// Index of the tick whose step the command precedes (the output carries `tick + 1`).
-    pub tick: u64,
+    /// The output tick that first shows the command's effect: the command is given at the start
+    /// of that tick's step (same meaning as the node's `CommandEvent::effective_tick`).
+    pub effective_tick: u64,
     /// Simulated time at which the command was given (start of that tick), s.
     pub time_s: f64,
     /// The setpoint as sent, V (before clamping or rejection).
@@ -201,7 +180,7 @@ pub fn run_ticks<S: TickSink + ?Sized>(
         let command = (last_sent != Some(voltage.to_bits())).then(|| {
             last_sent = Some(voltage.to_bits());
             CommandEvent {
-                tick: i,
+                effective_tick: i + 1,
                 time_s,
                 voltage,
                 outcome: valve.command(voltage),
