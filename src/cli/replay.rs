@@ -1,6 +1,7 @@
 //! `valve_sim replay`: re-simulate a recording and check it bit for bit (default), print what
 //! it holds (`--info`).
 
+use std::io::Write as _;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -28,8 +29,11 @@ pub struct Args {
 pub enum Error {
     #[error(transparent)]
     File(#[from] VerifyError),
-    #[error("{0}")]
-    Diverged(Box<Divergence>),
+    #[error("{divergence}{note}")]
+    Diverged {
+        divergence: Box<Divergence>,
+        note: String,
+    },
     #[error("`{path}` is not finalized or damaged: {reason}")]
     Incomplete { path: String, reason: String },
 }
@@ -37,7 +41,7 @@ pub enum Error {
 impl super::ExitStatus for Error {
     fn exit_code(&self) -> u8 {
         match self {
-            Error::Diverged(_) | Error::Incomplete { .. } => 1,
+            Error::Diverged { .. } | Error::Incomplete { .. } => 1,
             _ => 2,
         }
     }
@@ -61,7 +65,7 @@ pub fn run(args: Args) -> Result<ExitCode, Error> {
                     i.source, i.clock_mode, i.params.preset
                 )
             });
-            println!(
+            let line = format!(
                 "replay: identical{run}: {} steps re-simulated, {} output messages reproduced bit \
                  for bit; {} commands, {} parameter changes, {} resets applied{}{}",
                 r.steps,
@@ -80,9 +84,21 @@ pub fn run(args: Args) -> Result<ExitCode, Error> {
                     "; the file was not finalized (readable part only)"
                 }
             );
+            let _ = writeln!(std::io::stdout().lock(), "{line}");
             Ok(ExitCode::SUCCESS)
         }
-        Outcome::Diverged(d, _) => Err(Error::Diverged(d)),
+        Outcome::Diverged(d, r) => Err(Error::Diverged {
+            divergence: d,
+            note: if r.dropped_upstream > 0 {
+                format!(
+                    " (note: the node's record queue dropped {} events under overload; if \
+                     commands were among them, this divergence is the consequence)",
+                    r.dropped_upstream
+                )
+            } else {
+                String::new()
+            },
+        }),
     }
 }
 
@@ -90,28 +106,39 @@ fn seconds(ns: u64) -> String {
     format!("{}.{:09}", ns / 1_000_000_000, ns % 1_000_000_000)
 }
 
+/// `writeln!` into a String (cannot fail).
+macro_rules! outln {
+    ($o:expr, $($arg:tt)*) => {{
+        use std::fmt::Write as _;
+        let _ = writeln!($o, $($arg)*);
+    }};
+}
+
 fn info(args: &Args) -> Result<ExitCode, Error> {
     let s = scan(&args.file)?;
+    let mut o = String::new();
     let size = std::fs::metadata(&args.file).map(|m| m.len()).unwrap_or(0);
-    println!("file:      {} ({size} bytes)", args.file.display());
-    println!(
+    outln!(o, "file:      {} ({size} bytes)", args.file.display());
+    outln!(
+        o,
         "status:    {}",
         match &s.problem {
             None => "complete (finalized: summary and indexes)".to_string(),
             Some(e) => format!("INCOMPLETE: {e}"),
         }
     );
-    println!("profile:   {:?}, written by {:?}", s.profile, s.library);
+    outln!(o, "profile:   {:?}, written by {:?}", s.profile, s.library);
     if let Some((a, b)) = s.time_range() {
-        println!(
+        outln!(
+            o,
             "duration:  {} s (log time {} .. {} s)",
             seconds(b - a),
             seconds(a),
             seconds(b)
         );
     }
-    println!("messages:  {}", s.messages);
-    println!("topics:");
+    outln!(o, "messages:  {}", s.messages);
+    outln!(o, "topics:");
     let width = s
         .channels
         .values()
@@ -125,18 +152,25 @@ fn info(args: &Args) -> Result<ExitCode, Error> {
             }
             _ => String::new(),
         };
-        println!(
+        outln!(
+            o,
             "  {:width$}  {:34} {:>9} msgs {rate}",
-            c.topic, c.schema_name, c.count
+            c.topic,
+            c.schema_name,
+            c.count
         );
     }
     match s.metadata(RUN_METADATA) {
         None => {
-            println!("run:       not a valve_sim recording (no `{RUN_METADATA}` metadata record)")
+            outln!(
+                o,
+                "run:       not a valve_sim recording (no `{RUN_METADATA}` metadata record)"
+            )
         }
         Some(m) => {
             let g = |k: &str| m.get(k).map_or("?", |v| v.as_str());
-            println!(
+            outln!(
+                o,
                 "run:       {} `{}` in namespace `{}`, clock {}, valve_sim {} ({})",
                 g("source"),
                 g("node_name"),
@@ -145,14 +179,15 @@ fn info(args: &Args) -> Result<ExitCode, Error> {
                 g("program_version"),
                 g("ros_distro")
             );
-            println!(
+            outln!(
+                o,
                 "model:     preset {}, flow model {}, rate {} Hz, {} substeps",
                 g("preset"),
                 g("flow_model"),
                 g("rate_hz"),
                 g("substeps")
             );
-            println!("parameters:");
+            outln!(o, "parameters:");
             for (k, v) in m
                 .iter()
                 .filter_map(|(k, v)| k.strip_prefix("param.").map(|k| (k, v)))
@@ -161,22 +196,23 @@ fn info(args: &Args) -> Result<ExitCode, Error> {
                     .iter()
                     .find(|p| p.name == k)
                     .map_or("", |p| p.unit);
-                println!("  {k} = {v} {unit}");
+                outln!(o, "  {k} = {v} {unit}");
             }
             for (k, v) in m
                 .iter()
                 .filter_map(|(k, v)| k.strip_prefix("extra.").map(|k| (k, v)))
             {
-                println!("  ({k} = {v})");
+                outln!(o, "  ({k} = {v})");
             }
             if let Err(e) = RunInfo::from_metadata(m) {
-                println!("  WARNING: cannot be replayed: {e}");
+                outln!(o, "  WARNING: cannot be replayed: {e}");
             }
         }
     }
     if let Some(f) = s.metadata(FINAL_METADATA) {
         let g = |k: &str| f.get(k).map_or("?", |v| v.as_str());
-        println!(
+        outln!(
+            o,
             "recorder:  {} ticks written, {} ticks and {} input events dropped",
             g("ticks_written"),
             g("dropped_ticks"),
@@ -184,12 +220,14 @@ fn info(args: &Args) -> Result<ExitCode, Error> {
         );
         let changes = g("parameter_changes");
         if !changes.is_empty() {
-            println!("parameter changes (step name=value):");
+            outln!(o, "parameter changes (step name=value):");
             for line in changes.lines() {
-                println!("  {line}");
+                outln!(o, "  {line}");
             }
         }
     }
+    // One write; a closed pipe (`| head`) is not an error worth a panic.
+    let _ = std::io::Write::write_all(&mut std::io::stdout().lock(), o.as_bytes());
     match s.problem {
         None => Ok(ExitCode::SUCCESS),
         Some(e) => Err(Error::Incomplete {

@@ -102,7 +102,7 @@ impl TickSink for McapSink {
         if let Some(c) = command {
             let t = nanos(c.time_s);
             self.handle.command(CommandRecord {
-                step: c.tick,
+                step: c.effective_tick.saturating_sub(1),
                 receive_time_ns: t,
                 source_time_ns: t,
                 voltage: c.voltage,
