@@ -1,0 +1,357 @@
+"""Recording to MCAP, read by third-party tools, and `valve_sim replay` on real node runs.
+
+Each test runs the real node (it records to ./recordings by default, in the test's workdir),
+then reads the file with the Python `mcap` reader + `mcap-ros2-support` (schemas from the file
+only), with `rosbags`, and with `valve_sim replay`.
+"""
+
+from __future__ import annotations
+
+import math
+import signal
+import struct
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+from mcap.exceptions import McapError
+from mcap.reader import NonSeekingReader, make_reader
+from mcap_ros2.decoder import DecoderFactory
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+from sensor_msgs.msg import FluidPressure
+from std_msgs.msg import Float64
+from std_srvs.srv import Trigger
+
+import harness
+
+
+
+def state_type():
+    from valve_sim_msgs.msg import ValveState
+
+    return ValveState
+
+
+def step_type():
+    from valve_sim_msgs.srv import Step
+
+    return Step
+
+
+def recording(workdir: Path) -> Path:
+    files = sorted((workdir / "recordings").glob("valve_sim_*.mcap"))
+    assert len(files) == 1, f"expected one recording, found {files}"
+    return files[0]
+
+
+def replay(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([harness.valve_sim_bin(), "replay", *map(str, args)], capture_output=True, text=True, timeout=120)
+
+
+def decode_all(path: Path):
+    """Every message of a finalized file, decoded with the schemas stored in it:
+    [(topic, schema name, log_time, publish_time, sequence, decoded)]."""
+    out = []
+    with open(path, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        for schema, channel, message, decoded in reader.iter_decoded_messages(log_time_order=False):
+            out.append((channel.topic, schema.name, message.log_time, message.publish_time, message.sequence, decoded))
+    return out
+
+
+def decode_readable_part(path: Path):
+    """What the linear reader gets out of a file that may be truncated: (messages, error)."""
+    got, error = [], None
+    with open(path, "rb") as f:
+        try:
+            for schema, channel, message, decoded in NonSeekingReader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages(
+                log_time_order=False
+            ):
+                got.append((channel.topic, message, decoded))
+        except (McapError, EOFError, ValueError) as e:
+            error = e
+    return got, error
+
+
+def same(a, b, fields) -> list[str]:
+    """Fields whose values differ (floats compared bit for bit, NaN == NaN)."""
+    bad = []
+    for name in fields:
+        x, y = getattr(a, name), getattr(b, name)
+        if isinstance(x, float):
+            if not (x == y or (math.isnan(x) and math.isnan(y))) or math.copysign(1, x) != math.copysign(1, y):
+                bad.append(f"{name}: {x!r} != {y!r}")
+        elif x != y:
+            bad.append(f"{name}: {x!r} != {y!r}")
+    return bad
+
+
+def is_subsequence(short: list, long: list) -> bool:
+    it = iter(long)
+    return all(any(x == y for y in it) for x in short)
+
+
+def send(ros, node_proc, states, values, topic="/command_voltage"):
+    """Publish each setpoint until the node's published state shows it arrived (a new
+    command_voltage, or a clamp / reject count that went up): discovery is asymmetric, so a
+    matched publisher alone does not mean the node hears it yet. Returns (value, send time)
+    of every publish."""
+    pub = ros.publisher(topic, Float64)
+    ros.wait_matched(pub, procs=[node_proc])
+    sent = []
+    for v in values:
+        before = states.wait_for(procs=[node_proc]) if len(states) == 0 else states.messages[-1]
+        start = len(states)
+
+        def arrived(s, v=v, before=before):
+            if math.isnan(v):
+                return s.rejected_commands > before.rejected_commands
+            if not 0.0 <= v <= 10.0:
+                return s.clamped_commands > before.clamped_commands
+            return s.command_voltage == v
+
+        for _ in range(50):
+            sent.append((v, time.time_ns()))
+            pub.publish(Float64(data=v))
+            try:
+                states.wait_for(arrived, timeout=0.3, start=start, procs=[node_proc])
+                break
+            except harness.WaitTimeout:
+                continue
+        else:
+            raise AssertionError(f"the node never applied {v}")
+    return sent
+
+
+def dedup(values: list[float]) -> list[float]:
+    """Consecutive repeats removed (a command may have been published more than once)."""
+    out: list[float] = []
+    for v in values:
+        if not out or not (v == out[-1] or (math.isnan(v) and math.isnan(out[-1]))):
+            out.append(v)
+    return out
+
+
+def bits(x: float) -> bytes:
+    return struct.pack("<d", x)
+
+
+def stop(proc, sig=signal.SIGINT):
+    code, took = proc.stop(sig, timeout=5.0)
+    assert code == 0, f"exit {code} after {sig!r}\n{proc.log()}"
+    assert took < 2.0, f"shutdown took {took:.2f} s"
+
+
+def test_node_recording_decodes_with_its_own_schemas_and_equals_what_rclpy_received(valve_sim, ros, workdir):
+    ValveState = state_type()
+    node = valve_sim()
+    ros.wait_for_topic("/state", "valve_sim_msgs/msg/ValveState", procs=[node])
+    states = ros.subscribe("/state", ValveState, harness.DEFAULT_QOS)
+    spool = ros.subscribe("/spool_position", Float64, harness.DEFAULT_QOS)
+    pressure = ros.subscribe("/chamber_pressure", FluidPressure, harness.DEFAULT_QOS)
+    for col in (states, spool, pressure):
+        ros.wait_matched(col, procs=[node])
+    sent = send(ros, node, states, [7.5, 2.5, float("nan"), 12.0])
+    states.wait_for_count(500, procs=[node])
+    stop(node)
+
+    msgs = decode_all(recording(workdir))
+    by_topic: dict[str, list] = {}
+    for topic, schema, log_time, publish_time, seq, decoded in msgs:
+        by_topic.setdefault(topic, []).append((schema, log_time, publish_time, seq, decoded))
+    assert {t: by_topic[t][0][0] for t in by_topic} == {
+        "/command_voltage": "std_msgs/msg/Float64",
+        "/spool_position": "std_msgs/msg/Float64",
+        "/mass_flow": "std_msgs/msg/Float64",
+        "/chamber_pressure": "sensor_msgs/msg/FluidPressure",
+        "/state": "valve_sim_msgs/msg/ValveState",
+        "/valve_sim/replay_schedule": "valve_sim_msgs/msg/ScheduleEvent",
+    }
+
+    # Every state rclpy received is in the file, identical in every field.
+    fields = list(ValveState.get_fields_and_field_types())
+    recorded = {m[4].tick: m[4] for m in by_topic["/state"]}
+    live = states.messages
+    assert len(live) >= 500
+    for s in live:
+        r = recorded.get(s.tick)
+        assert r is not None, f"tick {s.tick} received live but not recorded"
+        assert r.header.stamp.sec == s.header.stamp.sec and r.header.stamp.nanosec == s.header.stamp.nanosec
+        assert r.header.frame_id == s.header.frame_id
+        diff = same(r, s, [f for f in fields if f != "header"])
+        assert not diff, f"tick {s.tick}: {diff}"
+    # log_time of an output = its stamp.
+    for _schema, log_time, _pub, _seq, d in by_topic["/state"][:50]:
+        assert log_time == d.header.stamp.sec * 10**9 + d.header.stamp.nanosec
+
+    # The plain topics, in the order received, are in the recorded streams.
+    rec_spool = [bits(m[4].data) for m in by_topic["/spool_position"]]
+    assert is_subsequence([bits(m.data) for m in spool.messages], rec_spool)
+    rec_p = {(m[4].header.stamp.sec, m[4].header.stamp.nanosec): m[4].fluid_pressure for m in by_topic["/chamber_pressure"]}
+    for p in pressure.messages:
+        assert bits(rec_p[(p.header.stamp.sec, p.header.stamp.nanosec)]) == bits(p.fluid_pressure)
+
+    # The commands as received, NaN and out-of-range included: log time = receive time,
+    # publish time = the sender's time (within the send window).
+    cmds = by_topic["/command_voltage"]
+    values = dedup([c[4].data for c in cmds])
+    assert values[:2] == [7.5, 2.5] and math.isnan(values[2]) and values[3] == 12.0, values
+    send_window = (sent[0][1], sent[-1][1] + 1_000_000_000)
+    for _s, log_time, publish_time, _q, _d in cmds:
+        assert publish_time <= log_time
+        assert send_window[0] - 1_000_000 <= publish_time <= send_window[1], (publish_time, send_window)
+        assert log_time - publish_time < 1_000_000_000
+    sched = [m[4] for m in by_topic["/valve_sim/replay_schedule"]]
+    assert dedup([e.command_voltage for e in sched if e.kind == 0])[:2] == [7.5, 2.5]
+
+    r = replay(recording(workdir))
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "identical" in r.stdout and "clock wall" in r.stdout
+
+
+def test_rosbags_opens_the_recording_as_rosbag2_mcap_and_reads_every_topic(valve_sim, ros, workdir):
+    from rosbags.highlevel import AnyReader
+    from rosbags.rosbag2 import Reader
+
+    node = valve_sim()
+    ros.wait_for_topic("/state", procs=[node])
+    states = ros.subscribe("/state", state_type())
+    sent = send(ros, node, states, [6.5])
+    time.sleep(0.5)
+    stop(node, signal.SIGTERM)
+    path = recording(workdir)
+
+    with Reader(path) as bag:
+        types = {c.topic: c.msgtype for c in bag.connections}
+        assert types["/state"] == "valve_sim_msgs/msg/ValveState"
+        assert types["/chamber_pressure"] == "sensor_msgs/msg/FluidPressure"
+        for c in bag.connections:
+            assert c.ext.serialization_format == "cdr"
+            qos = c.ext.offered_qos_profiles
+            assert len(qos) == 1 and qos[0].reliability.name == "RELIABLE", (c.topic, qos)
+            assert qos[0].durability.name == "VOLATILE" and qos[0].history.name == "KEEP_LAST"
+        counts = {c.topic: c.msgcount for c in bag.connections}
+    assert counts["/state"] > 500 and 1 <= counts["/command_voltage"] <= len(sent)
+
+    # Deserialize every message with the types rosbags builds from the in-file schemas alone.
+    seen: dict[str, int] = {}
+    with AnyReader([path]) as reader:
+        for conn, _t, raw in reader.messages():
+            msg = reader.deserialize(raw, conn.msgtype)
+            seen[conn.topic] = seen.get(conn.topic, 0) + 1
+            if conn.topic == "/state":
+                assert msg.supply_pressure > msg.exhaust_pressure
+    assert seen == {t: n for t, n in counts.items() if n}
+
+
+def set_param(ros, node, name, value: float):
+    req = SetParameters.Request(
+        parameters=[Parameter(name=name, value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value))]
+    )
+    resp = ros.call(SetParameters, "/valve_sim/set_parameters", req, procs=[node])
+    assert resp.results[0].successful, resp.results[0].reason
+
+
+@pytest.mark.parametrize("mode", ["wall", "sim", "lockstep"])
+def test_record_then_replay_is_bit_exact(valve_sim, ros, workdir, mode):
+    args = ["--ros-args", "-p", f"clock_mode:={mode}"]
+    if mode == "sim":
+        args += ["-p", "real_time_factor:=3.0"]
+    node = valve_sim(*args)
+    if mode == "lockstep":
+        Step = step_type()
+        for v, n in [(7.5, 150), (float("nan"), 50), (-3.0, 100), (2.5, 200)]:
+            resp = ros.call(Step, "/valve_sim/step", Step.Request(command_voltage=v, ticks=n), procs=[node])
+            assert resp.success, resp.message
+        set_param(ros, node, "supply_pressure", 5.5e5)
+        ros.call(Step, "/valve_sim/step", Step.Request(command_voltage=8.0, ticks=120), procs=[node])
+        assert ros.call(Trigger, "/valve_sim/reset", Trigger.Request(), procs=[node]).success
+        ros.call(Step, "/valve_sim/step", Step.Request(command_voltage=6.0, ticks=80), procs=[node])
+    else:
+        ros.wait_for_topic("/state", procs=[node])
+        states = ros.subscribe("/state", state_type())
+        send(ros, node, states, [7.5, 1e9, 2.5])
+        set_param(ros, node, "supply_pressure", 5.5e5)
+        send(ros, node, states, [8.0])
+        assert ros.call(Trigger, "/valve_sim/reset", Trigger.Request(), procs=[node]).success
+        send(ros, node, states, [6.0])
+    stop(node, signal.SIGTERM)
+    path = recording(workdir)
+    r = replay(path)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert f"clock {mode}" in r.stdout and "1 resets" in r.stdout, r.stdout
+    if mode == "lockstep":
+        assert "700 steps" in r.stdout, r.stdout
+    info = replay("--info", path)
+    assert info.returncode == 0 and "supply_pressure" in info.stdout and "/state" in info.stdout
+
+
+def test_simulate_record_then_replay_is_bit_exact(workdir):
+    sim = subprocess.run(
+        [harness.valve_sim_bin(), "simulate", "--input", "sine:amplitude=4,freq=7", "--duration", "3", "--out", "out.csv"],
+        cwd=workdir, capture_output=True, text=True, timeout=120,
+    )
+    assert sim.returncode == 0, sim.stderr
+    r = replay(recording(workdir))
+    assert r.returncode == 0 and "3000 steps" in r.stdout, r.stdout + r.stderr
+
+
+def test_sigterm_mid_run_gives_an_indexed_complete_file(valve_sim, ros, workdir):
+    node = valve_sim()
+    ros.wait_for_topic("/state", procs=[node])
+    time.sleep(1.5)
+    stop(node, signal.SIGTERM)
+    path = recording(workdir)
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        assert summary is not None, "no summary: the file was not finalized"
+        assert summary.statistics is not None and summary.chunk_indexes
+        # Every chunk that holds messages is indexed (the first chunk holds only the schemas
+        # and channels).
+        with_messages = [ci for ci in summary.chunk_indexes if ci.message_end_time > 0]
+        assert with_messages and all(ci.message_index_offsets for ci in with_messages)
+        n = sum(1 for _ in reader.iter_messages(log_time_order=True))
+        assert n == summary.statistics.message_count > 4 * 1000
+        names = [m.name for m in reader.iter_metadata()]
+    assert names == ["valve_sim", "valve_sim.final"]
+
+
+def test_sigkill_mid_run_loses_at_most_about_a_second(valve_sim, ros, workdir):
+    ValveState = state_type()
+    node = valve_sim()
+    states = ros.subscribe("/state", ValveState, harness.DEFAULT_QOS)
+    ros.wait_matched(states, procs=[node])
+    states.wait_for_count(2500, timeout=30, procs=[node])
+    last_live = states.messages[-1].tick
+    node.send_signal(signal.SIGKILL)
+    node.wait(5)
+    path = recording(workdir)
+
+    got, error = decode_readable_part(path)
+    assert error is not None, "a killed recording cannot have a footer"
+    ticks = [d.tick for t, _m, d in got if t == "/state"]
+    assert ticks == list(range(1, len(ticks) + 1)), "the readable part has gaps"
+    # At 1 kHz one second is 1000 ticks; chunks are closed every 0.5 s.
+    assert ticks[-1] >= last_live - 1200, f"readable up to tick {ticks[-1]}, live saw {last_live}"
+
+    r = replay(path)
+    assert r.returncode == 2 and "truncated" in r.stderr, r.stderr
+    r = replay("--allow-truncated", path)
+    assert r.returncode == 0 and "not finalized" in r.stdout, r.stdout + r.stderr
+
+
+def test_unwritable_record_dir_is_one_line_and_exit_2_and_record_false_writes_nothing(procs, workdir):
+    (workdir / "blocker").write_text("")
+    node = procs.valve_sim("--ros-args", "-p", f"record_dir:={workdir / 'blocker' / 'sub'}")
+    assert node.wait(20) == 2, node.log()
+    err = node.stderr().strip().splitlines()
+    assert len(err) == 1 and "cannot record to" in err[0], err
+
+    node = procs.valve_sim("--ros-args", "-p", "record:=false")
+    time.sleep(2.0)
+    node.check_running()
+    stop(node)
+    assert not (workdir / "recordings").exists()
