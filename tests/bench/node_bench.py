@@ -21,7 +21,9 @@ Run it through tests/bench/run.sh (same environment as the tests):
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
+import os
 import sys
 import tempfile
 import time
@@ -65,6 +67,8 @@ class Result:
     latency: dict
     commands: int
     commands_unanswered: int
+    client_cpu_percent: float
+    load_average: list
     diagnostics: dict
 
 
@@ -93,7 +97,7 @@ def run_once(args: argparse.Namespace, record: bool) -> Result:
             time.sleep(args.warmup)
 
             first = len(states)
-            cpu0, t0 = node.cpu_seconds(), time.monotonic()
+            cpu0, t0, me0 = node.cpu_seconds(), time.monotonic(), time.process_time()
             commands: list[tuple[int, float]] = []  # (publish monotonic ns, value)
             k = 0
             end = t0 + args.duration
@@ -108,7 +112,8 @@ def run_once(args: argparse.Namespace, record: bool) -> Result:
                     cmd_pub.publish(Float64(data=value))
                     next_cmd += args.command_interval
                 time.sleep(min(0.01, max(0.0, next_cmd - time.monotonic())))
-            cpu1, t1 = node.cpu_seconds(), time.monotonic()
+            cpu1, t1, me1 = node.cpu_seconds(), time.monotonic(), time.process_time()
+            load = list(os.getloadavg())
             time.sleep(0.5)  # the answer to the last command
             received = states.received[first:]
             diag_msgs = diags.messages
@@ -130,9 +135,11 @@ def run_once(args: argparse.Namespace, record: bool) -> Result:
     gaps = [b - a - 1 for a, b in zip(ticks, ticks[1:]) if b - a != 1]
     late = sum(1 for a, b in zip(stamps, stamps[1:]) if b - a > 1.5 * period)
 
-    latencies, unanswered = [], 0
-    for t_pub, value in commands:
-        hit = next((r for r in received if r.monotonic_ns >= t_pub and r.msg.command_voltage == value), None)
+    latencies, unanswered, i = [], 0, 0
+    for t_pub, value in commands:  # both in time order: one pass over the states
+        while i < len(received) and received[i].monotonic_ns < t_pub:
+            i += 1
+        hit = next((r for r in itertools.islice(received, i, None) if r.msg.command_voltage == value), None)
         if hit is None:
             unanswered += 1
         else:
@@ -141,9 +148,8 @@ def run_once(args: argparse.Namespace, record: bool) -> Result:
     last_diag = {}
     if diag_msgs:
         for status in diag_msgs[-1].status:
-            last_diag[status.name] = {"level": int.from_bytes(status.level, "little") if isinstance(status.level, bytes) else int(status.level),
-                                      "message": status.message,
-                                      **{kv.key: kv.value for kv in status.values}}
+            level = int.from_bytes(status.level, "little") if isinstance(status.level, bytes) else int(status.level)
+            last_diag[status.name] = {"level": level, "message": status.message, **{kv.key: kv.value for kv in status.values}}
     return Result(
         record=record,
         rate_hz=args.rate,
@@ -158,6 +164,8 @@ def run_once(args: argparse.Namespace, record: bool) -> Result:
         latency=summary_us(latencies),
         commands=len(commands),
         commands_unanswered=unanswered,
+        client_cpu_percent=100.0 * (me1 - me0) / (t1 - t0),
+        load_average=load,
         diagnostics=last_diag,
     )
 
@@ -176,7 +184,8 @@ def report(r: Result) -> str:
         f"tick jitter (receive)  {fmt_jitter(r.receive_jitter)}",
         f"missed ticks           {r.ticks_missing} in {r.tick_gaps} gaps of state.tick; "
         f"{r.late_intervals} stamp intervals > 1.5 periods",
-        f"node CPU               {r.cpu_percent:.2f} % of one core",
+        f"node CPU               {r.cpu_percent:.2f} % of one core "
+        f"(the rclpy client: {r.client_cpu_percent:.1f} %; load average {r.load_average[0]:.2f} on {os.cpu_count()} cores)",
         f"command -> state       {fmt_jitter(r.latency).replace('p50', 'median')}; "
         f"{r.commands_unanswered} of {r.commands} commands never seen in state",
     ]

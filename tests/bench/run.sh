@@ -7,5 +7,6 @@ cd "$(dirname "$0")/../.."
 # shellcheck source=tests/setup_env.sh
 . tests/setup_env.sh
 vs_setup_all
-cargo build --locked --release
+# The same build as tests/run.sh (--all-targets: one feature set, nothing rebuilt twice).
+cargo build --locked --all-targets --release
 exec env "${VS_ENV[@]}" "$VALVE_SIM_VENV/bin/python" tests/bench/node_bench.py "$@"
