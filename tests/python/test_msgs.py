@@ -3,6 +3,7 @@ match the .msg/.srv sources field for field, and their C type support works on t
 
 from __future__ import annotations
 
+import importlib
 import math
 import re
 from pathlib import Path
@@ -13,11 +14,30 @@ from valve_sim_msgs.msg import ValveState
 from valve_sim_msgs.srv import Step
 
 REPO = Path(__file__).resolve().parents[2]
+MSG_FILES = sorted((REPO / "msg").glob("*.msg"))
+SRV_FILES = sorted((REPO / "srv").glob("*.srv"))
 
 # .msg primitive type -> the name rosidl_generator_py reports in get_fields_and_field_types()
 _PY_TYPE = {"float64": "double", "float32": "float", "bool": "boolean"}
-_FIELD = re.compile(r"^([A-Za-z][\w/]*)\s+([a-z]\w*)(?:\s+(\S.*))?$")
+_FIELD = re.compile(r"^(?P<type>[A-Za-z][\w/]*)(?P<bound><=\d+)?(?P<array>\[(?:<=)?\d*\])?\s+(?P<name>[a-z]\w*)(?:\s+\S.*)?$")
 _CONST = re.compile(r"^([A-Za-z]\w*)\s+([A-Z][A-Z0-9_]*)\s*=\s*(\S+)$")
+
+
+def generated_type_name(typ: str, bound: str | None, array: str | None) -> str:
+    """The type name rosidl_generator_py gives a .msg field type: float64 -> double,
+    pkg/msg/T -> pkg/T, string<=N -> string<N>, T[] -> sequence<T>, T[<=N] -> sequence<T, N>,
+    T[N] -> T[N]."""
+    if "/" in typ:
+        parts = typ.split("/")
+        typ = f"{parts[0]}/{parts[-1]}"
+    typ = _PY_TYPE.get(typ, typ)
+    if bound:
+        typ = f"{typ}<{bound[2:]}>"
+    if array == "[]":
+        return f"sequence<{typ}>"
+    if array and array.startswith("[<="):
+        return f"sequence<{typ}, {array[3:-1]}>"
+    return f"{typ}{array or ''}"
 
 
 def parse_interface(text: str) -> tuple[list[tuple[str, str]], dict[str, str]]:
@@ -30,33 +50,39 @@ def parse_interface(text: str) -> tuple[list[tuple[str, str]], dict[str, str]]:
         if m := _CONST.match(line):
             consts[m[2]] = m[3]
         elif m := _FIELD.match(line):
-            typ = m[1]
-            if "/" in typ:
-                pkg, name = typ.split("/")[0], typ.split("/")[-1]
-                typ = f"{pkg}/{name}"
-            fields.append((m[2], _PY_TYPE.get(typ, typ)))
+            fields.append((m["name"], generated_type_name(m["type"], m["bound"], m["array"])))
         else:
             raise AssertionError(f"unparsed interface line: {raw!r}")
     return fields, consts
 
 
-def msg_source(name: str) -> str:
-    return (REPO / name).read_text()
+def test_the_package_has_the_interfaces_the_node_uses():
+    assert REPO / "msg" / "ValveState.msg" in MSG_FILES
+    assert REPO / "srv" / "Step.srv" in SRV_FILES
 
 
-def test_valve_state_fields_match_the_msg_file():
-    fields, consts = parse_interface(msg_source("msg/ValveState.msg"))
-    assert list(ValveState.get_fields_and_field_types().items()) == fields
+@pytest.mark.parametrize("path", MSG_FILES, ids=lambda p: p.name)
+def test_generated_message_matches_its_msg_file(path: Path):
+    msg_type = getattr(importlib.import_module("valve_sim_msgs.msg"), path.stem)
+    fields, consts = parse_interface(path.read_text())
+    assert list(msg_type.get_fields_and_field_types().items()) == fields
     for name, value in consts.items():
-        assert getattr(ValveState, name) == int(value), name
-    assert ValveState.FLOW_REGIME_CHOKED != ValveState.FLOW_REGIME_CLOSED
+        assert getattr(msg_type, name) == int(value), name
+    # The C type support of every message loads and round-trips the default message.
+    assert deserialize_message(serialize_message(msg_type()), msg_type) == msg_type()
 
 
-def test_step_service_matches_the_srv_file():
-    request_text, response_text = msg_source("srv/Step.srv").split("\n---\n")
-    assert list(Step.Request.get_fields_and_field_types().items()) == parse_interface(request_text)[0]
-    assert list(Step.Response.get_fields_and_field_types().items()) == parse_interface(response_text)[0]
+@pytest.mark.parametrize("path", SRV_FILES, ids=lambda p: p.name)
+def test_generated_service_matches_its_srv_file(path: Path):
+    srv_type = getattr(importlib.import_module("valve_sim_msgs.srv"), path.stem)
+    request_text, response_text = re.split(r"^---\s*$", path.read_text(), maxsplit=1, flags=re.M)
+    assert list(srv_type.Request.get_fields_and_field_types().items()) == parse_interface(request_text)[0]
+    assert list(srv_type.Response.get_fields_and_field_types().items()) == parse_interface(response_text)[0]
+
+
+def test_step_response_carries_a_valve_state():
     assert Step.Response.get_fields_and_field_types()["state"] == "valve_sim_msgs/ValveState"
+    assert ValveState.FLOW_REGIME_CHOKED != ValveState.FLOW_REGIME_CLOSED
 
 
 def test_valve_state_field_types_are_enforced():
