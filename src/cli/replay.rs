@@ -1,5 +1,5 @@
 //! `valve_sim replay`: re-simulate a recording and check it bit for bit (default), print what
-//! it holds (`--info`).
+//! it holds (`--info`), or republish it on ROS at the recorded timing (`--publish`).
 
 use std::io::Write as _;
 use std::path::PathBuf;
@@ -16,8 +16,18 @@ pub struct Args {
     /// The recording (`recordings/valve_sim_<UTC>.mcap`).
     pub file: PathBuf,
     /// Print duration, topics with types and counts, preset and parameters; do not replay.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "publish")]
     pub info: bool,
+    /// Republish the recorded topics on ROS at the recorded timing, like `ros2 bag play`
+    /// (on $ROS_DOMAIN_ID; stops at the end, or at SIGINT/SIGTERM).
+    #[arg(long)]
+    pub publish: bool,
+    /// Playback speed factor for `--publish` (2 = twice as fast).
+    #[arg(long, default_value_t = 1.0, requires = "publish")]
+    pub rate: f64,
+    /// Repeat the playback until interrupted (`--publish`).
+    #[arg(long = "loop", requires = "publish")]
+    pub repeat: bool,
     /// Check the readable part of a recording that was not finalized (killed) instead of
     /// refusing it.
     #[arg(long)]
@@ -36,12 +46,15 @@ pub enum Error {
     },
     #[error("`{path}` is not finalized or damaged: {reason}")]
     Incomplete { path: String, reason: String },
+    #[error(transparent)]
+    Publish(#[from] crate::record::publish::PublishError),
 }
 
 impl super::ExitStatus for Error {
     fn exit_code(&self) -> u8 {
         match self {
             Error::Diverged { .. } | Error::Incomplete { .. } => 1,
+            Error::Publish(e) if !e.is_input() => 1,
             _ => 2,
         }
     }
@@ -56,6 +69,10 @@ impl From<ReadError> for Error {
 pub fn run(args: Args) -> Result<ExitCode, Error> {
     if args.info {
         return info(&args);
+    }
+    if args.publish {
+        crate::record::publish::publish(&args.file, args.rate, args.repeat)?;
+        return Ok(ExitCode::SUCCESS);
     }
     match verify(&args.file, args.allow_truncated)? {
         Outcome::Identical(r) => {

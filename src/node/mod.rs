@@ -183,6 +183,57 @@ fn publisher<M: Serialize>(
         .map_err(ros_err(name))
 }
 
+/// The node's output publishers (type names and QoS in one place): also used by
+/// `valve_sim replay --publish`. `clock` adds the `/clock` publisher (sim and lock-step).
+pub(crate) fn topic_publishers(
+    node: &mut Node,
+    topics: &Topics,
+    clock: bool,
+) -> Result<publish::TopicPublishers, Error> {
+    let data_qos = reliable_qos(10);
+    Ok(publish::TopicPublishers {
+        spool_position: publisher(
+            node,
+            &topics.spool_position,
+            "std_msgs",
+            "Float64",
+            data_qos.clone(),
+        )?,
+        mass_flow: publisher(
+            node,
+            &topics.mass_flow,
+            "std_msgs",
+            "Float64",
+            data_qos.clone(),
+        )?,
+        chamber_pressure: publisher(
+            node,
+            &topics.chamber_pressure,
+            "sensor_msgs",
+            "FluidPressure",
+            data_qos.clone(),
+        )?,
+        state: publisher(
+            node,
+            &topics.state,
+            "valve_sim_msgs",
+            "ValveState",
+            data_qos.clone(),
+        )?,
+        clock: if clock {
+            Some(publisher(
+                node,
+                &topics.clock,
+                "rosgraph_msgs",
+                "Clock",
+                reliable_qos(1),
+            )?)
+        } else {
+            None
+        },
+    })
+}
+
 /// Everything that runs, until a signal stops it.
 struct Running {
     // Declared (and so dropped) in this order: tasks, then the node, then the context.
@@ -245,47 +296,11 @@ impl Running {
             );
         }
 
-        let data_qos = reliable_qos(10);
-        let pubs = publish::TopicPublishers {
-            spool_position: publisher(
-                &mut node,
-                &topics.spool_position,
-                "std_msgs",
-                "Float64",
-                data_qos.clone(),
-            )?,
-            mass_flow: publisher(
-                &mut node,
-                &topics.mass_flow,
-                "std_msgs",
-                "Float64",
-                data_qos.clone(),
-            )?,
-            chamber_pressure: publisher(
-                &mut node,
-                &topics.chamber_pressure,
-                "sensor_msgs",
-                "FluidPressure",
-                data_qos.clone(),
-            )?,
-            state: publisher(
-                &mut node,
-                &topics.state,
-                "valve_sim_msgs",
-                "ValveState",
-                data_qos.clone(),
-            )?,
-            clock: match config.node.clock_mode {
-                ClockMode::Wall => None,
-                ClockMode::Sim | ClockMode::Lockstep => Some(publisher(
-                    &mut node,
-                    &topics.clock,
-                    "rosgraph_msgs",
-                    "Clock",
-                    reliable_qos(1),
-                )?),
-            },
-        };
+        let pubs = topic_publishers(
+            &mut node,
+            &topics,
+            config.node.clock_mode != ClockMode::Wall,
+        )?;
         let diagnostics_pub: Publisher<DiagnosticArray> = publisher(
             &mut node,
             &topics.diagnostics,

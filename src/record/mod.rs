@@ -8,6 +8,7 @@
 
 pub mod meta;
 pub mod node;
+pub mod publish;
 pub mod reader;
 pub mod recorder;
 pub mod schema;

@@ -3,7 +3,7 @@
 //! The real-time loop only calls the non-blocking [`RecorderHandle`] methods: an event is moved
 //! into a preallocated queue slot with `try_send`, or counted as dropped if the queue is full.
 //! CDR serialization, compression and file I/O all happen on the recorder thread. The last
-//! [`RESERVED_SLOTS`] slots are kept for input events (commands, parameter changes, resets), so
+//! quarter of the queue ([`RESERVED_SLOTS`] at least) is kept for input events (commands, parameter changes, resets), so
 //! an overload drops ticks first and the replay schedule stays complete.
 //!
 //! Crash safety: the thread closes the current chunk, flushes and (by default) `fdatasync`s at
@@ -32,8 +32,13 @@ use super::meta::{value_text, RunInfo, FINAL_METADATA, RUN_METADATA};
 use super::schema::{Qos, MESSAGE_ENCODING, PROFILE, SCHEMA_ENCODING};
 use super::topics::{Origin, Role, ScheduleEvent};
 
-/// Queue slots kept free of ticks for input events.
+/// Queue slots kept free of ticks for input events: a quarter of the queue, at least this many.
 pub const RESERVED_SLOTS: usize = 64;
+
+/// Slots of a queue of `capacity` that ticks may use.
+fn tick_slots(capacity: usize) -> usize {
+    capacity - (capacity / 4).max(RESERVED_SLOTS)
+}
 
 /// Chunk compression.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -482,7 +487,7 @@ impl Recorder {
         let handle = RecorderHandle {
             tx,
             shared: shared.clone(),
-            tick_limit: opts.queue_capacity - RESERVED_SLOTS,
+            tick_limit: tick_slots(opts.queue_capacity),
             lossless: opts.lossless,
             path: path.clone(),
         };
@@ -909,13 +914,14 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("valve_sim_rec_q_{}", std::process::id()));
         let opts = RecordOptions {
             dir: dir.clone(),
-            queue_capacity: 128,
+            queue_capacity: 1024,
             sync: false,
             ..RecordOptions::default()
         };
         let (rec, h) = Recorder::start(&opts, &info()).unwrap();
-        // Fill the tick part of the queue faster than the thread drains it: some ticks are
-        // dropped, but commands always find a reserved slot.
+        // Fill the tick part of the queue faster than the thread drains it: ticks are dropped,
+        // but the 200 commands always find one of the 256 reserved slots, however long the
+        // recorder thread stalls.
         for i in 0..200_000 {
             h.tick(i, &Output::default(), i as i64);
             if i % 1000 == 0 {
@@ -930,6 +936,7 @@ mod tests {
         }
         let s = rec.finish().unwrap();
         assert_eq!(s.dropped_events, 0);
+        assert!(s.dropped_ticks > 0, "the test must overload the queue");
         assert_eq!(s.ticks_written + s.dropped_ticks, 200_000);
         assert!(s.error.is_none());
         std::fs::remove_dir_all(dir).unwrap();

@@ -355,3 +355,34 @@ def test_unwritable_record_dir_is_one_line_and_exit_2_and_record_false_writes_no
     node.check_running()
     stop(node)
     assert not (workdir / "recordings").exists()
+
+
+def test_replay_publish_republishes_the_recorded_states_at_the_recorded_rate(procs, ros, workdir):
+    ValveState = state_type()
+    sim = subprocess.run(
+        [harness.valve_sim_bin(), "simulate", "--input", "step:to=7.5,at=0.1", "--duration", "2", "--out", "out.csv"],
+        cwd=workdir, capture_output=True, text=True, timeout=120,
+    )
+    assert sim.returncode == 0, sim.stderr
+    path = recording(workdir)
+    recorded = {m[5].tick: m[5] for m in decode_all(path) if m[0] == "/state"}
+    assert len(recorded) == 2000
+
+    states = ros.subscribe("/state", ValveState)
+    player = procs.start([harness.valve_sim_bin(), "replay", "--publish", "--rate", "2", "--loop", str(path)])
+    ros.wait_matched(states, procs=[player])
+    states.wait_for_count(1500, timeout=30, procs=[player])
+    code, _took = player.stop(signal.SIGINT)
+    assert code == 0, player.log()
+
+    got = states.received
+    fields = [f for f in ValveState.get_fields_and_field_types() if f != "header"]
+    for r in got:
+        want = recorded[r.msg.tick]
+        assert (r.msg.header.stamp.sec, r.msg.header.stamp.nanosec) == (want.header.stamp.sec, want.header.stamp.nanosec)
+        assert not same(want, r.msg, fields)
+    # At --rate 2, 1000 recorded ticks per second become 2000 per second (+-25 %).
+    run = [r for r in got[100:] if r.msg.tick > got[100].msg.tick][:1000]
+    if len(run) == 1000:
+        rate = 999 / ((run[-1].monotonic_ns - run[0].monotonic_ns) / 1e9)
+        assert 1500 < rate < 2500, rate
