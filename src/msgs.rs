@@ -83,6 +83,8 @@ pub mod definitions {
     pub const FLOAT64: &str = "float64 data\n";
     pub const FLUID_PRESSURE: &str =
         "std_msgs/Header header\nfloat64 fluid_pressure\nfloat64 variance\n";
+    pub const CLOCK: &str = "builtin_interfaces/Time clock\n";
+    pub const STEP_SRV: &str = include_str!("../srv/Step.srv");
 }
 
 /// rosgraph_msgs/msg/Clock, published on `/clock` in the `sim` and `lockstep` clock modes.
@@ -232,5 +234,129 @@ impl TickMessages {
             },
             state: ValveState::from_output(o, header),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    //! The structs must match the `.msg`/`.srv` texts field by field (name, order, type), since
+    //! CDR is positional: traced with serde-reflection, compared with the parsed definitions.
+    use super::*;
+    use serde_reflection::{ContainerFormat, Format, Named, Registry, Tracer, TracerConfig};
+
+    /// `(type, name)` of each field of a `.msg` text (comments, blank lines, constants skipped).
+    fn fields(text: &str) -> Vec<(String, String)> {
+        text.lines()
+            .map(|l| l.split('#').next().unwrap_or("").trim())
+            .filter(|l| !l.is_empty())
+            .filter_map(|l| {
+                let mut it = l.split_whitespace();
+                let (ty, name) = (it.next()?, it.next()?);
+                (!name.contains('=')).then(|| (ty.to_string(), name.to_string()))
+            })
+            .collect()
+    }
+
+    fn format_of(ty: &str) -> Format {
+        if let Some(inner) = ty.strip_suffix("[]") {
+            return Format::Seq(Box::new(format_of(inner)));
+        }
+        match ty {
+            "bool" => Format::Bool,
+            "byte" | "uint8" | "char" => Format::U8,
+            "int8" => Format::I8,
+            "uint16" => Format::U16,
+            "int16" => Format::I16,
+            "uint32" => Format::U32,
+            "int32" => Format::I32,
+            "uint64" => Format::U64,
+            "int64" => Format::I64,
+            "float32" => Format::F32,
+            "float64" => Format::F64,
+            "string" => Format::Str,
+            // `pkg/Type` or `Type`: a nested message, traced under its type name.
+            other => Format::TypeName(other.rsplit('/').next().unwrap_or(other).to_string()),
+        }
+    }
+
+    fn registry() -> Registry {
+        let mut t = Tracer::new(TracerConfig::default());
+        t.trace_simple_type::<ValveState>().unwrap();
+        t.trace_simple_type::<FluidPressure>().unwrap();
+        t.trace_simple_type::<Float64>().unwrap();
+        t.trace_simple_type::<Clock>().unwrap();
+        t.trace_simple_type::<DiagnosticArray>().unwrap();
+        t.trace_simple_type::<StepRequest>().unwrap();
+        t.trace_simple_type::<StepResponse>().unwrap();
+        t.trace_simple_type::<TriggerResponse>().unwrap();
+        t.registry().unwrap()
+    }
+
+    fn assert_matches(reg: &Registry, rust_name: &str, msg_text: &str) {
+        let Some(ContainerFormat::Struct(rust)) = reg.get(rust_name) else {
+            panic!("{rust_name} is not a traced struct");
+        };
+        let rust: Vec<(String, Format)> = rust
+            .iter()
+            .map(|Named { name, value }| (name.clone(), value.clone()))
+            .collect();
+        let msg: Vec<(String, Format)> = fields(msg_text)
+            .into_iter()
+            .map(|(ty, name)| (name, format_of(&ty)))
+            .collect();
+        assert_eq!(rust, msg, "{rust_name} differs from its definition");
+    }
+
+    #[test]
+    fn structs_match_their_definitions() {
+        let reg = registry();
+        assert_matches(&reg, "ValveState", definitions::VALVE_STATE);
+        assert_matches(&reg, "Header", definitions::HEADER);
+        assert_matches(&reg, "Time", definitions::TIME);
+        assert_matches(&reg, "Float64", definitions::FLOAT64);
+        assert_matches(&reg, "FluidPressure", definitions::FLUID_PRESSURE);
+        assert_matches(&reg, "Clock", definitions::CLOCK);
+        let (req, resp) = definitions::STEP_SRV.split_once("\n---").unwrap();
+        assert_matches(&reg, "StepRequest", req);
+        assert_matches(&reg, "StepResponse", resp);
+        // Upstream definitions (common_interfaces, std_srvs), constants and comments stripped.
+        assert_matches(&reg, "KeyValue", "string key\nstring value\n");
+        assert_matches(
+            &reg,
+            "DiagnosticStatus",
+            "byte OK=0\nbyte level\nstring name\nstring message\nstring hardware_id\nKeyValue[] values\n",
+        );
+        assert_matches(
+            &reg,
+            "DiagnosticArray",
+            "std_msgs/Header header\nDiagnosticStatus[] status\n",
+        );
+        assert_matches(&reg, "TriggerResponse", "bool success\nstring message\n");
+    }
+
+    #[test]
+    fn flow_regime_constants_match_the_model() {
+        use crate::model::FlowRegime;
+        let consts: Vec<(String, u8)> = definitions::VALVE_STATE
+            .lines()
+            .filter_map(|l| {
+                let l = l.split('#').next()?.trim();
+                let (lhs, v) = l.split_once('=')?;
+                Some((
+                    lhs.split_whitespace().nth(1)?.to_string(),
+                    v.trim().parse().ok()?,
+                ))
+            })
+            .collect();
+        let model = [
+            ("FLOW_REGIME_CLOSED", FlowRegime::Closed),
+            ("FLOW_REGIME_LAMINAR", FlowRegime::Laminar),
+            ("FLOW_REGIME_SUBSONIC", FlowRegime::Subsonic),
+            ("FLOW_REGIME_CHOKED", FlowRegime::Choked),
+        ];
+        assert_eq!(
+            consts,
+            model.map(|(n, r)| (n.to_string(), r as u8)).to_vec()
+        );
     }
 }

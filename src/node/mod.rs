@@ -159,11 +159,17 @@ pub fn run(args: RunArgs) -> Result<ExitCode, Error> {
     Running::start(runtime, ros, config, skipped)?.wait_for_signal(signals)
 }
 
-fn reliable_qos(depth: usize) -> QosProfile {
+/// Reliable, volatile, keep-last `depth`. rustdds bounds a reliable writer's unacknowledged
+/// samples by `depth`; when that window is full, `publish` fails at once (counted in
+/// `/diagnostics`) instead of stalling the publishing thread, except in lock-step, which has no
+/// deadline and waits up to 100 ms for acknowledgements so that bursts of ticks arrive whole.
+fn reliable_qos(depth: usize, mode: ClockMode) -> QosProfile {
+    let when_full = match mode {
+        ClockMode::Lockstep => WhenFull::Wait(Duration::from_millis(100)),
+        ClockMode::Wall | ClockMode::Sim => WhenFull::Fail,
+    };
     QosProfile::publisher_default()
-        .reliability(Reliability::Reliable {
-            when_full: WhenFull::Fail,
-        })
+        .reliability(Reliability::Reliable { when_full })
         .history(History::KeepLast { depth })
 }
 
@@ -244,7 +250,9 @@ impl Running {
             );
         }
 
-        let data_qos = reliable_qos(10);
+        let mode = config.node.clock_mode;
+        // A window of 100 ticks: 0.1 s of acknowledgement latency at 1 kHz.
+        let data_qos = reliable_qos(100, mode);
         let pubs = publish::TopicPublishers {
             spool_position: publisher(
                 &mut node,
@@ -281,7 +289,7 @@ impl Running {
                     &topics.clock,
                     "rosgraph_msgs",
                     "Clock",
-                    reliable_qos(1),
+                    reliable_qos(100, mode),
                 )?),
             },
         };
@@ -290,14 +298,14 @@ impl Running {
             &topics.diagnostics,
             "diagnostic_msgs",
             "DiagnosticArray",
-            reliable_qos(10),
+            reliable_qos(10, ClockMode::Wall),
         )?;
         let param_events = publisher(
             &mut node,
             "/parameter_events",
             "rcl_interfaces",
             "ParameterEvent",
-            reliable_qos(1000),
+            reliable_qos(1000, ClockMode::Wall),
         )?;
         // Best effort matches both reliable and best-effort publishers.
         let command_qos =

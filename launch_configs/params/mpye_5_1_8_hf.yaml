@@ -1,0 +1,13 @@
+# valve_sim on preset `mpye_5_1_8_hf`: Festo MPYE-5-1/8-HF (1/8", high flow; the default).
+#   valve_sim --ros-args --params-file launch_configs/params/mpye_5_1_8_hf.yaml
+# `/**` applies to any valve_sim node, whatever its namespace and name (launch files rename it).
+# The preset sets every model parameter; any of them can be overridden below (see
+# `ros2 param describe /valve_sim <name>` or docs/node.md for units and ranges).
+/**:
+  ros__parameters:
+    preset: mpye_5_1_8_hf
+    clock_mode: wall
+    command_timeout: 0.0
+    failsafe_voltage: 5.0
+    record: true
+    record_dir: recordings

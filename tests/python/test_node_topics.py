@@ -1,0 +1,295 @@
+"""Discovery, topics, rates and commands of the real node, seen by a real rclpy peer."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.serialization import serialize_message
+from sensor_msgs.msg import FluidPressure
+from std_msgs.msg import Float64, String
+
+import harness
+import node_support as ns
+from node_support import ValveState
+
+DATA_TOPICS = {
+    "spool_position": (Float64, "std_msgs/msg/Float64"),
+    "mass_flow": (Float64, "std_msgs/msg/Float64"),
+    "chamber_pressure": (FluidPressure, "sensor_msgs/msg/FluidPressure"),
+    "state": (ValveState, "valve_sim_msgs/msg/ValveState"),
+}
+
+
+def test_discovery_names_namespace_topic_types_and_services(valve_sim, ros):
+    p = ns.start(valve_sim, ros, "-p", "record:=false")
+    for topic, (_, type_name) in DATA_TOPICS.items():
+        ros.wait_for_topic(f"/{topic}", type_name, procs=[p])
+    ros.wait_for_topic("/command_voltage", "std_msgs/msg/Float64", procs=[p])
+    ros.wait_for_topic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", procs=[p])
+    services = dict(ros.node.get_service_names_and_types())
+    harness.wait_until(lambda: "/valve_sim/reset" in dict(ros.node.get_service_names_and_types()), what="~/reset")
+    services = dict(ros.node.get_service_names_and_types())
+    assert services["/valve_sim/reset"] == ["std_srvs/srv/Trigger"]
+    assert services["/valve_sim/step"] == ["valve_sim_msgs/srv/Step"]
+    assert services["/valve_sim/set_parameters"] == ["rcl_interfaces/srv/SetParameters"]
+
+
+def test_node_namespace_and_topic_remaps(valve_sim, ros):
+    p = ns.start(
+        valve_sim,
+        ros,
+        "-r", "__node:=flexor_valve",
+        "-r", "__ns:=/arm/elbow",
+        "-r", "state:=valve_state",
+        "-r", "/arm/elbow/command_voltage:=/arm/cmd",
+        "-p", "record:=false",
+        name="flexor_valve",
+        ns="/arm/elbow",
+    )
+    ros.wait_for_topic("/arm/elbow/valve_state", "valve_sim_msgs/msg/ValveState", procs=[p])
+    ros.wait_for_topic("/arm/elbow/spool_position", "std_msgs/msg/Float64", procs=[p])
+    ros.wait_for_topic("/arm/cmd", "std_msgs/msg/Float64", procs=[p])
+    topics = ros.topics()
+    assert "/state" not in topics and "/arm/elbow/state" not in topics and "/arm/elbow/command_voltage" not in topics
+    harness.wait_until(
+        lambda: "/arm/elbow/flexor_valve/reset" in dict(ros.node.get_service_names_and_types()), what="remapped ~/reset"
+    )
+    # The remapped command topic drives the valve.
+    states = ros.subscribe("/arm/elbow/valve_state", ValveState)
+    pub = ros.publisher("/arm/cmd", Float64)
+    ros.wait_matched(pub, procs=[p])
+    assert ns.command(pub, states, 7.0, procs=[p]).header.frame_id == "flexor_valve"
+
+
+@pytest.mark.parametrize("qos", [harness.DEFAULT_QOS, harness.SENSOR_QOS], ids=["default_qos", "sensor_qos"])
+def test_subscribers_receive_every_topic_at_rate_hz(valve_sim, ros, qos):
+    p = ns.start(valve_sim, ros, "-p", "record:=false")
+    rate = ns.get_params(ros, ["rate_hz"])["rate_hz"]
+    cols = {t: ros.subscribe(f"/{t}", typ, qos) for t, (typ, _) in DATA_TOPICS.items()}
+    diags = ros.subscribe("/diagnostics", DiagnosticArray, qos)
+    for c in cols.values():
+        ros.wait_matched(c, procs=[p])
+        c.wait_for_count(1, procs=[p])
+    window = 5.0
+    t0 = time.monotonic_ns()
+    diags.clear()
+    time.sleep(window)
+    t1 = time.monotonic_ns()
+    for topic, c in cols.items():
+        n = sum(1 for r in c.received if t0 <= r.monotonic_ns < t1)
+        assert abs(n / window - rate) <= 0.05 * rate, f"{topic}: {n / window:.1f} msg/s, expected {rate} ±5 %"
+    assert 3 <= len(diags) <= 7, f"{len(diags)} /diagnostics messages in {window} s"
+
+
+def test_state_decodes_and_agrees_with_the_other_topics(valve_sim, ros):
+    p = ns.start(valve_sim, ros, "-p", "record:=false")
+    cols = {t: ros.subscribe(f"/{t}", typ) for t, (typ, _) in DATA_TOPICS.items()}
+    pub = ros.publisher("/command_voltage", Float64)
+    ros.wait_matched(pub, procs=[p])
+    for c in cols.values():
+        ros.wait_matched(c, procs=[p])
+    ns.command(pub, cols["state"], 8.0, procs=[p])
+    time.sleep(0.3)  # collect a stretch of ticks while the spool and pressure move
+    states = cols["state"].messages
+    assert all(isinstance(s, ValveState) and ns.finite(s) for s in states)
+    ticks = [s.tick for s in states]
+    assert ticks == sorted(ticks) and len(set(ticks)) == len(ticks)
+    by_stamp = {(s.header.stamp.sec, s.header.stamp.nanosec): s for s in states}
+    matched = 0
+    for fp in cols["chamber_pressure"].messages:
+        s = by_stamp.get((fp.header.stamp.sec, fp.header.stamp.nanosec))
+        if s is not None:
+            matched += 1
+            assert fp.fluid_pressure == s.pressure_a and fp.header.frame_id == s.header.frame_id == "valve_sim"
+    assert matched > 100
+    # Float64 topics carry no stamp: the sequences of values agree with the states'.
+    for topic, field in (("spool_position", "spool_position"), ("mass_flow", "mass_flow")):
+        values = {m.data for m in cols[topic].messages}
+        assert len(values & {getattr(s, field) for s in states}) > 100, topic
+    assert any(s.spool_position > 0 for s in states) and states[-1].pressure_a > states[0].pressure_a
+
+
+def _settled(ros, p, states, volts, pub, seconds=1.0):
+    """Publishes `volts` (20 Hz, like `ros2 topic pub -r 20`) until the node applies it, keeps
+    it for `seconds`, returns the states of that stretch."""
+    start = len(states)
+    ns.command(pub, states, volts, procs=[p], start=start)
+    t_end = time.monotonic() + seconds
+    while time.monotonic() < t_end:
+        pub.publish(Float64(data=volts))
+        time.sleep(0.05)
+    return [s for s in states.messages[start:] if s.applied_voltage == volts]
+
+
+@pytest.mark.parametrize("qos", [harness.DEFAULT_QOS, harness.SENSOR_QOS], ids=["reliable_publisher", "best_effort_publisher"])
+def test_publishers_drive_the_valve_as_the_model_predicts(valve_sim, ros, qos):
+    p = ns.start(valve_sim, ros, "-p", "record:=false")
+    ref = ns.lockstep(valve_sim, ros, ns="/ref")
+    states = ros.subscribe("/state", ValveState)
+    pub = ros.publisher("/command_voltage", Float64, qos)
+    ros.wait_matched(pub, procs=[p])
+    states.wait_for_count(1, procs=[p])
+    p0 = states.messages[-1].pressure_a
+    supply, exhaust = states.messages[-1].supply_pressure, states.messages[-1].exhaust_pressure
+    rate = int(ns.get_params(ros, ["rate_hz"])["rate_hz"])
+
+    up = _settled(ros, p, states, 7.5, pub)
+    x_ref = ns.step(ros, 7.5, rate, "/ref/valve_sim", procs=[ref])
+    assert up[-1].pressure_a > p0 and up[-1].pressure_a <= supply
+    assert up[-1].spool_position > 0
+    assert up[-1].normalized_opening == pytest.approx(x_ref.normalized_opening, abs=0.02)
+    peak_flow = max(abs(s.mass_flow) for s in up)
+
+    down = _settled(ros, p, states, 2.5, pub)
+    x_ref = ns.step(ros, 2.5, rate, "/ref/valve_sim", procs=[ref])
+    assert down[-1].pressure_a < up[-1].pressure_a and down[-1].pressure_a >= exhaust
+    assert down[-1].spool_position < 0
+    assert down[-1].normalized_opening == pytest.approx(x_ref.normalized_opening, abs=0.02)
+
+    centre = _settled(ros, p, states, 5.0, pub)
+    assert abs(centre[-1].mass_flow) <= 0.02 * peak_flow, (centre[-1].mass_flow, peak_flow)
+    assert abs(centre[-1].normalized_opening) <= 0.05
+
+
+def test_bad_commands_never_produce_non_finite_output_and_are_counted(valve_sim, ros):
+    p = ns.start(valve_sim, ros, "-p", "record:=false")
+    states = ros.subscribe("/state", ValveState)
+    diags = ros.subscribe("/diagnostics", DiagnosticArray)
+    pub = ros.publisher("/command_voltage", Float64)
+    ros.wait_matched(pub, procs=[p])
+    states.wait_for_count(1, procs=[p])
+    ns.command(pub, states, 7.0, procs=[p])
+    bad = [math.nan, math.inf, -math.inf, -3.0, 1e9]
+    for i, v in enumerate(bad):
+        pub.publish(Float64(data=v))
+        states.wait_for(lambda s, i=i: s.rejected_commands + s.clamped_commands >= i + 1, procs=[p])
+    last = states.wait_for(lambda s: s.rejected_commands == 3 and s.clamped_commands == 2, procs=[p])
+    assert last.applied_voltage == 10.0  # 1e9 V clamped to 10 V; NaN and inf held the setpoint
+    time.sleep(0.2)
+    assert all(ns.finite(s) for s in states.messages)
+    d = diags.wait_for(lambda a: ns.diag_status(a, "commands")[2].get("rejected") == "3", procs=[p])
+    level, _, values = ns.diag_status(d, "commands")
+    assert values["clamped"] == "2" and values["received"] == str(len(bad) + 1)
+    _, _, loop = ns.diag_status(d, "real-time loop")
+    assert loop["non_finite_outputs"] == "0"
+
+
+def test_wrong_type_publisher_does_not_disturb_the_node(valve_sim, ros, make_ros_peer):
+    p = ns.start(valve_sim, ros, "-p", "record:=false")
+    states = ros.subscribe("/state", ValveState)
+    wrong = make_ros_peer("wrong_type").publisher("/command_voltage", String)
+    states.wait_for_count(1, procs=[p])
+    t_end = time.monotonic() + 2.0
+    while time.monotonic() < t_end:
+        wrong.publish(String(data="7.5"))
+        time.sleep(0.05)
+    after = states.messages[-1]
+    assert after.command_voltage == 5.0 and after.rejected_commands == 0 and after.clamped_commands == 0
+    right = ros.publisher("/command_voltage", Float64)
+    ros.wait_matched(right, procs=[p])
+    ns.command(right, states, 6.5, procs=[p])
+    n = len(states)
+    states.wait_for_count(n + 100, procs=[p])  # still ticking
+
+
+def test_watchdog_trips_and_recovers_in_wall_mode(valve_sim, ros):
+    p = ns.start(valve_sim, ros, "-p", "record:=false", "-p", "command_timeout:=0.2", "-p", "failsafe_voltage:=4.0")
+    states = ros.subscribe("/state", ValveState)
+    diags = ros.subscribe("/diagnostics", DiagnosticArray)
+    pub = ros.publisher("/command_voltage", Float64)
+    ros.wait_matched(pub, procs=[p])
+    first = ns.command(pub, states, 7.5, procs=[p])
+    tripped = states.wait_for(lambda s: s.applied_voltage == 4.0, procs=[p])
+    # 0.2 s after the last command; command() may have published once more after `first`.
+    rate = ns.get_params(ros, ["rate_hz"])["rate_hz"]
+    held = tripped.tick - first.tick
+    assert 0.2 * rate <= held <= 0.25 * rate + 0.05 * rate, f"held {held} ticks"
+    d = diags.wait_for(lambda a: ns.diag_status(a, "watchdog")[0] == 1, procs=[p])
+    assert "tripped" in ns.diag_status(d, "watchdog")[1]
+    ns.command(pub, states, 6.0, procs=[p], start=len(states))
+    diags.wait_for(lambda a: ns.diag_status(a, "watchdog")[2]["tripped"] == "false", start=len(diags), procs=[p])
+
+
+def test_reset_service_returns_to_the_initial_state(valve_sim, ros):
+    from std_srvs.srv import Trigger
+
+    p = ns.start(valve_sim, ros, "-p", "record:=false")
+    states = ros.subscribe("/state", ValveState)
+    pub = ros.publisher("/command_voltage", Float64)
+    ros.wait_matched(pub, procs=[p])
+    initial = states.wait_for_count(1, procs=[p])[0]
+    ns.command(pub, states, 9.0, procs=[p])
+    driven = states.wait_for(lambda s: s.pressure_a > initial.pressure_a + 0.5e5, procs=[p])
+    r = ros.call(Trigger, "/valve_sim/reset", Trigger.Request(), procs=[p])
+    assert r.success, r.message
+    states.wait_for(lambda s: s.tick < driven.tick, procs=[p])
+    got = states.messages
+    # The first state after the reset is tick 1 again (a reliable subscriber misses none).
+    boundary = next(i for i in range(1, len(got)) if got[i].tick < got[i - 1].tick)
+    after = got[boundary]
+    assert after.tick == 1
+    assert after.applied_voltage == 5.0
+    assert after.pressure_a == pytest.approx(initial.pressure_a, rel=1e-3)
+
+
+def test_lockstep_serves_topics_and_clock_for_every_tick(valve_sim, ros):
+    from rosgraph_msgs.msg import Clock
+
+    p = ns.lockstep(valve_sim, ros)
+    states = ros.subscribe("/state", ValveState)
+    clock = ros.subscribe("/clock", Clock)
+    ros.wait_matched(states, procs=[p])
+    ros.wait_matched(clock, procs=[p])
+    last = ns.step(ros, 7.0, 50, procs=[p])
+    assert last.tick == 50 and last.applied_voltage == 7.0
+    got = states.wait_for_count(50, procs=[p])
+    assert [s.tick for s in got] == list(range(1, 51))
+    assert serialize_message(got[-1]) == serialize_message(last)
+    clocks = clock.wait_for_count(50, procs=[p])
+    assert [(c.clock.sec, c.clock.nanosec) for c in clocks] == [(s.header.stamp.sec, s.header.stamp.nanosec) for s in got]
+    rate = ns.get_params(ros, ["rate_hz"])["rate_hz"]
+    assert last.header.stamp.sec * 1e9 + last.header.stamp.nanosec == pytest.approx(50 / rate * 1e9)
+    time.sleep(0.5)
+    assert len(states) == 50, "lock-step must not advance by itself"
+
+
+def test_lockstep_runs_are_bit_identical(valve_sim, ros):
+    a = ns.lockstep(valve_sim, ros, ns="/a")
+    b = ns.lockstep(valve_sim, ros, ns="/b")
+    sequence = [(7.5, 40), (math.nan, 25), (2.5, 60), (1e9, 5), (-3.0, 5), (math.inf, 3), (5.0, 100)]
+    runs = []
+    for node, proc in (("/a/valve_sim", a), ("/b/valve_sim", b)):
+        runs.append([serialize_message(ns.step(ros, v, n, node, procs=[proc])) for v, n in sequence])
+    assert runs[0] == runs[1]
+    assert len(set(runs[0])) == len(sequence)
+
+
+def test_step_is_refused_outside_lockstep(valve_sim, ros):
+    from valve_sim_msgs.srv import Step
+
+    p = ns.start(valve_sim, ros, "-p", "record:=false")
+    r = ros.call(Step, "/valve_sim/step", Step.Request(command_voltage=6.0, ticks=10), procs=[p])
+    assert not r.success and "lockstep" in r.message
+
+
+def test_sim_clock_mode_publishes_clock_and_stamps_in_sim_time(valve_sim, ros):
+    from rosgraph_msgs.msg import Clock
+
+    p = ns.start(valve_sim, ros, "-p", "record:=false", "-p", "clock_mode:=sim", "-p", "real_time_factor:=0.5")
+    clock = ros.subscribe("/clock", Clock)
+    states = ros.subscribe("/state", ValveState)
+    ros.wait_matched(clock, procs=[p])
+    first = clock.wait_for_count(1, procs=[p])[0]
+    t0 = time.monotonic()
+    time.sleep(2.0)
+    last = clock.messages[-1]
+    sim = (last.clock.sec + last.clock.nanosec * 1e-9) - (first.clock.sec + first.clock.nanosec * 1e-9)
+    wall = time.monotonic() - t0
+    assert sim == pytest.approx(0.5 * wall, rel=0.15), (sim, wall)
+    s = states.wait_for_count(1, procs=[p])[-1]
+    assert s.header.stamp.sec < 1000  # simulated time since start, not the epoch
+    ticks = [c.clock.sec * 10**9 + c.clock.nanosec for c in clock.messages]
+    assert ticks == sorted(ticks)
