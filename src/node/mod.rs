@@ -251,8 +251,8 @@ impl Running {
         }
 
         let mode = config.node.clock_mode;
-        // A window of 100 ticks: 0.1 s of acknowledgement latency at 1 kHz.
-        let data_qos = reliable_qos(100, mode);
+        // A window of 1000 samples: a subscriber may lag a second (at 1 kHz) in acknowledging.
+        let data_qos = reliable_qos(1000, mode);
         let pubs = publish::TopicPublishers {
             spool_position: publisher(
                 &mut node,
@@ -289,7 +289,7 @@ impl Running {
                     &topics.clock,
                     "rosgraph_msgs",
                     "Clock",
-                    reliable_qos(100, mode),
+                    reliable_qos(1000, mode),
                 )?),
             },
         };
@@ -496,6 +496,11 @@ fn notices(rx: Receiver<Notice>, log: &Logger) {
                 format!("real-time loop stalled: skipped {skipped_ticks} ticks to catch up with the clock"),
             ),
             Notice::ParamsRejectedByModel(e) => (Severity::Error, format!("model rejected new parameters: {e}")),
+            Notice::Priority(Ok(p)) => (Severity::Info, format!("real-time loop thread: SCHED_FIFO priority {p}")),
+            Notice::Priority(Err(e)) => (
+                Severity::Warn,
+                format!("real-time loop thread keeps the normal scheduler (SCHED_FIFO refused: {e}); expect more jitter"),
+            ),
         };
         log.log(severity, &msg);
     }

@@ -75,6 +75,28 @@ pub enum Notice {
         skipped_ticks: u64,
     },
     ParamsRejectedByModel(String),
+    /// Whether the loop thread got a real-time scheduling class.
+    Priority(Result<i32, String>),
+}
+
+/// SCHED_FIFO priority of the `wall` loop thread (below the kernel's IRQ threads at 50 on
+/// PREEMPT_RT kernels is customary; the loop sleeps ~94 % of each period, so it cannot starve
+/// the machine).
+pub const RT_PRIORITY: i32 = 40;
+
+/// Moves the calling thread to SCHED_FIFO at [`RT_PRIORITY`]; needs CAP_SYS_NICE or an rtprio
+/// limit, otherwise the loop keeps the normal scheduler (and says so).
+fn set_realtime_priority() -> Result<i32, String> {
+    let param = libc::sched_param {
+        sched_priority: RT_PRIORITY,
+    };
+    // SAFETY: plain syscall on the calling thread with a valid sched_param.
+    let rc = unsafe { libc::pthread_setschedparam(libc::pthread_self(), libc::SCHED_FIFO, &param) };
+    if rc == 0 {
+        Ok(RT_PRIORITY)
+    } else {
+        Err(std::io::Error::from_raw_os_error(rc).to_string())
+    }
 }
 
 /// Number of lateness histogram buckets: 1 µs wide up to 1 ms, then 100 µs wide to ~105 ms.
@@ -265,6 +287,9 @@ impl Loop {
     }
 
     fn run_timed(&mut self) {
+        if self.config.node.clock_mode == ClockMode::Wall {
+            self.notify(Notice::Priority(set_realtime_priority()));
+        }
         let mut wall_period = self.wall_period();
         let mut next = Instant::now() + wall_period.unwrap_or_default();
         while !self.stop.load(Relaxed) {

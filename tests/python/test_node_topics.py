@@ -64,24 +64,44 @@ def test_node_namespace_and_topic_remaps(valve_sim, ros):
     assert ns.command(pub, states, 7.0, procs=[p]).header.frame_id == "flexor_valve"
 
 
-@pytest.mark.parametrize("qos", [harness.DEFAULT_QOS, harness.SENSOR_QOS], ids=["default_qos", "sensor_qos"])
-def test_subscribers_receive_every_topic_at_rate_hz(valve_sim, ros, qos):
+# Sensor-data QoS (best effort, volatile) with a deeper history than its usual 5: the depth is
+# the subscriber's own buffer, not part of matching, and at 1 kHz a Python subscriber that
+# stalls 5 ms on a loaded machine overwrites its own samples, which would test rclpy, not us.
+SENSOR_QOS_DEEP = harness.QoSProfile(
+    depth=100,
+    history=harness.SENSOR_QOS.history,
+    reliability=harness.SENSOR_QOS.reliability,
+    durability=harness.SENSOR_QOS.durability,
+)
+
+
+@pytest.mark.parametrize("topic", list(DATA_TOPICS))
+@pytest.mark.parametrize("qos", [harness.DEFAULT_QOS, SENSOR_QOS_DEEP], ids=["default_qos", "sensor_qos"])
+def test_subscribers_receive_every_topic_at_rate_hz(valve_sim, ros, qos, topic):
+    """Counts the messages received whose DDS source timestamps fall in a 5 s window, so the
+    rate is the node's, and every loss between the node and the subscriber shows. One topic at
+    a time: on a loaded machine the Python peer, not the node, is the bottleneck."""
     p = ns.start(valve_sim, ros, "-p", "record:=false")
     rate = ns.get_params(ros, ["rate_hz"])["rate_hz"]
-    cols = {t: ros.subscribe(f"/{t}", typ, qos) for t, (typ, _) in DATA_TOPICS.items()}
-    diags = ros.subscribe("/diagnostics", DiagnosticArray, qos)
-    for c in cols.values():
-        ros.wait_matched(c, procs=[p])
-        c.wait_for_count(1, procs=[p])
-    window = 5.0
-    t0 = time.monotonic_ns()
-    diags.clear()
-    time.sleep(window)
-    t1 = time.monotonic_ns()
-    for topic, c in cols.items():
-        n = sum(1 for r in c.received if t0 <= r.monotonic_ns < t1)
-        assert abs(n / window - rate) <= 0.05 * rate, f"{topic}: {n / window:.1f} msg/s, expected {rate} ±5 %"
-    assert 3 <= len(diags) <= 7, f"{len(diags)} /diagnostics messages in {window} s"
+    window = int(5e9)
+    stamps: list[int] = []
+    sub = ros.node.create_subscription(
+        DATA_TOPICS[topic][0], f"/{topic}", lambda _m, info: stamps.append(info["source_timestamp"]), qos
+    )
+    harness.wait_until(lambda: stamps, what=f"a message on /{topic}", procs=[p])
+    t0 = stamps[0]
+    harness.wait_until(lambda: stamps[-1] > t0 + window, timeout=30, what=f"5 s of /{topic}", procs=[p])
+    ros.node.destroy_subscription(sub)
+    n = sum(1 for t in stamps if t < t0 + window)
+    assert abs(n / 5.0 - rate) <= 0.05 * rate, f"{topic}: {n / 5.0:.1f} msg/s, expected {rate} ±5 %"
+
+
+def test_diagnostics_arrive_at_1_hz(valve_sim, ros):
+    p = ns.start(valve_sim, ros, "-p", "record:=false")
+    got = ros.collect("/diagnostics", DiagnosticArray, 5.0, procs=[p])
+    assert 5 <= len(got) <= 7, f"{len(got)} /diagnostics messages in 5 s"
+    names = [s.name for s in got[-1].msg.status]
+    assert names == [f"/valve_sim: {part}" for part in ("real-time loop", "commands", "watchdog", "recording")]
 
 
 def test_state_decodes_and_agrees_with_the_other_topics(valve_sim, ros):
@@ -207,10 +227,19 @@ def test_watchdog_trips_and_recovers_in_wall_mode(valve_sim, ros):
     rate = ns.get_params(ros, ["rate_hz"])["rate_hz"]
     held = tripped.tick - first.tick
     assert 0.2 * rate <= held <= 0.25 * rate + 0.05 * rate, f"held {held} ticks"
-    d = diags.wait_for(lambda a: ns.diag_status(a, "watchdog")[0] == 1, procs=[p])
-    assert "tripped" in ns.diag_status(d, "watchdog")[1]
+    d = diags.wait_for(lambda a: ns.diag_status(a, "watchdog")[2]["tripped"] == "true", procs=[p])
+    level, message, _ = ns.diag_status(d, "watchdog")
+    assert level == 1 and "tripped" in message, (level, message)
     ns.command(pub, states, 6.0, procs=[p], start=len(states))
-    diags.wait_for(lambda a: ns.diag_status(a, "watchdog")[2]["tripped"] == "false", start=len(diags), procs=[p])
+    # Keep commanding (the watchdog would trip again) until /diagnostics reports the recovery.
+    n = len(diags)
+
+    def recovered():
+        pub.publish(Float64(data=6.0))
+        return any(ns.diag_status(a, "watchdog")[2]["tripped"] == "false" for a in diags.messages[n:])
+
+    harness.wait_until(recovered, what="/diagnostics to report the watchdog recovered", interval=0.05, procs=[p])
+    assert states.messages[-1].applied_voltage == 6.0
 
 
 def test_reset_service_returns_to_the_initial_state(valve_sim, ros):
@@ -225,11 +254,13 @@ def test_reset_service_returns_to_the_initial_state(valve_sim, ros):
     driven = states.wait_for(lambda s: s.pressure_a > initial.pressure_a + 0.5e5, procs=[p])
     r = ros.call(Trigger, "/valve_sim/reset", Trigger.Request(), procs=[p])
     assert r.success, r.message
-    states.wait_for(lambda s: s.tick < driven.tick, procs=[p])
-    got = states.messages
+
+    def boundary():
+        got = states.messages
+        return next((got[i] for i in range(1, len(got)) if got[i].tick < got[i - 1].tick), None)
+
     # The first state after the reset is tick 1 again (a reliable subscriber misses none).
-    boundary = next(i for i in range(1, len(got)) if got[i].tick < got[i - 1].tick)
-    after = got[boundary]
+    after = harness.wait_until(boundary, what="the tick counter to restart", procs=[p])
     assert after.tick == 1
     assert after.applied_voltage == 5.0
     assert after.pressure_a == pytest.approx(initial.pressure_a, rel=1e-3)
@@ -239,8 +270,9 @@ def test_lockstep_serves_topics_and_clock_for_every_tick(valve_sim, ros):
     from rosgraph_msgs.msg import Clock
 
     p = ns.lockstep(valve_sim, ros)
-    states = ros.subscribe("/state", ValveState)
-    clock = ros.subscribe("/clock", Clock)
+    deep = harness.QoSProfile(depth=1000)  # a burst of ticks arrives within a millisecond
+    states = ros.subscribe("/state", ValveState, deep)
+    clock = ros.subscribe("/clock", Clock, deep)
     ros.wait_matched(states, procs=[p])
     ros.wait_matched(clock, procs=[p])
     last = ns.step(ros, 7.0, 50, procs=[p])
