@@ -160,11 +160,17 @@ pub fn run(args: RunArgs) -> Result<ExitCode, Error> {
     Running::start(runtime, ros, config, skipped)?.wait_for_signal(signals)
 }
 
-fn reliable_qos(depth: usize) -> QosProfile {
+/// Reliable, volatile, keep-last `depth`. rustdds bounds a reliable writer's unacknowledged
+/// samples by `depth`; when that window is full, `publish` fails at once (counted in
+/// `/diagnostics`) instead of stalling the publishing thread, except in lock-step, which has no
+/// deadline and waits up to 100 ms for acknowledgements so that bursts of ticks arrive whole.
+fn reliable_qos(depth: usize, mode: ClockMode) -> QosProfile {
+    let when_full = match mode {
+        ClockMode::Lockstep => WhenFull::Wait(Duration::from_millis(100)),
+        ClockMode::Wall | ClockMode::Sim => WhenFull::Fail,
+    };
     QosProfile::publisher_default()
-        .reliability(Reliability::Reliable {
-            when_full: WhenFull::Fail,
-        })
+        .reliability(Reliability::Reliable { when_full })
         .history(History::KeepLast { depth })
 }
 
@@ -184,13 +190,14 @@ fn publisher<M: Serialize>(
 }
 
 /// The node's output publishers (type names and QoS in one place): also used by
-/// `valve_sim replay --publish`. `clock` adds the `/clock` publisher (sim and lock-step).
+/// `valve_sim replay --publish`. `/clock` is published in `sim` and `lockstep` modes.
 pub(crate) fn topic_publishers(
     node: &mut Node,
     topics: &Topics,
-    clock: bool,
+    mode: ClockMode,
 ) -> Result<publish::TopicPublishers, Error> {
-    let data_qos = reliable_qos(10);
+    // A window of 1000 samples: a subscriber may lag a second (at 1 kHz) in acknowledging.
+    let data_qos = reliable_qos(DATA_DEPTH, mode);
     Ok(publish::TopicPublishers {
         spool_position: publisher(
             node,
@@ -220,19 +227,21 @@ pub(crate) fn topic_publishers(
             "ValveState",
             data_qos.clone(),
         )?,
-        clock: if clock {
-            Some(publisher(
+        clock: match mode {
+            ClockMode::Wall => None,
+            ClockMode::Sim | ClockMode::Lockstep => Some(publisher(
                 node,
                 &topics.clock,
                 "rosgraph_msgs",
                 "Clock",
-                reliable_qos(1),
-            )?)
-        } else {
-            None
+                reliable_qos(DATA_DEPTH, mode),
+            )?),
         },
     })
 }
+
+/// Keep-last depth of the output topics (also recorded as their offered QoS).
+pub const DATA_DEPTH: usize = 1000;
 
 /// Everything that runs, until a signal stops it.
 struct Running {
@@ -296,24 +305,20 @@ impl Running {
             );
         }
 
-        let pubs = topic_publishers(
-            &mut node,
-            &topics,
-            config.node.clock_mode != ClockMode::Wall,
-        )?;
+        let pubs = topic_publishers(&mut node, &topics, config.node.clock_mode)?;
         let diagnostics_pub: Publisher<DiagnosticArray> = publisher(
             &mut node,
             &topics.diagnostics,
             "diagnostic_msgs",
             "DiagnosticArray",
-            reliable_qos(10),
+            reliable_qos(10, ClockMode::Wall),
         )?;
         let param_events = publisher(
             &mut node,
             "/parameter_events",
             "rcl_interfaces",
             "ParameterEvent",
-            reliable_qos(1000),
+            reliable_qos(1000, ClockMode::Wall),
         )?;
         // Best effort matches both reliable and best-effort publishers.
         let command_qos =
@@ -504,6 +509,11 @@ fn notices(rx: Receiver<Notice>, log: &Logger) {
                 format!("real-time loop stalled: skipped {skipped_ticks} ticks to catch up with the clock"),
             ),
             Notice::ParamsRejectedByModel(e) => (Severity::Error, format!("model rejected new parameters: {e}")),
+            Notice::Priority(Ok(p)) => (Severity::Info, format!("real-time loop thread: SCHED_FIFO priority {p}")),
+            Notice::Priority(Err(e)) => (
+                Severity::Warn,
+                format!("real-time loop thread keeps the normal scheduler (SCHED_FIFO refused: {e}); expect more jitter"),
+            ),
         };
         log.log(severity, &msg);
     }

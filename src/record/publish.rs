@@ -20,6 +20,7 @@ use ros2_client::{Context, ContextOptions, NodeName, NodeOptions};
 
 use crate::model::{FlowRegime, Output};
 use crate::msgs::ValveState;
+use crate::node::params::ClockMode;
 use crate::node::sink::{Event, TickEvent};
 
 use super::meta::{RunInfo, RUN_METADATA};
@@ -170,7 +171,12 @@ pub fn publish(path: &Path, rate: f64, repeat: bool) -> Result<(), PublishError>
     let mut node = context
         .new_node(name, NodeOptions::new().enable_rosout(false))
         .map_err(|e| ros(&e))?;
-    let clock = info.clock_mode != "wall";
+    // Publish as the node did: `/clock` unless it ran on the wall clock.
+    let mode = if info.clock_mode == "wall" {
+        ClockMode::Wall
+    } else {
+        ClockMode::Sim
+    };
     let topics = crate::node::Topics {
         command_voltage: info.topics.command.clone(),
         spool_position: info.topics.spool_position.clone(),
@@ -180,7 +186,7 @@ pub fn publish(path: &Path, rate: f64, repeat: bool) -> Result<(), PublishError>
         diagnostics: "/diagnostics".into(),
         clock: "/clock".into(),
     };
-    let pubs = crate::node::topic_publishers(&mut node, &topics, clock)
+    let pubs = crate::node::topic_publishers(&mut node, &topics, mode)
         .map_err(|e| PublishError::Ros(e.to_string()))?;
     runtime.spawn(node.spinner().map_err(|e| ros(&e))?.spin());
 
