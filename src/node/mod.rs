@@ -160,11 +160,17 @@ pub fn run(args: RunArgs) -> Result<ExitCode, Error> {
     Running::start(runtime, ros, config, skipped)?.wait_for_signal(signals)
 }
 
-fn reliable_qos(depth: usize) -> QosProfile {
+/// Reliable, volatile, keep-last `depth`. rustdds bounds a reliable writer's unacknowledged
+/// samples by `depth`; when that window is full, `publish` fails at once (counted in
+/// `/diagnostics`) instead of stalling the publishing thread, except in lock-step, which has no
+/// deadline and waits up to 100 ms for acknowledgements so that bursts of ticks arrive whole.
+fn reliable_qos(depth: usize, mode: ClockMode) -> QosProfile {
+    let when_full = match mode {
+        ClockMode::Lockstep => WhenFull::Wait(Duration::from_millis(100)),
+        ClockMode::Wall | ClockMode::Sim => WhenFull::Fail,
+    };
     QosProfile::publisher_default()
-        .reliability(Reliability::Reliable {
-            when_full: WhenFull::Fail,
-        })
+        .reliability(Reliability::Reliable { when_full })
         .history(History::KeepLast { depth })
 }
 
@@ -182,6 +188,60 @@ fn publisher<M: Serialize>(
     node.create_publisher(&topic, Some(qos))
         .map_err(ros_err(name))
 }
+
+/// The node's output publishers (type names and QoS in one place): also used by
+/// `valve_sim replay --publish`. `/clock` is published in `sim` and `lockstep` modes.
+pub(crate) fn topic_publishers(
+    node: &mut Node,
+    topics: &Topics,
+    mode: ClockMode,
+) -> Result<publish::TopicPublishers, Error> {
+    // A window of 1000 samples: a subscriber may lag a second (at 1 kHz) in acknowledging.
+    let data_qos = reliable_qos(DATA_DEPTH, mode);
+    Ok(publish::TopicPublishers {
+        spool_position: publisher(
+            node,
+            &topics.spool_position,
+            "std_msgs",
+            "Float64",
+            data_qos.clone(),
+        )?,
+        mass_flow: publisher(
+            node,
+            &topics.mass_flow,
+            "std_msgs",
+            "Float64",
+            data_qos.clone(),
+        )?,
+        chamber_pressure: publisher(
+            node,
+            &topics.chamber_pressure,
+            "sensor_msgs",
+            "FluidPressure",
+            data_qos.clone(),
+        )?,
+        state: publisher(
+            node,
+            &topics.state,
+            "valve_sim_msgs",
+            "ValveState",
+            data_qos.clone(),
+        )?,
+        clock: match mode {
+            ClockMode::Wall => None,
+            ClockMode::Sim | ClockMode::Lockstep => Some(publisher(
+                node,
+                &topics.clock,
+                "rosgraph_msgs",
+                "Clock",
+                reliable_qos(DATA_DEPTH, mode),
+            )?),
+        },
+    })
+}
+
+/// Keep-last depth of the output topics (also recorded as their offered QoS).
+pub const DATA_DEPTH: usize = 1000;
 
 /// Everything that runs, until a signal stops it.
 struct Running {
@@ -245,60 +305,20 @@ impl Running {
             );
         }
 
-        let data_qos = reliable_qos(10);
-        let pubs = publish::TopicPublishers {
-            spool_position: publisher(
-                &mut node,
-                &topics.spool_position,
-                "std_msgs",
-                "Float64",
-                data_qos.clone(),
-            )?,
-            mass_flow: publisher(
-                &mut node,
-                &topics.mass_flow,
-                "std_msgs",
-                "Float64",
-                data_qos.clone(),
-            )?,
-            chamber_pressure: publisher(
-                &mut node,
-                &topics.chamber_pressure,
-                "sensor_msgs",
-                "FluidPressure",
-                data_qos.clone(),
-            )?,
-            state: publisher(
-                &mut node,
-                &topics.state,
-                "valve_sim_msgs",
-                "ValveState",
-                data_qos.clone(),
-            )?,
-            clock: match config.node.clock_mode {
-                ClockMode::Wall => None,
-                ClockMode::Sim | ClockMode::Lockstep => Some(publisher(
-                    &mut node,
-                    &topics.clock,
-                    "rosgraph_msgs",
-                    "Clock",
-                    reliable_qos(1),
-                )?),
-            },
-        };
+        let pubs = topic_publishers(&mut node, &topics, config.node.clock_mode)?;
         let diagnostics_pub: Publisher<DiagnosticArray> = publisher(
             &mut node,
             &topics.diagnostics,
             "diagnostic_msgs",
             "DiagnosticArray",
-            reliable_qos(10),
+            reliable_qos(10, ClockMode::Wall),
         )?;
         let param_events = publisher(
             &mut node,
             "/parameter_events",
             "rcl_interfaces",
             "ParameterEvent",
-            reliable_qos(1000),
+            reliable_qos(1000, ClockMode::Wall),
         )?;
         // Best effort matches both reliable and best-effort publishers.
         let command_qos =
@@ -489,6 +509,11 @@ fn notices(rx: Receiver<Notice>, log: &Logger) {
                 format!("real-time loop stalled: skipped {skipped_ticks} ticks to catch up with the clock"),
             ),
             Notice::ParamsRejectedByModel(e) => (Severity::Error, format!("model rejected new parameters: {e}")),
+            Notice::Priority(Ok(p)) => (Severity::Info, format!("real-time loop thread: SCHED_FIFO priority {p}")),
+            Notice::Priority(Err(e)) => (
+                Severity::Warn,
+                format!("real-time loop thread keeps the normal scheduler (SCHED_FIFO refused: {e}); expect more jitter"),
+            ),
         };
         log.log(severity, &msg);
     }

@@ -21,6 +21,7 @@ use crate::node::{RecorderHandle as NodeRecorder, RunInfo as NodeRunInfo};
 
 use super::meta::RunInfo;
 use super::recorder::{CommandRecord, RecordError, RecordOptions, Recorder};
+use super::schema::Qos;
 use super::topics::{Origin, TopicNames};
 use super::RecorderHandle;
 
@@ -69,6 +70,10 @@ pub fn attach(info: &NodeRunInfo) -> Result<NodeRecorder, RecordError> {
     let opts = RecordOptions {
         dir: node.record_dir.clone().into(),
         lossless: true,
+        output_qos: Qos {
+            depth: crate::node::DATA_DEPTH as u32,
+            ..Qos::DEFAULT
+        },
         ..RecordOptions::default()
     };
     let (recorder, handle) = Recorder::start(&opts, &run)?;
