@@ -1,20 +1,196 @@
-//! `valve_sim analyze`. PLACEHOLDER: not built yet.
+//! `valve_sim analyze`: the transfer-function view (Table 1), the steady-state flow curves of
+//! all three flow models and the catalogue figures of a preset, as text or one JSON object.
 
 use std::process::ExitCode;
 
+use serde_json::json;
+
+use crate::model::analysis::{self, NOMINAL_INLET, NOMINAL_OUTLET, PAPER_INLET, PAPER_OUTLET};
+use crate::model::{
+    catalogue, check_stability, ConfigError, FlowModel, ValveParams, DEFAULT_PRESET,
+};
+
 /// Arguments of `valve_sim analyze`.
 #[derive(Debug, clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// Preset (paper, mpye_5_m5, mpye_5_1_8_lf, mpye_5_1_8_hf, mpye_5_1_4, mpye_5_3_8).
+    #[arg(long, default_value = DEFAULT_PRESET)]
+    pub preset: String,
+    /// Override one parameter, `name=value` (repeatable; SI units, see docs/model.md).
+    #[arg(long = "set", value_name = "NAME=VALUE")]
+    pub set: Vec<String>,
+    /// Flow model (simple, series, iso6358); default: the preset's.
+    #[arg(long)]
+    pub flow_model: Option<String>,
+    /// Inlet pressure of the flow curves, Pa absolute (default 5 bar, the paper's Fig. 5/6).
+    #[arg(long, default_value_t = PAPER_INLET)]
+    pub inlet_pressure: f64,
+    /// Outlet pressure of the flow curves, Pa absolute (default 3 bar).
+    #[arg(long, default_value_t = PAPER_OUTLET)]
+    pub outlet_pressure: f64,
+    /// Output format.
+    #[arg(long, value_enum, default_value_t = Format::Text)]
+    pub format: Format,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Format {
+    Text,
+    Json,
+}
 
 /// Errors of `valve_sim analyze`.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
-    #[error("`analyze` is not implemented yet")]
-    NotImplemented,
+    #[error("{0}")]
+    Config(#[from] ConfigError),
+    #[error(
+        "--inlet-pressure {inlet} Pa must be finite, positive and >= --outlet-pressure {outlet} Pa"
+    )]
+    Pressures { inlet: f64, outlet: f64 },
 }
 
-impl super::ExitStatus for Error {}
+impl super::ExitStatus for Error {
+    fn exit_code(&self) -> u8 {
+        2
+    }
+}
 
-pub fn run(_args: Args) -> Result<ExitCode, Error> {
-    Err(Error::NotImplemented)
+/// Builds the parameter set from the arguments (preset, `--flow-model`, `--set`).
+pub fn params_from(
+    preset: &str,
+    flow_model: Option<&str>,
+    sets: &[String],
+) -> Result<ValveParams, ConfigError> {
+    let mut p = ValveParams::preset(preset)?;
+    if let Some(m) = flow_model {
+        p.set_str("flow_model", m)?;
+    }
+    for s in sets {
+        p.set_assignment(s)?;
+    }
+    check_stability(&p)?;
+    Ok(p)
+}
+
+pub fn run(args: Args) -> Result<ExitCode, Error> {
+    let p = params_from(&args.preset, args.flow_model.as_deref(), &args.set)?;
+    let (p_in, p_out) = (args.inlet_pressure, args.outlet_pressure);
+    if !(p_in.is_finite() && p_out.is_finite() && p_out > 0.0 && p_in >= p_out) {
+        return Err(Error::Pressures {
+            inlet: p_in,
+            outlet: p_out,
+        });
+    }
+    let t = analysis::table1(&p, p_in, p_out);
+    let d = analysis::datasheet(&p)?;
+    let characteristic =
+        analysis::flow_characteristic(&p, p.flow_model, NOMINAL_INLET, NOMINAL_OUTLET);
+    let curves: Vec<_> = FlowModel::ALL
+        .iter()
+        .map(|&m| (m, analysis::flow_curve(&p, m, p_in, p_out, 11)))
+        .collect();
+    let cat = catalogue(&p.preset);
+    match args.format {
+        Format::Json => {
+            let v = json!({
+                "preset": p.preset,
+                "flow_model": p.flow_model.name(),
+                "table1": t,
+                "nominal_flow_l_min": d.nominal_flow_l_min,
+                "limit_frequency_hz": d.limit_frequency_hz,
+                "leakage_l_min": d.leakage_l_min,
+                "hysteresis_percent": d.hysteresis_percent,
+                "catalogue": cat.map(|c| json!({
+                    "nominal_flow_l_min": c.nominal_flow_l_min,
+                    "max_leakage_l_min": c.max_leakage_l_min,
+                    "limit_frequency_hz": c.limit_frequency_hz,
+                    "max_hysteresis_percent": c.max_hysteresis_percent,
+                })),
+                "flow_curves": {
+                    "inlet_pressure_pa": p_in,
+                    "outlet_pressure_pa": p_out,
+                    "models": curves.iter().map(|(m, c)| (m.name().to_string(), json!(c)))
+                        .collect::<serde_json::Map<_, _>>(),
+                },
+                "flow_characteristic": characteristic,
+                "parameters": p.values().into_iter()
+                    .map(|(n, v)| (n.to_string(), match v {
+                        crate::model::ParamValue::F64(x) => json!(x),
+                        crate::model::ParamValue::I64(x) => json!(x),
+                        crate::model::ParamValue::Str(x) => json!(x),
+                    }))
+                    .collect::<serde_json::Map<_, _>>(),
+            });
+            println!("{v}");
+        }
+        Format::Text => {
+            println!("preset {}  flow model {}", p.preset, p.flow_model.name());
+            println!(
+                "\nTransfer function (Table 1; xi as in T_m^2 s^2 + xi T_m s + 1, zeta = xi/2)"
+            );
+            println!("  k_em {:.6e} N/V   T_em {:.6e} s", t.k_em, t.t_em);
+            println!(
+                "  c_gd {:.6e} N/m   k_in {:.6e} N s/m   (eq. 12, 13 at choked flow, {:.0} Pa)",
+                t.c_gd, t.k_in, p.supply_pressure
+            );
+            println!(
+                "  k_v  {:.6e} m^3/(s m) at full opening, {:.0} -> {:.0} Pa",
+                t.k_v, p_in, p_out
+            );
+            println!("                                  T_m, s        xi       zeta");
+            println!(
+                "  with gas-dynamic forces     {:.5e}   {:.4}   {:.4}",
+                t.t_m_gd_s, t.xi_gd, t.zeta_gd
+            );
+            println!(
+                "  without gas-dynamic forces  {:.5e}   {:.4}   {:.4}",
+                t.t_m_s, t.xi, t.zeta
+            );
+            println!("\nSteady-state flow of one edge, {p_in:.0} -> {p_out:.0} Pa: G in g/s, k_v in m^3/(s m)");
+            print!("  x/x_max");
+            for (m, _) in &curves {
+                print!("  {:>9} G  {:>9} k_v", m.name(), m.name());
+            }
+            println!();
+            for i in 0..curves[0].1.len() {
+                print!("  {:7.2}", curves[0].1[i].opening);
+                for (_, c) in &curves {
+                    print!("  {:11.4}  {:13.4e}", c[i].mass_flow * 1e3, c[i].k_v);
+                }
+                println!();
+            }
+            println!("\nCatalogue figures (6 -> 5 bar gauge, DIN 1343)       model     catalogue");
+            let catv = |f: fn(&crate::model::Catalogue) -> f64| {
+                cat.map_or("-".to_string(), |c| format!("{}", f(c)))
+            };
+            println!(
+                "  nominal flow, l/min                            {:9.1}  {}",
+                d.nominal_flow_l_min,
+                catv(|c| c.nominal_flow_l_min)
+            );
+            println!(
+                "  limit frequency (-3 dB, full stroke), Hz       {:9.1}  {}",
+                d.limit_frequency_hz,
+                catv(|c| c.limit_frequency_hz)
+            );
+            println!(
+                "  mid-position leakage, l/min                    {:9.2}  < {}",
+                d.leakage_l_min,
+                catv(|c| c.max_leakage_l_min)
+            );
+            println!(
+                "  hysteresis, % of stroke                        {:9.3}  < {}",
+                d.hysteresis_percent,
+                catv(|c| c.max_hysteresis_percent)
+            );
+            println!(
+                "\nFlow characteristic (6 -> 5 bar gauge), standard l/min, supply -> A positive"
+            );
+            for c in characteristic.iter().step_by(5) {
+                println!("  {:5.1} V  {:9.1}", c.voltage, c.flow_l_min);
+            }
+        }
+    }
+    Ok(ExitCode::SUCCESS)
 }

@@ -1,15 +1,39 @@
-//! The physics core: solenoid, spool, flow, chambers, gas. Pure and deterministic.
+//! The physics core: solenoid, spool, flow, chambers, gas. Pure, deterministic and
+//! allocation-free per step (no clocks, I/O, logging or async in here).
 //!
-//! PLACEHOLDER API CONTRACT (to be filled in by the model work, issue 2). Shells depend only on:
-//! - [`ValveParams`]: typed, validated parameter set; [`ValveParams::preset`], `get`/`set` by name,
-//!   [`param_specs`] for the name/unit/range/description/runtime-mutability registry.
+//! One module per physical part, each opening with its equations (paper numbering), units,
+//! assumptions and departures from the paper:
+//! - [`solenoid`]: eq. (1), the electromagnetic lag.
+//! - [`spool`]: eqs. (8)-(14), mass, stiffness, friction, gas-dynamic forces, end stops.
+//! - [`orifice`]: eqs. (3)-(7), the three flow models of a metering edge, overlap, leakage.
+//! - [`chamber`]: mass balance and pressure of the working chambers.
+//! - [`gas`]: air properties, the critical-flow constant, normal conditions.
+//! - [`valve`]: the assembled 5/3 valve and its RK4 integration; [`analysis`]: Table 1,
+//!   flow curves and catalogue figures; [`params`] / [`presets`]: the parameter registry.
+//!
+//! Shells use:
+//! - [`ValveParams`]: typed, validated parameter set; [`ValveParams::preset`], `get`/`set`/
+//!   `set_str` by name, `values()`, [`param_specs`] for the name/unit/range/description/
+//!   runtime-mutability registry, [`PRESETS`].
 //! - [`Valve`]: `new(params)`, `command(setpoint_v) -> CommandOutcome` (event: takes effect at
-//!   the next step), `step() -> Output` (one output tick of `1/rate_hz`, `substeps` integrator
-//!   steps), `reset()`, `update_params(params)` for runtime changes.
+//!   the next step), `step() -> Output` (one output tick of `1/rate_hz`, `substeps` RK4 steps),
+//!   `reset()`, `update_params(params)` for runtime changes.
 //! - [`Output`]: everything published, plain `f64`/`u64` fields.
 
+pub mod analysis;
+pub mod chamber;
+pub mod gas;
+pub mod orifice;
 pub mod params;
+pub mod presets;
+pub mod solenoid;
+pub mod spool;
 pub mod valve;
 
-pub use params::{param_specs, ConfigError, FlowModel, ParamSpec, ParamValue, ValveParams};
-pub use valve::{CommandOutcome, FlowRegime, Output, Valve};
+pub use gas::ThermoProcess;
+pub use params::{
+    param_spec, param_specs, ConfigError, FlowModel, FrictionModel, ParamKind, ParamSpec,
+    ParamValue, ValveParams,
+};
+pub use presets::{catalogue, Catalogue, DEFAULT_PRESET, PRESETS};
+pub use valve::{check_stability, CommandOutcome, FlowRegime, Output, Valve};

@@ -1,7 +1,41 @@
-//! PLACEHOLDER valve: second-order spool, one simple throttle edge per side, isothermal chamber.
-//! Replaced by the real model (issue 2); kept only so the shells have something to drive.
+//! The valve: solenoid, spool, four metering edges and one or two chambers, integrated with
+//! fixed-step RK4.
+//!
+//! # Ports and edges (5/3-way, closed centre)
+//! Edge 0 supply -> A and edge 3 B -> exhaust open for x > overlap (setpoint above 5 V);
+//! edge 1 A -> exhaust and edge 2 supply -> B open for x < -overlap (below 5 V). With one
+//! chamber port B is plugged: edges 2 and 3 carry no flow and `pressure_b` reports the exhaust
+//! pressure.
+//!
+//! # Integration
+//! Classical RK4 with `substeps` fixed steps per output tick. Why RK4 and not an adaptive or
+//! implicit method: the output is on a fixed tick, the work per tick must be bounded and
+//! allocation-free, and results must be bit-for-bit reproducible (replay); with the laminar
+//! region of the flow functions the system is not stiff at the preset step sizes, and the
+//! stability bound below is checked up front. The state is
+//! `[x, x', F_c, m_A, p_A, m_B, p_B, M_0..M_3]`, where M_e is the mass that has passed edge e
+//! (integrated with the same RK4 weights, so the mass balance can be checked exactly).
+//! End stops and sticking are applied between steps (see [`super::spool`]).
+//!
+//! # Stability
+//! [`check_stability`] rejects a parameter set whose fastest mode the step cannot resolve:
+//! `h |lambda| <= 2.5` for the spool (with the largest gas-dynamic stiffness and damping, at
+//! full opening and choked supply flow) and for the solenoid lag, and `h lambda <= 1` for each
+//! chamber, where `lambda = n R T / V * dG/dp` with the steepest (laminar) slope of the flow
+//! function at full opening. The stricter chamber bound keeps RK4 monotone, so a pressure never
+//! overshoots the pressure it approaches: every pressure stays within [exhaust, supply].
+//!
+//! # Commands
+//! `command()` is an event that takes effect at the next `step()`. A setpoint outside
+//! [0, 10] V is clamped and counted; a non-finite one is rejected (the previous one is held)
+//! and counted.
 
+use super::chamber::{Chamber, Inflow};
+use super::gas::{RHO_NORMAL, R_AIR};
+use super::orifice::{effective_opening, EdgeFlow, Orifice};
 use super::params::{ConfigError, ValveParams};
+use super::solenoid::{Solenoid, CENTRE_VOLTAGE, VOLTAGE_RANGE};
+use super::spool::{EdgeForce, Spool};
 
 /// Flow regime of the edge that currently feeds or vents chamber A.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -27,49 +61,341 @@ pub enum CommandOutcome {
 pub struct Output {
     pub tick: u64,
     pub time_s: f64,
+    /// Last finite setpoint received, V.
     pub command_voltage: f64,
+    /// Setpoint after clamping to [0, 10] V, V.
     pub applied_voltage: f64,
+    /// Solenoid control force F_c, N.
     pub control_force: f64,
     pub spool_position: f64,
     pub spool_velocity: f64,
+    /// spool_position / x_max, in [-1, 1].
     pub opening: f64,
-    /// kg/s through supply->A, A->exhaust, supply->B, B->exhaust.
+    /// kg/s through supply->A, A->exhaust, supply->B, B->exhaust (positive in that direction).
     pub edge_mass_flow: [f64; 4],
     /// kg/s net into chamber A.
     pub mass_flow: f64,
+    /// Net volume flow into A at chamber A's state, m^3/s (eq. 2).
     pub volume_flow: f64,
+    /// Net volume flow into A at DIN 1343 normal conditions, m^3/s.
     pub standard_volume_flow: f64,
     pub pressure_a: f64,
     pub pressure_b: f64,
     pub supply_pressure: f64,
     pub exhaust_pressure: f64,
     pub flow_regime: FlowRegime,
+    /// Gas-dynamic force, N, positive when it acts towards the centre (closing).
     pub gas_dynamic_force: f64,
     pub clamped_commands: u64,
     pub rejected_commands: u64,
 }
 
-const R_AIR: f64 = 287.05;
-const T_AIR: f64 = 293.15;
+const X: usize = 0;
+const V: usize = 1;
+const F: usize = 2;
+const MA: usize = 3;
+const PA: usize = 4;
+const MB: usize = 5;
+const PB: usize = 6;
+const CUM: usize = 7;
+const N: usize = 11;
+type State = [f64; N];
 
+/// Everything derived from the parameters that the step needs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Model {
+    orifice: Orifice,
+    spool: Spool,
+    solenoid: Solenoid,
+    chambers: [Chamber; 2],
+    two_chambers: bool,
+    supply_pressure: f64,
+    exhaust_pressure: f64,
+    supply_temperature: f64,
+    ambient_temperature: f64,
+    overlap: f64,
+    leak_opening: f64,
+    seal_length: f64,
+    h: f64,
+    substeps: u32,
+    rate_hz: f64,
+}
+
+/// Instantaneous flows and forces at one state.
+#[derive(Debug, Clone, Copy)]
+struct Aux {
+    edges: [EdgeFlow; 4],
+    openings: [f64; 4],
+    gas_dynamic_force: f64,
+    control_force: f64,
+}
+
+const NO_FLOW: EdgeFlow = EdgeFlow {
+    mass_flow: 0.0,
+    regime: FlowRegime::Closed,
+    upstream_pressure: 0.0,
+    upstream_temperature: 0.0,
+};
+
+impl Model {
+    fn new(p: &ValveParams) -> Self {
+        let chamber = |b: bool| Chamber {
+            volume: p.chamber_volume(b),
+            process: p.thermo_process,
+            polytropic_exponent: p.polytropic_exponent,
+            ambient_temperature: p.ambient_temperature,
+        };
+        Model {
+            orifice: Orifice::new(p, p.flow_model),
+            spool: Spool::new(p),
+            solenoid: Solenoid {
+                k_em: p.k_em,
+                t_em: p.t_em,
+            },
+            chambers: [chamber(false), chamber(true)],
+            two_chambers: p.chambers == 2,
+            supply_pressure: p.supply_pressure,
+            exhaust_pressure: p.exhaust_pressure,
+            supply_temperature: p.supply_temperature,
+            ambient_temperature: p.ambient_temperature,
+            overlap: p.overlap,
+            leak_opening: p.leak_opening,
+            seal_length: p.seal_length,
+            h: p.step_size(),
+            substeps: p.substeps as u32,
+            rate_hz: p.rate_hz,
+        }
+    }
+
+    /// Geometric openings of the four edges at spool position x.
+    fn openings(&self, x: f64) -> [f64; 4] {
+        let x = x.clamp(-self.spool.x_max, self.spool.x_max);
+        [
+            x - self.overlap,
+            -x - self.overlap,
+            -x - self.overlap,
+            x - self.overlap,
+        ]
+    }
+
+    /// Flows and forces at state y with applied voltage u.
+    fn aux(&self, y: &State, u: f64) -> Aux {
+        let s = self.openings(y[X]);
+        let xe = s.map(|s| effective_opening(s, self.leak_opening, self.seal_length));
+        let (ps, ts) = (self.supply_pressure, self.supply_temperature);
+        let (pe, te) = (self.exhaust_pressure, self.ambient_temperature);
+        let ta = self.chambers[0].temperature(y[PA], y[MA]);
+        let mut edges = [
+            self.orifice.flow(xe[0], ps, ts, y[PA], ta),
+            self.orifice.flow(xe[1], y[PA], ta, pe, te),
+            NO_FLOW,
+            NO_FLOW,
+        ];
+        if self.two_chambers {
+            let tb = self.chambers[1].temperature(y[PB], y[MB]);
+            edges[2] = self.orifice.flow(xe[2], ps, ts, y[PB], tb);
+            edges[3] = self.orifice.flow(xe[3], y[PB], tb, pe, te);
+        }
+        let mut forces = [EdgeForce::default(); 4];
+        for i in 0..4 {
+            let e = &edges[i];
+            forces[i] = self.spool.edge_force(
+                s[i],
+                xe[i],
+                e.mass_flow,
+                e.upstream_pressure,
+                e.upstream_temperature,
+            );
+        }
+        Aux {
+            edges,
+            openings: s,
+            gas_dynamic_force: self.spool.gas_dynamic_force(y[X], y[V], &forces),
+            control_force: self.solenoid.force(u, y[F]),
+        }
+    }
+
+    /// dy/dt.
+    fn rates(&self, y: &State, u: f64) -> State {
+        let a = self.aux(y, u);
+        let g = a.edges.map(|e| e.mass_flow);
+        let (ts, te) = (self.supply_temperature, self.ambient_temperature);
+        let mut d = [0.0; N];
+        d[X] = y[V];
+        d[V] = self
+            .spool
+            .acceleration(y[X], y[V], a.control_force, a.gas_dynamic_force);
+        d[F] = self.solenoid.force_rate(u, y[F]);
+        let inflow = |g_supply: f64, g_exhaust: f64| {
+            [
+                Inflow {
+                    mass_flow: g_supply,
+                    temperature: ts,
+                },
+                Inflow {
+                    mass_flow: -g_exhaust,
+                    temperature: te,
+                },
+            ]
+        };
+        (d[MA], d[PA]) = self.chambers[0].rates(y[PA], y[MA], &inflow(g[0], g[1]));
+        if self.two_chambers {
+            (d[MB], d[PB]) = self.chambers[1].rates(y[PB], y[MB], &inflow(g[2], g[3]));
+        }
+        d[CUM..CUM + 4].copy_from_slice(&g);
+        d
+    }
+
+    /// One RK4 step of size h, then end stops and sticking.
+    fn rk4(&self, y: &mut State, u: f64) {
+        let h = self.h;
+        let add = |y: &State, k: &State, c: f64| -> State {
+            let mut r = *y;
+            for i in 0..N {
+                r[i] += c * k[i];
+            }
+            r
+        };
+        let k1 = self.rates(y, u);
+        let k2 = self.rates(&add(y, &k1, 0.5 * h), u);
+        let k3 = self.rates(&add(y, &k2, 0.5 * h), u);
+        let k4 = self.rates(&add(y, &k3, h), u);
+        let v_before = y[V];
+        for i in 0..N {
+            y[i] += h / 6.0 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]);
+        }
+        let (mut x, mut v) = (y[X], y[V]);
+        self.spool.end_stops(&mut x, &mut v);
+        (y[X], y[V]) = (x, v);
+        if self.spool.may_stick(y[V], v_before) {
+            let mut rest = *y;
+            rest[V] = 0.0;
+            let a = self.aux(&rest, u);
+            let applied =
+                self.spool
+                    .applied_force(rest[X], 0.0, a.control_force, a.gas_dynamic_force);
+            if self.spool.sticks(applied) {
+                y[V] = 0.0;
+            }
+        }
+    }
+
+    /// Initial state: spool centred at rest, force at the centre demand, chambers at exhaust
+    /// pressure and ambient temperature.
+    fn initial_state(&self) -> State {
+        let mut y = [0.0; N];
+        y[F] = self.solenoid.demand(CENTRE_VOLTAGE);
+        for (i, (m, p)) in [(MA, PA), (MB, PB)].into_iter().enumerate() {
+            y[p] = self.exhaust_pressure;
+            y[m] = self.chambers[i].mass(self.exhaust_pressure, self.ambient_temperature);
+        }
+        y
+    }
+}
+
+/// Checks that RK4 with the step `1/(rate_hz substeps)` is stable for this parameter set.
+pub fn check_stability(p: &ValveParams) -> Result<(), ConfigError> {
+    p.validate()?;
+    let m = Model::new(p);
+    let h = m.h;
+    let need = |what: &str, rate: f64, limit: f64| -> Result<(), ConfigError> {
+        if h * rate <= limit {
+            return Ok(());
+        }
+        let substeps = (rate * limit.recip() / p.rate_hz).ceil();
+        Err(ConfigError::Unstable(format!(
+            "{what}: fastest mode {rate:.4e} 1/s needs a step <= {:.3e} s, have {h:.3e} s \
+             (rate_hz {}, substeps {}); use substeps >= {substeps} or change the parameters",
+            limit / rate,
+            p.rate_hz,
+            p.substeps
+        )))
+    };
+    // Full-opening edge with choked supply flow: largest gas-dynamic coefficients and flows.
+    let s_full = p.x_max - p.overlap;
+    let x_full = effective_opening(s_full, p.leak_opening, p.seal_length);
+    let open_edges = if p.chambers == 2 { 2.0 } else { 1.0 };
+    let choked = m.orifice.flow(
+        x_full,
+        p.supply_pressure,
+        p.supply_temperature,
+        0.1 * p.supply_pressure,
+        p.supply_temperature,
+    );
+    let f = m.spool.edge_force(
+        s_full,
+        x_full,
+        choked.mass_flow,
+        p.supply_pressure,
+        p.supply_temperature,
+    );
+    let stiffness = p.spring_stiffness + open_edges * f.stiffness;
+    let damping = p.viscous_friction + open_edges * f.damping;
+    let disc = damping * damping - 4.0 * p.spool_mass * stiffness;
+    let spool_rate = if disc >= 0.0 {
+        (damping + disc.sqrt()) / (2.0 * p.spool_mass)
+    } else {
+        (stiffness / p.spool_mass).sqrt()
+    };
+    need("spool (mass, stiffness, damping)", spool_rate, 2.5)?;
+    if p.t_em > 0.0 {
+        need("solenoid lag t_em", 1.0 / p.t_em, 2.5)?;
+    }
+    // Steepest slope dG/dp of the flow function: the laminar region at full opening.
+    let dp = 0.5 * (1.0 - p.laminar_ratio) * p.supply_pressure;
+    let t_max = p.supply_temperature.max(p.ambient_temperature);
+    let laminar = m.orifice.flow(
+        x_full,
+        p.supply_pressure,
+        t_max,
+        p.supply_pressure - dp,
+        t_max,
+    );
+    let slope = laminar.mass_flow / dp * (1.0 + p.leak_opening / x_full);
+    for (i, c) in m.chambers.iter().enumerate().take(p.chambers as usize) {
+        let heat = c.exponent() * c.exponent();
+        let rate = heat * R_AIR * t_max / c.volume * slope;
+        need(
+            if i == 0 {
+                "chamber A (volume_a + dead_volume_a vs. valve flow)"
+            } else {
+                "chamber B (volume_b + dead_volume_b vs. valve flow)"
+            },
+            rate,
+            1.0,
+        )?;
+    }
+    Ok(())
+}
+
+/// The simulated valve.
 #[derive(Debug, Clone)]
 pub struct Valve {
     params: ValveParams,
-    x: f64,
-    v: f64,
-    mass_a: f64,
-    last: Output,
+    model: Model,
+    y: State,
+    command_voltage: f64,
+    applied_voltage: f64,
+    tick: u64,
+    clamped: u64,
+    rejected: u64,
 }
 
 impl Valve {
+    /// A valve at rest (spool centred, chambers at exhaust pressure). Rejects a parameter set
+    /// that is invalid or cannot be integrated stably.
     pub fn new(params: ValveParams) -> Result<Self, ConfigError> {
-        params.validate()?;
+        check_stability(&params)?;
+        let model = Model::new(&params);
         let mut v = Valve {
             params,
-            x: 0.0,
-            v: 0.0,
-            mass_a: 0.0,
-            last: Output::default(),
+            model,
+            y: model.initial_state(),
+            command_voltage: CENTRE_VOLTAGE,
+            applied_voltage: CENTRE_VOLTAGE,
+            tick: 0,
+            clamped: 0,
+            rejected: 0,
         };
         v.reset();
         Ok(v)
@@ -79,77 +405,126 @@ impl Valve {
         &self.params
     }
 
+    /// New parameters, effective from the next step; the state is kept (a volume change keeps
+    /// pressure and temperature). Rejected (nothing changes) if invalid or unstable.
     pub fn update_params(&mut self, params: ValveParams) -> Result<(), ConfigError> {
-        params.validate()?;
+        check_stability(&params)?;
+        let model = Model::new(&params);
+        for (i, (m, p)) in [(MA, PA), (MB, PB)].into_iter().enumerate() {
+            let t = self.model.chambers[i].temperature(self.y[p], self.y[m]);
+            self.y[m] = model.chambers[i].mass(self.y[p], t);
+        }
+        if model.solenoid.t_em == 0.0 {
+            self.y[F] = model.solenoid.demand(self.applied_voltage);
+        }
+        self.model = model;
         self.params = params;
         Ok(())
     }
 
+    /// Back to the initial state: spool centred, chambers at exhaust, 5 V, counters zero.
     pub fn reset(&mut self) {
-        self.x = 0.0;
-        self.v = 0.0;
-        self.mass_a = self.params.exhaust_pressure * self.params.volume_a / (R_AIR * T_AIR);
-        self.last = Output {
-            command_voltage: 5.0,
-            applied_voltage: 5.0,
-            ..Output::default()
-        };
+        self.y = self.model.initial_state();
+        self.command_voltage = CENTRE_VOLTAGE;
+        self.applied_voltage = CENTRE_VOLTAGE;
+        self.tick = 0;
+        self.clamped = 0;
+        self.rejected = 0;
     }
 
-    pub fn step(&mut self, setpoint_v: f64) -> Output {
-        let p = &self.params;
-        let mut out = self.last;
-        out.command_voltage = if setpoint_v.is_finite() {
-            setpoint_v
-        } else {
-            out.command_voltage
-        };
+    /// A new setpoint, V; takes effect at the next step.
+    pub fn command(&mut self, setpoint_v: f64) -> CommandOutcome {
         if !setpoint_v.is_finite() {
-            out.rejected_commands += 1;
-        } else if !(0.0..=10.0).contains(&setpoint_v) {
-            out.clamped_commands += 1;
+            self.rejected += 1;
+            return CommandOutcome::Rejected;
         }
-        out.applied_voltage = out.command_voltage.clamp(0.0, 10.0);
-        let target = (out.applied_voltage - 5.0) / 5.0 * p.x_max;
-        let wn = 2.0 * std::f64::consts::PI * p.natural_frequency_hz;
-        let h = 1.0 / p.rate_hz / p.substeps as f64;
-        for _ in 0..p.substeps {
-            let a = wn * wn * (target - self.x) - 2.0 * p.damping * wn * self.v;
-            self.v += a * h;
-            self.x = (self.x + self.v * h).clamp(-p.x_max, p.x_max);
-            let pa = self.mass_a * R_AIR * T_AIR / p.volume_a;
-            let (up, down) = if self.x >= 0.0 {
-                (p.supply_pressure, pa)
-            } else {
-                (pa, p.exhaust_pressure)
-            };
-            let r = down / up;
-            let f = if r > 0.528 {
-                2.0 * ((1.0 - r) * r).sqrt()
-            } else {
-                1.0
-            };
-            let g = 0.0404 * 0.7 * p.orifice_width * up / T_AIR.sqrt() * self.x.abs() * f;
-            let g_in = if self.x >= 0.0 { g } else { -g };
-            self.mass_a += g_in * h;
-            out.mass_flow = g_in;
-            out.edge_mass_flow = if self.x >= 0.0 {
-                [g, 0.0, 0.0, 0.0]
-            } else {
-                [0.0, g, 0.0, 0.0]
-            };
+        self.command_voltage = setpoint_v;
+        self.applied_voltage = setpoint_v.clamp(VOLTAGE_RANGE.0, VOLTAGE_RANGE.1);
+        if self.applied_voltage != setpoint_v {
+            self.clamped += 1;
+            CommandOutcome::Clamped
+        } else {
+            CommandOutcome::Accepted
         }
-        out.tick += 1;
-        out.time_s = out.tick as f64 / p.rate_hz;
-        out.spool_position = self.x;
-        out.spool_velocity = self.v;
-        out.opening = self.x / p.x_max;
-        out.pressure_a = self.mass_a * R_AIR * T_AIR / p.volume_a;
-        out.volume_flow = out.mass_flow * R_AIR * T_AIR / out.pressure_a;
-        out.standard_volume_flow = out.mass_flow * R_AIR * 273.15 / 101_325.0;
-        out.supply_pressure = p.supply_pressure;
-        out.exhaust_pressure = p.exhaust_pressure;
-        self.last = out;
-        out
+    }
+
+    /// Advances one output tick (`substeps` RK4 steps) and returns the state at its end.
+    pub fn step(&mut self) -> Output {
+        let u = self.applied_voltage;
+        for _ in 0..self.model.substeps {
+            self.model.rk4(&mut self.y, u);
+        }
+        if self.model.solenoid.t_em == 0.0 {
+            self.y[F] = self.model.solenoid.demand(u);
+        }
+        self.tick += 1;
+        self.output()
+    }
+
+    /// The output at the current state (what the last `step` returned).
+    pub fn output(&self) -> Output {
+        let m = &self.model;
+        let y = &self.y;
+        let a = m.aux(y, self.applied_voltage);
+        let g = a.edges.map(|e| e.mass_flow);
+        let mass_flow = g[0] - g[1];
+        let t_a = m.chambers[0].temperature(y[PA], y[MA]);
+        let regime = if a.openings[0] > 0.0 {
+            a.edges[0].regime
+        } else if a.openings[1] > 0.0 {
+            a.edges[1].regime
+        } else {
+            FlowRegime::Closed
+        };
+        Output {
+            tick: self.tick,
+            time_s: self.tick as f64 / m.rate_hz,
+            command_voltage: self.command_voltage,
+            applied_voltage: self.applied_voltage,
+            control_force: a.control_force,
+            spool_position: y[X],
+            spool_velocity: y[V],
+            opening: y[X] / m.spool.x_max,
+            edge_mass_flow: g,
+            mass_flow,
+            volume_flow: mass_flow * R_AIR * t_a / y[PA],
+            standard_volume_flow: mass_flow / RHO_NORMAL,
+            pressure_a: y[PA],
+            pressure_b: if m.two_chambers {
+                y[PB]
+            } else {
+                m.exhaust_pressure
+            },
+            supply_pressure: m.supply_pressure,
+            exhaust_pressure: m.exhaust_pressure,
+            flow_regime: regime,
+            gas_dynamic_force: a.gas_dynamic_force * y[X].signum() * f64::from(y[X] != 0.0),
+            clamped_commands: self.clamped,
+            rejected_commands: self.rejected,
+        }
+    }
+
+    /// Mass that has passed each edge since start or reset, kg (supply->A, A->exhaust,
+    /// supply->B, B->exhaust).
+    pub fn edge_mass_totals(&self) -> [f64; 4] {
+        [
+            self.y[CUM],
+            self.y[CUM + 1],
+            self.y[CUM + 2],
+            self.y[CUM + 3],
+        ]
+    }
+
+    /// Gas mass in chambers A and B, kg.
+    pub fn chamber_masses(&self) -> [f64; 2] {
+        [self.y[MA], self.y[MB]]
+    }
+
+    /// Chamber temperatures A and B, K.
+    pub fn chamber_temperatures(&self) -> [f64; 2] {
+        [
+            self.model.chambers[0].temperature(self.y[PA], self.y[MA]),
+            self.model.chambers[1].temperature(self.y[PB], self.y[MB]),
+        ]
     }
 }

@@ -1,0 +1,361 @@
+//! Flow through one metering edge of the spool: the three flow models, overlap and leakage.
+//!
+//! Units: mass flow kg/s, pressure Pa absolute, temperature K, lengths m.
+//! Every function here is signed: flow from side `a` to side `b` is positive, reverse flow
+//! (p_b > p_a) is negative and computed with the roles of the two sides exchanged.
+//!
+//! # Opening, overlap, leakage
+//! The edge's geometric opening is `s = ±x - overlap` (the sign chosen per edge so that the
+//! edge opens when the spool moves its way). Mid-position leakage flows through the radial
+//! clearance of the sealing land; we model it as an equivalent opening in parallel with the
+//! edge (departure: the paper has no leakage):
+//!
+//! ```text
+//! x_eff = s + x_leak                          s > 0 (edge open)
+//! x_eff = x_leak * l_seal / (l_seal - s)      s <= 0 (edge covered by |s| of land)
+//! ```
+//!
+//! continuous at s = 0; the leakage falls off like the inverse of the sealing length, as the
+//! conductance of a clearance does. `x_eff` replaces `x_v` in eqs. (5)-(7).
+//!
+//! # `simple`: eqs. (3)-(5)
+//! `G = C * mu * b * x_eff * p_a / sqrt(theta_a) * f(p_b / p_a)` with the paper's elliptic flow
+//! function `f(r) = 2 sqrt(r (1 - r))`, `f = 1` when choked.
+//! **The step of f at r = 0.528.** Eq. (4) switches at the isentropic critical ratio 0.528, where
+//! the ellipse gives 2 sqrt(0.528 * 0.472) = 0.99844, a 0.16 % step. The ellipse reaches 1 (with
+//! zero slope) at r = 0.5, so **we switch at r = 0.5** ([`SIMPLE_CRITICAL_RATIO`]): f is then
+//! continuous with a continuous first derivative (smooth for RK4), and the deviation from the
+//! isentropic nozzle (which is an approximation anyway) is below 0.2 %.
+//!
+//! # Laminar region (all three models)
+//! For r above `laminar_ratio` (default 0.999, the ISO 6358-1:2013 value) the flow is laminar
+//! and linear in the pressure difference: `f(r) = f(r_l) (1 - r) / (1 - r_l)`, continuous at
+//! r_l. The elliptic and ISO curves have an infinite slope at r = 1, which would make the
+//! chamber equation non-Lipschitz near pressure equalisation: the linear region gives RK4 a
+//! finite eigenvalue there, which [`super::valve`]'s stability check bounds.
+//!
+//! # `series`: eqs. (6)-(7)
+//! Throttle 1 (the metering edge, opening x_eff, coefficient mu1), the channel with loss
+//! coefficient xi_ch and cross-section A_ch, throttle 2 (fully open, opening x_max, mu2):
+//!
+//! ```text
+//! G1 = C mu1 b x_eff p_a / sqrt(theta) f(p1 / p_a)
+//! p2 = p1 - xi_ch G^2 R theta / (2 p1 A_ch^2)         (rho = p1 / (R theta), v = G / (rho A_ch))
+//! G2 = C mu2 b x_max p2 / sqrt(theta) f(p_b / p2)      (the paper prints f(p2/p2): a typo)
+//! G1 = G2 = G
+//! ```
+//!
+//! * **Which mu varies.** The paper says both "mu2 = 1 because aperture 2 is fully opened" and
+//!   "mu2 decreases from 1 to 0.6 while aperture 2 is opening"; the second sentence can only be
+//!   about aperture 1, the metering edge (the explanation it gives, the jet from window 1 into the
+//!   narrow channel, is about aperture 1). **Decision:** mu2 is constant (`mu2`, default 1) and
+//!   mu1 varies linearly with the opening, from `mu1_closed` at x = 0 to `mu1_open` at x_max
+//!   (defaults 1 -> 0.6 as the paper states).
+//! * **Solving for p1.** The residual `G2(p2(p1)) - G1(p1)` is monotone non-decreasing in p1, is
+//!   <= 0 at p1 = p_b and >= 0 at p1 = p_a, so we bracket the root in [p_b, p_a] and solve it
+//!   with the Illinois variant of regula falsi (guaranteed convergence, typically < 10
+//!   iterations). This is correct at zero opening (G = 0), choked or not, and in reverse flow
+//!   (apertures in the reverse order).
+//! * **The closed form (7)** follows from the system when both throttles are subsonic and the
+//!   channel loss is linearised in the same way; we re-derived it ([`series_p1_closed_form`]):
+//!   `p1 = 1/2 {p_a - K(1+eps) p_b + sqrt((p_a - K(1+eps) p_b)^2 + 4 K (p_b + eps p_a) p_b)}`,
+//!   `K = (mu2 x_max / (mu1 x))^2`, `eps = 2 C^2 R xi_ch mu1^2 b^2 x^2 / A_ch^2`. This is the
+//!   paper's (7) except that the paper's factor 69 in eps does not follow: the derivation gives
+//!   2 C^2 R = 0.94 for air. The closed form divides by x and holds only where both throttles
+//!   are subsonic, so it is used as a cross-check in the tests, not as the solver.
+//!
+//! # `iso6358`: ISO 6358-1:2013
+//! `G = C_s (x_eff / x_max) rho_0 sqrt(T_0 / theta_a) p_a phi(r)`, `phi = 1` for r <= b_c,
+//! `phi = (1 - ((r - b_c)/(1 - b_c))^2)^m` up to the laminar ratio, then linear as above.
+//! C_s is the sonic conductance at full opening (m^3/(s Pa)), rho_0, T_0 at ISO 8778 (ANR).
+//! The sonic conductance is assumed proportional to the effective opening.
+
+use super::gas::{CRITICAL_FLOW_CONSTANT, RHO_ANR, R_AIR, T_ANR};
+use super::params::{FlowModel, ValveParams};
+use super::valve::FlowRegime;
+
+/// Switch point of the `simple` and `series` flow function (see the module docs).
+pub const SIMPLE_CRITICAL_RATIO: f64 = 0.5;
+
+/// Effective opening of an edge with geometric opening `s` (m, negative when covered).
+pub fn effective_opening(s: f64, leak_opening: f64, seal_length: f64) -> f64 {
+    if s > 0.0 {
+        s + leak_opening
+    } else {
+        leak_opening * seal_length / (seal_length - s)
+    }
+}
+
+/// The paper's flow function (4), switched at r = 0.5, with the laminar region above `r_lam`.
+/// `r` in [0, 1].
+pub fn flow_function_simple(r: f64, r_lam: f64) -> f64 {
+    let ellipse = |r: f64| 2.0 * (r * (1.0 - r)).max(0.0).sqrt();
+    if r <= SIMPLE_CRITICAL_RATIO {
+        1.0
+    } else if r < r_lam {
+        ellipse(r)
+    } else {
+        ellipse(r_lam) * (1.0 - r) / (1.0 - r_lam)
+    }
+}
+
+/// ISO 6358-1:2013 flow function with critical ratio `b`, exponent `m`, laminar above `r_lam`.
+pub fn flow_function_iso(r: f64, b: f64, m: f64, r_lam: f64) -> f64 {
+    let sub = |r: f64| {
+        let y = (r - b) / (1.0 - b);
+        let base = (1.0 - y * y).max(0.0);
+        if m == 0.5 {
+            base.sqrt()
+        } else {
+            base.powf(m)
+        }
+    };
+    if r <= b {
+        1.0
+    } else if r < r_lam {
+        sub(r)
+    } else {
+        sub(r_lam) * (1.0 - r) / (1.0 - r_lam)
+    }
+}
+
+/// Classifies a pressure ratio.
+fn regime(r: f64, critical: f64, r_lam: f64) -> FlowRegime {
+    if r >= r_lam {
+        FlowRegime::Laminar
+    } else if r <= critical {
+        FlowRegime::Choked
+    } else {
+        FlowRegime::Subsonic
+    }
+}
+
+/// Flow through one edge at one instant.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EdgeFlow {
+    /// Mass flow from side a to side b, kg/s (negative: reverse).
+    pub mass_flow: f64,
+    pub regime: FlowRegime,
+    /// Upstream pressure (Pa) and temperature (K) of the actual flow direction.
+    pub upstream_pressure: f64,
+    pub upstream_temperature: f64,
+}
+
+/// Coefficients of the flow model of every edge, taken from the parameters once.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Orifice {
+    pub model: FlowModel,
+    pub width: f64,
+    pub x_max: f64,
+    pub mu: f64,
+    pub mu1_closed: f64,
+    pub mu1_open: f64,
+    pub mu2: f64,
+    pub channel_loss: f64,
+    pub channel_area: f64,
+    pub sonic_conductance: f64,
+    pub critical_ratio: f64,
+    pub iso_exponent: f64,
+    pub laminar_ratio: f64,
+}
+
+impl Orifice {
+    pub fn new(p: &ValveParams, model: FlowModel) -> Self {
+        Orifice {
+            model,
+            width: p.port_width,
+            x_max: p.x_max,
+            mu: p.mu,
+            mu1_closed: p.mu1_closed,
+            mu1_open: p.mu1_open,
+            mu2: p.mu2,
+            channel_loss: p.channel_loss,
+            channel_area: p.channel_area,
+            sonic_conductance: p.sonic_conductance,
+            critical_ratio: p.critical_ratio,
+            iso_exponent: p.iso_exponent,
+            laminar_ratio: p.laminar_ratio,
+        }
+    }
+
+    /// Flow coefficient mu1 of the metering throttle at effective opening `x` (series model).
+    pub fn mu1(&self, x: f64) -> f64 {
+        let frac = (x / self.x_max).clamp(0.0, 1.0);
+        self.mu1_closed + (self.mu1_open - self.mu1_closed) * frac
+    }
+
+    /// Mass flow through the edge at effective opening `x_eff` (m) between side a (p_a, t_a)
+    /// and side b (p_b, t_b).
+    pub fn flow(&self, x_eff: f64, p_a: f64, t_a: f64, p_b: f64, t_b: f64) -> EdgeFlow {
+        let (pu, tu, pd, sign) = if p_a >= p_b {
+            (p_a, t_a, p_b, 1.0)
+        } else {
+            (p_b, t_b, p_a, -1.0)
+        };
+        let (g, regime) = if x_eff <= 0.0 || pu <= 0.0 {
+            (0.0, FlowRegime::Closed)
+        } else {
+            self.forward(x_eff, pu, tu, pd, sign > 0.0)
+        };
+        EdgeFlow {
+            mass_flow: sign * g,
+            regime,
+            upstream_pressure: pu,
+            upstream_temperature: tu,
+        }
+    }
+
+    /// Forward flow pu -> pd (pu >= pd) magnitude. `metering_first`: the flow meets the metering
+    /// throttle before the channel (matters only for `series`).
+    fn forward(
+        &self,
+        x: f64,
+        pu: f64,
+        tu: f64,
+        pd: f64,
+        metering_first: bool,
+    ) -> (f64, FlowRegime) {
+        let r = pd / pu;
+        match self.model {
+            FlowModel::Simple => {
+                let k = CRITICAL_FLOW_CONSTANT * self.mu * self.width * x / tu.sqrt();
+                (
+                    k * pu * flow_function_simple(r, self.laminar_ratio),
+                    regime(r, SIMPLE_CRITICAL_RATIO, self.laminar_ratio),
+                )
+            }
+            FlowModel::Iso6358 => {
+                let k = self.sonic_conductance * (x / self.x_max) * RHO_ANR * (T_ANR / tu).sqrt();
+                let f = flow_function_iso(
+                    r,
+                    self.critical_ratio,
+                    self.iso_exponent,
+                    self.laminar_ratio,
+                );
+                (
+                    k * pu * f,
+                    regime(r, self.critical_ratio, self.laminar_ratio),
+                )
+            }
+            FlowModel::Series => {
+                let c = CRITICAL_FLOW_CONSTANT * self.width / tu.sqrt();
+                let k_meter = c * self.mu1(x) * x;
+                let k_full = c * self.mu2 * self.x_max;
+                let (k1, k2) = if metering_first {
+                    (k_meter, k_full)
+                } else {
+                    (k_full, k_meter)
+                };
+                let s = self.series_solve(k1, k2, pu, pd, tu);
+                let choked = s.p1 / pu <= SIMPLE_CRITICAL_RATIO
+                    || (s.p2 > 0.0 && pd / s.p2 <= SIMPLE_CRITICAL_RATIO);
+                let regime = if choked {
+                    FlowRegime::Choked
+                } else {
+                    regime(r, 0.0, self.laminar_ratio)
+                };
+                (s.mass_flow, regime)
+            }
+        }
+    }
+
+    /// Signed flow of one throttle with coefficient k (kg/(s Pa)).
+    fn throttle(&self, k: f64, p_up: f64, p_down: f64) -> f64 {
+        if p_up >= p_down {
+            k * p_up * flow_function_simple(p_down / p_up, self.laminar_ratio)
+        } else if p_up <= 0.0 {
+            -k * p_down
+        } else {
+            -k * p_down * flow_function_simple(p_up / p_down, self.laminar_ratio)
+        }
+    }
+
+    /// Pressure after the channel for intermediate pressure p1 and flow g.
+    fn channel_outlet(&self, p1: f64, g: f64, t: f64) -> f64 {
+        if p1 <= 0.0 {
+            return 0.0;
+        }
+        p1 - self.channel_loss * g * g * R_AIR * t
+            / (2.0 * p1 * self.channel_area * self.channel_area)
+    }
+
+    /// Solves eq. (6) for p1 by bracketed Illinois regula falsi on [pd, pu].
+    pub fn series_solve(&self, k1: f64, k2: f64, pu: f64, pd: f64, t: f64) -> SeriesSolution {
+        let residual = |p1: f64| {
+            let g1 = self.throttle(k1, pu, p1);
+            let p2 = self.channel_outlet(p1, g1, t);
+            (self.throttle(k2, p2, pd) - g1, g1, p2)
+        };
+        if k1 <= 0.0 || pu <= pd {
+            return SeriesSolution {
+                mass_flow: 0.0,
+                p1: pu,
+                p2: pu,
+                iterations: 0,
+            };
+        }
+        let (mut lo, mut hi) = (pd, pu);
+        let (mut f_lo, _, _) = residual(lo);
+        let (mut f_hi, _, _) = residual(hi);
+        let tol = 1e-11 * pu;
+        let mut side = 0i8;
+        let mut iterations = 0;
+        let mut best = hi;
+        while iterations < 200 && hi - lo > tol {
+            iterations += 1;
+            let mut p = if f_hi != f_lo {
+                (lo * f_hi - hi * f_lo) / (f_hi - f_lo)
+            } else {
+                0.5 * (lo + hi)
+            };
+            if !(p > lo && p < hi) {
+                p = 0.5 * (lo + hi);
+            }
+            let (f, g1, _) = residual(p);
+            best = p;
+            if f.abs() <= 1e-13 * g1.abs() {
+                break;
+            }
+            if f < 0.0 {
+                lo = p;
+                f_lo = f;
+                if side == -1 {
+                    f_hi *= 0.5;
+                }
+                side = -1;
+            } else {
+                hi = p;
+                f_hi = f;
+                if side == 1 {
+                    f_lo *= 0.5;
+                }
+                side = 1;
+            }
+        }
+        let (_, g1, p2) = residual(best);
+        SeriesSolution {
+            mass_flow: g1.max(0.0),
+            p1: best,
+            p2,
+            iterations,
+        }
+    }
+}
+
+/// Result of the series solve.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SeriesSolution {
+    pub mass_flow: f64,
+    pub p1: f64,
+    pub p2: f64,
+    pub iterations: u32,
+}
+
+/// The closed form of eq. (7) (re-derived, see the module docs): intermediate pressure p1 when
+/// both throttles are subsonic. `k1`, `k2`: throttle coefficients C mu b x / sqrt(theta),
+/// `eps = 2 xi_ch k1^2 R theta / A_ch^2`.
+pub fn series_p1_closed_form(k1: f64, k2: f64, eps: f64, pu: f64, pd: f64) -> f64 {
+    let kk = (k2 / k1).powi(2);
+    let a = pu - kk * (1.0 + eps) * pd;
+    0.5 * (a + (a * a + 4.0 * kk * (pd + eps * pu) * pd).sqrt())
+}

@@ -1,0 +1,126 @@
+//! Table 1 and every preset's catalogue figures, computed by the analysis code itself.
+
+use valve_sim::model::analysis::{self, PAPER_INLET, PAPER_OUTLET};
+use valve_sim::model::{catalogue, param_specs, FlowModel, ParamValue, ValveParams, PRESETS};
+
+#[test]
+fn paper_preset_reproduces_table_1_to_the_printed_digits() {
+    let p = ValveParams::preset("paper").unwrap();
+    let t = analysis::table1(&p, PAPER_INLET, PAPER_OUTLET);
+    assert_eq!(format!("{:.5e}", t.t_m_s), "1.59155e-3");
+    assert_eq!(format!("{:.4}", t.xi), "0.5000");
+    assert_eq!(format!("{:.5e}", t.t_m_gd_s), "1.59028e-3");
+    assert_eq!(format!("{:.4}", t.xi_gd), "0.5013");
+    assert!((t.zeta - t.xi / 2.0).abs() < 1e-15);
+}
+
+#[test]
+fn mpye_presets_meet_the_catalogue_with_every_flow_model() {
+    for name in PRESETS.iter().filter(|n| **n != "paper") {
+        let p = ValveParams::preset(name).unwrap();
+        let c = catalogue(name).unwrap();
+        for m in FlowModel::ALL {
+            let q = analysis::nominal_flow_l_min(&p, m);
+            assert!(
+                (q / c.nominal_flow_l_min - 1.0).abs() <= 0.10,
+                "{name} {m:?}: nominal flow {q} vs {}",
+                c.nominal_flow_l_min
+            );
+            let leak = analysis::leakage_l_min(&p, m);
+            assert!(
+                leak > 0.0 && leak < c.max_leakage_l_min,
+                "{name} {m:?}: leakage {leak}"
+            );
+        }
+    }
+}
+
+#[test]
+fn mpye_presets_meet_the_catalogue_limit_frequency_and_hysteresis() {
+    for name in PRESETS.iter().filter(|n| **n != "paper") {
+        let p = ValveParams::preset(name).unwrap();
+        let c = catalogue(name).unwrap();
+        let f = analysis::limit_frequency_hz(&p).unwrap();
+        assert!(
+            (f / c.limit_frequency_hz - 1.0).abs() <= 0.10,
+            "{name}: limit frequency {f} vs {}",
+            c.limit_frequency_hz
+        );
+        let h = analysis::hysteresis_percent(&p).unwrap();
+        assert!(
+            h > 0.3 && h <= c.max_hysteresis_percent,
+            "{name}: hysteresis {h} %"
+        );
+    }
+}
+
+#[test]
+fn without_dry_friction_there_is_no_hysteresis() {
+    let mut p = ValveParams::preset("mpye_5_1_8_hf").unwrap();
+    p.set_str("friction_model", "none").unwrap();
+    let without = analysis::hysteresis_percent(&p).unwrap();
+    let with =
+        analysis::hysteresis_percent(&ValveParams::preset("mpye_5_1_8_hf").unwrap()).unwrap();
+    assert!(
+        without < 0.1 && without < 0.25 * with,
+        "{without} vs {with}"
+    );
+}
+
+#[test]
+fn flow_characteristic_is_antisymmetric_with_an_overlap_zone() {
+    let p = ValveParams::preset("mpye_5_1_8_hf").unwrap();
+    let ch = analysis::flow_characteristic(
+        &p,
+        p.flow_model,
+        analysis::NOMINAL_INLET,
+        analysis::NOMINAL_OUTLET,
+    );
+    assert_eq!(ch.len(), 101);
+    assert!((ch[100].voltage - 10.0).abs() < 1e-12);
+    for i in 0..=50 {
+        let (a, b) = (ch[50 + i].flow_l_min, ch[50 - i].flow_l_min);
+        assert!((a + b).abs() <= 1e-9 * a.abs().max(1e-9), "{i}: {a} {b}");
+    }
+    assert_eq!(ch[50].flow_l_min, 0.0);
+    // monotone, and small inside the overlap zone
+    assert!(ch.windows(2).all(|w| w[1].flow_l_min >= w[0].flow_l_min));
+    assert!(ch[51].flow_l_min < 0.1 * ch[55].flow_l_min);
+    assert!(ch[100].flow_l_min > 0.8 * catalogue("mpye_5_1_8_hf").unwrap().nominal_flow_l_min);
+}
+
+#[test]
+fn the_registry_covers_every_parameter_and_round_trips() {
+    let p = ValveParams::preset("mpye_5_1_8_hf").unwrap();
+    let values = p.values();
+    assert_eq!(values.len(), param_specs().len());
+    let mut q = p.clone();
+    for (name, v) in &values {
+        q.set(name, v).unwrap();
+        let text = v.to_string();
+        q.set_str(name, &text).unwrap();
+        assert_eq!(&q.get(name).unwrap(), v, "{name}");
+    }
+    assert_eq!(q, p);
+    for name in [
+        "spool_mass",
+        "spring_stiffness",
+        "k_em",
+        "t_em",
+        "x_max",
+        "overlap",
+        "port_width",
+        "mu",
+        "channel_loss",
+        "channel_area",
+        "volume_a",
+        "dead_volume_b",
+        "chambers",
+        "thermo_process",
+        "friction_model",
+        "supply_temperature",
+    ] {
+        assert!(param_specs().iter().any(|s| s.name == name), "{name}");
+    }
+    assert!(matches!(p.get("flow_model").unwrap(), ParamValue::Str(s) if s == "series"));
+}

@@ -1,0 +1,368 @@
+//! The assembled valve: spool step response, chamber filling, mass conservation, mirror-image
+//! ports, RK4 order, determinism, commands, runtime parameter changes, stability checks, and a
+//! property test over arbitrary setpoint histories.
+
+use proptest::prelude::*;
+use valve_sim::model::gas::{CRITICAL_FLOW_CONSTANT, R_AIR};
+use valve_sim::model::{
+    CommandOutcome, ConfigError, FlowModel, FlowRegime, Output, ThermoProcess, Valve, ValveParams,
+    PRESETS,
+};
+
+fn preset(name: &str) -> ValveParams {
+    ValveParams::preset(name).unwrap()
+}
+
+fn set(p: &mut ValveParams, assignments: &[&str]) {
+    for a in assignments {
+        p.set_assignment(a).unwrap();
+    }
+}
+
+fn run(valve: &mut Valve, voltage: f64, ticks: usize) -> Vec<Output> {
+    valve.command(voltage);
+    (0..ticks).map(|_| valve.step()).collect()
+}
+
+/// A linear spool: no gas-dynamic forces, no dry friction, no lag.
+fn linear_spool(model: &str) -> ValveParams {
+    let mut p = preset(model);
+    set(
+        &mut p,
+        &["gas_dynamic_forces=off", "friction_model=none", "t_em=0"],
+    );
+    p
+}
+
+#[test]
+fn spool_step_response_matches_the_second_order_solution() {
+    let mut p = linear_spool("mpye_5_1_8_hf");
+    set(&mut p, &["rate_hz=10000", "substeps=4"]);
+    let (m, k, f) = (p.spool_mass, p.spring_stiffness, p.viscous_friction);
+    let wn = (k / m).sqrt();
+    let zeta = f / (2.0 * (m * k).sqrt());
+    let wd = wn * (1.0 - zeta * zeta).sqrt();
+    let x_ss = p.k_em * 1.0 / k;
+    let mut valve = Valve::new(p.clone()).unwrap();
+    let out = run(&mut valve, 6.0, 2000);
+    let mut peak: f64 = 0.0;
+    for o in &out {
+        let t = o.time_s;
+        let analytic = x_ss
+            * (1.0 - (-zeta * wn * t).exp() * ((wd * t).cos() + zeta * wn / wd * (wd * t).sin()));
+        assert!(
+            (o.spool_position - analytic).abs() < 1e-6 * x_ss,
+            "t={t}: {} vs {analytic}",
+            o.spool_position
+        );
+        peak = peak.max(o.spool_position);
+    }
+    let overshoot = peak / x_ss - 1.0;
+    let analytic_overshoot = (-std::f64::consts::PI * zeta / (1.0 - zeta * zeta).sqrt()).exp();
+    assert!(
+        (overshoot - analytic_overshoot).abs() < 1e-3,
+        "{overshoot} vs {analytic_overshoot}"
+    );
+    // settled within 2 % after 4.6 / (zeta wn)
+    let settle_tick = (4.6 / (zeta * wn) * 10_000.0).ceil() as usize;
+    for o in &out[settle_tick..] {
+        assert!((o.spool_position / x_ss - 1.0).abs() < 0.02);
+    }
+}
+
+#[test]
+fn chamber_fills_linearly_through_a_fixed_choked_opening() {
+    let mut p = linear_spool("mpye_5_1_8_hf");
+    set(
+        &mut p,
+        &[
+            "flow_model=simple",
+            "leak_opening=0",
+            "volume_a=0.005",
+            "dead_volume_a=0",
+        ],
+    );
+    p.k_em *= 1.5; // 10 V drives the spool onto its end stop: a fixed opening
+    let mut valve = Valve::new(p.clone()).unwrap();
+    let out = run(&mut valve, 10.0, 400);
+    let (t1, t2) = (100, 300);
+    for o in &out[t1..=t2] {
+        assert_eq!(o.spool_position, p.x_max);
+        assert_eq!(o.flow_regime, FlowRegime::Choked);
+        assert!(o.pressure_a < 0.5 * p.supply_pressure);
+    }
+    let g =
+        CRITICAL_FLOW_CONSTANT * p.mu * p.port_width * (p.x_max - p.overlap) * p.supply_pressure
+            / p.supply_temperature.sqrt();
+    let rate = R_AIR * p.ambient_temperature * g / p.volume_a;
+    let dt = (t2 - t1) as f64 / p.rate_hz;
+    let rise = out[t2].pressure_a - out[t1].pressure_a;
+    assert!(
+        (rise / (rate * dt) - 1.0).abs() < 1e-9,
+        "{rise} vs {}",
+        rate * dt
+    );
+    assert!((out[t1].mass_flow / g - 1.0).abs() < 1e-12);
+}
+
+fn mass_balance(process: ThermoProcess) {
+    let mut p = preset("mpye_5_1_8_hf");
+    set(&mut p, &["chambers=2", "thermo_process=isothermal"]);
+    p.thermo_process = process;
+    let mut valve = Valve::new(p.clone()).unwrap();
+    let m0 = valve.chamber_masses();
+    for (i, u) in [8.0, 1.0, 6.5, 5.0, 3.0, 9.5].into_iter().enumerate() {
+        run(&mut valve, u, 80 + 17 * i);
+    }
+    let m = valve.chamber_masses();
+    let cum = valve.edge_mass_totals();
+    let moved = (cum[0] + cum[1] + cum[2] + cum[3]).abs().max(1e-9);
+    assert!(((m[0] - m0[0]) - (cum[0] - cum[1])).abs() < 1e-12 * moved + 1e-15);
+    assert!(((m[1] - m0[1]) - (cum[2] - cum[3])).abs() < 1e-12 * moved + 1e-15);
+    // the pressure state agrees with the mass (ideal gas at the chamber temperature)
+    let o = valve.output();
+    let t = valve.chamber_temperatures();
+    let ma = o.pressure_a * p.chamber_volume(false) / (R_AIR * t[0]);
+    assert!((ma / m[0] - 1.0).abs() < 1e-9, "{ma} {}", m[0]);
+    assert!(cum[0] > 1e-6 && cum[1] > 1e-6 && cum[2] > 1e-6 && cum[3] > 1e-6);
+}
+
+#[test]
+fn mass_is_conserved_isothermal() {
+    mass_balance(ThermoProcess::Isothermal);
+}
+
+#[test]
+fn mass_is_conserved_adiabatic_and_polytropic() {
+    mass_balance(ThermoProcess::Adiabatic);
+    mass_balance(ThermoProcess::Polytropic);
+}
+
+#[test]
+fn adiabatic_filling_heats_the_chamber() {
+    let mut p = preset("mpye_5_1_8_hf");
+    set(&mut p, &["thermo_process=adiabatic"]);
+    let mut valve = Valve::new(p.clone()).unwrap();
+    run(&mut valve, 10.0, 20);
+    assert!(valve.chamber_temperatures()[0] > p.ambient_temperature + 20.0);
+}
+
+#[test]
+fn the_two_ports_are_mirror_images_around_5_v() {
+    let mut p = preset("mpye_5_1_8_hf");
+    set(&mut p, &["chambers=2"]);
+    for d in [0.3, 1.5, 4.0] {
+        let mut up = Valve::new(p.clone()).unwrap();
+        let mut down = Valve::new(p.clone()).unwrap();
+        let a = run(&mut up, 5.0 + d, 300);
+        let b = run(&mut down, 5.0 - d, 300);
+        for (a, b) in a.iter().zip(&b) {
+            let tol = |x: f64| 1e-9 * x.abs().max(1e-12);
+            assert!((a.spool_position + b.spool_position).abs() <= tol(a.spool_position));
+            assert!((a.pressure_a - b.pressure_b).abs() <= 1e-9 * a.pressure_a);
+            assert!((a.pressure_b - b.pressure_a).abs() <= 1e-9 * a.pressure_b);
+            for (i, j) in [(0, 2), (1, 3), (2, 0), (3, 1)] {
+                let (x, y) = (a.edge_mass_flow[i], b.edge_mass_flow[j]);
+                assert!(
+                    (x - y).abs() <= 1e-9 * x.abs().max(1e-9),
+                    "edge {i}: {x} vs {y}"
+                );
+            }
+        }
+        let last = a.last().unwrap();
+        assert!(
+            last.pressure_a > 4e5 && last.pressure_b < 2e5,
+            "{d}: {last:?}"
+        );
+    }
+}
+
+#[test]
+fn rk4_error_drops_sixteenfold_when_the_step_halves() {
+    let mut p = linear_spool("mpye_5_1_8_hf");
+    set(&mut p, &["t_em=0.0005", "rate_hz=500"]);
+    let final_position = |substeps: i64| {
+        let mut q = p.clone();
+        q.substeps = substeps;
+        let mut valve = Valve::new(q).unwrap();
+        run(&mut valve, 6.0, 3).last().unwrap().spool_position
+    };
+    let reference = final_position(640);
+    let e1 = (final_position(10) - reference).abs();
+    let e2 = (final_position(20) - reference).abs();
+    let ratio = e1 / e2;
+    assert!(
+        (13.0..19.0).contains(&ratio),
+        "error ratio {ratio} ({e1} / {e2})"
+    );
+}
+
+#[test]
+fn two_identical_runs_are_bitwise_identical() {
+    for model in FlowModel::ALL {
+        let mut p = preset("mpye_5_1_8_hf");
+        p.flow_model = model;
+        let go = || {
+            let mut v = Valve::new(p.clone()).unwrap();
+            let mut out = Vec::new();
+            for (i, u) in [7.5, f64::NAN, 2.0, 11.0, 5.0].into_iter().enumerate() {
+                out.extend(run(&mut v, u, 50 + i));
+            }
+            out
+        };
+        let (a, b) = (go(), go());
+        assert_eq!(a.len(), b.len());
+        for (x, y) in a.iter().zip(&b) {
+            assert_eq!(format!("{x:?}"), format!("{y:?}"));
+            assert_eq!(x.pressure_a.to_bits(), y.pressure_a.to_bits());
+            assert_eq!(x.spool_position.to_bits(), y.spool_position.to_bits());
+        }
+    }
+}
+
+#[test]
+fn commands_are_clamped_or_rejected_and_counted() {
+    let mut v = Valve::new(preset("mpye_5_1_8_hf")).unwrap();
+    assert_eq!(v.command(7.0), CommandOutcome::Accepted);
+    assert_eq!(v.command(f64::NAN), CommandOutcome::Rejected);
+    let o = v.step();
+    assert_eq!((o.command_voltage, o.applied_voltage), (7.0, 7.0));
+    assert_eq!(v.command(-3.0), CommandOutcome::Clamped);
+    assert_eq!(v.command(f64::INFINITY), CommandOutcome::Rejected);
+    let o = v.step();
+    assert_eq!((o.command_voltage, o.applied_voltage), (-3.0, 0.0));
+    assert_eq!((o.clamped_commands, o.rejected_commands), (1, 2));
+    assert_eq!(v.command(1e9), CommandOutcome::Clamped);
+    assert_eq!(v.step().applied_voltage, 10.0);
+    v.reset();
+    let o = v.output();
+    assert_eq!((o.tick, o.clamped_commands, o.applied_voltage), (0, 0, 5.0));
+}
+
+#[test]
+fn closed_centre_holds_the_chamber_and_zero_lag_works() {
+    let mut p = preset("mpye_5_1_8_hf");
+    set(&mut p, &["t_em=0"]);
+    let mut v = Valve::new(p).unwrap();
+    run(&mut v, 10.0, 100);
+    let o = run(&mut v, 5.0, 200);
+    let last = o.last().unwrap();
+    assert_eq!(last.flow_regime, FlowRegime::Closed);
+    assert!(last.spool_position.abs() < 0.05 * v.params().x_max);
+    // leakage only: the chamber barely moves over 0.1 s
+    assert!((o[199].pressure_a - o[99].pressure_a).abs() < 0.05 * last.pressure_a);
+}
+
+#[test]
+fn supply_pressure_changes_at_run_time_keep_the_state() {
+    let p = preset("mpye_5_1_8_hf");
+    let mut v = Valve::new(p.clone()).unwrap();
+    let before = run(&mut v, 10.0, 500).last().copied().unwrap();
+    assert!((before.pressure_a / p.supply_pressure - 1.0).abs() < 1e-3);
+    let mut q = p.clone();
+    q.set_str("supply_pressure", "801325").unwrap();
+    v.update_params(q).unwrap();
+    let first = v.step();
+    assert!((first.pressure_a - before.pressure_a).abs() < 0.02 * before.pressure_a);
+    assert_eq!(first.tick, before.tick + 1);
+    let after = run(&mut v, 10.0, 500).last().copied().unwrap();
+    assert!(
+        (after.pressure_a / 801_325.0 - 1.0).abs() < 1e-3,
+        "{after:?}"
+    );
+}
+
+#[test]
+fn invalid_and_unstable_parameter_sets_are_rejected_with_the_cause() {
+    let mut p = preset("mpye_5_1_8_hf");
+    let e = p.set_str("supply_pressure", "2e7").unwrap_err();
+    assert!(
+        e.to_string().contains("supply_pressure") && e.to_string().contains("20000000"),
+        "{e}"
+    );
+    assert_eq!(p, preset("mpye_5_1_8_hf"), "a failed set changes nothing");
+    assert!(matches!(
+        p.set_str("overlap", "1"),
+        Err(ConfigError::OutOfRange { .. })
+    ));
+    assert!(matches!(
+        p.set_str("x_max", "abc"),
+        Err(ConfigError::Parse { .. })
+    ));
+    assert!(matches!(
+        p.set_str("nope", "1"),
+        Err(ConfigError::Unknown(_))
+    ));
+    set(
+        &mut p,
+        &["t_em=0", "volume_a=1e-8", "dead_volume_a=0", "substeps=1"],
+    );
+    let e = Valve::new(p.clone()).unwrap_err();
+    assert!(matches!(e, ConfigError::Unstable(_)));
+    assert!(e.to_string().contains("chamber A"), "{e}");
+    let mut ok = Valve::new(preset("mpye_5_1_8_hf")).unwrap();
+    assert!(ok.update_params(p).is_err());
+    assert_eq!(ok.params(), &preset("mpye_5_1_8_hf"));
+}
+
+#[test]
+fn every_preset_and_flow_model_is_stable_at_1_khz() {
+    for name in PRESETS {
+        for model in FlowModel::ALL {
+            let mut p = preset(name);
+            p.flow_model = model;
+            p.chambers = 2;
+            assert_eq!(p.rate_hz, 1000.0);
+            let mut v = Valve::new(p.clone()).unwrap_or_else(|e| panic!("{name}: {e}"));
+            for u in [10.0, 0.0, 7.0, 5.0] {
+                for o in run(&mut v, u, 150) {
+                    assert!(o.pressure_a.is_finite() && o.spool_position.is_finite());
+                    assert!(
+                        o.pressure_a <= p.supply_pressure && o.pressure_a >= p.exhaust_pressure
+                    );
+                }
+            }
+        }
+    }
+}
+
+fn setpoint() -> impl Strategy<Value = f64> {
+    prop_oneof![
+        0.0..10.0f64,
+        Just(f64::NAN),
+        Just(f64::INFINITY),
+        Just(f64::NEG_INFINITY),
+        Just(-3.0),
+        Just(1e9),
+        Just(5.0),
+        any::<f64>(),
+    ]
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(48))]
+    #[test]
+    fn any_setpoint_history_keeps_outputs_finite_and_pressures_bounded(
+        history in prop::collection::vec((setpoint(), 1usize..40), 1..12),
+        model in 0usize..3,
+        two in any::<bool>(),
+    ) {
+        let mut p = preset("mpye_5_1_8_hf");
+        p.flow_model = FlowModel::ALL[model];
+        p.chambers = if two { 2 } else { 1 };
+        let mut v = Valve::new(p.clone()).unwrap();
+        for (u, ticks) in history {
+            for o in run(&mut v, u, ticks) {
+                let fields = [o.time_s, o.command_voltage, o.applied_voltage, o.control_force,
+                    o.spool_position, o.spool_velocity, o.opening, o.mass_flow, o.volume_flow,
+                    o.standard_volume_flow, o.pressure_a, o.pressure_b, o.gas_dynamic_force];
+                prop_assert!(fields.iter().chain(&o.edge_mass_flow).all(|x| x.is_finite()), "{o:?}");
+                for pr in [o.pressure_a, o.pressure_b] {
+                    prop_assert!(pr >= p.exhaust_pressure && pr <= p.supply_pressure, "{o:?}");
+                }
+                prop_assert!(o.opening.abs() <= 1.0);
+                prop_assert!((0.0..=10.0).contains(&o.applied_voltage));
+            }
+        }
+    }
+}
