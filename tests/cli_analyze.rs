@@ -101,7 +101,7 @@ fn bad_input_exits_2_with_a_message_naming_it() {
     for (args, needle) in [
         (vec!["--preset", "nope"], "nope"),
         (vec!["--set", "x_max=-1"], "x_max"),
-        (vec!["--set", "mu"], "name=value"),
+        (vec!["--set", "mu"], "NAME=VALUE"),
         (vec!["--flow-model", "magic"], "magic"),
         (
             vec![

@@ -6,22 +6,13 @@ use std::process::ExitCode;
 use serde_json::json;
 
 use crate::model::analysis::{self, NOMINAL_INLET, NOMINAL_OUTLET, PAPER_INLET, PAPER_OUTLET};
-use crate::model::{
-    catalogue, check_stability, ConfigError, FlowModel, ValveParams, DEFAULT_PRESET,
-};
+use crate::model::{catalogue, check_stability, ConfigError, FlowModel};
 
 /// Arguments of `valve_sim analyze`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Preset (paper, mpye_5_m5, mpye_5_1_8_lf, mpye_5_1_8_hf, mpye_5_1_4, mpye_5_3_8).
-    #[arg(long, default_value = DEFAULT_PRESET)]
-    pub preset: String,
-    /// Override one parameter, `name=value` (repeatable; SI units, see docs/model.md).
-    #[arg(long = "set", value_name = "NAME=VALUE")]
-    pub set: Vec<String>,
-    /// Flow model (simple, series, iso6358); default: the preset's.
-    #[arg(long)]
-    pub flow_model: Option<String>,
+    #[command(flatten)]
+    pub valve: super::simulate::ValveArgs,
     /// Inlet pressure of the flow curves, Pa absolute (default 5 bar, the paper's Fig. 5/6).
     #[arg(long, default_value_t = PAPER_INLET)]
     pub inlet_pressure: f64,
@@ -42,6 +33,8 @@ pub enum Format {
 /// Errors of `valve_sim analyze`.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
+    #[error(transparent)]
+    Valve(#[from] super::simulate::Error),
     #[error("{0}")]
     Config(#[from] ConfigError),
     #[error(
@@ -56,25 +49,9 @@ impl super::ExitStatus for Error {
     }
 }
 
-/// Builds the parameter set from the arguments (preset, `--flow-model`, `--set`).
-pub fn params_from(
-    preset: &str,
-    flow_model: Option<&str>,
-    sets: &[String],
-) -> Result<ValveParams, ConfigError> {
-    let mut p = ValveParams::preset(preset)?;
-    if let Some(m) = flow_model {
-        p.set_str("flow_model", m)?;
-    }
-    for s in sets {
-        p.set_assignment(s)?;
-    }
-    check_stability(&p)?;
-    Ok(p)
-}
-
 pub fn run(args: Args) -> Result<ExitCode, Error> {
-    let p = params_from(&args.preset, args.flow_model.as_deref(), &args.set)?;
+    let p = args.valve.params()?;
+    check_stability(&p)?;
     let (p_in, p_out) = (args.inlet_pressure, args.outlet_pressure);
     if !(p_in.is_finite() && p_out.is_finite() && p_out > 0.0 && p_in >= p_out) {
         return Err(Error::Pressures {

@@ -1,0 +1,166 @@
+//! What the recorder writes: the channels of a run (by role) and the replay schedule entries.
+//! Per tick it writes [`crate::msgs::TickMessages`], the same messages the node publishes.
+
+use serde::{Deserialize, Serialize};
+
+use crate::model::ParamValue;
+
+/// The role of a recorded channel. Its topic name is whatever the run used (remapped,
+/// namespaced); the `valve_sim` metadata record maps roles to topics.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Role {
+    Command,
+    SpoolPosition,
+    MassFlow,
+    ChamberPressure,
+    State,
+    Schedule,
+}
+
+impl Role {
+    pub const ALL: [Role; 6] = [
+        Role::Command,
+        Role::SpoolPosition,
+        Role::MassFlow,
+        Role::ChamberPressure,
+        Role::State,
+        Role::Schedule,
+    ];
+
+    /// Key of the role in the metadata record (`topic.<key>`).
+    pub fn key(self) -> &'static str {
+        match self {
+            Role::Command => "command_voltage",
+            Role::SpoolPosition => "spool_position",
+            Role::MassFlow => "mass_flow",
+            Role::ChamberPressure => "chamber_pressure",
+            Role::State => "state",
+            Role::Schedule => "replay_schedule",
+        }
+    }
+
+    pub fn msg_type(self) -> super::schema::MsgType {
+        use super::schema::MsgType;
+        match self {
+            Role::Command | Role::SpoolPosition | Role::MassFlow => MsgType::Float64,
+            Role::ChamberPressure => MsgType::FluidPressure,
+            Role::State => MsgType::ValveState,
+            Role::Schedule => MsgType::ScheduleEvent,
+        }
+    }
+
+    /// Whether the role is an output of the model (checked by replay).
+    pub fn is_output(self) -> bool {
+        matches!(
+            self,
+            Role::SpoolPosition | Role::MassFlow | Role::ChamberPressure | Role::State
+        )
+    }
+}
+
+/// Topic names of a run, after remapping and namespacing.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct TopicNames {
+    pub command: String,
+    pub spool_position: String,
+    pub mass_flow: String,
+    pub chamber_pressure: String,
+    pub state: String,
+    /// The replay schedule, in the node's private namespace (`~/replay_schedule`).
+    pub schedule: String,
+}
+
+impl TopicNames {
+    /// Names for a node `node` in namespace `ns` (`/` or `/a/b`) without remapping.
+    pub fn for_node(ns: &str, node: &str) -> Self {
+        let base = ns.trim_end_matches('/');
+        let t = |name: &str| format!("{base}/{name}");
+        TopicNames {
+            command: t("command_voltage"),
+            spool_position: t("spool_position"),
+            mass_flow: t("mass_flow"),
+            chamber_pressure: t("chamber_pressure"),
+            state: t("state"),
+            schedule: format!("{base}/{node}/replay_schedule"),
+        }
+    }
+
+    pub fn get(&self, role: Role) -> &str {
+        match role {
+            Role::Command => &self.command,
+            Role::SpoolPosition => &self.spool_position,
+            Role::MassFlow => &self.mass_flow,
+            Role::ChamberPressure => &self.chamber_pressure,
+            Role::State => &self.state,
+            Role::Schedule => &self.schedule,
+        }
+    }
+}
+
+impl Default for TopicNames {
+    fn default() -> Self {
+        TopicNames::for_node("/", "valve_sim")
+    }
+}
+
+/// valve_sim_msgs/msg/ScheduleEvent (msg/ScheduleEvent.msg).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct ScheduleEvent {
+    pub kind: u8,
+    pub origin: u8,
+    pub step: u64,
+    pub receive_time_ns: i64,
+    pub source_time_ns: i64,
+    pub command_voltage: f64,
+    pub parameter_name: String,
+    pub parameter_type: u8,
+    pub integer_value: i64,
+    pub double_value: f64,
+    pub string_value: String,
+}
+
+impl ScheduleEvent {
+    pub const KIND_COMMAND: u8 = 0;
+    pub const KIND_PARAMETER: u8 = 1;
+    pub const KIND_RESET: u8 = 2;
+    pub const TYPE_INTEGER: u8 = 2;
+    pub const TYPE_DOUBLE: u8 = 3;
+    pub const TYPE_STRING: u8 = 4;
+
+    /// The parameter value of a `KIND_PARAMETER` event, if its type is known.
+    pub fn parameter_value(&self) -> Option<ParamValue> {
+        match self.parameter_type {
+            Self::TYPE_INTEGER => Some(ParamValue::I64(self.integer_value)),
+            Self::TYPE_DOUBLE => Some(ParamValue::F64(self.double_value)),
+            Self::TYPE_STRING => Some(ParamValue::Str(self.string_value.clone())),
+            _ => None,
+        }
+    }
+}
+
+/// Where a command came from (`ScheduleEvent::origin`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u8)]
+pub enum Origin {
+    /// Received on the command topic.
+    Topic = 0,
+    /// A lock-step service request.
+    LockStep = 1,
+    /// The watchdog's fail-safe setpoint.
+    Watchdog = 2,
+    /// A `simulate` input profile.
+    Profile = 3,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn topic_names_follow_the_namespace() {
+        let t = TopicNames::for_node("/left", "valve");
+        assert_eq!(t.state, "/left/state");
+        assert_eq!(t.schedule, "/left/valve/replay_schedule");
+        assert_eq!(TopicNames::default().command, "/command_voltage");
+    }
+}
