@@ -48,7 +48,7 @@ fn replay_cli_reports_identity_divergence_and_bad_files() {
         "valve_sim_msgs/msg/ValveState",
         "/left/command_voltage",
         "preset mpye_5_1_8_hf",
-        "supply_pressure = 700000.0 Pa",
+        "supply_pressure = 701325.0 Pa",
         "150 supply_pressure=550000.0",
         "duration:",
     ] {
