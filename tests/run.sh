@@ -59,9 +59,14 @@ skip() { steps+=("$(printf '%-12s %-18s' "$1" "skipped: $2")"); }
 run_pytest() {
     local log=$VALVE_SIM_CACHE/pytest-last.log rc
     set +e
-    env "${VS_ENV[@]}" "$VALVE_SIM_VENV/bin/python" -m pytest tests/python "${pytest_args[@]}" 2>&1 | tee "$log"
+    # Each test has its own limit (pytest.ini); this one bounds the whole suite inside CI's 90 min.
+    timeout -k 30 "${VALVE_SIM_PYTEST_BUDGET:-2400}" \
+        env "${VS_ENV[@]}" "$VALVE_SIM_VENV/bin/python" -m pytest tests/python "${pytest_args[@]}" 2>&1 | tee "$log"
     rc=${PIPESTATUS[0]}
     set -e
+    if [ "$rc" -eq 124 ] || [ "$rc" -eq 137 ]; then
+        echo "pytest ran past VALVE_SIM_PYTEST_BUDGET=${VALVE_SIM_PYTEST_BUDGET:-2400} s and was stopped" >&2
+    fi
     pytest_line=$(grep -E '^=+ .*(passed|failed|error|no tests ran).* =+$' "$log" | tail -n 1 || true)
     if [ "$rc" -eq 5 ]; then
         echo "pytest collected no tests: that is a failure here" >&2

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import fcntl
 import os
+import shutil
 import signal
 import subprocess
 import tempfile
@@ -160,9 +161,14 @@ class ManagedProcess:
         self.cwd = cwd
         self.stdout_path = log_dir / f"{name}.stdout"
         self.stderr_path = log_dir / f"{name}.stderr"
+        # If this process dies without its teardown (SIGKILL, a CI time limit), the child gets
+        # SIGTERM from the kernel instead of running on at 1 kHz (setpriv execs: same pid).
+        # The parent-death signal follows the thread that started the child: start processes
+        # from the main thread.
+        guard = ["setpriv", "--pdeathsig", "TERM", "--"] if shutil.which("setpriv") else []
         with open(self.stdout_path, "wb") as out, open(self.stderr_path, "wb") as err:
             self.popen = subprocess.Popen(
-                self.cmd,
+                guard + self.cmd,
                 stdin=subprocess.DEVNULL,
                 stdout=out,
                 stderr=err,

@@ -6,6 +6,7 @@ from __future__ import annotations
 import signal
 import sys
 import time
+from pathlib import Path
 
 import pytest
 from rclpy.qos import QoSProfile
@@ -118,3 +119,29 @@ def test_wait_until_times_out_naming_what_it_waited_for():
 def test_cpu_seconds_counts_a_busy_child(procs):
     p = procs.start([sys.executable, "-c", "import time\nt=time.process_time()\nwhile time.process_time()-t<0.3: pass\ntime.sleep(60)"])
     harness.wait_until(lambda: p.cpu_seconds() >= 0.3, timeout=30, what="0.3 s of child CPU", procs=[p])
+
+
+def _gone(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().split(")")[-1].split()[0] == "Z"
+    except FileNotFoundError:
+        return True
+
+
+def test_children_are_terminated_when_the_test_process_is_killed(procs, tmp_path):
+    """A run killed from outside (CI's time limit) must not leave nodes running."""
+    script = (
+        "import sys, time\n"
+        f"sys.path.insert(0, {str(Path(harness.__file__).parent)!r})\n"
+        "from pathlib import Path\n"
+        "import harness\n"
+        f"g = harness.ProcessGroup(Path({str(tmp_path)!r}), 1, Path({str(tmp_path)!r}))\n"
+        "p = g.start(['sleep', '600'], name='grandchild')\n"
+        "print(p.pid, flush=True)\n"
+        "time.sleep(600)\n"
+    )
+    runner = procs.start([sys.executable, "-c", script], name="runner")
+    pid = int(harness.wait_until(lambda: runner.stdout().strip(), what="the grandchild's pid", procs=[runner]))
+    assert not _gone(pid)
+    runner.stop(signal.SIGKILL)
+    harness.wait_until(lambda: _gone(pid), timeout=10, what=f"grandchild {pid} to end after its parent was killed")
