@@ -12,8 +12,8 @@ use std::io::{self, BufWriter};
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
 use valve_sim::cli::profile::Profile;
-use valve_sim::cli::simulate::{run_ticks, CsvSink, DEFAULT_PRESET};
-use valve_sim::model::{FlowModel, ParamValue, Valve, ValveParams};
+use valve_sim::cli::simulate::{run_ticks, CsvSink};
+use valve_sim::model::{FlowModel, ParamValue, Valve, ValveParams, DEFAULT_PRESET};
 
 fn params(model: FlowModel) -> ValveParams {
     let mut p = ValveParams::preset(DEFAULT_PRESET).expect("default preset");

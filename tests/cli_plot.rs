@@ -58,6 +58,39 @@ fn step_plot_is_a_png_of_the_requested_size_with_all_series() {
 }
 
 #[test]
+fn flow_plot_is_a_png_of_the_requested_size_with_the_three_models() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("flow.png");
+    let r = Command::new(BIN)
+        .args([
+            "plot", "flow", "--width", "1000", "--height", "500", "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let (w, h, px) = decode(&out);
+    assert_eq!((w, h), (1000, 500));
+    // simple blue, series orange, iso6358 green, each in both panels
+    for (name, rgb) in [
+        ("simple", [31, 119, 180]),
+        ("series", [255, 127, 14]),
+        ("iso6358", [44, 160, 44]),
+    ] {
+        let (left, right): (Vec<_>, Vec<_>) = px
+            .chunks(w as usize)
+            .flat_map(|row| row.iter().enumerate())
+            .filter(|(_, p)| **p == rgb)
+            .partition(|(x, _)| *x < w as usize / 2);
+        assert!(
+            left.len() > 200 && right.len() > 200,
+            "{name} curve missing"
+        );
+    }
+    assert!(count(&px, [0, 0, 0]) > 1000, "axes and labels missing");
+}
+
+#[test]
 fn bad_plot_arguments_exit_2() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("x.png");
@@ -65,6 +98,9 @@ fn bad_plot_arguments_exit_2() {
         &["plot", "step", "--width", "10"][..],
         &["plot", "step", "--input", "step:to=x"][..],
         &["plot", "step", "--set", "rate_hz=0"][..],
+        &["plot", "flow", "--inlet-pressure", "2e5"][..],
+        &["plot", "flow", "--outlet-pressure", "NaN"][..],
+        &["plot", "flow", "--flow-model", "laminar"][..],
     ] {
         let r = Command::new(BIN)
             .args(args)

@@ -9,11 +9,12 @@ use valve_sim::cli::simulate::{run_ticks, CommandEvent, CsvSink, TickSink, CSV_H
 use valve_sim::model::{CommandOutcome, FlowModel, Output, ParamValue, Valve, ValveParams};
 
 const BIN: &str = env!("CARGO_BIN_EXE_valve_sim");
-const DEFAULT_PRESET: &str = valve_sim::cli::simulate::DEFAULT_PRESET;
+use valve_sim::model::DEFAULT_PRESET;
 
+/// Runs `valve_sim simulate` without its default MCAP recording (tested with the recorder).
 fn simulate(args: &[&str]) -> std::process::Output {
     Command::new(BIN)
-        .arg("simulate")
+        .args(["simulate", "--no-record"])
         .args(args)
         .output()
         .expect("run valve_sim")
@@ -259,7 +260,11 @@ fn bad_input_exits_2_naming_the_field() {
         "step:to=6",
         &["--set `mu=99`", "mu", "99", "allowed"],
     );
-    run(&["--set", "mu=soft"], "step:to=6", &["mu", "soft", "float"]);
+    run(
+        &["--set", "mu=soft"],
+        "step:to=6",
+        &["mu", "soft", "number"],
+    );
     run(
         &["--set", "no_such_param=1"],
         "step:to=6",
@@ -344,7 +349,6 @@ fn relative_deviation(coarse: &[Output], fine: &[Output], f: Quantity) -> f64 {
 }
 
 #[test]
-#[ignore = "the placeholder model integrates with explicit Euler; enabled when the real model lands"]
 fn default_substeps_are_within_0_1_percent_of_a_10x_finer_step() {
     let default = ValveParams::preset(DEFAULT_PRESET).unwrap().substeps;
     // a step open, then to the other side, then back to centre: fills and vents the chamber
@@ -363,6 +367,7 @@ fn default_substeps_are_within_0_1_percent_of_a_10x_finer_step() {
         ];
         for (name, f) in quantities {
             let d = relative_deviation(&coarse, &fine, f);
+            eprintln!("{}: {name} deviates {:.2e} of its range", model.name(), d);
             assert!(
                 d < 1e-3,
                 "{}: {name} deviates {:.3} % of its range with {default} substeps",

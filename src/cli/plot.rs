@@ -1,5 +1,6 @@
 //! `valve_sim plot`: PNG plots of a step response (setpoint, spool position, mass flow, chamber
-//! pressure, one panel each over a shared time axis).
+//! pressure, one panel each over a shared time axis) and of the steady-state flow curves G(x)
+//! and k_v(x) of the three flow models side by side (the paper's Fig. 5/6).
 //!
 //! Text is rendered with plotters' `ttf` feature, which finds a sans-serif font through
 //! fontconfig (DejaVu Sans on the project's machines, Debian package `fonts-dejavu-core`).
@@ -14,7 +15,8 @@ use plotters::prelude::*;
 use super::ExitStatus;
 use crate::cli::profile::Profile;
 use crate::cli::simulate::{self, run_ticks, tick_count, CommandEvent, TickSink, ValveArgs};
-use crate::model::{Output, Valve};
+use crate::model::analysis::{self, PAPER_INLET, PAPER_OUTLET};
+use crate::model::{FlowModel, Output, Valve};
 
 /// Arguments of `valve_sim plot`.
 #[derive(Debug, clap::Args)]
@@ -28,6 +30,8 @@ pub struct Args {
 pub enum Plot {
     /// Step response: setpoint, spool position, mass flow and chamber pressure over time.
     Step(StepArgs),
+    /// Flow curves G(x) and k_v(x) of one metering edge for the three flow models.
+    Flow(FlowArgs),
 }
 
 /// Arguments of `valve_sim plot step`.
@@ -41,6 +45,21 @@ pub struct StepArgs {
     /// Simulated time, s.
     #[arg(long, value_name = "T", default_value_t = 0.1)]
     pub duration: f64,
+    #[command(flatten)]
+    pub image: ImageArgs,
+}
+
+/// Arguments of `valve_sim plot flow`.
+#[derive(Debug, clap::Args)]
+pub struct FlowArgs {
+    #[command(flatten)]
+    pub valve: ValveArgs,
+    /// Inlet pressure, Pa absolute (default 5 bar, the paper's Fig. 5/6).
+    #[arg(long, value_name = "PA", default_value_t = PAPER_INLET)]
+    pub inlet_pressure: f64,
+    /// Outlet pressure, Pa absolute (default 3 bar).
+    #[arg(long, value_name = "PA", default_value_t = PAPER_OUTLET)]
+    pub outlet_pressure: f64,
     #[command(flatten)]
     pub image: ImageArgs,
 }
@@ -67,6 +86,10 @@ const MAX_PX: i64 = 8000;
 pub enum Error {
     #[error(transparent)]
     Sim(#[from] simulate::Error),
+    #[error(
+        "--inlet-pressure {inlet} Pa and --outlet-pressure {outlet} Pa: allowed finite, outlet > 0 and inlet >= outlet"
+    )]
+    Pressures { inlet: f64, outlet: f64 },
     #[error("--out `{path}`: drawing failed: {message}")]
     Draw { path: PathBuf, message: String },
 }
@@ -75,6 +98,7 @@ impl ExitStatus for Error {
     fn exit_code(&self) -> u8 {
         match self {
             Error::Sim(e) => e.exit_code(),
+            Error::Pressures { .. } => 2,
             Error::Draw { .. } => 1,
         }
     }
@@ -83,6 +107,7 @@ impl ExitStatus for Error {
 pub fn run(args: Args) -> Result<ExitCode, Error> {
     match args.plot {
         Plot::Step(a) => step(&a)?,
+        Plot::Flow(a) => flow(&a)?,
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -122,6 +147,75 @@ fn step(a: &StepArgs) -> Result<(), Error> {
         path: a.image.out.clone(),
         message,
     })
+}
+
+/// Points per flow curve.
+const CURVE_POINTS: usize = 201;
+
+fn flow(a: &FlowArgs) -> Result<(), Error> {
+    let p = a.valve.params()?;
+    let (p_in, p_out) = (a.inlet_pressure, a.outlet_pressure);
+    if !(p_in.is_finite() && p_out.is_finite() && p_out > 0.0 && p_in >= p_out) {
+        return Err(Error::Pressures {
+            inlet: p_in,
+            outlet: p_out,
+        });
+    }
+    let x_mm = p.x_max * 1e3;
+    let mut g = Vec::new();
+    let mut kv = Vec::new();
+    for (model, color) in FlowModel::ALL.into_iter().zip([BLUE_, ORANGE_, GREEN_]) {
+        let curve = analysis::flow_curve(&p, model, p_in, p_out, CURVE_POINTS);
+        let at = |c: &analysis::CurvePoint| c.opening * x_mm;
+        g.push((
+            model.name(),
+            color,
+            curve.iter().map(|c| (at(c), c.mass_flow * 1e3)).collect(),
+        ));
+        // k_v = Q / x is undefined at x = 0
+        kv.push((
+            model.name(),
+            color,
+            curve
+                .iter()
+                .filter(|c| c.opening > 0.0)
+                .map(|c| (at(c), c.k_v))
+                .collect(),
+        ));
+    }
+    let title = format!(
+        "Flow curves of one metering edge, {:.1} -> {:.1} bar abs: preset {}",
+        p_in * 1e-5,
+        p_out * 1e-5,
+        p.preset
+    );
+    draw_flow(&a.image, &title, (0.0, x_mm), [g, kv]).map_err(|message| Error::Draw {
+        path: a.image.out.clone(),
+        message,
+    })
+}
+
+fn draw_flow(
+    img: &ImageArgs,
+    title: &str,
+    x: (f64, f64),
+    [g, kv]: [Vec<Series>; 2],
+) -> Result<(), String> {
+    let root = BitMapBackend::new(&img.out, (img.width, img.height)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    let body = root
+        .titled(title, ("sans-serif", 22))
+        .map_err(|e| e.to_string())?;
+    let panels = body.split_evenly((1, 2));
+    let axes = |y_desc| Axes {
+        x,
+        x_desc: Some("spool position x / mm"),
+        y_desc,
+        legend: SeriesLabelPosition::UpperLeft,
+    };
+    panel(&panels[0], &axes("mass flow G / g/s"), &g)?;
+    panel(&panels[1], &axes("k_v = Q / x / (l/s)/mm"), &kv)?;
+    root.present().map_err(|e| e.to_string())
 }
 
 /// One line of a panel: label, colour, points.
@@ -178,8 +272,13 @@ fn draw_step(img: &ImageArgs, title: &str, run: &Collect) -> Result<(), String> 
     ];
     let last = content.len() - 1;
     for (i, (area, (y_desc, lines))) in panels.iter().zip(content).enumerate() {
-        let x_desc = (i == last).then_some("time / ms");
-        panel(area, (0.0, t_end), y_desc, x_desc, &lines)?;
+        let axes = Axes {
+            x: (0.0, t_end),
+            x_desc: (i == last).then_some("time / ms"),
+            y_desc,
+            legend: SeriesLabelPosition::LowerRight,
+        };
+        panel(area, &axes, &lines)?;
     }
     root.present().map_err(|e| e.to_string())
 }
@@ -199,14 +298,24 @@ fn y_range(lines: &[Series]) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
+/// The axes of a panel.
+struct Axes<'a> {
+    x: (f64, f64),
+    /// Axis label under the x axis (only the bottom panel of a column has one).
+    x_desc: Option<&'a str>,
+    y_desc: &'a str,
+    legend: SeriesLabelPosition,
+}
+
 /// One panel: axes with labels, mesh, lines and a legend.
 fn panel(
     area: &DrawingArea<BitMapBackend, Shift>,
-    x: (f64, f64),
-    y_desc: &str,
-    x_desc: Option<&str>,
+    axes: &Axes,
     lines: &[Series],
 ) -> Result<(), String> {
+    let Axes {
+        x, x_desc, y_desc, ..
+    } = *axes;
     let (y0, y1) = y_range(lines);
     let mut chart = ChartBuilder::on(area)
         .margin(8)
@@ -236,7 +345,7 @@ fn panel(
     }
     chart
         .configure_series_labels()
-        .position(SeriesLabelPosition::LowerRight)
+        .position(axes.legend.clone())
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
         .label_font(("sans-serif", 15))

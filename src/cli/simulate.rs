@@ -15,12 +15,9 @@ use std::time::{Duration, Instant};
 
 use crate::cli::profile::{Profile, ProfileError};
 use crate::model::{
-    CommandOutcome, ConfigError, FlowModel, Output, ParamValue, Valve, ValveParams,
+    check_stability, CommandOutcome, ConfigError, FlowModel, Output, Valve, ValveParams,
+    DEFAULT_PRESET,
 };
-use crate::record::meta::parse_value;
-
-/// The preset used when `--preset` is not given.
-pub const DEFAULT_PRESET: &str = "mpye_5_1_8_hf";
 
 /// Upper bound on the number of output ticks of one run (1e9 ticks is a CSV of ~300 GB).
 pub const MAX_TICKS: u64 = 1_000_000_000;
@@ -45,22 +42,20 @@ impl ValveArgs {
     pub fn params(&self) -> Result<ValveParams, Error> {
         let mut params = ValveParams::preset(&self.preset).map_err(Error::Preset)?;
         if let Some(model) = &self.flow_model {
-            params
-                .set("flow_model", &ParamValue::Str(model.clone()))
-                .map_err(Error::Preset)?;
+            params.set_str("flow_model", model).map_err(Error::Preset)?;
         }
         for arg in &self.set {
             let (name, value) = arg
                 .split_once('=')
                 .ok_or_else(|| Error::SetSyntax(arg.clone()))?;
-            let (name, value) = (name.trim(), value.trim());
-            parse_value(name, value)
-                .and_then(|v| params.set(name, &v))
+            params
+                .set_str(name.trim(), value)
                 .map_err(|source| Error::Set {
                     arg: arg.clone(),
                     source,
                 })?;
         }
+        check_stability(&params)?;
         Ok(params)
     }
 }
