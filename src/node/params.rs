@@ -433,7 +433,7 @@ impl Config {
                 format!("{}{unit}; {range_text}", spec.description),
                 spec.runtime,
             ),
-            additional_constraints: range_text,
+            additional_constraints: String::new(),
             read_only: !spec.runtime,
             float_range,
             int_range,

@@ -69,14 +69,31 @@ def list_params(ros: harness.RosPeer, node: str = "/valve_sim") -> list[str]:
     return list(ros.call(ListParameters, f"{node}/list_parameters", ListParameters.Request()).result.names)
 
 
+# rustdds 0.15 splits a reply larger than one datagram (~1.3 kB with this machine's 1400-byte
+# MTU) into DATA_FRAGs, and Fast DDS's service client never delivers a fragmented reply (a
+# fragmented topic sample arrives fine). So ask for a few parameters per call (docs/node.md).
+BATCH = 8
+DESCRIBE_BATCH = 4  # descriptors are ~200 bytes each
+
+
+def _batches(names: list[str], n: int = BATCH) -> list[list[str]]:
+    return [names[i : i + n] for i in range(0, len(names), n)]
+
+
 def get_params(ros: harness.RosPeer, names: list[str], node: str = "/valve_sim") -> dict[str, Any]:
-    r = ros.call(GetParameters, f"{node}/get_parameters", GetParameters.Request(names=names))
-    return {n: parameter_value_to_python(v) for n, v in zip(names, r.values)}
+    out = {}
+    for batch in _batches(names):
+        r = ros.call(GetParameters, f"{node}/get_parameters", GetParameters.Request(names=batch))
+        out.update({n: parameter_value_to_python(v) for n, v in zip(batch, r.values)})
+    return out
 
 
 def describe(ros: harness.RosPeer, names: list[str], node: str = "/valve_sim") -> dict[str, Any]:
-    r = ros.call(DescribeParameters, f"{node}/describe_parameters", DescribeParameters.Request(names=names))
-    return {d.name: d for d in r.descriptors}
+    out = {}
+    for batch in _batches(names, DESCRIBE_BATCH):
+        r = ros.call(DescribeParameters, f"{node}/describe_parameters", DescribeParameters.Request(names=batch))
+        out.update({d.name: d for d in r.descriptors})
+    return out
 
 
 def set_params(ros: harness.RosPeer, values: dict[str, Any], node: str = "/valve_sim") -> list[Any]:
