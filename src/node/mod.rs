@@ -189,6 +189,60 @@ fn publisher<M: Serialize>(
         .map_err(ros_err(name))
 }
 
+/// The node's output publishers (type names and QoS in one place): also used by
+/// `valve_sim replay --publish`. `/clock` is published in `sim` and `lockstep` modes.
+pub(crate) fn topic_publishers(
+    node: &mut Node,
+    topics: &Topics,
+    mode: ClockMode,
+) -> Result<publish::TopicPublishers, Error> {
+    // A window of 1000 samples: a subscriber may lag a second (at 1 kHz) in acknowledging.
+    let data_qos = reliable_qos(DATA_DEPTH, mode);
+    Ok(publish::TopicPublishers {
+        spool_position: publisher(
+            node,
+            &topics.spool_position,
+            "std_msgs",
+            "Float64",
+            data_qos.clone(),
+        )?,
+        mass_flow: publisher(
+            node,
+            &topics.mass_flow,
+            "std_msgs",
+            "Float64",
+            data_qos.clone(),
+        )?,
+        chamber_pressure: publisher(
+            node,
+            &topics.chamber_pressure,
+            "sensor_msgs",
+            "FluidPressure",
+            data_qos.clone(),
+        )?,
+        state: publisher(
+            node,
+            &topics.state,
+            "valve_sim_msgs",
+            "ValveState",
+            data_qos.clone(),
+        )?,
+        clock: match mode {
+            ClockMode::Wall => None,
+            ClockMode::Sim | ClockMode::Lockstep => Some(publisher(
+                node,
+                &topics.clock,
+                "rosgraph_msgs",
+                "Clock",
+                reliable_qos(DATA_DEPTH, mode),
+            )?),
+        },
+    })
+}
+
+/// Keep-last depth of the output topics (also recorded as their offered QoS).
+pub const DATA_DEPTH: usize = 1000;
+
 /// Everything that runs, until a signal stops it.
 struct Running {
     // Declared (and so dropped) in this order: tasks, then the node, then the context.
@@ -251,49 +305,7 @@ impl Running {
             );
         }
 
-        let mode = config.node.clock_mode;
-        // A window of 1000 samples: a subscriber may lag a second (at 1 kHz) in acknowledging.
-        let data_qos = reliable_qos(1000, mode);
-        let pubs = publish::TopicPublishers {
-            spool_position: publisher(
-                &mut node,
-                &topics.spool_position,
-                "std_msgs",
-                "Float64",
-                data_qos.clone(),
-            )?,
-            mass_flow: publisher(
-                &mut node,
-                &topics.mass_flow,
-                "std_msgs",
-                "Float64",
-                data_qos.clone(),
-            )?,
-            chamber_pressure: publisher(
-                &mut node,
-                &topics.chamber_pressure,
-                "sensor_msgs",
-                "FluidPressure",
-                data_qos.clone(),
-            )?,
-            state: publisher(
-                &mut node,
-                &topics.state,
-                "valve_sim_msgs",
-                "ValveState",
-                data_qos.clone(),
-            )?,
-            clock: match config.node.clock_mode {
-                ClockMode::Wall => None,
-                ClockMode::Sim | ClockMode::Lockstep => Some(publisher(
-                    &mut node,
-                    &topics.clock,
-                    "rosgraph_msgs",
-                    "Clock",
-                    reliable_qos(1000, mode),
-                )?),
-            },
-        };
+        let pubs = topic_publishers(&mut node, &topics, config.node.clock_mode)?;
         let diagnostics_pub: Publisher<DiagnosticArray> = publisher(
             &mut node,
             &topics.diagnostics,
