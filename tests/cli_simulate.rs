@@ -255,15 +255,11 @@ fn bad_input_exits_2_naming_the_field() {
     run(&[], "sine:amplitude=1", &["missing required key `freq`"]);
     run(&[], "square:to=1", &["unknown profile"]);
     run(
-        &["--set", "damping=99"],
+        &["--set", "mu=99"],
         "step:to=6",
-        &["--set `damping=99`", "damping", "99", "allowed"],
+        &["--set `mu=99`", "mu", "99", "allowed"],
     );
-    run(
-        &["--set", "damping=soft"],
-        "step:to=6",
-        &["damping", "soft", "float"],
-    );
+    run(&["--set", "mu=soft"], "step:to=6", &["mu", "soft", "float"]);
     run(
         &["--set", "no_such_param=1"],
         "step:to=6",
