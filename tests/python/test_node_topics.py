@@ -106,7 +106,8 @@ def test_diagnostics_arrive_at_1_hz(valve_sim, ros):
 
 def test_state_decodes_and_agrees_with_the_other_topics(valve_sim, ros):
     p = ns.start(valve_sim, ros, "-p", "record:=false")
-    cols = {t: ros.subscribe(f"/{t}", typ) for t, (typ, _) in DATA_TOPICS.items()}
+    deep = harness.QoSProfile(depth=1000)  # four 1 kHz streams into one Python peer: lose none
+    cols = {t: ros.subscribe(f"/{t}", typ, deep) for t, (typ, _) in DATA_TOPICS.items()}
     pub = ros.publisher("/command_voltage", Float64)
     ros.wait_matched(pub, procs=[p])
     for c in cols.values():
@@ -125,10 +126,16 @@ def test_state_decodes_and_agrees_with_the_other_topics(valve_sim, ros):
             matched += 1
             assert fp.fluid_pressure == s.pressure_a and fp.header.frame_id == s.header.frame_id == "valve_sim"
     assert matched > 100
-    # Float64 topics carry no stamp: the sequences of values agree with the states'.
-    for topic, field in (("spool_position", "spool_position"), ("mass_flow", "mass_flow")):
-        values = {m.data for m in cols[topic].messages}
-        assert len(values & {getattr(s, field) for s in states}) > 100, topic
+    # Float64 topics carry no stamp: their values are the states' values, in the same order.
+    for field in ("spool_position", "mass_flow"):
+        values = [m.data for m in cols[field].messages]
+        state_values = [getattr(s, field) for s in states]
+        # Align at the first change of value (runs of equal values are ambiguous).
+        k = next(i for i in range(1, len(state_values)) if state_values[i] != state_values[i - 1])
+        start = values.index(state_values[k]) - k
+        assert start >= 0, field
+        n = min(len(values) - start, len(state_values))
+        assert n > 100 and values[start : start + n] == state_values[:n], field
     assert any(s.spool_position > 0 for s in states) and states[-1].pressure_a > states[0].pressure_a
 
 
@@ -246,10 +253,12 @@ def test_reset_service_returns_to_the_initial_state(valve_sim, ros):
     from std_srvs.srv import Trigger
 
     p = ns.start(valve_sim, ros, "-p", "record:=false")
+    ref = ns.lockstep(valve_sim, ros, ns="/ref")
+    initial = ns.step(ros, float("nan"), 1, "/ref/valve_sim", procs=[ref])  # tick 1 from the initial state
     states = ros.subscribe("/state", ValveState)
     pub = ros.publisher("/command_voltage", Float64)
     ros.wait_matched(pub, procs=[p])
-    initial = states.wait_for_count(1, procs=[p])[0]
+    states.wait_for_count(1, procs=[p])
     ns.command(pub, states, 9.0, procs=[p])
     driven = states.wait_for(lambda s: s.pressure_a > initial.pressure_a + 0.5e5, procs=[p])
     r = ros.call(Trigger, "/valve_sim/reset", Trigger.Request(), procs=[p])
@@ -263,7 +272,8 @@ def test_reset_service_returns_to_the_initial_state(valve_sim, ros):
     after = harness.wait_until(boundary, what="the tick counter to restart", procs=[p])
     assert after.tick == 1
     assert after.applied_voltage == 5.0
-    assert after.pressure_a == pytest.approx(initial.pressure_a, rel=1e-3)
+    for field in ns.STATE_FIELDS:
+        assert getattr(after, field) == getattr(initial, field), field
 
 
 def test_lockstep_serves_topics_and_clock_for_every_tick(valve_sim, ros):
