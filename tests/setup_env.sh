@@ -185,8 +185,11 @@ Step.Request(); Step.Response()
 vs_setup_msgs() {
     [ -f "$VALVE_SIM_MSGS_DIR/.ok" ] || vs_locked msgs vs_build_msgs_locked || return 1
     touch "$VALVE_SIM_MSGS_DIR/.ok"
-    # Interface builds of old msg/ versions unused for a week go.
-    find "$VALVE_SIM_CACHE" -maxdepth 1 -name 'msgs-*' -type d -mtime +7 -exec rm -rf {} + 2>/dev/null
+    # Interface builds of old msg/ versions unused for a week go (each use touches its stamp).
+    local stale
+    for stale in "$VALVE_SIM_CACHE"/msgs-*/.ok; do
+        [ -n "$(find "$stale" -mtime +7 2>/dev/null)" ] && rm -rf "$(dirname "$stale")"
+    done
     vs_log "valve_sim_msgs: $VALVE_SIM_MSGS_PREFIX"
 }
 
