@@ -1,8 +1,9 @@
 //! Model benchmarks (issue 2, "Performance"):
 //! - one 1 kHz output tick (all substeps) per flow model on the default preset, with the spool
 //!   moving and the chamber filling (a sine setpoint), goals < 2 us simple/iso6358, < 10 us series;
-//! - a headless `simulate` of 60 s at 1 kHz into a CSV that is discarded and into a real file in
-//!   a temporary directory, goal < 0.3 s.
+//! - a headless `simulate` of 60 s at 1 kHz of the default preset as it is (its flow model) with
+//!   no output at all, into a CSV that is discarded and into a real file in a temporary
+//!   directory, goal < 0.3 s.
 //!
 //! Run: `cargo bench --bench model -- --warm-up-time 1 --measurement-time 3`
 
@@ -57,7 +58,24 @@ fn simulate(c: &mut Criterion) {
         .expect("profile");
     let mut g = c.benchmark_group("simulate_60s_1khz");
     g.sample_size(10);
-    let fresh = || Valve::new(params(FlowModel::Simple)).expect("valid preset");
+    let default = ValveParams::preset(DEFAULT_PRESET).expect("default preset");
+    let fresh = || Valve::new(default.clone()).expect("valid preset");
+    // The model and profile alone (no sink), to separate the CSV's share.
+    g.bench_function("no_output", |b| {
+        b.iter_batched(
+            fresh,
+            |mut valve| {
+                run_ticks(
+                    &mut valve,
+                    &profile,
+                    SIM_TICKS,
+                    &mut None::<CsvSink<io::Sink>>,
+                )
+                .expect("no sink")
+            },
+            BatchSize::PerIteration,
+        )
+    });
     g.bench_function("csv_discarded", |b| {
         b.iter_batched(
             fresh,

@@ -348,12 +348,14 @@ impl TickSink for ProgressSink {
         match &self.bar {
             Some(bar) => bar.set_position(self.done),
             None if self.started.elapsed() > Duration::from_secs(1) => {
-                let bar = indicatif::ProgressBar::new(self.total).with_style(
-                    indicatif::ProgressStyle::with_template(
-                        "{elapsed_precise} [{bar:40}] {pos}/{len} ticks, eta {eta}",
+                let bar = indicatif::ProgressBar::new(self.total)
+                    .with_style(
+                        indicatif::ProgressStyle::with_template(
+                            "{elapsed_precise} [{bar:40}] {pos}/{len} ticks, eta {eta}",
+                        )
+                        .expect("static template"),
                     )
-                    .expect("static template"),
-                );
+                    .with_elapsed(self.started.elapsed());
                 bar.set_position(self.done);
                 self.bar = Some(bar);
             }
