@@ -9,7 +9,7 @@
 
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc::{Receiver, RecvTimeoutError};
+use std::sync::mpsc::{Receiver, TryRecvError};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -20,7 +20,7 @@ use crate::node::sink::{Event, Level, RecorderStatus, SharedRecorderStatus, Sink
 use crate::node::{RecorderHandle as NodeRecorder, RunInfo as NodeRunInfo};
 
 use super::meta::RunInfo;
-use super::recorder::{CommandRecord, RecordError, RecordOptions, Recorder};
+use super::recorder::{CommandRecord, RecordError, RecordOptions, Recorder, POLL};
 use super::schema::Qos;
 use super::topics::{Origin, TopicNames};
 use super::RecorderHandle;
@@ -141,10 +141,21 @@ impl Bridge {
     fn run(&mut self, rx: &Receiver<Event>, stop: &AtomicBool) {
         let mut next_status = Instant::now();
         loop {
-            match rx.recv_timeout(Duration::from_millis(50)) {
-                Ok(e) => self.event(e),
-                Err(RecvTimeoutError::Timeout) if !stop.load(Ordering::Acquire) => {}
-                Err(_) => break,
+            // Drain, then sleep (see recorder::POLL): no wake-up per event, and the loop's
+            // `try_send` never has to wake this thread.
+            let mut got = 0;
+            let gone = loop {
+                match rx.try_recv() {
+                    Ok(e) => {
+                        self.event(e);
+                        got += 1;
+                    }
+                    Err(TryRecvError::Empty) => break false,
+                    Err(TryRecvError::Disconnected) => break true,
+                }
+            };
+            if gone {
+                break;
             }
             if stop.load(Ordering::Acquire) {
                 // The loop has stopped: take what it left in the queue.
@@ -156,6 +167,9 @@ impl Bridge {
             if Instant::now() >= next_status {
                 self.report();
                 next_status = Instant::now() + Duration::from_millis(500);
+            }
+            if got == 0 {
+                std::thread::sleep(POLL);
             }
         }
         self.handle.note_upstream_drops(self.sink.dropped());

@@ -16,7 +16,7 @@ use std::fs::{File, OpenOptions};
 use std::io::{self, BufWriter, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
-use std::sync::mpsc::{self, Receiver, RecvTimeoutError, SyncSender, TrySendError};
+use std::sync::mpsc::{self, Receiver, SyncSender, TryRecvError, TrySendError};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
@@ -31,6 +31,9 @@ use crate::msgs::{Float64, TickMessages, Time};
 use super::meta::{value_text, RunInfo, FINAL_METADATA, RUN_METADATA};
 use super::schema::{Qos, MESSAGE_ENCODING, PROFILE, SCHEMA_ENCODING};
 use super::topics::{Origin, Role, ScheduleEvent};
+
+/// How long the recorder thread sleeps when its queue is empty.
+pub const POLL: Duration = Duration::from_millis(10);
 
 /// Queue slots kept free of ticks for input events: a quarter of the queue, at least this many.
 pub const RESERVED_SLOTS: usize = 64;
@@ -570,16 +573,22 @@ fn channel_of(role: Role) -> usize {
 impl<W: Write + Seek> Worker<W> {
     fn run(&mut self, rx: Receiver<Event>) {
         let mut next_flush = Instant::now() + self.flush_interval;
-        loop {
-            let wait = next_flush.saturating_duration_since(Instant::now());
-            match rx.recv_timeout(wait) {
-                Ok(Event::Stop) => break,
-                Ok(ev) => {
-                    self.shared.queued.fetch_sub(1, Ordering::AcqRel);
-                    self.handle(ev);
+        'run: loop {
+            // Take everything queued, then sleep: the thread wakes up about 100 times a second
+            // instead of once per event, and a producer's `try_send` never has a sleeping
+            // receiver to wake (no syscall on the real-time loop).
+            let mut got = 0;
+            loop {
+                match rx.try_recv() {
+                    Ok(Event::Stop) => break 'run,
+                    Ok(ev) => {
+                        self.shared.queued.fetch_sub(1, Ordering::AcqRel);
+                        self.handle(ev);
+                        got += 1;
+                    }
+                    Err(TryRecvError::Empty) => break,
+                    Err(TryRecvError::Disconnected) => break 'run,
                 }
-                Err(RecvTimeoutError::Timeout) => {}
-                Err(RecvTimeoutError::Disconnected) => break,
             }
             if self.shared.closed.load(Ordering::Acquire) {
                 break;
@@ -587,6 +596,9 @@ impl<W: Write + Seek> Worker<W> {
             if Instant::now() >= next_flush {
                 self.io(|w| w.flush());
                 next_flush = Instant::now() + self.flush_interval;
+            }
+            if got == 0 {
+                std::thread::sleep(POLL.min(next_flush.saturating_duration_since(Instant::now())));
             }
         }
         // Drain what the loop queued before it stopped.

@@ -52,6 +52,9 @@ impl RecordArgs {
             file_name,
             compression: Compression::parse(&self.compression).unwrap_or(Compression::Zstd),
             lossless: true,
+            // A headless run is not at risk of power loss the way a long node run is; chunks
+            // are still closed every flush interval (a crash loses at most that much).
+            sync: false,
             ..RecordOptions::default()
         })
     }
