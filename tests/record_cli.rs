@@ -2,6 +2,7 @@
 
 mod record_common;
 
+use std::path::Path;
 use std::process::{Command, Output};
 
 use record_common::*;
@@ -42,13 +43,19 @@ fn replay_cli_reports_identity_divergence_and_bad_files() {
     let o = replay(&["--info", p]);
     let (out, err) = text(&o);
     assert_eq!(o.status.code(), Some(0), "{out}{err}");
+    let supply = format!(
+        "supply_pressure = {:?} Pa",
+        valve_sim::model::ValveParams::preset("mpye_5_1_8_hf")
+            .unwrap()
+            .supply_pressure
+    );
     for needle in [
+        supply.as_str(),
         "complete",
         "/left/state",
         "valve_sim_msgs/msg/ValveState",
         "/left/command_voltage",
         "preset mpye_5_1_8_hf",
-        "supply_pressure = 700000.0 Pa",
         "150 supply_pressure=550000.0",
         "duration:",
     ] {
@@ -111,10 +118,19 @@ fn replay_cli_reports_identity_divergence_and_bad_files() {
     std::fs::remove_dir_all(dir).unwrap();
 }
 
-fn simulate(args: &[&str]) -> Output {
+/// `valve_sim simulate --input INPUT --duration D --out CSV EXTRA...`.
+fn simulate(csv: &Path, input: &str, duration: &str, extra: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_valve_sim"))
-        .arg("simulate")
-        .args(args)
+        .args([
+            "simulate",
+            "--input",
+            input,
+            "--duration",
+            duration,
+            "--out",
+        ])
+        .arg(csv)
+        .args(extra)
         .output()
         .unwrap()
 }
@@ -125,16 +141,13 @@ fn simulate_records_by_default_and_replays_bit_exact() {
     std::fs::create_dir_all(&dir).unwrap();
     let csv = dir.join("out.csv");
     let rec_dir = dir.join("recordings");
-    let o = simulate(&[
-        "--input",
-        "chirp:amplitude=4.5,f0=1,f1=80,end=1.5",
-        "--duration",
+    let chirp = "chirp:amplitude=4.5,f0=1,f1=80,end=1.5";
+    let o = simulate(
+        &csv,
+        chirp,
         "1.5",
-        "--out",
-        csv.to_str().unwrap(),
-        "--record-dir",
-        rec_dir.to_str().unwrap(),
-    ]);
+        &["--record-dir", rec_dir.to_str().unwrap()],
+    );
     assert_eq!(o.status.code(), Some(0), "{:?}", text(&o));
     let files: Vec<_> = std::fs::read_dir(&rec_dir)
         .unwrap()
@@ -157,33 +170,24 @@ fn simulate_records_by_default_and_replays_bit_exact() {
 
     // An explicit file and another compression; --no-record writes nothing.
     let mcap = dir.join("explicit.mcap");
-    let o = simulate(&[
-        "--input",
-        "step:to=8,at=0.1",
-        "--duration",
+    let step = "step:to=8,at=0.1";
+    let o = simulate(
+        &csv,
+        step,
         "0.5",
-        "--out",
-        csv.to_str().unwrap(),
-        "--mcap",
-        mcap.to_str().unwrap(),
-        "--compression",
-        "lz4",
-    ]);
+        &["--mcap", mcap.to_str().unwrap(), "--compression", "lz4"],
+    );
     assert_eq!(o.status.code(), Some(0), "{:?}", text(&o));
     assert_eq!(replay(&[mcap.to_str().unwrap()]).status.code(), Some(0));
-    let o = simulate(&[
-        "--input",
-        "step:to=8",
-        "--duration",
+    let none = dir.join("none");
+    let o = simulate(
+        &csv,
+        step,
         "0.5",
-        "--out",
-        csv.to_str().unwrap(),
-        "--no-record",
-        "--record-dir",
-        dir.join("none").to_str().unwrap(),
-    ]);
+        &["--no-record", "--record-dir", none.to_str().unwrap()],
+    );
     assert_eq!(o.status.code(), Some(0), "{:?}", text(&o));
-    assert!(!dir.join("none").exists());
+    assert!(!none.exists());
     std::fs::remove_dir_all(dir).unwrap();
 }
 
@@ -194,16 +198,13 @@ fn simulate_with_an_unwritable_record_dir_exits_2_before_writing_anything() {
     let blocker = dir.join("file");
     std::fs::write(&blocker, b"").unwrap();
     let csv = dir.join("out.csv");
-    let o = simulate(&[
-        "--input",
+    let sub = blocker.join("sub");
+    let o = simulate(
+        &csv,
         "step:to=8",
-        "--duration",
         "0.5",
-        "--out",
-        csv.to_str().unwrap(),
-        "--record-dir",
-        blocker.join("sub").to_str().unwrap(),
-    ]);
+        &["--record-dir", sub.to_str().unwrap()],
+    );
     let (_, err) = text(&o);
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert_eq!(err.lines().count(), 1, "{err}");

@@ -51,7 +51,11 @@ fn round_trip_follows_rosbag2_conventions_and_keeps_every_value() {
     let run = s.metadata("valve_sim").expect("run metadata");
     assert_eq!(run["clock_mode"], "wall");
     assert_eq!(run["topic.state"], "/left/state");
-    assert_eq!(run["param.supply_pressure"], "700000.0");
+    let preset = ValveParams::preset("mpye_5_1_8_hf").unwrap();
+    assert_eq!(
+        run["param.supply_pressure"],
+        format!("{:?}", preset.supply_pressure)
+    );
     let fin = s.metadata("valve_sim.final").expect("final metadata");
     assert_eq!(fin["dropped_ticks"], "0");
     assert_eq!(fin["parameter_changes"], "150 supply_pressure=550000.0");
