@@ -329,6 +329,24 @@ fn unwritable_output_exits_2() {
     assert!(stderr.contains("/nonexistent-dir/x.csv"), "{stderr}");
 }
 
+#[test]
+fn a_write_failure_while_running_exits_1_naming_the_output() {
+    let r = simulate(&[
+        "--input",
+        "step:to=6",
+        "--duration",
+        "1",
+        "--out",
+        "/dev/full",
+    ]);
+    let stderr = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(r.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("write failed") && stderr.contains("--out `/dev/full`"),
+        "{stderr}"
+    );
+}
+
 /// One output quantity.
 type Quantity = fn(&Output) -> f64;
 

@@ -97,8 +97,8 @@ pub enum Error {
     Duration { value: f64, rate_hz: f64 },
     #[error("--out `{path}`: cannot create: {source}")]
     Create { path: PathBuf, source: io::Error },
-    #[error("--out `{path}`: write failed: {source}")]
-    Write { path: PathBuf, source: io::Error },
+    #[error("write failed: {0}")]
+    Write(io::Error),
     #[error(transparent)]
     Record(#[from] crate::record::RecordError),
 }
@@ -106,7 +106,7 @@ pub enum Error {
 impl super::ExitStatus for Error {
     fn exit_code(&self) -> u8 {
         match self {
-            Error::Write { .. } => 1,
+            Error::Write(_) => 1,
             _ => 2,
         }
     }
@@ -314,6 +314,28 @@ impl<W: Write> TickSink for CsvSink<W> {
     }
 }
 
+/// A sink whose I/O errors name what failed (e.g. `--out `run.csv``).
+pub struct Named<S> {
+    pub name: String,
+    pub sink: S,
+}
+
+/// `e`, prefixed with what failed.
+fn named(name: &str, e: io::Error) -> io::Error {
+    io::Error::new(e.kind(), format!("{name}: {e}"))
+}
+
+impl<S: TickSink> TickSink for Named<S> {
+    fn tick(&mut self, command: Option<&CommandEvent>, out: &Output) -> io::Result<()> {
+        self.sink
+            .tick(command, out)
+            .map_err(|e| named(&self.name, e))
+    }
+    fn finish(&mut self) -> io::Result<()> {
+        self.sink.finish().map_err(|e| named(&self.name, e))
+    }
+}
+
 /// Progress bar on stderr, shown only when stderr is a terminal and the run has already taken
 /// more than a second of wall time (short runs stay silent).
 pub struct ProgressSink {
@@ -406,15 +428,6 @@ pub fn run(args: Args) -> Result<ExitCode, Error> {
     let profile: Profile = args.input.parse()?;
     let ticks = tick_count(args.duration, params.rate_hz)?;
     let mut valve = Valve::new(params)?;
-    let mcap = match args.record.options() {
-        Some(o) => Some(crate::record::simulate::McapSink::start(
-            &o,
-            valve.params(),
-            &args.input,
-            args.duration,
-        )?),
-        None => None,
-    };
     let target = if args.out.as_os_str() == "-" {
         OutPath::Stdout
     } else {
@@ -427,14 +440,23 @@ pub fn run(args: Args) -> Result<ExitCode, Error> {
             source,
         })?),
     };
-    let write_err = |source| Error::Write {
-        path: args.out.clone(),
-        source,
+    // The recording starts last: an error before it leaves no half-made MCAP file.
+    let mcap = match args.record.options() {
+        Some(o) => Some(crate::record::simulate::McapSink::start(
+            &o,
+            valve.params(),
+            &args.input,
+            args.duration,
+        )?),
+        None => None,
     };
     let started = Instant::now();
-    let csv = CsvSink::new(BufWriter::with_capacity(1 << 16, writer)).map_err(write_err)?;
+    let name = format!("--out `{target}`");
+    let csv = CsvSink::new(BufWriter::with_capacity(1 << 16, writer))
+        .map_err(|e| Error::Write(named(&name, e)))?;
+    let csv = Named { name, sink: csv };
     let mut sinks = ((csv, ProgressSink::new(ticks)), mcap);
-    run_ticks(&mut valve, &profile, ticks, &mut sinks).map_err(write_err)?;
+    run_ticks(&mut valve, &profile, ticks, &mut sinks).map_err(Error::Write)?;
     eprintln!(
         "valve_sim simulate: {ticks} ticks ({:.6} s simulated) in {:.3} s wall -> {target}",
         ticks as f64 / valve.params().rate_hz,
