@@ -28,17 +28,23 @@ fn count(px: &[[u8; 3]], rgb: [u8; 3]) -> usize {
     px.iter().filter(|p| **p == rgb).count()
 }
 
-#[test]
-fn step_plot_is_a_png_of_the_requested_size_with_all_series() {
+/// Runs `valve_sim plot KIND` at the given size and decodes the PNG it wrote.
+fn plot(kind: &str, (width, height): (u32, u32)) -> (u32, u32, Vec<[u8; 3]>) {
     let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("step.png");
+    let out = dir.path().join("plot.png");
     let r = Command::new(BIN)
-        .args(["plot", "step", "--width", "900", "--height", "700", "--out"])
+        .args(["plot", kind, "--width", &width.to_string()])
+        .args(["--height", &height.to_string(), "--out"])
         .arg(&out)
         .output()
         .unwrap();
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
-    let (w, h, px) = decode(&out);
+    decode(&out)
+}
+
+#[test]
+fn step_plot_is_a_png_of_the_requested_size_with_all_series() {
+    let (w, h, px) = plot("step", (900, 700));
     assert_eq!((w, h), (900, 700));
     // every panel's line colour is drawn (setpoint/position blue, command orange,
     // mass flow green, pressure red), and there is text and axes in black
@@ -59,17 +65,7 @@ fn step_plot_is_a_png_of_the_requested_size_with_all_series() {
 
 #[test]
 fn flow_plot_is_a_png_of_the_requested_size_with_the_three_models() {
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("flow.png");
-    let r = Command::new(BIN)
-        .args([
-            "plot", "flow", "--width", "1000", "--height", "500", "--out",
-        ])
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
-    let (w, h, px) = decode(&out);
+    let (w, h, px) = plot("flow", (1000, 500));
     assert_eq!((w, h), (1000, 500));
     // simple blue, series orange, iso6358 green, each in both panels
     for (name, rgb) in [

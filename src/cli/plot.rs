@@ -201,11 +201,7 @@ fn draw_flow(
     x: (f64, f64),
     [g, kv]: [Vec<Series>; 2],
 ) -> Result<(), String> {
-    let root = BitMapBackend::new(&img.out, (img.width, img.height)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| e.to_string())?;
-    let body = root
-        .titled(title, ("sans-serif", 22))
-        .map_err(|e| e.to_string())?;
+    let (root, body) = canvas(img, title)?;
     let panels = body.split_evenly((1, 2));
     let axes = |y_desc| Axes {
         x,
@@ -218,6 +214,18 @@ fn draw_flow(
     root.present().map_err(|e| e.to_string())
 }
 
+type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
+
+/// A white image with a title: the whole image (to present) and the area below the title.
+fn canvas<'a>(img: &'a ImageArgs, title: &str) -> Result<(Area<'a>, Area<'a>), String> {
+    let root = BitMapBackend::new(&img.out, (img.width, img.height)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    let body = root
+        .titled(title, ("sans-serif", 22))
+        .map_err(|e| e.to_string())?;
+    Ok((root, body))
+}
+
 /// One line of a panel: label, colour, points.
 type Series<'a> = (&'a str, RGBColor, Vec<(f64, f64)>);
 
@@ -228,11 +236,7 @@ const RED_: RGBColor = RGBColor(214, 39, 40);
 
 fn draw_step(img: &ImageArgs, title: &str, run: &Collect) -> Result<(), String> {
     let rows = &run.outputs;
-    let root = BitMapBackend::new(&img.out, (img.width, img.height)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| e.to_string())?;
-    let body = root
-        .titled(title, ("sans-serif", 22))
-        .map_err(|e| e.to_string())?;
+    let (root, body) = canvas(img, title)?;
     let panels = body.split_evenly((4, 1));
     let t_ms: Vec<f64> = rows.iter().map(|o| o.time_s * 1e3).collect();
     let series = |f: fn(&Output) -> f64| -> Vec<(f64, f64)> {
@@ -308,11 +312,7 @@ struct Axes<'a> {
 }
 
 /// One panel: axes with labels, mesh, lines and a legend.
-fn panel(
-    area: &DrawingArea<BitMapBackend, Shift>,
-    axes: &Axes,
-    lines: &[Series],
-) -> Result<(), String> {
+fn panel(area: &Area, axes: &Axes, lines: &[Series]) -> Result<(), String> {
     let Axes {
         x, x_desc, y_desc, ..
     } = *axes;
