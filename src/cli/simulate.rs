@@ -428,6 +428,16 @@ pub fn run(args: Args) -> Result<ExitCode, Error> {
     let profile: Profile = args.input.parse()?;
     let ticks = tick_count(args.duration, params.rate_hz)?;
     let mut valve = Valve::new(params)?;
+    // The recording starts first, so a recording that cannot start leaves no CSV behind.
+    let mcap = match args.record.options() {
+        Some(o) => Some(crate::record::simulate::McapSink::start(
+            &o,
+            valve.params(),
+            &args.input,
+            args.duration,
+        )?),
+        None => None,
+    };
     let target = if args.out.as_os_str() == "-" {
         OutPath::Stdout
     } else {
@@ -439,16 +449,6 @@ pub fn run(args: Args) -> Result<ExitCode, Error> {
             path: path.clone(),
             source,
         })?),
-    };
-    // The recording starts last: an error before it leaves no half-made MCAP file.
-    let mcap = match args.record.options() {
-        Some(o) => Some(crate::record::simulate::McapSink::start(
-            &o,
-            valve.params(),
-            &args.input,
-            args.duration,
-        )?),
-        None => None,
     };
     let started = Instant::now();
     let name = format!("--out `{target}`");
