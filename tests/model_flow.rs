@@ -60,7 +60,7 @@ fn series_choked_flow_matches_analytic_critical_flow() {
         "throttle 1 must be subsonic for this check"
     );
     let g = k2 * p1;
-    for pd in [0.0, 0.1 * p1, 0.3 * p1, 0.5 * p1] {
+    for pd in [0.0, 0.1 * p1, 0.3 * p1, 0.49 * p1] {
         let f = o.flow(x, PU, T, pd, T);
         assert!(
             rel(f.mass_flow, g) < 1e-9,

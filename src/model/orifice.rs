@@ -294,13 +294,42 @@ impl Orifice {
                 iterations: 0,
             };
         }
-        let (mut lo, mut hi) = (pd, pu);
-        let (mut f_lo, _, _) = residual(lo);
-        let (mut f_hi, _, _) = residual(hi);
-        let tol = 1e-11 * pu;
-        let mut side = 0i8;
+        // Start from the closed form (exact where both throttles are subsonic): two evaluations
+        // around it then usually bracket the root tightly and one secant step finishes.
+        // Otherwise the bracket is completed with the ends [pd, pu] (residual <= 0 at pd,
+        // >= 0 at pu, see the module docs).
+        let tol = 1e-10 * pu;
         let mut iterations = 0;
-        let mut best = hi;
+        let (mut lo, mut hi) = (pd, pu);
+        let (mut f_lo, mut f_hi) = (f64::NAN, f64::NAN);
+        let eps =
+            2.0 * self.channel_loss * k1 * k1 * R_AIR * t / (self.channel_area * self.channel_area);
+        let guess = series_p1_closed_form(k1, k2, eps, pu, pd);
+        let mut best = guess;
+        if guess.is_finite() {
+            let d = 1e-7 * (hi - lo);
+            for p in [guess - d, guess + d] {
+                if p > lo && p < hi {
+                    iterations += 1;
+                    let (f, _, _) = residual(p);
+                    if f < 0.0 {
+                        (lo, f_lo) = (p, f);
+                    } else {
+                        (hi, f_hi) = (p, f);
+                    }
+                }
+            }
+        }
+        if f_lo.is_nan() {
+            f_lo = residual(lo).0;
+        }
+        if f_hi.is_nan() {
+            f_hi = residual(hi).0;
+        }
+        if !(best > lo && best < hi) {
+            best = 0.5 * (lo + hi);
+        }
+        let mut side = 0i8;
         while iterations < 200 && hi - lo > tol {
             iterations += 1;
             let mut p = if f_hi != f_lo {
@@ -313,7 +342,7 @@ impl Orifice {
             }
             let (f, g1, _) = residual(p);
             best = p;
-            if f.abs() <= 1e-13 * g1.abs() {
+            if f.abs() <= 1e-12 * g1.abs() {
                 break;
             }
             if f < 0.0 {
