@@ -138,29 +138,49 @@ pub fn run(args: Args) -> Result<ExitCode, Error> {
                 println!();
             }
             println!("\nCatalogue figures (6 -> 5 bar gauge, DIN 1343)       model     catalogue");
-            let catv = |f: fn(&crate::model::Catalogue) -> f64| {
-                cat.map_or("-".to_string(), |c| format!("{}", f(c)))
-            };
-            println!(
-                "  nominal flow, l/min                            {:9.1}  {}",
-                d.nominal_flow_l_min,
-                catv(|c| c.nominal_flow_l_min)
+            type Row = (
+                &'static str,
+                f64,
+                usize,
+                fn(&crate::model::Catalogue) -> f64,
+                &'static str,
             );
-            println!(
-                "  limit frequency (-3 dB, full stroke), Hz       {:9.1}  {}",
-                d.limit_frequency_hz,
-                catv(|c| c.limit_frequency_hz)
-            );
-            println!(
-                "  mid-position leakage, l/min                    {:9.2}  < {}",
-                d.leakage_l_min,
-                catv(|c| c.max_leakage_l_min)
-            );
-            println!(
-                "  hysteresis, % of stroke                        {:9.3}  < {}",
-                d.hysteresis_percent,
-                catv(|c| c.max_hysteresis_percent)
-            );
+            let rows: [Row; 4] = [
+                (
+                    "nominal flow, l/min",
+                    d.nominal_flow_l_min,
+                    1,
+                    |c| c.nominal_flow_l_min,
+                    "",
+                ),
+                (
+                    "limit frequency (-3 dB, full stroke), Hz",
+                    d.limit_frequency_hz,
+                    1,
+                    |c| c.limit_frequency_hz,
+                    "",
+                ),
+                (
+                    "mid-position leakage, l/min",
+                    d.leakage_l_min,
+                    2,
+                    |c| c.max_leakage_l_min,
+                    "< ",
+                ),
+                (
+                    "hysteresis, % of stroke",
+                    d.hysteresis_percent,
+                    3,
+                    |c| c.max_hysteresis_percent,
+                    "< ",
+                ),
+            ];
+            for (name, value, digits, catalogue_value, relation) in rows {
+                let reference = cat.map_or("-".to_string(), |c| {
+                    format!("{relation}{}", catalogue_value(c))
+                });
+                println!("  {name:<45}  {value:9.digits$}  {reference}");
+            }
             println!(
                 "\nFlow characteristic (6 -> 5 bar gauge), standard l/min, supply -> A positive"
             );
