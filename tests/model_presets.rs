@@ -124,3 +124,25 @@ fn the_registry_covers_every_parameter_and_round_trips() {
     }
     assert!(matches!(p.get("flow_model").unwrap(), ParamValue::Str(s) if s == "series"));
 }
+
+#[test]
+fn stribeck_friction_also_gives_hysteresis() {
+    let mut p = ValveParams::preset("mpye_5_1_8_hf").unwrap();
+    let fc = p.coulomb_friction;
+    p.set_str("friction_model", "stribeck").unwrap();
+    p.set_str("coulomb_friction", &(0.8 * fc).to_string())
+        .unwrap();
+    let h = analysis::hysteresis_percent(&p).unwrap();
+    assert!(h > 0.2 && h < 0.6, "{h}");
+}
+
+#[test]
+fn eq_12_uses_the_specific_gas_constant() {
+    // c_gd = (n_c + cos 69 deg) C^2 R mu^2 b p: 0.218 mu^2 b p, not the paper's 5.88e-3 mu^2 b p
+    // (which is 0.465 * 0.039^2 * 8.314, the universal gas constant).
+    let p = ValveParams::preset("paper").unwrap();
+    let c = valve_sim::model::spool::paper_c_gd(&p, 5e5);
+    let coefficient = c / (p.mu * p.mu * p.port_width * 5e5);
+    assert!((coefficient - 0.2180).abs() < 5e-4, "{coefficient}");
+    assert!((0.465 * 0.039f64.powi(2) * 8.314 - 5.88e-3).abs() < 1e-5);
+}
