@@ -85,6 +85,24 @@ pub mod definitions {
         "std_msgs/Header header\nfloat64 fluid_pressure\nfloat64 variance\n";
     pub const CLOCK: &str = "builtin_interfaces/Time clock\n";
     pub const STEP_SRV: &str = include_str!("../srv/Step.srv");
+    pub const SCHEDULE_EVENT: &str = include_str!("../msg/ScheduleEvent.msg");
+}
+
+/// valve_sim_msgs/msg/ScheduleEvent (msg/ScheduleEvent.msg): one input event of the replay
+/// schedule the recorder writes (src/record); never published on ROS.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct ScheduleEvent {
+    pub kind: u8,
+    pub origin: u8,
+    pub step: u64,
+    pub receive_time_ns: i64,
+    pub source_time_ns: i64,
+    pub command_voltage: f64,
+    pub parameter_name: String,
+    pub parameter_type: u8,
+    pub integer_value: i64,
+    pub double_value: f64,
+    pub string_value: String,
 }
 
 /// rosgraph_msgs/msg/Clock, published on `/clock` in the `sim` and `lockstep` clock modes.
@@ -289,6 +307,7 @@ mod tests {
         t.trace_simple_type::<StepRequest>().unwrap();
         t.trace_simple_type::<StepResponse>().unwrap();
         t.trace_simple_type::<TriggerResponse>().unwrap();
+        t.trace_simple_type::<ScheduleEvent>().unwrap();
         t.registry().unwrap()
     }
 
@@ -316,6 +335,7 @@ mod tests {
         assert_matches(&reg, "Float64", definitions::FLOAT64);
         assert_matches(&reg, "FluidPressure", definitions::FLUID_PRESSURE);
         assert_matches(&reg, "Clock", definitions::CLOCK);
+        assert_matches(&reg, "ScheduleEvent", definitions::SCHEDULE_EVENT);
         let (req, resp) = definitions::STEP_SRV.split_once("\n---").unwrap();
         assert_matches(&reg, "StepRequest", req);
         assert_matches(&reg, "StepResponse", resp);

@@ -12,9 +12,6 @@ pub const MESSAGE_ENCODING: &str = "cdr";
 /// Schema encoding of every schema.
 pub const SCHEMA_ENCODING: &str = "ros2msg";
 
-/// `valve_sim_msgs/msg/ScheduleEvent` (msg/ScheduleEvent.msg).
-pub const SCHEDULE_EVENT_MSG: &str = include_str!("../../msg/ScheduleEvent.msg");
-
 /// A message type the recorder writes: its ROS name and its `ros2msg` schema text.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum MsgType {
@@ -96,7 +93,7 @@ impl MsgType {
             MsgType::Float64 => definitions::FLOAT64,
             MsgType::FluidPressure => definitions::FLUID_PRESSURE,
             MsgType::ValveState => definitions::VALVE_STATE,
-            MsgType::ScheduleEvent => SCHEDULE_EVENT_MSG,
+            MsgType::ScheduleEvent => definitions::SCHEDULE_EVENT,
         }
     }
 
@@ -218,7 +215,7 @@ mod tests {
     #[test]
     fn float64_and_schedule_have_no_dependencies() {
         assert_eq!(MsgType::Float64.schema(), "float64 data\n");
-        assert_eq!(MsgType::ScheduleEvent.schema(), SCHEDULE_EVENT_MSG);
+        assert_eq!(MsgType::ScheduleEvent.schema(), definitions::SCHEDULE_EVENT);
     }
 
     #[test]

@@ -1,9 +1,8 @@
 //! What the recorder writes: the channels of a run (by role) and the replay schedule entries.
 //! Per tick it writes [`crate::msgs::TickMessages`], the same messages the node publishes.
 
-use serde::{Deserialize, Serialize};
-
 use crate::model::ParamValue;
+pub use crate::msgs::ScheduleEvent;
 
 /// The role of a recorded channel. Its topic name is whatever the run used (remapped,
 /// namespaced); the `valve_sim` metadata record maps roles to topics.
@@ -101,22 +100,6 @@ impl Default for TopicNames {
     fn default() -> Self {
         TopicNames::for_node("/", "valve_sim")
     }
-}
-
-/// valve_sim_msgs/msg/ScheduleEvent (msg/ScheduleEvent.msg).
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
-pub struct ScheduleEvent {
-    pub kind: u8,
-    pub origin: u8,
-    pub step: u64,
-    pub receive_time_ns: i64,
-    pub source_time_ns: i64,
-    pub command_voltage: f64,
-    pub parameter_name: String,
-    pub parameter_type: u8,
-    pub integer_value: i64,
-    pub double_value: f64,
-    pub string_value: String,
 }
 
 impl ScheduleEvent {
