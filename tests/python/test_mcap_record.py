@@ -386,3 +386,36 @@ def test_replay_publish_republishes_the_recorded_states_at_the_recorded_rate(pro
     if len(run) == 1000:
         rate = 999 / ((run[-1].monotonic_ns - run[0].monotonic_ns) / 1e9)
         assert 1500 < rate < 2500, rate
+
+
+def test_a_write_failure_while_running_reports_error_and_the_node_keeps_publishing(procs, ros, workdir):
+    """The recording hits a file-size limit (RLIMIT_FSIZE, EFBIG: what a full disk looks like to
+    the writer) after about a second: /diagnostics says ERROR, the node goes on publishing, and
+    the file is readable up to the failure."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    ValveState = state_type()
+    # `trap "" XFSZ`: an ignored signal stays ignored across exec, so the write fails (EFBIG)
+    # instead of the kernel killing the process. `ulimit -f` counts KiB.
+    cmd = ["bash", "-c", f'trap "" XFSZ; ulimit -f 200; exec "{harness.valve_sim_bin()}"']
+    node = procs.start(cmd, name="valve_sim-limited")
+    diags = ros.subscribe("/diagnostics", DiagnosticArray)
+    ros.wait_matched(diags, procs=[node])
+
+    def recording_error(arr) -> bool:
+        return any(s.name.endswith(": recording") and s.level == b"\x02" for s in arr.status)
+
+    bad = diags.wait_for(recording_error, timeout=30, procs=[node])
+    msg = next(s.message for s in bad.status if s.name.endswith(": recording"))
+    assert "write failed" in msg, msg
+
+    states = ros.subscribe("/state", ValveState)
+    ros.wait_matched(states, procs=[node])
+    first = states.wait_for(procs=[node]).tick
+    states.wait_for(lambda s: s.tick > first + 500, procs=[node])  # still simulating
+    stop(node, signal.SIGTERM)
+
+    got, error = decode_readable_part(recording(workdir))
+    assert error is not None
+    ticks = [d.tick for t, _m, d in got if t == "/state"]
+    assert len(ticks) > 200 and ticks == list(range(1, len(ticks) + 1))
