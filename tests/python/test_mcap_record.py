@@ -298,11 +298,18 @@ def test_simulate_record_then_replay_is_bit_exact(workdir):
     assert r.returncode == 0 and "3000 steps" in r.stdout, r.stdout + r.stderr
 
 
-def test_sigterm_mid_run_gives_an_indexed_complete_file(valve_sim, ros, workdir):
+@pytest.mark.parametrize("signals", [["SIGTERM"], ["SIGINT", "SIGTERM"]], ids=["sigterm", "sigint-then-sigterm"])
+def test_sigterm_mid_run_gives_an_indexed_complete_file(valve_sim, ros, workdir, signals):
     node = valve_sim()
     ros.wait_for_topic("/state", procs=[node])
     time.sleep(1.5)
-    stop(node, signal.SIGTERM)
+    # The second case is ros2 launch's escalation, with the SIGTERM arriving mid-shutdown.
+    t0 = time.monotonic()
+    for name in signals:
+        node.send_signal(getattr(signal, name))
+        time.sleep(0.05)
+    assert node.wait(5) == 0, node.log()
+    assert time.monotonic() - t0 < 2.0
     path = recording(workdir)
     with open(path, "rb") as f:
         reader = make_reader(f)
