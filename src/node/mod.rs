@@ -47,6 +47,7 @@ use sink::{SharedRecorderStatus, Sink, Sinks};
 /// Arguments of `valve_sim run`: everything after it, `--ros-args ...` included, is parsed by
 /// the node itself (ros2-client does not parse ROS arguments).
 #[derive(Debug, clap::Args)]
+#[command(after_help = ros_args::USAGE)]
 pub struct RunArgs {
     #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
     pub args: Vec<String>,
@@ -138,10 +139,6 @@ pub fn attach_recorder(info: &RunInfo) -> Result<Option<RecorderHandle>, Error> 
 pub fn run(args: RunArgs) -> Result<ExitCode, Error> {
     let domain = std::env::var("ROS_DOMAIN_ID").ok();
     let ros = RosArgs::parse(&args.args, domain.as_deref())?;
-    if ros.help {
-        println!("{}", ros_args::USAGE);
-        return Ok(ExitCode::SUCCESS);
-    }
     let assignments = ros.parameter_assignments()?;
     let (config, skipped) = Config::from_assignments(&assignments).map_err(Error::Config)?;
     let runtime = tokio::runtime::Builder::new_multi_thread()

@@ -411,7 +411,7 @@ impl Config {
                 ParameterType::Double,
                 Some((min, max)),
                 None,
-                format!("range [{min}, {max}]{unit}"),
+                format!("range [{min}, {max}]"),
             ),
             ParamKind::Int { min, max } => (
                 ParameterType::Integer,

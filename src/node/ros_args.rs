@@ -19,7 +19,7 @@ pub const DEFAULT_NODE_NAME: &str = "valve_sim";
 /// Errors of the ROS command line; each names the offending argument or file.
 #[derive(Debug, Error)]
 pub enum RosArgsError {
-    #[error("unknown argument `{0}` (valve_sim run takes only --ros-args ...; see --help)")]
+    #[error("unknown argument `{0}` (valve_sim run takes only --ros-args ...; see `valve_sim run --help`)")]
     Unknown(String),
     #[error("`{0}` needs a value")]
     MissingValue(String),
@@ -102,17 +102,15 @@ pub struct RosArgs {
     pub rosout_logs: bool,
     pub stdout_logs: bool,
     pub domain_id: u16,
-    /// `--help` was given: print usage, exit 0.
-    pub help: bool,
 }
 
+/// The ROS arguments, for `valve_sim run --help`.
 pub const USAGE: &str = "\
-usage: valve_sim [run] [--ros-args [-r FROM:=TO] [-r __node:=NAME] [-r __ns:=/NS]
-                  [-p NAME:=YAML_VALUE] [--params-file FILE] [--log-level [NAME:=]LEVEL]
-                  [--enable-rosout-logs|--disable-rosout-logs]
-                  [--enable-stdout-logs|--disable-stdout-logs] [--]]
-Runs the valve_sim ROS 2 node (DDS domain from ROS_DOMAIN_ID, default 0).
-Parameters: see docs/node.md or `ros2 param describe /valve_sim <name>`.";
+ROS arguments: valve_sim [run] --ros-args [-r FROM:=TO] [-r __node:=NAME] [-r __ns:=/NS]
+    [-p NAME:=YAML_VALUE] [--params-file FILE] [--log-level [NAME:=]LEVEL]
+    [--enable-rosout-logs|--disable-rosout-logs] [--enable-stdout-logs|--disable-stdout-logs] [--]
+The DDS domain is ROS_DOMAIN_ID (default 0). Parameters: docs/node.md, or
+`ros2 param describe /valve_sim <name>` while it runs.";
 
 impl RosArgs {
     /// Parses the arguments after `run` and the value of `ROS_DOMAIN_ID` (if set).
@@ -127,17 +125,15 @@ impl RosArgs {
             rosout_logs: true,
             stdout_logs: true,
             domain_id: parse_domain_id(domain_env)?,
-            help: false,
         };
         let mut in_ros_args = false;
         let mut it = args.iter();
         while let Some(arg) = it.next() {
             if !in_ros_args {
-                match arg.as_str() {
-                    "--ros-args" => in_ros_args = true,
-                    "-h" | "--help" => out.help = true,
-                    _ => return Err(RosArgsError::Unknown(arg.clone())),
+                if arg != "--ros-args" {
+                    return Err(RosArgsError::Unknown(arg.clone()));
                 }
+                in_ros_args = true;
                 continue;
             }
             let mut value = |flag: &str| {

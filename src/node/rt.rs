@@ -1,8 +1,8 @@
 //! The real-time loop: a dedicated thread that owns the [`Valve`] and advances it one output
 //! tick at a time.
 //!
-//! - `wall`: sleeps to absolute deadlines (`start + n·period`), waking [`SPIN_MARGIN`] early and
-//!   spinning the rest, because tokio's millisecond timer wheel cannot hold a 1 kHz loop (see
+//! - `wall`: sleeps to absolute deadlines (`start + n·period`), waking [`SPIN_MARGIN`] early
+//!   and spinning the rest, because tokio's millisecond timer wheel cannot hold a 1 kHz loop (see
 //!   `shared/notes`). A tick that starts a period or more after its deadline is counted late;
 //!   after a stall longer than [`RESYNC_AFTER`] the loop skips ahead and counts the skipped ticks
 //!   as missed instead of bursting through them.
@@ -29,8 +29,9 @@ use crate::msgs::Time;
 use super::params::{ClockMode, Config};
 use super::sink::{CommandEvent, Event, ParamChangeEvent, Sinks, TickEvent};
 
-/// How early the loop wakes before a deadline to spin the rest (covers the kernel's sleep
-/// overshoot, timer slack included).
+/// How early the loop wakes before a deadline to spin the rest: covers the kernel's sleep
+/// overshoot and wake-up latency (timer slack included). Measured on these VMs: 20 µs under
+/// SCHED_FIFO gave p50 11 µs / p99 566 µs against 2 µs / 189 µs with 60 µs, for ~2 % of a core.
 pub const SPIN_MARGIN: Duration = Duration::from_micros(60);
 /// A stall longer than this is not caught up: the loop skips ahead and counts missed ticks.
 pub const RESYNC_AFTER: Duration = Duration::from_millis(100);
@@ -294,7 +295,7 @@ impl Loop {
         let mut next = Instant::now() + wall_period.unwrap_or_default();
         while !self.stop.load(Relaxed) {
             if let Some(period) = wall_period {
-                wait_until(next);
+                wait_until(next, SPIN_MARGIN);
                 let late = Instant::now().saturating_duration_since(next);
                 self.stats.record_lateness(late);
                 if late >= period {
@@ -515,11 +516,11 @@ pub fn output_is_finite(o: &crate::model::Output) -> bool {
     .all(|x| x.is_finite())
 }
 
-/// Sleeps until [`SPIN_MARGIN`] before `deadline`, then spins to it.
-fn wait_until(deadline: Instant) {
+/// Sleeps until `margin` before `deadline`, then spins to it.
+fn wait_until(deadline: Instant, margin: Duration) {
     let now = Instant::now();
-    if deadline > now + SPIN_MARGIN {
-        std::thread::sleep(deadline - now - SPIN_MARGIN);
+    if deadline > now + margin {
+        std::thread::sleep(deadline - now - margin);
     }
     while Instant::now() < deadline {
         std::hint::spin_loop();
