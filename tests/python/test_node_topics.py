@@ -199,7 +199,8 @@ def test_bad_commands_never_produce_non_finite_output_and_are_counted(valve_sim,
     assert all(ns.finite(s) for s in states.messages)
     d = diags.wait_for(lambda a: ns.diag_status(a, "commands")[2].get("rejected") == "3", procs=[p])
     level, _, values = ns.diag_status(d, "commands")
-    assert values["clamped"] == "2" and values["received"] == str(len(bad) + 1)
+    # ns.command() may have sent 7 V more than once before seeing it applied.
+    assert values["clamped"] == "2" and int(values["received"]) >= len(bad) + 1
     _, _, loop = ns.diag_status(d, "real-time loop")
     assert loop["non_finite_outputs"] == "0"
 
