@@ -16,7 +16,7 @@ use std::time::{Duration, Instant};
 use crate::cli::profile::{Profile, ProfileError};
 use crate::model::{
     check_stability, CommandOutcome, ConfigError, FlowModel, Output, Valve, ValveParams,
-    DEFAULT_PRESET,
+    DEFAULT_PRESET, PRESETS,
 };
 
 /// Upper bound on the number of output ticks of one run (1e9 ticks is a CSV of ~300 GB).
@@ -26,7 +26,8 @@ pub const MAX_TICKS: u64 = 1_000_000_000;
 #[derive(Debug, Clone, clap::Args)]
 pub struct ValveArgs {
     /// Parameter preset.
-    #[arg(long, default_value = DEFAULT_PRESET, value_name = "P")]
+    #[arg(long, default_value = DEFAULT_PRESET, value_name = "P",
+          value_parser = clap::builder::PossibleValuesParser::new(PRESETS))]
     pub preset: String,
     /// Override one parameter, validated against its unit and range (repeatable; applied in
     /// order, after `--flow-model`).
