@@ -166,7 +166,11 @@ fn series_solver_agrees_with_the_closed_form_where_it_holds() {
                     "x={x} r={r}: {} vs {closed}",
                     s.p1
                 );
-                assert!(s.iterations < 60);
+                assert!(
+                    s.iterations <= 4,
+                    "closed-form start: {} evaluations",
+                    s.iterations
+                );
                 checked += 1;
             }
         }

@@ -279,6 +279,40 @@ impl Orifice {
             / (2.0 * p1 * self.channel_area * self.channel_area)
     }
 
+    /// Closed-form p1 of eq. (6) for the regime the flow is in: throttle 1 choked (exact
+    /// channel), throttle 1 subsonic with throttle 2 choked, or both subsonic (eq. 7). Exact
+    /// except when a throttle is in its laminar region; only a starting point for the solver.
+    fn series_guess(&self, k1: f64, k2: f64, pu: f64, pd: f64, t: f64) -> f64 {
+        let c = self.channel_loss * R_AIR * t / (2.0 * self.channel_area * self.channel_area);
+        // throttle 1 choked: G = k1 pu; invert throttle 2 for p2; the channel for p1
+        let g = k1 * pu;
+        let r_l = self.laminar_ratio;
+        let p2 = if g >= 2.0 * k2 * pd {
+            g / k2
+        } else {
+            let sub = pd + g * g / (4.0 * k2 * k2 * pd);
+            if pd / sub < r_l {
+                sub
+            } else {
+                pd + g * (1.0 - r_l) / (k2 * flow_function_simple(r_l, r_l))
+            }
+        };
+        let p1 = 0.5 * (p2 + (p2 * p2 + 4.0 * c * g * g).sqrt());
+        if p1 <= SIMPLE_CRITICAL_RATIO * pu {
+            return p1;
+        }
+        // throttle 1 subsonic: p2 = p1 - eps (pu - p1)
+        let eps = 4.0 * c * k1 * k1;
+        let (a, b0) = (1.0 + eps, eps * pu);
+        let qa = k2 * k2 * a * a + 4.0 * k1 * k1;
+        let qb = 2.0 * k2 * k2 * a * b0 + 4.0 * k1 * k1 * pu;
+        let p1 = (qb + (qb * qb - 4.0 * qa * k2 * k2 * b0 * b0).max(0.0).sqrt()) / (2.0 * qa);
+        if pd <= SIMPLE_CRITICAL_RATIO * (a * p1 - b0) {
+            return p1;
+        }
+        series_p1_closed_form(k1, k2, eps, pu, pd)
+    }
+
     /// Solves eq. (6) for p1 by bracketed Illinois regula falsi on [pd, pu].
     pub fn series_solve(&self, k1: f64, k2: f64, pu: f64, pd: f64, t: f64) -> SeriesSolution {
         let residual = |p1: f64| {
@@ -294,17 +328,16 @@ impl Orifice {
                 iterations: 0,
             };
         }
-        // Start from the closed form (exact where both throttles are subsonic): two evaluations
-        // around it then usually bracket the root tightly and one secant step finishes.
+        // Start from the closed-form solution of the regime the flow is in (exact outside the
+        // laminar region): two evaluations around it then bracket the root tightly and one
+        // secant step finishes.
         // Otherwise the bracket is completed with the ends [pd, pu] (residual <= 0 at pd,
         // >= 0 at pu, see the module docs).
         let tol = 1e-10 * pu;
         let mut iterations = 0;
         let (mut lo, mut hi) = (pd, pu);
         let (mut f_lo, mut f_hi) = (f64::NAN, f64::NAN);
-        let eps =
-            2.0 * self.channel_loss * k1 * k1 * R_AIR * t / (self.channel_area * self.channel_area);
-        let guess = series_p1_closed_form(k1, k2, eps, pu, pd);
+        let guess = self.series_guess(k1, k2, pu, pd, t);
         let mut best = guess;
         if guess.is_finite() {
             let d = 1e-7 * (hi - lo);
