@@ -298,11 +298,18 @@ def test_simulate_record_then_replay_is_bit_exact(workdir):
     assert r.returncode == 0 and "3000 steps" in r.stdout, r.stdout + r.stderr
 
 
-def test_sigterm_mid_run_gives_an_indexed_complete_file(valve_sim, ros, workdir):
+@pytest.mark.parametrize("signals", [["SIGTERM"], ["SIGINT", "SIGTERM"]], ids=["sigterm", "sigint-then-sigterm"])
+def test_sigterm_mid_run_gives_an_indexed_complete_file(valve_sim, ros, workdir, signals):
     node = valve_sim()
     ros.wait_for_topic("/state", procs=[node])
     time.sleep(1.5)
-    stop(node, signal.SIGTERM)
+    # The second case is ros2 launch's escalation, with the SIGTERM arriving mid-shutdown.
+    t0 = time.monotonic()
+    for name in signals:
+        node.send_signal(getattr(signal, name))
+        time.sleep(0.05)
+    assert node.wait(5) == 0, node.log()
+    assert time.monotonic() - t0 < 2.0
     path = recording(workdir)
     with open(path, "rb") as f:
         reader = make_reader(f)
@@ -386,3 +393,36 @@ def test_replay_publish_republishes_the_recorded_states_at_the_recorded_rate(pro
     if len(run) == 1000:
         rate = 999 / ((run[-1].monotonic_ns - run[0].monotonic_ns) / 1e9)
         assert 1500 < rate < 2500, rate
+
+
+def test_a_write_failure_while_running_reports_error_and_the_node_keeps_publishing(procs, ros, workdir):
+    """The recording hits a file-size limit (RLIMIT_FSIZE, EFBIG: what a full disk looks like to
+    the writer) after about a second: /diagnostics says ERROR, the node goes on publishing, and
+    the file is readable up to the failure."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    ValveState = state_type()
+    # `trap "" XFSZ`: an ignored signal stays ignored across exec, so the write fails (EFBIG)
+    # instead of the kernel killing the process. `ulimit -f` counts KiB.
+    cmd = ["bash", "-c", f'trap "" XFSZ; ulimit -f 200; exec "{harness.valve_sim_bin()}"']
+    node = procs.start(cmd, name="valve_sim-limited")
+    diags = ros.subscribe("/diagnostics", DiagnosticArray)
+    ros.wait_matched(diags, procs=[node])
+
+    def recording_error(arr) -> bool:
+        return any(s.name.endswith(": recording") and s.level == b"\x02" for s in arr.status)
+
+    bad = diags.wait_for(recording_error, timeout=30, procs=[node])
+    msg = next(s.message for s in bad.status if s.name.endswith(": recording"))
+    assert "write failed" in msg, msg
+
+    states = ros.subscribe("/state", ValveState)
+    ros.wait_matched(states, procs=[node])
+    first = states.wait_for(procs=[node]).tick
+    states.wait_for(lambda s: s.tick > first + 500, procs=[node])  # still simulating
+    stop(node, signal.SIGTERM)
+
+    got, error = decode_readable_part(recording(workdir))
+    assert error is not None
+    ticks = [d.tick for t, _m, d in got if t == "/state"]
+    assert len(ticks) > 200 and ticks == list(range(1, len(ticks) + 1))
