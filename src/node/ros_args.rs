@@ -109,7 +109,7 @@ pub const USAGE: &str = "\
 ROS arguments: valve_sim [run] --ros-args [-r FROM:=TO] [-r __node:=NAME] [-r __ns:=/NS]
     [-p NAME:=YAML_VALUE] [--params-file FILE] [--log-level [NAME:=]LEVEL]
     [--enable-rosout-logs|--disable-rosout-logs] [--enable-stdout-logs|--disable-stdout-logs] [--]
-The DDS domain is ROS_DOMAIN_ID (default 0). Parameters: docs/node.md, or
+The DDS domain is ROS_DOMAIN_ID (default 0). Parameters: README.md (The ROS 2 node), or
 `ros2 param describe /valve_sim <name>` while it runs.";
 
 impl RosArgs {

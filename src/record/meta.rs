@@ -16,7 +16,7 @@ use super::topics::{Role, TopicNames};
 pub const RUN_METADATA: &str = "valve_sim";
 /// Name of the metadata record written when a recording is finalized.
 pub const FINAL_METADATA: &str = "valve_sim.final";
-/// Version of the layout described in docs/recording.md.
+/// Version of the layout described in README.md, "Recording to MCAP".
 pub const FORMAT_VERSION: &str = "1";
 
 /// What produced a recording.

@@ -1,4 +1,4 @@
-//! MCAP recording and reading, in rosbag2's MCAP conventions (`docs/recording.md`).
+//! MCAP recording and reading, in rosbag2's MCAP conventions (README.md, "Recording to MCAP").
 //!
 //! - [`recorder`]: [`Recorder`] and its non-blocking [`RecorderHandle`] (off the real-time loop).
 //! - [`reader`]: streaming reader of recordings (complete or truncated).

@@ -71,7 +71,7 @@ def list_params(ros: harness.RosPeer, node: str = "/valve_sim") -> list[str]:
 
 # rustdds 0.15 splits a reply larger than one datagram (~1.3 kB with this machine's 1400-byte
 # MTU) into DATA_FRAGs, and Fast DDS's service client never delivers a fragmented reply (a
-# fragmented topic sample arrives fine). So ask for a few parameters per call (docs/node.md).
+# fragmented topic sample arrives fine). So ask for a few parameters per call (README.md, "Known limitations").
 BATCH = 8
 DESCRIBE_BATCH = 4  # descriptors are ~200 bytes each
 
