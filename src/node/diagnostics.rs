@@ -27,6 +27,10 @@ pub struct Counters {
     pub publish_failed: u64,
     pub record_dropped: u64,
     pub watchdog_trips: u64,
+    /// SCHED_FIFO priority of the loop (0: normal scheduler).
+    pub rt_priority: i32,
+    /// PM QoS CPU-latency request held by the loop, µs (-1: none).
+    pub cpu_latency_us: i64,
 }
 
 impl Counters {
@@ -40,6 +44,8 @@ impl Counters {
             clamped: stats.clamped.load(Relaxed),
             rejected: stats.rejected.load(Relaxed),
             watchdog_trips: stats.watchdog_trips.load(Relaxed),
+            rt_priority: stats.rt_priority.load(Relaxed),
+            cpu_latency_us: stats.cpu_latency_us.load(Relaxed),
             ..Counters::default()
         }
     }
@@ -145,7 +151,17 @@ impl Reporter {
             kv("missed_ticks", c.missed_ticks),
         ];
         if timed {
+            let latency = c.cpu_latency_us;
             values.extend([
+                kv("sched_fifo_priority", c.rt_priority),
+                kv(
+                    "cpu_dma_latency_us",
+                    if latency < 0 {
+                        "not held".to_string()
+                    } else {
+                        latency.to_string()
+                    },
+                ),
                 kv("jitter_p50_us", w.p50_us),
                 kv("jitter_p99_us", w.p99_us),
                 kv("jitter_max_us", w.max_us),

@@ -507,6 +507,11 @@ fn notices(rx: Receiver<Notice>, log: &Logger) {
             ),
             Notice::ParamsRejectedByModel(e) => (Severity::Error, format!("model rejected new parameters: {e}")),
             Notice::Priority(Ok(p)) => (Severity::Info, format!("real-time loop thread: SCHED_FIFO priority {p}")),
+            Notice::CpuLatency(Ok(us)) => (Severity::Info, format!("real-time loop: PM QoS CPU wake-up latency held at {us} us (cpu_dma_latency_us)")),
+            Notice::CpuLatency(Err(e)) => (
+                Severity::Warn,
+                format!("real-time loop: no PM QoS CPU-latency request ({e}); the loop spins before each deadline instead (-p cpu_dma_latency_us:=-1 silences this)"),
+            ),
             Notice::Priority(Err(e)) => (
                 Severity::Warn,
                 format!("real-time loop thread keeps the normal scheduler (SCHED_FIFO refused: {e}); expect more jitter"),

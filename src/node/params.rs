@@ -42,6 +42,9 @@ impl ClockMode {
     }
 }
 
+/// Largest `cpu_dma_latency_us`: one second (the kernel's own default is 2000 s, "no limit").
+pub const MAX_CPU_DMA_LATENCY_US: i64 = 1_000_000;
+
 /// Settings of the node shell (not of the valve model).
 #[derive(Debug, Clone, PartialEq)]
 pub struct NodeSettings {
@@ -57,6 +60,9 @@ pub struct NodeSettings {
     pub record: bool,
     /// Directory for recordings (relative to the working directory).
     pub record_dir: String,
+    /// PM QoS CPU wake-up latency the timed loop requests while it runs, µs; `None` = leave
+    /// the system's setting alone (parameter value -1). See [`super::rt`].
+    pub cpu_dma_latency_us: Option<u32>,
 }
 
 /// The whole configuration: valve model parameters and node settings.
@@ -89,10 +95,11 @@ enum NodeParam {
     FailsafeVoltage,
     Record,
     RecordDir,
+    CpuDmaLatency,
 }
 
 impl NodeParam {
-    const ALL: [NodeParam; 7] = [
+    const ALL: [NodeParam; 8] = [
         NodeParam::Preset,
         NodeParam::ClockMode,
         NodeParam::RealTimeFactor,
@@ -100,6 +107,7 @@ impl NodeParam {
         NodeParam::FailsafeVoltage,
         NodeParam::Record,
         NodeParam::RecordDir,
+        NodeParam::CpuDmaLatency,
     ];
 
     fn name(self) -> &'static str {
@@ -111,6 +119,7 @@ impl NodeParam {
             NodeParam::FailsafeVoltage => "failsafe_voltage",
             NodeParam::Record => "record",
             NodeParam::RecordDir => "record_dir",
+            NodeParam::CpuDmaLatency => "cpu_dma_latency_us",
         }
     }
 
@@ -134,6 +143,13 @@ impl NodeParam {
         }
     }
 
+    fn int_range(self) -> Option<(i64, i64)> {
+        match self {
+            NodeParam::CpuDmaLatency => Some((-1, MAX_CPU_DMA_LATENCY_US)),
+            _ => None,
+        }
+    }
+
     fn choices(self) -> Option<&'static [&'static str]> {
         match self {
             NodeParam::Preset => Some(PRESETS),
@@ -148,6 +164,7 @@ impl NodeParam {
                 ParameterType::String
             }
             NodeParam::Record => ParameterType::Bool,
+            NodeParam::CpuDmaLatency => ParameterType::Integer,
             _ => ParameterType::Double,
         }
     }
@@ -169,6 +186,13 @@ impl NodeParam {
             NodeParam::FailsafeVoltage => "watchdog fail-safe setpoint (5 V = closed centre), V",
             NodeParam::Record => "record the run to MCAP",
             NodeParam::RecordDir => "directory of the MCAP recordings",
+            NodeParam::CpuDmaLatency => {
+                "wall and sim modes: while the loop runs, the node asks the kernel (PM QoS, \
+                 /dev/cpu_dma_latency) to wake CPUs from idle within this many microseconds; \
+                 0 keeps idle CPUs out of sleep states (lowest tick jitter, they poll instead), \
+                 -1 leaves the system setting alone. Needs root; without it the node warns and \
+                 runs on, with more jitter, us"
+            }
         }
     }
 
@@ -181,6 +205,9 @@ impl NodeParam {
             NodeParam::FailsafeVoltage => ParameterValue::Double(s.failsafe_voltage),
             NodeParam::Record => ParameterValue::Boolean(s.record),
             NodeParam::RecordDir => ParameterValue::String(s.record_dir.clone()),
+            NodeParam::CpuDmaLatency => {
+                ParameterValue::Integer(s.cpu_dma_latency_us.map_or(-1, i64::from))
+            }
         }
     }
 
@@ -197,6 +224,11 @@ impl NodeParam {
             return Ok(());
         }
         match (self, v) {
+            (NodeParam::CpuDmaLatency, ParameterValue::Integer(i)) => {
+                let (lo, hi) = self.int_range().unwrap_or_default();
+                check_range(name, *i as f64, lo as f64, hi as f64)?;
+                s.cpu_dma_latency_us = u32::try_from(*i).ok();
+            }
             (NodeParam::Record, ParameterValue::Boolean(b)) => s.record = *b,
             (NodeParam::RecordDir, ParameterValue::String(d)) if !d.is_empty() => {
                 s.record_dir = d.clone()
@@ -307,6 +339,7 @@ impl Config {
                 failsafe_voltage: 5.0,
                 record: true,
                 record_dir: "recordings".to_string(),
+                cpu_dma_latency_us: Some(0),
             },
         })
     }
@@ -397,7 +430,7 @@ impl Config {
                 additional_constraints: String::new(),
                 read_only: !p.runtime(),
                 float_range: p.float_range(),
-                int_range: None,
+                int_range: p.int_range(),
             });
         }
         let spec = param_specs().iter().find(|s| s.name == name)?;
@@ -564,6 +597,16 @@ mod tests {
                 "wall, sim, lockstep",
             ),
             ("record", ParameterValue::Integer(1), "record"),
+            (
+                "cpu_dma_latency_us",
+                ParameterValue::Integer(-2),
+                "allowed [-1, 1000000]",
+            ),
+            (
+                "cpu_dma_latency_us",
+                ParameterValue::Double(0.0),
+                "not a valid integer",
+            ),
             ("nonexistent", ParameterValue::Integer(1), "unknown"),
         ] {
             let e = c.with(name, &v, true).unwrap_err();
@@ -588,6 +631,22 @@ mod tests {
             .unwrap();
         assert_eq!(ok.node.command_timeout, 0.5);
         assert_eq!(c.node.command_timeout, 0.0);
+    }
+
+    #[test]
+    fn cpu_dma_latency_defaults_to_zero_and_minus_one_means_untouched() {
+        let (c, _) = Config::from_assignments(&[]).unwrap();
+        assert_eq!(c.node.cpu_dma_latency_us, Some(0));
+        let name = "cpu_dma_latency_us";
+        let off = c.with(name, &ParameterValue::Integer(-1), true).unwrap();
+        assert_eq!(off.node.cpu_dma_latency_us, None);
+        assert_eq!(off.get(name), Some(ParameterValue::Integer(-1)));
+        let d = Config::describe(name).unwrap();
+        assert!(d.read_only && d.int_range == Some((-1, MAX_CPU_DMA_LATENCY_US)));
+        assert!(c
+            .with(name, &ParameterValue::Integer(10), false)
+            .unwrap_err()
+            .contains("read-only"));
     }
 
     #[test]

@@ -1,11 +1,19 @@
 //! The real-time loop: a dedicated thread that owns the [`Valve`] and advances it one output
 //! tick at a time.
 //!
-//! - `wall`: sleeps to absolute deadlines (`start + n·period`), waking [`SPIN_MARGIN`] early
-//!   and spinning the rest, because tokio's millisecond timer wheel cannot hold a 1 kHz loop (see
-//!   `shared/notes`). A tick that starts a period or more after its deadline is counted late;
-//!   after a stall longer than [`RESYNC_AFTER`] the loop skips ahead and counts the skipped ticks
-//!   as missed instead of bursting through them.
+//! - `wall`: sleeps to absolute deadlines (`start + n·period`) on a SCHED_FIFO thread, because
+//!   tokio's millisecond timer wheel cannot hold a 1 kHz loop (see `shared/notes`). A tick that
+//!   starts a period or more after its deadline is counted late; after a stall longer than
+//!   [`RESYNC_AFTER`] the loop skips ahead and counts the skipped ticks as missed instead of
+//!   bursting through them.
+//! - Wake-up latency: while it runs, the timed loop holds a PM QoS CPU-latency request
+//!   (`/dev/cpu_dma_latency`, parameter `cpu_dma_latency_us`, default 0), the standard knob of
+//!   real-time Linux (cyclictest sets it too). Measured with cyclictest on these 2-vCPU KVM
+//!   machines (haltpoll idle driver), 1 kHz, SCHED_FIFO: a halted vCPU wakes in p50 43 µs /
+//!   p99 152 µs, a polling one in p50 21 µs / p99 52 µs; a bare 1 kHz wake costs 3.1 % and
+//!   1.9 % of a core respectively. Holding the request, the loop sleeps right up to the
+//!   deadline; without it (no root, or -1) it wakes [`SPIN_MARGIN`] early and spins the rest,
+//!   which buys back part of the jitter for about 6 % of a core.
 //! - `sim`: the same, at `real_time_factor` × real time (0 = no waiting); stamps are simulated time.
 //! - `lockstep`: waits for `~/step` requests; each advances the model a given number of ticks.
 //!
@@ -14,7 +22,7 @@
 //! [`Sinks::emit`] (`try_send`), log notices through a bounded queue, counters through atomics.
 
 use std::sync::{
-    atomic::{AtomicBool, AtomicI64, AtomicU32, AtomicU64, Ordering::Relaxed},
+    atomic::{AtomicBool, AtomicI32, AtomicI64, AtomicU32, AtomicU64, Ordering::Relaxed},
     mpsc::{Receiver, RecvTimeoutError, SyncSender, TryRecvError},
     Arc,
 };
@@ -29,10 +37,14 @@ use crate::msgs::Time;
 use super::params::{ClockMode, Config};
 use super::sink::{CommandEvent, Event, ParamChangeEvent, Sinks, TickEvent};
 
-/// How early the loop wakes before a deadline to spin the rest: covers the kernel's sleep
-/// overshoot and wake-up latency (timer slack included). Measured on these VMs: 20 µs under
-/// SCHED_FIFO gave p50 11 µs / p99 566 µs against 2 µs / 189 µs with 60 µs, for ~2 % of a core.
+/// How early the loop wakes before a deadline to spin the rest when it holds no PM QoS request
+/// with a latency of at most [`NO_SPIN_LATENCY_US`]: covers the wake-up from a halted CPU.
+/// Measured on these VMs: 20 µs under SCHED_FIFO gave p50 11 µs / p99 566 µs against 2 µs /
+/// 189 µs with 60 µs.
 pub const SPIN_MARGIN: Duration = Duration::from_micros(60);
+/// A held CPU-latency request at or below this (µs) keeps idle CPUs polling, which wakes the
+/// loop fast enough without spinning.
+pub const NO_SPIN_LATENCY_US: u32 = 10;
 /// A stall longer than this is not caught up: the loop skips ahead and counts missed ticks.
 pub const RESYNC_AFTER: Duration = Duration::from_millis(100);
 /// Largest `ticks` one `~/step` call may ask for.
@@ -78,6 +90,30 @@ pub enum Notice {
     ParamsRejectedByModel(String),
     /// Whether the loop thread got a real-time scheduling class.
     Priority(Result<i32, String>),
+    /// Whether the PM QoS CPU-latency request (µs) is held.
+    CpuLatency(Result<u32, String>),
+}
+
+/// A PM QoS CPU-latency request: the kernel honours it while the file stays open.
+struct CpuLatencyRequest {
+    _file: std::fs::File,
+}
+
+impl CpuLatencyRequest {
+    const PATH: &'static str = "/dev/cpu_dma_latency";
+
+    /// Asks that idle CPUs wake within `us` microseconds (the device takes a binary s32).
+    fn hold(us: u32) -> Result<Self, String> {
+        use std::io::Write;
+        let value = i32::try_from(us).map_err(|e| e.to_string())?;
+        let mut f = std::fs::OpenOptions::new()
+            .write(true)
+            .open(Self::PATH)
+            .map_err(|e| format!("{}: {e}", Self::PATH))?;
+        f.write_all(&value.to_ne_bytes())
+            .map_err(|e| format!("{}: {e}", Self::PATH))?;
+        Ok(CpuLatencyRequest { _file: f })
+    }
 }
 
 /// SCHED_FIFO priority of the `wall` loop thread (below the kernel's IRQ threads at 50 on
@@ -115,6 +151,10 @@ pub struct LoopStats {
     pub non_finite_outputs: AtomicU64,
     pub watchdog_tripped: AtomicBool,
     pub watchdog_trips: AtomicU64,
+    /// SCHED_FIFO priority of the loop thread, 0 when it runs under the normal scheduler.
+    pub rt_priority: AtomicI32,
+    /// The PM QoS CPU-latency request the loop holds, µs; -1 when none.
+    pub cpu_latency_us: AtomicI64,
     /// Stamp of the last tick, ns.
     pub last_stamp_ns: AtomicI64,
     /// Longest model step (all substeps) since the last [`LoopStats::take_window`], ns.
@@ -162,6 +202,8 @@ impl Default for LoopStats {
             non_finite_outputs: AtomicU64::new(0),
             watchdog_tripped: AtomicBool::new(false),
             watchdog_trips: AtomicU64::new(0),
+            rt_priority: AtomicI32::new(0),
+            cpu_latency_us: AtomicI64::new(-1),
             last_stamp_ns: AtomicI64::new(0),
             max_step_ns: AtomicU64::new(0),
             lateness: (0..BUCKETS).map(|_| AtomicU32::new(0)).collect(),
@@ -289,13 +331,35 @@ impl Loop {
 
     fn run_timed(&mut self) {
         if self.config.node.clock_mode == ClockMode::Wall {
-            self.notify(Notice::Priority(set_realtime_priority()));
+            let priority = set_realtime_priority();
+            self.stats
+                .rt_priority
+                .store(*priority.as_ref().unwrap_or(&0), Relaxed);
+            self.notify(Notice::Priority(priority));
         }
         let mut wall_period = self.wall_period();
+        // Held until the loop returns; only a loop that sleeps needs fast wake-ups.
+        let latency = match (self.config.node.cpu_dma_latency_us, wall_period) {
+            (Some(us), Some(_)) => {
+                let held = CpuLatencyRequest::hold(us);
+                if held.is_ok() {
+                    self.stats.cpu_latency_us.store(us.into(), Relaxed);
+                }
+                self.notify(Notice::CpuLatency(
+                    held.as_ref().map(|_| us).map_err(Clone::clone),
+                ));
+                held.ok()
+            }
+            _ => None,
+        };
+        let spin = match self.config.node.cpu_dma_latency_us {
+            Some(us) if latency.is_some() && us <= NO_SPIN_LATENCY_US => Duration::ZERO,
+            _ => SPIN_MARGIN,
+        };
         let mut next = Instant::now() + wall_period.unwrap_or_default();
         while !self.stop.load(Relaxed) {
             if let Some(period) = wall_period {
-                wait_until(next, SPIN_MARGIN);
+                wait_until(next, spin);
                 let late = Instant::now().saturating_duration_since(next);
                 self.stats.record_lateness(late);
                 if late >= period {

@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import math
+import os
+import struct
 import time
+from pathlib import Path
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
@@ -102,6 +105,34 @@ def test_diagnostics_arrive_at_1_hz(valve_sim, ros):
     assert 5 <= len(got) <= 7, f"{len(got)} /diagnostics messages in 5 s"
     names = [s.name for s in got[-1].msg.status]
     assert names == [f"/valve_sim: {part}" for part in ("real-time loop", "commands", "watchdog", "recording")]
+
+
+PM_QOS = Path("/dev/cpu_dma_latency")
+
+
+def pm_qos_latency_us() -> int:
+    """The kernel's current CPU wake-up latency target (the strictest request held), us."""
+    return struct.unpack("i", PM_QOS.read_bytes()[:4])[0]
+
+
+@pytest.mark.skipif(not os.access(PM_QOS, os.R_OK | os.W_OK), reason="needs root and /dev/cpu_dma_latency")
+def test_wall_loop_holds_the_pm_qos_request_while_it_runs_and_reports_it(valve_sim, ros):
+    before = pm_qos_latency_us()
+    assert before > 0, f"something else holds a {before} us PM QoS request; cannot tell ours apart"
+    diags = ros.subscribe("/diagnostics", DiagnosticArray)
+    p = ns.start(valve_sim, ros, "-p", "record:=false")
+    harness.wait_until(lambda: pm_qos_latency_us() == 0, what="the node's 0 us PM QoS request", procs=[p])
+    diags.wait_for_count(1, timeout=10, procs=[p])
+    _, _, values = ns.diag_status(diags.messages[-1], "real-time loop")
+    assert values["cpu_dma_latency_us"] == "0" and int(values["sched_fifo_priority"]) > 0
+    assert p.stop()[0] == 0
+    assert pm_qos_latency_us() == before  # released with the process
+    # -1 leaves the system alone, and /diagnostics says so.
+    p = ns.start(valve_sim, ros, "-p", "record:=false", "-p", "cpu_dma_latency_us:=-1")
+    n = len(diags.messages)
+    diags.wait_for_count(n + 1, timeout=10, procs=[p])
+    _, _, values = ns.diag_status(diags.messages[-1], "real-time loop")
+    assert values["cpu_dma_latency_us"] == "not held" and pm_qos_latency_us() == before
 
 
 def test_state_decodes_and_agrees_with_the_other_topics(valve_sim, ros):
