@@ -2,7 +2,7 @@
 #   valve_sim --ros-args --params-file launch_configs/params/mpye_5_3_8.yaml
 # `/**` applies to any valve_sim node, whatever its namespace and name (launch files rename it).
 # The preset sets every model parameter; any of them can be overridden below (see
-# `ros2 param describe /valve_sim <name>` or docs/node.md for units and ranges).
+# `ros2 param describe /valve_sim <name>` or README.md for units and ranges).
 /**:
   ros__parameters:
     preset: mpye_5_3_8

@@ -4,6 +4,8 @@ Runs the real valve_sim binary at `--rate` Hz for `--duration` s (after a warm-u
 rclpy client on a private ROS domain, and reports:
 - tick-period jitter: |stamp[i] - stamp[i-1] - period| of the received `state` header stamps
   (p50, p99, max), and the same for the client's receive times (this adds DDS and Python);
+- the loop's own tick-start lateness (start - deadline) from its once-a-second /diagnostics
+  windows: the median of the per-second p50s, and the largest per-second p99 and max;
 - missed ticks: gaps in `state.tick` (a tick the client never saw) and stamp intervals longer
   than 1.5 periods (a deadline the loop did not meet), plus the node's own /diagnostics;
 - the node's CPU use over the measured window, from /proc/<pid>/stat utime + stime;
@@ -68,6 +70,7 @@ class Result:
     commands: int
     commands_unanswered: int
     client_cpu_percent: float
+    loop_lateness: dict
     load_average: list
     diagnostics: dict
 
@@ -117,6 +120,8 @@ def run_once(args: argparse.Namespace, record: bool) -> Result:
             time.sleep(0.5)  # the answer to the last command
             received = states.received[first:]
             diag_msgs = diags.messages
+            # The windows that closed inside the measured interval.
+            diag_window = [r.msg for r in diags.received if t0 * 1e9 + 1e9 < r.monotonic_ns <= t1 * 1e9]
             if node.returncode is not None:
                 raise harness.ProcessExited(f"the node exited during the run\n{node.log()}")
         finally:
@@ -145,6 +150,18 @@ def run_once(args: argparse.Namespace, record: bool) -> Result:
         else:
             latencies.append((hit.monotonic_ns - t_pub) * 1e-9)
 
+    windows = [values_of(m, "real-time loop") for m in diag_window]
+    windows = [w for w in windows if "jitter_p99_us" in w]
+    loop_lateness = (
+        {
+            "windows": len(windows),
+            "p50_us_median": percentile([float(w["jitter_p50_us"]) for w in windows], 50),
+            "p99_us_max": max(float(w["jitter_p99_us"]) for w in windows),
+            "max_us": max(float(w["jitter_max_us"]) for w in windows),
+        }
+        if windows
+        else {"windows": 0}
+    )
     last_diag = {}
     if diag_msgs:
         for status in diag_msgs[-1].status:
@@ -165,9 +182,18 @@ def run_once(args: argparse.Namespace, record: bool) -> Result:
         commands=len(commands),
         commands_unanswered=unanswered,
         client_cpu_percent=100.0 * (me1 - me0) / (t1 - t0),
+        loop_lateness=loop_lateness,
         load_average=load,
         diagnostics=last_diag,
     )
+
+
+def values_of(array: DiagnosticArray, part: str) -> dict:
+    """The key/values of the status whose name ends with `: part` (empty if none)."""
+    for status in array.status:
+        if status.name.endswith(f": {part}"):
+            return {kv.key: kv.value for kv in status.values}
+    return {}
 
 
 def fmt_jitter(j: dict) -> str:
@@ -182,6 +208,13 @@ def report(r: Result) -> str:
         f"states received        {r.states} (expected about {r.rate_hz * r.duration_s:.0f})",
         f"tick jitter (stamps)   {fmt_jitter(r.stamp_jitter)}",
         f"tick jitter (receive)  {fmt_jitter(r.receive_jitter)}",
+        "loop lateness (node)   "
+        + (
+            f"p50 {r.loop_lateness['p50_us_median']:.0f} us (median of seconds), p99 {r.loop_lateness['p99_us_max']:.0f} us "
+            f"and max {r.loop_lateness['max_us']:.0f} us (worst second), {r.loop_lateness['windows']} s"
+            if r.loop_lateness.get("windows")
+            else "no /diagnostics window"
+        ),
         f"missed ticks           {r.ticks_missing} in {r.tick_gaps} gaps of state.tick; "
         f"{r.late_intervals} stamp intervals > 1.5 periods",
         f"node CPU               {r.cpu_percent:.2f} % of one core "
