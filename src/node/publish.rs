@@ -4,7 +4,7 @@
 
 use std::sync::{
     atomic::{AtomicBool, AtomicU64, Ordering::Relaxed},
-    mpsc::{Receiver, RecvTimeoutError},
+    mpsc::RecvTimeoutError,
     Arc,
 };
 use std::time::Duration;
@@ -13,7 +13,7 @@ use ros2_client::Publisher;
 
 use crate::msgs::{Clock, Float64, FluidPressure, TickMessages, ValveState};
 
-use super::sink::Event;
+use super::sink::{Event, SinkReceiver};
 
 pub struct TopicPublishers {
     pub spool_position: Publisher<Float64>,
@@ -26,7 +26,7 @@ pub struct TopicPublishers {
 
 /// Publishes until `stop` is set and the queue is drained (or its sender is gone).
 pub fn run(
-    rx: Receiver<Event>,
+    rx: SinkReceiver,
     pubs: TopicPublishers,
     frame_id: String,
     failed: Arc<AtomicU64>,

@@ -96,6 +96,7 @@ pub enum Notice {
 
 /// A PM QoS CPU-latency request: the kernel honours it while the file stays open.
 struct CpuLatencyRequest {
+    us: u32,
     _file: std::fs::File,
 }
 
@@ -112,7 +113,7 @@ impl CpuLatencyRequest {
             .map_err(|e| format!("{}: {e}", Self::PATH))?;
         f.write_all(&value.to_ne_bytes())
             .map_err(|e| format!("{}: {e}", Self::PATH))?;
-        Ok(CpuLatencyRequest { _file: f })
+        Ok(CpuLatencyRequest { us, _file: f })
     }
 }
 
@@ -340,20 +341,11 @@ impl Loop {
         let mut wall_period = self.wall_period();
         // Held until the loop returns; only a loop that sleeps needs fast wake-ups.
         let latency = match (self.config.node.cpu_dma_latency_us, wall_period) {
-            (Some(us), Some(_)) => {
-                let held = CpuLatencyRequest::hold(us);
-                if held.is_ok() {
-                    self.stats.cpu_latency_us.store(us.into(), Relaxed);
-                }
-                self.notify(Notice::CpuLatency(
-                    held.as_ref().map(|_| us).map_err(Clone::clone),
-                ));
-                held.ok()
-            }
+            (Some(us), Some(_)) => self.hold_cpu_latency(us),
             _ => None,
         };
-        let spin = match self.config.node.cpu_dma_latency_us {
-            Some(us) if latency.is_some() && us <= NO_SPIN_LATENCY_US => Duration::ZERO,
+        let spin = match &latency {
+            Some(request) if request.us <= NO_SPIN_LATENCY_US => Duration::ZERO,
             _ => SPIN_MARGIN,
         };
         let mut next = Instant::now() + wall_period.unwrap_or_default();
@@ -382,6 +374,21 @@ impl Loop {
                 // real_time_factor changed: restart the deadline series from now.
                 wall_period = p;
                 next = Instant::now() + p.unwrap_or_default();
+            }
+        }
+    }
+
+    /// Holds a PM QoS request for `us`, or says why not.
+    fn hold_cpu_latency(&self, us: u32) -> Option<CpuLatencyRequest> {
+        match CpuLatencyRequest::hold(us) {
+            Ok(request) => {
+                self.stats.cpu_latency_us.store(us.into(), Relaxed);
+                self.notify(Notice::CpuLatency(Ok(us)));
+                Some(request)
+            }
+            Err(e) => {
+                self.notify(Notice::CpuLatency(Err(e)));
+                None
             }
         }
     }
@@ -597,7 +604,7 @@ mod tests {
     use crate::node::params::Config;
     use crate::node::sink::Sink;
 
-    fn lockstep_loop() -> (Loop, Receiver<Event>) {
+    fn lockstep_loop() -> (Loop, crate::node::sink::SinkReceiver) {
         let (mut config, _) = Config::from_assignments(&[]).unwrap();
         config.node.clock_mode = ClockMode::Lockstep;
         config.node.command_timeout = 0.01;

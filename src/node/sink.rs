@@ -2,21 +2,33 @@
 //!
 //! The loop hands every [`Event`] to up to two optional [`Sink`]s: one for publishing on ROS
 //! (ticks only) and one for recording (ticks, commands and parameter changes). A sink is a
-//! bounded channel; the loop only ever calls [`Sink::offer`] (`try_send`), so a slow consumer
-//! can never stall it: an event that does not fit is dropped and counted in
-//! [`Sink::dropped`], which `/diagnostics` reports. (In `lockstep` mode there is no real time to
-//! keep, so the loop uses [`Sink::deliver`], which waits for room and loses nothing.)
+//! bounded lock-free queue; the loop only ever calls [`Sink::offer`], so a slow consumer can
+//! never stall it: an event that does not fit is dropped and counted in [`Sink::dropped`],
+//! which `/diagnostics` reports. (In `lockstep` mode there is no real time to keep, so the loop
+//! uses [`Sink::deliver`], which waits for room and loses nothing.)
+//!
+//! Why not `std::sync::mpsc`: its `try_send` takes a mutex whenever the receiver is blocked in
+//! `recv`, and holds it across the futex wake-up; the receiver takes the same mutex to
+//! register and unregister. A consumer of normal priority preempted inside that section would
+//! block the SCHED_FIFO loop (priority inversion). Here the loop pushes with an atomic
+//! compare-and-swap ([`crossbeam_queue::ArrayQueue`]) and wakes a consumer parked in
+//! [`SinkReceiver::recv_timeout`] with [`std::thread::Thread::unpark`], an atomic swap plus a
+//! futex wake only when the consumer is actually asleep. Consumers that poll
+//! ([`SinkReceiver::try_recv`] and sleep) are never woken at all.
 //!
 //! A recorder plugs in by creating a sink with [`Sink::bounded`], passing it as
 //! [`Sinks::record`], consuming the [`Event`] receiver on its own thread, and reporting its
 //! health through [`RecorderStatus`] (shown in `/diagnostics`).
 
 use std::sync::{
-    atomic::{AtomicU64, Ordering},
-    mpsc::{Receiver, SyncSender, TrySendError},
-    Arc, Mutex,
+    atomic::{AtomicBool, AtomicU64, Ordering},
+    mpsc::{RecvTimeoutError, TryRecvError},
+    Arc, Mutex, OnceLock,
 };
+use std::thread::Thread;
+use std::time::{Duration, Instant};
 
+use crossbeam_queue::ArrayQueue;
 use ros2_client::ParameterValue;
 
 use crate::model::{CommandOutcome, Output};
@@ -73,47 +85,140 @@ pub enum Event {
     },
 }
 
+/// What a sink and its receiver share.
+#[derive(Debug)]
+struct Shared {
+    queue: ArrayQueue<Event>,
+    /// The thread parked in [`SinkReceiver::recv_timeout`], once it has called it.
+    consumer: OnceLock<Thread>,
+    /// Cleared when the [`SinkReceiver`] is dropped.
+    receiver_alive: AtomicBool,
+    dropped: AtomicU64,
+}
+
 /// A bounded, never-blocking (for the real-time loop) event queue with a drop counter.
 #[derive(Debug, Clone)]
 pub struct Sink {
-    tx: SyncSender<Event>,
-    dropped: Arc<AtomicU64>,
+    shared: Arc<Shared>,
 }
 
+/// The consuming end of a [`Sink`] (one consumer thread).
+#[derive(Debug)]
+pub struct SinkReceiver {
+    shared: Arc<Shared>,
+}
+
+/// How long [`Sink::deliver`] sleeps while the queue is full.
+const DELIVER_BACKOFF: Duration = Duration::from_micros(50);
+
 impl Sink {
-    /// A sink holding at most `capacity` events, and the receiving end for its consumer.
-    pub fn bounded(capacity: usize) -> (Sink, Receiver<Event>) {
-        let (tx, rx) = std::sync::mpsc::sync_channel(capacity);
+    /// A sink holding at most `capacity` (at least 1) events, and the receiving end for its
+    /// consumer.
+    pub fn bounded(capacity: usize) -> (Sink, SinkReceiver) {
+        let shared = Arc::new(Shared {
+            queue: ArrayQueue::new(capacity.max(1)),
+            consumer: OnceLock::new(),
+            receiver_alive: AtomicBool::new(true),
+            dropped: AtomicU64::new(0),
+        });
         (
             Sink {
-                tx,
-                dropped: Arc::new(AtomicU64::new(0)),
+                shared: shared.clone(),
             },
-            rx,
+            SinkReceiver { shared },
         )
     }
 
-    /// Hands an event over without waiting; if the queue is full (or the consumer is gone) the
-    /// event is dropped and counted.
-    pub fn offer(&self, event: Event) {
-        match self.tx.try_send(event) {
-            Ok(()) => {}
-            Err(TrySendError::Full(_)) | Err(TrySendError::Disconnected(_)) => {
-                self.dropped.fetch_add(1, Ordering::Relaxed);
-            }
+    fn wake(&self) {
+        if let Some(t) = self.shared.consumer.get() {
+            t.unpark();
         }
     }
 
-    /// Hands an event over, waiting for room (only for `lockstep`, which has no deadline).
-    pub fn deliver(&self, event: Event) {
-        if self.tx.send(event).is_err() {
-            self.dropped.fetch_add(1, Ordering::Relaxed);
+    fn count_drop(&self) {
+        self.shared.dropped.fetch_add(1, Ordering::Relaxed);
+    }
+
+    /// Hands an event over without waiting (lock-free); if the queue is full or the consumer
+    /// is gone, the event is dropped and counted.
+    pub fn offer(&self, event: Event) {
+        if !self.shared.receiver_alive.load(Ordering::Acquire) {
+            return self.count_drop();
+        }
+        match self.shared.queue.push(event) {
+            Ok(()) => self.wake(),
+            Err(_) => self.count_drop(),
+        }
+    }
+
+    /// Hands an event over, waiting for room (only for `lockstep`, which has no deadline);
+    /// counted as dropped only if the consumer is gone.
+    pub fn deliver(&self, mut event: Event) {
+        loop {
+            if !self.shared.receiver_alive.load(Ordering::Acquire) {
+                return self.count_drop();
+            }
+            match self.shared.queue.push(event) {
+                Ok(()) => return self.wake(),
+                Err(back) => {
+                    event = back;
+                    self.wake();
+                    std::thread::sleep(DELIVER_BACKOFF);
+                }
+            }
         }
     }
 
     /// Events dropped so far.
     pub fn dropped(&self) -> u64 {
-        self.dropped.load(Ordering::Relaxed)
+        self.shared.dropped.load(Ordering::Relaxed)
+    }
+}
+
+impl SinkReceiver {
+    /// The next event if one is queued; `Disconnected` once the queue is empty and every
+    /// [`Sink`] is gone.
+    pub fn try_recv(&self) -> Result<Event, TryRecvError> {
+        if let Some(e) = self.shared.queue.pop() {
+            return Ok(e);
+        }
+        if Arc::strong_count(&self.shared) == 1 {
+            // The last sink may have pushed just before it went.
+            return self.shared.queue.pop().ok_or(TryRecvError::Disconnected);
+        }
+        Err(TryRecvError::Empty)
+    }
+
+    /// Every event queued now.
+    pub fn try_iter(&self) -> impl Iterator<Item = Event> + '_ {
+        std::iter::from_fn(|| self.try_recv().ok())
+    }
+
+    /// Waits up to `timeout` for an event, parked (woken by the sink's push). Always call it
+    /// from the same thread: the first call registers the calling thread as the consumer.
+    pub fn recv_timeout(&self, timeout: Duration) -> Result<Event, RecvTimeoutError> {
+        let me = self.shared.consumer.get_or_init(std::thread::current);
+        debug_assert_eq!(me.id(), std::thread::current().id());
+        let deadline = Instant::now() + timeout;
+        loop {
+            match self.try_recv() {
+                Ok(e) => return Ok(e),
+                Err(TryRecvError::Disconnected) => return Err(RecvTimeoutError::Disconnected),
+                Err(TryRecvError::Empty) => {}
+            }
+            let now = Instant::now();
+            if now >= deadline {
+                return Err(RecvTimeoutError::Timeout);
+            }
+            // An unpark between the empty pop and here makes this return at once.
+            std::thread::park_timeout(deadline - now);
+        }
+    }
+}
+
+impl Drop for SinkReceiver {
+    fn drop(&mut self) {
+        self.shared.receiver_alive.store(false, Ordering::Release);
     }
 }
 
@@ -185,6 +290,43 @@ mod tests {
         drop(rx);
         sink.offer(tick(9));
         assert_eq!(sink.dropped(), 4);
+    }
+
+    #[test]
+    fn recv_timeout_parks_until_an_offer_wakes_it() {
+        let (sink, rx) = Sink::bounded(4);
+        let consumer = std::thread::spawn(move || {
+            let t0 = Instant::now();
+            let got = rx.recv_timeout(Duration::from_secs(20));
+            (
+                got,
+                t0.elapsed(),
+                rx.recv_timeout(Duration::from_millis(20)),
+            )
+        });
+        std::thread::sleep(Duration::from_millis(100));
+        sink.offer(tick(7));
+        let (got, waited, then) = consumer.join().unwrap();
+        assert_eq!(got, Ok(tick(7)));
+        assert!(waited < Duration::from_secs(10), "woken after {waited:?}");
+        assert_eq!(then, Err(RecvTimeoutError::Timeout));
+        // The receiver is gone: offers and deliveries are dropped, not queued or waited for.
+        sink.offer(tick(8));
+        sink.deliver(tick(9));
+        assert_eq!(sink.dropped(), 2);
+    }
+
+    #[test]
+    fn deliver_waits_for_room_and_loses_nothing() {
+        let (sink, rx) = Sink::bounded(2);
+        let producer = std::thread::spawn(move || (0..100).for_each(|n| sink.deliver(tick(n))));
+        let mut got = Vec::new();
+        while got.len() < 100 {
+            got.extend(rx.recv_timeout(Duration::from_secs(10)));
+        }
+        producer.join().unwrap();
+        assert_eq!(got, (0..100).map(tick).collect::<Vec<_>>());
+        assert_eq!(rx.try_recv(), Err(TryRecvError::Disconnected));
     }
 
     #[test]

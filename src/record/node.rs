@@ -9,14 +9,14 @@
 
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc::{Receiver, TryRecvError};
+use std::sync::mpsc::TryRecvError;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use ros2_client::ParameterValue;
 
 use crate::model::ParamValue;
-use crate::node::sink::{Event, Level, RecorderStatus, SharedRecorderStatus, Sink};
+use crate::node::sink::{Event, Level, RecorderStatus, SharedRecorderStatus, Sink, SinkReceiver};
 use crate::node::{RecorderHandle as NodeRecorder, RunInfo as NodeRunInfo};
 
 use super::meta::RunInfo;
@@ -138,7 +138,7 @@ fn param_value(v: &ParameterValue) -> Option<ParamValue> {
 }
 
 impl Bridge {
-    fn run(&mut self, rx: &Receiver<Event>, stop: &AtomicBool) {
+    fn run(&mut self, rx: &SinkReceiver, stop: &AtomicBool) {
         let mut next_status = Instant::now();
         loop {
             // Drain, then sleep (see recorder::POLL): no wake-up per event, and the loop's

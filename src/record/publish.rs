@@ -10,7 +10,6 @@
 
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::sync::mpsc;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -21,7 +20,7 @@ use ros2_client::{Context, ContextOptions, NodeName, NodeOptions};
 use crate::model::{FlowRegime, Output};
 use crate::msgs::ValveState;
 use crate::node::params::ClockMode;
-use crate::node::sink::{Event, TickEvent};
+use crate::node::sink::{Event, Sink, TickEvent};
 
 use super::meta::{RunInfo, RUN_METADATA};
 use super::reader::{ReadError, Reader};
@@ -190,7 +189,7 @@ pub fn publish(path: &Path, rate: f64, repeat: bool) -> Result<(), PublishError>
         .map_err(|e| PublishError::Ros(e.to_string()))?;
     runtime.spawn(node.spinner().map_err(|e| ros(&e))?.spin());
 
-    let (tx, rx) = mpsc::sync_channel(256);
+    let (tx, rx) = Sink::bounded(256);
     let failed = Arc::new(AtomicU64::new(0));
     let publisher = {
         let (failed, stop) = (failed.clone(), stop.clone());
@@ -222,9 +221,7 @@ pub fn publish(path: &Path, rate: f64, repeat: bool) -> Result<(), PublishError>
                 output: output_of(s),
                 stamp: s.header.stamp,
             });
-            if tx.send(ev).is_err() {
-                break 'outer;
-            }
+            tx.deliver(ev);
         }
         if !repeat || stop.load(Ordering::Acquire) {
             break;
