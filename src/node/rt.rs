@@ -533,6 +533,9 @@ impl Loop {
 
     fn tick(&mut self, wait: bool) {
         self.watchdog(wait);
+        // `wall`: the system time at which the tick starts, i.e. when the loop woke and took the
+        // setpoint (the sample's acquisition time), not after the model's step.
+        let wall_stamp = (self.config.node.clock_mode == ClockMode::Wall).then(now_stamp);
         let t0 = Instant::now();
         let output = self.valve.step();
         let step_ns = t0.elapsed().as_nanos() as u64;
@@ -540,12 +543,12 @@ impl Loop {
         self.last_tick = output.tick;
         self.clock_ticks += 1;
         self.since_command = self.since_command.saturating_add(1);
-        let stamp = match self.config.node.clock_mode {
-            ClockMode::Wall => now_stamp(),
-            ClockMode::Sim | ClockMode::Lockstep => Time::from_nanos(
+        // `sim` and `lockstep`: simulated time since start.
+        let stamp = wall_stamp.unwrap_or_else(|| {
+            Time::from_nanos(
                 (self.clock_ticks as f64 * 1e9 / self.config.valve.rate_hz).round() as i64,
-            ),
-        };
+            )
+        });
         let s = &self.stats;
         s.ticks.fetch_add(1, Relaxed);
         s.clamped.store(output.clamped_commands, Relaxed);

@@ -32,8 +32,10 @@ use super::meta::{value_text, RunInfo, FINAL_METADATA, RUN_METADATA};
 use super::schema::{Qos, MESSAGE_ENCODING, PROFILE, SCHEMA_ENCODING};
 use super::topics::{Origin, Role, ScheduleEvent};
 
-/// How long the recorder thread sleeps when its queue is empty.
-pub const POLL: Duration = Duration::from_millis(10);
+/// How long the recorder thread (and the node's bridge to it) sleeps when its queue is empty.
+/// Each wake-up costs 10-25 µs of CPU on these VMs; 25 ms is 40 a second, and the 8192-slot
+/// queues hold 8 s of a 1 kHz run.
+pub const POLL: Duration = Duration::from_millis(25);
 
 /// Queue slots kept free of ticks for input events: a quarter of the queue, at least this many.
 pub const RESERVED_SLOTS: usize = 64;
@@ -574,7 +576,7 @@ impl<W: Write + Seek> Worker<W> {
     fn run(&mut self, rx: Receiver<Event>) {
         let mut next_flush = Instant::now() + self.flush_interval;
         'run: loop {
-            // Take everything queued, then sleep: the thread wakes up about 100 times a second
+            // Take everything queued, then sleep: the thread wakes up about 40 times a second
             // instead of once per event, and a producer's `try_send` never has a sleeping
             // receiver to wake (no syscall on the real-time loop).
             let mut got = 0;
