@@ -3,10 +3,17 @@ parameter client use them."""
 
 from __future__ import annotations
 
+import json
+import sys
+from pathlib import Path
+
 import pytest
 from rcl_interfaces.msg import ParameterType
 
 import node_support as ns
+
+HERE = Path(__file__).resolve().parent
+LOOPBACK_PROFILE = HERE.parents[1] / "launch_configs" / "fastdds_localhost.xml"
 
 NODE_PARAMS = {
     "preset": ParameterType.PARAMETER_STRING,
@@ -123,3 +130,21 @@ def test_watchdog_trips_and_recovers_deterministically_in_lockstep(valve_sim, ro
     (r,) = ns.set_params(ros, {"command_timeout": 0.0})
     assert r.successful
     assert ns.step(ros, float("nan"), 5 * limit, procs=[p]).applied_voltage == 6.0
+
+
+def test_param_dump_in_one_call_with_the_loopback_fast_dds_profile(valve_sim, ros, procs):
+    """`ros2 param dump` asks for every value in one call; the reply is larger than a 1400-byte
+    datagram. A Fast DDS client that uses launch_configs/fastdds_localhost.xml gets it whole."""
+    p = ns.start(valve_sim, ros, "-p", "record:=false", "-p", "failsafe_voltage:=4.5")
+    names = ns.list_params(ros)
+    client = procs.start(
+        [sys.executable, str(HERE / "param_dump_client.py"), str(ros.domain_id), "/valve_sim"],
+        env={"FASTDDS_DEFAULT_PROFILES_FILE": str(LOOPBACK_PROFILE)},
+    )
+    assert client.wait(90) == 0, client.log()
+    p.check_running()
+    dump = json.loads(client.stdout())
+    assert sorted(dump["values"]) == names and sorted(dump["descriptors"]) == names
+    assert dump["values"]["failsafe_voltage"] == 4.5 and dump["values"]["record"] is False
+    assert dump["values"] == ns.get_params(ros, names)
+    assert "Pa" in dump["descriptors"]["supply_pressure"]
