@@ -118,7 +118,8 @@ def pm_qos_latency_us() -> int:
 @pytest.mark.skipif(not os.access(PM_QOS, os.R_OK | os.W_OK), reason="needs root and /dev/cpu_dma_latency")
 def test_wall_loop_holds_the_pm_qos_request_while_it_runs_and_reports_it(valve_sim, ros):
     before = pm_qos_latency_us()
-    assert before > 0, f"something else holds a {before} us PM QoS request; cannot tell ours apart"
+    if before == 0:
+        pytest.skip("something else holds a 0 us PM QoS request: the node's cannot be told apart")
     diags = ros.subscribe("/diagnostics", DiagnosticArray)
     p = ns.start(valve_sim, ros, "-p", "record:=false")
     harness.wait_until(lambda: pm_qos_latency_us() == 0, what="the node's 0 us PM QoS request", procs=[p])
