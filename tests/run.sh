@@ -4,7 +4,7 @@
 # tests and then the pytest suite against the real binary with a real rclpy peer.
 #
 #   tests/run.sh                    everything, as CI runs it
-#   tests/run.sh --quick [ARGS]     skip fmt, clippy and cargo test: build, then pytest ARGS
+#   tests/run.sh --quick [ARGS]     skip fmt, clippy, doc and cargo test: build, then pytest ARGS
 #   tests/run.sh --debug ...        test a debug build (faster to build, slower to run)
 #   tests/run.sh ... -k lockstep    any other argument goes to pytest
 #
@@ -84,9 +84,12 @@ if [ $rc = 0 ]; then env_ok=1; fi
 if [ $quick = 0 ]; then
     step fmt cargo fmt --all -- --check
     step clippy cargo clippy --locked --all-targets -- -D warnings
+    # The crate docs (README included) build without a broken or private link.
+    step doc env RUSTDOCFLAGS="-D warnings" cargo doc --locked --no-deps
 else
     skip fmt --quick
     skip clippy --quick
+    skip doc --quick
 fi
 # --all-targets: one feature resolution (dev-dependencies included) for the binary and the
 # tests, so `cargo test` reuses every dependency instead of rebuilding half of them.

@@ -6,7 +6,7 @@
 //! the single value against its spec and the whole set against the cross-field rules; on error
 //! nothing changes. Whether a set can be integrated stably at its `rate_hz`/`substeps` is
 //! checked by [`super::Valve::new`] / [`super::Valve::update_params`] (see
-//! [`ValveParams::check_stability`]).
+//! [`super::valve::check_stability`]).
 //!
 //! Preset calibration is documented in [`super::presets`].
 

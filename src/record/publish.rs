@@ -1,6 +1,6 @@
 //! `valve_sim replay --publish`: republish a recording on ROS at its recorded timing, like
 //! `ros2 bag play`, through the node's own publishers (same type names, QoS and message
-//! construction: [`crate::node::topic_publishers`], [`crate::node::publish::run`]).
+//! construction: `crate::node::topic_publishers`, [`crate::node::publish::run`]).
 //!
 //! Each recorded `state` message is one tick: its values rebuild the tick's model output, which
 //! the node's publishing thread turns into `spool_position`, `mass_flow`, `chamber_pressure`,
