@@ -4,6 +4,7 @@ discovered, parameter-service calls, lock-step stepping, decoding /diagnostics."
 from __future__ import annotations
 
 import math
+import struct
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -107,6 +108,15 @@ def set_params(ros: harness.RosPeer, values: dict[str, Any], node: str = "/valve
 def set_atomically(ros: harness.RosPeer, values: dict[str, Any], node: str = "/valve_sim") -> Any:
     req = SetParametersAtomically.Request(parameters=[Parameter(name=n, value=to_value(v)) for n, v in values.items()])
     return ros.call(SetParametersAtomically, f"{node}/set_parameters_atomically", req).result
+
+
+def bits(state: ValveState) -> tuple:
+    """Every field of a state, floats as their IEEE 754 bits, for bit-exact comparisons.
+    (Not `serialize_message`: Fast CDR leaves its alignment padding uninitialised, so two
+    serializations of equal messages can differ.)"""
+    stamp = (state.header.stamp.sec, state.header.stamp.nanosec, state.header.frame_id)
+    values = tuple(getattr(state, f) for f in STATE_FIELDS)
+    return stamp + tuple(struct.pack("<d", v) if isinstance(v, float) else v for v in values)
 
 
 def finite(state: ValveState) -> bool:

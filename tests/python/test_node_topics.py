@@ -10,7 +10,6 @@ from pathlib import Path
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
-from rclpy.serialization import serialize_message
 from sensor_msgs.msg import FluidPressure
 from std_msgs.msg import Float64, String
 
@@ -322,7 +321,7 @@ def test_lockstep_serves_topics_and_clock_for_every_tick(valve_sim, ros):
     assert last.tick == 50 and last.applied_voltage == 7.0
     got = states.wait_for_count(50, procs=[p])
     assert [s.tick for s in got] == list(range(1, 51))
-    assert serialize_message(got[-1]) == serialize_message(last)
+    assert ns.bits(got[-1]) == ns.bits(last)
     clocks = clock.wait_for_count(50, procs=[p])
     assert [(c.clock.sec, c.clock.nanosec) for c in clocks] == [(s.header.stamp.sec, s.header.stamp.nanosec) for s in got]
     rate = ns.get_params(ros, ["rate_hz"])["rate_hz"]
@@ -337,7 +336,7 @@ def test_lockstep_runs_are_bit_identical(valve_sim, ros):
     sequence = [(7.5, 40), (math.nan, 25), (2.5, 60), (1e9, 5), (-3.0, 5), (math.inf, 3), (5.0, 100)]
     runs = []
     for node, proc in (("/a/valve_sim", a), ("/b/valve_sim", b)):
-        runs.append([serialize_message(ns.step(ros, v, n, node, procs=[proc])) for v, n in sequence])
+        runs.append([ns.bits(ns.step(ros, v, n, node, procs=[proc])) for v, n in sequence])
     assert runs[0] == runs[1]
     assert len(set(runs[0])) == len(sequence)
 
