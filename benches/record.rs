@@ -13,9 +13,7 @@ use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
 use valve_sim::model::{Output, Valve, ValveParams};
-use valve_sim::record::{
-    CommandRecord, Compression, Origin, RecordOptions, Recorder, RunInfo, TopicNames,
-};
+use valve_sim::record::{CommandRecord, Compression, Origin, RecordOptions, Recorder, RunInfo};
 
 const TICKS: u64 = 60_000;
 const PERIOD_NS: i64 = 1_000_000;
@@ -65,15 +63,10 @@ fn model_run(input: &str) -> (Vec<Output>, Vec<(u64, f64)>) {
 
 fn main() {
     let dir = std::env::temp_dir().join(format!("valve_sim_bench_{}", std::process::id()));
-    let info = RunInfo {
-        source: "bench".into(),
-        node_name: "valve_sim".into(),
-        namespace: "/".into(),
-        clock_mode: "simulate".into(),
-        params: ValveParams::preset("mpye_5_1_8_hf").unwrap(),
-        topics: TopicNames::default(),
-        extra: BTreeMap::new(),
-    };
+    let info = RunInfo::simulate(
+        ValveParams::preset("mpye_5_1_8_hf").unwrap(),
+        BTreeMap::new(),
+    );
     println!(
         "{:10} {:5} {:>9} {:>10} {:>8} {:>10} {:>9} {:>11}",
         "input", "comp", "messages", "msg/s", "MB/s", "bytes/tick", "file MB", "CPU ms/60s"

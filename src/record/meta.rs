@@ -95,6 +95,20 @@ pub fn rebuild_params(
 }
 
 impl RunInfo {
+    /// A run of `valve_sim simulate`: no node, so the default node name, namespace and topic
+    /// names, and the simulated clock. `extra` holds the run's inputs (profile, duration).
+    pub fn simulate(params: ValveParams, extra: BTreeMap<String, String>) -> Self {
+        RunInfo {
+            source: "simulate".into(),
+            node_name: "valve_sim".into(),
+            namespace: "/".into(),
+            clock_mode: "simulate".into(),
+            params,
+            topics: TopicNames::default(),
+            extra,
+        }
+    }
+
     /// The `valve_sim` metadata record.
     pub fn to_metadata(&self, start_time_ns: i64) -> BTreeMap<String, String> {
         let mut m = BTreeMap::new();

@@ -816,18 +816,12 @@ impl<W: Write + Seek> Worker<W> {
 mod tests {
     use super::*;
     use crate::model::ValveParams;
-    use crate::record::topics::TopicNames;
 
     pub(crate) fn info() -> RunInfo {
-        RunInfo {
-            source: "simulate".into(),
-            node_name: "valve_sim".into(),
-            namespace: "/".into(),
-            clock_mode: "simulate".into(),
-            params: ValveParams::preset("mpye_5_1_8_hf").unwrap(),
-            topics: TopicNames::default(),
-            extra: BTreeMap::new(),
-        }
+        RunInfo::simulate(
+            ValveParams::preset("mpye_5_1_8_hf").unwrap(),
+            BTreeMap::new(),
+        )
     }
 
     #[test]

@@ -11,7 +11,7 @@ use crate::model::{Output, ValveParams};
 
 use super::meta::RunInfo;
 use super::recorder::{CommandRecord, Compression, RecordError, RecordOptions, Recorder};
-use super::topics::{Origin, TopicNames};
+use super::topics::Origin;
 use super::RecorderHandle;
 
 /// Recording flags of `simulate` (on by default).
@@ -79,18 +79,13 @@ impl McapSink {
         input: &str,
         duration_s: f64,
     ) -> Result<Self, RecordError> {
-        let info = RunInfo {
-            source: "simulate".into(),
-            node_name: "valve_sim".into(),
-            namespace: "/".into(),
-            clock_mode: "simulate".into(),
-            params: params.clone(),
-            topics: TopicNames::default(),
-            extra: BTreeMap::from([
+        let info = RunInfo::simulate(
+            params.clone(),
+            BTreeMap::from([
                 ("input".to_string(), input.to_string()),
                 ("duration_s".to_string(), format!("{duration_s:?}")),
             ]),
-        };
+        );
         let (recorder, handle) = Recorder::start(opts, &info)?;
         Ok(McapSink {
             recorder: Some(recorder),

@@ -35,6 +35,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "python"))
 
 import harness  # noqa: E402
+import node_support  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from rclpy.qos import QoSProfile  # noqa: E402
 from std_msgs.msg import Float64  # noqa: E402
@@ -150,7 +151,7 @@ def run_once(args: argparse.Namespace, record: bool) -> Result:
         else:
             latencies.append((hit.monotonic_ns - t_pub) * 1e-9)
 
-    windows = [values_of(m, "real-time loop") for m in diag_window]
+    windows = [node_support.diag_status(m, "real-time loop")[2] for m in diag_window]
     windows = [w for w in windows if "jitter_p99_us" in w]
     loop_lateness = (
         {
@@ -186,14 +187,6 @@ def run_once(args: argparse.Namespace, record: bool) -> Result:
         load_average=load,
         diagnostics=last_diag,
     )
-
-
-def values_of(array: DiagnosticArray, part: str) -> dict:
-    """The key/values of the status whose name ends with `: part` (empty if none)."""
-    for status in array.status:
-        if status.name.endswith(f": {part}"):
-            return {kv.key: kv.value for kv in status.values}
-    return {}
 
 
 def fmt_jitter(j: dict) -> str:
