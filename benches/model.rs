@@ -18,7 +18,7 @@ use valve_sim::model::{FlowModel, ParamValue, Valve, ValveParams, DEFAULT_PRESET
 
 fn params(model: FlowModel) -> ValveParams {
     let mut p = ValveParams::preset(DEFAULT_PRESET).expect("default preset");
-    p.set("flow_model", &ParamValue::Str(model.name().into()))
+    p.set("flow_model", &ParamValue::Str(model.to_string()))
         .expect("flow model");
     p
 }
@@ -35,7 +35,7 @@ fn tick(c: &mut Criterion) {
         // Cycle through a 1 s sine so every tick has a new command and the flow changes
         // direction (valve reset each cycle keeps the chamber in a representative state).
         let mut i = 0u64;
-        g.bench_function(model.name(), |b| {
+        g.bench_function(model.to_string(), |b| {
             b.iter(|| {
                 if i == 1000 {
                     valve.reset();

@@ -105,7 +105,7 @@ fn main() {
             println!(
                 "{:10} {:5} {:>9} {:>10.0} {:>8.2} {:>10.1} {:>9.2} {:>11}",
                 input,
-                compression.name(),
+                compression,
                 stats.messages_written,
                 stats.messages_written as f64 / secs,
                 bytes as f64 / 1e6 / secs,

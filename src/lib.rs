@@ -11,3 +11,11 @@ pub mod model;
 pub mod msgs;
 pub mod node;
 pub mod record;
+
+/// Exit-code mapping of a subcommand's error (the node's and every CLI shell's): 2 for bad
+/// input or configuration (before anything ran), 1 for failures while running.
+pub trait ExitStatus: std::error::Error {
+    fn exit_code(&self) -> u8 {
+        1
+    }
+}

@@ -4,8 +4,8 @@
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-use valve_sim::cli::{self, ExitStatus};
 use valve_sim::node;
+use valve_sim::{cli, ExitStatus};
 
 #[derive(Parser)]
 #[command(

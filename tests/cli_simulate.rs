@@ -42,7 +42,7 @@ impl TickSink for Record {
 
 fn valve(flow_model: FlowModel, substeps: Option<i64>) -> Valve {
     let mut p = ValveParams::preset(DEFAULT_PRESET).unwrap();
-    p.set("flow_model", &ParamValue::Str(flow_model.name().into()))
+    p.set("flow_model", &ParamValue::Str(flow_model.to_string()))
         .unwrap();
     if let Some(n) = substeps {
         p.set("substeps", &ParamValue::I64(n)).unwrap();
@@ -385,11 +385,11 @@ fn default_substeps_are_within_0_1_percent_of_a_10x_finer_step() {
         ];
         for (name, f) in quantities {
             let d = relative_deviation(&coarse, &fine, f);
-            eprintln!("{}: {name} deviates {:.2e} of its range", model.name(), d);
+            eprintln!("{}: {name} deviates {:.2e} of its range", model, d);
             assert!(
                 d < 1e-3,
                 "{}: {name} deviates {:.3} % of its range with {default} substeps",
-                model.name(),
+                model,
                 d * 100.0
             );
         }

@@ -125,7 +125,7 @@ fn round_trip_follows_rosbag2_conventions_and_keeps_every_value() {
 #[test]
 fn replay_is_bit_exact_with_every_compression() {
     for c in [Compression::Zstd, Compression::Lz4, Compression::None] {
-        let dir = tmpdir(&format!("exact_{}", c.name()));
+        let dir = tmpdir(&format!("exact_{}", c));
         let (path, _) = record(&dir, c, 400);
         match verify(&path, false).unwrap() {
             Outcome::Identical(r) => {

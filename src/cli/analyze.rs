@@ -43,7 +43,7 @@ pub enum Error {
     Pressures { inlet: f64, outlet: f64 },
 }
 
-impl super::ExitStatus for Error {
+impl crate::ExitStatus for Error {
     fn exit_code(&self) -> u8 {
         2
     }
@@ -72,7 +72,7 @@ pub fn run(args: Args) -> Result<ExitCode, Error> {
         Format::Json => {
             let v = json!({
                 "preset": p.preset,
-                "flow_model": p.flow_model.name(),
+                "flow_model": p.flow_model.to_string(),
                 "table1": t,
                 "nominal_flow_l_min": d.nominal_flow_l_min,
                 "limit_frequency_hz": d.limit_frequency_hz,
@@ -87,7 +87,7 @@ pub fn run(args: Args) -> Result<ExitCode, Error> {
                 "flow_curves": {
                     "inlet_pressure_pa": p_in,
                     "outlet_pressure_pa": p_out,
-                    "models": curves.iter().map(|(m, c)| (m.name().to_string(), json!(c)))
+                    "models": curves.iter().map(|(m, c)| (m.to_string(), json!(c)))
                         .collect::<serde_json::Map<_, _>>(),
                 },
                 "flow_characteristic": characteristic,
@@ -102,7 +102,7 @@ pub fn run(args: Args) -> Result<ExitCode, Error> {
             println!("{v}");
         }
         Format::Text => {
-            println!("preset {}  flow model {}", p.preset, p.flow_model.name());
+            println!("preset {}  flow model {}", p.preset, p.flow_model);
             println!(
                 "\nTransfer function (Table 1; xi as in T_m^2 s^2 + xi T_m s + 1, zeta = xi/2)"
             );
@@ -127,7 +127,7 @@ pub fn run(args: Args) -> Result<ExitCode, Error> {
             println!("\nSteady-state flow of one edge, {p_in:.0} -> {p_out:.0} Pa: G in g/s, k_v in m^3/(s m)");
             print!("  x/x_max");
             for (m, _) in &curves {
-                print!("  {:>9} G  {:>9} k_v", m.name(), m.name());
+                print!("  {:>9} G  {:>9} k_v", m, m);
             }
             println!();
             for i in 0..curves[0].1.len() {

@@ -12,11 +12,11 @@ use std::process::ExitCode;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::ExitStatus;
 use crate::cli::profile::Profile;
 use crate::cli::simulate::{self, run_ticks, tick_count, CommandEvent, TickSink, ValveArgs};
 use crate::model::analysis::{self, PAPER_INLET, PAPER_OUTLET};
 use crate::model::{FlowModel, Output, Valve};
+use crate::ExitStatus;
 
 /// Arguments of `valve_sim plot`.
 #[derive(Debug, clap::Args)]
@@ -136,9 +136,7 @@ fn step(a: &StepArgs) -> Result<(), Error> {
     let ticks = tick_count(a.duration, params.rate_hz)?;
     let title = format!(
         "Step response: preset {}, flow model {}, input {}",
-        params.preset,
-        params.flow_model.name(),
-        a.input
+        params.preset, params.flow_model, a.input
     );
     let mut valve = Valve::new(params).map_err(simulate::Error::from)?;
     let mut run = Collect::default();
@@ -168,13 +166,13 @@ fn flow(a: &FlowArgs) -> Result<(), Error> {
         let curve = analysis::flow_curve(&p, model, p_in, p_out, CURVE_POINTS);
         let at = |c: &analysis::CurvePoint| c.opening * x_mm;
         g.push((
-            model.name(),
+            model.into(),
             color,
             curve.iter().map(|c| (at(c), c.mass_flow * 1e3)).collect(),
         ));
         // k_v = Q / x is undefined at x = 0
         kv.push((
-            model.name(),
+            model.into(),
             color,
             curve
                 .iter()

@@ -50,7 +50,7 @@ pub enum Error {
     Publish(#[from] crate::record::publish::PublishError),
 }
 
-impl super::ExitStatus for Error {
+impl crate::ExitStatus for Error {
     fn exit_code(&self) -> u8 {
         match self {
             Error::Diverged { .. } | Error::Incomplete { .. } => 1,

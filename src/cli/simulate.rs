@@ -6,12 +6,14 @@
 //! output (the MCAP recorder) plugs in without touching the loop. Sinks see the command events
 //! (time, voltage, outcome) as well as the outputs, because a recorder logs the command stream.
 
+use clap::builder::TypedValueParser;
 use std::fmt;
 use std::fs::File;
 use std::io::{self, BufWriter, IsTerminal, Write};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
+use strum::VariantNames;
 
 use crate::cli::profile::{Profile, ProfileError};
 use crate::model::{
@@ -34,16 +36,17 @@ pub struct ValveArgs {
     #[arg(long = "set", value_name = "NAME=VALUE")]
     pub set: Vec<String>,
     /// Flow model per metering edge (default: the preset's).
-    #[arg(long, value_name = "M", value_parser = clap::builder::PossibleValuesParser::new(FlowModel::NAMES))]
-    pub flow_model: Option<String>,
+    #[arg(long, value_name = "M", value_parser = clap::builder::PossibleValuesParser::new(FlowModel::VARIANTS)
+              .try_map(|s| s.parse::<FlowModel>()))]
+    pub flow_model: Option<FlowModel>,
 }
 
 impl ValveArgs {
     /// The validated parameter set these arguments describe.
     pub fn params(&self) -> Result<ValveParams, Error> {
         let mut params = ValveParams::preset(&self.preset).map_err(Error::Preset)?;
-        if let Some(model) = &self.flow_model {
-            params.set_str("flow_model", model).map_err(Error::Preset)?;
+        if let Some(model) = self.flow_model {
+            params.flow_model = model;
         }
         for arg in &self.set {
             let (name, value) = arg
@@ -104,7 +107,7 @@ pub enum Error {
     Record(#[from] crate::record::RecordError),
 }
 
-impl super::ExitStatus for Error {
+impl crate::ExitStatus for Error {
     fn exit_code(&self) -> u8 {
         match self {
             Error::Write(_) => 1,

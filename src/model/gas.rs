@@ -62,7 +62,18 @@ pub fn standard_l_min(mass_flow: f64) -> f64 {
 }
 
 /// Thermodynamic process of the gas in a chamber.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    strum::EnumString,
+    strum::IntoStaticStr,
+    strum::VariantNames,
+    strum::Display,
+)]
+#[strum(serialize_all = "snake_case")]
 pub enum ThermoProcess {
     /// Temperature stays at the ambient temperature (the paper's assumption).
     Isothermal,
@@ -70,18 +81,6 @@ pub enum ThermoProcess {
     Adiabatic,
     /// p / rho^n = const with the exponent `polytropic_exponent` (1 <= n <= kappa).
     Polytropic,
-}
-
-impl ThermoProcess {
-    pub const NAMES: &'static [&'static str] = &["isothermal", "adiabatic", "polytropic"];
-    pub fn name(self) -> &'static str {
-        Self::NAMES[self as usize]
-    }
-    pub fn parse(s: &str) -> Option<Self> {
-        [Self::Isothermal, Self::Adiabatic, Self::Polytropic]
-            .into_iter()
-            .find(|p| p.name() == s)
-    }
 }
 
 #[cfg(test)]

@@ -20,6 +20,11 @@
 //!   `reset()`, `update_params(params)` for runtime changes.
 //! - [`Output`]: everything published, plain `f64`/`u64` fields.
 
+/// Version of the model's numerics: same inputs give the same bits out within one version.
+/// Bump it whenever a change alters any output bit (the golden determinism hashes in
+/// `tests/` pin it); every recording's metadata carries it, and `replay` reports it.
+pub const MODEL_VERSION: u32 = 1;
+
 pub mod analysis;
 pub mod chamber;
 pub mod gas;

@@ -10,6 +10,7 @@
 //!
 //! Preset calibration is documented in [`super::presets`].
 
+use strum::VariantNames;
 use thiserror::Error;
 
 use super::gas::{ThermoProcess, KAPPA};
@@ -38,7 +39,18 @@ pub enum ConfigError {
 }
 
 /// Flow model per metering edge.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    strum::EnumString,
+    strum::IntoStaticStr,
+    strum::VariantNames,
+    strum::Display,
+)]
+#[strum(serialize_all = "snake_case")]
 pub enum FlowModel {
     Simple,
     Series,
@@ -46,36 +58,28 @@ pub enum FlowModel {
 }
 
 impl FlowModel {
-    pub const NAMES: &'static [&'static str] = &["simple", "series", "iso6358"];
     pub const ALL: [FlowModel; 3] = [FlowModel::Simple, FlowModel::Series, FlowModel::Iso6358];
-    pub fn name(self) -> &'static str {
-        Self::NAMES[self as usize]
-    }
-    pub fn parse(s: &str) -> Option<Self> {
-        Self::ALL.into_iter().find(|m| m.name() == s)
-    }
 }
 
 /// Dry friction of the spool (the paper neglects it; it produces the datasheet hysteresis).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    strum::EnumString,
+    strum::IntoStaticStr,
+    strum::VariantNames,
+    strum::Display,
+)]
+#[strum(serialize_all = "snake_case")]
 pub enum FrictionModel {
     None,
     /// Coulomb friction while sliding, stiction up to `static_friction` (Karnopp stick zone).
     Karnopp,
     /// Karnopp stick zone with the Stribeck curve while sliding.
     Stribeck,
-}
-
-impl FrictionModel {
-    pub const NAMES: &'static [&'static str] = &["none", "karnopp", "stribeck"];
-    pub fn name(self) -> &'static str {
-        Self::NAMES[self as usize]
-    }
-    pub fn parse(s: &str) -> Option<Self> {
-        [Self::None, Self::Karnopp, Self::Stribeck]
-            .into_iter()
-            .find(|m| m.name() == s)
-    }
 }
 
 const ON_OFF: &[&str] = &["on", "off"];
@@ -219,9 +223,9 @@ const fn int(name: &'static str, min: i64, max: i64, description: &'static str) 
 }
 
 const SPECS: &[ParamSpec] = &[
-    choice("flow_model", FlowModel::NAMES, false, "flow model of every metering edge: simple eq. (3)-(5), series eq. (6)-(7), iso6358 (ISO 6358-1:2013)"),
-    choice("thermo_process", ThermoProcess::NAMES, false, "thermodynamic process of the chamber gas"),
-    choice("friction_model", FrictionModel::NAMES, false, "dry friction of the spool"),
+    choice("flow_model", FlowModel::VARIANTS, false, "flow model of every metering edge: simple eq. (3)-(5), series eq. (6)-(7), iso6358 (ISO 6358-1:2013)"),
+    choice("thermo_process", ThermoProcess::VARIANTS, false, "thermodynamic process of the chamber gas"),
+    choice("friction_model", FrictionModel::VARIANTS, false, "dry friction of the spool"),
     choice("gas_dynamic_forces", ON_OFF, false, "gas-dynamic (flow) forces on the spool, eq. (9)-(13)"),
     int("chambers", 1, 2, "working chambers: 1 (port A, B plugged) or 2 (A and B)"),
     float("rate_hz", "Hz", 1.0, 100_000.0, false, "output tick rate"),
@@ -343,9 +347,9 @@ impl ValveParams {
         Ok(match (spec.kind, name) {
             (ParamKind::Choice(_), _) => ParamValue::Str(
                 match name {
-                    "flow_model" => self.flow_model.name(),
-                    "thermo_process" => self.thermo_process.name(),
-                    "friction_model" => self.friction_model.name(),
+                    "flow_model" => self.flow_model.into(),
+                    "thermo_process" => self.thermo_process.into(),
+                    "friction_model" => self.friction_model.into(),
                     _ => on_off(self.gas_dynamic_forces),
                 }
                 .to_string(),
@@ -379,13 +383,9 @@ impl ValveParams {
         let mut next = self.clone();
         match (spec.kind, value) {
             (ParamKind::Choice(c), ParamValue::Str(s)) if c.contains(&s.as_str()) => match name {
-                "flow_model" => next.flow_model = FlowModel::parse(s).ok_or_else(out_of_range)?,
-                "thermo_process" => {
-                    next.thermo_process = ThermoProcess::parse(s).ok_or_else(out_of_range)?
-                }
-                "friction_model" => {
-                    next.friction_model = FrictionModel::parse(s).ok_or_else(out_of_range)?
-                }
+                "flow_model" => next.flow_model = s.parse().map_err(|_| out_of_range())?,
+                "thermo_process" => next.thermo_process = s.parse().map_err(|_| out_of_range())?,
+                "friction_model" => next.friction_model = s.parse().map_err(|_| out_of_range())?,
                 _ => next.gas_dynamic_forces = s == "on",
             },
             (ParamKind::Int { min, max }, ParamValue::I64(v)) if (min..=max).contains(v) => {

@@ -139,11 +139,11 @@ impl Reporter {
         } else {
             (
                 Level::Ok,
-                format!("running, {} mode", i.config.node.clock_mode.name()),
+                format!("running, {} mode", i.config.node.clock_mode),
             )
         };
         let mut values = vec![
-            kv("clock_mode", i.config.node.clock_mode.name()),
+            kv("clock_mode", i.config.node.clock_mode),
             kv("rate_hz", i.config.valve.rate_hz),
             kv("ticks", c.ticks),
             kv("ticks_last_second", c.ticks - p.ticks),

@@ -66,7 +66,7 @@ pub enum Error {
     Io(#[from] std::io::Error),
 }
 
-impl crate::cli::ExitStatus for Error {
+impl crate::ExitStatus for Error {
     fn exit_code(&self) -> u8 {
         match self {
             Error::Args(_) | Error::Config(_) => 2,
@@ -427,10 +427,10 @@ impl Running {
                 "valve_sim started: preset {}, flow model {}, {} Hz, {} substeps, clock {}{}; \
                  subscribes {} (std_msgs/Float64, V); publishes {}, {}, {}, {}, {}; services {}, {}",
                 config.node.preset,
-                config.valve.flow_model.name(),
+                config.valve.flow_model,
                 config.valve.rate_hz,
                 config.valve.substeps,
-                config.node.clock_mode.name(),
+                config.node.clock_mode,
                 match config.node.clock_mode {
                     ClockMode::Sim => format!(" (real_time_factor {}, publishes {})", config.node.real_time_factor, topics.clock),
                     ClockMode::Lockstep => format!(" (advance with {}, publishes {})", ros.resolve("~/step"), topics.clock),

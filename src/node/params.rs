@@ -3,6 +3,7 @@
 //! a value is either applied completely or rejected with a reason, and nothing changes.
 
 use ros2_client::{parameters::ParameterType, ParameterValue};
+use strum::VariantNames;
 
 use crate::model::params::{ParamKind, PRESETS};
 use crate::model::{param_specs, ParamValue, Valve, ValveParams};
@@ -13,7 +14,18 @@ use super::ros_args::{Origin, ParamAssignment};
 pub const DEFAULT_PRESET: &str = "mpye_5_1_8_hf";
 
 /// How the node's time advances.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    strum::EnumString,
+    strum::IntoStaticStr,
+    strum::VariantNames,
+    strum::Display,
+)]
+#[strum(serialize_all = "snake_case")]
 pub enum ClockMode {
     /// Real-time loop on the system clock; stamps are system time.
     Wall,
@@ -21,25 +33,6 @@ pub enum ClockMode {
     Sim,
     /// Advances only when a client calls `~/step`; deterministic.
     Lockstep,
-}
-
-impl ClockMode {
-    pub const NAMES: &'static [&'static str] = &["wall", "sim", "lockstep"];
-    pub fn name(self) -> &'static str {
-        match self {
-            ClockMode::Wall => "wall",
-            ClockMode::Sim => "sim",
-            ClockMode::Lockstep => "lockstep",
-        }
-    }
-    fn parse(s: &str) -> Option<Self> {
-        Some(match s {
-            "wall" => ClockMode::Wall,
-            "sim" => ClockMode::Sim,
-            "lockstep" => ClockMode::Lockstep,
-            _ => return None,
-        })
-    }
 }
 
 /// Largest `cpu_dma_latency_us`: one second (the kernel's own default is 2000 s, "no limit").
@@ -153,7 +146,7 @@ impl NodeParam {
     fn choices(self) -> Option<&'static [&'static str]> {
         match self {
             NodeParam::Preset => Some(PRESETS),
-            NodeParam::ClockMode => Some(ClockMode::NAMES),
+            NodeParam::ClockMode => Some(ClockMode::VARIANTS),
             _ => None,
         }
     }
@@ -199,7 +192,7 @@ impl NodeParam {
     fn get(self, s: &NodeSettings) -> ParameterValue {
         match self {
             NodeParam::Preset => ParameterValue::String(s.preset.clone()),
-            NodeParam::ClockMode => ParameterValue::String(s.clock_mode.name().to_string()),
+            NodeParam::ClockMode => ParameterValue::String(s.clock_mode.to_string()),
             NodeParam::RealTimeFactor => ParameterValue::Double(s.real_time_factor),
             NodeParam::CommandTimeout => ParameterValue::Double(s.command_timeout),
             NodeParam::FailsafeVoltage => ParameterValue::Double(s.failsafe_voltage),
@@ -234,7 +227,7 @@ impl NodeParam {
                 s.record_dir = d.clone()
             }
             (NodeParam::ClockMode, ParameterValue::String(m)) => {
-                s.clock_mode = ClockMode::parse(m).ok_or_else(|| not_a_choice(name, m, self))?
+                s.clock_mode = m.parse().map_err(|_| not_a_choice(name, m, self))?
             }
             (NodeParam::Preset, ParameterValue::String(p)) => {
                 if !PRESETS.contains(&p.as_str()) {

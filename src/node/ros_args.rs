@@ -10,7 +10,7 @@
 use std::path::{Path, PathBuf};
 
 use ros2_client::ParameterValue;
-use serde_yaml::Value;
+use serde_yaml_ng::Value;
 use thiserror::Error;
 
 /// The default node name (`-r __node:=` changes it).
@@ -338,7 +338,7 @@ fn parse_param_assignment(arg: &str) -> Result<(String, ParameterValue), RosArgs
         return Err(malformed(format!("`{name}` is not a valid parameter name")));
     }
     let yaml: Value =
-        serde_yaml::from_str(value).map_err(|e| malformed(format!("value is not YAML: {e}")))?;
+        serde_yaml_ng::from_str(value).map_err(|e| malformed(format!("value is not YAML: {e}")))?;
     let value = yaml_to_parameter(&yaml).map_err(malformed)?;
     Ok((name.to_string(), value))
 }
@@ -419,7 +419,7 @@ fn flatten(prefix: &str, v: &Value, out: &mut Vec<(String, Value)>) -> Result<()
             for (k, child) in m {
                 let k = match k {
                     Value::String(s) => s.clone(),
-                    other => serde_yaml::to_string(other)
+                    other => serde_yaml_ng::to_string(other)
                         .map(|s| s.trim().to_string())
                         .map_err(|e| e.to_string())?,
                 };
@@ -447,7 +447,7 @@ pub fn read_params_file(path: &Path, fqn: &str) -> Result<Vec<ParamAssignment>, 
         reason,
     };
     let text = std::fs::read_to_string(path).map_err(|e| err(e.to_string()))?;
-    let doc: Value = serde_yaml::from_str(&text).map_err(|e| err(e.to_string()))?;
+    let doc: Value = serde_yaml_ng::from_str(&text).map_err(|e| err(e.to_string()))?;
     let Value::Mapping(top) = doc else {
         return Err(err(
             "expected a mapping `<node>: {ros__parameters: {...}}`".into()

@@ -463,7 +463,7 @@ impl Loop {
             return Err(format!(
                 "~/step works only with clock_mode lockstep (this node runs `{}`); start it with \
                  -p clock_mode:=lockstep",
-                self.config.node.clock_mode.name()
+                self.config.node.clock_mode
             ));
         }
         if ticks > MAX_STEP_TICKS {

@@ -118,14 +118,14 @@ impl RunInfo {
         put("format_version", FORMAT_VERSION.into());
         put("program", "valve_sim".into());
         put("program_version", env!("CARGO_PKG_VERSION").into());
-        put("model_version", env!("CARGO_PKG_VERSION").into());
+        put("model_version", crate::model::MODEL_VERSION.to_string());
         put("ros_distro", ros_distro().into());
         put("source", self.source.clone());
         put("node_name", self.node_name.clone());
         put("namespace", self.namespace.clone());
         put("clock_mode", self.clock_mode.clone());
         put("preset", self.params.preset.clone());
-        put("flow_model", self.params.flow_model.name().into());
+        put("flow_model", self.params.flow_model.to_string());
         put("rate_hz", format!("{:?}", self.params.rate_hz));
         put("substeps", self.params.substeps.to_string());
         put("start_time_ns", start_time_ns.to_string());

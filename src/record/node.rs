@@ -42,7 +42,7 @@ pub fn attach(info: &NodeRunInfo) -> Result<NodeRecorder, RecordError> {
         source: "node".into(),
         node_name,
         namespace,
-        clock_mode: node.clock_mode.name().into(),
+        clock_mode: node.clock_mode.to_string(),
         params: info.config.valve.clone(),
         topics: TopicNames {
             command: t.command_voltage.clone(),

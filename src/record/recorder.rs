@@ -46,7 +46,18 @@ fn tick_slots(capacity: usize) -> usize {
 }
 
 /// Chunk compression.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    strum::EnumString,
+    strum::IntoStaticStr,
+    strum::VariantNames,
+    strum::Display,
+)]
+#[strum(serialize_all = "snake_case")]
 pub enum Compression {
     Zstd,
     Lz4,
@@ -54,25 +65,6 @@ pub enum Compression {
 }
 
 impl Compression {
-    pub const NAMES: &'static [&'static str] = &["zstd", "lz4", "none"];
-
-    pub fn parse(s: &str) -> Option<Self> {
-        match s {
-            "zstd" => Some(Compression::Zstd),
-            "lz4" => Some(Compression::Lz4),
-            "none" => Some(Compression::None),
-            _ => None,
-        }
-    }
-
-    pub fn name(self) -> &'static str {
-        match self {
-            Compression::Zstd => "zstd",
-            Compression::Lz4 => "lz4",
-            Compression::None => "none",
-        }
-    }
-
     fn to_mcap(self) -> Option<mcap::Compression> {
         match self {
             Compression::Zstd => Some(mcap::Compression::Zstd),

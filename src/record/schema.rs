@@ -229,7 +229,7 @@ mod tests {
     #[test]
     fn qos_yaml_is_a_list_with_every_policy() {
         let y = Qos::DEFAULT.offered_qos_profiles_yaml();
-        let v: serde_yaml::Value = serde_yaml::from_str(&y).unwrap();
+        let v: serde_yaml_ng::Value = serde_yaml_ng::from_str(&y).unwrap();
         let p = &v.as_sequence().unwrap()[0];
         for key in [
             "history",

@@ -2,9 +2,11 @@
 //! every tick and every profile command, losslessly (no real time to keep, so it waits for the
 //! recorder rather than dropping).
 
+use clap::builder::TypedValueParser;
 use std::collections::BTreeMap;
 use std::io;
 use std::path::PathBuf;
+use strum::VariantNames;
 
 use crate::cli::simulate::{CommandEvent, TickSink};
 use crate::model::{Output, ValveParams};
@@ -28,8 +30,9 @@ pub struct RecordArgs {
     pub mcap: Option<PathBuf>,
     /// Chunk compression of the recording.
     #[arg(long, value_name = "C", default_value = "zstd",
-          value_parser = clap::builder::PossibleValuesParser::new(Compression::NAMES))]
-    pub compression: String,
+          value_parser = clap::builder::PossibleValuesParser::new(Compression::VARIANTS)
+              .try_map(|s| s.parse::<Compression>()))]
+    pub compression: Compression,
 }
 
 impl RecordArgs {
@@ -50,7 +53,7 @@ impl RecordArgs {
         Some(RecordOptions {
             dir,
             file_name,
-            compression: Compression::parse(&self.compression).unwrap_or(Compression::Zstd),
+            compression: self.compression,
             lossless: true,
             // A headless run is not at risk of power loss the way a long node run is; chunks
             // are still closed every flush interval (a crash loses at most that much).
