@@ -2,12 +2,18 @@
 //! commands, the watchdog and the recording, each with an OK/WARN/ERROR level. A level reflects
 //! what happened in the last second (counters that grew), the values carry the totals.
 
+use std::sync::atomic::{AtomicU64, Ordering::Relaxed};
+use std::sync::Arc;
+use std::time::Duration;
+
+use ros2_client::Publisher;
+
 use crate::msgs::{DiagnosticArray, DiagnosticStatus, Header, KeyValue, Time};
 
 use super::params::{ClockMode, Config};
-use super::rt::{LoopStats, Window};
-use super::sink::{Level, RecorderStatus};
-use std::sync::atomic::Ordering::Relaxed;
+use super::rt::{self, LoopStats, Window};
+use super::services::ParamState;
+use super::sink::{Level, RecorderStatus, SharedRecorderStatus, Sink};
 
 /// Totals read once per report.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -76,22 +82,6 @@ fn kv(key: &str, value: impl ToString) -> KeyValue {
     }
 }
 
-fn status(
-    level: Level,
-    name: &str,
-    hw: &str,
-    message: String,
-    values: Vec<KeyValue>,
-) -> DiagnosticStatus {
-    DiagnosticStatus {
-        level: level as u8,
-        name: name.to_string(),
-        message,
-        hardware_id: hw.to_string(),
-        values,
-    }
-}
-
 impl Reporter {
     pub fn new(node_name: &str) -> Self {
         Reporter {
@@ -101,179 +91,245 @@ impl Reporter {
     }
 
     pub fn report(&mut self, i: &Inputs) -> DiagnosticArray {
-        let c = i.counters;
-        let p = self.prev;
+        let (c, p) = (i.counters, self.prev);
         self.prev = c;
-        let grew = |now: u64, before: u64| now > before;
         let n = &self.node_name;
-        let hw = format!("valve_sim:{}", i.config.node.preset);
-        let w = i.window;
-        let timed = i.config.node.clock_mode != ClockMode::Lockstep;
-
-        let (level, message) = if grew(c.non_finite_outputs, p.non_finite_outputs) {
-            (Level::Error, "model produced non-finite output".to_string())
-        } else if grew(c.missed_ticks, p.missed_ticks) {
-            (
-                Level::Error,
-                format!(
-                    "{} ticks missed (loop stalled)",
-                    c.missed_ticks - p.missed_ticks
-                ),
-            )
-        } else if grew(c.late_ticks, p.late_ticks) {
-            (
-                Level::Warn,
-                format!(
-                    "{} late ticks in the last second",
-                    c.late_ticks - p.late_ticks
-                ),
-            )
-        } else if grew(
-            c.publish_dropped + c.publish_failed,
-            p.publish_dropped + p.publish_failed,
-        ) {
-            (
-                Level::Warn,
-                "publishing fell behind; messages dropped".to_string(),
-            )
-        } else {
-            (
-                Level::Ok,
-                format!("running, {} mode", i.config.node.clock_mode),
-            )
-        };
-        let mut values = vec![
-            kv("clock_mode", i.config.node.clock_mode),
-            kv("rate_hz", i.config.valve.rate_hz),
-            kv("ticks", c.ticks),
-            kv("ticks_last_second", c.ticks - p.ticks),
-            kv("late_ticks", c.late_ticks),
-            kv("missed_ticks", c.missed_ticks),
-        ];
-        if timed {
-            let latency = c.cpu_latency_us;
-            values.extend([
-                kv("sched_fifo_priority", c.rt_priority),
-                kv(
-                    "cpu_dma_latency_us",
-                    if latency < 0 {
-                        "not held".to_string()
-                    } else {
-                        latency.to_string()
-                    },
-                ),
-                kv("jitter_p50_us", w.p50_us),
-                kv("jitter_p99_us", w.p99_us),
-                kv("jitter_max_us", w.max_us),
-            ]);
-        }
-        values.extend([
-            kv("max_step_us", w.max_step_us),
-            kv("non_finite_outputs", c.non_finite_outputs),
-            kv("publish_dropped", c.publish_dropped),
-            kv("publish_failed", c.publish_failed),
-        ]);
-        let loop_status = status(level, &format!("{n}: real-time loop"), &hw, message, values);
-
-        let (level, message) = if grew(c.rejected, p.rejected) || grew(c.clamped, p.clamped) {
-            (
-                Level::Warn,
-                format!(
-                    "{} rejected (non-finite) and {} clamped (outside 0-10 V) commands in the last second",
-                    c.rejected - p.rejected.min(c.rejected),
-                    c.clamped - p.clamped.min(c.clamped)
-                ),
-            )
-        } else if grew(c.commands_dropped, p.commands_dropped) {
-            (
-                Level::Warn,
-                "commands arrive faster than the loop takes them; some dropped".to_string(),
-            )
-        } else if grew(c.undecodable_commands, p.undecodable_commands) {
-            (
-                Level::Warn,
-                "undecodable samples on command_voltage ignored".to_string(),
-            )
-        } else {
-            (Level::Ok, "ok".to_string())
-        };
-        let commands = status(
-            level,
-            &format!("{n}: commands"),
-            &hw,
+        let at = |what: &str, (level, message): (Level, String), values| DiagnosticStatus {
+            level: level as u8,
+            name: format!("{n}: {what}"),
             message,
-            vec![
-                kv("received", c.commands),
-                kv("clamped", c.clamped),
-                kv("rejected", c.rejected),
-                kv("dropped", c.commands_dropped),
-                kv("undecodable", c.undecodable_commands),
-            ],
-        );
-
-        let timeout = i.config.node.command_timeout;
-        let (level, message) = if timeout <= 0.0 {
-            (Level::Ok, "disabled (command_timeout = 0)".to_string())
-        } else if i.watchdog_tripped {
-            (
-                Level::Warn,
-                format!(
-                    "tripped: no command for {timeout} s, fail-safe {} V applied",
-                    i.config.node.failsafe_voltage
-                ),
-            )
-        } else {
-            (Level::Ok, format!("armed, timeout {timeout} s"))
+            hardware_id: format!("valve_sim:{}", i.config.node.preset),
+            values,
         };
-        let watchdog = status(
-            level,
-            &format!("{n}: watchdog"),
-            &hw,
-            message,
-            vec![
-                kv("command_timeout_s", timeout),
-                kv("failsafe_voltage", i.config.node.failsafe_voltage),
-                kv("tripped", i.watchdog_tripped),
-                kv("trips", c.watchdog_trips),
-            ],
-        );
-
-        let (level, message) = match (&i.recorder, i.config.node.record) {
-            (_, false) => (Level::Ok, "off (record = false)".to_string()),
-            (None, true) => (
-                Level::Warn,
-                "record = true but no recorder is attached".to_string(),
-            ),
-            (Some(r), true) if r.level == Level::Ok && grew(c.record_dropped, p.record_dropped) => {
-                (
-                    Level::Warn,
-                    format!(
-                        "{}; {} events dropped in the last second",
-                        r.message,
-                        c.record_dropped - p.record_dropped
-                    ),
-                )
-            }
-            (Some(r), true) => (r.level, r.message.clone()),
-        };
-        let recording = status(
-            level,
-            &format!("{n}: recording"),
-            &hw,
-            message,
-            vec![
-                kv("record", i.config.node.record),
-                kv("record_dir", &i.config.node.record_dir),
-                kv("dropped", c.record_dropped),
-            ],
-        );
-
         DiagnosticArray {
             header: Header {
                 stamp: i.stamp,
                 frame_id: String::new(),
             },
-            status: vec![loop_status, commands, watchdog, recording],
+            status: vec![
+                at("real-time loop", loop_level(i, &p), loop_values(i, &p)),
+                at(
+                    "commands",
+                    commands_level(&c, &p),
+                    vec![
+                        kv("received", c.commands),
+                        kv("clamped", c.clamped),
+                        kv("rejected", c.rejected),
+                        kv("dropped", c.commands_dropped),
+                        kv("undecodable", c.undecodable_commands),
+                    ],
+                ),
+                at(
+                    "watchdog",
+                    watchdog_level(i),
+                    vec![
+                        kv("command_timeout_s", i.config.node.command_timeout),
+                        kv("failsafe_voltage", i.config.node.failsafe_voltage),
+                        kv("tripped", i.watchdog_tripped),
+                        kv("trips", c.watchdog_trips),
+                    ],
+                ),
+                at(
+                    "recording",
+                    recording_level(i, &p),
+                    vec![
+                        kv("record", i.config.node.record),
+                        kv("record_dir", &i.config.node.record_dir),
+                        kv("dropped", c.record_dropped),
+                    ],
+                ),
+            ],
+        }
+    }
+}
+
+fn grew(now: u64, before: u64) -> bool {
+    now > before
+}
+
+fn loop_level(i: &Inputs, p: &Counters) -> (Level, String) {
+    let c = &i.counters;
+    if grew(c.non_finite_outputs, p.non_finite_outputs) {
+        (Level::Error, "model produced non-finite output".to_string())
+    } else if grew(c.missed_ticks, p.missed_ticks) {
+        (
+            Level::Error,
+            format!(
+                "{} ticks missed (loop stalled)",
+                c.missed_ticks - p.missed_ticks
+            ),
+        )
+    } else if grew(c.late_ticks, p.late_ticks) {
+        (
+            Level::Warn,
+            format!(
+                "{} late ticks in the last second",
+                c.late_ticks - p.late_ticks
+            ),
+        )
+    } else if grew(
+        c.publish_dropped + c.publish_failed,
+        p.publish_dropped + p.publish_failed,
+    ) {
+        (
+            Level::Warn,
+            "publishing fell behind; messages dropped".to_string(),
+        )
+    } else {
+        (
+            Level::Ok,
+            format!("running, {} mode", i.config.node.clock_mode),
+        )
+    }
+}
+
+fn loop_values(i: &Inputs, p: &Counters) -> Vec<KeyValue> {
+    let (c, w) = (&i.counters, &i.window);
+    let mut values = vec![
+        kv("clock_mode", i.config.node.clock_mode),
+        kv("rate_hz", i.config.valve.rate_hz),
+        kv("ticks", c.ticks),
+        kv("ticks_last_second", c.ticks - p.ticks),
+        kv("late_ticks", c.late_ticks),
+        kv("missed_ticks", c.missed_ticks),
+    ];
+    if i.config.node.clock_mode != ClockMode::Lockstep {
+        let latency = c.cpu_latency_us;
+        values.extend([
+            kv("sched_fifo_priority", c.rt_priority),
+            kv(
+                "cpu_dma_latency_us",
+                if latency < 0 {
+                    "not held".to_string()
+                } else {
+                    latency.to_string()
+                },
+            ),
+            kv("jitter_p50_us", w.p50_us),
+            kv("jitter_p99_us", w.p99_us),
+            kv("jitter_max_us", w.max_us),
+        ]);
+    }
+    values.extend([
+        kv("max_step_us", w.max_step_us),
+        kv("non_finite_outputs", c.non_finite_outputs),
+        kv("publish_dropped", c.publish_dropped),
+        kv("publish_failed", c.publish_failed),
+    ]);
+    values
+}
+
+fn commands_level(c: &Counters, p: &Counters) -> (Level, String) {
+    if grew(c.rejected, p.rejected) || grew(c.clamped, p.clamped) {
+        (
+            Level::Warn,
+            format!(
+                "{} rejected (non-finite) and {} clamped (outside 0-10 V) commands in the last second",
+                c.rejected - p.rejected.min(c.rejected),
+                c.clamped - p.clamped.min(c.clamped)
+            ),
+        )
+    } else if grew(c.commands_dropped, p.commands_dropped) {
+        (
+            Level::Warn,
+            "commands arrive faster than the loop takes them; some dropped".to_string(),
+        )
+    } else if grew(c.undecodable_commands, p.undecodable_commands) {
+        (
+            Level::Warn,
+            "undecodable samples on command_voltage ignored".to_string(),
+        )
+    } else {
+        (Level::Ok, "ok".to_string())
+    }
+}
+
+fn watchdog_level(i: &Inputs) -> (Level, String) {
+    let timeout = i.config.node.command_timeout;
+    if timeout <= 0.0 {
+        (Level::Ok, "disabled (command_timeout = 0)".to_string())
+    } else if i.watchdog_tripped {
+        (
+            Level::Warn,
+            format!(
+                "tripped: no command for {timeout} s, fail-safe {} V applied",
+                i.config.node.failsafe_voltage
+            ),
+        )
+    } else {
+        (Level::Ok, format!("armed, timeout {timeout} s"))
+    }
+}
+
+fn recording_level(i: &Inputs, p: &Counters) -> (Level, String) {
+    let c = &i.counters;
+    match (&i.recorder, i.config.node.record) {
+        (_, false) => (Level::Ok, "off (record = false)".to_string()),
+        (None, true) => (
+            Level::Warn,
+            "record = true but no recorder is attached".to_string(),
+        ),
+        (Some(r), true) if r.level == Level::Ok && grew(c.record_dropped, p.record_dropped) => (
+            Level::Warn,
+            format!(
+                "{}; {} events dropped in the last second",
+                r.message,
+                c.record_dropped - p.record_dropped
+            ),
+        ),
+        (Some(r), true) => (r.level, r.message.clone()),
+    }
+}
+
+/// The `/diagnostics` task: a report a second from the loop's and the node's counters.
+pub struct DiagTask {
+    pub publisher: Publisher<DiagnosticArray>,
+    pub reporter: Reporter,
+    pub stats: Arc<LoopStats>,
+    pub params: Arc<ParamState>,
+    pub publish_sink: Sink,
+    pub record_sink: Option<Sink>,
+    pub recorder_status: Option<SharedRecorderStatus>,
+    pub publish_failed: Arc<AtomicU64>,
+    pub undecodable: Arc<AtomicU64>,
+    pub commands_dropped: Arc<AtomicU64>,
+}
+
+impl DiagTask {
+    pub async fn run(mut self) {
+        let mut interval = tokio::time::interval(Duration::from_secs(1));
+        interval.tick().await;
+        loop {
+            interval.tick().await;
+            let config = self
+                .params
+                .config
+                .lock()
+                .unwrap_or_else(|e| e.into_inner())
+                .clone();
+            let mut counters = Counters::read(&self.stats);
+            counters.publish_dropped = self.publish_sink.dropped();
+            counters.publish_failed = self.publish_failed.load(Relaxed);
+            counters.record_dropped = self.record_sink.as_ref().map_or(0, Sink::dropped);
+            counters.undecodable_commands = self.undecodable.load(Relaxed);
+            counters.commands_dropped = self.commands_dropped.load(Relaxed);
+            let stamp = match config.node.clock_mode {
+                ClockMode::Wall => rt::now_stamp(),
+                _ => Time::from_nanos(self.stats.last_stamp_ns.load(Relaxed)),
+            };
+            let inputs = Inputs {
+                counters,
+                window: self.stats.take_window(),
+                watchdog_tripped: self.stats.watchdog_tripped.load(Relaxed),
+                config: &config,
+                recorder: self
+                    .recorder_status
+                    .as_ref()
+                    .map(|s| s.lock().unwrap_or_else(|e| e.into_inner()).clone()),
+                stamp,
+            };
+            let report = self.reporter.report(&inputs);
+            let _ = self.publisher.publish(report);
         }
     }
 }

@@ -1,11 +1,7 @@
 //! Node logging: one line on stderr and one `/rosout` message per event, filtered by
 //! `--log-level`. Never called from the real-time loop (which sends notices instead).
 
-use ros2_client::{log::LogLevel as RosLevel, rosout, NodeLoggingHandle};
-
-use super::ros_args::LogLevel;
-
-pub use super::ros_args::LogLevel as Severity;
+use ros2_client::{ros2::LogLevel, rosout, NodeLoggingHandle};
 
 pub struct Logger {
     rosout: Option<NodeLoggingHandle>,
@@ -29,18 +25,18 @@ impl Logger {
         }
     }
 
-    pub fn log(&self, severity: Severity, msg: &str) {
-        if severity < self.level {
+    pub fn log(&self, level: LogLevel, msg: &str) {
+        if level < self.level {
             return;
         }
-        let (tag, ros) = match severity {
-            LogLevel::Debug => ("DEBUG", RosLevel::Debug),
-            LogLevel::Info => ("INFO", RosLevel::Info),
-            LogLevel::Warn => ("WARN", RosLevel::Warn),
-            LogLevel::Error => ("ERROR", RosLevel::Error),
-            LogLevel::Fatal => ("FATAL", RosLevel::Fatal),
-        };
         if self.stdout {
+            let tag = match level {
+                LogLevel::Debug => "DEBUG",
+                LogLevel::Info => "INFO",
+                LogLevel::Warn => "WARN",
+                LogLevel::Error => "ERROR",
+                LogLevel::Fatal => "FATAL",
+            };
             let t = super::rt::now_stamp();
             eprintln!(
                 "[{tag}] [{}.{:09}] [{}]: {msg}",
@@ -48,7 +44,25 @@ impl Logger {
             );
         }
         if let Some(h) = &self.rosout {
-            rosout!(*h, ros, "{}", msg);
+            rosout!(*h, level, "{}", msg);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn levels_order_from_debug_to_fatal() {
+        // `log` drops what is below the threshold: ros2-client's order must be rcl's.
+        let order = [
+            LogLevel::Debug,
+            LogLevel::Info,
+            LogLevel::Warn,
+            LogLevel::Error,
+            LogLevel::Fatal,
+        ];
+        assert!(order.windows(2).all(|w| w[0] < w[1]));
     }
 }

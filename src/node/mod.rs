@@ -7,7 +7,8 @@
 //!   services ([`services`]), `/diagnostics` ([`diagnostics`]) and rosout notices.
 //!
 //! Start-up validates everything ([`ros_args`], [`params`]) before anything joins the network;
-//! a bad argument, value or params file is one line on stderr and exit code 2.
+//! a bad argument, value or params file is one line on stderr and exit code 2. A thread that
+//! panics (the real-time loop, publishing) stops the node with an error and exit code 1.
 //!
 //! The loop hands its results to optional sinks ([`sink`]): publishing and recording. The
 //! recorder (src/record) attaches through [`attach_recorder`].
@@ -27,19 +28,24 @@ use std::sync::{
     mpsc::{Receiver, SyncSender},
     Arc, Mutex,
 };
+use std::thread::JoinHandle;
 use std::time::Duration;
 
 use futures::StreamExt;
 use ros2_client::{
+    names::NameError,
+    parameters::raw::ParameterEvent,
     qos::{History, Reliability, WhenFull},
-    Context, ContextOptions, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher,
-    QosProfile, Subscription,
+    ros2::{CreateError, LogLevel},
+    Context, ContextOptions, MessageTypeName, Name, Node, NodeCreateError, NodeName, NodeOptions,
+    Publisher, QosProfile, Subscription,
 };
 use serde::Serialize;
 
 use crate::msgs::{DiagnosticArray, Float64, Time};
-use log::{Logger, Severity};
-use params::{ClockMode, Config};
+use crate::record::recorder::RecordError;
+use log::Logger;
+use params::{ClockMode, Config, ParamError};
 use ros_args::{RosArgs, RosArgsError};
 use rt::{Control, LoopStats, Notice};
 use sink::{SharedRecorderStatus, Sink, Sinks};
@@ -53,35 +59,91 @@ pub struct RunArgs {
     pub args: Vec<String>,
 }
 
-/// Errors of the node.
+/// Errors of the node. Bad input or configuration exits with 2, failures while running with 1.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
-    #[error("{0}")]
+    #[error(transparent)]
     Args(#[from] RosArgsError),
+    #[error(transparent)]
+    Params(#[from] ParamError),
+    /// The recording could not start (unwritable directory, full disk).
+    #[error(transparent)]
+    Record(#[from] RecordError),
+    /// The real-time loop refused the configuration.
     #[error("{0}")]
-    Config(String),
-    #[error("ROS middleware: {0}")]
-    Ros(String),
-    #[error("{0}")]
+    Loop(String),
+    #[error("{what} name `{name}`: {source}")]
+    Name {
+        what: &'static str,
+        name: String,
+        #[source]
+        source: NameError,
+    },
+    #[error("ROS middleware: {what}: {source}")]
+    Ros {
+        what: String,
+        #[source]
+        source: CreateError,
+    },
+    #[error("ROS middleware: node {fqn}: {source}")]
+    Node {
+        fqn: String,
+        #[source]
+        source: NodeCreateError,
+    },
+    #[error(transparent)]
     Io(#[from] std::io::Error),
+    #[error("the {thread} thread panicked: {message}")]
+    Panicked {
+        thread: &'static str,
+        message: String,
+    },
+    #[error("the {0} thread stopped unexpectedly")]
+    Stopped(&'static str),
 }
 
 impl crate::ExitStatus for Error {
     fn exit_code(&self) -> u8 {
         match self {
-            Error::Args(_) | Error::Config(_) => 2,
-            Error::Ros(_) | Error::Io(_) => 1,
+            Error::Args(_)
+            | Error::Params(_)
+            | Error::Record(_)
+            | Error::Loop(_)
+            | Error::Name { .. } => 2,
+            Error::Ros { .. }
+            | Error::Node { .. }
+            | Error::Io(_)
+            | Error::Panicked { .. }
+            | Error::Stopped(_) => 1,
         }
     }
 }
 
-fn ros_err(what: &str) -> impl Fn(ros2_client::ros2::CreateError) -> Error + '_ {
-    move |e| Error::Ros(format!("{what}: {e:?}"))
+fn ros_err(what: &str) -> impl Fn(CreateError) -> Error + '_ {
+    move |source| Error::Ros {
+        what: what.to_string(),
+        source,
+    }
+}
+
+fn parse_name(what: &'static str, name: &str) -> Result<Name, Error> {
+    Name::parse(name).map_err(|source| Error::Name {
+        what,
+        name: name.to_string(),
+        source,
+    })
 }
 
 /// Queue sizes: the publish sink holds ~0.25 s at 1 kHz, the control queue a burst of commands.
 const PUBLISH_QUEUE: usize = 256;
 const CONTROL_QUEUE: usize = 4096;
+
+/// How often the main thread checks that the loop and publishing threads still run.
+const THREAD_CHECK: Duration = Duration::from_millis(200);
+
+const LOOP_THREAD: &str = "real-time loop";
+const PUBLISH_THREAD: &str = "publish";
+const NOTICE_THREAD: &str = "notices";
 
 /// The fully resolved (namespaced, remapped) names of everything the node offers.
 #[derive(Debug, Clone, PartialEq)]
@@ -132,7 +194,7 @@ pub struct RecorderHandle {
 pub fn attach_recorder(info: &RunInfo) -> Result<Option<RecorderHandle>, Error> {
     crate::record::node::attach(info)
         .map(Some)
-        .map_err(|e| Error::Config(e.to_string()))
+        .map_err(Error::Record)
 }
 
 /// Entry point of `valve_sim run`.
@@ -140,7 +202,7 @@ pub fn run(args: RunArgs) -> Result<ExitCode, Error> {
     let domain = std::env::var("ROS_DOMAIN_ID").ok();
     let ros = RosArgs::parse(&args.args, domain.as_deref())?;
     let assignments = ros.parameter_assignments()?;
-    let (config, skipped) = Config::from_assignments(&assignments).map_err(Error::Config)?;
+    let (config, skipped) = Config::from_assignments(&assignments)?;
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()
@@ -178,7 +240,7 @@ fn publisher<M: Serialize>(
     ty: &str,
     qos: QosProfile,
 ) -> Result<Publisher<M>, Error> {
-    let n = Name::parse(name).map_err(|e| Error::Config(format!("topic name `{name}`: {e:?}")))?;
+    let n = parse_name("topic", name)?;
     let topic = node
         .create_topic(&n, MessageTypeName::new(pkg, ty), &qos)
         .map_err(ros_err(name))?;
@@ -245,13 +307,164 @@ struct Running {
     // Declared (and so dropped) in this order: tasks, then the node, then the context.
     runtime: tokio::runtime::Runtime,
     stop: Arc<AtomicBool>,
-    loop_thread: std::thread::JoinHandle<()>,
-    publish_thread: std::thread::JoinHandle<()>,
-    notice_thread: std::thread::JoinHandle<()>,
+    loop_thread: JoinHandle<()>,
+    publish_thread: JoinHandle<()>,
+    notice_thread: JoinHandle<()>,
     recorder_finish: Option<Box<dyn FnOnce() + Send>>,
     log: Arc<Logger>,
     node: Node,
     _context: Context,
+}
+
+/// The node's endpoints other than its services.
+struct Endpoints {
+    topics: publish::TopicPublishers,
+    diagnostics: Publisher<DiagnosticArray>,
+    param_events: Publisher<ParameterEvent>,
+    commands: Subscription<Float64>,
+}
+
+impl Endpoints {
+    fn create(node: &mut Node, topics: &Topics, mode: ClockMode) -> Result<Self, Error> {
+        let wall = |depth| reliable_qos(depth, ClockMode::Wall);
+        Ok(Endpoints {
+            topics: topic_publishers(node, topics, mode)?,
+            diagnostics: publisher(
+                node,
+                &topics.diagnostics,
+                "diagnostic_msgs",
+                "DiagnosticArray",
+                wall(10),
+            )?,
+            param_events: publisher(
+                node,
+                "/parameter_events",
+                "rcl_interfaces",
+                "ParameterEvent",
+                wall(1000),
+            )?,
+            commands: command_subscription(node, &topics.command_voltage)?,
+        })
+    }
+}
+
+/// `command_voltage`. Best effort matches both reliable and best-effort publishers.
+fn command_subscription(node: &mut Node, topic: &str) -> Result<Subscription<Float64>, Error> {
+    let qos = QosProfile::subscription_default().history(History::KeepLast { depth: 10 });
+    let t = node
+        .create_topic(
+            &parse_name("topic", topic)?,
+            MessageTypeName::new("std_msgs", "Float64"),
+            &qos,
+        )
+        .map_err(ros_err("command_voltage"))?;
+    node.create_subscription(&t, Some(qos))
+        .map_err(ros_err("command_voltage"))
+}
+
+/// The recorder of this run, if `record` is set.
+fn record_run(
+    fqn: &str,
+    topics: &Topics,
+    config: &Config,
+) -> Result<Option<RecorderHandle>, Error> {
+    if !config.node.record {
+        return Ok(None);
+    }
+    let info = RunInfo {
+        node_fqn: fqn.to_string(),
+        topics: topics.clone(),
+        config: config.clone(),
+    };
+    attach_recorder(&info)
+}
+
+/// The DDS participant, the node and its logger.
+fn join_network(ros: &RosArgs) -> Result<(Context, Node, Arc<Logger>), Error> {
+    let fqn = ros.fully_qualified_name();
+    let context = Context::with_options(ContextOptions::new().domain_id(ros.domain_id))
+        .map_err(ros_err("DDS participant"))?;
+    let node_name =
+        NodeName::new(&ros.namespace, &ros.node_name).map_err(|source| Error::Name {
+            what: "node",
+            name: fqn.clone(),
+            source,
+        })?;
+    let node = context
+        .new_node(
+            node_name,
+            NodeOptions::new()
+                .enable_rosout(ros.rosout_logs)
+                .start_parameter_services(false),
+        )
+        .map_err(|source| Error::Node {
+            fqn: fqn.clone(),
+            source,
+        })?;
+    let log = Arc::new(Logger::new(
+        ros.rosout_logs.then(|| node.logging_handle()),
+        ros.stdout_logs,
+        ros.log_level,
+        &fqn,
+    ));
+    Ok((context, node, log))
+}
+
+fn spawn(name: &'static str, f: impl FnOnce() + Send + 'static) -> Result<JoinHandle<()>, Error> {
+    Ok(std::thread::Builder::new()
+        .name(format!("valve_sim {name}"))
+        .spawn(f)?)
+}
+
+/// Joins a thread; a panic becomes [`Error::Panicked`].
+fn joined(thread: &'static str, handle: JoinHandle<()>) -> Result<(), Error> {
+    handle.join().map_err(|payload| Error::Panicked {
+        thread,
+        message: payload
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| payload.downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "(no message)".to_string()),
+    })
+}
+
+/// The start-up line: what runs and the names it uses.
+fn startup_message(config: &Config, ros: &RosArgs, topics: &Topics) -> String {
+    let clock = match config.node.clock_mode {
+        ClockMode::Sim => format!(
+            " (real_time_factor {}, publishes {})",
+            config.node.real_time_factor, topics.clock
+        ),
+        ClockMode::Lockstep => format!(
+            " (advance with {}, publishes {})",
+            ros.resolve("~/step"),
+            topics.clock
+        ),
+        ClockMode::Wall => String::new(),
+    };
+    format!(
+        "valve_sim started: preset {}, flow model {}, {} Hz, {} substeps, clock {}{clock}; \
+         subscribes {} (std_msgs/Float64, V); publishes {}, {}, {}, {}, {}; services {}, {}",
+        config.node.preset,
+        config.valve.flow_model,
+        config.valve.rate_hz,
+        config.valve.substeps,
+        config.node.clock_mode,
+        topics.command_voltage,
+        topics.spool_position,
+        topics.mass_flow,
+        topics.chamber_pressure,
+        topics.state,
+        topics.diagnostics,
+        ros.resolve("~/reset"),
+        ros.resolve("~/step"),
+    )
+}
+
+/// Why the node stops.
+enum Ended {
+    Signal(&'static str),
+    Thread(&'static str),
 }
 
 impl Running {
@@ -263,75 +476,16 @@ impl Running {
     ) -> Result<Self, Error> {
         let topics = Topics::resolve(&ros);
         let fqn = ros.fully_qualified_name();
-        let info = RunInfo {
-            node_fqn: fqn.clone(),
-            topics: topics.clone(),
-            config: config.clone(),
-        };
-        let recorder = if config.node.record {
-            attach_recorder(&info)?
-        } else {
-            None
-        };
-
-        let context = Context::with_options(ContextOptions::new().domain_id(ros.domain_id))
-            .map_err(ros_err("DDS participant"))?;
-        let node_name = NodeName::new(&ros.namespace, &ros.node_name)
-            .map_err(|e| Error::Config(format!("node name `{fqn}`: {e:?}")))?;
-        let mut node = context
-            .new_node(
-                node_name,
-                NodeOptions::new()
-                    .enable_rosout(ros.rosout_logs)
-                    .start_parameter_services(false),
-            )
-            .map_err(|e| Error::Ros(format!("node {fqn}: {e:?}")))?;
-        let log = Arc::new(Logger::new(
-            ros.rosout_logs.then(|| node.logging_handle()),
-            ros.stdout_logs,
-            ros.log_level,
-            &fqn,
-        ));
+        let recorder = record_run(&fqn, &topics, &config)?;
+        let (context, mut node, log) = join_network(&ros)?;
         for s in &skipped {
-            log.log(
-                Severity::Debug,
-                &format!(
-                    "{}: `{}` is not a parameter of this node; ignored",
-                    s.origin, s.name
-                ),
+            let msg = format!(
+                "{}: `{}` is not a parameter of this node; ignored",
+                s.origin, s.name
             );
+            log.log(LogLevel::Debug, &msg);
         }
-
-        let pubs = topic_publishers(&mut node, &topics, config.node.clock_mode)?;
-        let diagnostics_pub: Publisher<DiagnosticArray> = publisher(
-            &mut node,
-            &topics.diagnostics,
-            "diagnostic_msgs",
-            "DiagnosticArray",
-            reliable_qos(10, ClockMode::Wall),
-        )?;
-        let param_events = publisher(
-            &mut node,
-            "/parameter_events",
-            "rcl_interfaces",
-            "ParameterEvent",
-            reliable_qos(1000, ClockMode::Wall),
-        )?;
-        // Best effort matches both reliable and best-effort publishers.
-        let command_qos =
-            QosProfile::subscription_default().history(History::KeepLast { depth: 10 });
-        let cmd_name = Name::parse(&topics.command_voltage)
-            .map_err(|e| Error::Config(format!("topic `{}`: {e:?}", topics.command_voltage)))?;
-        let cmd_topic = node
-            .create_topic(
-                &cmd_name,
-                MessageTypeName::new("std_msgs", "Float64"),
-                &command_qos,
-            )
-            .map_err(ros_err("command_voltage"))?;
-        let command_sub: Subscription<Float64> = node
-            .create_subscription(&cmd_topic, Some(command_qos))
-            .map_err(ros_err("command_voltage"))?;
+        let ends = Endpoints::create(&mut node, &topics, config.node.clock_mode)?;
 
         let stop = Arc::new(AtomicBool::new(false));
         let stats = Arc::new(LoopStats::default());
@@ -355,20 +509,19 @@ impl Running {
             notice_tx,
             stop.clone(),
         )
-        .map_err(Error::Config)?;
+        .map_err(Error::Loop)?;
         let publish_failed = Arc::new(AtomicU64::new(0));
         let publish_thread = {
             let (failed, stop, frame) =
                 (publish_failed.clone(), stop.clone(), ros.node_name.clone());
-            std::thread::Builder::new()
-                .name("valve_sim publish".into())
-                .spawn(move || publish::run(publish_rx, pubs, frame, failed, stop))?
+            let pubs = ends.topics;
+            spawn(PUBLISH_THREAD, move || {
+                publish::run(publish_rx, pubs, frame, failed, stop)
+            })?
         };
         let notice_thread = {
             let log = log.clone();
-            std::thread::Builder::new()
-                .name("valve_sim notices".into())
-                .spawn(move || notices(notice_rx, &log))?
+            spawn(NOTICE_THREAD, move || notices(notice_rx, &log))?
         };
 
         let spinner = node.spinner().map_err(ros_err("spinner"))?;
@@ -377,7 +530,7 @@ impl Running {
         let undecodable = Arc::new(AtomicU64::new(0));
         let commands_dropped = Arc::new(AtomicU64::new(0));
         runtime.spawn(receive_commands(
-            command_sub,
+            ends.commands,
             control_tx.clone(),
             undecodable.clone(),
             commands_dropped.clone(),
@@ -386,7 +539,7 @@ impl Running {
         let param_state = Arc::new(services::ParamState {
             config: Mutex::new(config.clone()),
             control: control_tx.clone(),
-            events: param_events,
+            events: ends.param_events,
             node_fqn: fqn.clone(),
             log: log.clone(),
         });
@@ -397,55 +550,29 @@ impl Running {
             control_tx,
             log.clone(),
             ros.node_name.clone(),
-        )
-        .map_err(Error::Ros)?;
+        )?;
         for t in tasks {
             runtime.spawn(t);
         }
 
-        let diag = DiagTask {
-            publisher: diagnostics_pub,
-            reporter: diagnostics::Reporter::new(&fqn),
-            stats: stats.clone(),
-            params: param_state,
-            publish_sink,
-            record_sink,
-            recorder_status,
-            publish_failed,
-            undecodable,
-            commands_dropped,
-        };
-        runtime.spawn(diag.run());
-
-        let loop_thread = std::thread::Builder::new()
-            .name("valve_sim rt".into())
-            .spawn(move || rt_loop.run())?;
-
-        log.log(
-            Severity::Info,
-            &format!(
-                "valve_sim started: preset {}, flow model {}, {} Hz, {} substeps, clock {}{}; \
-                 subscribes {} (std_msgs/Float64, V); publishes {}, {}, {}, {}, {}; services {}, {}",
-                config.node.preset,
-                config.valve.flow_model,
-                config.valve.rate_hz,
-                config.valve.substeps,
-                config.node.clock_mode,
-                match config.node.clock_mode {
-                    ClockMode::Sim => format!(" (real_time_factor {}, publishes {})", config.node.real_time_factor, topics.clock),
-                    ClockMode::Lockstep => format!(" (advance with {}, publishes {})", ros.resolve("~/step"), topics.clock),
-                    ClockMode::Wall => String::new(),
-                },
-                topics.command_voltage,
-                topics.spool_position,
-                topics.mass_flow,
-                topics.chamber_pressure,
-                topics.state,
-                topics.diagnostics,
-                ros.resolve("~/reset"),
-                ros.resolve("~/step"),
-            ),
+        runtime.spawn(
+            diagnostics::DiagTask {
+                publisher: ends.diagnostics,
+                reporter: diagnostics::Reporter::new(&fqn),
+                stats,
+                params: param_state,
+                publish_sink,
+                record_sink,
+                recorder_status,
+                publish_failed,
+                undecodable,
+                commands_dropped,
+            }
+            .run(),
         );
+
+        let loop_thread = spawn(LOOP_THREAD, move || rt_loop.run())?;
+        log.log(LogLevel::Info, &startup_message(&config, &ros, &topics));
 
         Ok(Running {
             runtime,
@@ -460,30 +587,68 @@ impl Running {
         })
     }
 
-    /// Runs until SIGINT or SIGTERM, then shuts down in order and exits 0.
+    /// Waits for SIGINT or SIGTERM, or for the loop or publishing thread to end (a panic).
+    fn wait(
+        &self,
+        (mut term, mut int): (tokio::signal::unix::Signal, tokio::signal::unix::Signal),
+    ) -> Ended {
+        self.runtime.block_on(async {
+            let mut check = tokio::time::interval(THREAD_CHECK);
+            loop {
+                tokio::select! {
+                    _ = term.recv() => return Ended::Signal("SIGTERM"),
+                    _ = int.recv() => return Ended::Signal("SIGINT"),
+                    _ = check.tick() => {
+                        if self.loop_thread.is_finished() {
+                            return Ended::Thread(LOOP_THREAD);
+                        }
+                        if self.publish_thread.is_finished() {
+                            return Ended::Thread(PUBLISH_THREAD);
+                        }
+                    }
+                }
+            }
+        })
+    }
+
+    /// Runs until a signal, then shuts down in order and exits 0; if a thread panicked or
+    /// stopped, logs it at ERROR and returns it as the error (exit code 1).
     fn wait_for_signal(
         self,
-        (mut term, mut int): (tokio::signal::unix::Signal, tokio::signal::unix::Signal),
+        signals: (tokio::signal::unix::Signal, tokio::signal::unix::Signal),
     ) -> Result<ExitCode, Error> {
-        let signal = self.runtime.block_on(async {
-            tokio::select! {
-                _ = term.recv() => "SIGTERM",
-                _ = int.recv() => "SIGINT",
+        let ended = self.wait(signals);
+        let mut outcome = match ended {
+            Ended::Signal(signal) => {
+                self.log
+                    .log(LogLevel::Info, &format!("{signal}: shutting down"));
+                Ok(())
             }
-        });
-        self.log
-            .log(Severity::Info, &format!("{signal}: shutting down"));
+            Ended::Thread(thread) => Err(Error::Stopped(thread)),
+        };
         self.stop.store(true, Relaxed);
-        let _ = self.loop_thread.join();
-        let _ = self.publish_thread.join();
+        let joins = [
+            joined(LOOP_THREAD, self.loop_thread),
+            joined(PUBLISH_THREAD, self.publish_thread),
+        ];
+        // A panic explains more than "stopped": it replaces that.
+        for e in joins.into_iter().filter_map(Result::err) {
+            self.log
+                .log(LogLevel::Error, &format!("{e}; shutting down"));
+            outcome = Err(e);
+        }
+        if let Err(e @ Error::Stopped(_)) = &outcome {
+            self.log
+                .log(LogLevel::Error, &format!("{e}; shutting down"));
+        }
         if let Some(finish) = self.recorder_finish {
             finish();
         }
         self.runtime.shutdown_timeout(Duration::from_millis(200));
         self.node.stop_spinner();
         drop(self.node);
-        let _ = self.notice_thread.join();
-        Ok(ExitCode::SUCCESS)
+        outcome = outcome.and(joined(NOTICE_THREAD, self.notice_thread));
+        outcome.map(|()| ExitCode::SUCCESS)
     }
 }
 
@@ -494,26 +659,26 @@ fn notices(rx: Receiver<Notice>, log: &Logger) {
                 timeout_s,
                 failsafe_voltage,
             } => (
-                Severity::Warn,
+                LogLevel::Warn,
                 format!("watchdog: no command for {timeout_s} s, fail-safe setpoint {failsafe_voltage} V applied"),
             ),
             Notice::WatchdogRecovered { voltage } => (
-                Severity::Info,
+                LogLevel::Info,
                 format!("watchdog: command {voltage} V received, fail-safe released"),
             ),
             Notice::Resynchronised { skipped_ticks } => (
-                Severity::Error,
+                LogLevel::Error,
                 format!("real-time loop stalled: skipped {skipped_ticks} ticks to catch up with the clock"),
             ),
-            Notice::ParamsRejectedByModel(e) => (Severity::Error, format!("model rejected new parameters: {e}")),
-            Notice::Priority(Ok(p)) => (Severity::Info, format!("real-time loop thread: SCHED_FIFO priority {p}")),
-            Notice::CpuLatency(Ok(us)) => (Severity::Info, format!("real-time loop: PM QoS CPU wake-up latency held at {us} us (cpu_dma_latency_us)")),
+            Notice::ParamsRejectedByModel(e) => (LogLevel::Error, format!("model rejected new parameters: {e}")),
+            Notice::Priority(Ok(p)) => (LogLevel::Info, format!("real-time loop thread: SCHED_FIFO priority {p}")),
+            Notice::CpuLatency(Ok(us)) => (LogLevel::Info, format!("real-time loop: PM QoS CPU wake-up latency held at {us} us (cpu_dma_latency_us)")),
             Notice::CpuLatency(Err(e)) => (
-                Severity::Warn,
+                LogLevel::Warn,
                 format!("real-time loop: no PM QoS CPU-latency request ({e}); the loop spins before each deadline instead (-p cpu_dma_latency_us:=-1 silences this)"),
             ),
             Notice::Priority(Err(e)) => (
-                Severity::Warn,
+                LogLevel::Warn,
                 format!("real-time loop thread keeps the normal scheduler (SCHED_FIFO refused: {e}); expect more jitter"),
             ),
         };
@@ -550,54 +715,37 @@ async fn receive_commands(
     }
 }
 
-struct DiagTask {
-    publisher: Publisher<DiagnosticArray>,
-    reporter: diagnostics::Reporter,
-    stats: Arc<LoopStats>,
-    params: Arc<services::ParamState>,
-    publish_sink: Sink,
-    record_sink: Option<Sink>,
-    recorder_status: Option<SharedRecorderStatus>,
-    publish_failed: Arc<AtomicU64>,
-    undecodable: Arc<AtomicU64>,
-    commands_dropped: Arc<AtomicU64>,
-}
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ExitStatus;
 
-impl DiagTask {
-    async fn run(mut self) {
-        let mut interval = tokio::time::interval(Duration::from_secs(1));
-        interval.tick().await;
-        loop {
-            interval.tick().await;
-            let config = self
-                .params
-                .config
-                .lock()
-                .unwrap_or_else(|e| e.into_inner())
-                .clone();
-            let mut counters = diagnostics::Counters::read(&self.stats);
-            counters.publish_dropped = self.publish_sink.dropped();
-            counters.publish_failed = self.publish_failed.load(Relaxed);
-            counters.record_dropped = self.record_sink.as_ref().map_or(0, Sink::dropped);
-            counters.undecodable_commands = self.undecodable.load(Relaxed);
-            counters.commands_dropped = self.commands_dropped.load(Relaxed);
-            let stamp = match config.node.clock_mode {
-                ClockMode::Wall => rt::now_stamp(),
-                _ => Time::from_nanos(self.stats.last_stamp_ns.load(Relaxed)),
-            };
-            let inputs = diagnostics::Inputs {
-                counters,
-                window: self.stats.take_window(),
-                watchdog_tripped: self.stats.watchdog_tripped.load(Relaxed),
-                config: &config,
-                recorder: self
-                    .recorder_status
-                    .as_ref()
-                    .map(|s| s.lock().unwrap_or_else(|e| e.into_inner()).clone()),
-                stamp,
-            };
-            let report = self.reporter.report(&inputs);
-            let _ = self.publisher.publish(report);
-        }
+    #[test]
+    fn panicked_thread_is_an_error_with_exit_code_1() {
+        let t = spawn(LOOP_THREAD, || panic!("tick overflow")).unwrap();
+        let e = joined(LOOP_THREAD, t).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "the real-time loop thread panicked: tick overflow"
+        );
+        assert_eq!(e.exit_code(), 1);
+        assert!(joined(PUBLISH_THREAD, spawn(PUBLISH_THREAD, || ()).unwrap()).is_ok());
+    }
+
+    #[test]
+    fn bad_configuration_exits_2() {
+        let e = Error::from(
+            Config::from_assignments(&[])
+                .and_then(|(c, _)| {
+                    c.with(
+                        "failsafe_voltage",
+                        &ros2_client::ParameterValue::Double(11.0),
+                        true,
+                    )
+                })
+                .unwrap_err(),
+        );
+        assert_eq!(e.exit_code(), 2);
+        assert!(e.to_string().contains("failsafe_voltage"), "{e}");
     }
 }

@@ -1,23 +1,24 @@
 //! The node's ROS parameters: one per model parameter ([`crate::model::param_specs`]) plus the
-//! node's own settings (preset, clock mode, watchdog, recording). Typed and validated here, once:
-//! a value is either applied completely or rejected with a reason, and nothing changes.
+//! node's own settings (preset, clock mode, watchdog, recording), declared once in a table like
+//! the model's. Typed and validated here, once: a value is either applied completely or rejected
+//! with a [`ParamError`] naming the parameter, the value and what is allowed, and nothing changes.
 
 use ros2_client::{parameters::ParameterType, ParameterValue};
 use strum::VariantNames;
+use thiserror::Error;
 
-use crate::model::params::{ParamKind, PRESETS};
-use crate::model::{param_specs, ParamValue, Valve, ValveParams};
+use crate::model::params::{ParamKind, ParamSpec, PRESETS};
+use crate::model::DEFAULT_PRESET;
+use crate::model::{param_spec, param_specs, ConfigError, ParamValue, Valve, ValveParams};
 
 use super::ros_args::{Origin, ParamAssignment};
-
-/// The preset `cargo run` starts on.
-pub const DEFAULT_PRESET: &str = "mpye_5_1_8_hf";
 
 /// How the node's time advances.
 #[derive(
     Debug,
     Clone,
     Copy,
+    Default,
     PartialEq,
     Eq,
     strum::EnumString,
@@ -28,6 +29,7 @@ pub const DEFAULT_PRESET: &str = "mpye_5_1_8_hf";
 #[strum(serialize_all = "snake_case")]
 pub enum ClockMode {
     /// Real-time loop on the system clock; stamps are system time.
+    #[default]
     Wall,
     /// The node is the time source: publishes `/clock`, runs at `real_time_factor`.
     Sim,
@@ -38,8 +40,8 @@ pub enum ClockMode {
 /// Largest `cpu_dma_latency_us`: one second (the kernel's own default is 2000 s, "no limit").
 pub const MAX_CPU_DMA_LATENCY_US: i64 = 1_000_000;
 
-/// Settings of the node shell (not of the valve model).
-#[derive(Debug, Clone, PartialEq)]
+/// Settings of the node shell (not of the valve model). Defaults: [`NODE_PARAMS`].
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct NodeSettings {
     pub preset: String,
     pub clock_mode: ClockMode,
@@ -65,6 +67,56 @@ pub struct Config {
     pub node: NodeSettings,
 }
 
+/// A rejected parameter value or assignment.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum ParamError {
+    #[error("unknown parameter `{0}`")]
+    Unknown(String),
+    #[error(
+        "parameter `{0}` is read-only while running; set it at start-up \
+         (-p {0}:=VALUE or --params-file)"
+    )]
+    ReadOnly(String),
+    #[error("parameter `{name}`: {} is not a number", show(.value))]
+    NotANumber { name: String, value: ParameterValue },
+    #[error("parameter `{name}`: {} is not a valid {expected}", show(.value))]
+    WrongType {
+        name: String,
+        value: ParameterValue,
+        expected: &'static str,
+    },
+    #[error("parameter `{name}` = {value} is out of range: allowed [{min}, {max}]")]
+    OutOfRange {
+        name: String,
+        value: f64,
+        min: f64,
+        max: f64,
+    },
+    #[error("parameter `{name}` = `{value}` is not one of {}", .choices.join(", "))]
+    NotAChoice {
+        name: String,
+        value: String,
+        choices: &'static [&'static str],
+    },
+    #[error("parameter `preset` ({origin}): {} is not a string", show(.value))]
+    PresetNotString {
+        origin: Origin,
+        value: ParameterValue,
+    },
+    #[error("parameter `preset`: {0}")]
+    Preset(#[source] ConfigError),
+    /// The model's own validation (its range, cross-field rules, stability).
+    #[error(transparent)]
+    Model(#[from] ConfigError),
+    /// A start-up assignment, with where it came from.
+    #[error("{source} ({origin})")]
+    At {
+        origin: Origin,
+        #[source]
+        source: Box<ParamError>,
+    },
+}
+
 /// What a parameter is, for `describe_parameters`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Descriptor {
@@ -78,225 +130,324 @@ pub struct Descriptor {
     pub int_range: Option<(i64, i64)>,
 }
 
-/// The node's own parameters (names not in the model's registry).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum NodeParam {
-    Preset,
-    ClockMode,
-    RealTimeFactor,
-    CommandTimeout,
-    FailsafeVoltage,
-    Record,
-    RecordDir,
-    CpuDmaLatency,
+/// The type, allowed values, default and field of one node parameter.
+#[derive(Clone, Copy)]
+enum Kind {
+    Double {
+        min: f64,
+        max: f64,
+        default: f64,
+        get: fn(&NodeSettings) -> f64,
+        set: fn(&mut NodeSettings, f64),
+    },
+    Integer {
+        min: i64,
+        max: i64,
+        default: i64,
+        get: fn(&NodeSettings) -> i64,
+        set: fn(&mut NodeSettings, i64),
+    },
+    Bool {
+        default: bool,
+        get: fn(&NodeSettings) -> bool,
+        set: fn(&mut NodeSettings, bool),
+    },
+    /// A non-empty string, one of `choices` unless that is empty; `set` refuses (false) what
+    /// it cannot take.
+    Text {
+        choices: &'static [&'static str],
+        default: &'static str,
+        get: fn(&NodeSettings) -> String,
+        set: fn(&mut NodeSettings, &str) -> bool,
+    },
 }
 
-impl NodeParam {
-    const ALL: [NodeParam; 8] = [
-        NodeParam::Preset,
-        NodeParam::ClockMode,
-        NodeParam::RealTimeFactor,
-        NodeParam::CommandTimeout,
-        NodeParam::FailsafeVoltage,
-        NodeParam::Record,
-        NodeParam::RecordDir,
-        NodeParam::CpuDmaLatency,
-    ];
+/// One of the node's own parameters.
+struct NodeParam {
+    name: &'static str,
+    kind: Kind,
+    /// Can change while running (applied at the next tick).
+    runtime: bool,
+    description: &'static str,
+}
 
-    fn name(self) -> &'static str {
+/// The node's own parameters (names not in the model's registry).
+const NODE_PARAMS: &[NodeParam] = &[
+    NodeParam {
+        name: "preset",
+        kind: Kind::Text {
+            choices: PRESETS,
+            default: DEFAULT_PRESET,
+            get: |s| s.preset.clone(),
+            set: |s, v| {
+                s.preset = v.to_string();
+                true
+            },
+        },
+        runtime: false,
+        description: "valve preset the model parameters start from",
+    },
+    NodeParam {
+        name: "clock_mode",
+        kind: Kind::Text {
+            choices: ClockMode::VARIANTS,
+            default: "wall",
+            get: |s| s.clock_mode.to_string(),
+            set: |s, v| v.parse().map(|m| s.clock_mode = m).is_ok(),
+        },
+        runtime: false,
+        description: "wall: real-time loop on the system clock; sim: the node publishes /clock \
+                      and runs at real_time_factor; lockstep: advances only through the ~/step \
+                      service",
+    },
+    NodeParam {
+        name: "real_time_factor",
+        kind: Kind::Double {
+            min: 0.0,
+            max: 1000.0,
+            default: 1.0,
+            get: |s| s.real_time_factor,
+            set: |s, x| s.real_time_factor = x,
+        },
+        runtime: true,
+        description: "sim mode: simulated seconds per wall-clock second (0 = as fast as \
+                      possible), 1",
+    },
+    NodeParam {
+        name: "command_timeout",
+        kind: Kind::Double {
+            min: 0.0,
+            max: 3600.0,
+            default: 0.0,
+            get: |s| s.command_timeout,
+            set: |s, x| s.command_timeout = x,
+        },
+        runtime: true,
+        description: "watchdog: after this long without a command (simulated time) the \
+                      setpoint goes to failsafe_voltage (0 disables), s",
+    },
+    NodeParam {
+        name: "failsafe_voltage",
+        kind: Kind::Double {
+            min: 0.0,
+            max: 10.0,
+            default: 5.0,
+            get: |s| s.failsafe_voltage,
+            set: |s, x| s.failsafe_voltage = x,
+        },
+        runtime: true,
+        description: "watchdog fail-safe setpoint (5 V = closed centre), V",
+    },
+    NodeParam {
+        name: "record",
+        kind: Kind::Bool {
+            default: true,
+            get: |s| s.record,
+            set: |s, b| s.record = b,
+        },
+        runtime: false,
+        description: "record the run to MCAP",
+    },
+    NodeParam {
+        name: "record_dir",
+        kind: Kind::Text {
+            choices: &[],
+            default: "recordings",
+            get: |s| s.record_dir.clone(),
+            set: |s, v| {
+                s.record_dir = v.to_string();
+                true
+            },
+        },
+        runtime: false,
+        description: "directory of the MCAP recordings",
+    },
+    NodeParam {
+        name: "cpu_dma_latency_us",
+        kind: Kind::Integer {
+            min: -1,
+            max: MAX_CPU_DMA_LATENCY_US,
+            default: 0,
+            get: |s| s.cpu_dma_latency_us.map_or(-1, i64::from),
+            set: |s, i| s.cpu_dma_latency_us = u32::try_from(i).ok(),
+        },
+        runtime: false,
+        description: "wall and sim modes: while the loop runs, the node asks the kernel (PM QoS, \
+                      /dev/cpu_dma_latency) to wake CPUs from idle within this many \
+                      microseconds; 0 keeps idle CPUs out of sleep states (lowest tick jitter, \
+                      they poll instead), -1 leaves the system setting alone. Needs root; \
+                      without it the node warns and runs on, with more jitter, us",
+    },
+];
+
+fn node_param(name: &str) -> Option<&'static NodeParam> {
+    NODE_PARAMS.iter().find(|p| p.name == name)
+}
+
+impl Kind {
+    fn ptype(&self) -> ParameterType {
         match self {
-            NodeParam::Preset => "preset",
-            NodeParam::ClockMode => "clock_mode",
-            NodeParam::RealTimeFactor => "real_time_factor",
-            NodeParam::CommandTimeout => "command_timeout",
-            NodeParam::FailsafeVoltage => "failsafe_voltage",
-            NodeParam::Record => "record",
-            NodeParam::RecordDir => "record_dir",
-            NodeParam::CpuDmaLatency => "cpu_dma_latency_us",
+            Kind::Double { .. } => ParameterType::Double,
+            Kind::Integer { .. } => ParameterType::Integer,
+            Kind::Bool { .. } => ParameterType::Bool,
+            Kind::Text { .. } => ParameterType::String,
         }
     }
 
-    fn from_name(name: &str) -> Option<Self> {
-        Self::ALL.into_iter().find(|p| p.name() == name)
-    }
-
-    fn runtime(self) -> bool {
-        matches!(
-            self,
-            NodeParam::RealTimeFactor | NodeParam::CommandTimeout | NodeParam::FailsafeVoltage
-        )
-    }
-
-    fn float_range(self) -> Option<(f64, f64)> {
+    fn get(&self, s: &NodeSettings) -> ParameterValue {
         match self {
-            NodeParam::RealTimeFactor => Some((0.0, 1000.0)),
-            NodeParam::CommandTimeout => Some((0.0, 3600.0)),
-            NodeParam::FailsafeVoltage => Some((0.0, 10.0)),
-            _ => None,
+            Kind::Double { get, .. } => ParameterValue::Double(get(s)),
+            Kind::Integer { get, .. } => ParameterValue::Integer(get(s)),
+            Kind::Bool { get, .. } => ParameterValue::Boolean(get(s)),
+            Kind::Text { get, .. } => ParameterValue::String(get(s)),
         }
     }
 
-    fn int_range(self) -> Option<(i64, i64)> {
-        match self {
-            NodeParam::CpuDmaLatency => Some((-1, MAX_CPU_DMA_LATENCY_US)),
-            _ => None,
-        }
-    }
-
-    fn choices(self) -> Option<&'static [&'static str]> {
-        match self {
-            NodeParam::Preset => Some(PRESETS),
-            NodeParam::ClockMode => Some(ClockMode::VARIANTS),
-            _ => None,
-        }
-    }
-
-    fn ptype(self) -> ParameterType {
-        match self {
-            NodeParam::Preset | NodeParam::ClockMode | NodeParam::RecordDir => {
-                ParameterType::String
-            }
-            NodeParam::Record => ParameterType::Bool,
-            NodeParam::CpuDmaLatency => ParameterType::Integer,
-            _ => ParameterType::Double,
-        }
-    }
-
-    fn description(self) -> &'static str {
-        match self {
-            NodeParam::Preset => "valve preset the model parameters start from",
-            NodeParam::ClockMode => {
-                "wall: real-time loop on the system clock; sim: the node publishes /clock and runs \
-                 at real_time_factor; lockstep: advances only through the ~/step service"
-            }
-            NodeParam::RealTimeFactor => {
-                "sim mode: simulated seconds per wall-clock second (0 = as fast as possible), 1"
-            }
-            NodeParam::CommandTimeout => {
-                "watchdog: after this long without a command (simulated time) the setpoint goes \
-                 to failsafe_voltage (0 disables), s"
-            }
-            NodeParam::FailsafeVoltage => "watchdog fail-safe setpoint (5 V = closed centre), V",
-            NodeParam::Record => "record the run to MCAP",
-            NodeParam::RecordDir => "directory of the MCAP recordings",
-            NodeParam::CpuDmaLatency => {
-                "wall and sim modes: while the loop runs, the node asks the kernel (PM QoS, \
-                 /dev/cpu_dma_latency) to wake CPUs from idle within this many microseconds; \
-                 0 keeps idle CPUs out of sleep states (lowest tick jitter, they poll instead), \
-                 -1 leaves the system setting alone. Needs root; without it the node warns and \
-                 runs on, with more jitter, us"
+    fn set_default(&self, s: &mut NodeSettings) {
+        match *self {
+            Kind::Double { default, set, .. } => set(s, default),
+            Kind::Integer { default, set, .. } => set(s, default),
+            Kind::Bool { default, set, .. } => set(s, default),
+            Kind::Text { default, set, .. } => {
+                set(s, default);
             }
         }
     }
 
-    fn get(self, s: &NodeSettings) -> ParameterValue {
-        match self {
-            NodeParam::Preset => ParameterValue::String(s.preset.clone()),
-            NodeParam::ClockMode => ParameterValue::String(s.clock_mode.to_string()),
-            NodeParam::RealTimeFactor => ParameterValue::Double(s.real_time_factor),
-            NodeParam::CommandTimeout => ParameterValue::Double(s.command_timeout),
-            NodeParam::FailsafeVoltage => ParameterValue::Double(s.failsafe_voltage),
-            NodeParam::Record => ParameterValue::Boolean(s.record),
-            NodeParam::RecordDir => ParameterValue::String(s.record_dir.clone()),
-            NodeParam::CpuDmaLatency => {
-                ParameterValue::Integer(s.cpu_dma_latency_us.map_or(-1, i64::from))
+    /// Validates `v` and stores it; on error `s` is unchanged.
+    fn set(&self, name: &str, s: &mut NodeSettings, v: &ParameterValue) -> Result<(), ParamError> {
+        let wrong_type = || ParamError::WrongType {
+            name: name.to_string(),
+            value: v.clone(),
+            expected: type_name(self.ptype()),
+        };
+        match (*self, v) {
+            (Kind::Double { min, max, set, .. }, v) => {
+                let x = as_f64(name, v)?;
+                check_range(name, x, min, max)?;
+                set(s, x);
             }
-        }
-    }
-
-    fn set(self, s: &mut NodeSettings, v: &ParameterValue) -> Result<(), String> {
-        let name = self.name();
-        if let Some((lo, hi)) = self.float_range() {
-            let x = as_f64(name, v)?;
-            check_range(name, x, lo, hi)?;
-            *match self {
-                NodeParam::RealTimeFactor => &mut s.real_time_factor,
-                NodeParam::CommandTimeout => &mut s.command_timeout,
-                _ => &mut s.failsafe_voltage,
-            } = x;
-            return Ok(());
-        }
-        match (self, v) {
-            (NodeParam::CpuDmaLatency, ParameterValue::Integer(i)) => {
-                let (lo, hi) = self.int_range().unwrap_or_default();
-                check_range(name, *i as f64, lo as f64, hi as f64)?;
-                s.cpu_dma_latency_us = u32::try_from(*i).ok();
+            (Kind::Integer { min, max, set, .. }, ParameterValue::Integer(i)) => {
+                check_range(name, *i as f64, min as f64, max as f64)?;
+                set(s, *i);
             }
-            (NodeParam::Record, ParameterValue::Boolean(b)) => s.record = *b,
-            (NodeParam::RecordDir, ParameterValue::String(d)) if !d.is_empty() => {
-                s.record_dir = d.clone()
-            }
-            (NodeParam::ClockMode, ParameterValue::String(m)) => {
-                s.clock_mode = m.parse().map_err(|_| not_a_choice(name, m, self))?
-            }
-            (NodeParam::Preset, ParameterValue::String(p)) => {
-                if !PRESETS.contains(&p.as_str()) {
-                    return Err(not_a_choice(name, p, self));
+            (Kind::Bool { set, .. }, ParameterValue::Boolean(b)) => set(s, *b),
+            (Kind::Text { choices, set, .. }, ParameterValue::String(t)) => {
+                let allowed = if choices.is_empty() {
+                    !t.is_empty()
+                } else {
+                    choices.contains(&t.as_str())
+                };
+                if !(allowed && set(s, t)) {
+                    return Err(if choices.is_empty() {
+                        wrong_type()
+                    } else {
+                        ParamError::NotAChoice {
+                            name: name.to_string(),
+                            value: t.clone(),
+                            choices,
+                        }
+                    });
                 }
-                s.preset = p.clone()
             }
-            _ => {
-                return Err(format!(
-                    "parameter `{name}`: {} is not a valid {}",
-                    show(v),
-                    type_name(self.ptype())
-                ))
-            }
+            _ => return Err(wrong_type()),
         }
         Ok(())
     }
 }
 
-fn not_a_choice(name: &str, v: &str, p: NodeParam) -> String {
-    format!(
-        "parameter `{name}` = `{v}` is not one of {}",
-        p.choices().unwrap_or_default().join(", ")
-    )
+impl NodeParam {
+    fn descriptor(&self) -> Descriptor {
+        let mut description = self.description.to_string();
+        let (mut float_range, mut int_range) = (None, None);
+        match self.kind {
+            Kind::Double { min, max, .. } => float_range = Some((min, max)),
+            Kind::Integer { min, max, .. } => int_range = Some((min, max)),
+            Kind::Text { choices, .. } if !choices.is_empty() => {
+                description.push_str(&format!("; one of: {}", choices.join(", ")))
+            }
+            Kind::Bool { .. } | Kind::Text { .. } => {}
+        }
+        Descriptor {
+            name: self.name.to_string(),
+            ptype: self.kind.ptype(),
+            description: with_mutability(description, self.runtime),
+            additional_constraints: String::new(),
+            read_only: !self.runtime,
+            float_range,
+            int_range,
+        }
+    }
+}
+
+impl NodeSettings {
+    /// The defaults of [`NODE_PARAMS`].
+    fn defaults() -> Self {
+        let mut s = NodeSettings::default();
+        for p in NODE_PARAMS {
+            p.kind.set_default(&mut s);
+        }
+        s
+    }
 }
 
 fn type_name(t: ParameterType) -> &'static str {
     match t {
+        ParameterType::NotSet => "unset value",
         ParameterType::Bool => "bool",
         ParameterType::Integer => "integer",
         ParameterType::Double => "double",
         ParameterType::String => "string",
-        _ => "value",
+        ParameterType::ByteArray => "byte array",
+        ParameterType::BoolArray => "bool array",
+        ParameterType::IntegerArray => "integer array",
+        ParameterType::DoubleArray => "double array",
+        ParameterType::StringArray => "string array",
     }
 }
 
+/// A parameter value as a user would type it: `4.5`, `true`, `series`, `[1, 2]`.
+pub fn show_value(v: &ParameterValue) -> String {
+    fn list<T: std::fmt::Display>(items: &[T]) -> String {
+        let items: Vec<String> = items.iter().map(T::to_string).collect();
+        format!("[{}]", items.join(", "))
+    }
+    match v {
+        ParameterValue::NotSet => "(not set)".to_string(),
+        ParameterValue::Boolean(b) => b.to_string(),
+        ParameterValue::Integer(i) => i.to_string(),
+        ParameterValue::Double(d) => d.to_string(),
+        ParameterValue::String(s) => s.clone(),
+        ParameterValue::ByteArray(a) => list(a),
+        ParameterValue::BooleanArray(a) => list(a),
+        ParameterValue::IntegerArray(a) => list(a),
+        ParameterValue::DoubleArray(a) => list(a),
+        ParameterValue::StringArray(a) => list(a),
+    }
+}
+
+/// A value with its type, for error messages: ``string `high` ``, `double 4.5`.
 fn show(v: &ParameterValue) -> String {
     match v {
         ParameterValue::String(s) => format!("string `{s}`"),
-        ParameterValue::Double(d) => format!("double {d}"),
-        ParameterValue::Integer(i) => format!("integer {i}"),
-        ParameterValue::Boolean(b) => format!("bool {b}"),
-        other => format!("{other:?}"),
+        v => format!("{} {}", type_name(v.to_parameter_type()), show_value(v)),
     }
 }
 
-/// Doubles accept integers (`ros2 param set ... 600000` sends an integer).
-fn as_f64(name: &str, v: &ParameterValue) -> Result<f64, String> {
-    match v {
-        ParameterValue::Double(d) => Ok(*d),
-        ParameterValue::Integer(i) => Ok(*i as f64),
-        other => Err(format!(
-            "parameter `{name}`: {} is not a number",
-            show(other)
-        )),
-    }
+/// A ROS parameter value as the model's: integers, doubles and strings keep their type, a bool
+/// becomes the string `true`/`false`; arrays and unset values have no model counterpart.
+pub(crate) fn to_model_value(v: &ParameterValue) -> Option<ParamValue> {
+    Some(match v {
+        ParameterValue::Integer(i) => ParamValue::I64(*i),
+        ParameterValue::Double(x) => ParamValue::F64(*x),
+        ParameterValue::String(s) => ParamValue::Str(s.clone()),
+        ParameterValue::Boolean(b) => ParamValue::Str(b.to_string()),
+        _ => return None,
+    })
 }
 
-fn check_range(name: &str, x: f64, lo: f64, hi: f64) -> Result<(), String> {
-    if x.is_finite() && (lo..=hi).contains(&x) {
-        Ok(())
-    } else {
-        Err(format!(
-            "parameter `{name}` = {x} is out of range: allowed [{lo}, {hi}]"
-        ))
-    }
-}
-
-fn to_ros(v: ParamValue) -> ParameterValue {
+/// The inverse of [`to_model_value`] (for the model's values, which are never bools).
+fn to_ros_value(v: ParamValue) -> ParameterValue {
     match v {
         ParamValue::F64(x) => ParameterValue::Double(x),
         ParamValue::I64(i) => ParameterValue::Integer(i),
@@ -304,77 +455,127 @@ fn to_ros(v: ParamValue) -> ParameterValue {
     }
 }
 
-/// Converts a ROS value to the model's type for parameter `kind`.
-fn to_model(name: &str, kind: ParamKind, v: &ParameterValue) -> Result<ParamValue, String> {
-    Ok(match (kind, v) {
-        (ParamKind::Float { .. }, v) => ParamValue::F64(as_f64(name, v)?),
-        (ParamKind::Int { .. }, ParameterValue::Integer(i)) => ParamValue::I64(*i),
-        (ParamKind::Choice(_), ParameterValue::String(s)) => ParamValue::Str(s.clone()),
-        (kind, v) => {
-            return Err(format!(
-                "parameter `{name}`: {} does not fit {kind:?}",
-                show(v)
-            ))
-        }
-    })
+/// Doubles accept integers (`ros2 param set ... 600000` sends an integer).
+fn as_f64(name: &str, v: &ParameterValue) -> Result<f64, ParamError> {
+    match to_model_value(v) {
+        Some(ParamValue::F64(x)) => Ok(x),
+        Some(ParamValue::I64(i)) => Ok(i as f64),
+        _ => Err(ParamError::NotANumber {
+            name: name.to_string(),
+            value: v.clone(),
+        }),
+    }
+}
+
+fn check_range(name: &str, x: f64, min: f64, max: f64) -> Result<(), ParamError> {
+    if x.is_finite() && (min..=max).contains(&x) {
+        Ok(())
+    } else {
+        Err(ParamError::OutOfRange {
+            name: name.to_string(),
+            value: x,
+            min,
+            max,
+        })
+    }
+}
+
+/// `v` as a value of model parameter `spec` (doubles accept integers).
+fn model_value(spec: &ParamSpec, v: &ParameterValue) -> Result<ParamValue, ParamError> {
+    let expected = match spec.kind {
+        ParamKind::Float { .. } => return as_f64(spec.name, v).map(ParamValue::F64),
+        ParamKind::Int { .. } => ParameterType::Integer,
+        ParamKind::Choice(_) => ParameterType::String,
+    };
+    to_model_value(v)
+        .filter(|_| v.to_parameter_type() == expected)
+        .ok_or_else(|| ParamError::WrongType {
+            name: spec.name.to_string(),
+            value: v.clone(),
+            expected: type_name(expected),
+        })
+}
+
+fn model_descriptor(spec: &ParamSpec) -> Descriptor {
+    let unit = if spec.unit.is_empty() {
+        String::new()
+    } else {
+        format!(", {}", spec.unit)
+    };
+    let (ptype, float_range, int_range, range_text) = match spec.kind {
+        ParamKind::Float { min, max } => (
+            ParameterType::Double,
+            Some((min, max)),
+            None,
+            format!("range [{min}, {max}]"),
+        ),
+        ParamKind::Int { min, max } => (
+            ParameterType::Integer,
+            None,
+            Some((min, max)),
+            format!("range [{min}, {max}]"),
+        ),
+        ParamKind::Choice(c) => (
+            ParameterType::String,
+            None,
+            None,
+            format!("one of: {}", c.join(", ")),
+        ),
+    };
+    Descriptor {
+        name: spec.name.to_string(),
+        ptype,
+        description: with_mutability(
+            format!("{}{unit}; {range_text}", spec.description),
+            spec.runtime,
+        ),
+        additional_constraints: String::new(),
+        read_only: !spec.runtime,
+        float_range,
+        int_range,
+    }
 }
 
 impl Config {
-    /// The configuration of `preset` with the default node settings.
-    fn from_preset(preset: &str) -> Result<Self, String> {
-        Ok(Config {
-            valve: ValveParams::preset(preset).map_err(|e| e.to_string())?,
-            node: NodeSettings {
-                preset: preset.to_string(),
-                clock_mode: ClockMode::Wall,
-                real_time_factor: 1.0,
-                command_timeout: 0.0,
-                failsafe_voltage: 5.0,
-                record: true,
-                record_dir: "recordings".to_string(),
-                cpu_dma_latency_us: Some(0),
-            },
-        })
-    }
-
     /// The start-up configuration: the preset named by the last `preset` assignment (default
     /// [`DEFAULT_PRESET`]), then every other assignment in order. Names this node does not have
     /// are errors, except from wildcard params-file sections (shared by many nodes), which are
     /// returned as skipped.
     pub fn from_assignments(
         assignments: &[ParamAssignment],
-    ) -> Result<(Self, Vec<ParamAssignment>), String> {
-        let preset = assignments
-            .iter()
-            .rev()
-            .find(|a| a.name == NodeParam::Preset.name())
-            .map(|a| match &a.value {
-                ParameterValue::String(p) => Ok(p.clone()),
-                v => Err(format!(
-                    "parameter `preset` ({}): {} is not a string",
-                    a.origin,
-                    show(v)
-                )),
-            })
-            .transpose()?
-            .unwrap_or_else(|| DEFAULT_PRESET.to_string());
-        let mut config =
-            Self::from_preset(&preset).map_err(|e| format!("parameter `preset`: {e}"))?;
+    ) -> Result<(Self, Vec<ParamAssignment>), ParamError> {
+        let preset = match assignments.iter().rev().find(|a| a.name == "preset") {
+            None => DEFAULT_PRESET.to_string(),
+            Some(ParamAssignment {
+                value: ParameterValue::String(p),
+                ..
+            }) => p.clone(),
+            Some(a) => {
+                return Err(ParamError::PresetNotString {
+                    origin: a.origin.clone(),
+                    value: a.value.clone(),
+                })
+            }
+        };
+        let mut config = Config {
+            valve: ValveParams::preset(&preset).map_err(ParamError::Preset)?,
+            node: NodeSettings {
+                preset,
+                ..NodeSettings::defaults()
+            },
+        };
         let mut skipped = Vec::new();
-        for a in assignments
-            .iter()
-            .filter(|a| a.name != NodeParam::Preset.name())
-        {
-            if !Self::has(&a.name) {
-                if matches!(a.origin, Origin::WildcardFile(_)) {
-                    skipped.push(a.clone());
-                    continue;
-                }
-                return Err(format!("unknown parameter `{}` ({})", a.name, a.origin));
+        for a in assignments.iter().filter(|a| a.name != "preset") {
+            if !Self::has(&a.name) && matches!(a.origin, Origin::WildcardFile(_)) {
+                skipped.push(a.clone());
+                continue;
             }
             config = config
                 .with(&a.name, &a.value, true)
-                .map_err(|e| format!("{e} ({})", a.origin))?;
+                .map_err(|e| ParamError::At {
+                    origin: a.origin.clone(),
+                    source: Box::new(e),
+                })?;
         }
         config.check_integrable()?;
         Ok((config, skipped))
@@ -384,21 +585,22 @@ impl Config {
     pub fn names() -> Vec<String> {
         let mut names: Vec<String> = param_specs()
             .iter()
-            .map(|s| s.name.to_string())
-            .chain(NodeParam::ALL.iter().map(|p| p.name().to_string()))
+            .map(|s| s.name)
+            .chain(NODE_PARAMS.iter().map(|p| p.name))
+            .map(str::to_string)
             .collect();
         names.sort();
         names
     }
 
     pub fn has(name: &str) -> bool {
-        NodeParam::from_name(name).is_some() || param_specs().iter().any(|s| s.name == name)
+        node_param(name).is_some() || param_spec(name).is_ok()
     }
 
     pub fn get(&self, name: &str) -> Option<ParameterValue> {
-        match NodeParam::from_name(name) {
-            Some(p) => Some(p.get(&self.node)),
-            None => self.valve.get(name).ok().map(to_ros),
+        match node_param(name) {
+            Some(p) => Some(p.kind.get(&self.node)),
+            None => self.valve.get(name).ok().map(to_ros_value),
         }
     }
 
@@ -411,87 +613,36 @@ impl Config {
     }
 
     pub fn describe(name: &str) -> Option<Descriptor> {
-        if let Some(p) = NodeParam::from_name(name) {
-            let mut description = p.description().to_string();
-            if let Some(c) = p.choices() {
-                description.push_str(&format!("; one of: {}", c.join(", ")));
-            }
-            return Some(Descriptor {
-                name: name.to_string(),
-                ptype: p.ptype(),
-                description: with_mutability(description, p.runtime()),
-                additional_constraints: String::new(),
-                read_only: !p.runtime(),
-                float_range: p.float_range(),
-                int_range: p.int_range(),
-            });
+        match node_param(name) {
+            Some(p) => Some(p.descriptor()),
+            None => param_spec(name).ok().map(model_descriptor),
         }
-        let spec = param_specs().iter().find(|s| s.name == name)?;
-        let unit = if spec.unit.is_empty() {
-            String::new()
-        } else {
-            format!(", {}", spec.unit)
-        };
-        let (ptype, float_range, int_range, range_text) = match spec.kind {
-            ParamKind::Float { min, max } => (
-                ParameterType::Double,
-                Some((min, max)),
-                None,
-                format!("range [{min}, {max}]"),
-            ),
-            ParamKind::Int { min, max } => (
-                ParameterType::Integer,
-                None,
-                Some((min, max)),
-                format!("range [{min}, {max}]"),
-            ),
-            ParamKind::Choice(c) => (
-                ParameterType::String,
-                None,
-                None,
-                format!("one of: {}", c.join(", ")),
-            ),
-        };
-        Some(Descriptor {
-            name: name.to_string(),
-            ptype,
-            description: with_mutability(
-                format!("{}{unit}; {range_text}", spec.description),
-                spec.runtime,
-            ),
-            additional_constraints: String::new(),
-            read_only: !spec.runtime,
-            float_range,
-            int_range,
-        })
     }
 
     /// A copy with `name` set to `value`, validated; `startup` allows read-only parameters.
-    pub fn with(&self, name: &str, value: &ParameterValue, startup: bool) -> Result<Self, String> {
-        let d = Self::describe(name).ok_or_else(|| format!("unknown parameter `{name}`"))?;
+    pub fn with(
+        &self,
+        name: &str,
+        value: &ParameterValue,
+        startup: bool,
+    ) -> Result<Self, ParamError> {
+        let d = Self::describe(name).ok_or_else(|| ParamError::Unknown(name.to_string()))?;
         if d.read_only && !startup {
-            return Err(format!(
-                "parameter `{name}` is read-only while running; set it at start-up \
-                 (-p {name}:=VALUE or --params-file)"
-            ));
+            return Err(ParamError::ReadOnly(name.to_string()));
         }
         let mut next = self.clone();
-        match NodeParam::from_name(name) {
-            Some(p) => p.set(&mut next.node, value)?,
+        match node_param(name) {
+            Some(p) => p.kind.set(name, &mut next.node, value)?,
             None => {
-                let spec = param_specs()
-                    .iter()
-                    .find(|s| s.name == name)
-                    .ok_or_else(|| format!("unknown parameter `{name}`"))?;
-                let v = to_model(name, spec.kind, value)?;
-                next.valve.set(name, &v).map_err(|e| e.to_string())?;
+                let v = model_value(param_spec(name)?, value)?;
+                next.valve.set(name, &v)?;
             }
         }
         Ok(next)
     }
 
     /// A copy with every assignment applied (all or nothing), checked for integrability.
-    pub fn with_all(&self, changes: &[(String, ParameterValue)]) -> Result<Self, String> {
+    pub fn with_all(&self, changes: &[(String, ParameterValue)]) -> Result<Self, ParamError> {
         let mut next = self.clone();
         for (name, value) in changes {
             next = next.with(name, value, false)?;
@@ -501,10 +652,9 @@ impl Config {
     }
 
     /// The model rejects parameter sets it cannot integrate stably; check before applying.
-    pub fn check_integrable(&self) -> Result<(), String> {
-        Valve::new(self.valve.clone())
-            .map(|_| ())
-            .map_err(|e| e.to_string())
+    pub fn check_integrable(&self) -> Result<(), ParamError> {
+        Valve::new(self.valve.clone()).map(|_| ())?;
+        Ok(())
     }
 }
 
@@ -602,13 +752,13 @@ mod tests {
             ),
             ("nonexistent", ParameterValue::Integer(1), "unknown"),
         ] {
-            let e = c.with(name, &v, true).unwrap_err();
+            let e = c.with(name, &v, true).unwrap_err().to_string();
             assert!(e.contains(needle), "{name}: {e}");
         }
         let e = c.with("clock_mode", &ParameterValue::String("sim".into()), false);
-        assert!(e.unwrap_err().contains("read-only"));
+        assert!(e.unwrap_err().to_string().contains("read-only"));
         let e = Config::from_assignments(&[cli("bogus", ParameterValue::Integer(1))]);
-        assert!(e.unwrap_err().contains("bogus"));
+        assert!(e.unwrap_err().to_string().contains("bogus"));
     }
 
     #[test]
@@ -639,6 +789,7 @@ mod tests {
         assert!(c
             .with(name, &ParameterValue::Integer(10), false)
             .unwrap_err()
+            .to_string()
             .contains("read-only"));
     }
 
@@ -651,5 +802,96 @@ mod tests {
         };
         let (_, skipped) = Config::from_assignments(std::slice::from_ref(&a)).unwrap();
         assert_eq!(skipped, vec![a]);
+    }
+
+    #[test]
+    fn node_defaults_are_the_documented_ones() {
+        let (c, _) = Config::from_assignments(&[]).unwrap();
+        assert_eq!(
+            c.node,
+            NodeSettings {
+                preset: DEFAULT_PRESET.into(),
+                clock_mode: ClockMode::Wall,
+                real_time_factor: 1.0,
+                command_timeout: 0.0,
+                failsafe_voltage: 5.0,
+                record: true,
+                record_dir: "recordings".into(),
+                cpu_dma_latency_us: Some(0),
+            }
+        );
+    }
+
+    #[test]
+    fn start_up_errors_name_parameter_value_allowed_and_origin() {
+        for (name, value, text) in [
+            (
+                "supply_pressure",
+                ParameterValue::String("lots".into()),
+                "parameter `supply_pressure`: string `lots` is not a number (-p)",
+            ),
+            (
+                "substeps",
+                ParameterValue::Double(2.5),
+                "parameter `substeps`: double 2.5 is not a valid integer (-p)",
+            ),
+            (
+                "flow_model",
+                ParameterValue::Integer(3),
+                "parameter `flow_model`: integer 3 is not a valid string (-p)",
+            ),
+            (
+                "clock_mode",
+                ParameterValue::String("fast".into()),
+                "parameter `clock_mode` = `fast` is not one of wall, sim, lockstep (-p)",
+            ),
+            (
+                "record_dir",
+                ParameterValue::String(String::new()),
+                "parameter `record_dir`: string `` is not a valid string (-p)",
+            ),
+            (
+                "no_such_parameter",
+                ParameterValue::Integer(1),
+                "unknown parameter `no_such_parameter` (-p)",
+            ),
+            (
+                "preset",
+                ParameterValue::Integer(3),
+                "parameter `preset` (-p): integer 3 is not a string",
+            ),
+        ] {
+            let e = Config::from_assignments(&[cli(name, value)]).unwrap_err();
+            assert_eq!(e.to_string(), text);
+        }
+        let e = Config::from_assignments(&[cli("preset", ParameterValue::String("x".into()))]);
+        assert!(matches!(
+            e,
+            Err(ParamError::Preset(ConfigError::UnknownPreset(..)))
+        ));
+    }
+
+    #[test]
+    fn ros_values_convert_to_the_models_and_back() {
+        for (ros, model) in [
+            (ParameterValue::Double(4.5), ParamValue::F64(4.5)),
+            (ParameterValue::Integer(7), ParamValue::I64(7)),
+            (
+                ParameterValue::String("series".into()),
+                ParamValue::Str("series".into()),
+            ),
+        ] {
+            assert_eq!(to_model_value(&ros), Some(model.clone()));
+            assert_eq!(to_ros_value(model), ros);
+        }
+        assert_eq!(
+            to_model_value(&ParameterValue::Boolean(true)),
+            Some(ParamValue::Str("true".into()))
+        );
+        assert_eq!(to_model_value(&ParameterValue::IntegerArray(vec![1])), None);
+        assert_eq!(
+            show_value(&ParameterValue::IntegerArray(vec![1, 2])),
+            "[1, 2]"
+        );
     }
 }

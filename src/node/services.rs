@@ -8,16 +8,20 @@ use std::sync::{mpsc::SyncSender, Arc, Mutex};
 use ros2_client::{
     parameters::{raw, ParameterType},
     rcl_interfaces::*,
+    ros2::LogLevel,
     Message, Name, Node, ParameterValue, Publisher, QosProfile, Server, ServiceMapping,
     ServiceTypeName,
 };
+use thiserror::Error;
 use tokio::sync::oneshot;
 
 use crate::msgs::{Header, StepRequest, StepResponse, TriggerRequest, TriggerResponse, ValveState};
 
-use super::log::{Logger, Severity};
-use super::params::{Config, Descriptor};
+use super::log::Logger;
+use super::params::{show_value, Config, Descriptor, ParamError};
 use super::rt::{now_stamp, Control};
+use super::sink::TickEvent;
+use super::Error;
 
 /// The parameter state shared by the services; the loop gets a copy of each accepted change.
 pub struct ParamState {
@@ -26,6 +30,20 @@ pub struct ParamState {
     pub events: Publisher<raw::ParameterEvent>,
     pub node_fqn: String,
     pub log: Arc<Logger>,
+}
+
+/// Why a request was not carried out; the text goes into the response.
+#[derive(Debug, Error)]
+pub enum Refusal {
+    #[error(transparent)]
+    Param(#[from] ParamError),
+    #[error("the node is busy (control queue full); try again")]
+    Busy,
+    #[error("the node is shutting down")]
+    ShuttingDown,
+    /// The real-time loop's answer to `~/step`.
+    #[error("{0}")]
+    Step(String),
 }
 
 fn ptype_raw(t: ParameterType) -> u8 {
@@ -104,15 +122,15 @@ fn descriptor_raw(name: &str, d: Option<Descriptor>) -> raw::ParameterDescriptor
     }
 }
 
-fn result(r: Result<(), String>) -> raw::SetParametersResult {
+fn result(r: Result<(), Refusal>) -> raw::SetParametersResult {
     match r {
         Ok(()) => raw::SetParametersResult {
             successful: true,
             reason: String::new(),
         },
-        Err(reason) => raw::SetParametersResult {
+        Err(e) => raw::SetParametersResult {
             successful: false,
-            reason,
+            reason: e.to_string(),
         },
     }
 }
@@ -140,7 +158,7 @@ impl ParamState {
 
     /// Applies `changes` all or nothing; on success hands the new configuration to the loop
     /// (effective at its next tick), publishes a ParameterEvent and logs each change.
-    pub fn set(&self, changes: Vec<(String, ParameterValue)>) -> Result<(), String> {
+    pub fn set(&self, changes: Vec<(String, ParameterValue)>) -> Result<(), Refusal> {
         let mut c = self.config.lock().unwrap_or_else(|e| e.into_inner());
         let next = c.with_all(&changes)?;
         self.control
@@ -148,12 +166,12 @@ impl ParamState {
                 config: Box::new(next.clone()),
                 changes: changes.clone(),
             })
-            .map_err(|_| "the node is busy (control queue full); try again".to_string())?;
+            .map_err(|_| Refusal::Busy)?;
         *c = next;
         drop(c);
         for (name, value) in &changes {
             self.log.log(
-                Severity::Info,
+                LogLevel::Info,
                 &format!(
                     "parameter {name} = {} (from the next tick)",
                     show_value(value)
@@ -183,37 +201,9 @@ fn now_stamp_builtin() -> ros2_client::builtin_interfaces::Time {
     ros2_client::builtin_interfaces::Time::new(t.sec, t.nanosec)
 }
 
-/// A parameter value as a user would type it.
-pub fn show_value(v: &ParameterValue) -> String {
-    match v {
-        ParameterValue::Boolean(b) => b.to_string(),
-        ParameterValue::Integer(i) => i.to_string(),
-        ParameterValue::Double(d) => d.to_string(),
-        ParameterValue::String(s) => s.clone(),
-        other => format!("{other:?}"),
-    }
-}
-
 /// Service QoS (rmw's services default: reliable, volatile, keep last 10).
 fn service_qos() -> QosProfile {
     QosProfile::publisher_default().history(ros2_client::qos::History::KeepLast { depth: 10 })
-}
-
-fn server<Req: Message + Clone + 'static, Resp: Message + 'static>(
-    node: &mut Node,
-    name: &str,
-    pkg: &str,
-    ty: &str,
-) -> Result<Server<Req, Resp>, String> {
-    let n = Name::parse(name).map_err(|e| format!("service name `{name}`: {e:?}"))?;
-    node.create_server(
-        ServiceMapping::Enhanced,
-        &n,
-        &ServiceTypeName::new(pkg, ty),
-        service_qos(),
-        service_qos(),
-    )
-    .map_err(|e| format!("service `{name}`: {e:?}"))
 }
 
 /// Answers requests forever (until the runtime shuts down).
@@ -229,10 +219,10 @@ where
             Ok((id, req)) => {
                 let resp = handle(req).await;
                 if let Err(e) = server.async_send_response(id, resp).await {
-                    log.log(Severity::Warn, &format!("service response failed: {e:?}"));
+                    log.log(LogLevel::Warn, &format!("service response failed: {e}"));
                 }
             }
-            Err(e) => log.log(Severity::Warn, &format!("bad service request: {e:?}")),
+            Err(e) => log.log(LogLevel::Warn, &format!("bad service request: {e}")),
         }
     }
 }
@@ -251,6 +241,106 @@ fn changes(r: SetParametersRequest) -> Vec<(String, ParameterValue)> {
 /// A service's serving loop, to be spawned.
 pub type Task = std::pin::Pin<Box<dyn Future<Output = ()> + Send>>;
 
+/// Creates services on a node and collects their serving loops.
+struct Services<'a> {
+    node: &'a mut Node,
+    log: Arc<Logger>,
+    tasks: Vec<Task>,
+}
+
+impl Services<'_> {
+    /// Creates service `name` of type `pkg/ty` answered by `handle`.
+    fn add<Req, Resp, F, Fut>(
+        &mut self,
+        name: &str,
+        (pkg, ty): (&str, &str),
+        handle: F,
+    ) -> Result<(), Error>
+    where
+        Req: Message + Clone + Send + Sync + 'static,
+        Resp: Message + Send + Sync + 'static,
+        F: FnMut(Req) -> Fut + Send + 'static,
+        Fut: Future<Output = Resp> + Send + 'static,
+    {
+        let n = Name::parse(name).map_err(|source| Error::Name {
+            what: "service",
+            name: name.to_string(),
+            source,
+        })?;
+        let server = self
+            .node
+            .create_server::<Req, Resp>(
+                ServiceMapping::Enhanced,
+                &n,
+                &ServiceTypeName::new(pkg, ty),
+                service_qos(),
+                service_qos(),
+            )
+            .map_err(|source| Error::Ros {
+                what: format!("service `{name}`"),
+                source,
+            })?;
+        self.tasks
+            .push(Box::pin(serve(server, self.log.clone(), handle)));
+        Ok(())
+    }
+}
+
+/// `~/reset`: the model back to its initial state.
+async fn reset(control: SyncSender<Control>, log: Arc<Logger>) -> TriggerResponse {
+    let (tx, rx) = oneshot::channel();
+    let sent = control.try_send(Control::Reset(tx)).is_ok();
+    match (sent, rx.await) {
+        (true, Ok(after)) => {
+            let message = format!("model reset to its initial state after tick {after}");
+            log.log(LogLevel::Info, &message);
+            TriggerResponse {
+                success: true,
+                message,
+            }
+        }
+        _ => TriggerResponse {
+            success: false,
+            message: "the node is busy or shutting down; reset not done".into(),
+        },
+    }
+}
+
+/// `~/step` (lock-step): apply the command and advance, answering with the last state.
+async fn step(control: SyncSender<Control>, frame_id: String, r: StepRequest) -> StepResponse {
+    let (tx, rx) = oneshot::channel();
+    let sent = control.try_send(Control::Step {
+        command: r.command_voltage,
+        ticks: r.ticks,
+        reply: tx,
+    });
+    let outcome: Result<TickEvent, Refusal> = match sent {
+        Err(_) => Err(Refusal::Busy),
+        Ok(()) => match rx.await {
+            Ok(stepped) => stepped.map_err(Refusal::Step),
+            Err(_) => Err(Refusal::ShuttingDown),
+        },
+    };
+    match outcome {
+        Ok(t) => StepResponse {
+            success: true,
+            message: String::new(),
+            state: ValveState::from_output(
+                &t.output,
+                Header {
+                    stamp: t.stamp,
+                    frame_id,
+                },
+            ),
+        },
+        Err(e) => StepResponse {
+            success: false,
+            message: e.to_string(),
+            state: ValveState::default(),
+        },
+    }
+}
+
 /// Creates every service of the node and returns the futures that serve them.
 pub fn create(
     node: &mut Node,
@@ -259,188 +349,89 @@ pub fn create(
     control: SyncSender<Control>,
     log: Arc<Logger>,
     frame_id: String,
-) -> Result<Vec<Task>, String> {
+) -> Result<Vec<Task>, Error> {
     let fqn = params.node_fqn.clone();
     let p = |s: &str| format!("{fqn}/{s}");
-    let mut tasks: Vec<Task> = Vec::new();
-
-    let s = server::<GetParametersRequest, GetParametersResponse>(
+    let rcl = |ty| ("rcl_interfaces", ty);
+    let mut s = Services {
         node,
+        log: log.clone(),
+        tasks: Vec::new(),
+    };
+    let ps = params.clone();
+    s.add(
         &p("get_parameters"),
-        "rcl_interfaces",
-        "GetParameters",
-    )?;
-    let ps = params.clone();
-    tasks.push(Box::pin(serve(
-        s,
-        log.clone(),
+        rcl("GetParameters"),
         move |r: GetParametersRequest| {
-            let values = ps.get(&r.names);
-            async move { GetParametersResponse { values } }
+            std::future::ready(GetParametersResponse {
+                values: ps.get(&r.names),
+            })
         },
-    )));
-
-    let s = server::<GetParameterTypesRequest, GetParameterTypesResponse>(
-        node,
-        &p("get_parameter_types"),
-        "rcl_interfaces",
-        "GetParameterTypes",
     )?;
     let ps = params.clone();
-    tasks.push(Box::pin(serve(
-        s,
-        log.clone(),
+    s.add(
+        &p("get_parameter_types"),
+        rcl("GetParameterTypes"),
         move |r: GetParameterTypesRequest| {
-            let values = ps.types(&r.names);
-            async move { GetParameterTypesResponse { values } }
+            std::future::ready(GetParameterTypesResponse {
+                values: ps.types(&r.names),
+            })
         },
-    )));
-
-    let s = server::<ListParametersRequest, ListParametersResponse>(
-        node,
-        &p("list_parameters"),
-        "rcl_interfaces",
-        "ListParameters",
     )?;
-    tasks.push(Box::pin(serve(
-        s,
-        log.clone(),
+    s.add(
+        &p("list_parameters"),
+        rcl("ListParameters"),
         |r: ListParametersRequest| {
             let result = list(&Config::names(), &r.prefixes, r.depth);
-            async move { ListParametersResponse { result } }
+            std::future::ready(ListParametersResponse { result })
         },
-    )));
-
-    let s = server::<DescribeParametersRequest, DescribeParametersResponse>(
-        node,
-        &p("describe_parameters"),
-        "rcl_interfaces",
-        "DescribeParameters",
     )?;
-    tasks.push(Box::pin(serve(
-        s,
-        log.clone(),
+    s.add(
+        &p("describe_parameters"),
+        rcl("DescribeParameters"),
         |r: DescribeParametersRequest| {
             let values = r
                 .names
                 .iter()
                 .map(|n| descriptor_raw(n, Config::describe(n)))
                 .collect();
-            async move { DescribeParametersResponse { values } }
+            std::future::ready(DescribeParametersResponse { values })
         },
-    )));
-
-    // set_parameters: each parameter on its own (as rclcpp does).
-    let s = server::<SetParametersRequest, SetParametersResponse>(
-        node,
-        &p("set_parameters"),
-        "rcl_interfaces",
-        "SetParameters",
     )?;
+    // set_parameters: each parameter on its own (as rclcpp does).
     let ps = params.clone();
-    tasks.push(Box::pin(serve(
-        s,
-        log.clone(),
+    s.add(
+        &p("set_parameters"),
+        rcl("SetParameters"),
         move |r: SetParametersRequest| {
             let results = changes(r)
                 .into_iter()
                 .map(|c| result(ps.set(vec![c])))
                 .collect();
-            async move { SetParametersResponse { results } }
+            std::future::ready(SetParametersResponse { results })
         },
-    )));
-
+    )?;
     // set_parameters_atomically: same request layout (a sequence of Parameter), one result.
-    let s = server::<SetParametersRequest, SetParametersAtomicallyResponse>(
-        node,
+    s.add(
         &p("set_parameters_atomically"),
-        "rcl_interfaces",
-        "SetParametersAtomically",
-    )?;
-    let ps = params.clone();
-    tasks.push(Box::pin(serve(
-        s,
-        log.clone(),
+        rcl("SetParametersAtomically"),
         move |r: SetParametersRequest| {
-            let result = result(ps.set(changes(r)));
-            async move { SetParametersAtomicallyResponse { result } }
+            let result = result(params.set(changes(r)));
+            std::future::ready(SetParametersAtomicallyResponse { result })
         },
-    )));
-
-    let s = server::<TriggerRequest, TriggerResponse>(
-        node,
-        &resolve("~/reset"),
-        "std_srvs",
-        "Trigger",
     )?;
-    let (ctl, lg) = (control.clone(), log.clone());
-    tasks.push(Box::pin(serve(
-        s,
-        log.clone(),
-        move |_r: TriggerRequest| {
-            let (ctl, lg) = (ctl.clone(), lg.clone());
-            async move {
-                let (tx, rx) = oneshot::channel();
-                let sent = ctl.try_send(Control::Reset(tx)).is_ok();
-                match (sent, rx.await) {
-                    (true, Ok(after)) => {
-                        let message =
-                            format!("model reset to its initial state after tick {after}");
-                        lg.log(Severity::Info, &message);
-                        TriggerResponse {
-                            success: true,
-                            message,
-                        }
-                    }
-                    _ => TriggerResponse {
-                        success: false,
-                        message: "the node is busy or shutting down; reset not done".into(),
-                    },
-                }
-            }
-        },
-    )));
-
-    let s =
-        server::<StepRequest, StepResponse>(node, &resolve("~/step"), "valve_sim_msgs", "Step")?;
-    tasks.push(Box::pin(serve(s, log, move |r: StepRequest| {
-        let (ctl, frame_id) = (control.clone(), frame_id.clone());
-        async move {
-            let (tx, rx) = oneshot::channel();
-            let outcome = if ctl
-                .try_send(Control::Step {
-                    command: r.command_voltage,
-                    ticks: r.ticks,
-                    reply: tx,
-                })
-                .is_err()
-            {
-                Err("the node is busy (control queue full); try again".to_string())
-            } else {
-                rx.await
-                    .unwrap_or_else(|_| Err("the node is shutting down".to_string()))
-            };
-            match outcome {
-                Ok(t) => StepResponse {
-                    success: true,
-                    message: String::new(),
-                    state: ValveState::from_output(
-                        &t.output,
-                        Header {
-                            stamp: t.stamp,
-                            frame_id,
-                        },
-                    ),
-                },
-                Err(message) => StepResponse {
-                    success: false,
-                    message,
-                    state: ValveState::default(),
-                },
-            }
-        }
-    })));
-    Ok(tasks)
+    let ctl = control.clone();
+    s.add(
+        &resolve("~/reset"),
+        ("std_srvs", "Trigger"),
+        move |_: TriggerRequest| reset(ctl.clone(), log.clone()),
+    )?;
+    s.add(
+        &resolve("~/step"),
+        ("valve_sim_msgs", "Step"),
+        move |r: StepRequest| step(control.clone(), frame_id.clone(), r),
+    )?;
+    Ok(s.tasks)
 }
 
 #[cfg(test)]
