@@ -281,6 +281,17 @@ fn recording_level(i: &Inputs, p: &Counters) -> (Level, String) {
     }
 }
 
+/// Counters kept by the shell (the loop keeps [`LoopStats`]).
+#[derive(Debug, Clone, Default)]
+pub struct ShellCounters {
+    /// Samples the publishing thread could not send (reliable window full).
+    pub publish_failed: Arc<AtomicU64>,
+    /// Samples on `command_voltage` that did not decode as std_msgs/Float64.
+    pub undecodable: Arc<AtomicU64>,
+    /// Commands lost because the loop's control queue was full.
+    pub commands_dropped: Arc<AtomicU64>,
+}
+
 /// The `/diagnostics` task: a report a second from the loop's and the node's counters.
 pub struct DiagTask {
     pub publisher: Publisher<DiagnosticArray>,
@@ -290,9 +301,7 @@ pub struct DiagTask {
     pub publish_sink: Sink,
     pub record_sink: Option<Sink>,
     pub recorder_status: Option<SharedRecorderStatus>,
-    pub publish_failed: Arc<AtomicU64>,
-    pub undecodable: Arc<AtomicU64>,
-    pub commands_dropped: Arc<AtomicU64>,
+    pub counters: ShellCounters,
 }
 
 impl DiagTask {
@@ -309,10 +318,10 @@ impl DiagTask {
                 .clone();
             let mut counters = Counters::read(&self.stats);
             counters.publish_dropped = self.publish_sink.dropped();
-            counters.publish_failed = self.publish_failed.load(Relaxed);
+            counters.publish_failed = self.counters.publish_failed.load(Relaxed);
             counters.record_dropped = self.record_sink.as_ref().map_or(0, Sink::dropped);
-            counters.undecodable_commands = self.undecodable.load(Relaxed);
-            counters.commands_dropped = self.commands_dropped.load(Relaxed);
+            counters.undecodable_commands = self.counters.undecodable.load(Relaxed);
+            counters.commands_dropped = self.counters.commands_dropped.load(Relaxed);
             let stamp = match config.node.clock_mode {
                 ClockMode::Wall => rt::now_stamp(),
                 _ => Time::from_nanos(self.stats.last_stamp_ns.load(Relaxed)),

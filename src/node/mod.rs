@@ -26,7 +26,7 @@ use std::process::ExitCode;
 use std::sync::{
     atomic::{AtomicBool, AtomicU64, Ordering::Relaxed},
     mpsc::{Receiver, SyncSender},
-    Arc, Mutex,
+    Arc,
 };
 use std::thread::JoinHandle;
 use std::time::Duration;
@@ -461,6 +461,50 @@ fn startup_message(config: &Config, ros: &RosArgs, topics: &Topics) -> String {
     )
 }
 
+/// Wildcard params-file entries this node does not have, at DEBUG.
+fn log_skipped(log: &Logger, skipped: &[ros_args::ParamAssignment]) {
+    for s in skipped {
+        let msg = format!(
+            "{}: `{}` is not a parameter of this node; ignored",
+            s.origin, s.name
+        );
+        log.log(LogLevel::Debug, &msg);
+    }
+}
+
+/// Starts the tokio tasks: the ros2-client spinner, the `command_voltage` reader, the services
+/// and `/diagnostics`.
+fn spawn_tasks(
+    runtime: &tokio::runtime::Runtime,
+    node: &mut Node,
+    ros: &RosArgs,
+    commands: Subscription<Float64>,
+    control: SyncSender<Control>,
+    diag: diagnostics::DiagTask,
+) -> Result<(), Error> {
+    let spinner = node.spinner().map_err(ros_err("spinner"))?;
+    runtime.spawn(spinner.spin());
+    runtime.spawn(receive_commands(
+        commands,
+        control.clone(),
+        diag.counters.undecodable.clone(),
+        diag.counters.commands_dropped.clone(),
+    ));
+    let tasks = services::create(
+        node,
+        &|n| ros.resolve(n),
+        diag.params.clone(),
+        control,
+        diag.params.log.clone(),
+        ros.node_name.clone(),
+    )?;
+    for t in tasks {
+        runtime.spawn(t);
+    }
+    runtime.spawn(diag.run());
+    Ok(())
+}
+
 /// Why the node stops.
 enum Ended {
     Signal(&'static str),
@@ -478,17 +522,12 @@ impl Running {
         let fqn = ros.fully_qualified_name();
         let recorder = record_run(&fqn, &topics, &config)?;
         let (context, mut node, log) = join_network(&ros)?;
-        for s in &skipped {
-            let msg = format!(
-                "{}: `{}` is not a parameter of this node; ignored",
-                s.origin, s.name
-            );
-            log.log(LogLevel::Debug, &msg);
-        }
+        log_skipped(&log, &skipped);
         let ends = Endpoints::create(&mut node, &topics, config.node.clock_mode)?;
 
         let stop = Arc::new(AtomicBool::new(false));
         let stats = Arc::new(LoopStats::default());
+        let counters = diagnostics::ShellCounters::default();
         let (control_tx, control_rx) = std::sync::mpsc::sync_channel::<Control>(CONTROL_QUEUE);
         let (notice_tx, notice_rx) = std::sync::mpsc::sync_channel::<Notice>(64);
         let (publish_sink, publish_rx) = Sink::bounded(PUBLISH_QUEUE);
@@ -510,66 +549,28 @@ impl Running {
             stop.clone(),
         )
         .map_err(Error::Loop)?;
-        let publish_failed = Arc::new(AtomicU64::new(0));
-        let publish_thread = {
-            let (failed, stop, frame) =
-                (publish_failed.clone(), stop.clone(), ros.node_name.clone());
-            let pubs = ends.topics;
-            spawn(PUBLISH_THREAD, move || {
-                publish::run(publish_rx, pubs, frame, failed, stop)
-            })?
-        };
-        let notice_thread = {
-            let log = log.clone();
-            spawn(NOTICE_THREAD, move || notices(notice_rx, &log))?
-        };
-
-        let spinner = node.spinner().map_err(ros_err("spinner"))?;
-        runtime.spawn(spinner.spin());
-
-        let undecodable = Arc::new(AtomicU64::new(0));
-        let commands_dropped = Arc::new(AtomicU64::new(0));
-        runtime.spawn(receive_commands(
-            ends.commands,
-            control_tx.clone(),
-            undecodable.clone(),
-            commands_dropped.clone(),
-        ));
-
-        let param_state = Arc::new(services::ParamState {
-            config: Mutex::new(config.clone()),
-            control: control_tx.clone(),
-            events: ends.param_events,
-            node_fqn: fqn.clone(),
-            log: log.clone(),
-        });
-        let tasks = services::create(
-            &mut node,
-            &|n| ros.resolve(n),
-            param_state.clone(),
-            control_tx,
-            log.clone(),
+        let (failed, stopped, frame) = (
+            counters.publish_failed.clone(),
+            stop.clone(),
             ros.node_name.clone(),
-        )?;
-        for t in tasks {
-            runtime.spawn(t);
-        }
-
-        runtime.spawn(
-            diagnostics::DiagTask {
-                publisher: ends.diagnostics,
-                reporter: diagnostics::Reporter::new(&fqn),
-                stats,
-                params: param_state,
-                publish_sink,
-                record_sink,
-                recorder_status,
-                publish_failed,
-                undecodable,
-                commands_dropped,
-            }
-            .run(),
         );
+        let publish_thread = spawn(PUBLISH_THREAD, move || {
+            publish::run(publish_rx, ends.topics, frame, failed, stopped)
+        })?;
+        let notice_log = log.clone();
+        let notice_thread = spawn(NOTICE_THREAD, move || notices(notice_rx, &notice_log))?;
+
+        let diag = diagnostics::DiagTask {
+            publisher: ends.diagnostics,
+            reporter: diagnostics::Reporter::new(&fqn),
+            stats,
+            params: services::ParamState::new(&config, &control_tx, ends.param_events, &fqn, &log),
+            publish_sink,
+            record_sink,
+            recorder_status,
+            counters,
+        };
+        spawn_tasks(&runtime, &mut node, &ros, ends.commands, control_tx, diag)?;
 
         let loop_thread = spawn(LOOP_THREAD, move || rt_loop.run())?;
         log.log(LogLevel::Info, &startup_message(&config, &ros, &topics));

@@ -85,6 +85,13 @@ pub enum ParamError {
         value: ParameterValue,
         expected: &'static str,
     },
+    /// A model parameter given a value of the wrong type.
+    #[error("parameter `{name}`: {} does not fit {allowed}", show(.value))]
+    DoesNotFit {
+        name: String,
+        value: ParameterValue,
+        allowed: String,
+    },
     #[error("parameter `{name}` = {value} is out of range: allowed [{min}, {max}]")]
     OutOfRange {
         name: String,
@@ -130,28 +137,28 @@ pub struct Descriptor {
     pub int_range: Option<(i64, i64)>,
 }
 
+/// A field of [`NodeSettings`] and its default.
+#[derive(Clone, Copy)]
+struct Field<T> {
+    default: T,
+    get: fn(&NodeSettings) -> T,
+    set: fn(&mut NodeSettings, T),
+}
+
 /// The type, allowed values, default and field of one node parameter.
 #[derive(Clone, Copy)]
 enum Kind {
     Double {
         min: f64,
         max: f64,
-        default: f64,
-        get: fn(&NodeSettings) -> f64,
-        set: fn(&mut NodeSettings, f64),
+        field: Field<f64>,
     },
     Integer {
         min: i64,
         max: i64,
-        default: i64,
-        get: fn(&NodeSettings) -> i64,
-        set: fn(&mut NodeSettings, i64),
+        field: Field<i64>,
     },
-    Bool {
-        default: bool,
-        get: fn(&NodeSettings) -> bool,
-        set: fn(&mut NodeSettings, bool),
-    },
+    Bool(Field<bool>),
     /// A non-empty string, one of `choices` unless that is empty; `set` refuses (false) what
     /// it cannot take.
     Text {
@@ -172,112 +179,32 @@ struct NodeParam {
 }
 
 /// The node's own parameters (names not in the model's registry).
+#[rustfmt::skip]
 const NODE_PARAMS: &[NodeParam] = &[
-    NodeParam {
-        name: "preset",
-        kind: Kind::Text {
-            choices: PRESETS,
-            default: DEFAULT_PRESET,
-            get: |s| s.preset.clone(),
-            set: |s, v| {
-                s.preset = v.to_string();
-                true
-            },
-        },
-        runtime: false,
-        description: "valve preset the model parameters start from",
-    },
-    NodeParam {
-        name: "clock_mode",
-        kind: Kind::Text {
-            choices: ClockMode::VARIANTS,
-            default: "wall",
-            get: |s| s.clock_mode.to_string(),
-            set: |s, v| v.parse().map(|m| s.clock_mode = m).is_ok(),
-        },
-        runtime: false,
-        description: "wall: real-time loop on the system clock; sim: the node publishes /clock \
-                      and runs at real_time_factor; lockstep: advances only through the ~/step \
-                      service",
-    },
-    NodeParam {
-        name: "real_time_factor",
-        kind: Kind::Double {
-            min: 0.0,
-            max: 1000.0,
-            default: 1.0,
-            get: |s| s.real_time_factor,
-            set: |s, x| s.real_time_factor = x,
-        },
-        runtime: true,
-        description: "sim mode: simulated seconds per wall-clock second (0 = as fast as \
-                      possible), 1",
-    },
-    NodeParam {
-        name: "command_timeout",
-        kind: Kind::Double {
-            min: 0.0,
-            max: 3600.0,
-            default: 0.0,
-            get: |s| s.command_timeout,
-            set: |s, x| s.command_timeout = x,
-        },
-        runtime: true,
-        description: "watchdog: after this long without a command (simulated time) the \
-                      setpoint goes to failsafe_voltage (0 disables), s",
-    },
-    NodeParam {
-        name: "failsafe_voltage",
-        kind: Kind::Double {
-            min: 0.0,
-            max: 10.0,
-            default: 5.0,
-            get: |s| s.failsafe_voltage,
-            set: |s, x| s.failsafe_voltage = x,
-        },
-        runtime: true,
-        description: "watchdog fail-safe setpoint (5 V = closed centre), V",
-    },
-    NodeParam {
-        name: "record",
-        kind: Kind::Bool {
-            default: true,
-            get: |s| s.record,
-            set: |s, b| s.record = b,
-        },
-        runtime: false,
-        description: "record the run to MCAP",
-    },
-    NodeParam {
-        name: "record_dir",
-        kind: Kind::Text {
-            choices: &[],
-            default: "recordings",
-            get: |s| s.record_dir.clone(),
-            set: |s, v| {
-                s.record_dir = v.to_string();
-                true
-            },
-        },
-        runtime: false,
-        description: "directory of the MCAP recordings",
-    },
-    NodeParam {
-        name: "cpu_dma_latency_us",
-        kind: Kind::Integer {
-            min: -1,
-            max: MAX_CPU_DMA_LATENCY_US,
-            default: 0,
-            get: |s| s.cpu_dma_latency_us.map_or(-1, i64::from),
-            set: |s, i| s.cpu_dma_latency_us = u32::try_from(i).ok(),
-        },
-        runtime: false,
-        description: "wall and sim modes: while the loop runs, the node asks the kernel (PM QoS, \
-                      /dev/cpu_dma_latency) to wake CPUs from idle within this many \
-                      microseconds; 0 keeps idle CPUs out of sleep states (lowest tick jitter, \
-                      they poll instead), -1 leaves the system setting alone. Needs root; \
-                      without it the node warns and runs on, with more jitter, us",
-    },
+    NodeParam { name: "preset", runtime: false,
+        kind: Kind::Text { choices: PRESETS, default: DEFAULT_PRESET, get: |s| s.preset.clone(), set: |s, v| { s.preset = v.to_string(); true } },
+        description: "valve preset the model parameters start from" },
+    NodeParam { name: "clock_mode", runtime: false,
+        kind: Kind::Text { choices: ClockMode::VARIANTS, default: "wall", get: |s| s.clock_mode.to_string(), set: |s, v| v.parse().map(|m| s.clock_mode = m).is_ok() },
+        description: "wall: real-time loop on the system clock; sim: the node publishes /clock and runs at real_time_factor; lockstep: advances only through the ~/step service" },
+    NodeParam { name: "real_time_factor", runtime: true,
+        kind: Kind::Double { min: 0.0, max: 1000.0, field: Field { default: 1.0, get: |s| s.real_time_factor, set: |s, x| s.real_time_factor = x } },
+        description: "sim mode: simulated seconds per wall-clock second (0 = as fast as possible), 1" },
+    NodeParam { name: "command_timeout", runtime: true,
+        kind: Kind::Double { min: 0.0, max: 3600.0, field: Field { default: 0.0, get: |s| s.command_timeout, set: |s, x| s.command_timeout = x } },
+        description: "watchdog: after this long without a command (simulated time) the setpoint goes to failsafe_voltage (0 disables), s" },
+    NodeParam { name: "failsafe_voltage", runtime: true,
+        kind: Kind::Double { min: 0.0, max: 10.0, field: Field { default: 5.0, get: |s| s.failsafe_voltage, set: |s, x| s.failsafe_voltage = x } },
+        description: "watchdog fail-safe setpoint (5 V = closed centre), V" },
+    NodeParam { name: "record", runtime: false,
+        kind: Kind::Bool(Field { default: true, get: |s| s.record, set: |s, b| s.record = b }),
+        description: "record the run to MCAP" },
+    NodeParam { name: "record_dir", runtime: false,
+        kind: Kind::Text { choices: &[], default: "recordings", get: |s| s.record_dir.clone(), set: |s, v| { s.record_dir = v.to_string(); true } },
+        description: "directory of the MCAP recordings" },
+    NodeParam { name: "cpu_dma_latency_us", runtime: false,
+        kind: Kind::Integer { min: -1, max: MAX_CPU_DMA_LATENCY_US, field: Field { default: 0, get: |s| s.cpu_dma_latency_us.map_or(-1, i64::from), set: |s, i| s.cpu_dma_latency_us = u32::try_from(i).ok() } },
+        description: "wall and sim modes: while the loop runs, the node asks the kernel (PM QoS, /dev/cpu_dma_latency) to wake CPUs from idle within this many microseconds; 0 keeps idle CPUs out of sleep states (lowest tick jitter, they poll instead), -1 leaves the system setting alone. Needs root; without it the node warns and runs on, with more jitter, us" },
 ];
 
 fn node_param(name: &str) -> Option<&'static NodeParam> {
@@ -289,25 +216,25 @@ impl Kind {
         match self {
             Kind::Double { .. } => ParameterType::Double,
             Kind::Integer { .. } => ParameterType::Integer,
-            Kind::Bool { .. } => ParameterType::Bool,
+            Kind::Bool(_) => ParameterType::Bool,
             Kind::Text { .. } => ParameterType::String,
         }
     }
 
     fn get(&self, s: &NodeSettings) -> ParameterValue {
         match self {
-            Kind::Double { get, .. } => ParameterValue::Double(get(s)),
-            Kind::Integer { get, .. } => ParameterValue::Integer(get(s)),
-            Kind::Bool { get, .. } => ParameterValue::Boolean(get(s)),
+            Kind::Double { field, .. } => ParameterValue::Double((field.get)(s)),
+            Kind::Integer { field, .. } => ParameterValue::Integer((field.get)(s)),
+            Kind::Bool(field) => ParameterValue::Boolean((field.get)(s)),
             Kind::Text { get, .. } => ParameterValue::String(get(s)),
         }
     }
 
     fn set_default(&self, s: &mut NodeSettings) {
         match *self {
-            Kind::Double { default, set, .. } => set(s, default),
-            Kind::Integer { default, set, .. } => set(s, default),
-            Kind::Bool { default, set, .. } => set(s, default),
+            Kind::Double { field, .. } => (field.set)(s, field.default),
+            Kind::Integer { field, .. } => (field.set)(s, field.default),
+            Kind::Bool(field) => (field.set)(s, field.default),
             Kind::Text { default, set, .. } => {
                 set(s, default);
             }
@@ -322,16 +249,16 @@ impl Kind {
             expected: type_name(self.ptype()),
         };
         match (*self, v) {
-            (Kind::Double { min, max, set, .. }, v) => {
+            (Kind::Double { min, max, field }, v) => {
                 let x = as_f64(name, v)?;
                 check_range(name, x, min, max)?;
-                set(s, x);
+                (field.set)(s, x);
             }
-            (Kind::Integer { min, max, set, .. }, ParameterValue::Integer(i)) => {
+            (Kind::Integer { min, max, field }, ParameterValue::Integer(i)) => {
                 check_range(name, *i as f64, min as f64, max as f64)?;
-                set(s, *i);
+                (field.set)(s, *i);
             }
-            (Kind::Bool { set, .. }, ParameterValue::Boolean(b)) => set(s, *b),
+            (Kind::Bool(field), ParameterValue::Boolean(b)) => (field.set)(s, *b),
             (Kind::Text { choices, set, .. }, ParameterValue::String(t)) => {
                 let allowed = if choices.is_empty() {
                     !t.is_empty()
@@ -366,7 +293,7 @@ impl NodeParam {
             Kind::Text { choices, .. } if !choices.is_empty() => {
                 description.push_str(&format!("; one of: {}", choices.join(", ")))
             }
-            Kind::Bool { .. } | Kind::Text { .. } => {}
+            Kind::Bool(_) | Kind::Text { .. } => {}
         }
         Descriptor {
             name: self.name.to_string(),
@@ -489,10 +416,10 @@ fn model_value(spec: &ParamSpec, v: &ParameterValue) -> Result<ParamValue, Param
     };
     to_model_value(v)
         .filter(|_| v.to_parameter_type() == expected)
-        .ok_or_else(|| ParamError::WrongType {
+        .ok_or_else(|| ParamError::DoesNotFit {
             name: spec.name.to_string(),
             value: v.clone(),
-            expected: type_name(expected),
+            allowed: spec.kind.to_string(),
         })
 }
 
@@ -824,41 +751,49 @@ mod tests {
 
     #[test]
     fn start_up_errors_name_parameter_value_allowed_and_origin() {
+        let allowed = |name| param_spec(name).unwrap().kind.to_string();
         for (name, value, text) in [
             (
                 "supply_pressure",
                 ParameterValue::String("lots".into()),
-                "parameter `supply_pressure`: string `lots` is not a number (-p)",
+                "parameter `supply_pressure`: string `lots` is not a number (-p)".to_string(),
             ),
             (
                 "substeps",
                 ParameterValue::Double(2.5),
-                "parameter `substeps`: double 2.5 is not a valid integer (-p)",
+                format!(
+                    "parameter `substeps`: double 2.5 does not fit {} (-p)",
+                    allowed("substeps")
+                ),
             ),
             (
                 "flow_model",
                 ParameterValue::Integer(3),
-                "parameter `flow_model`: integer 3 is not a valid string (-p)",
+                format!(
+                    "parameter `flow_model`: integer 3 does not fit {} (-p)",
+                    allowed("flow_model")
+                ),
             ),
             (
                 "clock_mode",
                 ParameterValue::String("fast".into()),
-                "parameter `clock_mode` = `fast` is not one of wall, sim, lockstep (-p)",
+                "parameter `clock_mode` = `fast` is not one of wall, sim, lockstep (-p)"
+                    .to_string(),
             ),
             (
                 "record_dir",
                 ParameterValue::String(String::new()),
-                "parameter `record_dir`: string `` is not a valid string (-p)",
+                "parameter `record_dir`: string `` is not a valid string (-p)".to_string(),
             ),
             (
                 "no_such_parameter",
                 ParameterValue::Integer(1),
-                "unknown parameter `no_such_parameter` (-p)",
+                "unknown parameter `no_such_parameter` (-p)".to_string(),
             ),
             (
                 "preset",
                 ParameterValue::Integer(3),
-                "parameter `preset` (-p): integer 3 is not a string",
+                "parameter `preset` (-p): integer 3 is not a string".to_string(),
             ),
         ] {
             let e = Config::from_assignments(&[cli(name, value)]).unwrap_err();

@@ -136,6 +136,22 @@ fn result(r: Result<(), Refusal>) -> raw::SetParametersResult {
 }
 
 impl ParamState {
+    pub fn new(
+        config: &Config,
+        control: &SyncSender<Control>,
+        events: Publisher<raw::ParameterEvent>,
+        node_fqn: &str,
+        log: &Arc<Logger>,
+    ) -> Arc<Self> {
+        Arc::new(ParamState {
+            config: Mutex::new(config.clone()),
+            control: control.clone(),
+            events,
+            node_fqn: node_fqn.to_string(),
+            log: log.clone(),
+        })
+    }
+
     fn get(&self, names: &[String]) -> Vec<raw::ParameterValue> {
         let c = self.config.lock().unwrap_or_else(|e| e.into_inner());
         names
@@ -341,23 +357,10 @@ async fn step(control: SyncSender<Control>, frame_id: String, r: StepRequest) ->
     }
 }
 
-/// Creates every service of the node and returns the futures that serve them.
-pub fn create(
-    node: &mut Node,
-    resolve: &dyn Fn(&str) -> String,
-    params: Arc<ParamState>,
-    control: SyncSender<Control>,
-    log: Arc<Logger>,
-    frame_id: String,
-) -> Result<Vec<Task>, Error> {
-    let fqn = params.node_fqn.clone();
-    let p = |s: &str| format!("{fqn}/{s}");
+/// The six `rcl_interfaces` parameter services of node `fqn`.
+fn add_parameter_services(s: &mut Services, params: Arc<ParamState>) -> Result<(), Error> {
+    let p = |name: &str| format!("{}/{name}", params.node_fqn);
     let rcl = |ty| ("rcl_interfaces", ty);
-    let mut s = Services {
-        node,
-        log: log.clone(),
-        tasks: Vec::new(),
-    };
     let ps = params.clone();
     s.add(
         &p("get_parameters"),
@@ -412,14 +415,33 @@ pub fn create(
         },
     )?;
     // set_parameters_atomically: same request layout (a sequence of Parameter), one result.
+    let ps = params.clone();
     s.add(
         &p("set_parameters_atomically"),
         rcl("SetParametersAtomically"),
         move |r: SetParametersRequest| {
-            let result = result(params.set(changes(r)));
-            std::future::ready(SetParametersAtomicallyResponse { result })
+            std::future::ready(SetParametersAtomicallyResponse {
+                result: result(ps.set(changes(r))),
+            })
         },
-    )?;
+    )
+}
+
+/// Creates every service of the node and returns the futures that serve them.
+pub fn create(
+    node: &mut Node,
+    resolve: &dyn Fn(&str) -> String,
+    params: Arc<ParamState>,
+    control: SyncSender<Control>,
+    log: Arc<Logger>,
+    frame_id: String,
+) -> Result<Vec<Task>, Error> {
+    let mut s = Services {
+        node,
+        log: log.clone(),
+        tasks: Vec::new(),
+    };
+    add_parameter_services(&mut s, params)?;
     let ctl = control.clone();
     s.add(
         &resolve("~/reset"),

@@ -45,6 +45,17 @@ pub enum RosArgsError {
     DomainId(String),
 }
 
+impl RosArgsError {
+    /// A constructor of [`RosArgsError::Malformed`] for argument `arg`, a `what`.
+    fn malformed<'a>(what: &'static str, arg: &'a str) -> impl Fn(Malformed) -> Self + 'a {
+        move |reason| RosArgsError::Malformed {
+            what,
+            arg: arg.to_string(),
+            reason,
+        }
+    }
+}
+
 /// Why an argument is malformed.
 #[derive(Debug, Error)]
 pub enum Malformed {
@@ -185,10 +196,8 @@ impl RosArgs {
                         Some((l, lv)) => (Some(l), lv),
                         None => (None, v.as_str()),
                     };
-                    let level = parse_log_level(level).ok_or_else(|| RosArgsError::Malformed {
-                        what: "--log-level",
-                        arg: v.clone(),
-                        reason: Malformed::LogLevel,
+                    let level = parse_log_level(level).ok_or_else(|| {
+                        RosArgsError::malformed("--log-level", &v)(Malformed::LogLevel)
                     })?;
                     if logger.is_none_or(|l| l == out.node_name) {
                         out.log_level = level;
@@ -234,11 +243,7 @@ fn parse_domain_id(env: Option<&str>) -> Result<u16, RosArgsError> {
 }
 
 fn parse_param_assignment(arg: &str) -> Result<(String, ParameterValue), RosArgsError> {
-    let malformed = |reason: Malformed| RosArgsError::Malformed {
-        what: "parameter",
-        arg: arg.to_string(),
-        reason,
-    };
+    let malformed = RosArgsError::malformed("parameter", arg);
     let (name, value) = arg
         .split_once(":=")
         .ok_or_else(|| malformed(Malformed::ExpectedParam))?;

@@ -6,11 +6,7 @@ use super::{Malformed, RosArgs, RosArgsError, DEFAULT_NODE_NAME};
 
 impl RosArgs {
     pub(super) fn add_remap(&mut self, rule: &str) -> Result<(), RosArgsError> {
-        let malformed = |reason: Malformed| RosArgsError::Malformed {
-            what: "remap rule",
-            arg: rule.to_string(),
-            reason,
-        };
+        let malformed = RosArgsError::malformed("remap rule", rule);
         let (from, to) = rule
             .split_once(":=")
             .ok_or_else(|| malformed(Malformed::ExpectedRemap))?;
@@ -37,7 +33,7 @@ impl RosArgs {
             }
             _ => {
                 for name in [from, to] {
-                    check_name(name).map_err(malformed)?;
+                    check_name(name).map_err(&malformed)?;
                 }
                 self.remaps.push((from.to_string(), to.to_string()));
             }
