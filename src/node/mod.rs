@@ -91,8 +91,12 @@ pub enum Error {
         #[source]
         source: NodeCreateError,
     },
-    #[error(transparent)]
-    Io(#[from] std::io::Error),
+    #[error("{what}: {source}")]
+    Io {
+        what: String,
+        #[source]
+        source: std::io::Error,
+    },
     #[error("the {thread} thread panicked: {message}")]
     Panicked {
         thread: &'static str,
@@ -112,7 +116,7 @@ impl crate::ExitStatus for Error {
             | Error::Name { .. } => 2,
             Error::Ros { .. }
             | Error::Node { .. }
-            | Error::Io(_)
+            | Error::Io { .. }
             | Error::Panicked { .. }
             | Error::Stopped(_) => 1,
         }
@@ -121,6 +125,13 @@ impl crate::ExitStatus for Error {
 
 fn ros_err(what: &str) -> impl Fn(CreateError) -> Error + '_ {
     move |source| Error::Ros {
+        what: what.to_string(),
+        source,
+    }
+}
+
+fn io_err(what: &str) -> impl Fn(std::io::Error) -> Error + '_ {
+    move |source| Error::Io {
         what: what.to_string(),
         source,
     }
@@ -189,8 +200,8 @@ pub struct RecorderHandle {
     pub finish: Box<dyn FnOnce() + Send>,
 }
 
-/// The recording seam: returns the recorder for this run, or `None` when `record` is false or
-/// no recorder is built in. (src/record plugs in here.)
+/// The recording seam: starts the recorder for this run (src/record plugs in here); called only
+/// when `record` is true (see [`record_run`]).
 pub fn attach_recorder(info: &RunInfo) -> Result<Option<RecorderHandle>, Error> {
     crate::record::node::attach(info)
         .map(Some)
@@ -206,14 +217,15 @@ pub fn run(args: RunArgs) -> Result<ExitCode, Error> {
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()
-        .build()?;
+        .build()
+        .map_err(io_err("tokio runtime"))?;
     // Handlers first, so that a signal during start-up also shuts down cleanly.
     let signals = {
         let _guard = runtime.enter();
         use tokio::signal::unix::{signal, SignalKind};
         (
-            signal(SignalKind::terminate())?,
-            signal(SignalKind::interrupt())?,
+            signal(SignalKind::terminate()).map_err(io_err("SIGTERM handler"))?,
+            signal(SignalKind::interrupt()).map_err(io_err("SIGINT handler"))?,
         )
     };
     Running::start(runtime, ros, config, skipped)?.wait_for_signal(signals)
@@ -411,9 +423,10 @@ fn join_network(ros: &RosArgs) -> Result<(Context, Node, Arc<Logger>), Error> {
 }
 
 fn spawn(name: &'static str, f: impl FnOnce() + Send + 'static) -> Result<JoinHandle<()>, Error> {
-    Ok(std::thread::Builder::new()
+    std::thread::Builder::new()
         .name(format!("valve_sim {name}"))
-        .spawn(f)?)
+        .spawn(f)
+        .map_err(io_err(&format!("{name} thread")))
 }
 
 /// Joins a thread; a panic becomes [`Error::Panicked`].
