@@ -201,7 +201,7 @@ pub struct RecorderHandle {
 }
 
 /// The recording seam: starts the recorder for this run (src/record plugs in here); called only
-/// when `record` is true (see [`record_run`]).
+/// when `record` is true.
 pub fn attach_recorder(info: &RunInfo) -> Result<Option<RecorderHandle>, Error> {
     crate::record::node::attach(info)
         .map(Some)

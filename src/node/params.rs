@@ -40,7 +40,7 @@ pub enum ClockMode {
 /// Largest `cpu_dma_latency_us`: one second (the kernel's own default is 2000 s, "no limit").
 pub const MAX_CPU_DMA_LATENCY_US: i64 = 1_000_000;
 
-/// Settings of the node shell (not of the valve model). Defaults: [`NODE_PARAMS`].
+/// Settings of the node shell (not of the valve model). Defaults: the `NODE_PARAMS` table.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct NodeSettings {
     pub preset: String,
