@@ -24,12 +24,10 @@ pub mod sink;
 use std::process::ExitCode;
 use std::sync::{
     atomic::{AtomicBool, AtomicU64, Ordering::Relaxed},
-    mpsc::{Receiver, SyncSender},
     Arc, Mutex,
 };
 use std::time::Duration;
 
-use futures::StreamExt;
 use ros2_client::{
     qos::{History, Reliability, WhenFull},
     Context, ContextOptions, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher,
@@ -355,7 +353,7 @@ impl Running {
             notice_tx,
             stop.clone(),
         )
-        .map_err(Error::Config)?;
+        .map_err(|e| Error::Config(e.to_string()))?;
         let publish_failed = Arc::new(AtomicU64::new(0));
         let publish_thread = {
             let (failed, stop, frame) =
@@ -368,7 +366,7 @@ impl Running {
             let log = log.clone();
             std::thread::Builder::new()
                 .name("valve_sim notices".into())
-                .spawn(move || notices(notice_rx, &log))?
+                .spawn(move || rt::log_notices(notice_rx, &log))?
         };
 
         let spinner = node.spinner().map_err(ros_err("spinner"))?;
@@ -376,7 +374,7 @@ impl Running {
 
         let undecodable = Arc::new(AtomicU64::new(0));
         let commands_dropped = Arc::new(AtomicU64::new(0));
-        runtime.spawn(receive_commands(
+        runtime.spawn(rt::receive_commands(
             command_sub,
             control_tx.clone(),
             undecodable.clone(),
@@ -484,69 +482,6 @@ impl Running {
         drop(self.node);
         let _ = self.notice_thread.join();
         Ok(ExitCode::SUCCESS)
-    }
-}
-
-fn notices(rx: Receiver<Notice>, log: &Logger) {
-    for n in rx {
-        let (severity, msg) = match n {
-            Notice::WatchdogTripped {
-                timeout_s,
-                failsafe_voltage,
-            } => (
-                Severity::Warn,
-                format!("watchdog: no command for {timeout_s} s, fail-safe setpoint {failsafe_voltage} V applied"),
-            ),
-            Notice::WatchdogRecovered { voltage } => (
-                Severity::Info,
-                format!("watchdog: command {voltage} V received, fail-safe released"),
-            ),
-            Notice::Resynchronised { skipped_ticks } => (
-                Severity::Error,
-                format!("real-time loop stalled: skipped {skipped_ticks} ticks to catch up with the clock"),
-            ),
-            Notice::ParamsRejectedByModel(e) => (Severity::Error, format!("model rejected new parameters: {e}")),
-            Notice::Priority(Ok(p)) => (Severity::Info, format!("real-time loop thread: SCHED_FIFO priority {p}")),
-            Notice::CpuLatency(Ok(us)) => (Severity::Info, format!("real-time loop: PM QoS CPU wake-up latency held at {us} us (cpu_dma_latency_us)")),
-            Notice::CpuLatency(Err(e)) => (
-                Severity::Warn,
-                format!("real-time loop: no PM QoS CPU-latency request ({e}); the loop spins before each deadline instead (-p cpu_dma_latency_us:=-1 silences this)"),
-            ),
-            Notice::Priority(Err(e)) => (
-                Severity::Warn,
-                format!("real-time loop thread keeps the normal scheduler (SCHED_FIFO refused: {e}); expect more jitter"),
-            ),
-        };
-        log.log(severity, &msg);
-    }
-}
-
-async fn receive_commands(
-    sub: Subscription<Float64>,
-    control: SyncSender<Control>,
-    undecodable: Arc<AtomicU64>,
-    dropped: Arc<AtomicU64>,
-) {
-    let stream = sub.async_stream();
-    futures::pin_mut!(stream);
-    while let Some(r) = stream.next().await {
-        match r {
-            Ok((msg, info)) => {
-                let c = Control::Command {
-                    value: msg.data,
-                    receive_time: rt::now_stamp(),
-                    source_time: info
-                        .source_timestamp()
-                        .map(|t| Time::from_nanos(t.to_nanos())),
-                };
-                if control.try_send(c).is_err() {
-                    dropped.fetch_add(1, Relaxed);
-                }
-            }
-            Err(_) => {
-                undecodable.fetch_add(1, Relaxed);
-            }
-        }
     }
 }
 

@@ -17,7 +17,7 @@ use crate::msgs::{Header, StepRequest, StepResponse, TriggerRequest, TriggerResp
 
 use super::log::{Logger, Severity};
 use super::params::{Config, Descriptor};
-use super::rt::{now_stamp, Control};
+use super::rt::{now_stamp, Control, Error as StepError};
 
 /// The parameter state shared by the services; the loop gets a copy of each accepted change.
 pub struct ParamState {
@@ -415,10 +415,9 @@ pub fn create(
                 })
                 .is_err()
             {
-                Err("the node is busy (control queue full); try again".to_string())
+                Err(StepError::Busy)
             } else {
-                rx.await
-                    .unwrap_or_else(|_| Err("the node is shutting down".to_string()))
+                rx.await.unwrap_or(Err(StepError::ShuttingDown))
             };
             match outcome {
                 Ok(t) => StepResponse {
@@ -432,9 +431,9 @@ pub fn create(
                         },
                     ),
                 },
-                Err(message) => StepResponse {
+                Err(e) => StepResponse {
                     success: false,
-                    message,
+                    message: e.to_string(),
                     state: ValveState::default(),
                 },
             }

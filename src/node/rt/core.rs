@@ -1,0 +1,432 @@
+//! The loop's decisions, without I/O: a state machine over a bank of valves that is handed the
+//! time and the inputs and returns what to emit (in the style of quinn-proto's `Connection`).
+//!
+//! The driver ([`super::Loop`]) asks [`Core::poll_timeout`] for the next deadline, waits for
+//! it, hands over the inputs that arrived ([`Core::command`], [`Core::configure`],
+//! [`Core::reset`]) and then calls [`Core::handle_timeout`] with the time it woke. Every call
+//! appends what it produced to an [`Effect`] buffer the caller owns and empties; the totals for
+//! `/diagnostics` are in [`Core::counts`]. No clock, thread, atomic, channel or syscall here, so
+//! the tests below drive it with simulated time.
+//!
+//! Time is a [`Duration`] since the driver started the loop; deadlines are absolute
+//! (`n · period` since that start), so waking late does not shift the ones after it.
+
+use std::time::Duration;
+
+use ros2_client::ParameterValue;
+
+use crate::model::{CommandOutcome, ConfigError, Output, Valve};
+use crate::msgs::Time;
+
+use super::super::params::{ClockMode, Config, NodeSettings};
+use super::super::sink::{CommandEvent, Event, ParamChangeEvent, TickEvent};
+use super::Error;
+
+/// A stall longer than this is not caught up: the loop skips ahead and counts missed ticks.
+pub const RESYNC_AFTER: Duration = Duration::from_millis(100);
+/// Largest `ticks` one `~/step` call may ask for.
+pub const MAX_STEP_TICKS: u32 = 10_000_000;
+
+/// The time at which a tick starts.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Now {
+    /// Monotonic time since the loop started.
+    pub mono: Duration,
+    /// System time: the stamp of a `wall` tick (the other modes stamp simulated time and
+    /// ignore it).
+    pub wall: Time,
+}
+
+/// A setpoint for one valve of the bank.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Command {
+    /// Index in the bank.
+    pub valve: usize,
+    /// As received (may be NaN, infinite, out of range).
+    pub value: f64,
+    /// When the node received it (system time).
+    pub receive_time: Time,
+    /// The sender's source timestamp, if DDS carried one.
+    pub source_time: Option<Time>,
+}
+
+/// Things worth a rosout line.
+#[derive(Debug)]
+pub enum Notice {
+    WatchdogTripped {
+        timeout_s: f64,
+        failsafe_voltage: f64,
+    },
+    WatchdogRecovered {
+        voltage: f64,
+    },
+    Resynchronised {
+        skipped_ticks: u64,
+    },
+    ParamsRejectedByModel(ConfigError),
+    /// Whether the loop thread got a real-time scheduling class.
+    Priority(Result<i32, Error>),
+    /// Whether the PM QoS CPU-latency request (µs) is held.
+    CpuLatency(Result<u32, Error>),
+}
+
+/// What the core asks its driver to do, in the order it happened.
+#[derive(Debug)]
+pub enum Effect {
+    /// Hand an event of one valve (tick, command, watchdog trip) to the sinks.
+    Valve { valve: usize, event: Event },
+    /// Hand an event of the whole bank (parameter change, reset) to the sinks.
+    Bank(Event),
+    /// Send a rosout notice.
+    Notice(Notice),
+}
+
+/// Totals since start, for `/diagnostics`.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct LoopCounts {
+    pub ticks: u64,
+    /// Ticks that started a period or more after their deadline.
+    pub late_ticks: u64,
+    /// Ticks skipped when resynchronising after a stall.
+    pub missed_ticks: u64,
+    pub commands: u64,
+    /// The model's clamped and rejected setpoints, summed over the bank.
+    pub clamped: u64,
+    pub rejected: u64,
+    pub non_finite_outputs: u64,
+    /// Whether any valve's watchdog holds the fail-safe setpoint now.
+    pub watchdog_tripped: bool,
+    pub watchdog_trips: u64,
+    /// Stamp of the last tick.
+    pub last_stamp: Time,
+}
+
+/// One valve of the bank and its watchdog.
+struct ValveSlot {
+    valve: Valve,
+    /// Ticks since the last accepted command.
+    since_command: u64,
+    /// Armed by the first accepted command (and by none after a reset).
+    armed: bool,
+    tripped: bool,
+    /// The last tick, for `~/step` with 0 ticks.
+    last: Option<TickEvent>,
+}
+
+impl ValveSlot {
+    /// Applies the fail-safe setpoint if the watchdog is due; returns the voltage applied.
+    fn watchdog(&mut self, node: &NodeSettings, rate_hz: f64) -> Option<f64> {
+        let timeout = node.command_timeout;
+        if timeout <= 0.0 || !self.armed || self.tripped {
+            return None;
+        }
+        let limit = (timeout * rate_hz).round().max(1.0) as u64;
+        if self.since_command < limit {
+            return None;
+        }
+        self.valve.command(node.failsafe_voltage);
+        self.tripped = true;
+        Some(node.failsafe_voltage)
+    }
+}
+
+/// The deadline series of a timed loop.
+#[derive(Debug, Clone, Copy)]
+struct Schedule {
+    /// Wall time between ticks; `None` when the loop does not wait (`sim` at
+    /// real_time_factor 0, `lockstep`).
+    period: Option<Duration>,
+    /// The next tick's deadline.
+    next: Duration,
+}
+
+/// The loop's state machine.
+pub struct Core {
+    slots: Vec<ValveSlot>,
+    config: Config,
+    schedule: Schedule,
+    /// `tick` of the bank's last output (0 after start and reset; the valves step together).
+    last_tick: u64,
+    /// Ticks since start, never reset: the simulated clock of `sim` and `lockstep`.
+    clock_ticks: u64,
+    counts: LoopCounts,
+}
+
+impl Core {
+    /// A bank of `valves` (at least one) identical valves, all configured by `config.valve`;
+    /// time 0 is the start of the deadline series.
+    pub fn new(config: Config, valves: usize) -> Result<Self, ConfigError> {
+        let slots = (0..valves.max(1))
+            .map(|_| {
+                Ok(ValveSlot {
+                    valve: Valve::new(config.valve.clone())?,
+                    since_command: 0,
+                    armed: false,
+                    tripped: false,
+                    last: None,
+                })
+            })
+            .collect::<Result<Vec<_>, ConfigError>>()?;
+        let period = wall_period(&config);
+        Ok(Core {
+            slots,
+            config,
+            schedule: Schedule {
+                period,
+                next: period.unwrap_or_default(),
+            },
+            last_tick: 0,
+            clock_ticks: 0,
+            counts: LoopCounts::default(),
+        })
+    }
+
+    /// The configuration in force.
+    pub fn config(&self) -> &Config {
+        &self.config
+    }
+
+    /// The totals so far.
+    pub fn counts(&self) -> LoopCounts {
+        LoopCounts {
+            watchdog_tripped: self.slots.iter().any(|s| s.tripped),
+            ..self.counts
+        }
+    }
+
+    /// When the next tick is due; `None`: at once (or, in `lockstep`, only through `~/step`).
+    pub fn poll_timeout(&self) -> Option<Duration> {
+        self.schedule.period.map(|_| self.schedule.next)
+    }
+
+    /// Runs the tick due at [`Core::poll_timeout`], started at `now`; returns how late it
+    /// started when it had a deadline. A tick starting a period or more late counts as late;
+    /// after a stall longer than [`RESYNC_AFTER`] (at least ten periods) the deadline series
+    /// skips ahead, counting the skipped ticks as missed, instead of bursting through them.
+    pub fn handle_timeout(&mut self, now: Now, out: &mut Vec<Effect>) -> Option<Duration> {
+        let lateness = self.schedule.period.map(|period| {
+            let late = now.mono.saturating_sub(self.schedule.next);
+            if late >= period {
+                self.counts.late_ticks += 1;
+            }
+            if late > RESYNC_AFTER.max(period * 10) {
+                let skipped = (late.as_nanos() / period.as_nanos()) as u64;
+                self.schedule.next += Duration::from_nanos(period.as_nanos() as u64 * skipped);
+                self.counts.missed_ticks += skipped;
+                out.push(Effect::Notice(Notice::Resynchronised {
+                    skipped_ticks: skipped,
+                }));
+            }
+            self.schedule.next += period;
+            late
+        });
+        self.tick(now.wall, out);
+        let period = wall_period(&self.config);
+        if period != self.schedule.period {
+            // real_time_factor changed: restart the deadline series from now.
+            self.schedule = Schedule {
+                period,
+                next: now.mono + period.unwrap_or_default(),
+            };
+        }
+        lateness
+    }
+
+    /// Hands a setpoint to its valve; an accepted one (re)arms the valve's watchdog and
+    /// releases its fail-safe. It takes effect at the next tick.
+    pub fn command(&mut self, c: Command, out: &mut Vec<Effect>) {
+        let Some(slot) = self.slots.get_mut(c.valve) else {
+            return;
+        };
+        let outcome = slot.valve.command(c.value);
+        self.counts.commands += 1;
+        if outcome != CommandOutcome::Rejected {
+            slot.since_command = 0;
+            slot.armed = true;
+            if slot.tripped {
+                slot.tripped = false;
+                out.push(Effect::Notice(Notice::WatchdogRecovered {
+                    voltage: c.value,
+                }));
+            }
+        }
+        let event = Event::Command(CommandEvent {
+            receive_time: c.receive_time,
+            source_time: c.source_time,
+            value: c.value,
+            effective_tick: self.last_tick + 1,
+            outcome,
+        });
+        out.push(Effect::Valve {
+            valve: c.valve,
+            event,
+        });
+    }
+
+    /// Puts a validated new configuration in force from the next tick, announcing each of
+    /// `changes`; if the model refuses the valve parameters nothing changes.
+    pub fn configure(
+        &mut self,
+        config: Config,
+        changes: Vec<(String, ParameterValue)>,
+        out: &mut Vec<Effect>,
+    ) {
+        if config.valve != self.config.valve {
+            // Every valve gets the same parameters: the first refuses before any changes.
+            for slot in &mut self.slots {
+                if let Err(e) = slot.valve.update_params(config.valve.clone()) {
+                    out.push(Effect::Notice(Notice::ParamsRejectedByModel(e)));
+                    return;
+                }
+            }
+        }
+        self.config = config;
+        for (name, value) in changes {
+            out.push(Effect::Bank(Event::ParamChange(ParamChangeEvent {
+                effective_tick: self.last_tick + 1,
+                name,
+                value,
+            })));
+        }
+    }
+
+    /// Returns every valve to its initial state and disarms the watchdogs; the next tick is
+    /// tick 1 again (the simulated clock runs on). Returns the last tick before the reset.
+    pub fn reset(&mut self, out: &mut Vec<Effect>) -> u64 {
+        let after_tick = self.last_tick;
+        for slot in &mut self.slots {
+            slot.valve.reset();
+            slot.since_command = 0;
+            slot.armed = false;
+            slot.tripped = false;
+            slot.last = None;
+        }
+        self.last_tick = 0;
+        out.push(Effect::Bank(Event::Reset { after_tick }));
+        after_tick
+    }
+
+    /// `lockstep`: checks a `~/step` request and applies its setpoint to the first valve (NaN =
+    /// keep the setpoint); the caller then runs [`Core::step_tick`] `ticks` times.
+    pub fn begin_step(
+        &mut self,
+        command: f64,
+        ticks: u32,
+        receive_time: Time,
+        out: &mut Vec<Effect>,
+    ) -> Result<u32, Error> {
+        let mode = self.config.node.clock_mode;
+        if mode != ClockMode::Lockstep {
+            return Err(Error::StepNeedsLockstep { mode });
+        }
+        if ticks > MAX_STEP_TICKS {
+            return Err(Error::TooManyTicks { ticks });
+        }
+        if !command.is_nan() {
+            let c = Command {
+                valve: 0,
+                value: command,
+                receive_time,
+                source_time: None,
+            };
+            self.command(c, out);
+        }
+        Ok(ticks)
+    }
+
+    /// `lockstep`: one tick of a `~/step` request.
+    pub fn step_tick(&mut self, out: &mut Vec<Effect>) {
+        self.tick(Time::default(), out);
+    }
+
+    /// The first valve's last tick: the reply to `~/step`.
+    pub fn last_step(&self) -> Result<TickEvent, Error> {
+        self.slots[0].last.ok_or(Error::NoTickYet)
+    }
+
+    /// Advances every valve one tick (each watchdog first).
+    fn tick(&mut self, wall: Time, out: &mut Vec<Effect>) {
+        let rate_hz = self.config.valve.rate_hz;
+        self.clock_ticks += 1;
+        let stamp = match self.config.node.clock_mode {
+            // `wall`: the system time at which the tick starts (the sample's acquisition time).
+            ClockMode::Wall => wall,
+            // `sim` and `lockstep`: simulated time since start.
+            ClockMode::Sim | ClockMode::Lockstep => {
+                Time::from_nanos((self.clock_ticks as f64 * 1e9 / rate_hz).round() as i64)
+            }
+        };
+        // The valves step together: this is tick `last_tick + 1` of each.
+        let effective_tick = self.last_tick + 1;
+        let (mut clamped, mut rejected) = (0, 0);
+        for (valve, slot) in self.slots.iter_mut().enumerate() {
+            if let Some(v) = slot.watchdog(&self.config.node, rate_hz) {
+                self.counts.watchdog_trips += 1;
+                let event = Event::WatchdogTrip {
+                    effective_tick,
+                    failsafe_voltage: v,
+                };
+                out.push(Effect::Valve { valve, event });
+                out.push(Effect::Notice(Notice::WatchdogTripped {
+                    timeout_s: self.config.node.command_timeout,
+                    failsafe_voltage: v,
+                }));
+            }
+            let output = slot.valve.step();
+            debug_assert_eq!(output.tick, effective_tick);
+            slot.since_command = slot.since_command.saturating_add(1);
+            clamped += output.clamped_commands;
+            rejected += output.rejected_commands;
+            if !output_is_finite(&output) {
+                self.counts.non_finite_outputs += 1;
+            }
+            let t = TickEvent { output, stamp };
+            slot.last = Some(t);
+            out.push(Effect::Valve {
+                valve,
+                event: Event::Tick(t),
+            });
+        }
+        self.last_tick = effective_tick;
+        let c = &mut self.counts;
+        (c.ticks, c.clamped, c.rejected, c.last_stamp) = (c.ticks + 1, clamped, rejected, stamp);
+    }
+}
+
+/// Wall time between ticks in the configured mode; `None` when the loop does not wait.
+fn wall_period(config: &Config) -> Option<Duration> {
+    let period = Duration::from_secs_f64(1.0 / config.valve.rate_hz);
+    let node = &config.node;
+    match node.clock_mode {
+        ClockMode::Lockstep => None,
+        ClockMode::Sim if node.real_time_factor == 0.0 => None,
+        ClockMode::Sim => Some(period.div_f64(node.real_time_factor)),
+        ClockMode::Wall => Some(period),
+    }
+}
+
+/// Every float the node publishes is finite.
+fn output_is_finite(o: &Output) -> bool {
+    [
+        o.command_voltage,
+        o.applied_voltage,
+        o.control_force,
+        o.spool_position,
+        o.spool_velocity,
+        o.opening,
+        o.mass_flow,
+        o.volume_flow,
+        o.standard_volume_flow,
+        o.pressure_a,
+        o.pressure_b,
+        o.supply_pressure,
+        o.exhaust_pressure,
+        o.gas_dynamic_force,
+    ]
+    .iter()
+    .chain(o.edge_mass_flow.iter())
+    .all(|x| x.is_finite())
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,499 @@
+//! The loop's decisions under simulated time: no sleeping, no clock.
+
+use std::time::Duration;
+
+use ros2_client::ParameterValue;
+
+use super::*;
+use crate::model::CommandOutcome;
+
+/// The default configuration (the default preset runs at 1 kHz) in `mode`, edited.
+fn config(mode: ClockMode, edit: impl FnOnce(&mut Config)) -> Config {
+    let (mut c, _) = Config::from_assignments(&[]).unwrap();
+    c.node.clock_mode = mode;
+    edit(&mut c);
+    c
+}
+
+fn core(mode: ClockMode, edit: impl FnOnce(&mut Config)) -> Core {
+    Core::new(config(mode, edit), 1).unwrap()
+}
+
+const P: Duration = Duration::from_millis(1);
+
+/// `n` periods of 1 ms.
+fn p(n: u64) -> Duration {
+    Duration::from_nanos(1_000_000 * n)
+}
+
+fn at(mono: Duration) -> Now {
+    Now {
+        mono,
+        wall: Time::default(),
+    }
+}
+
+fn command(value: f64) -> Command {
+    Command {
+        valve: 0,
+        value,
+        receive_time: Time::default(),
+        source_time: None,
+    }
+}
+
+/// Runs the next tick exactly at its deadline.
+fn on_time(c: &mut Core, out: &mut Vec<Effect>) -> Option<Duration> {
+    let deadline = c.poll_timeout().expect("a timed loop");
+    c.handle_timeout(at(deadline), out)
+}
+
+fn ticks(out: &[Effect]) -> Vec<TickEvent> {
+    out.iter()
+        .filter_map(|e| match e {
+            Effect::Valve {
+                event: Event::Tick(t),
+                ..
+            } => Some(*t),
+            _ => None,
+        })
+        .collect()
+}
+
+fn resyncs(out: &[Effect]) -> Vec<u64> {
+    out.iter()
+        .filter_map(|e| match e {
+            Effect::Notice(Notice::Resynchronised { skipped_ticks }) => Some(*skipped_ticks),
+            _ => None,
+        })
+        .collect()
+}
+
+fn trips(out: &[Effect]) -> Vec<(usize, u64, f64)> {
+    out.iter()
+        .filter_map(|e| match e {
+            Effect::Valve {
+                valve,
+                event:
+                    Event::WatchdogTrip {
+                        effective_tick,
+                        failsafe_voltage,
+                    },
+            } => Some((*valve, *effective_tick, *failsafe_voltage)),
+            _ => None,
+        })
+        .collect()
+}
+
+#[test]
+fn deadlines_are_absolute_and_a_tick_less_than_a_period_late_is_not_late() {
+    let mut c = core(ClockMode::Wall, |_| {});
+    let mut out = Vec::new();
+    assert_eq!(c.poll_timeout(), Some(P));
+    for n in 1..=5 {
+        // Waking 0.9 periods late does not shift the series.
+        let late = c.handle_timeout(at(p(n) + P.mul_f64(0.9)), &mut out);
+        assert_eq!(late, Some(P.mul_f64(0.9)));
+        assert_eq!(c.poll_timeout(), Some(p(n + 1)));
+    }
+    assert_eq!(c.counts().late_ticks, 0);
+    assert_eq!(c.counts().ticks, 5);
+    assert_eq!(ticks(&out).len(), 5);
+}
+
+#[test]
+fn a_tick_starting_a_period_late_counts_as_late_and_the_next_catches_up() {
+    let mut c = core(ClockMode::Wall, |_| {});
+    let mut out = Vec::new();
+    on_time(&mut c, &mut out);
+    // Deadline 2 ms, started at 3 ms: one period late.
+    assert_eq!(c.handle_timeout(at(p(3)), &mut out), Some(P));
+    assert_eq!(c.counts().late_ticks, 1);
+    // The next deadline (3 ms) has already passed: the loop runs it at once, on time.
+    assert_eq!(c.poll_timeout(), Some(p(3)));
+    assert_eq!(c.handle_timeout(at(p(3)), &mut out), Some(Duration::ZERO));
+    assert_eq!(c.counts().late_ticks, 1);
+    assert_eq!(c.counts().missed_ticks, 0);
+    assert!(resyncs(&out).is_empty());
+}
+
+#[test]
+fn a_stall_longer_than_resync_after_skips_ahead_once_and_counts_missed_ticks() {
+    let mut c = core(ClockMode::Wall, |_| {});
+    let mut out = Vec::new();
+    on_time(&mut c, &mut out);
+    // Deadline 2 ms; the thread stalls and wakes 150.3 ms after it.
+    let woke = p(2) + Duration::from_micros(150_300);
+    let late = c.handle_timeout(at(woke), &mut out);
+    assert_eq!(late, Some(Duration::from_micros(150_300)));
+    assert_eq!(resyncs(&out), [150]);
+    assert_eq!(c.counts().missed_ticks, 150);
+    assert_eq!(c.counts().late_ticks, 1);
+    // Realigned on the original grid: 2 ms + 150 skipped + this tick.
+    assert_eq!(c.poll_timeout(), Some(p(153)));
+    assert_eq!(on_time(&mut c, &mut out), Some(Duration::ZERO));
+    assert_eq!(resyncs(&out), [150], "one notice per stall");
+    // A second stall adds its own skipped ticks.
+    let deadline = c.poll_timeout().unwrap();
+    c.handle_timeout(at(deadline + Duration::from_millis(200)), &mut out);
+    assert_eq!(resyncs(&out), [150, 200]);
+    assert_eq!(c.counts().missed_ticks, 350);
+    assert_eq!(c.poll_timeout(), Some(deadline + p(201)));
+    // Missed ticks never ran: the model only advanced once per call.
+    assert_eq!(c.counts().ticks, 4);
+    assert_eq!(ticks(&out).last().unwrap().output.tick, 4);
+}
+
+#[test]
+fn a_stall_of_resync_after_or_less_is_caught_up_tick_by_tick() {
+    let mut c = core(ClockMode::Wall, |_| {});
+    let mut out = Vec::new();
+    on_time(&mut c, &mut out);
+    // Deadline 2 ms, woken exactly RESYNC_AFTER late: no skipping, the loop bursts through
+    // the 100 overdue deadlines, each late by one period less.
+    let woke = p(2) + RESYNC_AFTER;
+    let mut lateness = Vec::new();
+    while c.poll_timeout().unwrap() <= woke {
+        lateness.push(c.handle_timeout(at(woke), &mut out).unwrap());
+    }
+    assert_eq!(lateness.len(), 101);
+    assert_eq!(lateness[0], RESYNC_AFTER);
+    assert_eq!(lateness[100], Duration::ZERO);
+    assert_eq!(c.counts().late_ticks, 100);
+    assert_eq!(c.counts().missed_ticks, 0);
+    assert!(resyncs(&out).is_empty());
+}
+
+#[test]
+fn resynchronising_waits_for_at_least_ten_periods() {
+    // sim at real_time_factor 0.05: 20 ms of wall time per tick, so ten periods are 200 ms.
+    let mut c = core(ClockMode::Sim, |c| c.node.real_time_factor = 0.05);
+    let mut out = Vec::new();
+    let period = c.poll_timeout().unwrap();
+    assert_eq!(period, Duration::from_millis(20));
+    c.handle_timeout(at(period + Duration::from_millis(150)), &mut out);
+    assert!(resyncs(&out).is_empty());
+    assert_eq!(c.counts().late_ticks, 1);
+    let deadline = c.poll_timeout().unwrap();
+    c.handle_timeout(at(deadline + Duration::from_millis(250)), &mut out);
+    assert_eq!(resyncs(&out), [12]);
+    assert_eq!(c.counts().missed_ticks, 12);
+}
+
+#[test]
+fn wall_ticks_are_stamped_with_the_system_time_they_start_at() {
+    let mut c = core(ClockMode::Wall, |_| {});
+    let mut out = Vec::new();
+    let wall = Time::from_nanos(1_765_000_000_123_456_789);
+    c.handle_timeout(Now { mono: P, wall }, &mut out);
+    assert_eq!(ticks(&out)[0].stamp, wall);
+    assert_eq!(c.counts().last_stamp, wall);
+}
+
+#[test]
+fn wall_watchdog_trips_after_command_timeout_of_simulated_time_and_recovers() {
+    let mut c = core(ClockMode::Wall, |c| {
+        c.node.command_timeout = 0.05;
+        c.node.failsafe_voltage = 2.0;
+    });
+    let mut out = Vec::new();
+    // Not armed before the first command.
+    for _ in 0..100 {
+        on_time(&mut c, &mut out);
+    }
+    assert!(trips(&out).is_empty());
+    c.command(command(7.5), &mut out);
+    out.clear();
+    // 50 ticks (50 ms at 1 kHz) after the command took effect at tick 101.
+    for _ in 0..200 {
+        on_time(&mut c, &mut out);
+    }
+    assert_eq!(trips(&out), [(0, 151, 2.0)]);
+    let t = ticks(&out);
+    assert_eq!(t[49].output.tick, 150);
+    assert_eq!(t[49].output.applied_voltage, 7.5);
+    assert_eq!(
+        t[50].output.applied_voltage, 2.0,
+        "fail-safe applied at the trip's tick"
+    );
+    assert!(out.iter().any(|e| matches!(
+        e,
+        Effect::Notice(Notice::WatchdogTripped { timeout_s, failsafe_voltage })
+            if *timeout_s == 0.05 && *failsafe_voltage == 2.0
+    )));
+    assert!(c.counts().watchdog_tripped);
+    assert_eq!(c.counts().watchdog_trips, 1);
+    // A rejected command does not release it; an accepted one does, at the next tick.
+    out.clear();
+    c.command(command(f64::NAN), &mut out);
+    assert!(c.counts().watchdog_tripped);
+    c.command(command(6.0), &mut out);
+    assert!(matches!(
+        out[..],
+        [
+            Effect::Valve { .. },
+            Effect::Notice(Notice::WatchdogRecovered { voltage: 6.0 }),
+            Effect::Valve { .. }
+        ]
+    ));
+    assert!(!c.counts().watchdog_tripped);
+    on_time(&mut c, &mut out);
+    assert_eq!(ticks(&out)[0].output.applied_voltage, 6.0);
+    // And re-arms: it trips again 50 ticks later.
+    for _ in 0..60 {
+        on_time(&mut c, &mut out);
+    }
+    assert_eq!(trips(&out), [(0, 351, 2.0)]);
+    assert_eq!(c.counts().watchdog_trips, 2);
+}
+
+#[test]
+fn a_command_timeout_of_zero_never_trips() {
+    let mut c = core(ClockMode::Wall, |c| c.node.command_timeout = 0.0);
+    let mut out = Vec::new();
+    c.command(command(7.5), &mut out);
+    for _ in 0..1000 {
+        on_time(&mut c, &mut out);
+    }
+    assert!(trips(&out).is_empty());
+}
+
+/// What one tick's effects say, in order.
+fn kinds(out: &[Effect]) -> Vec<(&'static str, u64)> {
+    out.iter()
+        .map(|e| match e {
+            Effect::Valve {
+                event: Event::Command(c),
+                ..
+            } => ("command", c.effective_tick),
+            Effect::Bank(Event::ParamChange(p)) => ("param", p.effective_tick),
+            Effect::Valve {
+                event: Event::Tick(t),
+                ..
+            } => ("tick", t.output.tick),
+            _ => ("other", 0),
+        })
+        .collect()
+}
+
+#[test]
+fn a_command_and_a_parameter_change_before_one_tick_take_effect_at_it_in_queue_order() {
+    for command_first in [true, false] {
+        let mut c = core(ClockMode::Wall, |_| {});
+        let mut out = Vec::new();
+        for _ in 0..3 {
+            on_time(&mut c, &mut out);
+        }
+        let before = ticks(&out)[2].output;
+        assert_ne!(before.supply_pressure, 5e5);
+        out.clear();
+        let mut new = c.config().clone();
+        new.valve.supply_pressure = 5e5;
+        let changes = vec![("supply_pressure".into(), ParameterValue::Double(5e5))];
+        if command_first {
+            c.command(command(7.5), &mut out);
+            c.configure(new, changes, &mut out);
+        } else {
+            c.configure(new, changes, &mut out);
+            c.command(command(7.5), &mut out);
+        }
+        on_time(&mut c, &mut out);
+        let expected = if command_first {
+            [("command", 4), ("param", 4), ("tick", 4)]
+        } else {
+            [("param", 4), ("command", 4), ("tick", 4)]
+        };
+        assert_eq!(kinds(&out), expected);
+        let after = ticks(&out)[0].output;
+        assert_eq!(after.supply_pressure, 5e5);
+        assert_eq!(after.command_voltage, 7.5);
+        assert_eq!(c.config().valve.supply_pressure, 5e5);
+    }
+}
+
+#[test]
+fn parameters_the_model_rejects_change_nothing() {
+    let mut c = core(ClockMode::Wall, |_| {});
+    let mut out = Vec::new();
+    let mut bad = c.config().clone();
+    bad.valve.substeps = 1;
+    bad.valve.rate_hz = 1.0;
+    let expected = Valve::new(bad.valve.clone()).unwrap_err();
+    let changes = vec![("substeps".into(), ParameterValue::Integer(1))];
+    c.configure(bad, changes, &mut out);
+    assert!(matches!(
+        &out[..],
+        [Effect::Notice(Notice::ParamsRejectedByModel(e))] if *e == expected
+    ));
+    assert_eq!(
+        c.config().valve.substeps,
+        config(ClockMode::Wall, |_| {}).valve.substeps
+    );
+}
+
+#[test]
+fn sim_runs_at_real_time_factor_with_simulated_stamps() {
+    let mut c = core(ClockMode::Sim, |c| c.node.real_time_factor = 2.0);
+    let mut out = Vec::new();
+    assert_eq!(c.poll_timeout(), Some(P / 2));
+    for _ in 0..4 {
+        // Woken late, stamped on time: the stamp is simulated time.
+        let deadline = c.poll_timeout().unwrap();
+        c.handle_timeout(at(deadline + P / 4), &mut out);
+    }
+    assert_eq!(c.poll_timeout(), Some(p(5) / 2));
+    let stamps: Vec<i64> = ticks(&out).iter().map(|t| t.stamp.to_nanos()).collect();
+    assert_eq!(stamps, [1_000_000, 2_000_000, 3_000_000, 4_000_000]);
+}
+
+#[test]
+fn a_changed_real_time_factor_restarts_the_deadline_series() {
+    let mut c = core(ClockMode::Sim, |c| c.node.real_time_factor = 1.0);
+    let mut out = Vec::new();
+    on_time(&mut c, &mut out);
+    let mut faster = c.config().clone();
+    faster.node.real_time_factor = 4.0;
+    c.configure(faster, vec![], &mut out);
+    // The tick at 2 ms still ran on the old series; the next is a quarter period after it.
+    let woke = p(2) + Duration::from_micros(300);
+    c.handle_timeout(at(woke), &mut out);
+    assert_eq!(c.poll_timeout(), Some(woke + P / 4));
+    // 0: as fast as possible, no deadlines, nothing is late.
+    let mut free = c.config().clone();
+    free.node.real_time_factor = 0.0;
+    c.configure(free, vec![], &mut out);
+    c.handle_timeout(at(woke), &mut out);
+    assert_eq!(c.poll_timeout(), None);
+    assert_eq!(c.handle_timeout(at(p(10_000)), &mut out), None);
+    assert_eq!(c.counts().late_ticks, 0);
+    // Back to real time: a new series starting at the tick that saw the change.
+    let mut real = c.config().clone();
+    real.node.real_time_factor = 1.0;
+    c.configure(real, vec![], &mut out);
+    c.handle_timeout(at(p(20_000)), &mut out);
+    assert_eq!(c.poll_timeout(), Some(p(20_001)));
+    assert_eq!(c.counts().late_ticks, 0);
+}
+
+#[test]
+fn reset_restarts_ticks_at_one_disarms_the_watchdog_and_keeps_the_clock() {
+    let mut c = core(ClockMode::Sim, |c| c.node.command_timeout = 0.005);
+    let mut out = Vec::new();
+    c.command(command(7.5), &mut out);
+    for _ in 0..10 {
+        on_time(&mut c, &mut out);
+    }
+    assert!(c.counts().watchdog_tripped);
+    out.clear();
+    assert_eq!(c.reset(&mut out), 10);
+    assert!(matches!(
+        out[..],
+        [Effect::Bank(Event::Reset { after_tick: 10 })]
+    ));
+    assert!(!c.counts().watchdog_tripped);
+    c.command(command(f64::NAN), &mut out); // rejected: does not arm
+    for _ in 0..20 {
+        on_time(&mut c, &mut out);
+    }
+    assert!(
+        trips(&out).is_empty(),
+        "disarmed until the next accepted command"
+    );
+    let t = ticks(&out);
+    assert_eq!(t[0].output.tick, 1);
+    assert_eq!(
+        t[0].stamp.to_nanos(),
+        11_000_000,
+        "the simulated clock is never reset"
+    );
+    assert!(matches!(
+        out[1],
+        Effect::Valve {
+            event: Event::Command(CommandEvent {
+                effective_tick: 1,
+                outcome: CommandOutcome::Rejected,
+                ..
+            }),
+            ..
+        }
+    ));
+}
+
+fn step(c: &mut Core, command: f64, ticks: u32, out: &mut Vec<Effect>) -> Result<TickEvent, Error> {
+    for _ in 0..c.begin_step(command, ticks, Time::default(), out)? {
+        c.step_tick(out);
+    }
+    c.last_step()
+}
+
+#[test]
+fn lockstep_advances_only_through_step_with_simulated_stamps() {
+    let mut c = core(ClockMode::Lockstep, |_| {});
+    let mut out = Vec::new();
+    assert_eq!(c.poll_timeout(), None);
+    assert!(matches!(
+        step(&mut c, f64::NAN, 0, &mut out),
+        Err(Error::NoTickYet)
+    ));
+    let t = step(&mut c, 7.5, 30, &mut out).unwrap();
+    assert_eq!(t.output.tick, 30);
+    assert_eq!(t.stamp.to_nanos(), 30_000_000);
+    assert_eq!(step(&mut c, f64::NAN, 0, &mut out).unwrap(), t);
+    assert!(matches!(
+        step(&mut c, 5.0, MAX_STEP_TICKS + 1, &mut out),
+        Err(Error::TooManyTicks { ticks }) if ticks == MAX_STEP_TICKS + 1
+    ));
+    assert_eq!(c.counts().ticks, 30, "a refused step runs nothing");
+    let mut w = core(ClockMode::Wall, |_| {});
+    assert!(matches!(
+        step(&mut w, 5.0, 1, &mut out),
+        Err(Error::StepNeedsLockstep {
+            mode: ClockMode::Wall
+        })
+    ));
+}
+
+#[test]
+fn each_valve_of_a_bank_ticks_together_and_has_its_own_watchdog() {
+    let mut c = Core::new(
+        config(ClockMode::Wall, |c| c.node.command_timeout = 0.005),
+        2,
+    )
+    .unwrap();
+    let mut out = Vec::new();
+    c.command(
+        Command {
+            valve: 1,
+            ..command(7.5)
+        },
+        &mut out,
+    );
+    for _ in 0..10 {
+        on_time(&mut c, &mut out);
+    }
+    assert_eq!(trips(&out), [(1, 6, 5.0)]);
+    let per_valve: Vec<(usize, u64)> = out
+        .iter()
+        .filter_map(|e| match e {
+            Effect::Valve {
+                valve,
+                event: Event::Tick(t),
+            } => Some((*valve, t.output.tick)),
+            _ => None,
+        })
+        .take(4)
+        .collect();
+    assert_eq!(per_valve, [(0, 1), (1, 1), (0, 2), (1, 2)]);
+    assert_eq!(c.counts().ticks, 10);
+    // An index outside the bank is ignored.
+    out.clear();
+    c.command(
+        Command {
+            valve: 2,
+            ..command(7.5)
+        },
+        &mut out,
+    );
+    assert!(out.is_empty());
+    assert_eq!(c.counts().commands, 1);
+}

@@ -1,0 +1,119 @@
+//! The driver in `lockstep`: what reaches the sinks and the shared counters.
+
+use std::sync::{atomic::Ordering::Relaxed, Arc};
+
+use super::*;
+use crate::model::CommandOutcome;
+use crate::node::sink::{CommandEvent, Event, Sink, SinkReceiver};
+
+fn lockstep_loop() -> (Loop, Arc<LoopStats>, SinkReceiver) {
+    let (mut config, _) = Config::from_assignments(&[]).unwrap();
+    config.node.clock_mode = ClockMode::Lockstep;
+    config.node.command_timeout = 0.01;
+    let (sink, rx) = Sink::bounded(100_000);
+    let (_ctl_tx, ctl_rx) = std::sync::mpsc::sync_channel(1);
+    let (ntx, _nrx) = std::sync::mpsc::sync_channel(16);
+    let stats = Arc::new(LoopStats::default());
+    let l = Loop::new(
+        config,
+        Sinks {
+            publish: None,
+            record: Some(sink),
+        },
+        stats.clone(),
+        ctl_rx,
+        ntx,
+        Arc::default(),
+    )
+    .unwrap();
+    (l, stats, rx)
+}
+
+#[test]
+fn lockstep_is_deterministic() {
+    let run = || {
+        let (mut l, _, _rx) = lockstep_loop();
+        let mut states = Vec::new();
+        for (v, n) in [(7.5, 30), (f64::NAN, 5), (2.5, 40), (1e9, 3), (-3.0, 2)] {
+            states.push(l.step(v, n).unwrap().output);
+        }
+        states
+    };
+    let a = run();
+    let b = run();
+    assert_eq!(format!("{a:?}"), format!("{b:?}"));
+    assert_eq!(a[0].tick, 30);
+    assert_eq!(a[4].tick, 80);
+}
+
+#[test]
+fn events_carry_effective_ticks_and_watchdog_trips() {
+    let (mut l, stats, rx) = lockstep_loop();
+    l.step(7.5, 3).unwrap();
+    // 0.01 s at the preset's rate, then the watchdog applies the fail-safe.
+    let limit = (0.01 * l.core.config().valve.rate_hz).round() as u32;
+    l.step(f64::NAN, limit + 2).unwrap();
+    assert!(stats.watchdog_tripped.load(Relaxed));
+    assert_eq!(stats.watchdog_trips.load(Relaxed), 1);
+    assert_eq!(stats.ticks.load(Relaxed), limit as u64 + 5);
+    assert_eq!(stats.commands.load(Relaxed), 1);
+    let events: Vec<Event> = rx.try_iter().collect();
+    assert!(matches!(
+        events[0],
+        Event::Command(CommandEvent {
+            value: 7.5,
+            effective_tick: 1,
+            outcome: CommandOutcome::Accepted,
+            ..
+        })
+    ));
+    let trip = events
+        .iter()
+        .find_map(|e| match e {
+            Event::WatchdogTrip { effective_tick, .. } => Some(*effective_tick),
+            _ => None,
+        })
+        .unwrap();
+    assert_eq!(trip, limit as u64 + 1);
+    // Every tick reached the sink, in order, after the command.
+    let ticks: Vec<u64> = events
+        .iter()
+        .filter_map(|e| match e {
+            Event::Tick(t) => Some(t.output.tick),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(ticks, (1..=limit as u64 + 5).collect::<Vec<_>>());
+    // A command recovers.
+    l.step(6.0, 1).unwrap();
+    assert!(!stats.watchdog_tripped.load(Relaxed));
+}
+
+#[test]
+fn step_needs_lockstep_and_bounds_ticks() {
+    let (mut l, _, _rx) = lockstep_loop();
+    let e = l.step(5.0, MAX_STEP_TICKS + 1).unwrap_err();
+    assert!(e.to_string().contains("ticks"), "{e}");
+    let (mut config, _) = Config::from_assignments(&[]).unwrap();
+    config.node.clock_mode = ClockMode::Wall;
+    l.core = Core::new(config, 1).unwrap();
+    let e = l.step(5.0, 1).unwrap_err();
+    assert!(e.to_string().contains("lockstep"), "{e}");
+}
+
+#[test]
+fn notices_keep_their_rosout_lines() {
+    let (s, line) = Notice::Resynchronised { skipped_ticks: 7 }.log_line();
+    assert_eq!(s, Severity::Error);
+    assert_eq!(
+        line,
+        "real-time loop stalled: skipped 7 ticks to catch up with the clock"
+    );
+    let refused = Error::Priority(std::io::Error::from_raw_os_error(libc::EPERM));
+    let (s, line) = Notice::Priority(Err(refused)).log_line();
+    assert_eq!(s, Severity::Warn);
+    assert!(
+        line.starts_with("real-time loop thread keeps the normal scheduler (SCHED_FIFO refused: "),
+        "{line}"
+    );
+}
