@@ -48,6 +48,28 @@ fn on_time(c: &mut Core, out: &mut Vec<Effect>) -> Option<Duration> {
     c.handle_timeout(at(deadline), out)
 }
 
+/// A loop with watchdog `command_timeout` that has received the setpoint 7.5 V.
+fn commanded(mode: ClockMode, command_timeout: f64) -> (Core, Vec<Effect>) {
+    let mut c = core(mode, |c| c.node.command_timeout = command_timeout);
+    let mut out = Vec::new();
+    c.command(command(7.5), &mut out);
+    (c, out)
+}
+
+/// Changes `real_time_factor` (no parameter-change events).
+fn set_factor(c: &mut Core, factor: f64, out: &mut Vec<Effect>) {
+    let mut new = c.config().clone();
+    new.node.real_time_factor = factor;
+    c.configure(new, vec![], out);
+}
+
+/// Runs `n` ticks, each at its deadline.
+fn run(c: &mut Core, n: usize, out: &mut Vec<Effect>) {
+    for _ in 0..n {
+        on_time(c, out);
+    }
+}
+
 fn ticks(out: &[Effect]) -> Vec<TickEvent> {
     out.iter()
         .filter_map(|e| match e {
@@ -198,16 +220,12 @@ fn wall_watchdog_trips_after_command_timeout_of_simulated_time_and_recovers() {
     });
     let mut out = Vec::new();
     // Not armed before the first command.
-    for _ in 0..100 {
-        on_time(&mut c, &mut out);
-    }
+    run(&mut c, 100, &mut out);
     assert!(trips(&out).is_empty());
     c.command(command(7.5), &mut out);
     out.clear();
     // 50 ticks (50 ms at 1 kHz) after the command took effect at tick 101.
-    for _ in 0..200 {
-        on_time(&mut c, &mut out);
-    }
+    run(&mut c, 200, &mut out);
     assert_eq!(trips(&out), [(0, 151, 2.0)]);
     let t = ticks(&out);
     assert_eq!(t[49].output.tick, 150);
@@ -240,21 +258,15 @@ fn wall_watchdog_trips_after_command_timeout_of_simulated_time_and_recovers() {
     on_time(&mut c, &mut out);
     assert_eq!(ticks(&out)[0].output.applied_voltage, 6.0);
     // And re-arms: it trips again 50 ticks later.
-    for _ in 0..60 {
-        on_time(&mut c, &mut out);
-    }
+    run(&mut c, 60, &mut out);
     assert_eq!(trips(&out), [(0, 351, 2.0)]);
     assert_eq!(c.counts().watchdog_trips, 2);
 }
 
 #[test]
 fn a_command_timeout_of_zero_never_trips() {
-    let mut c = core(ClockMode::Wall, |c| c.node.command_timeout = 0.0);
-    let mut out = Vec::new();
-    c.command(command(7.5), &mut out);
-    for _ in 0..1000 {
-        on_time(&mut c, &mut out);
-    }
+    let (mut c, mut out) = commanded(ClockMode::Wall, 0.0);
+    run(&mut c, 1000, &mut out);
     assert!(trips(&out).is_empty());
 }
 
@@ -281,9 +293,7 @@ fn a_command_and_a_parameter_change_before_one_tick_take_effect_at_it_in_queue_o
     for command_first in [true, false] {
         let mut c = core(ClockMode::Wall, |_| {});
         let mut out = Vec::new();
-        for _ in 0..3 {
-            on_time(&mut c, &mut out);
-        }
+        run(&mut c, 3, &mut out);
         let before = ticks(&out)[2].output;
         assert_ne!(before.supply_pressure, 5e5);
         out.clear();
@@ -351,25 +361,19 @@ fn a_changed_real_time_factor_restarts_the_deadline_series() {
     let mut c = core(ClockMode::Sim, |c| c.node.real_time_factor = 1.0);
     let mut out = Vec::new();
     on_time(&mut c, &mut out);
-    let mut faster = c.config().clone();
-    faster.node.real_time_factor = 4.0;
-    c.configure(faster, vec![], &mut out);
+    set_factor(&mut c, 4.0, &mut out);
     // The tick at 2 ms still ran on the old series; the next is a quarter period after it.
     let woke = p(2) + Duration::from_micros(300);
     c.handle_timeout(at(woke), &mut out);
     assert_eq!(c.poll_timeout(), Some(woke + P / 4));
     // 0: as fast as possible, no deadlines, nothing is late.
-    let mut free = c.config().clone();
-    free.node.real_time_factor = 0.0;
-    c.configure(free, vec![], &mut out);
+    set_factor(&mut c, 0.0, &mut out);
     c.handle_timeout(at(woke), &mut out);
     assert_eq!(c.poll_timeout(), None);
     assert_eq!(c.handle_timeout(at(p(10_000)), &mut out), None);
     assert_eq!(c.counts().late_ticks, 0);
     // Back to real time: a new series starting at the tick that saw the change.
-    let mut real = c.config().clone();
-    real.node.real_time_factor = 1.0;
-    c.configure(real, vec![], &mut out);
+    set_factor(&mut c, 1.0, &mut out);
     c.handle_timeout(at(p(20_000)), &mut out);
     assert_eq!(c.poll_timeout(), Some(p(20_001)));
     assert_eq!(c.counts().late_ticks, 0);
@@ -377,12 +381,8 @@ fn a_changed_real_time_factor_restarts_the_deadline_series() {
 
 #[test]
 fn reset_restarts_ticks_at_one_disarms_the_watchdog_and_keeps_the_clock() {
-    let mut c = core(ClockMode::Sim, |c| c.node.command_timeout = 0.005);
-    let mut out = Vec::new();
-    c.command(command(7.5), &mut out);
-    for _ in 0..10 {
-        on_time(&mut c, &mut out);
-    }
+    let (mut c, mut out) = commanded(ClockMode::Sim, 0.005);
+    run(&mut c, 10, &mut out);
     assert!(c.counts().watchdog_tripped);
     out.clear();
     assert_eq!(c.reset(&mut out), 10);
@@ -392,9 +392,7 @@ fn reset_restarts_ticks_at_one_disarms_the_watchdog_and_keeps_the_clock() {
     ));
     assert!(!c.counts().watchdog_tripped);
     c.command(command(f64::NAN), &mut out); // rejected: does not arm
-    for _ in 0..20 {
-        on_time(&mut c, &mut out);
-    }
+    run(&mut c, 20, &mut out);
     assert!(
         trips(&out).is_empty(),
         "disarmed until the next accepted command"
@@ -468,9 +466,7 @@ fn each_valve_of_a_bank_ticks_together_and_has_its_own_watchdog() {
         },
         &mut out,
     );
-    for _ in 0..10 {
-        on_time(&mut c, &mut out);
-    }
+    run(&mut c, 10, &mut out);
     assert_eq!(trips(&out), [(1, 6, 5.0)]);
     let per_valve: Vec<(usize, u64)> = out
         .iter()
