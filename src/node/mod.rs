@@ -24,14 +24,13 @@ pub mod sink;
 
 use std::process::ExitCode;
 use std::sync::{
-    atomic::{AtomicBool, AtomicU64, Ordering::Relaxed},
-    mpsc::{Receiver, SyncSender},
+    atomic::{AtomicBool, Ordering::Relaxed},
+    mpsc::SyncSender,
     Arc,
 };
 use std::thread::JoinHandle;
 use std::time::Duration;
 
-use futures::StreamExt;
 use ros2_client::{
     names::NameError,
     parameters::raw::ParameterEvent,
@@ -42,7 +41,7 @@ use ros2_client::{
 };
 use serde::Serialize;
 
-use crate::msgs::{DiagnosticArray, Float64, Time};
+use crate::msgs::{DiagnosticArray, Float64};
 use crate::record::recorder::RecordError;
 use log::Logger;
 use params::{ClockMode, Config, ParamError};
@@ -69,9 +68,9 @@ pub enum Error {
     /// The recording could not start (unwritable directory, full disk).
     #[error(transparent)]
     Record(#[from] RecordError),
-    /// The real-time loop refused the configuration.
-    #[error("{0}")]
-    Loop(String),
+    /// The real-time loop's model refused the configuration.
+    #[error(transparent)]
+    Loop(crate::model::ConfigError),
     #[error("{what} name `{name}`: {source}")]
     Name {
         what: &'static str,
@@ -497,7 +496,7 @@ fn spawn_tasks(
 ) -> Result<(), Error> {
     let spinner = node.spinner().map_err(ros_err("spinner"))?;
     runtime.spawn(spinner.spin());
-    runtime.spawn(receive_commands(
+    runtime.spawn(rt::receive_commands(
         commands,
         control.clone(),
         diag.counters.undecodable.clone(),
@@ -571,7 +570,9 @@ impl Running {
             publish::run(publish_rx, ends.topics, frame, failed, stopped)
         })?;
         let notice_log = log.clone();
-        let notice_thread = spawn(NOTICE_THREAD, move || notices(notice_rx, &notice_log))?;
+        let notice_thread = spawn(NOTICE_THREAD, move || {
+            rt::log_notices(notice_rx, &notice_log)
+        })?;
 
         let diag = diagnostics::DiagTask {
             publisher: ends.diagnostics,
@@ -663,69 +664,6 @@ impl Running {
         drop(self.node);
         outcome = outcome.and(joined(NOTICE_THREAD, self.notice_thread));
         outcome.map(|()| ExitCode::SUCCESS)
-    }
-}
-
-fn notices(rx: Receiver<Notice>, log: &Logger) {
-    for n in rx {
-        let (severity, msg) = match n {
-            Notice::WatchdogTripped {
-                timeout_s,
-                failsafe_voltage,
-            } => (
-                LogLevel::Warn,
-                format!("watchdog: no command for {timeout_s} s, fail-safe setpoint {failsafe_voltage} V applied"),
-            ),
-            Notice::WatchdogRecovered { voltage } => (
-                LogLevel::Info,
-                format!("watchdog: command {voltage} V received, fail-safe released"),
-            ),
-            Notice::Resynchronised { skipped_ticks } => (
-                LogLevel::Error,
-                format!("real-time loop stalled: skipped {skipped_ticks} ticks to catch up with the clock"),
-            ),
-            Notice::ParamsRejectedByModel(e) => (LogLevel::Error, format!("model rejected new parameters: {e}")),
-            Notice::Priority(Ok(p)) => (LogLevel::Info, format!("real-time loop thread: SCHED_FIFO priority {p}")),
-            Notice::CpuLatency(Ok(us)) => (LogLevel::Info, format!("real-time loop: PM QoS CPU wake-up latency held at {us} us (cpu_dma_latency_us)")),
-            Notice::CpuLatency(Err(e)) => (
-                LogLevel::Warn,
-                format!("real-time loop: no PM QoS CPU-latency request ({e}); the loop spins before each deadline instead (-p cpu_dma_latency_us:=-1 silences this)"),
-            ),
-            Notice::Priority(Err(e)) => (
-                LogLevel::Warn,
-                format!("real-time loop thread keeps the normal scheduler (SCHED_FIFO refused: {e}); expect more jitter"),
-            ),
-        };
-        log.log(severity, &msg);
-    }
-}
-
-async fn receive_commands(
-    sub: Subscription<Float64>,
-    control: SyncSender<Control>,
-    undecodable: Arc<AtomicU64>,
-    dropped: Arc<AtomicU64>,
-) {
-    let stream = sub.async_stream();
-    futures::pin_mut!(stream);
-    while let Some(r) = stream.next().await {
-        match r {
-            Ok((msg, info)) => {
-                let c = Control::Command {
-                    value: msg.data,
-                    receive_time: rt::now_stamp(),
-                    source_time: info
-                        .source_timestamp()
-                        .map(|t| Time::from_nanos(t.to_nanos())),
-                };
-                if control.try_send(c).is_err() {
-                    dropped.fetch_add(1, Relaxed);
-                }
-            }
-            Err(_) => {
-                undecodable.fetch_add(1, Relaxed);
-            }
-        }
     }
 }
 

@@ -19,7 +19,7 @@ use crate::msgs::{Header, StepRequest, StepResponse, TriggerRequest, TriggerResp
 
 use super::log::Logger;
 use super::params::{show_value, Config, Descriptor, ParamError};
-use super::rt::{now_stamp, Control};
+use super::rt::{now_stamp, Control, Error as StepError};
 use super::sink::TickEvent;
 use super::Error;
 
@@ -42,8 +42,8 @@ pub enum Refusal {
     #[error("the node is shutting down")]
     ShuttingDown,
     /// The real-time loop's answer to `~/step`.
-    #[error("{0}")]
-    Step(String),
+    #[error(transparent)]
+    Step(#[from] StepError),
 }
 
 fn ptype_raw(t: ParameterType) -> u8 {

@@ -1,0 +1,355 @@
+//! The real-time loop: a dedicated thread that owns a bank of [`Valve`](crate::model::Valve)s
+//! (one today) and advances it one output tick at a time.
+//!
+//! - [`core`]: the decisions, without I/O. It is handed the time and the inputs and returns what
+//!   to emit ([`Effect`]s); the tests drive it with simulated time.
+//! - [`os`]: SCHED_FIFO, the PM QoS request, the clocks and the deadline wait.
+//! - [`stats`]: the counters and the lateness histogram shared with `/diagnostics`.
+//! - this module: the thread ([`Loop`]) that reads the clocks, drains the [`Control`] queue,
+//!   calls the core and hands its effects to the sinks, the atomics and the notice queue.
+//!
+//! Clock modes:
+//! - `wall`: sleeps to absolute deadlines (`start + n·period`) on a SCHED_FIFO thread, because
+//!   tokio's millisecond timer wheel cannot hold a 1 kHz loop. A tick that starts a period or
+//!   more after its deadline is counted late; after a stall longer than [`RESYNC_AFTER`] the
+//!   loop skips ahead and counts the skipped ticks as missed instead of bursting through them.
+//! - Wake-up latency: while it runs, the timed loop holds a PM QoS CPU-latency request
+//!   (`/dev/cpu_dma_latency`, parameter `cpu_dma_latency_us`, default 0), the standard knob of
+//!   real-time Linux (cyclictest sets it too). Measured with cyclictest on these 2-vCPU KVM
+//!   machines (haltpoll idle driver), 1 kHz, SCHED_FIFO: a halted vCPU wakes in p50 43 µs /
+//!   p99 152 µs, a polling one in p50 21 µs / p99 52 µs; a bare 1 kHz wake costs 3.1 % and
+//!   1.9 % of a core respectively. Holding the request, the loop sleeps right up to the
+//!   deadline; without it (no root, or -1) it wakes [`os::SPIN_MARGIN`] early and spins the
+//!   rest, which buys back part of the jitter for about 6 % of a core.
+//! - `sim`: the same, at `real_time_factor` × real time (0 = no waiting); stamps are simulated time.
+//! - `lockstep`: waits for `~/step` requests; each advances the model a given number of ticks.
+//!
+//! It never blocks on anything but its own deadline: inputs arrive through one bounded
+//! [`Control`] queue that it drains without waiting at each tick; results leave through
+//! [`Sinks::emit`] (`try_send`), log notices through a bounded queue, counters through atomics.
+
+pub mod core;
+pub mod os;
+pub mod stats;
+
+use std::sync::{
+    atomic::{AtomicBool, AtomicU64, Ordering::Relaxed},
+    mpsc::{Receiver, RecvTimeoutError, SyncSender, TryRecvError},
+    Arc,
+};
+use std::time::{Duration, Instant};
+
+use futures::StreamExt;
+use ros2_client::{ParameterValue, Subscription};
+use tokio::sync::oneshot;
+
+use crate::model::ConfigError;
+use crate::msgs::{Float64, Time};
+
+pub use self::core::{
+    Command, Core, Effect, LoopCounts, Notice, Now, MAX_STEP_TICKS, RESYNC_AFTER,
+};
+use ros2_client::ros2::LogLevel;
+
+use super::log::Logger;
+use super::params::{ClockMode, Config};
+use super::sink::{Sinks, TickEvent};
+pub use os::now_stamp;
+pub use stats::{LoopStats, Window};
+
+/// Errors of the loop: what `~/step` replies, and why an OS request was refused.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    #[error(
+        "~/step works only with clock_mode lockstep (this node runs `{mode}`); start it with \
+         -p clock_mode:=lockstep"
+    )]
+    StepNeedsLockstep { mode: ClockMode },
+    #[error("ticks = {ticks} is more than {MAX_STEP_TICKS} per call")]
+    TooManyTicks { ticks: u32 },
+    #[error("no tick has run yet: ask for at least one tick")]
+    NoTickYet,
+    #[error("SCHED_FIFO refused: {0}")]
+    Priority(std::io::Error),
+    #[error("{}: {source}", os::CpuLatencyRequest::PATH)]
+    CpuLatency { source: std::io::Error },
+    #[error(
+        "cpu_dma_latency_us = {us} does not fit the device's s32: allowed 0..={}",
+        i32::MAX
+    )]
+    CpuLatencyRange { us: u32 },
+}
+
+/// Inputs to the loop.
+#[derive(Debug)]
+pub enum Control {
+    /// A setpoint from `command_voltage`.
+    Command(Command),
+    /// A validated new configuration and the changes that produced it.
+    Config {
+        config: Box<Config>,
+        changes: Vec<(String, ParameterValue)>,
+    },
+    /// Return the model to its initial state; replies with the last tick before the reset.
+    Reset(oneshot::Sender<u64>),
+    /// `lockstep`: apply `command` (NaN = keep the setpoint) and advance `ticks` ticks.
+    Step {
+        command: f64,
+        ticks: u32,
+        reply: oneshot::Sender<Result<TickEvent, Error>>,
+    },
+}
+
+/// Where the loop's effects go.
+struct Outlets {
+    sinks: Sinks,
+    notices: SyncSender<Notice>,
+    stats: Arc<LoopStats>,
+    /// `lockstep`: wait for room in the sinks instead of dropping (no deadline to keep).
+    wait: bool,
+}
+
+impl Outlets {
+    fn notify(&self, n: Notice) {
+        let _ = self.notices.try_send(n);
+    }
+
+    /// Publishes the core's totals, then hands over (and clears) `effects` in order.
+    fn flush(&self, core: &Core, effects: &mut Vec<Effect>) {
+        self.stats.store(&core.counts());
+        for e in effects.drain(..) {
+            match e {
+                Effect::Valve { event, .. } | Effect::Bank(event) => {
+                    self.sinks.emit(event, self.wait)
+                }
+                Effect::Notice(n) => self.notify(n),
+            }
+        }
+    }
+}
+
+/// Everything the loop thread owns.
+pub struct Loop {
+    core: Core,
+    outlets: Outlets,
+    control: Receiver<Control>,
+    stop: Arc<AtomicBool>,
+    /// Reused for every call into the core (no allocation per tick).
+    effects: Vec<Effect>,
+}
+
+impl Loop {
+    pub fn new(
+        config: Config,
+        sinks: Sinks,
+        stats: Arc<LoopStats>,
+        control: Receiver<Control>,
+        notices: SyncSender<Notice>,
+        stop: Arc<AtomicBool>,
+    ) -> Result<Self, ConfigError> {
+        let wait = config.node.clock_mode == ClockMode::Lockstep;
+        Ok(Loop {
+            core: Core::new(config, 1)?,
+            outlets: Outlets {
+                sinks,
+                notices,
+                stats,
+                wait,
+            },
+            control,
+            stop,
+            effects: Vec::with_capacity(64),
+        })
+    }
+
+    /// Runs until the stop flag is set.
+    pub fn run(mut self) {
+        match self.core.config().node.clock_mode {
+            ClockMode::Lockstep => self.run_lockstep(),
+            ClockMode::Wall | ClockMode::Sim => self.run_timed(),
+        }
+    }
+
+    fn run_timed(&mut self) {
+        let wall = self.core.config().node.clock_mode == ClockMode::Wall;
+        if wall {
+            let priority = os::set_realtime_priority();
+            let p = *priority.as_ref().unwrap_or(&0);
+            self.outlets.stats.rt_priority.store(p, Relaxed);
+            self.outlets.notify(Notice::Priority(priority));
+        }
+        // Held until the loop returns; only a loop that sleeps needs fast wake-ups.
+        let latency = match self.core.config().node.cpu_dma_latency_us {
+            Some(us) if self.core.poll_timeout().is_some() => self.hold_cpu_latency(us),
+            _ => None,
+        };
+        let spin = os::CpuLatencyRequest::spin_margin(latency.as_ref());
+        let start = Instant::now();
+        while !self.stop.load(Relaxed) {
+            if let Some(deadline) = self.core.poll_timeout() {
+                os::wait_until(start + deadline, spin);
+            }
+            let mono = start.elapsed();
+            self.drain_control();
+            // `wall`: the tick's stamp, taken when the loop woke and took the setpoints.
+            let wall = if wall { now_stamp() } else { Time::default() };
+            let t0 = Instant::now();
+            let late = self
+                .core
+                .handle_timeout(Now { mono, wall }, &mut self.effects);
+            let stats = &self.outlets.stats;
+            stats.record_step(t0.elapsed());
+            if let Some(late) = late {
+                stats.record_lateness(late);
+            }
+            self.outlets.flush(&self.core, &mut self.effects);
+        }
+    }
+
+    /// Holds a PM QoS request for `us`, or says why not.
+    fn hold_cpu_latency(&self, us: u32) -> Option<os::CpuLatencyRequest> {
+        match os::CpuLatencyRequest::hold(us) {
+            Ok(request) => {
+                self.outlets.stats.cpu_latency_us.store(us.into(), Relaxed);
+                self.outlets.notify(Notice::CpuLatency(Ok(us)));
+                Some(request)
+            }
+            Err(e) => {
+                self.outlets.notify(Notice::CpuLatency(Err(e)));
+                None
+            }
+        }
+    }
+
+    fn run_lockstep(&mut self) {
+        while !self.stop.load(Relaxed) {
+            match self.control.recv_timeout(Duration::from_millis(50)) {
+                Ok(c) => self.handle(c),
+                Err(RecvTimeoutError::Timeout) => {}
+                Err(RecvTimeoutError::Disconnected) => break,
+            }
+        }
+    }
+
+    fn drain_control(&mut self) {
+        loop {
+            match self.control.try_recv() {
+                Ok(c) => self.handle(c),
+                Err(TryRecvError::Empty) | Err(TryRecvError::Disconnected) => return,
+            }
+        }
+    }
+
+    fn handle(&mut self, c: Control) {
+        let out = &mut self.effects;
+        match c {
+            Control::Command(c) => self.core.command(c, out),
+            Control::Config { config, changes } => self.core.configure(*config, changes, out),
+            Control::Reset(reply) => {
+                let after_tick = self.core.reset(out);
+                self.outlets.flush(&self.core, out);
+                let _ = reply.send(after_tick);
+            }
+            Control::Step {
+                command,
+                ticks,
+                reply,
+            } => {
+                let _ = reply.send(self.step(command, ticks));
+            }
+        }
+        self.outlets.flush(&self.core, &mut self.effects);
+    }
+
+    /// `~/step`: each tick's effects leave before the next tick runs.
+    fn step(&mut self, command: f64, ticks: u32) -> Result<TickEvent, Error> {
+        let result = self
+            .core
+            .begin_step(command, ticks, now_stamp(), &mut self.effects);
+        self.outlets.flush(&self.core, &mut self.effects);
+        for _ in 0..result? {
+            let t0 = Instant::now();
+            self.core.step_tick(&mut self.effects);
+            self.outlets.stats.record_step(t0.elapsed());
+            self.outlets.flush(&self.core, &mut self.effects);
+        }
+        self.core.last_step()
+    }
+}
+
+impl Notice {
+    /// The rosout line of this notice.
+    pub fn log_line(&self) -> (LogLevel, String) {
+        match self {
+            Notice::WatchdogTripped {
+                timeout_s,
+                failsafe_voltage,
+            } => (
+                LogLevel::Warn,
+                format!("watchdog: no command for {timeout_s} s, fail-safe setpoint {failsafe_voltage} V applied"),
+            ),
+            Notice::WatchdogRecovered { voltage } => (
+                LogLevel::Info,
+                format!("watchdog: command {voltage} V received, fail-safe released"),
+            ),
+            Notice::Resynchronised { skipped_ticks } => (
+                LogLevel::Error,
+                format!("real-time loop stalled: skipped {skipped_ticks} ticks to catch up with the clock"),
+            ),
+            Notice::ParamsRejectedByModel(e) => (LogLevel::Error, format!("model rejected new parameters: {e}")),
+            Notice::Priority(Ok(p)) => (LogLevel::Info, format!("real-time loop thread: SCHED_FIFO priority {p}")),
+            Notice::CpuLatency(Ok(us)) => (LogLevel::Info, format!("real-time loop: PM QoS CPU wake-up latency held at {us} us (cpu_dma_latency_us)")),
+            Notice::CpuLatency(Err(e)) => (
+                LogLevel::Warn,
+                format!("real-time loop: no PM QoS CPU-latency request ({e}); the loop spins before each deadline instead (-p cpu_dma_latency_us:=-1 silences this)"),
+            ),
+            Notice::Priority(Err(e)) => (
+                LogLevel::Warn,
+                format!("real-time loop thread keeps the normal scheduler ({e}); expect more jitter"),
+            ),
+        }
+    }
+}
+
+/// Logs the loop's notices until the loop is gone (runs on its own thread).
+pub fn log_notices(rx: Receiver<Notice>, log: &Logger) {
+    for n in rx {
+        let (severity, msg) = n.log_line();
+        log.log(severity, &msg);
+    }
+}
+
+/// Feeds `command_voltage` samples to the loop (as setpoints of valve 0), counting samples that
+/// did not decode and commands lost to a full control queue.
+pub async fn receive_commands(
+    sub: Subscription<Float64>,
+    control: SyncSender<Control>,
+    undecodable: Arc<AtomicU64>,
+    dropped: Arc<AtomicU64>,
+) {
+    let stream = sub.async_stream();
+    futures::pin_mut!(stream);
+    while let Some(r) = stream.next().await {
+        match r {
+            Ok((msg, info)) => {
+                let c = Control::Command(Command {
+                    valve: 0,
+                    value: msg.data,
+                    receive_time: now_stamp(),
+                    source_time: info
+                        .source_timestamp()
+                        .map(|t| Time::from_nanos(t.to_nanos())),
+                });
+                if control.try_send(c).is_err() {
+                    dropped.fetch_add(1, Relaxed);
+                }
+            }
+            Err(_) => {
+                undecodable.fetch_add(1, Relaxed);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests;
