@@ -1,4 +1,5 @@
-//! Golden determinism: for every preset x flow model (one and two chambers), a fixed setpoint
+//! Golden determinism: for every preset x flow model (one and two chambers), and for the
+//! default preset with the other thermodynamic processes and friction models, a fixed setpoint
 //! history (steps, a clamped and a rejected command, a sine) through `Valve::new`, `command`
 //! and `step`, hashed over the bits of every output field. The expected hashes are committed in
 //! `tests/golden/determinism.txt` together with the `MODEL_VERSION` they belong to, so a change
@@ -10,7 +11,9 @@
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
-use valve_sim::model::{FlowModel, Output, Valve, ValveParams, MODEL_VERSION, PRESETS};
+use valve_sim::model::{
+    FlowModel, Output, Valve, ValveParams, DEFAULT_PRESET, MODEL_VERSION, PRESETS,
+};
 
 /// Output ticks per case (3 s at the presets' 1 kHz).
 const TICKS: u64 = 3000;
@@ -89,25 +92,48 @@ impl Fnv1a {
     }
 }
 
+/// The hash of the fixed setpoint history with parameters `p`.
+fn hash_run(p: ValveParams) -> u64 {
+    let mut valve = Valve::new(p).expect("a stable parameter set");
+    let mut h = Fnv1a::new();
+    for i in 0..TICKS {
+        if let Some(u) = setpoint(i) {
+            valve.command(u);
+        }
+        h.output(&valve.step());
+    }
+    h.0
+}
+
+/// Settings beyond the presets' own (isothermal, Karnopp or no friction), on the default preset.
+const VARIANTS: &[&str] = &[
+    "thermo_process=adiabatic",
+    "thermo_process=polytropic",
+    "friction_model=stribeck",
+    "gas_dynamic_forces=off",
+    "t_em=0",
+];
+
 /// `(case name, hash)` of every case, in a fixed order.
 fn hashes() -> Vec<(String, u64)> {
     let mut cases = Vec::new();
-    for preset in PRESETS {
-        for model in FlowModel::ALL {
+    for model in FlowModel::ALL {
+        for preset in PRESETS {
             for chambers in [1, 2] {
                 let mut p = ValveParams::preset(preset).expect("preset");
                 p.flow_model = model;
                 p.chambers = chambers;
-                let mut valve = Valve::new(p).expect("every preset is stable");
-                let mut h = Fnv1a::new();
-                for i in 0..TICKS {
-                    if let Some(u) = setpoint(i) {
-                        valve.command(u);
-                    }
-                    h.output(&valve.step());
-                }
-                cases.push((format!("{preset} {model} chambers={chambers}"), h.0));
+                let name = format!("{preset} {model} chambers={chambers}");
+                cases.push((name, hash_run(p)));
             }
+        }
+        for variant in VARIANTS {
+            let mut p = ValveParams::preset(DEFAULT_PRESET).expect("preset");
+            p.flow_model = model;
+            p.chambers = 2;
+            p.set_assignment(variant).expect("variant");
+            let name = format!("{DEFAULT_PRESET} {model} chambers=2 {variant}");
+            cases.push((name, hash_run(p)));
         }
     }
     cases
