@@ -9,7 +9,8 @@
 //! - [`chamber`]: mass balance and pressure of the working chambers.
 //! - [`gas`]: air properties, the critical-flow constant, normal conditions.
 //! - [`valve`]: the assembled 5/3 valve and its RK4 integration; [`analysis`]: Table 1,
-//!   flow curves and catalogue figures; [`params`] / [`presets`]: the parameter registry.
+//!   flow curves and catalogue figures; [`params`] / [`presets`]: the parameter registry;
+//!   [`root`]: the bracketed root finder of the series flow model.
 //!
 //! Shells use:
 //! - [`ValveParams`]: typed, validated parameter set; [`ValveParams::preset`], `get`/`set`/
@@ -31,14 +32,16 @@ pub mod gas;
 pub mod orifice;
 pub mod params;
 pub mod presets;
+pub mod root;
 pub mod solenoid;
 pub mod spool;
 pub mod valve;
 
 pub use gas::ThermoProcess;
+pub use orifice::FlowRegime;
 pub use params::{
     param_spec, param_specs, ConfigError, FlowModel, FrictionModel, ParamKind, ParamSpec,
     ParamValue, ValveParams,
 };
 pub use presets::{catalogue, Catalogue, DEFAULT_PRESET, PRESETS};
-pub use valve::{check_stability, CommandOutcome, FlowRegime, Output, Valve};
+pub use valve::{check_stability, CommandOutcome, Output, Valve};

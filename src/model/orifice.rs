@@ -72,7 +72,18 @@
 
 use super::gas::{CRITICAL_FLOW_CONSTANT, RHO_ANR, R_AIR, T_ANR};
 use super::params::{FlowModel, ValveParams};
-use super::valve::FlowRegime;
+use super::root::{illinois, Bracket};
+
+/// Flow regime of an edge (the valve reports the one that currently feeds or vents chamber A).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[repr(u8)]
+pub enum FlowRegime {
+    #[default]
+    Closed = 0,
+    Laminar = 1,
+    Subsonic = 2,
+    Choked = 3,
+}
 
 /// Switch point of the `simple` and `series` flow function (see the module docs).
 pub const SIMPLE_CRITICAL_RATIO: f64 = 0.5;
@@ -89,14 +100,9 @@ pub fn effective_opening(s: f64, leak_opening: f64, seal_length: f64) -> f64 {
 /// The paper's flow function (4), switched at r = 0.5, with the laminar region above `r_lam`.
 /// `r` in [0, 1].
 pub fn flow_function_simple(r: f64, r_lam: f64) -> f64 {
-    let ellipse = |r: f64| 2.0 * (r * (1.0 - r)).max(0.0).sqrt();
-    if r <= SIMPLE_CRITICAL_RATIO {
-        1.0
-    } else if r < r_lam {
-        ellipse(r)
-    } else {
-        ellipse(r_lam) * (1.0 - r) / (1.0 - r_lam)
-    }
+    with_laminar_tail(r, SIMPLE_CRITICAL_RATIO, r_lam, |r| {
+        2.0 * (r * (1.0 - r)).max(0.0).sqrt()
+    })
 }
 
 /// ISO 6358-1:2013 flow function with critical ratio `b`, exponent `m`, laminar above `r_lam`.
@@ -110,7 +116,14 @@ pub fn flow_function_iso(r: f64, b: f64, m: f64, r_lam: f64) -> f64 {
             base.powf(m)
         }
     };
-    if r <= b {
+    with_laminar_tail(r, b, r_lam, sub)
+}
+
+/// A flow function: 1 (choked) up to the critical ratio, the subsonic curve `sub` up to the
+/// laminar ratio `r_lam`, then linear down to 0 at r = 1, continuous at `r_lam`.
+#[inline(always)]
+fn with_laminar_tail(r: f64, critical: f64, r_lam: f64, sub: impl Fn(f64) -> f64) -> f64 {
+    if r <= critical {
         1.0
     } else if r < r_lam {
         sub(r)
@@ -333,73 +346,19 @@ impl Orifice {
         // secant step finishes.
         // Otherwise the bracket is completed with the ends [pd, pu] (residual <= 0 at pd,
         // >= 0 at pu, see the module docs).
-        let tol = 1e-10 * pu;
-        let mut iterations = 0;
-        let (mut lo, mut hi) = (pd, pu);
-        let (mut f_lo, mut f_hi) = (f64::NAN, f64::NAN);
         let guess = self.series_guess(k1, k2, pu, pd, t);
-        let mut best = guess;
-        if guess.is_finite() {
-            let d = 1e-7 * (hi - lo);
-            for p in [guess - d, guess + d] {
-                if p > lo && p < hi {
-                    iterations += 1;
-                    let (f, _, _) = residual(p);
-                    if f < 0.0 {
-                        (lo, f_lo) = (p, f);
-                    } else {
-                        (hi, f_hi) = (p, f);
-                    }
-                }
-            }
-        }
-        if f_lo.is_nan() {
-            f_lo = residual(lo).0;
-        }
-        if f_hi.is_nan() {
-            f_hi = residual(hi).0;
-        }
-        if !(best > lo && best < hi) {
-            best = 0.5 * (lo + hi);
-        }
-        let mut side = 0i8;
-        while iterations < 200 && hi - lo > tol {
-            iterations += 1;
-            let mut p = if f_hi != f_lo {
-                (lo * f_hi - hi * f_lo) / (f_hi - f_lo)
-            } else {
-                0.5 * (lo + hi)
-            };
-            if !(p > lo && p < hi) {
-                p = 0.5 * (lo + hi);
-            }
+        let (bracket, evaluations) =
+            Bracket::around(pd, pu, guess, 1e-7 * (pu - pd), |p| residual(p).0);
+        let root = illinois(bracket, guess, evaluations, 1e-10 * pu, |p| {
             let (f, g1, _) = residual(p);
-            best = p;
-            if f.abs() <= 1e-12 * g1.abs() {
-                break;
-            }
-            if f < 0.0 {
-                lo = p;
-                f_lo = f;
-                if side == -1 {
-                    f_hi *= 0.5;
-                }
-                side = -1;
-            } else {
-                hi = p;
-                f_hi = f;
-                if side == 1 {
-                    f_lo *= 0.5;
-                }
-                side = 1;
-            }
-        }
-        let (_, g1, p2) = residual(best);
+            (f, f.abs() <= 1e-12 * g1.abs())
+        });
+        let (_, g1, p2) = residual(root.x);
         SeriesSolution {
             mass_flow: g1.max(0.0),
-            p1: best,
+            p1: root.x,
             p2,
-            iterations,
+            iterations: root.evaluations,
         }
     }
 }

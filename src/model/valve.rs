@@ -32,21 +32,11 @@
 
 use super::chamber::{Chamber, Inflow};
 use super::gas::{RHO_NORMAL, R_AIR};
+pub use super::orifice::FlowRegime;
 use super::orifice::{effective_opening, EdgeFlow, Orifice};
 use super::params::{ConfigError, ValveParams};
 use super::solenoid::{Solenoid, CENTRE_VOLTAGE, VOLTAGE_RANGE};
 use super::spool::{EdgeForce, Spool};
-
-/// Flow regime of the edge that currently feeds or vents chamber A.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-#[repr(u8)]
-pub enum FlowRegime {
-    #[default]
-    Closed = 0,
-    Laminar = 1,
-    Subsonic = 2,
-    Choked = 3,
-}
 
 /// What happened to a setpoint command.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
