@@ -70,7 +70,13 @@ impl Fnv1a {
             rejected_commands,
         } = *o;
         self.word(tick);
-        for x in [time_s, command_voltage, applied_voltage, control_force, spool_position] {
+        for x in [
+            time_s,
+            command_voltage,
+            applied_voltage,
+            control_force,
+            spool_position,
+        ] {
             self.word(x.to_bits());
         }
         for x in [spool_velocity, opening] {
@@ -79,7 +85,13 @@ impl Fnv1a {
         for x in edge_mass_flow {
             self.word(x.to_bits());
         }
-        for x in [mass_flow, volume_flow, standard_volume_flow, pressure_a, pressure_b] {
+        for x in [
+            mass_flow,
+            volume_flow,
+            standard_volume_flow,
+            pressure_a,
+            pressure_b,
+        ] {
             self.word(x.to_bits());
         }
         for x in [supply_pressure, exhaust_pressure] {
@@ -150,7 +162,10 @@ fn read_golden() -> Option<(u32, Vec<(String, u64)>)> {
     let text = std::fs::read_to_string(golden_path()).ok()?;
     let mut version = None;
     let mut cases = Vec::new();
-    for line in text.lines().filter(|l| !l.starts_with('#') && !l.trim().is_empty()) {
+    for line in text
+        .lines()
+        .filter(|l| !l.starts_with('#') && !l.trim().is_empty())
+    {
         if let Some(v) = line.strip_prefix("model_version ") {
             version = Some(v.trim().parse().expect("model_version is an integer"));
         } else {
@@ -198,7 +213,8 @@ fn model_output_bits_match_the_golden_hashes_of_this_model_version() {
         )
     });
     assert_eq!(
-        version, MODEL_VERSION,
+        version,
+        MODEL_VERSION,
         "{} holds the hashes of model version {version}, the model is version {MODEL_VERSION}: \
          regenerate it with {REGENERATE}",
         golden_path().display()

@@ -1,7 +1,9 @@
 //! Table 1 and every preset's catalogue figures, computed by the analysis code itself.
 
 use valve_sim::model::analysis::{self, PAPER_INLET, PAPER_OUTLET};
-use valve_sim::model::{catalogue, param_specs, FlowModel, ParamValue, ValveParams, PRESETS};
+use valve_sim::model::{
+    catalogue, param_specs, FlowModel, ParamKind, ParamValue, ValveParams, PRESETS,
+};
 
 #[test]
 fn paper_preset_reproduces_table_1_to_the_printed_digits() {
@@ -123,6 +125,40 @@ fn the_registry_covers_every_parameter_and_round_trips() {
         assert!(param_specs().iter().any(|s| s.name == name), "{name}");
     }
     assert!(matches!(p.get("flow_model").unwrap(), ParamValue::Str(s) if s == "series"));
+}
+
+#[test]
+fn setting_a_parameter_by_name_changes_that_field_and_no_other() {
+    let p = ValveParams::preset("mpye_5_1_8_hf").unwrap();
+    for spec in param_specs() {
+        let old = p.get(spec.name).unwrap();
+        let candidates = match (&spec.kind, &old) {
+            (ParamKind::Float { .. }, ParamValue::F64(v)) => {
+                vec![ParamValue::F64(v * 1.001), ParamValue::F64(v * 0.999)]
+            }
+            (ParamKind::Int { .. }, ParamValue::I64(v)) => {
+                vec![ParamValue::I64(v + 1), ParamValue::I64(v - 1)]
+            }
+            (ParamKind::Choice(c), _) => c.iter().map(|s| ParamValue::Str(s.to_string())).collect(),
+            other => panic!("{}: value of the wrong kind {other:?}", spec.name),
+        };
+        let mut q = p.clone();
+        let new = candidates
+            .into_iter()
+            .filter(|v| *v != old)
+            .find(|v| q.set(spec.name, v).is_ok())
+            .unwrap_or_else(|| panic!("{}: no other value accepted", spec.name));
+        assert_eq!(q.get(spec.name).unwrap(), new, "{}", spec.name);
+        for other in param_specs().iter().filter(|o| o.name != spec.name) {
+            assert_eq!(
+                q.get(other.name),
+                p.get(other.name),
+                "{} changed {}",
+                spec.name,
+                other.name
+            );
+        }
+    }
 }
 
 #[test]

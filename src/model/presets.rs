@@ -22,7 +22,8 @@
 //! The paper neglects dry friction and the solenoid lag, so does the preset (t_em = 0).
 //!
 //! # MPYE-5 presets
-//! Calibrated to the catalogue (`/work/shared/notes/festo-mpye-datasheet.md`, [`CATALOGUE`]):
+//! Calibrated to the figures of the Festo MPYE-5 catalogue ([`CATALOGUE`]: standard nominal
+//! flow, maximum mid-position leakage, limit frequency, maximum hysteresis per variant):
 //! * Geometry: port width b = pi * nominal size; x_max chosen so that the default `series`
 //!   model gives the catalogue nominal flow at 6 -> 5 bar gauge; the `simple` model's mu and
 //!   the `iso6358` sonic conductance are calibrated to the same figure (b_c = 0.23, the value
@@ -253,17 +254,18 @@ fn paper() -> ValveParams {
     p
 }
 
-/// A preset by name.
-pub fn preset(name: &str) -> Result<ValveParams, ConfigError> {
-    let p = if name == "paper" {
-        paper()
-    } else {
-        mpye(
-            MPYE.iter()
-                .find(|v| v.name == name)
-                .ok_or_else(|| ConfigError::UnknownPreset(name.to_string(), PRESETS.join(", ")))?,
-        )
-    };
-    p.validate()?;
-    Ok(p)
+impl ValveParams {
+    /// A preset by name (one of [`PRESETS`]; calibration: the module docs).
+    pub fn preset(name: &str) -> Result<Self, ConfigError> {
+        let p =
+            if name == "paper" {
+                paper()
+            } else {
+                mpye(MPYE.iter().find(|v| v.name == name).ok_or_else(|| {
+                    ConfigError::UnknownPreset(name.to_string(), PRESETS.join(", "))
+                })?)
+            };
+        p.validate()?;
+        Ok(p)
+    }
 }

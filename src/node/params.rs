@@ -5,8 +5,8 @@
 use ros2_client::{parameters::ParameterType, ParameterValue};
 use strum::VariantNames;
 
-use crate::model::params::{ParamKind, PRESETS};
 use crate::model::{param_specs, ParamValue, Valve, ValveParams};
+use crate::model::{ParamKind, PRESETS};
 
 use super::ros_args::{Origin, ParamAssignment};
 
