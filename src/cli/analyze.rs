@@ -3,10 +3,15 @@
 
 use std::process::ExitCode;
 
-use serde_json::json;
+use serde::{Serialize, Serializer};
 
-use crate::model::analysis::{self, NOMINAL_INLET, NOMINAL_OUTLET, PAPER_INLET, PAPER_OUTLET};
-use crate::model::{catalogue, check_stability, ConfigError, FlowModel};
+use crate::model::analysis::{
+    self, CharacteristicPoint, CurvePoint, Datasheet, Table1, NOMINAL_INLET, NOMINAL_OUTLET,
+    PAPER_INLET, PAPER_OUTLET,
+};
+use crate::model::{
+    catalogue, check_stability, Catalogue, ConfigError, FlowModel, ParamValue, ValveParams,
+};
 
 /// Arguments of `valve_sim analyze`.
 #[derive(Debug, clap::Args)]
@@ -59,135 +64,187 @@ pub fn run(args: Args) -> Result<ExitCode, Error> {
             outlet: p_out,
         });
     }
-    let t = analysis::table1(&p, p_in, p_out);
-    let d = analysis::datasheet(&p)?;
-    let characteristic =
-        analysis::flow_characteristic(&p, p.flow_model, NOMINAL_INLET, NOMINAL_OUTLET);
-    let curves: Vec<_> = FlowModel::ALL
-        .iter()
-        .map(|&m| (m, analysis::flow_curve(&p, m, p_in, p_out, 11)))
-        .collect();
-    let cat = catalogue(&p.preset);
+    let a = Analysis::of(&p, p_in, p_out)?;
     match args.format {
         Format::Json => {
-            let v = json!({
-                "preset": p.preset,
-                "flow_model": p.flow_model.to_string(),
-                "table1": t,
-                "nominal_flow_l_min": d.nominal_flow_l_min,
-                "limit_frequency_hz": d.limit_frequency_hz,
-                "leakage_l_min": d.leakage_l_min,
-                "hysteresis_percent": d.hysteresis_percent,
-                "catalogue": cat.map(|c| json!({
-                    "nominal_flow_l_min": c.nominal_flow_l_min,
-                    "max_leakage_l_min": c.max_leakage_l_min,
-                    "limit_frequency_hz": c.limit_frequency_hz,
-                    "max_hysteresis_percent": c.max_hysteresis_percent,
-                })),
-                "flow_curves": {
-                    "inlet_pressure_pa": p_in,
-                    "outlet_pressure_pa": p_out,
-                    "models": curves.iter().map(|(m, c)| (m.to_string(), json!(c)))
-                        .collect::<serde_json::Map<_, _>>(),
-                },
-                "flow_characteristic": characteristic,
-                "parameters": p.values().into_iter()
-                    .map(|(n, v)| (n.to_string(), match v {
-                        crate::model::ParamValue::F64(x) => json!(x),
-                        crate::model::ParamValue::I64(x) => json!(x),
-                        crate::model::ParamValue::Str(x) => json!(x),
-                    }))
-                    .collect::<serde_json::Map<_, _>>(),
-            });
+            // Through a `Value`: its objects keep their keys sorted.
+            let v = serde_json::to_value(&a).expect("an analysis serializes");
             println!("{v}");
         }
-        Format::Text => {
-            println!("preset {}  flow model {}", p.preset, p.flow_model);
-            println!(
-                "\nTransfer function (Table 1; xi as in T_m^2 s^2 + xi T_m s + 1, zeta = xi/2)"
-            );
-            println!("  k_em {:.6e} N/V   T_em {:.6e} s", t.k_em, t.t_em);
-            println!(
-                "  c_gd {:.6e} N/m   k_in {:.6e} N s/m   (eq. 12, 13 at choked flow, {:.0} Pa)",
-                t.c_gd, t.k_in, p.supply_pressure
-            );
-            println!(
-                "  k_v  {:.6e} m^3/(s m) at full opening, {:.0} -> {:.0} Pa",
-                t.k_v, p_in, p_out
-            );
-            println!("                                  T_m, s        xi       zeta");
-            println!(
-                "  with gas-dynamic forces     {:.5e}   {:.4}   {:.4}",
-                t.t_m_gd_s, t.xi_gd, t.zeta_gd
-            );
-            println!(
-                "  without gas-dynamic forces  {:.5e}   {:.4}   {:.4}",
-                t.t_m_s, t.xi, t.zeta
-            );
-            println!("\nSteady-state flow of one edge, {p_in:.0} -> {p_out:.0} Pa: G in g/s, k_v in m^3/(s m)");
-            print!("  x/x_max");
-            for (m, _) in &curves {
-                print!("  {:>9} G  {:>9} k_v", m, m);
-            }
-            println!();
-            for i in 0..curves[0].1.len() {
-                print!("  {:7.2}", curves[0].1[i].opening);
-                for (_, c) in &curves {
-                    print!("  {:11.4}  {:13.4e}", c[i].mass_flow * 1e3, c[i].k_v);
-                }
-                println!();
-            }
-            println!("\nCatalogue figures (6 -> 5 bar gauge, DIN 1343)       model     catalogue");
-            type Row = (
-                &'static str,
-                f64,
-                usize,
-                fn(&crate::model::Catalogue) -> f64,
-                &'static str,
-            );
-            let rows: [Row; 4] = [
-                (
-                    "nominal flow, l/min",
-                    d.nominal_flow_l_min,
-                    1,
-                    |c| c.nominal_flow_l_min,
-                    "",
-                ),
-                (
-                    "limit frequency (-3 dB, full stroke), Hz",
-                    d.limit_frequency_hz,
-                    1,
-                    |c| c.limit_frequency_hz,
-                    "",
-                ),
-                (
-                    "mid-position leakage, l/min",
-                    d.leakage_l_min,
-                    2,
-                    |c| c.max_leakage_l_min,
-                    "< ",
-                ),
-                (
-                    "hysteresis, % of stroke",
-                    d.hysteresis_percent,
-                    3,
-                    |c| c.max_hysteresis_percent,
-                    "< ",
-                ),
-            ];
-            for (name, value, digits, catalogue_value, relation) in rows {
-                let reference = cat.map_or("-".to_string(), |c| {
-                    format!("{relation}{}", catalogue_value(c))
-                });
-                println!("  {name:<45}  {value:9.digits$}  {reference}");
-            }
-            println!(
-                "\nFlow characteristic (6 -> 5 bar gauge), standard l/min, supply -> A positive"
-            );
-            for c in characteristic.iter().step_by(5) {
-                println!("  {:5.1} V  {:9.1}", c.voltage, c.flow_l_min);
-            }
-        }
+        Format::Text => a.print(),
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// Everything `analyze` reports; serialized, it is the JSON output.
+#[derive(Debug, Serialize)]
+struct Analysis<'a> {
+    preset: &'a str,
+    flow_model: &'static str,
+    table1: Table1,
+    #[serde(flatten)]
+    datasheet: Datasheet,
+    catalogue: Option<&'static Catalogue>,
+    flow_curves: FlowCurves,
+    flow_characteristic: Vec<CharacteristicPoint>,
+    #[serde(serialize_with = "as_map")]
+    parameters: Vec<(&'static str, ParamValue)>,
+    #[serde(skip)]
+    supply_pressure: f64,
+}
+
+/// The steady-state flow of one edge per flow model, between two fixed pressures.
+#[derive(Debug, Serialize)]
+struct FlowCurves {
+    inlet_pressure_pa: f64,
+    outlet_pressure_pa: f64,
+    /// Per flow model, in [`FlowModel::ALL`] order.
+    #[serde(serialize_with = "as_map")]
+    models: Vec<(&'static str, Vec<CurvePoint>)>,
+}
+
+/// Serializes pairs as a map.
+fn as_map<K: Serialize, V: Serialize, S: Serializer>(
+    pairs: &[(K, V)],
+    s: S,
+) -> Result<S::Ok, S::Error> {
+    s.collect_map(pairs.iter().map(|(k, v)| (k, v)))
+}
+
+impl<'a> Analysis<'a> {
+    fn of(p: &'a ValveParams, p_in: f64, p_out: f64) -> Result<Self, ConfigError> {
+        Ok(Analysis {
+            preset: &p.preset,
+            flow_model: p.flow_model.into(),
+            table1: analysis::table1(p, p_in, p_out),
+            datasheet: analysis::datasheet(p)?,
+            catalogue: catalogue(&p.preset),
+            flow_curves: FlowCurves {
+                inlet_pressure_pa: p_in,
+                outlet_pressure_pa: p_out,
+                models: FlowModel::ALL
+                    .iter()
+                    .map(|&m| (m.into(), analysis::flow_curve(p, m, p_in, p_out, 11)))
+                    .collect(),
+            },
+            flow_characteristic: analysis::flow_characteristic(
+                p,
+                p.flow_model,
+                NOMINAL_INLET,
+                NOMINAL_OUTLET,
+            ),
+            parameters: p.values(),
+            supply_pressure: p.supply_pressure,
+        })
+    }
+
+    /// The text report.
+    fn print(&self) {
+        println!("preset {}  flow model {}", self.preset, self.flow_model);
+        self.print_table1();
+        self.print_curves();
+        self.print_catalogue();
+        println!("\nFlow characteristic (6 -> 5 bar gauge), standard l/min, supply -> A positive");
+        for c in self.flow_characteristic.iter().step_by(5) {
+            println!("  {:5.1} V  {:9.1}", c.voltage, c.flow_l_min);
+        }
+    }
+
+    fn print_table1(&self) {
+        let t = &self.table1;
+        let (p_in, p_out) = (
+            self.flow_curves.inlet_pressure_pa,
+            self.flow_curves.outlet_pressure_pa,
+        );
+        println!("\nTransfer function (Table 1; xi as in T_m^2 s^2 + xi T_m s + 1, zeta = xi/2)");
+        println!("  k_em {:.6e} N/V   T_em {:.6e} s", t.k_em, t.t_em);
+        println!(
+            "  c_gd {:.6e} N/m   k_in {:.6e} N s/m   (eq. 12, 13 at choked flow, {:.0} Pa)",
+            t.c_gd, t.k_in, self.supply_pressure
+        );
+        println!(
+            "  k_v  {:.6e} m^3/(s m) at full opening, {:.0} -> {:.0} Pa",
+            t.k_v, p_in, p_out
+        );
+        println!("                                  T_m, s        xi       zeta");
+        println!(
+            "  with gas-dynamic forces     {:.5e}   {:.4}   {:.4}",
+            t.t_m_gd_s, t.xi_gd, t.zeta_gd
+        );
+        println!(
+            "  without gas-dynamic forces  {:.5e}   {:.4}   {:.4}",
+            t.t_m_s, t.xi, t.zeta
+        );
+    }
+
+    fn print_curves(&self) {
+        let FlowCurves {
+            inlet_pressure_pa: p_in,
+            outlet_pressure_pa: p_out,
+            models: curves,
+        } = &self.flow_curves;
+        println!(
+            "\nSteady-state flow of one edge, {p_in:.0} -> {p_out:.0} Pa: G in g/s, k_v in m^3/(s m)"
+        );
+        print!("  x/x_max");
+        for (m, _) in curves {
+            print!("  {m:>9} G  {m:>9} k_v");
+        }
+        println!();
+        for i in 0..curves[0].1.len() {
+            print!("  {:7.2}", curves[0].1[i].opening);
+            for (_, c) in curves {
+                print!("  {:11.4}  {:13.4e}", c[i].mass_flow * 1e3, c[i].k_v);
+            }
+            println!();
+        }
+    }
+
+    fn print_catalogue(&self) {
+        println!("\nCatalogue figures (6 -> 5 bar gauge, DIN 1343)       model     catalogue");
+        let d = &self.datasheet;
+        type Row = (
+            &'static str,
+            f64,
+            usize,
+            fn(&Catalogue) -> f64,
+            &'static str,
+        );
+        let rows: [Row; 4] = [
+            (
+                "nominal flow, l/min",
+                d.nominal_flow_l_min,
+                1,
+                |c| c.nominal_flow_l_min,
+                "",
+            ),
+            (
+                "limit frequency (-3 dB, full stroke), Hz",
+                d.limit_frequency_hz,
+                1,
+                |c| c.limit_frequency_hz,
+                "",
+            ),
+            (
+                "mid-position leakage, l/min",
+                d.leakage_l_min,
+                2,
+                |c| c.max_leakage_l_min,
+                "< ",
+            ),
+            (
+                "hysteresis, % of stroke",
+                d.hysteresis_percent,
+                3,
+                |c| c.max_hysteresis_percent,
+                "< ",
+            ),
+        ];
+        for (name, value, digits, catalogue_value, relation) in rows {
+            let reference = self.catalogue.map_or("-".to_string(), |c| {
+                format!("{relation}{}", catalogue_value(c))
+            });
+            println!("  {name:<45}  {value:9.digits$}  {reference}");
+        }
+    }
 }

@@ -24,8 +24,7 @@
 use std::f64::consts::TAU;
 use std::path::{Path, PathBuf};
 
-/// The closed-centre setpoint, V: the valve's initial command and the profiles' default level.
-pub const CENTRE_V: f64 = 5.0;
+use crate::model::CENTRE_VOLTAGE;
 
 /// A validated setpoint profile.
 #[derive(Debug, Clone, PartialEq)]
@@ -253,7 +252,7 @@ impl std::str::FromStr for Profile {
                 let k = Keys::parse(&STEP, body)?;
                 Ok(Profile::Step {
                     to: k.required("to")?,
-                    from: k.optional("from").unwrap_or(CENTRE_V),
+                    from: k.optional("from").unwrap_or(CENTRE_VOLTAGE),
                     at: k.time("at", Some(0.0))?,
                 })
             }
@@ -271,7 +270,7 @@ impl std::str::FromStr for Profile {
                 }
                 Ok(Profile::Ramp {
                     to: k.required("to")?,
-                    from: k.optional("from").unwrap_or(CENTRE_V),
+                    from: k.optional("from").unwrap_or(CENTRE_VOLTAGE),
                     start,
                     end,
                 })
@@ -281,7 +280,7 @@ impl std::str::FromStr for Profile {
                 Ok(Profile::Sine {
                     amplitude: k.required("amplitude")?,
                     freq: k.freq("freq")?,
-                    offset: k.optional("offset").unwrap_or(CENTRE_V),
+                    offset: k.optional("offset").unwrap_or(CENTRE_VOLTAGE),
                     phase: k.optional("phase").unwrap_or(0.0),
                 })
             }
@@ -292,7 +291,7 @@ impl std::str::FromStr for Profile {
                     f0: k.freq("f0")?,
                     f1: k.freq("f1")?,
                     end: k.checked("end", None, |t| t > 0.0, "a finite time > 0 s")?,
-                    offset: k.optional("offset").unwrap_or(CENTRE_V),
+                    offset: k.optional("offset").unwrap_or(CENTRE_VOLTAGE),
                 })
             }
             _ => Err(ProfileError::UnknownKind(spec.to_string())),
@@ -413,7 +412,7 @@ impl Profile {
                 }
             }
             Profile::Table(ref rows) => match rows.partition_point(|&(rt, _)| rt <= t) {
-                0 => CENTRE_V,
+                0 => CENTRE_VOLTAGE,
                 n => rows[n - 1].1,
             },
         }
@@ -442,7 +441,7 @@ mod tests {
         // defaults: from the closed centre, at t = 0
         let d = p("step:to=2.5");
         assert_eq!(d.voltage_at(0.0), 2.5);
-        assert_eq!(p("step: at=1 , to=0").voltage_at(0.5), CENTRE_V);
+        assert_eq!(p("step: at=1 , to=0").voltage_at(0.5), CENTRE_VOLTAGE);
     }
 
     #[test]
@@ -485,8 +484,8 @@ mod tests {
             "# comment\nt_s,voltage_v\n0.1,6\n\n0.2, 8.5\n0.5,-3\n",
         )
         .unwrap();
-        assert_eq!(t.voltage_at(0.0), CENTRE_V);
-        assert_eq!(t.voltage_at(0.099), CENTRE_V);
+        assert_eq!(t.voltage_at(0.0), CENTRE_VOLTAGE);
+        assert_eq!(t.voltage_at(0.099), CENTRE_VOLTAGE);
         assert_eq!(t.voltage_at(0.1), 6.0);
         assert_eq!(t.voltage_at(0.15), 6.0);
         assert_eq!(t.voltage_at(0.2), 8.5);

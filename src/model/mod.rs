@@ -44,4 +44,5 @@ pub use params::{
     ParamValue, ValveParams,
 };
 pub use presets::{catalogue, Catalogue, DEFAULT_PRESET, PRESETS};
+pub use solenoid::CENTRE_VOLTAGE;
 pub use valve::{check_stability, CommandOutcome, Output, Valve};

@@ -85,8 +85,10 @@ pub enum FrictionModel {
 
 const ON_OFF: &[&str] = &["on", "off"];
 
-/// A parameter value as seen from outside (ROS parameter, `--set`, metadata).
-#[derive(Debug, Clone, PartialEq)]
+/// A parameter value as seen from outside (ROS parameter, `--set`, metadata); serialized as
+/// the bare number or string.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[serde(untagged)]
 pub enum ParamValue {
     F64(f64),
     I64(i64),

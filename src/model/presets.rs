@@ -63,9 +63,10 @@ pub const PRESETS: &[&str] = &[
 /// The default preset.
 pub const DEFAULT_PRESET: &str = "mpye_5_1_8_hf";
 
-/// Catalogue figures of one MPYE variant.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// Catalogue figures of one MPYE variant (serialized without the preset name).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct Catalogue {
+    #[serde(skip)]
     pub preset: &'static str,
     /// Standard nominal flow at 6 -> 5 bar gauge, l/min (DIN 1343), tolerance ±10 %.
     pub nominal_flow_l_min: f64,
