@@ -109,3 +109,28 @@ fn bad_plot_arguments_exit_2() {
         assert!(!out.exists(), "{args:?} wrote a file");
     }
 }
+
+/// The error used to be plotters' Debug form, `ImageError(IoError(Os { code: 2, .. }))`.
+#[test]
+fn plot_into_a_missing_directory_says_cannot_write_and_why_not_a_debug_dump() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("missing").join("x.png");
+    for kind in ["step", "flow"] {
+        let r = Command::new(BIN)
+            .args(["plot", kind, "--out"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&r.stderr);
+        assert_eq!(r.status.code(), Some(1), "{kind}: {stderr}");
+        let expected = format!(
+            "cannot write `{}`: No such file or directory",
+            out.display()
+        );
+        assert!(stderr.contains(&expected), "{kind}: {stderr}");
+        assert!(
+            !stderr.contains("Os {") && !stderr.contains("Error("),
+            "{kind}: {stderr}"
+        );
+    }
+}

@@ -5,11 +5,13 @@
 //! Text is rendered with plotters' `ttf` feature, which finds a sans-serif font through
 //! fontconfig (DejaVu Sans on the project's machines, Debian package `fonts-dejavu-core`).
 
+use std::fs::OpenOptions;
 use std::io;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use plotters::coord::Shift;
+use plotters::drawing::DrawingAreaErrorKind;
 use plotters::prelude::*;
 
 use crate::cli::profile::Profile;
@@ -90,16 +92,21 @@ pub enum Error {
         "--inlet-pressure {inlet} Pa and --outlet-pressure {outlet} Pa: allowed finite, outlet > 0 and inlet >= outlet"
     )]
     Pressures { inlet: f64, outlet: f64 },
-    #[error("--out `{path}`: drawing failed: {message}")]
-    Draw { path: PathBuf, message: String },
+    #[error("cannot write `{path}`: {source}")]
+    Write { path: PathBuf, source: io::Error },
+    #[error("cannot draw `{path}`: {source}")]
+    Draw { path: PathBuf, source: PlotError },
 }
+
+/// An error of plotters' bitmap backend.
+pub type PlotError = DrawingAreaErrorKind<<BitMapBackend<'static> as DrawingBackend>::ErrorType>;
 
 impl ExitStatus for Error {
     fn exit_code(&self) -> u8 {
         match self {
             Error::Sim(e) => e.exit_code(),
             Error::Pressures { .. } => 2,
-            Error::Draw { .. } => 1,
+            Error::Write { .. } | Error::Draw { .. } => 1,
         }
     }
 }
@@ -141,9 +148,35 @@ fn step(a: &StepArgs) -> Result<(), Error> {
     let mut valve = Valve::new(params).map_err(simulate::Error::from)?;
     let mut run = Collect::default();
     run_ticks(&mut valve, &profile, ticks, &mut run).expect("Collect never fails");
-    draw_step(&a.image, &title, &run).map_err(|message| Error::Draw {
-        path: a.image.out.clone(),
-        message,
+    render(&a.image, |img| draw_step(img, &title, &run))
+}
+
+/// Draws a plot into `--out`. Opens the file first, so that an I/O error is reported with its
+/// cause (plotters writes it only at the end); if drawing fails, a file that did not exist
+/// before is removed again.
+fn render(
+    img: &ImageArgs,
+    draw: impl FnOnce(&ImageArgs) -> Result<(), PlotError>,
+) -> Result<(), Error> {
+    let path = &img.out;
+    let existed = path.exists();
+    OpenOptions::new()
+        .append(true)
+        .create(true)
+        .open(path)
+        .map_err(|source| Error::Write {
+            path: path.clone(),
+            source,
+        })?;
+    draw(img).map_err(|source| {
+        if !existed {
+            // The drawing error is the one to report; a leftover empty file is harmless.
+            std::fs::remove_file(path).ok();
+        }
+        Error::Draw {
+            path: path.clone(),
+            source,
+        }
     })
 }
 
@@ -187,10 +220,7 @@ fn flow(a: &FlowArgs) -> Result<(), Error> {
         p_out * 1e-5,
         p.preset
     );
-    draw_flow(&a.image, &title, (0.0, x_mm), [g, kv]).map_err(|message| Error::Draw {
-        path: a.image.out.clone(),
-        message,
-    })
+    render(&a.image, |img| draw_flow(img, &title, (0.0, x_mm), [g, kv]))
 }
 
 fn draw_flow(
@@ -198,7 +228,7 @@ fn draw_flow(
     title: &str,
     x: (f64, f64),
     [g, kv]: [Vec<Series>; 2],
-) -> Result<(), String> {
+) -> Result<(), PlotError> {
     let (root, body) = canvas(img, title)?;
     let panels = body.split_evenly((1, 2));
     let axes = |y_desc| Axes {
@@ -209,18 +239,16 @@ fn draw_flow(
     };
     panel(&panels[0], &axes("mass flow G / g/s"), &g)?;
     panel(&panels[1], &axes("k_v = Q / x / (l/s)/mm"), &kv)?;
-    root.present().map_err(|e| e.to_string())
+    root.present()
 }
 
 type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
 
 /// A white image with a title: the whole image (to present) and the area below the title.
-fn canvas<'a>(img: &'a ImageArgs, title: &str) -> Result<(Area<'a>, Area<'a>), String> {
+fn canvas<'a>(img: &'a ImageArgs, title: &str) -> Result<(Area<'a>, Area<'a>), PlotError> {
     let root = BitMapBackend::new(&img.out, (img.width, img.height)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| e.to_string())?;
-    let body = root
-        .titled(title, ("sans-serif", 22))
-        .map_err(|e| e.to_string())?;
+    root.fill(&WHITE)?;
+    let body = root.titled(title, ("sans-serif", 22))?;
     Ok((root, body))
 }
 
@@ -232,7 +260,7 @@ const ORANGE_: RGBColor = RGBColor(255, 127, 14);
 const GREEN_: RGBColor = RGBColor(44, 160, 44);
 const RED_: RGBColor = RGBColor(214, 39, 40);
 
-fn draw_step(img: &ImageArgs, title: &str, run: &Collect) -> Result<(), String> {
+fn draw_step(img: &ImageArgs, title: &str, run: &Collect) -> Result<(), PlotError> {
     let rows = &run.outputs;
     let (root, body) = canvas(img, title)?;
     let panels = body.split_evenly((4, 1));
@@ -282,7 +310,7 @@ fn draw_step(img: &ImageArgs, title: &str, run: &Collect) -> Result<(), String> 
         };
         panel(area, &axes, &lines)?;
     }
-    root.present().map_err(|e| e.to_string())
+    root.present()
 }
 
 /// The y range of some series, padded by 8 % (and widened if flat).
@@ -310,7 +338,7 @@ struct Axes<'a> {
 }
 
 /// One panel: axes with labels, mesh, lines and a legend.
-fn panel(area: &Area, axes: &Axes, lines: &[Series]) -> Result<(), String> {
+fn panel(area: &Area, axes: &Axes, lines: &[Series]) -> Result<(), PlotError> {
     let Axes {
         x, x_desc, y_desc, ..
     } = *axes;
@@ -320,8 +348,7 @@ fn panel(area: &Area, axes: &Axes, lines: &[Series]) -> Result<(), String> {
         .margin_right(24)
         .x_label_area_size(if x_desc.is_some() { 48 } else { 28 })
         .y_label_area_size(80)
-        .build_cartesian_2d(x.0..x.1, y0..y1)
-        .map_err(|e| e.to_string())?;
+        .build_cartesian_2d(x.0..x.1, y0..y1)?;
     let mut mesh = chart.configure_mesh();
     mesh.y_desc(y_desc)
         .label_style(("sans-serif", 15))
@@ -330,12 +357,11 @@ fn panel(area: &Area, axes: &Axes, lines: &[Series]) -> Result<(), String> {
     if let Some(d) = x_desc {
         mesh.x_desc(d);
     }
-    mesh.draw().map_err(|e| e.to_string())?;
+    mesh.draw()?;
     for (label, color, pts) in lines {
         let color = *color;
         chart
-            .draw_series(LineSeries::new(pts.iter().copied(), color.stroke_width(2)))
-            .map_err(|e| e.to_string())?
+            .draw_series(LineSeries::new(pts.iter().copied(), color.stroke_width(2)))?
             .label(*label)
             .legend(move |(x, y)| {
                 PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
@@ -348,5 +374,4 @@ fn panel(area: &Area, axes: &Axes, lines: &[Series]) -> Result<(), String> {
         .border_style(BLACK)
         .label_font(("sans-serif", 15))
         .draw()
-        .map_err(|e| e.to_string())
 }
