@@ -1,9 +1,9 @@
-//! The assembled valve: spool step response, chamber filling, mass conservation, mirror-image
-//! ports, RK4 order, determinism, commands, runtime parameter changes, stability checks, and a
-//! property test over arbitrary setpoint histories.
+//! The assembled valve: spool step response, chamber filling, mass conservation and the first
+//! law for the adiabatic chamber, mirror-image ports, RK4 order, determinism, commands, runtime
+//! parameter changes, stability checks, and a property test over arbitrary setpoint histories.
 
 use proptest::prelude::*;
-use valve_sim::model::gas::{CRITICAL_FLOW_CONSTANT, R_AIR};
+use valve_sim::model::gas::{CRITICAL_FLOW_CONSTANT, KAPPA, R_AIR};
 use valve_sim::model::{
     CommandOutcome, ConfigError, FlowModel, FlowRegime, Output, ThermoProcess, Valve, ValveParams,
     PRESETS,
@@ -105,26 +105,103 @@ fn chamber_fills_linearly_through_a_fixed_choked_opening() {
     assert!((out[t1].mass_flow / g - 1.0).abs() < 1e-12);
 }
 
-fn mass_balance(process: ThermoProcess) {
-    let mut p = preset("mpye_5_1_8_hf");
-    set(&mut p, &["chambers=2", "thermo_process=isothermal"]);
-    p.thermo_process = process;
+/// The chamber states and the flows of its two edges at one output tick.
+#[derive(Debug, Clone, Copy)]
+struct ChamberSample {
+    /// kg/s into the chamber through the supply edge, and into it through the exhaust edge.
+    g_supply: f64,
+    g_exhaust: f64,
+    temperature: f64,
+    mass: f64,
+    pressure: f64,
+}
+
+/// Runs a setpoint history through a two-chamber valve and samples both chambers at the start
+/// and after every output tick.
+fn sampled_run(p: &ValveParams, history: &[(f64, usize)]) -> Vec<[ChamberSample; 2]> {
     let mut valve = Valve::new(p.clone()).unwrap();
-    let m0 = valve.chamber_masses();
-    for (i, u) in [8.0, 1.0, 6.5, 5.0, 3.0, 9.5].into_iter().enumerate() {
-        run(&mut valve, u, 80 + 17 * i);
+    let sample = |valve: &Valve, o: &Output| {
+        let (t, m) = (valve.chamber_temperatures(), valve.chamber_masses());
+        let g = o.edge_mass_flow;
+        [
+            ChamberSample {
+                g_supply: g[0],
+                g_exhaust: -g[1],
+                temperature: t[0],
+                mass: m[0],
+                pressure: o.pressure_a,
+            },
+            ChamberSample {
+                g_supply: g[2],
+                g_exhaust: -g[3],
+                temperature: t[1],
+                mass: m[1],
+                pressure: o.pressure_b,
+            },
+        ]
+    };
+    let mut samples = vec![sample(&valve, &valve.output())];
+    for &(u, ticks) in history {
+        valve.command(u);
+        for _ in 0..ticks {
+            let o = valve.step();
+            samples.push(sample(&valve, &o));
+        }
     }
-    let m = valve.chamber_masses();
-    let cum = valve.edge_mass_totals();
-    let moved = (cum[0] + cum[1] + cum[2] + cum[3]).abs().max(1e-9);
-    assert!(((m[0] - m0[0]) - (cum[0] - cum[1])).abs() < 1e-12 * moved + 1e-15);
-    assert!(((m[1] - m0[1]) - (cum[2] - cum[3])).abs() < 1e-12 * moved + 1e-15);
-    // the pressure state agrees with the mass (ideal gas at the chamber temperature)
-    let o = valve.output();
-    let t = valve.chamber_temperatures();
-    let ma = o.pressure_a * p.chamber_volume(false) / (R_AIR * t[0]);
-    assert!((ma / m[0] - 1.0).abs() < 1e-9, "{ma} {}", m[0]);
-    assert!(cum[0] > 1e-6 && cum[1] > 1e-6 && cum[2] > 1e-6 && cum[3] > 1e-6);
+    samples
+}
+
+/// Trapezoidal integral of `f` over samples at spacing `dt`, and a bound on its error. On an
+/// interval where the slope of `f` changes by J (smoothly, or at a kink: an edge opening, an
+/// end stop, a flow-regime boundary) the rule errs by at most J dt^2 / 8, and the second
+/// differences of the samples around it add up to J dt; so the error is at most dt/8 times
+/// the sum of their magnitudes (to leading order in dt).
+fn trapezoid(f: &[f64], dt: f64) -> (f64, f64) {
+    let integral = f.windows(2).map(|w| 0.5 * (w[0] + w[1])).sum::<f64>() * dt;
+    let curvature: f64 = f.windows(3).map(|w| (w[2] - 2.0 * w[1] + w[0]).abs()).sum();
+    (integral, dt / 8.0 * curvature)
+}
+
+/// Fill, vent, hold at the closed centre and reverse: every edge flows both ways.
+const BALANCE_HISTORY: [(f64, usize); 6] = [
+    (8.0, 1600),
+    (1.0, 1200),
+    (6.5, 1400),
+    (5.0, 800),
+    (3.0, 1000),
+    (9.5, 1200),
+];
+
+fn balance_params(process: ThermoProcess) -> ValveParams {
+    let mut p = preset("mpye_5_1_8_hf");
+    // 20 kHz output ticks (one RK4 step each) so that the test's quadrature is fine
+    set(&mut p, &["chambers=2", "rate_hz=20000", "substeps=1"]);
+    p.thermo_process = process;
+    p
+}
+
+/// Continuity: the mass change of each chamber is the integral of the net flow through its two
+/// edges as observed at the output ticks, to the bound on the quadrature's error.
+fn mass_balance(process: ThermoProcess) {
+    let p = balance_params(process);
+    let samples = sampled_run(&p, &BALANCE_HISTORY);
+    let dt = 1.0 / p.rate_hz;
+    for c in 0..2 {
+        let net: Vec<f64> = samples
+            .iter()
+            .map(|s| s[c].g_supply + s[c].g_exhaust)
+            .collect();
+        let (inflow, err) = trapezoid(&net, dt);
+        let (first, last) = (samples[0][c], samples[samples.len() - 1][c]);
+        let gain = last.mass - first.mass;
+        let moved: f64 = net.iter().map(|g| g.abs()).sum::<f64>() * dt;
+        assert!(moved > 1e-4, "chamber {c}: too little flow ({moved:e} kg)");
+        assert!(
+            (gain - inflow).abs() <= err + 1e-12 * moved,
+            "chamber {c}: mass gain {gain:e} kg, integrated net inflow {inflow:e} kg \
+             (quadrature error bound {err:e} kg)"
+        );
+    }
 }
 
 #[test]
@@ -136,6 +213,48 @@ fn mass_is_conserved_isothermal() {
 fn mass_is_conserved_adiabatic_and_polytropic() {
     mass_balance(ThermoProcess::Adiabatic);
     mass_balance(ThermoProcess::Polytropic);
+}
+
+/// First law for the adiabatic chamber (fixed volume, no heat, no work): the enthalpy carried
+/// in, cp T_in per kg entering (supply temperature through the supply edge, ambient through
+/// the exhaust edge) and cp T per kg leaving at the chamber temperature T, integrated over the
+/// output ticks, equals the change of the internal energy cv m T = p V / (kappa - 1).
+/// Tolerance: the bound on the test's trapezoidal quadrature (RK4's own error, O(h^4), and
+/// rounding are far smaller); it is about 1e-4 of the energy moved, while an energy equation
+/// without the inflow enthalpy (inflow at the chamber temperature, or outflow at the inflow
+/// temperature) misses by 40 % or more.
+#[test]
+fn adiabatic_chamber_obeys_the_first_law() {
+    let p = balance_params(ThermoProcess::Adiabatic);
+    let cp = KAPPA * R_AIR / (KAPPA - 1.0);
+    let samples = sampled_run(&p, &BALANCE_HISTORY);
+    let dt = 1.0 / p.rate_hz;
+    let enthalpy = |g: f64, t_in: f64, t: f64| cp * g * if g > 0.0 { t_in } else { t };
+    for c in 0..2 {
+        let h: Vec<f64> = samples
+            .iter()
+            .map(|s| {
+                let s = s[c];
+                enthalpy(s.g_supply, p.supply_temperature, s.temperature)
+                    + enthalpy(s.g_exhaust, p.ambient_temperature, s.temperature)
+            })
+            .collect();
+        let (inflow, err) = trapezoid(&h, dt);
+        let (first, last) = (samples[0][c], samples[samples.len() - 1][c]);
+        let volume = p.chamber_volume(c == 1);
+        let gain = (last.pressure - first.pressure) * volume / (KAPPA - 1.0);
+        let moved: f64 = h.iter().map(|x| x.abs()).sum::<f64>() * dt;
+        let t_max = samples.iter().map(|s| s[c].temperature).fold(0.0, f64::max);
+        assert!(
+            t_max > p.supply_temperature + 20.0,
+            "chamber {c} never heated: {t_max} K"
+        );
+        assert!(
+            (gain - inflow).abs() <= err + 1e-12 * moved,
+            "chamber {c}: internal energy gain {gain:e} J, integrated enthalpy inflow \
+             {inflow:e} J (quadrature error bound {err:e} J)"
+        );
+    }
 }
 
 #[test]

@@ -12,9 +12,7 @@
 //! implicit method: the output is on a fixed tick, the work per tick must be bounded and
 //! allocation-free, and results must be bit-for-bit reproducible (replay); with the laminar
 //! region of the flow functions the system is not stiff at the preset step sizes, and the
-//! stability bound below is checked up front. The state is
-//! `[x, x', F_c, m_A, p_A, m_B, p_B, M_0..M_3]`, where M_e is the mass that has passed edge e
-//! (integrated with the same RK4 weights, so the mass balance can be checked exactly).
+//! stability bound below is checked up front. The state is `[x, x', F_c, m_A, p_A, m_B, p_B]`.
 //! End stops and sticking are applied between steps (see [`super::spool`]).
 //!
 //! # Stability
@@ -87,8 +85,7 @@ const MA: usize = 3;
 const PA: usize = 4;
 const MB: usize = 5;
 const PB: usize = 6;
-const CUM: usize = 7;
-const N: usize = 11;
+const N: usize = 7;
 type State = [f64; N];
 
 /// Everything derived from the parameters that the step needs.
@@ -232,7 +229,6 @@ impl Model {
         if self.two_chambers {
             (d[MB], d[PB]) = self.chambers[1].rates(y[PB], y[MB], &inflow(g[2], g[3]));
         }
-        d[CUM..CUM + 4].copy_from_slice(&g);
         d
     }
 
@@ -492,17 +488,6 @@ impl Valve {
             clamped_commands: self.clamped,
             rejected_commands: self.rejected,
         }
-    }
-
-    /// Mass that has passed each edge since start or reset, kg (supply->A, A->exhaust,
-    /// supply->B, B->exhaust).
-    pub fn edge_mass_totals(&self) -> [f64; 4] {
-        [
-            self.y[CUM],
-            self.y[CUM + 1],
-            self.y[CUM + 2],
-            self.y[CUM + 3],
-        ]
     }
 
     /// Gas mass in chambers A and B, kg.
