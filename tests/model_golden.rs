@@ -70,31 +70,27 @@ impl Fnv1a {
             rejected_commands,
         } = *o;
         self.word(tick);
+        let [g0, g1, g2, g3] = edge_mass_flow;
         for x in [
             time_s,
             command_voltage,
             applied_voltage,
             control_force,
             spool_position,
-        ] {
-            self.word(x.to_bits());
-        }
-        for x in [spool_velocity, opening] {
-            self.word(x.to_bits());
-        }
-        for x in edge_mass_flow {
-            self.word(x.to_bits());
-        }
-        for x in [
+            spool_velocity,
+            opening,
+            g0,
+            g1,
+            g2,
+            g3,
             mass_flow,
             volume_flow,
             standard_volume_flow,
             pressure_a,
             pressure_b,
+            supply_pressure,
+            exhaust_pressure,
         ] {
-            self.word(x.to_bits());
-        }
-        for x in [supply_pressure, exhaust_pressure] {
             self.word(x.to_bits());
         }
         self.word(flow_regime as u64);

@@ -173,29 +173,24 @@ trait Field: Sized {
     fn from_value(value: &ParamValue) -> Option<Self>;
 }
 
-impl Field for f64 {
-    fn to_value(&self) -> ParamValue {
-        ParamValue::F64(*self)
-    }
-    fn from_value(value: &ParamValue) -> Option<Self> {
-        match value {
-            ParamValue::F64(v) => Some(*v),
-            _ => None,
+/// Number fields: the value of the same type.
+macro_rules! number_field {
+    ($($t:ty => $variant:ident),*) => {$(
+        impl Field for $t {
+            fn to_value(&self) -> ParamValue {
+                ParamValue::$variant(*self)
+            }
+            fn from_value(value: &ParamValue) -> Option<Self> {
+                match value {
+                    ParamValue::$variant(v) => Some(*v),
+                    _ => None,
+                }
+            }
         }
-    }
+    )*};
 }
 
-impl Field for i64 {
-    fn to_value(&self) -> ParamValue {
-        ParamValue::I64(*self)
-    }
-    fn from_value(value: &ParamValue) -> Option<Self> {
-        match value {
-            ParamValue::I64(v) => Some(*v),
-            _ => None,
-        }
-    }
-}
+number_field!(f64 => F64, i64 => I64);
 
 /// A switch, `on` or `off` by name.
 impl Field for bool {
