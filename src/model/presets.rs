@@ -22,7 +22,8 @@
 //! The paper neglects dry friction and the solenoid lag, so does the preset (t_em = 0).
 //!
 //! # MPYE-5 presets
-//! Calibrated to the catalogue (`/work/shared/notes/festo-mpye-datasheet.md`, [`CATALOGUE`]):
+//! Calibrated to the figures of the Festo MPYE-5 catalogue ([`CATALOGUE`]: standard nominal
+//! flow, maximum mid-position leakage, limit frequency, maximum hysteresis per variant):
 //! * Geometry: port width b = pi * nominal size; x_max chosen so that the default `series`
 //!   model gives the catalogue nominal flow at 6 -> 5 bar gauge; the `simple` model's mu and
 //!   the `iso6358` sonic conductance are calibrated to the same figure (b_c = 0.23, the value
@@ -62,9 +63,10 @@ pub const PRESETS: &[&str] = &[
 /// The default preset.
 pub const DEFAULT_PRESET: &str = "mpye_5_1_8_hf";
 
-/// Catalogue figures of one MPYE variant.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// Catalogue figures of one MPYE variant (serialized without the preset name).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct Catalogue {
+    #[serde(skip)]
     pub preset: &'static str,
     /// Standard nominal flow at 6 -> 5 bar gauge, l/min (DIN 1343), tolerance ±10 %.
     pub nominal_flow_l_min: f64,
@@ -253,17 +255,18 @@ fn paper() -> ValveParams {
     p
 }
 
-/// A preset by name.
-pub fn preset(name: &str) -> Result<ValveParams, ConfigError> {
-    let p = if name == "paper" {
-        paper()
-    } else {
-        mpye(
-            MPYE.iter()
-                .find(|v| v.name == name)
-                .ok_or_else(|| ConfigError::UnknownPreset(name.to_string(), PRESETS.join(", ")))?,
-        )
-    };
-    p.validate()?;
-    Ok(p)
+impl ValveParams {
+    /// A preset by name (one of [`PRESETS`]; calibration: the module docs).
+    pub fn preset(name: &str) -> Result<Self, ConfigError> {
+        let p =
+            if name == "paper" {
+                paper()
+            } else {
+                mpye(MPYE.iter().find(|v| v.name == name).ok_or_else(|| {
+                    ConfigError::UnknownPreset(name.to_string(), PRESETS.join(", "))
+                })?)
+            };
+        p.validate()?;
+        Ok(p)
+    }
 }

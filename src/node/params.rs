@@ -7,9 +7,10 @@ use ros2_client::{parameters::ParameterType, ParameterValue};
 use strum::VariantNames;
 use thiserror::Error;
 
-use crate::model::params::{ParamKind, ParamSpec, PRESETS};
-use crate::model::DEFAULT_PRESET;
-use crate::model::{param_spec, param_specs, ConfigError, ParamValue, Valve, ValveParams};
+use crate::model::{
+    param_spec, param_specs, ConfigError, ParamKind, ParamSpec, ParamValue, Valve, ValveParams,
+    DEFAULT_PRESET, PRESETS,
+};
 
 use super::ros_args::{Origin, ParamAssignment};
 
