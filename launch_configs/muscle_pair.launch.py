@@ -28,7 +28,9 @@ def valve(muscle):
             "-r",
             ["__ns:=", LaunchConfiguration("pair"), "/", muscle],
             "--params-file",
-            PathJoinSubstitution([PARAMS_DIR, [LaunchConfiguration("preset"), ".yaml"]]),
+            # A list of substitutions inside a `cmd` item, not a nested list inside
+            # PathJoinSubstitution (Kilted only): runs on Humble, Jazzy and Kilted.
+            [PathJoinSubstitution([PARAMS_DIR, LaunchConfiguration("preset")]), ".yaml"],
             "--params-file",
             os.path.join(PARAMS_DIR, PAIR_PARAMS),
         ],

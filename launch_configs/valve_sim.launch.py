@@ -18,7 +18,9 @@ DEFAULT_PRESET = "mpye_5_1_8_hf"
 
 
 def generate_launch_description():
-    params_file = PathJoinSubstitution([PARAMS_DIR, [LaunchConfiguration("preset"), ".yaml"]])
+    # `<PARAMS_DIR>/<preset>.yaml` as a list of substitutions inside a `cmd` item: Humble's and
+    # Jazzy's PathJoinSubstitution take only plain items (a nested list is new in Kilted).
+    params_file = [PathJoinSubstitution([PARAMS_DIR, LaunchConfiguration("preset")]), ".yaml"]
     return LaunchDescription(
         [
             DeclareLaunchArgument("valve_sim", default_value="valve_sim", description="valve_sim binary"),

@@ -78,6 +78,8 @@ env_ok=0
 step venv vs_setup_venv
 if [ $rc = 0 ]; then step links vs_setup_links; fi
 if [ $rc = 0 ]; then step msgs vs_setup_msgs; fi
+# Not a step of its own: it must change VS_ENV in this shell, and it never fails.
+if [ $rc = 0 ]; then vs_setup_launch; fi
 if [ $rc = 0 ]; then env_ok=1; fi
 [ $env_ok = 1 ] || skip environment "see the error above"
 

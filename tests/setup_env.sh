@@ -193,8 +193,52 @@ vs_setup_msgs() {
     vs_log "valve_sim_msgs: $VALVE_SIM_MSGS_PREFIX"
 }
 
+# ros2/launch is not on PyPI, but it is pure Python and runs on the rclpy wheels. For the tests
+# that run the launch files with the `launch` of Humble, Jazzy and newer, a git repository of
+# ros2/launch may be named by VALVE_SIM_LAUNCH_GIT (a clone or a bare mirror; by default the one
+# this workplace's `fetch` leaves under /work/.mirror, if present). Each of VS_LAUNCH_BRANCHES is
+# installed (launch, launch_xml, launch_yaml and osrf_pycommon, no other dependency) into
+# $VALVE_SIM_CACHE/launch-<branch>-<commit>. Without a repository the launch-file tests skip
+# and say why. Sets VALVE_SIM_LAUNCH_PREFIXES ("branch=prefix ...") for the tests.
+VS_LAUNCH_BRANCHES="humble jazzy rolling"
+VS_OSRF_PYCOMMON=osrf-pycommon==2.0.2
+
+vs_build_launch_locked() {
+    local git=$1 branch=$2 dir=$3 src
+    [ -f "$dir/.ok" ] && return 0
+    rm -rf "$dir"
+    src=$(mktemp -d) || return 1
+    git --git-dir="$git" archive "$branch" launch launch_xml launch_yaml | tar -x -C "$src" &&
+        vs_pip_install "$VALVE_SIM_VENV" --no-deps --target "$dir" \
+            "$src/launch" "$src/launch_xml" "$src/launch_yaml" "$VS_OSRF_PYCOMMON"
+    local rc=$?
+    rm -rf "$src"
+    [ $rc = 0 ] && touch "$dir/.ok"
+    return $rc
+}
+
+# Step 4 (optional, never fails the run): the `launch` packages of each branch.
+vs_setup_launch() {
+    local git=${VALVE_SIM_LAUNCH_GIT:-/work/.mirror/ros2+launch/repo} branch commit dir prefixes=""
+    if ! git --git-dir="$git" rev-parse --verify -q HEAD >/dev/null 2>&1; then
+        vs_log "launch: no ros2/launch repository at $git (VALVE_SIM_LAUNCH_GIT): the launch-file tests skip"
+        return 0
+    fi
+    for branch in $VS_LAUNCH_BRANCHES; do
+        commit=$(git --git-dir="$git" rev-parse -q --verify "$branch^{commit}") || continue
+        dir=$VALVE_SIM_CACHE/launch-$branch-${commit:0:12}
+        if [ -f "$dir/.ok" ] || vs_locked "launch-$branch" vs_build_launch_locked "$git" "$branch" "$dir"; then
+            prefixes+="${prefixes:+ }$branch=$dir"
+        else
+            vs_log "launch: installing branch $branch failed; its tests skip"
+        fi
+    done
+    VS_ENV+=("VALVE_SIM_LAUNCH_PREFIXES=$prefixes")
+    vs_log "launch: ${prefixes:-none}"
+}
+
 vs_setup_all() {
-    vs_paths && vs_setup_venv && vs_setup_links && vs_setup_msgs
+    vs_paths && vs_setup_venv && vs_setup_links && vs_setup_msgs && vs_setup_launch
 }
 
 # Re-pins tests/requirements.txt: a fresh venv from requirements.in, then every distribution pip

@@ -1,0 +1,65 @@
+"""Every launch file in launch_configs/ runs with the `launch` of Humble, Jazzy and newer.
+
+`ros2 launch` is not on PyPI, but ros2/launch is pure Python and runs on the rclpy wheels:
+tests/setup_env.sh installs each branch from a ros2/launch repository when one is at hand
+(VALVE_SIM_LAUNCH_GIT) and these tests skip, saying why, when none is. Each case loads the file
+through launch's own loader (tests/python/launch_runner.py), waits until the real rclpy peer
+sees every node the file starts under the namespace it was given, then interrupts launch as
+^C does and expects every process to finish cleanly.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import sys
+from pathlib import Path
+
+import pytest
+
+import harness
+
+REPO = Path(__file__).resolve().parents[2]
+LAUNCH = REPO / "launch_configs"
+RUNNER = Path(__file__).with_name("launch_runner.py")
+
+
+def _prefixes() -> dict[str, str]:
+    spec = os.environ.get("VALVE_SIM_LAUNCH_PREFIXES", "")
+    return dict(item.split("=", 1) for item in spec.split())
+
+
+BRANCHES = ("humble", "jazzy", "rolling")
+# file, its arguments, and the (name, namespace) of every node it must start
+CASES = {
+    "valve_sim": (["namespace:=/launch_test", "preset:=mpye_5_m5"], [("valve_sim", "/launch_test")]),
+    "muscle_pair": (
+        ["pair:=/arm/elbow", "preset:=mpye_5_1_8_lf"],
+        [("valve_sim", "/arm/elbow/flexor"), ("valve_sim", "/arm/elbow/extensor")],
+    ),
+}
+
+
+@pytest.mark.parametrize("fmt", ["py", "xml"])
+@pytest.mark.parametrize("case", sorted(CASES))
+@pytest.mark.parametrize("branch", BRANCHES)
+def test_launch_file_starts_every_node_and_stops_cleanly(branch, case, fmt, procs, ros):
+    prefix = _prefixes().get(branch)
+    if prefix is None:
+        pytest.skip(f"no `launch` of branch {branch} installed (see VALVE_SIM_LAUNCH_GIT in tests/setup_env.sh)")
+    args, nodes = CASES[case]
+    env = {
+        "PYTHONPATH": f"{prefix}:{os.environ.get('PYTHONPATH', '')}",
+        "AMENT_PREFIX_PATH": f"{prefix}:{os.environ.get('AMENT_PREFIX_PATH', '')}",
+    }
+    launch = procs.start(
+        [sys.executable, str(RUNNER), str(LAUNCH / f"{case}.launch.{fmt}"), f"valve_sim:={harness.valve_sim_bin()}", *args],
+        env=env,
+        name=f"launch-{branch}-{case}-{fmt}",
+    )
+    for name, namespace in nodes:
+        ros.wait_for_node(name, namespace, procs=[launch])
+    code, _ = launch.stop(signal.SIGINT, timeout=15.0)
+    assert code == 0, launch.log()
+    finished = (launch.stdout() + launch.stderr()).count("process has finished cleanly")
+    assert finished == len(nodes), launch.log()
