@@ -57,9 +57,16 @@ def test_launch_file_starts_every_node_and_stops_cleanly(branch, case, fmt, proc
         env=env,
         name=f"launch-{branch}-{case}-{fmt}",
     )
-    for name, namespace in nodes:
-        ros.wait_for_node(name, namespace, procs=[launch])
-    code, _ = launch.stop(signal.SIGINT, timeout=15.0)
+    try:
+        for name, namespace in nodes:
+            ros.wait_for_node(name, namespace, procs=[launch])
+        code, _ = launch.stop(signal.SIGINT, timeout=15.0)
+    finally:
+        # launch's children share its session: none may outlive a failed case.
+        try:
+            os.killpg(launch.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
     assert code == 0, launch.log()
     finished = (launch.stdout() + launch.stderr()).count("process has finished cleanly")
     assert finished == len(nodes), launch.log()
