@@ -71,8 +71,9 @@ def list_params(ros: harness.RosPeer, node: str = "/valve_sim") -> list[str]:
 
 
 # rustdds 0.15 splits a reply larger than one datagram (~1.3 kB with this machine's 1400-byte
-# MTU) into DATA_FRAGs, and Fast DDS's service client never delivers a fragmented reply (a
-# fragmented topic sample arrives fine). This peer keeps Fast DDS's default transports, as a
+# MTU) into DATA_FRAGs, and writes every DATA_FRAG that carries inline QoS (every service
+# reply) malformed, so Fast DDS drops it (docs/upstream-rustdds-datafrag.md; a fragmented topic
+# sample has no inline QoS and arrives fine). This peer keeps Fast DDS's default transports, as a
 # user's would, so it asks for a few parameters per call (README.md, "Known limitations";
 # test_param_dump_in_one_call_with_the_loopback_fast_dds_profile covers the one-call fix).
 BATCH = 8
