@@ -3,9 +3,10 @@
   Fast DDS profile for ROS 2 tools and nodes (rmw_fastrtps) on the same host as valve_sim:
   UDP on the loopback interface only, so they advertise only 127.0.0.1 and valve_sim
   (rustdds) sends them datagrams sized for loopback (MTU 65536) instead of splitting larger
-  samples into DATA_FRAGs. Fast DDS clients do not deliver a service reply that arrives in
-  fragments, so without this `ros2 param dump /valve_sim` (every parameter in one reply)
-  times out when the host's network MTU is 1500 or less.
+  samples into DATA_FRAGs. rustdds 0.15.1 writes every DATA_FRAG of a service reply malformed
+  and Fast DDS drops it (docs/upstream-rustdds-datafrag.md), so without this
+  `ros2 param dump /valve_sim` (every parameter in one reply) times out when the host's network
+  MTU is 1500 or less.
 
     export FASTDDS_DEFAULT_PROFILES_FILE=$PWD/launch_configs/fastdds_localhost.xml
     ros2 param dump /valve_sim
