@@ -1,9 +1,10 @@
 //! Recording benchmark (issue 4): what recording costs and which chunk compression to use.
 //!
 //! For each compression (zstd, lz4, none) and two inputs, records 60 s at 1 kHz of the default
-//! preset through the real [`Recorder`] (lossless, as `simulate` records) into a temporary
-//! directory, and prints messages/s, MB/s written, bytes per tick on disk and the CPU time the
-//! recording took (process CPU minus the model alone).
+//! preset through the real [`Recorder`] (inline and lossless, polled every 1024 ticks, as
+//! `simulate` records) into a temporary directory, and prints messages/s, MB/s written, bytes
+//! per tick on disk and the CPU time the recording took (the model's outputs are computed
+//! beforehand, outside the measurement).
 //! - `node-like`: a setpoint change every 0.5 s (what a node run with a client looks like).
 //! - `sine`: a new setpoint every tick (what `simulate` records for sine/chirp profiles).
 //!
@@ -13,7 +14,9 @@ use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
 use valve_sim::model::{Output, Valve, ValveParams};
-use valve_sim::record::{CommandRecord, Compression, Origin, RecordOptions, Recorder, RunInfo};
+use valve_sim::record::{
+    CommandOrigin, CommandRecord, Compression, RecordOptions, Recorder, RunInfo,
+};
 
 const TICKS: u64 = 60_000;
 const PERIOD_NS: i64 = 1_000_000;
@@ -79,24 +82,26 @@ fn main() {
                 dir: dir.clone(),
                 file_name: Some("bench.mcap".into()),
                 compression,
-                lossless: true,
                 ..RecordOptions::default()
             };
             let (cpu0, t0) = (cpu(), Instant::now());
-            let (rec, h) = Recorder::start(&opts, &info).unwrap();
+            let mut rec = Recorder::create(&opts, &info).unwrap();
             let mut c = cmds.iter().peekable();
             for (i, out) in outs.iter().enumerate() {
                 let step = i as u64;
                 while let Some((s, v)) = c.next_if(|(s, _)| *s == step) {
-                    h.command(CommandRecord {
+                    rec.command(&CommandRecord {
                         step: *s,
                         receive_time_ns: step as i64 * PERIOD_NS,
                         source_time_ns: step as i64 * PERIOD_NS,
                         voltage: *v,
-                        origin: Origin::Profile,
+                        origin: CommandOrigin::Profile,
                     });
                 }
-                h.tick(step, out, (step as i64 + 1) * PERIOD_NS);
+                rec.tick(step, out, (step as i64 + 1) * PERIOD_NS);
+                if (step + 1) % 1024 == 0 {
+                    rec.poll(Instant::now());
+                }
             }
             let stats = rec.finish().unwrap();
             let (wall, cpu_used) = (t0.elapsed(), cpu() - cpu0);

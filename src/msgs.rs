@@ -222,6 +222,44 @@ impl ValveState {
             rejected_commands: o.rejected_commands,
         }
     }
+
+    /// The model output this state was published from (inverse of [`Self::from_output`];
+    /// `time_s` is not published and comes back as 0).
+    pub fn to_output(&self) -> crate::model::Output {
+        use crate::model::FlowRegime;
+        crate::model::Output {
+            tick: self.tick,
+            time_s: 0.0,
+            command_voltage: self.command_voltage,
+            applied_voltage: self.applied_voltage,
+            control_force: self.control_force,
+            spool_position: self.spool_position,
+            spool_velocity: self.spool_velocity,
+            opening: self.normalized_opening,
+            edge_mass_flow: [
+                self.mass_flow_supply_to_a,
+                self.mass_flow_a_to_exhaust,
+                self.mass_flow_supply_to_b,
+                self.mass_flow_b_to_exhaust,
+            ],
+            mass_flow: self.mass_flow,
+            volume_flow: self.volume_flow,
+            standard_volume_flow: self.standard_volume_flow,
+            pressure_a: self.pressure_a,
+            pressure_b: self.pressure_b,
+            supply_pressure: self.supply_pressure,
+            exhaust_pressure: self.exhaust_pressure,
+            flow_regime: match self.flow_regime {
+                1 => FlowRegime::Laminar,
+                2 => FlowRegime::Subsonic,
+                3 => FlowRegime::Choked,
+                _ => FlowRegime::Closed,
+            },
+            gas_dynamic_force: self.gas_dynamic_force,
+            clamped_commands: self.clamped_commands,
+            rejected_commands: self.rejected_commands,
+        }
+    }
 }
 
 /// The four plain topics and the state of one tick, as published (and recorded).
@@ -377,6 +415,35 @@ mod tests {
         assert_eq!(
             consts,
             model.map(|(n, r)| (n.to_string(), r as u8)).to_vec()
+        );
+    }
+
+    #[test]
+    fn a_state_rebuilds_the_output_it_was_published_from() {
+        use crate::model::{FlowRegime, Output};
+        let out = Output {
+            tick: 9,
+            command_voltage: 7.5,
+            applied_voltage: 7.5,
+            spool_position: 1e-4,
+            edge_mass_flow: [1.0, 2.0, 3.0, 4.0],
+            pressure_a: 3e5,
+            pressure_b: 1e5,
+            flow_regime: FlowRegime::Choked,
+            clamped_commands: 2,
+            rejected_commands: 1,
+            ..Output::default()
+        };
+        let stamp = Time::from_nanos(123_456_789);
+        let m = TickMessages::new(&out, stamp, "valve");
+        let again = TickMessages::new(&m.state.to_output(), stamp, "valve");
+        assert_eq!(again, m);
+        assert_eq!(
+            m.state.header,
+            Header {
+                stamp,
+                frame_id: "valve".into()
+            }
         );
     }
 }

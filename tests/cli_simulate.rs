@@ -5,7 +5,7 @@ use std::io;
 use std::process::Command;
 
 use valve_sim::cli::profile::Profile;
-use valve_sim::cli::simulate::{run_ticks, CommandEvent, CsvSink, TickSink, CSV_HEADER};
+use valve_sim::cli::simulate::{run_ticks, CsvSink, ProfileCommand, TickSink, CSV_HEADER};
 use valve_sim::model::{CommandOutcome, FlowModel, Output, ParamValue, Valve, ValveParams};
 
 const BIN: &str = env!("CARGO_BIN_EXE_valve_sim");
@@ -23,13 +23,13 @@ fn simulate(args: &[&str]) -> std::process::Output {
 /// Records the stream as the sinks see it.
 #[derive(Default)]
 struct Record {
-    commands: Vec<CommandEvent>,
+    commands: Vec<ProfileCommand>,
     outputs: Vec<Output>,
     finished: usize,
 }
 
 impl TickSink for Record {
-    fn tick(&mut self, command: Option<&CommandEvent>, out: &Output) -> io::Result<()> {
+    fn tick(&mut self, command: Option<&ProfileCommand>, out: &Output) -> io::Result<()> {
         self.commands.extend(command);
         self.outputs.push(*out);
         Ok(())

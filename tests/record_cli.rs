@@ -7,7 +7,7 @@ use std::process::{Command, Output};
 
 use record_common::*;
 use valve_sim::msgs::Float64;
-use valve_sim::record::verify::encode;
+use valve_sim::record::cdr::encode;
 use valve_sim::record::Compression;
 
 fn replay(args: &[&str]) -> Output {

@@ -3,17 +3,18 @@
 mod record_common;
 
 use std::collections::BTreeMap;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use mcap::records::{MessageHeader, Metadata, Record};
 use record_common::*;
 use valve_sim::model::{Valve, ValveParams};
 use valve_sim::msgs::{Float64, FluidPressure, ValveState};
-use valve_sim::record::reader::{scan, ReadError, Reader};
+use valve_sim::record::cdr::encode;
+use valve_sim::record::reader::{scan, Reader};
 use valve_sim::record::schema::{MsgType, Qos};
-use valve_sim::record::verify::{encode, verify, Outcome, VerifyError};
+use valve_sim::record::verify::{verify, Outcome};
 use valve_sim::record::{
-    CommandRecord, Compression, Origin, RecordOptions, Recorder, Role, ScheduleEvent,
+    CommandOrigin, CommandRecord, Compression, Error, RecordOptions, Recorder, Role, ScheduleEvent,
 };
 
 #[test]
@@ -198,8 +199,8 @@ fn truncated_files_fail_cleanly_and_their_readable_part_replays() {
         std::fs::write(&p, &bytes[..cut]).unwrap();
         let err = verify(&p, false).unwrap_err();
         match (&err, cut) {
-            (VerifyError::Read(ReadError::NotMcap(_)), c) if c < 8 => {}
-            (VerifyError::Read(ReadError::Truncated { .. }), c) if c >= 8 => {}
+            (Error::NotMcap(_), c) if c < 8 => {}
+            (Error::Truncated { .. }, c) if c >= 8 => {}
             _ => panic!("cut at {cut}: unexpected {err}"),
         }
         assert!(err.to_string().contains("cut_"), "{err}");
@@ -222,13 +223,10 @@ fn empty_random_and_corrupt_files_fail_cleanly() {
     std::fs::create_dir_all(&dir).unwrap();
     let empty = dir.join("empty.mcap");
     std::fs::write(&empty, b"").unwrap();
-    assert!(matches!(
-        verify(&empty, true),
-        Err(VerifyError::Read(ReadError::Empty(_)))
-    ));
+    assert!(matches!(verify(&empty, true), Err(Error::Empty(_))));
     assert!(matches!(
         verify(&dir.join("missing.mcap"), true),
-        Err(VerifyError::Read(ReadError::Open { .. }))
+        Err(Error::Open { .. })
     ));
 
     // Deterministic pseudo-random bytes, with and without a valid magic in front.
@@ -243,16 +241,20 @@ fn empty_random_and_corrupt_files_fail_cleanly() {
         .collect();
     let p = dir.join("random.mcap");
     std::fs::write(&p, &random).unwrap();
-    assert!(matches!(
-        verify(&p, true),
-        Err(VerifyError::Read(ReadError::NotMcap(_)))
-    ));
+    assert!(matches!(verify(&p, true), Err(Error::NotMcap(_))));
     let mut with_magic = b"\x89MCAP0\r\n".to_vec();
     with_magic.extend_from_slice(&random);
     std::fs::write(&p, &with_magic).unwrap();
     let e = verify(&p, true).unwrap_err();
     assert!(
-        matches!(e, VerifyError::Read(_) | VerifyError::Foreign { .. }),
+        matches!(
+            e,
+            Error::NotMcap(_)
+                | Error::Truncated { .. }
+                | Error::Corrupt { .. }
+                | Error::Read { .. }
+                | Error::Foreign { .. }
+        ),
         "{e}"
     );
 
@@ -301,7 +303,7 @@ fn a_valid_mcap_from_another_program_is_rejected() {
         w.finish().unwrap();
     }
     let e = verify(&p, false).unwrap_err();
-    assert!(matches!(e, VerifyError::Foreign { .. }), "{e}");
+    assert!(matches!(e, Error::Foreign { .. }), "{e}");
     assert!(e.to_string().contains("not a valve_sim recording"), "{e}");
 
     // A ros2 MCAP (as `ros2 bag record` writes) without our metadata.
@@ -340,29 +342,31 @@ fn a_valid_mcap_from_another_program_is_rejected() {
 #[test]
 fn a_killed_recorder_leaves_a_file_readable_up_to_the_last_flush() {
     let dir = tmpdir("killed");
-    let (rec, h) = Recorder::start(&options(&dir, Compression::Zstd), &info("sim")).unwrap();
+    let mut rec = Recorder::create(&options(&dir, Compression::Zstd), &info("sim")).unwrap();
+    let t0 = Instant::now();
+    rec.poll(t0);
     let mut valve = Valve::new(ValveParams::preset("mpye_5_1_8_hf").unwrap()).unwrap();
     valve.command(8.0);
-    h.command(CommandRecord {
+    rec.command(&CommandRecord {
         step: 0,
         receive_time_ns: 0,
         source_time_ns: 0,
         voltage: 8.0,
-        origin: Origin::LockStep,
+        origin: CommandOrigin::LockStep,
     });
     for step in 0..500 {
         let out = valve.step();
-        h.tick(step, &out, step as i64 * PERIOD_NS);
+        rec.tick(step, &out, step as i64 * PERIOD_NS);
     }
-    // Several flush intervals pass: everything so far is in closed chunks on disk.
-    std::thread::sleep(Duration::from_millis(400));
+    // A flush interval passes: everything so far is in closed chunks on disk.
+    rec.poll(t0 + options(&dir, Compression::Zstd).flush_interval);
     // What a SIGKILL at this moment would leave behind:
     let killed = dir.join("killed.mcap");
     std::fs::copy(dir.join("run.mcap"), &killed).unwrap();
     let s = scan(&killed).unwrap();
     assert!(!s.complete);
     assert!(
-        matches!(s.problem, Some(ReadError::Truncated { .. })),
+        matches!(s.problem, Some(Error::Truncated { .. })),
         "{:?}",
         s.problem
     );
@@ -386,7 +390,7 @@ fn an_unwritable_directory_is_a_clear_error_and_leaves_nothing() {
         dir: file.join("sub"),
         ..RecordOptions::default()
     };
-    let e = Recorder::start(&opts, &info("wall"))
+    let e = Recorder::create(&opts, &info("wall"))
         .err()
         .expect("must fail");
     assert!(e.to_string().starts_with("cannot record to"), "{e}");
@@ -397,7 +401,7 @@ fn an_unwritable_directory_is_a_clear_error_and_leaves_nothing() {
         file_name: Some("not_a_dir".into()),
         ..RecordOptions::default()
     };
-    assert!(Recorder::start(&opts, &info("wall")).is_err());
+    assert!(Recorder::create(&opts, &info("wall")).is_err());
     assert_eq!(std::fs::read(&file).unwrap(), b"x");
     std::fs::remove_dir_all(dir).unwrap();
 }

@@ -13,7 +13,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use crate::cli::profile::Profile;
-use crate::cli::simulate::{self, run_ticks, tick_count, CommandEvent, TickSink, ValveArgs};
+use crate::cli::simulate::{self, run_ticks, tick_count, ProfileCommand, TickSink, ValveArgs};
 use crate::model::analysis::{self, PAPER_INLET, PAPER_OUTLET};
 use crate::model::{FlowModel, Output, Valve};
 use crate::ExitStatus;
@@ -115,12 +115,12 @@ pub fn run(args: Args) -> Result<ExitCode, Error> {
 /// Collects every command event and output of a run (for plotting).
 #[derive(Debug, Default)]
 pub struct Collect {
-    pub commands: Vec<CommandEvent>,
+    pub commands: Vec<ProfileCommand>,
     pub outputs: Vec<Output>,
 }
 
 impl TickSink for Collect {
-    fn tick(&mut self, command: Option<&CommandEvent>, out: &Output) -> io::Result<()> {
+    fn tick(&mut self, command: Option<&ProfileCommand>, out: &Output) -> io::Result<()> {
         self.commands.extend(command);
         self.outputs.push(*out);
         Ok(())

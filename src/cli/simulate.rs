@@ -81,7 +81,7 @@ pub struct Args {
     #[arg(long, value_name = "FILE.csv")]
     pub out: PathBuf,
     #[command(flatten)]
-    pub record: crate::record::simulate::RecordArgs,
+    pub record: crate::cli::record::RecordArgs,
 }
 
 /// Errors of `valve_sim simulate` (and of the valve arguments shared with `plot`).
@@ -104,7 +104,7 @@ pub enum Error {
     #[error("write failed: {0}")]
     Write(io::Error),
     #[error(transparent)]
-    Record(#[from] crate::record::RecordError),
+    Record(#[from] crate::record::Error),
 }
 
 impl crate::ExitStatus for Error {
@@ -118,7 +118,7 @@ impl crate::ExitStatus for Error {
 
 /// A setpoint command sent to the valve before a tick's step.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct CommandEvent {
+pub struct ProfileCommand {
     /// The output tick that first shows the command's effect: the command is given at the start
     /// of that tick's step (same meaning as the node's `CommandEvent::effective_tick`).
     pub effective_tick: u64,
@@ -133,13 +133,13 @@ pub struct CommandEvent {
 /// A consumer of the per-tick stream of a simulation run.
 pub trait TickSink {
     /// One output tick: the command event that preceded the step, if any, and the step's output.
-    fn tick(&mut self, command: Option<&CommandEvent>, out: &Output) -> io::Result<()>;
+    fn tick(&mut self, command: Option<&ProfileCommand>, out: &Output) -> io::Result<()>;
     /// The run is over (all ticks delivered): flush and finalize.
     fn finish(&mut self) -> io::Result<()>;
 }
 
 impl<A: TickSink, B: TickSink> TickSink for (A, B) {
-    fn tick(&mut self, command: Option<&CommandEvent>, out: &Output) -> io::Result<()> {
+    fn tick(&mut self, command: Option<&ProfileCommand>, out: &Output) -> io::Result<()> {
         self.0.tick(command, out)?;
         self.1.tick(command, out)
     }
@@ -151,7 +151,7 @@ impl<A: TickSink, B: TickSink> TickSink for (A, B) {
 
 /// An optional sink (`None` ignores the stream).
 impl<S: TickSink> TickSink for Option<S> {
-    fn tick(&mut self, command: Option<&CommandEvent>, out: &Output) -> io::Result<()> {
+    fn tick(&mut self, command: Option<&ProfileCommand>, out: &Output) -> io::Result<()> {
         self.as_mut().map_or(Ok(()), |s| s.tick(command, out))
     }
     fn finish(&mut self) -> io::Result<()> {
@@ -178,7 +178,7 @@ pub fn run_ticks<S: TickSink + ?Sized>(
         let voltage = profile.voltage_at(time_s);
         let command = (last_sent != Some(voltage.to_bits())).then(|| {
             last_sent = Some(voltage.to_bits());
-            CommandEvent {
+            ProfileCommand {
                 effective_tick: i + 1,
                 time_s,
                 voltage,
@@ -255,7 +255,7 @@ impl<W: Write> CsvSink<W> {
 }
 
 impl<W: Write> TickSink for CsvSink<W> {
-    fn tick(&mut self, _command: Option<&CommandEvent>, out: &Output) -> io::Result<()> {
+    fn tick(&mut self, _command: Option<&ProfileCommand>, out: &Output) -> io::Result<()> {
         // Exhaustive destructuring: a new Output field fails to compile here until it has a
         // column (and a CSV_HEADER entry, checked by the column-count test).
         let Output {
@@ -330,7 +330,7 @@ fn named(name: &str, e: io::Error) -> io::Error {
 }
 
 impl<S: TickSink> TickSink for Named<S> {
-    fn tick(&mut self, command: Option<&CommandEvent>, out: &Output) -> io::Result<()> {
+    fn tick(&mut self, command: Option<&ProfileCommand>, out: &Output) -> io::Result<()> {
         self.sink
             .tick(command, out)
             .map_err(|e| named(&self.name, e))
@@ -366,7 +366,7 @@ impl ProgressSink {
 }
 
 impl TickSink for ProgressSink {
-    fn tick(&mut self, _command: Option<&CommandEvent>, _out: &Output) -> io::Result<()> {
+    fn tick(&mut self, _command: Option<&ProfileCommand>, _out: &Output) -> io::Result<()> {
         self.done += 1;
         if !self.enabled || !self.done.is_multiple_of(Self::CHECK_EVERY) {
             return Ok(());
@@ -434,7 +434,7 @@ pub fn run(args: Args) -> Result<ExitCode, Error> {
     let mut valve = Valve::new(params)?;
     // The recording starts first, so a recording that cannot start leaves no CSV behind.
     let mcap = match args.record.options() {
-        Some(o) => Some(crate::record::simulate::McapSink::start(
+        Some(o) => Some(crate::cli::record::McapSink::start(
             &o,
             valve.params(),
             &args.input,

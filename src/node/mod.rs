@@ -10,12 +10,13 @@
 //! a bad argument, value or params file is one line on stderr and exit code 2.
 //!
 //! The loop hands its results to optional sinks ([`sink`]): publishing and recording. The
-//! recorder (src/record) attaches through [`attach_recorder`].
+//! recording ([`record`], on its own thread) attaches through [`attach_recorder`].
 
 pub mod diagnostics;
 pub mod log;
 pub mod params;
 pub mod publish;
+pub mod record;
 pub mod ros_args;
 pub mod rt;
 pub mod services;
@@ -38,6 +39,7 @@ use ros2_client::{
 use serde::Serialize;
 
 use crate::msgs::{DiagnosticArray, Float64, Time};
+use crate::record::TopicNames;
 use log::{Logger, Severity};
 use params::{ClockMode, Config};
 use ros_args::{RosArgs, RosArgsError};
@@ -86,53 +88,39 @@ const CONTROL_QUEUE: usize = 4096;
 /// The fully resolved (namespaced, remapped) names of everything the node offers.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Topics {
-    pub command_voltage: String,
-    pub spool_position: String,
-    pub mass_flow: String,
-    pub chamber_pressure: String,
-    pub state: String,
+    /// The topics a recording holds (the command, the outputs and the replay schedule, which
+    /// is recorded but never published).
+    pub recorded: TopicNames,
     pub diagnostics: String,
     pub clock: String,
 }
 
 impl Topics {
     fn resolve(ros: &RosArgs) -> Self {
+        let fqn = ros.fully_qualified_name();
         Topics {
-            command_voltage: ros.resolve("command_voltage"),
-            spool_position: ros.resolve("spool_position"),
-            mass_flow: ros.resolve("mass_flow"),
-            chamber_pressure: ros.resolve("chamber_pressure"),
-            state: ros.resolve("state"),
+            recorded: TopicNames {
+                command: ros.resolve("command_voltage"),
+                spool_position: ros.resolve("spool_position"),
+                mass_flow: ros.resolve("mass_flow"),
+                chamber_pressure: ros.resolve("chamber_pressure"),
+                state: ros.resolve("state"),
+                schedule: format!("{}/replay_schedule", fqn.trim_end_matches('/')),
+            },
             diagnostics: ros.resolve("/diagnostics"),
             clock: ros.resolve("/clock"),
         }
     }
 }
 
-/// What a recorder needs to know about the run.
-#[derive(Debug, Clone)]
-pub struct RunInfo {
-    pub node_fqn: String,
-    pub topics: Topics,
-    /// The start-up configuration (every parameter's value: [`Config::values`]).
-    pub config: Config,
-}
-
-/// A running recorder as the node sees it: the sink it consumes, its health for
-/// `/diagnostics`, and a way to finish its file on shutdown.
-pub struct RecorderHandle {
-    pub sink: Sink,
-    pub status: SharedRecorderStatus,
-    /// Called after the loop has stopped; finalizes the recording.
-    pub finish: Box<dyn FnOnce() + Send>,
-}
-
-/// The recording seam: returns the recorder for this run, or `None` when `record` is false or
-/// no recorder is built in. (src/record plugs in here.)
-pub fn attach_recorder(info: &RunInfo) -> Result<Option<RecorderHandle>, Error> {
-    crate::record::node::attach(info)
-        .map(Some)
-        .map_err(|e| Error::Config(e.to_string()))
+/// The recording of this run (`record:=true`): its file is created here, before the node joins
+/// the network; [`record::Recording::start`] starts its thread.
+pub fn attach_recorder(
+    fqn: &str,
+    topics: &Topics,
+    config: &Config,
+) -> Result<record::Recording, Error> {
+    record::Recording::open(fqn, &topics.recorded, config).map_err(|e| Error::Config(e.to_string()))
 }
 
 /// Entry point of `valve_sim run`.
@@ -195,31 +183,26 @@ pub(crate) fn topic_publishers(
 ) -> Result<publish::TopicPublishers, Error> {
     // A window of 1000 samples: a subscriber may lag a second (at 1 kHz) in acknowledging.
     let data_qos = reliable_qos(DATA_DEPTH, mode);
+    let t = &topics.recorded;
     Ok(publish::TopicPublishers {
         spool_position: publisher(
             node,
-            &topics.spool_position,
+            &t.spool_position,
             "std_msgs",
             "Float64",
             data_qos.clone(),
         )?,
-        mass_flow: publisher(
-            node,
-            &topics.mass_flow,
-            "std_msgs",
-            "Float64",
-            data_qos.clone(),
-        )?,
+        mass_flow: publisher(node, &t.mass_flow, "std_msgs", "Float64", data_qos.clone())?,
         chamber_pressure: publisher(
             node,
-            &topics.chamber_pressure,
+            &t.chamber_pressure,
             "sensor_msgs",
             "FluidPressure",
             data_qos.clone(),
         )?,
         state: publisher(
             node,
-            &topics.state,
+            &t.state,
             "valve_sim_msgs",
             "ValveState",
             data_qos.clone(),
@@ -248,7 +231,7 @@ struct Running {
     loop_thread: std::thread::JoinHandle<()>,
     publish_thread: std::thread::JoinHandle<()>,
     notice_thread: std::thread::JoinHandle<()>,
-    recorder_finish: Option<Box<dyn FnOnce() + Send>>,
+    recorder: Option<record::RecordingThread>,
     log: Arc<Logger>,
     node: Node,
     _context: Context,
@@ -263,13 +246,8 @@ impl Running {
     ) -> Result<Self, Error> {
         let topics = Topics::resolve(&ros);
         let fqn = ros.fully_qualified_name();
-        let info = RunInfo {
-            node_fqn: fqn.clone(),
-            topics: topics.clone(),
-            config: config.clone(),
-        };
-        let recorder = if config.node.record {
-            attach_recorder(&info)?
+        let recording = if config.node.record {
+            Some(attach_recorder(&fqn, &topics, &config)?)
         } else {
             None
         };
@@ -320,8 +298,8 @@ impl Running {
         // Best effort matches both reliable and best-effort publishers.
         let command_qos =
             QosProfile::subscription_default().history(History::KeepLast { depth: 10 });
-        let cmd_name = Name::parse(&topics.command_voltage)
-            .map_err(|e| Error::Config(format!("topic `{}`: {e:?}", topics.command_voltage)))?;
+        let cmd_name = Name::parse(&topics.recorded.command)
+            .map_err(|e| Error::Config(format!("topic `{}`: {e:?}", topics.recorded.command)))?;
         let cmd_topic = node
             .create_topic(
                 &cmd_name,
@@ -338,10 +316,9 @@ impl Running {
         let (control_tx, control_rx) = std::sync::mpsc::sync_channel::<Control>(CONTROL_QUEUE);
         let (notice_tx, notice_rx) = std::sync::mpsc::sync_channel::<Notice>(64);
         let (publish_sink, publish_rx) = Sink::bounded(PUBLISH_QUEUE);
-        let (record_sink, recorder_status, recorder_finish) = match recorder {
-            Some(r) => (Some(r.sink), Some(r.status), Some(r.finish)),
-            None => (None, None, None),
-        };
+        let record_sink = recording.as_ref().map(|r| r.sink.clone());
+        let recorder_status = recording.as_ref().map(|r| r.status.clone());
+        let recorder = recording.map(|r| r.start(log.clone())).transpose()?;
         let sinks = Sinks {
             publish: Some(publish_sink.clone()),
             record: record_sink.clone(),
@@ -436,11 +413,11 @@ impl Running {
                     ClockMode::Lockstep => format!(" (advance with {}, publishes {})", ros.resolve("~/step"), topics.clock),
                     ClockMode::Wall => String::new(),
                 },
-                topics.command_voltage,
-                topics.spool_position,
-                topics.mass_flow,
-                topics.chamber_pressure,
-                topics.state,
+                topics.recorded.command,
+                topics.recorded.spool_position,
+                topics.recorded.mass_flow,
+                topics.recorded.chamber_pressure,
+                topics.recorded.state,
                 topics.diagnostics,
                 ros.resolve("~/reset"),
                 ros.resolve("~/step"),
@@ -453,7 +430,7 @@ impl Running {
             loop_thread,
             publish_thread,
             notice_thread,
-            recorder_finish,
+            recorder,
             log,
             node,
             _context: context,
@@ -476,8 +453,8 @@ impl Running {
         self.stop.store(true, Relaxed);
         let _ = self.loop_thread.join();
         let _ = self.publish_thread.join();
-        if let Some(finish) = self.recorder_finish {
-            finish();
+        if let Some(recorder) = self.recorder {
+            let _ = recorder.finish();
         }
         self.runtime.shutdown_timeout(Duration::from_millis(200));
         self.node.stop_spinner();

@@ -11,6 +11,7 @@ use crate::model::params::ParamKind;
 use crate::model::{param_specs, ConfigError, ParamValue, ValveParams};
 
 use super::topics::{Role, TopicNames};
+use super::Error;
 
 /// Name of the metadata record written at the start of a recording.
 pub const RUN_METADATA: &str = "valve_sim";
@@ -145,11 +146,11 @@ impl RunInfo {
     }
 
     /// Parse a `valve_sim` metadata record.
-    pub fn from_metadata(m: &BTreeMap<String, String>) -> Result<Self, MetaError> {
-        let get = |k: &str| m.get(k).cloned().ok_or(MetaError::Missing(k.to_string()));
+    pub fn from_metadata(m: &BTreeMap<String, String>) -> Result<Self, Error> {
+        let get = |k: &str| m.get(k).cloned().ok_or(Error::MetaMissing(k.to_string()));
         let version = get("format_version")?;
         if version != FORMAT_VERSION {
-            return Err(MetaError::Version(version));
+            return Err(Error::MetaVersion(version));
         }
         let values: Vec<(String, ParamValue)> = m
             .iter()
@@ -191,17 +192,6 @@ pub fn ros_distro() -> &'static str {
     } else {
         "kilted"
     }
-}
-
-/// A `valve_sim` metadata record that cannot be used.
-#[derive(Debug, thiserror::Error)]
-pub enum MetaError {
-    #[error("metadata record `{RUN_METADATA}` has no `{0}`")]
-    Missing(String),
-    #[error("metadata format version `{0}` is not supported (this build reads {FORMAT_VERSION})")]
-    Version(String),
-    #[error("recorded parameters are invalid: {0}")]
-    Params(#[from] ConfigError),
 }
 
 #[cfg(test)]
@@ -252,7 +242,7 @@ mod tests {
         m.insert("format_version".into(), "99".into());
         assert!(matches!(
             RunInfo::from_metadata(&m),
-            Err(MetaError::Version(_))
+            Err(Error::MetaVersion(_))
         ));
     }
 

@@ -1,23 +1,124 @@
-//! MCAP recording and reading, in rosbag2's MCAP conventions (README.md, "Recording to MCAP").
+//! The MCAP format layer: recording and reading runs in rosbag2's MCAP conventions (README.md,
+//! "Recording to MCAP"). It knows the model and the messages, and nothing of the node or the
+//! command line: the shells that record (`node::record`, `cli::record`) own their threads and
+//! queues and call the synchronous [`Recorder`].
 //!
-//! - [`recorder`]: [`Recorder`] and its non-blocking [`RecorderHandle`] (off the real-time loop).
+//! - [`recorder`]: [`Recorder`], a lossless MCAP writer for one run (no thread, no queue).
 //! - [`reader`]: streaming reader of recordings (complete or truncated).
+//! - [`verify`]: bit-exact re-simulation of a recording.
 //! - [`schema`]: `ros2msg` schemas and `offered_qos_profiles`.
 //! - [`topics`]: the channels of a run and the replay schedule.
 //! - [`meta`]: the `valve_sim` metadata records.
+//! - [`cdr`]: the CDR framing of every recorded message.
 
+use std::io;
+use std::path::PathBuf;
+
+use mcap::McapError;
+
+use crate::model::ConfigError;
+
+pub mod cdr;
 pub mod meta;
-pub mod node;
-pub mod publish;
 pub mod reader;
 pub mod recorder;
 pub mod schema;
-pub mod simulate;
 pub mod topics;
 pub mod verify;
 
 pub use meta::RunInfo;
-pub use recorder::{
-    CommandRecord, Compression, RecordError, RecordOptions, Recorder, RecorderHandle, RecorderStats,
-};
-pub use topics::{Origin, Role, ScheduleEvent, TopicNames};
+pub use recorder::{CommandRecord, Compression, RecordOptions, Recorder, RecorderStats};
+pub use topics::{CommandOrigin, Role, ScheduleEvent, TopicNames};
+
+/// Everything that can go wrong in the record layer: recording, reading, replaying.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    // Recording.
+    #[error("recording option `{field}` = {value} is out of range: allowed {allowed}")]
+    Option {
+        field: &'static str,
+        value: String,
+        allowed: &'static str,
+    },
+    #[error("cannot record to `{path}`: {source}")]
+    Create { path: PathBuf, source: io::Error },
+    #[error("cannot write recording `{path}`: {source}")]
+    Write { path: PathBuf, source: McapError },
+
+    // Reading.
+    #[error("cannot open `{path}`: {source}")]
+    Open { path: PathBuf, source: io::Error },
+    #[error("`{0}` is empty (0 bytes): not an MCAP file")]
+    Empty(PathBuf),
+    #[error("`{0}` is not an MCAP file (it does not start with the MCAP magic bytes)")]
+    NotMcap(PathBuf),
+    #[error(
+        "`{path}` is truncated at byte {offset} (no summary/footer; the recording was not \
+         finalized, e.g. killed): {messages} messages before that point are readable"
+    )]
+    Truncated {
+        path: PathBuf,
+        offset: u64,
+        messages: u64,
+    },
+    #[error("`{path}` is corrupt near byte {offset}: {source}")]
+    Corrupt {
+        path: PathBuf,
+        offset: u64,
+        source: McapError,
+    },
+    #[error("cannot read `{path}`: {source}")]
+    Read { path: PathBuf, source: io::Error },
+
+    // The `valve_sim` metadata record.
+    #[error("metadata record `{run}` has no `{0}`", run = meta::RUN_METADATA)]
+    MetaMissing(String),
+    #[error(
+        "metadata format version `{0}` is not supported (this build reads {v})",
+        v = meta::FORMAT_VERSION
+    )]
+    MetaVersion(String),
+    #[error("recorded parameters are invalid: {0}")]
+    Params(#[from] ConfigError),
+
+    // Messages.
+    #[error("no CDR little-endian encapsulation header")]
+    NoCdrHeader,
+    #[error(transparent)]
+    Cdr(#[from] rustdds::serialization::Error),
+
+    // Replay.
+    #[error("`{path}` is not a valve_sim recording: {reason}")]
+    Foreign { path: String, reason: String },
+    #[error("the recorded parameters do not build a model: {0}")]
+    Model(ConfigError),
+    #[error("cannot decode a `{topic}` message (MCAP sequence {sequence}): {source}")]
+    Decode {
+        topic: String,
+        sequence: u32,
+        source: Box<Error>,
+    },
+    #[error("the replay schedule is inconsistent: {0}")]
+    Schedule(String),
+    #[error(
+        "the recorder dropped {0} input events (commands, parameter changes or resets) while \
+         recording: this run cannot be re-simulated bit for bit"
+    )]
+    DroppedEvents(u64),
+}
+
+/// `e` and each of its causes that its text does not already end with, `: `-separated (the mcap
+/// crate's I/O error names its cause, e.g. "No space left on device", only as its source).
+pub fn with_causes(e: &dyn std::error::Error) -> String {
+    let mut text = e.to_string();
+    let mut cause = e.source();
+    while let Some(c) = cause {
+        let more = c.to_string();
+        if !text.ends_with(&more) {
+            text.push_str(": ");
+            text.push_str(&more);
+        }
+        cause = c.source();
+    }
+    text
+}

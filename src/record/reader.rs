@@ -11,38 +11,12 @@ use mcap::records::Record;
 use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
 use mcap::McapError;
 
+use super::Error;
+
 /// MCAP magic bytes.
 const MAGIC: &[u8] = b"\x89MCAP0\r\n";
 /// Largest record accepted: a corrupt length field must not make us allocate gigabytes.
 const RECORD_LIMIT: usize = 1 << 28;
-
-/// Why a file cannot be read (further).
-#[derive(Debug, thiserror::Error)]
-pub enum ReadError {
-    #[error("cannot open `{path}`: {source}")]
-    Open { path: PathBuf, source: io::Error },
-    #[error("`{0}` is empty (0 bytes): not an MCAP file")]
-    Empty(PathBuf),
-    #[error("`{0}` is not an MCAP file (it does not start with the MCAP magic bytes)")]
-    NotMcap(PathBuf),
-    #[error(
-        "`{path}` is truncated at byte {offset} (no summary/footer; the recording was not \
-         finalized, e.g. killed): {messages} messages before that point are readable"
-    )]
-    Truncated {
-        path: PathBuf,
-        offset: u64,
-        messages: u64,
-    },
-    #[error("`{path}` is corrupt near byte {offset}: {source}")]
-    Corrupt {
-        path: PathBuf,
-        offset: u64,
-        source: McapError,
-    },
-    #[error("cannot read `{path}`: {source}")]
-    Io { path: PathBuf, source: io::Error },
-}
 
 /// A record-by-record reader.
 pub struct Reader {
@@ -56,20 +30,20 @@ pub struct Reader {
 
 impl Reader {
     /// Open `path` and check that it is an MCAP file.
-    pub fn open(path: &Path) -> Result<Self, ReadError> {
-        let open = |source| ReadError::Open {
+    pub fn open(path: &Path) -> Result<Self, Error> {
+        let open = |source| Error::Open {
             path: path.to_path_buf(),
             source,
         };
         let mut file = File::open(path).map_err(open)?;
         let len = file.metadata().map_err(open)?.len();
         if len == 0 {
-            return Err(ReadError::Empty(path.to_path_buf()));
+            return Err(Error::Empty(path.to_path_buf()));
         }
         let mut magic = [0u8; 8];
         let n = read_full(&mut file, &mut magic).map_err(open)?;
         if n < MAGIC.len() || magic != MAGIC {
-            return Err(ReadError::NotMcap(path.to_path_buf()));
+            return Err(Error::NotMcap(path.to_path_buf()));
         }
         file.seek(SeekFrom::Start(0)).map_err(open)?;
         Ok(Reader {
@@ -89,7 +63,7 @@ impl Reader {
     }
 
     /// The next record (messages inside chunks are yielded one by one), `None` at a clean end.
-    pub fn next_record(&mut self) -> Result<Option<Record<'static>>, ReadError> {
+    pub fn next_record(&mut self) -> Result<Option<Record<'static>>, Error> {
         if self.done {
             return Ok(None);
         }
@@ -105,7 +79,7 @@ impl Reader {
                         Ok(k) => k,
                         Err(source) => {
                             self.done = true;
-                            return Err(ReadError::Io {
+                            return Err(Error::Read {
                                 path: self.path.clone(),
                                 source,
                             });
@@ -130,16 +104,16 @@ impl Reader {
         }
     }
 
-    fn fail(&mut self, e: McapError) -> ReadError {
+    fn fail(&mut self, e: McapError) -> Error {
         self.done = true;
         match e {
-            McapError::UnexpectedEof | McapError::UnexpectedEoc => ReadError::Truncated {
+            McapError::UnexpectedEof | McapError::UnexpectedEoc => Error::Truncated {
                 path: self.path.clone(),
                 offset: self.offset,
                 messages: self.messages,
             },
-            McapError::BadMagic if self.offset <= 8 => ReadError::NotMcap(self.path.clone()),
-            source => ReadError::Corrupt {
+            McapError::BadMagic if self.offset <= 8 => Error::NotMcap(self.path.clone()),
+            source => Error::Corrupt {
                 path: self.path.clone(),
                 offset: self.offset,
                 source,
@@ -187,7 +161,7 @@ pub struct Scan {
     /// Whether the file ended with a footer and the closing magic (finalized).
     pub complete: bool,
     /// Why the pass stopped early, if it did (truncated or corrupt); what came before is kept.
-    pub problem: Option<ReadError>,
+    pub problem: Option<Error>,
 }
 
 impl Scan {
@@ -217,7 +191,7 @@ impl Scan {
 /// Read a whole file linearly. Fails only if it cannot be opened or is not MCAP at all;
 /// truncation and corruption later in the file end the pass and are reported in
 /// [`Scan::problem`].
-pub fn scan(path: &Path) -> Result<Scan, ReadError> {
+pub fn scan(path: &Path) -> Result<Scan, Error> {
     let mut r = Reader::open(path)?;
     let mut s = Scan::default();
     loop {

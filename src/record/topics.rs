@@ -4,6 +4,8 @@
 use crate::model::ParamValue;
 pub use crate::msgs::ScheduleEvent;
 
+use super::recorder::CommandRecord;
+
 /// The role of a recorded channel. Its topic name is whatever the run used (remapped,
 /// namespaced); the `valve_sim` metadata record maps roles to topics.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -110,6 +112,57 @@ impl ScheduleEvent {
     pub const TYPE_DOUBLE: u8 = 3;
     pub const TYPE_STRING: u8 = 4;
 
+    /// The schedule entry of a command.
+    pub fn command(c: &CommandRecord) -> Self {
+        ScheduleEvent {
+            kind: Self::KIND_COMMAND,
+            origin: c.origin as u8,
+            step: c.step,
+            receive_time_ns: c.receive_time_ns,
+            source_time_ns: c.source_time_ns,
+            command_voltage: c.voltage,
+            ..ScheduleEvent::default()
+        }
+    }
+
+    /// The schedule entry of a parameter change (inverse of [`Self::parameter_value`]).
+    pub fn parameter(step: u64, time_ns: i64, name: &str, value: &ParamValue) -> Self {
+        let mut ev = ScheduleEvent {
+            kind: Self::KIND_PARAMETER,
+            step,
+            receive_time_ns: time_ns,
+            source_time_ns: time_ns,
+            parameter_name: name.to_string(),
+            ..ScheduleEvent::default()
+        };
+        match value {
+            ParamValue::I64(i) => {
+                ev.parameter_type = Self::TYPE_INTEGER;
+                ev.integer_value = *i;
+            }
+            ParamValue::F64(x) => {
+                ev.parameter_type = Self::TYPE_DOUBLE;
+                ev.double_value = *x;
+            }
+            ParamValue::Str(s) => {
+                ev.parameter_type = Self::TYPE_STRING;
+                ev.string_value = s.clone();
+            }
+        }
+        ev
+    }
+
+    /// The schedule entry of a model reset.
+    pub fn reset(step: u64, time_ns: i64) -> Self {
+        ScheduleEvent {
+            kind: Self::KIND_RESET,
+            step,
+            receive_time_ns: time_ns,
+            source_time_ns: time_ns,
+            ..ScheduleEvent::default()
+        }
+    }
+
     /// The parameter value of a `KIND_PARAMETER` event, if its type is known.
     pub fn parameter_value(&self) -> Option<ParamValue> {
         match self.parameter_type {
@@ -124,7 +177,7 @@ impl ScheduleEvent {
 /// Where a command came from (`ScheduleEvent::origin`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[repr(u8)]
-pub enum Origin {
+pub enum CommandOrigin {
     /// Received on the command topic.
     Topic = 0,
     /// A lock-step service request.
@@ -145,5 +198,18 @@ mod tests {
         assert_eq!(t.state, "/left/state");
         assert_eq!(t.schedule, "/left/valve/replay_schedule");
         assert_eq!(TopicNames::default().command, "/command_voltage");
+    }
+
+    #[test]
+    fn a_parameter_entry_gives_back_its_value() {
+        for v in [
+            ParamValue::I64(-3),
+            ParamValue::F64(0.1 + 0.2),
+            ParamValue::Str("choked".into()),
+        ] {
+            let ev = ScheduleEvent::parameter(5, 7, "x", &v);
+            assert_eq!((ev.kind, ev.step), (ScheduleEvent::KIND_PARAMETER, 5));
+            assert_eq!(ev.parameter_value(), Some(v));
+        }
     }
 }

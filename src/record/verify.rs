@@ -5,47 +5,18 @@
 use std::collections::{BTreeMap, VecDeque};
 use std::path::Path;
 
-use byteorder::LittleEndian;
-use mcap::records::Record;
+use mcap::records::{MessageHeader, Record};
 use serde::de::DeserializeOwned;
 use serde::Serialize;
 
-use crate::model::{param_specs, ConfigError, Output, Valve, ValveParams};
+use crate::model::{param_specs, Output, Valve, ValveParams};
 use crate::msgs::{Float64, FluidPressure, Header, TickMessages, Time, ValveState};
 
-use super::meta::{MetaError, RunInfo, FINAL_METADATA, RUN_METADATA};
-use super::reader::{ReadError, Reader};
+use super::meta::{RunInfo, FINAL_METADATA, RUN_METADATA};
+use super::reader::Reader;
 use super::schema::{MESSAGE_ENCODING, PROFILE};
 use super::topics::{Role, ScheduleEvent};
-
-/// CDR little-endian encapsulation header of every ROS 2 message.
-pub const CDR_HEADER: [u8; 4] = [0, 1, 0, 0];
-
-/// Why a file cannot be replayed.
-#[derive(Debug, thiserror::Error)]
-pub enum VerifyError {
-    #[error(transparent)]
-    Read(#[from] ReadError),
-    #[error("`{path}` is not a valve_sim recording: {reason}")]
-    Foreign { path: String, reason: String },
-    #[error(transparent)]
-    Meta(#[from] MetaError),
-    #[error("the recorded parameters do not build a model: {0}")]
-    Model(#[from] ConfigError),
-    #[error("cannot decode a `{topic}` message (MCAP sequence {sequence}): {reason}")]
-    Decode {
-        topic: String,
-        sequence: u32,
-        reason: String,
-    },
-    #[error("the replay schedule is inconsistent: {0}")]
-    Schedule(String),
-    #[error(
-        "the recorder dropped {0} input events (commands, parameter changes or resets) while \
-         recording: this run cannot be re-simulated bit for bit"
-    )]
-    DroppedEvents(u64),
-}
+use super::{cdr, Error};
 
 /// The first recorded value that the re-simulation does not reproduce.
 #[derive(Debug, Clone, PartialEq)]
@@ -111,7 +82,7 @@ pub enum Outcome {
 
 /// Replay `path`. A truncated file (not finalized) is an error unless `allow_truncated`, in
 /// which case its readable part is checked.
-pub fn verify(path: &Path, allow_truncated: bool) -> Result<Outcome, VerifyError> {
+pub fn verify(path: &Path, allow_truncated: bool) -> Result<Outcome, Error> {
     let mut r = Reader::open(path)?;
     let mut st = State::new(path);
     loop {
@@ -121,7 +92,7 @@ pub fn verify(path: &Path, allow_truncated: bool) -> Result<Outcome, VerifyError
                 st.report.complete = true;
                 break;
             }
-            Err(ReadError::Truncated { .. }) if allow_truncated => break,
+            Err(Error::Truncated { .. }) if allow_truncated => break,
             Err(e) => return Err(e.into()),
         };
         if let Some(d) = st.record(rec)? {
@@ -155,26 +126,19 @@ struct State {
     report: Report,
 }
 
-fn decode<T: DeserializeOwned>(topic: &str, sequence: u32, data: &[u8]) -> Result<T, VerifyError> {
-    let err = |reason: String| VerifyError::Decode {
+fn decode<T: DeserializeOwned>(topic: &str, sequence: u32, data: &[u8]) -> Result<T, Error> {
+    cdr::decode(data).map_err(|e| Error::Decode {
         topic: topic.to_string(),
         sequence,
-        reason,
-    };
-    let body = data
-        .strip_prefix(&CDR_HEADER)
-        .ok_or_else(|| err("no CDR little-endian encapsulation header".into()))?;
-    rustdds::cdr_encoding::from_bytes::<T, LittleEndian>(body)
-        .map(|(v, _)| v)
-        .map_err(|e| err(e.to_string()))
+        source: Box::new(e),
+    })
 }
 
-/// CDR bytes of a message, header included.
-pub fn encode<T: Serialize>(msg: &T) -> Vec<u8> {
-    let mut buf = CDR_HEADER.to_vec();
-    rustdds::cdr_encoding::to_writer::<T, LittleEndian, _>(&mut buf, msg)
-        .expect("plain message structs always serialize");
-    buf
+fn foreign(path: &str, reason: String) -> Error {
+    Error::Foreign {
+        path: path.to_string(),
+        reason,
+    }
 }
 
 /// First differing leaf of two JSON values, as (path, a, b).
@@ -213,14 +177,11 @@ impl State {
         }
     }
 
-    fn foreign(&self, reason: String) -> VerifyError {
-        VerifyError::Foreign {
-            path: self.path.clone(),
-            reason,
-        }
+    fn foreign(&self, reason: String) -> Error {
+        foreign(&self.path, reason)
     }
 
-    fn record(&mut self, rec: Record<'static>) -> Result<Option<Divergence>, VerifyError> {
+    fn record(&mut self, rec: Record<'static>) -> Result<Option<Divergence>, Error> {
         match rec {
             Record::Header(h) => {
                 if h.profile != PROFILE {
@@ -246,7 +207,7 @@ impl State {
                 }
                 let info = RunInfo::from_metadata(&m.metadata)?;
                 self.model = Some(Model {
-                    valve: Valve::new(info.params.clone())?,
+                    valve: Valve::new(info.params.clone()).map_err(Error::Model)?,
                     params: info.params.clone(),
                     steps: 0,
                     last: None,
@@ -262,34 +223,12 @@ impl State {
                         .unwrap_or(0)
                 };
                 if n("dropped_events") > 0 {
-                    return Err(VerifyError::DroppedEvents(n("dropped_events")));
+                    return Err(Error::DroppedEvents(n("dropped_events")));
                 }
                 self.report.dropped_ticks = n("dropped_ticks");
                 self.report.dropped_upstream = n("dropped_upstream");
             }
-            Record::Message { header, data } => {
-                if self.model.is_none() {
-                    return Err(self.foreign(format!(
-                        "a message comes before any `{RUN_METADATA}` metadata record"
-                    )));
-                }
-                let Some(role) = self.roles.get(&header.channel_id).copied() else {
-                    return Ok(None); // a channel replay does not check
-                };
-                let topic = self.channels[&header.channel_id].0.clone();
-                match role {
-                    Role::Schedule => {
-                        let ev: ScheduleEvent = decode(&topic, header.sequence, &data)?;
-                        self.pending.push_back(ev);
-                    }
-                    Role::Command => self.report.commands += 1,
-                    _ => {
-                        let step = self.unwrap_step(header.sequence);
-                        let out = self.advance(step)?;
-                        return self.compare(role, &topic, header.log_time, step, &out, &data);
-                    }
-                }
-            }
+            Record::Message { header, data } => return self.message(&header, &data),
             _ => {}
         }
         Ok(None)
@@ -312,114 +251,162 @@ impl State {
         }
     }
 
-    /// MCAP sequences are the low 32 bits of the step; steps never go backwards.
-    fn unwrap_step(&mut self, seq: u32) -> u64 {
-        let mut s = (self.last_step & !0xFFFF_FFFF) | seq as u64;
-        if s + (1 << 31) < self.last_step {
-            s += 1 << 32;
+    /// A recorded message: schedule entries are queued, outputs re-simulated and compared.
+    fn message(
+        &mut self,
+        header: &MessageHeader,
+        data: &[u8],
+    ) -> Result<Option<Divergence>, Error> {
+        let Some(model) = self.model.as_mut() else {
+            return Err(foreign(
+                &self.path,
+                format!("a message comes before any `{RUN_METADATA}` metadata record"),
+            ));
+        };
+        let Some(role) = self.roles.get(&header.channel_id).copied() else {
+            return Ok(None); // a channel replay does not check
+        };
+        let topic = &self.channels[&header.channel_id].0;
+        match role {
+            Role::Schedule => {
+                let ev: ScheduleEvent = decode(topic, header.sequence, data)?;
+                self.pending.push_back(ev);
+            }
+            Role::Command => self.report.commands += 1,
+            _ => {
+                let step = unwrap_step(&mut self.last_step, header.sequence);
+                let out = model.advance(step, &mut self.pending, &mut self.report)?;
+                self.report.messages_checked += 1;
+                return compare(role, topic, header.log_time, step, &out, data);
+            }
         }
-        self.last_step = self.last_step.max(s);
-        s
+        Ok(None)
     }
+}
 
-    /// Run the model until its output of `step` is known and return it.
-    fn advance(&mut self, step: u64) -> Result<Output, VerifyError> {
-        let m = self.model.as_mut().expect("checked by caller");
-        if m.steps > step + 1 {
-            return Err(VerifyError::Schedule(format!(
+/// MCAP sequences are the low 32 bits of the step; steps never go backwards.
+fn unwrap_step(last_step: &mut u64, seq: u32) -> u64 {
+    let mut s = (*last_step & !0xFFFF_FFFF) | seq as u64;
+    if s + (1 << 31) < *last_step {
+        s += 1 << 32;
+    }
+    *last_step = (*last_step).max(s);
+    s
+}
+
+impl Model {
+    /// Run the model until its output of `step` is known and return it, applying the pending
+    /// schedule entries at their steps.
+    fn advance(
+        &mut self,
+        step: u64,
+        pending: &mut VecDeque<ScheduleEvent>,
+        report: &mut Report,
+    ) -> Result<Output, Error> {
+        if self.steps > step + 1 {
+            return Err(Error::Schedule(format!(
                 "an output of step {step} comes after outputs of step {}",
-                m.steps - 1
+                self.steps - 1
             )));
         }
-        while m.steps <= step {
-            while let Some(ev) = self.pending.front() {
-                if ev.step > m.steps {
+        while self.steps <= step {
+            while let Some(ev) = pending.pop_front() {
+                if ev.step > self.steps {
+                    pending.push_front(ev);
                     break;
                 }
-                if ev.step < m.steps {
-                    return Err(VerifyError::Schedule(format!(
+                if ev.step < self.steps {
+                    return Err(Error::Schedule(format!(
                         "an event for step {} is recorded after the output of step {}",
                         ev.step,
-                        m.steps - 1
+                        self.steps - 1
                     )));
                 }
-                let ev = self.pending.pop_front().expect("front exists");
-                match ev.kind {
-                    ScheduleEvent::KIND_COMMAND => {
-                        m.valve.command(ev.command_voltage);
-                        self.report.commands_applied += 1;
-                    }
-                    ScheduleEvent::KIND_PARAMETER => {
-                        let v = ev.parameter_value().ok_or_else(|| {
-                            VerifyError::Schedule(format!(
-                                "parameter `{}` has unknown type {}",
-                                ev.parameter_name, ev.parameter_type
-                            ))
-                        })?;
-                        // Node settings (watchdog, recording) are not model parameters: their
-                        // effects (watchdog trips) are in the schedule themselves.
-                        if param_specs().iter().any(|s| s.name == ev.parameter_name) {
-                            m.params.set(&ev.parameter_name, &v)?;
-                            m.valve.update_params(m.params.clone())?;
-                        }
-                        self.report.parameter_changes += 1;
-                    }
-                    ScheduleEvent::KIND_RESET => {
-                        m.valve.reset();
-                        self.report.resets += 1;
-                    }
-                    k => {
-                        return Err(VerifyError::Schedule(format!("unknown event kind {k}")));
-                    }
-                }
+                self.apply(&ev, report)?;
             }
-            m.last = Some(m.valve.step());
-            m.steps += 1;
-            self.report.steps = m.steps;
+            let out = self.valve.step();
+            self.last = Some(out);
+            self.steps += 1;
+            report.steps = self.steps;
         }
-        Ok(m.last.expect("stepped at least once"))
+        self.last
+            .ok_or_else(|| Error::Schedule(format!("no output of step {step}")))
     }
 
-    fn compare(
-        &mut self,
-        role: Role,
-        topic: &str,
-        log_time: u64,
-        step: u64,
-        out: &Output,
-        data: &[u8],
-    ) -> Result<Option<Divergence>, VerifyError> {
-        let seq = step as u32;
-        self.report.messages_checked += 1;
-        // The recorded header is kept: stamps and frame ids are not model outputs.
-        let ours = |h: &Header| TickMessages::new(out, h.stamp, &h.frame_id);
-        let plain = || TickMessages::new(out, Time::default(), "");
-        let (recorded, recomputed) = match role {
-            Role::SpoolPosition => check::<Float64>(topic, seq, data, |_| plain().spool_position)?,
-            Role::MassFlow => check::<Float64>(topic, seq, data, |_| plain().mass_flow)?,
-            Role::ChamberPressure => {
-                check::<FluidPressure>(topic, seq, data, |rec| ours(&rec.header).chamber_pressure)?
+    /// Apply one schedule entry before the next step.
+    fn apply(&mut self, ev: &ScheduleEvent, report: &mut Report) -> Result<(), Error> {
+        match ev.kind {
+            ScheduleEvent::KIND_COMMAND => {
+                self.valve.command(ev.command_voltage);
+                report.commands_applied += 1;
             }
-            Role::State => check::<ValveState>(topic, seq, data, |rec| ours(&rec.header).state)?,
-            Role::Command | Role::Schedule => return Ok(None),
-        };
-        let Some(recomputed) = recomputed else {
-            return Ok(None); // identical bytes
-        };
-        let (field, a, b) = first_difference("", &recorded, &recomputed).unwrap_or((
-            "(bytes)".into(),
-            "a value".into(),
-            "a different bit pattern (sign of zero or NaN payload)".into(),
-        ));
-        Ok(Some(Divergence {
-            topic: topic.to_string(),
-            log_time_ns: log_time,
-            step,
-            field,
-            recorded: a,
-            recomputed: b,
-        }))
+            ScheduleEvent::KIND_PARAMETER => {
+                let v = ev.parameter_value().ok_or_else(|| {
+                    Error::Schedule(format!(
+                        "parameter `{}` has unknown type {}",
+                        ev.parameter_name, ev.parameter_type
+                    ))
+                })?;
+                // Node settings (watchdog, recording) are not model parameters: their effects
+                // (watchdog trips) are in the schedule themselves.
+                if param_specs().iter().any(|s| s.name == ev.parameter_name) {
+                    self.params
+                        .set(&ev.parameter_name, &v)
+                        .map_err(Error::Model)?;
+                    self.valve
+                        .update_params(self.params.clone())
+                        .map_err(Error::Model)?;
+                }
+                report.parameter_changes += 1;
+            }
+            ScheduleEvent::KIND_RESET => {
+                self.valve.reset();
+                report.resets += 1;
+            }
+            k => return Err(Error::Schedule(format!("unknown event kind {k}"))),
+        }
+        Ok(())
     }
+}
+
+/// Compare a recorded output message with the one recomputed from `out`.
+fn compare(
+    role: Role,
+    topic: &str,
+    log_time: u64,
+    step: u64,
+    out: &Output,
+    data: &[u8],
+) -> Result<Option<Divergence>, Error> {
+    let seq = step as u32;
+    // The recorded header is kept: stamps and frame ids are not model outputs.
+    let ours = |h: &Header| TickMessages::new(out, h.stamp, &h.frame_id);
+    let plain = || TickMessages::new(out, Time::default(), "");
+    let (recorded, recomputed) = match role {
+        Role::SpoolPosition => check::<Float64>(topic, seq, data, |_| plain().spool_position)?,
+        Role::MassFlow => check::<Float64>(topic, seq, data, |_| plain().mass_flow)?,
+        Role::ChamberPressure => {
+            check::<FluidPressure>(topic, seq, data, |rec| ours(&rec.header).chamber_pressure)?
+        }
+        Role::State => check::<ValveState>(topic, seq, data, |rec| ours(&rec.header).state)?,
+        Role::Command | Role::Schedule => return Ok(None),
+    };
+    let Some(recomputed) = recomputed else {
+        return Ok(None); // identical bytes
+    };
+    let (field, a, b) = first_difference("", &recorded, &recomputed).unwrap_or((
+        "(bytes)".into(),
+        "a value".into(),
+        "a different bit pattern (sign of zero or NaN payload)".into(),
+    ));
+    Ok(Some(Divergence {
+        topic: topic.to_string(),
+        log_time_ns: log_time,
+        step,
+        field,
+        recorded: a,
+        recomputed: b,
+    }))
 }
 
 fn to_json<T: Serialize>(v: &T) -> serde_json::Value {
@@ -433,9 +420,9 @@ fn check<T: Serialize + DeserializeOwned>(
     seq: u32,
     data: &[u8],
     ours: impl FnOnce(&T) -> T,
-) -> Result<(serde_json::Value, Option<serde_json::Value>), VerifyError> {
+) -> Result<(serde_json::Value, Option<serde_json::Value>), Error> {
     let rec: T = decode(topic, seq, data)?;
     let ours = ours(&rec);
-    let diff = (encode(&ours) != data).then(|| to_json(&ours));
+    let diff = (cdr::encode(&ours) != data).then(|| to_json(&ours));
     Ok((to_json(&rec), diff))
 }

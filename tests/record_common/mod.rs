@@ -10,8 +10,7 @@ use mcap::records::{MessageHeader, Record};
 use valve_sim::model::{Output, ParamValue, Valve, ValveParams};
 use valve_sim::record::reader::Reader;
 use valve_sim::record::{
-    CommandRecord, Compression, Origin, RecordOptions, Recorder, RecorderHandle, RunInfo,
-    TopicNames,
+    CommandOrigin, CommandRecord, Compression, RecordOptions, Recorder, RunInfo, TopicNames,
 };
 
 pub const PERIOD_NS: i64 = 1_000_000;
@@ -48,7 +47,7 @@ pub fn options(dir: &Path, compression: Compression) -> RecordOptions {
 
 /// Drive the model the way the node does (commands, a parameter change, a reset), record it,
 /// and return the outputs it produced live.
-pub fn drive(h: &RecorderHandle, steps: u64) -> Vec<Output> {
+pub fn drive(h: &mut Recorder, steps: u64) -> Vec<Output> {
     let mut params = ValveParams::preset("mpye_5_1_8_hf").unwrap();
     let mut valve = Valve::new(params.clone()).unwrap();
     let commands = [
@@ -65,12 +64,12 @@ pub fn drive(h: &RecorderHandle, steps: u64) -> Vec<Output> {
         let now = (step as i64 + 1000) * PERIOD_NS;
         for &(s, v) in commands.iter().filter(|c| c.0 == step) {
             valve.command(v);
-            h.command(CommandRecord {
+            h.command(&CommandRecord {
                 step,
                 receive_time_ns: now + 17,
                 source_time_ns: now - 1000,
                 voltage: v,
-                origin: Origin::Topic,
+                origin: CommandOrigin::Topic,
             });
             assert_eq!(s, step);
         }
@@ -92,11 +91,10 @@ pub fn drive(h: &RecorderHandle, steps: u64) -> Vec<Output> {
 }
 
 pub fn record(dir: &Path, compression: Compression, steps: u64) -> (PathBuf, Vec<Output>) {
-    let (rec, h) = Recorder::start(&options(dir, compression), &info("wall")).unwrap();
-    let outs = drive(&h, steps);
+    let mut rec = Recorder::create(&options(dir, compression), &info("wall")).unwrap();
+    let outs = drive(&mut rec, steps);
     let stats = rec.finish().unwrap();
-    assert_eq!(stats.dropped_ticks, 0);
-    assert_eq!(stats.error, None);
+    assert_eq!(stats.ticks_written, steps);
     (dir.join("run.mcap"), outs)
 }
 

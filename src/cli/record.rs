@@ -1,20 +1,20 @@
 //! Recording of `valve_sim simulate`: its command-line flags and a [`TickSink`] that records
-//! every tick and every profile command, losslessly (no real time to keep, so it waits for the
-//! recorder rather than dropping).
+//! every tick and every profile command. It writes from the simulation loop itself, losslessly
+//! (no real time to keep): no thread, no queue.
 
-use clap::builder::TypedValueParser;
 use std::collections::BTreeMap;
 use std::io;
 use std::path::PathBuf;
+use std::time::Instant;
+
+use clap::builder::TypedValueParser;
 use strum::VariantNames;
 
-use crate::cli::simulate::{CommandEvent, TickSink};
+use crate::cli::simulate::{ProfileCommand, TickSink};
 use crate::model::{Output, ValveParams};
-
-use super::meta::RunInfo;
-use super::recorder::{CommandRecord, Compression, RecordError, RecordOptions, Recorder};
-use super::topics::Origin;
-use super::RecorderHandle;
+use crate::record::{
+    with_causes, CommandOrigin, CommandRecord, Compression, Error, RecordOptions, Recorder, RunInfo,
+};
 
 /// Recording flags of `simulate` (on by default).
 #[derive(Debug, Clone, clap::Args)]
@@ -54,7 +54,6 @@ impl RecordArgs {
             dir,
             file_name,
             compression: self.compression,
-            lossless: true,
             // A headless run is not at risk of power loss the way a long node run is; chunks
             // are still closed every flush interval (a crash loses at most that much).
             sync: false,
@@ -66,9 +65,12 @@ impl RecordArgs {
 /// Records a `simulate` run.
 pub struct McapSink {
     recorder: Option<Recorder>,
-    handle: RecorderHandle,
     step: u64,
 }
+
+/// Ticks between two [`Recorder::poll`]s (keeps `Instant::now` off the per-tick path; at
+/// several hundred thousand ticks a second that is still a poll every few milliseconds).
+const POLL_EVERY: u64 = 1024;
 
 fn nanos(t_s: f64) -> i64 {
     (t_s * 1e9).round() as i64
@@ -81,7 +83,7 @@ impl McapSink {
         params: &ValveParams,
         input: &str,
         duration_s: f64,
-    ) -> Result<Self, RecordError> {
+    ) -> Result<Self, Error> {
         let info = RunInfo::simulate(
             params.clone(),
             BTreeMap::from([
@@ -89,42 +91,47 @@ impl McapSink {
                 ("duration_s".to_string(), format!("{duration_s:?}")),
             ]),
         );
-        let (recorder, handle) = Recorder::start(opts, &info)?;
         Ok(McapSink {
-            recorder: Some(recorder),
-            handle,
+            recorder: Some(Recorder::create(opts, &info)?),
             step: 0,
         })
     }
 }
 
 impl TickSink for McapSink {
-    fn tick(&mut self, command: Option<&CommandEvent>, out: &Output) -> io::Result<()> {
+    fn tick(&mut self, command: Option<&ProfileCommand>, out: &Output) -> io::Result<()> {
+        let Some(rec) = self.recorder.as_mut() else {
+            return Ok(());
+        };
         if let Some(c) = command {
             let t = nanos(c.time_s);
-            self.handle.command(CommandRecord {
+            rec.command(&CommandRecord {
                 step: c.effective_tick.saturating_sub(1),
                 receive_time_ns: t,
                 source_time_ns: t,
                 voltage: c.voltage,
-                origin: Origin::Profile,
+                origin: CommandOrigin::Profile,
             });
         }
-        self.handle.tick(self.step, out, nanos(out.time_s));
+        rec.tick(self.step, out, nanos(out.time_s));
         self.step += 1;
+        if self.step.is_multiple_of(POLL_EVERY) {
+            rec.poll(Instant::now());
+        }
         Ok(())
     }
 
+    /// A write failure during the run stopped the recording, not the run: it is reported here
+    /// (exit 1).
     fn finish(&mut self) -> io::Result<()> {
         let Some(rec) = self.recorder.take() else {
             return Ok(());
         };
-        let path = self.handle.path().display().to_string();
-        let stats = rec.finish().map_err(io::Error::other)?;
-        if let Some(e) = stats.error {
-            return Err(io::Error::other(format!("recording `{path}`: {e}")));
-        }
-        let bytes = std::fs::metadata(self.handle.path()).map_or(0, |m| m.len());
+        let path = rec.path().display().to_string();
+        let stats = rec
+            .finish()
+            .map_err(|e| io::Error::other(with_causes(&e)))?;
+        let bytes = std::fs::metadata(&stats.path).map_or(0, |m| m.len());
         eprintln!(
             "valve_sim simulate: recorded {} ticks ({} messages, {bytes} bytes) -> {path}",
             stats.ticks_written, stats.messages_written

@@ -1,0 +1,164 @@
+//! `valve_sim replay --info`: what a recording holds, from one linear pass over it (also over
+//! the readable part of a truncated file).
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::process::ExitCode;
+
+use crate::model::param_specs;
+use crate::record::meta::{RunInfo, FINAL_METADATA, RUN_METADATA};
+use crate::record::reader::{scan, Scan};
+
+use super::Error;
+
+fn seconds(ns: u64) -> String {
+    format!("{}.{:09}", ns / 1_000_000_000, ns % 1_000_000_000)
+}
+
+/// `writeln!` into a String (cannot fail).
+macro_rules! outln {
+    ($o:expr, $($arg:tt)*) => {{
+        use std::fmt::Write as _;
+        let _ = writeln!($o, $($arg)*);
+    }};
+}
+
+/// Print what `file` holds; a file that is not finalized is reported, then an error (exit 1).
+pub fn info(file: &Path) -> Result<ExitCode, Error> {
+    let s = scan(file)?;
+    let mut o = String::new();
+    summary(&mut o, file, &s);
+    topics(&mut o, &s);
+    match s.metadata(RUN_METADATA) {
+        None => {
+            outln!(
+                o,
+                "run:       not a valve_sim recording (no `{RUN_METADATA}` metadata record)"
+            )
+        }
+        Some(m) => run(&mut o, m),
+    }
+    if let Some(f) = s.metadata(FINAL_METADATA) {
+        recorder(&mut o, f);
+    }
+    // One write; a closed pipe (`| head`) is not an error worth a panic.
+    let _ = std::io::Write::write_all(&mut std::io::stdout().lock(), o.as_bytes());
+    match s.problem {
+        None => Ok(ExitCode::SUCCESS),
+        Some(source) => Err(Error::Incomplete {
+            path: file.display().to_string(),
+            source,
+        }),
+    }
+}
+
+/// File, status, profile, duration and message count.
+fn summary(o: &mut String, file: &Path, s: &Scan) {
+    let size = std::fs::metadata(file).map(|m| m.len()).unwrap_or(0);
+    outln!(o, "file:      {} ({size} bytes)", file.display());
+    outln!(
+        o,
+        "status:    {}",
+        match &s.problem {
+            None => "complete (finalized: summary and indexes)".to_string(),
+            Some(e) => format!("INCOMPLETE: {e}"),
+        }
+    );
+    outln!(o, "profile:   {:?}, written by {:?}", s.profile, s.library);
+    if let Some((a, b)) = s.time_range() {
+        outln!(
+            o,
+            "duration:  {} s (log time {} .. {} s)",
+            seconds(b - a),
+            seconds(a),
+            seconds(b)
+        );
+    }
+    outln!(o, "messages:  {}", s.messages);
+}
+
+/// One line per channel: topic, type, count, rate.
+fn topics(o: &mut String, s: &Scan) {
+    outln!(o, "topics:");
+    let width = s
+        .channels
+        .values()
+        .map(|c| c.topic.len())
+        .max()
+        .unwrap_or(0);
+    for c in s.channels.values() {
+        let rate = match (c.first_log_time, c.last_log_time) {
+            (Some(a), Some(b)) if b > a && c.count > 1 => {
+                format!("{:10.1} Hz", (c.count - 1) as f64 * 1e9 / (b - a) as f64)
+            }
+            _ => String::new(),
+        };
+        outln!(
+            o,
+            "  {:width$}  {:34} {:>9} msgs {rate}",
+            c.topic,
+            c.schema_name,
+            c.count
+        );
+    }
+}
+
+/// The `valve_sim` metadata record: the run, the model and every parameter.
+fn run(o: &mut String, m: &BTreeMap<String, String>) {
+    let g = |k: &str| m.get(k).map_or("?", |v| v.as_str());
+    outln!(
+        o,
+        "run:       {} `{}` in namespace `{}`, clock {}, valve_sim {} ({})",
+        g("source"),
+        g("node_name"),
+        g("namespace"),
+        g("clock_mode"),
+        g("program_version"),
+        g("ros_distro")
+    );
+    outln!(
+        o,
+        "model:     preset {}, flow model {}, rate {} Hz, {} substeps",
+        g("preset"),
+        g("flow_model"),
+        g("rate_hz"),
+        g("substeps")
+    );
+    outln!(o, "parameters:");
+    let with = |prefix: &'static str| {
+        m.iter()
+            .filter_map(move |(k, v)| k.strip_prefix(prefix).map(|k| (k, v)))
+    };
+    for (k, v) in with("param.") {
+        let unit = param_specs()
+            .iter()
+            .find(|p| p.name == k)
+            .map_or("", |p| p.unit);
+        outln!(o, "  {k} = {v} {unit}");
+    }
+    for (k, v) in with("extra.") {
+        outln!(o, "  ({k} = {v})");
+    }
+    if let Err(e) = RunInfo::from_metadata(m) {
+        outln!(o, "  WARNING: cannot be replayed: {e}");
+    }
+}
+
+/// The `valve_sim.final` metadata record: what the recorder wrote and dropped.
+fn recorder(o: &mut String, f: &BTreeMap<String, String>) {
+    let g = |k: &str| f.get(k).map_or("?", |v| v.as_str());
+    outln!(
+        o,
+        "recorder:  {} ticks written, {} ticks and {} input events dropped",
+        g("ticks_written"),
+        g("dropped_ticks"),
+        g("dropped_events")
+    );
+    let changes = g("parameter_changes");
+    if !changes.is_empty() {
+        outln!(o, "parameter changes (step name=value):");
+        for line in changes.lines() {
+            outln!(o, "  {line}");
+        }
+    }
+}

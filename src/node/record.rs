@@ -1,0 +1,383 @@
+//! Recording of the ROS node: the node's shell around the record layer's [`Recorder`].
+//!
+//! The real-time loop offers its events to the bounded record [`Sink`] without ever waiting
+//! (what does not fit is dropped and counted: [`Sink::dropped`], shown in `/diagnostics` and
+//! written to the final metadata record as `dropped_upstream`). That sink is the only queue: one
+//! recording thread drains it, maps output ticks (which restart at 1 after a reset) to the
+//! recording's monotonic step numbers, writes them, lets the recorder close the chunk and
+//! `fdatasync` every 0.5 s ([`Recorder::poll`]), and keeps the status `/diagnostics` shows.
+//!
+//! A write failure (a full disk) stops the recording, not the node: it is logged once at ERROR
+//! (stderr and `/rosout`), and `/diagnostics` reports it until the node stops.
+
+use std::collections::BTreeMap;
+use std::io::{self, Seek, Write};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::TryRecvError;
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use ros2_client::ParameterValue;
+
+use crate::model::ParamValue;
+use crate::record::schema::Qos;
+use crate::record::{
+    with_causes, CommandOrigin, CommandRecord, Error, RecordOptions, Recorder, RunInfo, TopicNames,
+};
+
+use super::log::{Logger, Severity};
+use super::params::Config;
+use super::sink::{Event, Level, RecorderStatus, SharedRecorderStatus, Sink, SinkReceiver};
+
+/// Events the node's record sink holds (about 8 s at 1 kHz).
+pub const NODE_QUEUE: usize = 8192;
+
+/// How long the recording thread sleeps when the sink is empty. Each wake-up costs 10-25 µs of
+/// CPU on these VMs; 25 ms is 40 a second, and the sink holds 8 s of a 1 kHz run.
+pub const POLL: Duration = Duration::from_millis(25);
+
+/// How often the status shown in `/diagnostics` is refreshed.
+const STATUS_EVERY: Duration = Duration::from_millis(500);
+
+/// The recording of a node run, created (file open, run metadata written) before the node joins
+/// the network, so that an unwritable directory is a start-up error (exit 2).
+pub struct Recording {
+    /// The sink the real-time loop records through ([`super::sink::Sinks::record`]).
+    pub sink: Sink,
+    /// The recorder's health, for `/diagnostics`.
+    pub status: SharedRecorderStatus,
+    rx: SinkReceiver,
+    recorder: Recorder,
+}
+
+/// The running recording thread.
+pub struct RecordingThread {
+    stop: Arc<AtomicBool>,
+    thread: JoinHandle<()>,
+}
+
+impl Recording {
+    /// Create the recording of node `fqn` in `config.node.record_dir`.
+    pub fn open(fqn: &str, topics: &TopicNames, config: &Config) -> Result<Self, Error> {
+        let (namespace, node_name) = match fqn.rsplit_once('/') {
+            Some(("", n)) => ("/".to_string(), n.to_string()),
+            Some((ns, n)) => (ns.to_string(), n.to_string()),
+            None => ("/".to_string(), fqn.to_string()),
+        };
+        let node = &config.node;
+        let extra = [
+            ("real_time_factor", node.real_time_factor),
+            ("command_timeout", node.command_timeout),
+            ("failsafe_voltage", node.failsafe_voltage),
+        ];
+        let run = RunInfo {
+            source: "node".into(),
+            node_name,
+            namespace,
+            clock_mode: node.clock_mode.to_string(),
+            params: config.valve.clone(),
+            topics: topics.clone(),
+            extra: BTreeMap::from(extra.map(|(k, v)| (k.to_string(), format!("{v:?}")))),
+        };
+        let opts = RecordOptions {
+            dir: node.record_dir.clone().into(),
+            output_qos: Qos {
+                depth: super::DATA_DEPTH as u32,
+                ..Qos::DEFAULT
+            },
+            ..RecordOptions::default()
+        };
+        let recorder = Recorder::create(&opts, &run)?;
+        let status = Arc::new(Mutex::new(RecorderStatus {
+            level: Level::Ok,
+            message: format!("recording to {}", recorder.path().display()),
+        }));
+        let (sink, rx) = Sink::bounded(NODE_QUEUE);
+        Ok(Recording {
+            sink,
+            status,
+            rx,
+            recorder,
+        })
+    }
+
+    /// Start the recording thread; it logs through `log`.
+    pub fn start(self, log: Arc<Logger>) -> io::Result<RecordingThread> {
+        let Recording {
+            sink,
+            status,
+            rx,
+            recorder,
+        } = self;
+        let stop = Arc::new(AtomicBool::new(false));
+        let thread = {
+            let stop = stop.clone();
+            std::thread::Builder::new()
+                .name("valve_sim record".into())
+                .spawn(move || {
+                    Writer::new(recorder, status).run(&rx, &sink, &stop, &mut |s, m| log.log(s, m))
+                })?
+        };
+        Ok(RecordingThread { stop, thread })
+    }
+}
+
+impl RecordingThread {
+    /// Write what the loop queued, then finalize the file. Call it after the real-time loop has
+    /// stopped. `Err` if the thread panicked.
+    pub fn finish(self) -> std::thread::Result<()> {
+        self.stop.store(true, Ordering::Release);
+        self.thread.join()
+    }
+}
+
+/// Where the recording thread logs: `(severity, message)`.
+type Log<'a> = dyn FnMut(Severity, &str) + 'a;
+
+/// The recording thread's state.
+struct Writer<W: Write + Seek> {
+    recorder: Recorder<W>,
+    status: SharedRecorderStatus,
+    /// Steps completed before the last reset (output ticks restart at 1 after a reset).
+    base: u64,
+    last_stamp_ns: i64,
+    /// Whether the write failure has been logged.
+    reported: bool,
+}
+
+/// The model's value of a ROS parameter value (node settings included: a boolean is recorded
+/// as its text).
+fn param_value(v: &ParameterValue) -> Option<ParamValue> {
+    Some(match v {
+        ParameterValue::Integer(i) => ParamValue::I64(*i),
+        ParameterValue::Double(x) => ParamValue::F64(*x),
+        ParameterValue::String(s) => ParamValue::Str(s.clone()),
+        ParameterValue::Boolean(b) => ParamValue::Str(b.to_string()),
+        _ => return None,
+    })
+}
+
+impl<W: Write + Seek> Writer<W> {
+    fn new(recorder: Recorder<W>, status: SharedRecorderStatus) -> Self {
+        Writer {
+            recorder,
+            status,
+            base: 0,
+            last_stamp_ns: 0,
+            reported: false,
+        }
+    }
+
+    /// Drain, write and flush until `stop` is set and the sink is empty (or every sink is
+    /// gone), then finalize.
+    fn run(mut self, rx: &SinkReceiver, sink: &Sink, stop: &AtomicBool, log: &mut Log) {
+        let mut next_status = Instant::now();
+        loop {
+            // Read before draining: whatever the loop queued before it stopped is taken.
+            let stopping = stop.load(Ordering::Acquire);
+            let now = Instant::now();
+            let (got, gone) = self.pass(rx, now, log);
+            if stopping || gone {
+                break;
+            }
+            if now >= next_status {
+                self.refresh_status();
+                next_status = now + STATUS_EVERY;
+            }
+            if got == 0 {
+                // No wake-up per event, and the loop's `offer` never has to wake this thread.
+                std::thread::sleep(POLL);
+            }
+        }
+        self.recorder.set_dropped_upstream(sink.dropped());
+        self.finish(log);
+    }
+
+    /// Write everything queued, flush if due and log a new write failure. Returns the number
+    /// of events taken and whether every sink is gone.
+    fn pass(&mut self, rx: &SinkReceiver, now: Instant, log: &mut Log) -> (usize, bool) {
+        let mut got = 0;
+        let gone = loop {
+            match rx.try_recv() {
+                Ok(e) => {
+                    self.event(e);
+                    got += 1;
+                }
+                Err(TryRecvError::Empty) => break false,
+                Err(TryRecvError::Disconnected) => break true,
+            }
+        };
+        self.recorder.poll(now);
+        if let (false, Some(e)) = (self.reported, self.recorder.error()) {
+            let message = format!(
+                "write failed, recording stopped (the simulation goes on): {}; {} is readable \
+                 up to the failure",
+                with_causes(e),
+                self.recorder.path().display()
+            );
+            log(Severity::Error, &format!("recording: {message}"));
+            self.set_status(Level::Error, message);
+            self.reported = true;
+        }
+        (got, gone)
+    }
+
+    fn step(&self, tick: u64) -> u64 {
+        self.base + tick.saturating_sub(1)
+    }
+
+    fn event(&mut self, e: Event) {
+        match e {
+            Event::Tick(t) => {
+                self.last_stamp_ns = t.stamp.to_nanos();
+                let step = self.step(t.output.tick);
+                self.recorder.tick(step, &t.output, self.last_stamp_ns);
+            }
+            Event::Command(c) => self.recorder.command(&CommandRecord {
+                step: self.step(c.effective_tick),
+                receive_time_ns: c.receive_time.to_nanos(),
+                source_time_ns: c.source_time.map_or(0, |t| t.to_nanos()),
+                voltage: c.value,
+                origin: CommandOrigin::Topic,
+            }),
+            Event::ParamChange(p) => {
+                if let Some(v) = param_value(&p.value) {
+                    let step = self.step(p.effective_tick);
+                    self.recorder
+                        .parameter(step, self.last_stamp_ns, &p.name, &v);
+                }
+            }
+            Event::WatchdogTrip {
+                effective_tick,
+                failsafe_voltage,
+            } => self.recorder.command(&CommandRecord {
+                step: self.step(effective_tick),
+                receive_time_ns: self.last_stamp_ns,
+                source_time_ns: 0,
+                voltage: failsafe_voltage,
+                origin: CommandOrigin::Watchdog,
+            }),
+            Event::Reset { after_tick } => {
+                let step = self.base + after_tick;
+                self.recorder.reset(step, self.last_stamp_ns);
+                self.base = step;
+            }
+        }
+    }
+
+    fn set_status(&self, level: Level, message: String) {
+        if let Ok(mut s) = self.status.lock() {
+            *s = RecorderStatus { level, message };
+        }
+    }
+
+    /// What is written so far (a write failure's status stays until the end).
+    fn refresh_status(&self) {
+        if self.reported {
+            return;
+        }
+        let s = self.recorder.stats();
+        self.set_status(
+            Level::Ok,
+            format!(
+                "recording to {}: {} ticks, {} messages, {} bytes",
+                s.path.display(),
+                s.ticks_written,
+                s.messages_written,
+                s.bytes
+            ),
+        );
+    }
+
+    /// Finalize the file; a failure not logged yet is logged now.
+    fn finish(self, log: &mut Log) {
+        let path = self.recorder.path().display().to_string();
+        let (status, reported) = (self.status.clone(), self.reported);
+        let (level, message) = match self.recorder.finish() {
+            Ok(_) => (Level::Ok, format!("finalized {path}")),
+            Err(e) => {
+                let message = format!("{path}: {}", with_causes(&e));
+                if !reported {
+                    log(Severity::Error, &format!("recording: {message}"));
+                }
+                (Level::Error, message)
+            }
+        };
+        if let Ok(mut s) = status.lock() {
+            *s = RecorderStatus { level, message };
+        };
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::Output;
+    use crate::msgs::Time;
+    use crate::node::sink::TickEvent;
+    use crate::record::recorder::testing::on_full_disk;
+
+    fn tick(n: u64) -> Event {
+        Event::Tick(TickEvent {
+            output: Output {
+                tick: n,
+                ..Output::default()
+            },
+            stamp: Time::from_nanos(n as i64 * 1_000_000),
+        })
+    }
+
+    fn status() -> SharedRecorderStatus {
+        Arc::new(Mutex::new(RecorderStatus {
+            level: Level::Ok,
+            message: String::new(),
+        }))
+    }
+
+    /// The bug: with a full disk the node said nothing on the console; only `/diagnostics`
+    /// showed the failure.
+    #[test]
+    fn a_full_disk_is_logged_once_at_error_not_only_shown_in_diagnostics() {
+        let status = status();
+        let mut w = Writer::new(on_full_disk(20_000).unwrap(), status.clone());
+        let (sink, rx) = Sink::bounded(1024);
+        let mut logged = Vec::new();
+        let mut log = |s: Severity, m: &str| logged.push((s, m.to_string()));
+        let t0 = Instant::now();
+        for pass in 0..4u64 {
+            for n in 1..=1000 {
+                sink.offer(tick(pass * 1000 + n));
+            }
+            w.pass(&rx, t0 + Duration::from_secs(pass), &mut log);
+        }
+        assert_eq!(sink.dropped(), 0);
+        w.finish(&mut log);
+        assert_eq!(logged.len(), 1, "{logged:?}");
+        let (severity, message) = &logged[0];
+        assert_eq!(*severity, Severity::Error);
+        assert!(
+            message.contains("write failed") && message.contains("disk full"),
+            "{message}"
+        );
+        let s = status.lock().unwrap().clone();
+        assert_eq!(s.level, Level::Error, "{}", s.message);
+    }
+
+    #[test]
+    fn a_healthy_recording_logs_nothing_and_ends_finalized() {
+        let status = status();
+        let w = Writer::new(on_full_disk(u64::MAX).unwrap(), status.clone());
+        let (sink, rx) = Sink::bounded(1024);
+        for n in 1..=500 {
+            sink.offer(tick(n));
+        }
+        let mut logged = Vec::new();
+        w.run(&rx, &sink, &AtomicBool::new(true), &mut |s, m| {
+            logged.push((s, m.to_string()))
+        });
+        assert!(logged.is_empty(), "{logged:?}");
+        let s = status.lock().unwrap().clone();
+        assert_eq!((s.level, s.message), (Level::Ok, "finalized x.mcap".into()));
+    }
+}
