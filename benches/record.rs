@@ -99,7 +99,7 @@ fn main() {
                     });
                 }
                 rec.tick(step, out, (step as i64 + 1) * PERIOD_NS);
-                if (step + 1) % 1024 == 0 {
+                if (step + 1).is_multiple_of(1024) {
                     rec.poll(Instant::now());
                 }
             }

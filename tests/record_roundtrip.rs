@@ -3,7 +3,7 @@
 mod record_common;
 
 use std::collections::BTreeMap;
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 use mcap::records::{MessageHeader, Metadata, Record};
 use record_common::*;

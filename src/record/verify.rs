@@ -93,7 +93,7 @@ pub fn verify(path: &Path, allow_truncated: bool) -> Result<Outcome, Error> {
                 break;
             }
             Err(Error::Truncated { .. }) if allow_truncated => break,
-            Err(e) => return Err(e.into()),
+            Err(e) => return Err(e),
         };
         if let Some(d) = st.record(rec)? {
             return Ok(Outcome::Diverged(Box::new(d), st.report));

@@ -1,6 +1,6 @@
 //! `valve_sim replay`: re-simulate a recording and check it bit for bit (default), print what
-//! it holds (`--info`, [`info`]), or republish it on ROS at the recorded timing (`--publish`,
-//! [`publish`]).
+//! it holds (`--info`), or republish it on ROS at the recorded timing (`--publish`, through
+//! the node's publishers).
 
 mod info;
 mod publish;
