@@ -318,14 +318,16 @@ mod tests {
     use crate::node::sink::TickEvent;
     use crate::record::recorder::testing::on_full_disk;
 
-    fn tick(n: u64) -> Event {
-        Event::Tick(TickEvent {
-            output: Output {
-                tick: n,
+    /// Offer output ticks `first..first + n`, 1 ms apart.
+    fn offer_ticks(sink: &Sink, first: u64, n: u64) {
+        for tick in first..first + n {
+            let output = Output {
+                tick,
                 ..Output::default()
-            },
-            stamp: Time::from_nanos(n as i64 * 1_000_000),
-        })
+            };
+            let stamp = Time::from_nanos(tick as i64 * 1_000_000);
+            sink.offer(Event::Tick(TickEvent { output, stamp }));
+        }
     }
 
     fn status() -> SharedRecorderStatus {
@@ -346,9 +348,7 @@ mod tests {
         let mut log = |s: Severity, m: &str| logged.push((s, m.to_string()));
         let t0 = Instant::now();
         for pass in 0..4u64 {
-            for n in 1..=1000 {
-                sink.offer(tick(pass * 1000 + n));
-            }
+            offer_ticks(&sink, pass * 1000 + 1, 1000);
             w.pass(&rx, t0 + Duration::from_secs(pass), &mut log);
         }
         assert_eq!(sink.dropped(), 0);
@@ -369,9 +369,7 @@ mod tests {
         let status = status();
         let w = Writer::new(on_full_disk(u64::MAX).unwrap(), status.clone());
         let (sink, rx) = Sink::bounded(1024);
-        for n in 1..=500 {
-            sink.offer(tick(n));
-        }
+        offer_ticks(&sink, 1, 500);
         let mut logged = Vec::new();
         w.run(&rx, &sink, &AtomicBool::new(true), &mut |s, m| {
             logged.push((s, m.to_string()))
