@@ -1,0 +1,76 @@
+"""Regression: a full disk while recording was shown only in /diagnostics; the console and
+/rosout said nothing. The node records to a 1 MiB tmpfs (mounted here: needs root; skipped
+where mounting is refused), almost filled beforehand so that the disk is full within seconds.
+"""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import time
+from pathlib import Path
+from typing import Iterator
+
+import pytest
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from test_mcap_record import decode_readable_part, state_type, stop
+
+#: Room left on the tmpfs for the recording: its start (schemas, metadata) fits, a few seconds
+#: of a 1 kHz run do not.
+ROOM = 96 * 1024
+
+ROSOUT_QOS = QoSProfile(
+    depth=1000,
+    history=HistoryPolicy.KEEP_LAST,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+
+
+@pytest.fixture
+def tiny_disk(tmp_path: Path) -> Iterator[Path]:
+    """A 1 MiB tmpfs with ROOM bytes free."""
+    mnt = tmp_path / "tiny"
+    mnt.mkdir()
+    r = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", str(mnt)], capture_output=True, text=True)
+    if r.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs: {r.stderr.strip() or r.returncode}")
+    try:
+        (mnt / "filler").write_bytes(b"\0" * (1024 * 1024 - ROOM))
+        (mnt / "recordings").mkdir()
+        yield mnt / "recordings"
+    finally:
+        subprocess.run(["umount", "-l", str(mnt)], check=False)
+
+
+def test_a_full_disk_is_logged_once_at_error_on_stderr_and_rosout(procs, ros, tiny_disk):
+    from rcl_interfaces.msg import Log
+
+    ValveState = state_type()
+    rosout = ros.subscribe("/rosout", Log, ROSOUT_QOS)
+    node = procs.valve_sim("--ros-args", "-p", f"record_dir:={tiny_disk}")
+    states = ros.subscribe("/state", ValveState)
+    ros.wait_matched(states, procs=[node])
+
+    def full_disk(m) -> bool:
+        return m.level == Log.ERROR and "recording" in m.msg and "write failed" in m.msg
+
+    err = rosout.wait_for(full_disk, timeout=60, procs=[node])
+    assert "No space left on device" in err.msg, err.msg
+    # Still simulating after the failure.
+    first = states.wait_for(procs=[node]).tick
+    states.wait_for(lambda s: s.tick > first + 500, procs=[node])
+    time.sleep(1.5)  # a second status period and flush interval: the error must not repeat
+    stop(node, signal.SIGTERM)
+
+    assert sum(1 for r in rosout.messages if full_disk(r)) == 1, [r.msg for r in rosout.messages]
+    console = [line for line in node.stderr().splitlines() if "write failed" in line]
+    assert len(console) == 1 and console[0].startswith("[ERROR]"), node.log()
+
+    files = sorted(tiny_disk.glob("valve_sim_*.mcap"))
+    assert len(files) == 1, files
+    got, error = decode_readable_part(files[0])
+    assert error is not None
+    ticks = [d.tick for t, _m, d in got if t == "/state"]
+    assert len(ticks) > 100 and ticks == list(range(1, len(ticks) + 1))
