@@ -1,10 +1,11 @@
 //! Recording of `valve_sim simulate`: its command-line flags and a [`TickSink`] that records
-//! every tick and every profile command. It writes from the simulation loop itself, losslessly
-//! (no real time to keep): no thread, no queue.
+//! every tick and every profile command, losslessly (no real time to keep).
 
 use std::collections::BTreeMap;
 use std::io;
 use std::path::PathBuf;
+use std::sync::mpsc::{Receiver, SyncSender};
+use std::thread::JoinHandle;
 use std::time::Instant;
 
 use clap::builder::TypedValueParser;
@@ -13,7 +14,8 @@ use strum::VariantNames;
 use crate::cli::simulate::{ProfileCommand, TickSink};
 use crate::model::{Output, ValveParams};
 use crate::record::{
-    with_causes, CommandOrigin, CommandRecord, Compression, Error, RecordOptions, Recorder, RunInfo,
+    with_causes, CommandOrigin, CommandRecord, Compression, Error, RecordOptions, Recorder,
+    RecorderStats, RunInfo,
 };
 
 /// Recording flags of `simulate` (on by default).
@@ -62,22 +64,36 @@ impl RecordArgs {
     }
 }
 
-/// Records a `simulate` run.
+/// Records a `simulate` run: the simulation loop hands the ticks, in batches, through one
+/// bounded queue to one writer thread (the model and the recording run on two cores; the
+/// queue is lossless, so a slow disk slows the run down instead of losing ticks).
 pub struct McapSink {
-    recorder: Option<Recorder>,
+    batch: Vec<TickRecord>,
+    tx: Option<SyncSender<Vec<TickRecord>>>,
+    writer: Option<JoinHandle<Result<RecorderStats, Error>>>,
+    path: PathBuf,
     step: u64,
 }
 
-/// Ticks between two [`Recorder::poll`]s (keeps `Instant::now` off the per-tick path; at
-/// several hundred thousand ticks a second that is still a poll every few milliseconds).
-const POLL_EVERY: u64 = 1024;
+/// One tick as the writer thread records it.
+struct TickRecord {
+    command: Option<CommandRecord>,
+    step: u64,
+    out: Output,
+}
+
+/// Ticks per batch: one queue operation (and at most one wake-up of the writer) per batch.
+const BATCH: usize = 256;
+/// Batches the queue holds (about 16 000 ticks).
+const QUEUE: usize = 64;
 
 fn nanos(t_s: f64) -> i64 {
     (t_s * 1e9).round() as i64
 }
 
 impl McapSink {
-    /// Create the recording (errors here come before the run: exit 2).
+    /// Create the recording and start its writer thread (errors here come before the run:
+    /// exit 2).
     pub fn start(
         opts: &RecordOptions,
         params: &ValveParams,
@@ -91,32 +107,68 @@ impl McapSink {
                 ("duration_s".to_string(), format!("{duration_s:?}")),
             ]),
         );
+        let recorder = Recorder::create(opts, &info)?;
+        let path = recorder.path().to_path_buf();
+        let (tx, rx) = std::sync::mpsc::sync_channel(QUEUE);
+        let writer = std::thread::Builder::new()
+            .name("valve_sim record".into())
+            .spawn(move || write(recorder, rx))
+            .map_err(|source| Error::Create {
+                path: path.clone(),
+                source,
+            })?;
         Ok(McapSink {
-            recorder: Some(Recorder::create(opts, &info)?),
+            batch: Vec::with_capacity(BATCH),
+            tx: Some(tx),
+            writer: Some(writer),
+            path,
             step: 0,
         })
     }
+
+    fn send(&mut self) -> io::Result<()> {
+        let batch = std::mem::replace(&mut self.batch, Vec::with_capacity(BATCH));
+        match &self.tx {
+            Some(tx) if tx.send(batch).is_ok() => Ok(()),
+            _ => Err(io::Error::other("the recording thread is gone")),
+        }
+    }
+}
+
+/// The writer thread: record every batch, flush when due, finalize when the run is over.
+fn write(mut rec: Recorder, rx: Receiver<Vec<TickRecord>>) -> Result<RecorderStats, Error> {
+    for batch in rx {
+        for t in batch {
+            if let Some(c) = &t.command {
+                rec.command(c);
+            }
+            rec.tick(t.step, &t.out, nanos(t.out.time_s));
+        }
+        rec.poll(Instant::now());
+    }
+    rec.finish()
 }
 
 impl TickSink for McapSink {
     fn tick(&mut self, command: Option<&ProfileCommand>, out: &Output) -> io::Result<()> {
-        let Some(rec) = self.recorder.as_mut() else {
-            return Ok(());
-        };
-        if let Some(c) = command {
+        let command = command.map(|c| {
             let t = nanos(c.time_s);
-            rec.command(&CommandRecord {
+            CommandRecord {
                 step: c.effective_tick.saturating_sub(1),
                 receive_time_ns: t,
                 source_time_ns: t,
                 voltage: c.voltage,
                 origin: CommandOrigin::Profile,
-            });
-        }
-        rec.tick(self.step, out, nanos(out.time_s));
+            }
+        });
+        self.batch.push(TickRecord {
+            command,
+            step: self.step,
+            out: *out,
+        });
         self.step += 1;
-        if self.step.is_multiple_of(POLL_EVERY) {
-            rec.poll(Instant::now());
+        if self.batch.len() == BATCH {
+            self.send()?;
         }
         Ok(())
     }
@@ -124,17 +176,23 @@ impl TickSink for McapSink {
     /// A write failure during the run stopped the recording, not the run: it is reported here
     /// (exit 1).
     fn finish(&mut self) -> io::Result<()> {
-        let Some(rec) = self.recorder.take() else {
+        let Some(writer) = self.writer.take() else {
             return Ok(());
         };
-        let path = rec.path().display().to_string();
-        let stats = rec
-            .finish()
+        if !self.batch.is_empty() {
+            self.send()?;
+        }
+        self.tx = None;
+        let stats = writer
+            .join()
+            .map_err(|_| io::Error::other("the recording thread panicked"))?
             .map_err(|e| io::Error::other(with_causes(&e)))?;
         let bytes = std::fs::metadata(&stats.path).map_or(0, |m| m.len());
         eprintln!(
-            "valve_sim simulate: recorded {} ticks ({} messages, {bytes} bytes) -> {path}",
-            stats.ticks_written, stats.messages_written
+            "valve_sim simulate: recorded {} ticks ({} messages, {bytes} bytes) -> {}",
+            stats.ticks_written,
+            stats.messages_written,
+            self.path.display()
         );
         Ok(())
     }
