@@ -1,10 +1,10 @@
 //! Recording benchmark (issue 4): what recording costs and which chunk compression to use.
 //!
 //! For each compression (zstd, lz4, none) and two inputs, records 60 s at 1 kHz of the default
-//! preset through the real [`Recorder`] (inline and lossless, polled every 1024 ticks, as
-//! `simulate` records) into a temporary directory, and prints messages/s, MB/s written, bytes
-//! per tick on disk and the CPU time the recording took (the model's outputs are computed
-//! beforehand, outside the measurement).
+//! preset through the real [`Recorder`] (lossless, called inline and polled every 1024 ticks,
+//! as `simulate`'s writer thread calls it) into a temporary directory, and prints messages/s,
+//! MB/s written, bytes per tick on disk and the CPU time the recording took (the model's
+//! outputs are computed beforehand, outside the measurement).
 //! - `node-like`: a setpoint change every 0.5 s (what a node run with a client looks like).
 //! - `sine`: a new setpoint every tick (what `simulate` records for sine/chirp profiles).
 //!

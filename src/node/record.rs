@@ -33,8 +33,8 @@ use super::sink::{Event, Level, RecorderStatus, SharedRecorderStatus, Sink, Sink
 /// Events the node's record sink holds (about 8 s at 1 kHz).
 pub const NODE_QUEUE: usize = 8192;
 
-/// How long the recording thread sleeps when the sink is empty. Each wake-up costs 10-25 µs of
-/// CPU on these VMs; 25 ms is 40 a second, and the sink holds 8 s of a 1 kHz run.
+/// How long the recording thread sleeps when the sink is empty: 40 wake-ups a second, while the
+/// sink holds 8 s of a 1 kHz run.
 pub const POLL: Duration = Duration::from_millis(25);
 
 /// How often the status shown in `/diagnostics` is refreshed.
