@@ -664,7 +664,7 @@ mod tests {
         let written = rec.stats().messages_written;
         assert!(written > 0 && written < 8000, "{written}");
         let e = rec.error().expect("the disk filled up");
-        assert!(super::super::with_causes(e).contains("disk full"), "{e}");
+        assert!(crate::record::with_causes(e).contains("disk full"), "{e}");
         // Nothing is written after the failure, and finishing reports it.
         rec.tick(2000, &Output::default(), 0);
         assert_eq!(rec.stats().messages_written, written);
