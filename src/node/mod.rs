@@ -11,12 +11,13 @@
 //! panics (the real-time loop, publishing) stops the node with an error and exit code 1.
 //!
 //! The loop hands its results to optional sinks ([`sink`]): publishing and recording. The
-//! recorder (src/record) attaches through [`attach_recorder`].
+//! recording ([`record`], on its own thread) attaches through [`attach_recorder`].
 
 pub mod diagnostics;
 pub mod log;
 pub mod params;
 pub mod publish;
+pub mod record;
 pub mod ros_args;
 pub mod rt;
 pub mod services;
@@ -42,12 +43,12 @@ use ros2_client::{
 use serde::Serialize;
 
 use crate::msgs::{DiagnosticArray, Float64};
-use crate::record::recorder::RecordError;
+use crate::record::TopicNames;
 use log::Logger;
 use params::{ClockMode, Config, ParamError};
 use ros_args::{RosArgs, RosArgsError};
 use rt::{Control, LoopStats, Notice};
-use sink::{SharedRecorderStatus, Sink, Sinks};
+use sink::{Sink, Sinks};
 
 /// Arguments of `valve_sim run`: everything after it, `--ros-args ...` included, is parsed by
 /// the node itself (ros2-client does not parse ROS arguments).
@@ -67,7 +68,7 @@ pub enum Error {
     Params(#[from] ParamError),
     /// The recording could not start (unwritable directory, full disk).
     #[error(transparent)]
-    Record(#[from] RecordError),
+    Record(#[from] crate::record::Error),
     /// The real-time loop's model refused the configuration.
     #[error(transparent)]
     Loop(crate::model::ConfigError),
@@ -158,53 +159,39 @@ const NOTICE_THREAD: &str = "notices";
 /// The fully resolved (namespaced, remapped) names of everything the node offers.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Topics {
-    pub command_voltage: String,
-    pub spool_position: String,
-    pub mass_flow: String,
-    pub chamber_pressure: String,
-    pub state: String,
+    /// The topics a recording holds (the command, the outputs and the replay schedule, which
+    /// is recorded but never published).
+    pub recorded: TopicNames,
     pub diagnostics: String,
     pub clock: String,
 }
 
 impl Topics {
     fn resolve(ros: &RosArgs) -> Self {
+        let fqn = ros.fully_qualified_name();
         Topics {
-            command_voltage: ros.resolve("command_voltage"),
-            spool_position: ros.resolve("spool_position"),
-            mass_flow: ros.resolve("mass_flow"),
-            chamber_pressure: ros.resolve("chamber_pressure"),
-            state: ros.resolve("state"),
+            recorded: TopicNames {
+                command: ros.resolve("command_voltage"),
+                spool_position: ros.resolve("spool_position"),
+                mass_flow: ros.resolve("mass_flow"),
+                chamber_pressure: ros.resolve("chamber_pressure"),
+                state: ros.resolve("state"),
+                schedule: format!("{}/replay_schedule", fqn.trim_end_matches('/')),
+            },
             diagnostics: ros.resolve("/diagnostics"),
             clock: ros.resolve("/clock"),
         }
     }
 }
 
-/// What a recorder needs to know about the run.
-#[derive(Debug, Clone)]
-pub struct RunInfo {
-    pub node_fqn: String,
-    pub topics: Topics,
-    /// The start-up configuration (every parameter's value: [`Config::values`]).
-    pub config: Config,
-}
-
-/// A running recorder as the node sees it: the sink it consumes, its health for
-/// `/diagnostics`, and a way to finish its file on shutdown.
-pub struct RecorderHandle {
-    pub sink: Sink,
-    pub status: SharedRecorderStatus,
-    /// Called after the loop has stopped; finalizes the recording.
-    pub finish: Box<dyn FnOnce() + Send>,
-}
-
-/// The recording seam: starts the recorder for this run (src/record plugs in here); called only
-/// when `record` is true.
-pub fn attach_recorder(info: &RunInfo) -> Result<Option<RecorderHandle>, Error> {
-    crate::record::node::attach(info)
-        .map(Some)
-        .map_err(Error::Record)
+/// The recording of this run (`record:=true`): its file is created here, before the node joins
+/// the network; [`record::Recording::start`] starts its thread.
+pub fn attach_recorder(
+    fqn: &str,
+    topics: &Topics,
+    config: &Config,
+) -> Result<record::Recording, Error> {
+    Ok(record::Recording::open(fqn, &topics.recorded, config)?)
 }
 
 /// Entry point of `valve_sim run`.
@@ -271,28 +258,28 @@ pub(crate) fn topic_publishers(
     Ok(publish::TopicPublishers {
         spool_position: publisher(
             node,
-            &topics.spool_position,
+            &topics.recorded.spool_position,
             "std_msgs",
             "Float64",
             data_qos.clone(),
         )?,
         mass_flow: publisher(
             node,
-            &topics.mass_flow,
+            &topics.recorded.mass_flow,
             "std_msgs",
             "Float64",
             data_qos.clone(),
         )?,
         chamber_pressure: publisher(
             node,
-            &topics.chamber_pressure,
+            &topics.recorded.chamber_pressure,
             "sensor_msgs",
             "FluidPressure",
             data_qos.clone(),
         )?,
         state: publisher(
             node,
-            &topics.state,
+            &topics.recorded.state,
             "valve_sim_msgs",
             "ValveState",
             data_qos.clone(),
@@ -321,7 +308,7 @@ struct Running {
     loop_thread: JoinHandle<()>,
     publish_thread: JoinHandle<()>,
     notice_thread: JoinHandle<()>,
-    recorder_finish: Option<Box<dyn FnOnce() + Send>>,
+    recorder: Option<record::RecordingThread>,
     log: Arc<Logger>,
     node: Node,
     _context: Context,
@@ -354,7 +341,7 @@ impl Endpoints {
                 "ParameterEvent",
                 wall(1000),
             )?,
-            commands: command_subscription(node, &topics.command_voltage)?,
+            commands: command_subscription(node, &topics.recorded.command)?,
         })
     }
 }
@@ -373,21 +360,16 @@ fn command_subscription(node: &mut Node, topic: &str) -> Result<Subscription<Flo
         .map_err(ros_err("command_voltage"))
 }
 
-/// The recorder of this run, if `record` is set.
+/// The recording of this run, if `record` is set.
 fn record_run(
     fqn: &str,
     topics: &Topics,
     config: &Config,
-) -> Result<Option<RecorderHandle>, Error> {
+) -> Result<Option<record::Recording>, Error> {
     if !config.node.record {
         return Ok(None);
     }
-    let info = RunInfo {
-        node_fqn: fqn.to_string(),
-        topics: topics.clone(),
-        config: config.clone(),
-    };
-    attach_recorder(&info)
+    attach_recorder(fqn, topics, config).map(Some)
 }
 
 /// The DDS participant, the node and its logger.
@@ -462,11 +444,11 @@ fn startup_message(config: &Config, ros: &RosArgs, topics: &Topics) -> String {
         config.valve.rate_hz,
         config.valve.substeps,
         config.node.clock_mode,
-        topics.command_voltage,
-        topics.spool_position,
-        topics.mass_flow,
-        topics.chamber_pressure,
-        topics.state,
+        topics.recorded.command,
+        topics.recorded.spool_position,
+        topics.recorded.mass_flow,
+        topics.recorded.chamber_pressure,
+        topics.recorded.state,
         topics.diagnostics,
         ros.resolve("~/reset"),
         ros.resolve("~/step"),
@@ -532,7 +514,7 @@ impl Running {
     ) -> Result<Self, Error> {
         let topics = Topics::resolve(&ros);
         let fqn = ros.fully_qualified_name();
-        let recorder = record_run(&fqn, &topics, &config)?;
+        let recording = record_run(&fqn, &topics, &config)?;
         let (context, mut node, log) = join_network(&ros)?;
         log_skipped(&log, &skipped);
         let ends = Endpoints::create(&mut node, &topics, config.node.clock_mode)?;
@@ -543,10 +525,12 @@ impl Running {
         let (control_tx, control_rx) = std::sync::mpsc::sync_channel::<Control>(CONTROL_QUEUE);
         let (notice_tx, notice_rx) = std::sync::mpsc::sync_channel::<Notice>(64);
         let (publish_sink, publish_rx) = Sink::bounded(PUBLISH_QUEUE);
-        let (record_sink, recorder_status, recorder_finish) = match recorder {
-            Some(r) => (Some(r.sink), Some(r.status), Some(r.finish)),
-            None => (None, None, None),
-        };
+        let record_sink = recording.as_ref().map(|r| r.sink.clone());
+        let recorder_status = recording.as_ref().map(|r| r.status.clone());
+        let recorder = recording
+            .map(|r| r.start(log.clone()))
+            .transpose()
+            .map_err(io_err("recording thread"))?;
         let sinks = Sinks {
             publish: Some(publish_sink.clone()),
             record: record_sink.clone(),
@@ -595,7 +579,7 @@ impl Running {
             loop_thread,
             publish_thread,
             notice_thread,
-            recorder_finish,
+            recorder,
             log,
             node,
             _context: context,
@@ -656,8 +640,13 @@ impl Running {
             self.log
                 .log(LogLevel::Error, &format!("{e}; shutting down"));
         }
-        if let Some(finish) = self.recorder_finish {
-            finish();
+        if let Some(recorder) = self.recorder {
+            if recorder.finish().is_err() {
+                self.log.log(
+                    LogLevel::Error,
+                    "the recording thread panicked; its file may be incomplete",
+                );
+            }
         }
         self.runtime.shutdown_timeout(Duration::from_millis(200));
         self.node.stop_spinner();

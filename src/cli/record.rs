@@ -1,0 +1,199 @@
+//! Recording of `valve_sim simulate`: its command-line flags and a [`TickSink`] that records
+//! every tick and every profile command, losslessly (no real time to keep).
+
+use std::collections::BTreeMap;
+use std::io;
+use std::path::PathBuf;
+use std::sync::mpsc::{Receiver, SyncSender};
+use std::thread::JoinHandle;
+use std::time::Instant;
+
+use clap::builder::TypedValueParser;
+use strum::VariantNames;
+
+use crate::cli::simulate::{ProfileCommand, TickSink};
+use crate::model::{Output, ValveParams};
+use crate::record::{
+    with_causes, CommandOrigin, CommandRecord, Compression, Error, RecordOptions, Recorder,
+    RecorderStats, RunInfo,
+};
+
+/// Recording flags of `simulate` (on by default).
+#[derive(Debug, Clone, clap::Args)]
+pub struct RecordArgs {
+    /// Do not record the run to MCAP.
+    #[arg(long)]
+    pub no_record: bool,
+    /// Directory of the recording (file `valve_sim_<UTC timestamp>.mcap`).
+    #[arg(long, value_name = "DIR", default_value = "recordings")]
+    pub record_dir: PathBuf,
+    /// Record to exactly this file instead (must not exist).
+    #[arg(long, value_name = "FILE.mcap", conflicts_with = "no_record")]
+    pub mcap: Option<PathBuf>,
+    /// Chunk compression of the recording.
+    #[arg(long, value_name = "C", default_value = "zstd",
+          value_parser = clap::builder::PossibleValuesParser::new(Compression::VARIANTS)
+              .try_map(|s| s.parse::<Compression>()))]
+    pub compression: Compression,
+}
+
+impl RecordArgs {
+    /// The recording options, or `None` with `--no-record`.
+    pub fn options(&self) -> Option<RecordOptions> {
+        if self.no_record {
+            return None;
+        }
+        let (dir, file_name) = match &self.mcap {
+            Some(f) => (
+                f.parent()
+                    .filter(|p| !p.as_os_str().is_empty())
+                    .map_or_else(|| PathBuf::from("."), PathBuf::from),
+                f.file_name().map(|n| n.to_string_lossy().into_owned()),
+            ),
+            None => (self.record_dir.clone(), None),
+        };
+        Some(RecordOptions {
+            dir,
+            file_name,
+            compression: self.compression,
+            // A headless run is not at risk of power loss the way a long node run is; chunks
+            // are still closed every flush interval (a crash loses at most that much).
+            sync: false,
+            ..RecordOptions::default()
+        })
+    }
+}
+
+/// Records a `simulate` run: the simulation loop hands the ticks, in batches, through one
+/// bounded queue to one writer thread (the model and the recording run on two cores; the
+/// queue is lossless, so a slow disk slows the run down instead of losing ticks).
+pub struct McapSink {
+    batch: Vec<TickRecord>,
+    tx: Option<SyncSender<Vec<TickRecord>>>,
+    writer: Option<JoinHandle<Result<RecorderStats, Error>>>,
+    path: PathBuf,
+    step: u64,
+}
+
+/// One tick as the writer thread records it.
+struct TickRecord {
+    command: Option<CommandRecord>,
+    step: u64,
+    out: Output,
+}
+
+/// Ticks per batch: one queue operation (and at most one wake-up of the writer) per batch.
+const BATCH: usize = 256;
+/// Batches the queue holds (about 16 000 ticks).
+const QUEUE: usize = 64;
+
+fn nanos(t_s: f64) -> i64 {
+    (t_s * 1e9).round() as i64
+}
+
+impl McapSink {
+    /// Create the recording and start its writer thread (errors here come before the run:
+    /// exit 2).
+    pub fn start(
+        opts: &RecordOptions,
+        params: &ValveParams,
+        input: &str,
+        duration_s: f64,
+    ) -> Result<Self, Error> {
+        let info = RunInfo::simulate(
+            params.clone(),
+            BTreeMap::from([
+                ("input".to_string(), input.to_string()),
+                ("duration_s".to_string(), format!("{duration_s:?}")),
+            ]),
+        );
+        let recorder = Recorder::create(opts, &info)?;
+        let path = recorder.path().to_path_buf();
+        let (tx, rx) = std::sync::mpsc::sync_channel(QUEUE);
+        let writer = std::thread::Builder::new()
+            .name("valve_sim record".into())
+            .spawn(move || write(recorder, rx))
+            .map_err(|source| Error::Create {
+                path: path.clone(),
+                source,
+            })?;
+        Ok(McapSink {
+            batch: Vec::with_capacity(BATCH),
+            tx: Some(tx),
+            writer: Some(writer),
+            path,
+            step: 0,
+        })
+    }
+
+    fn send(&mut self) -> io::Result<()> {
+        let batch = std::mem::replace(&mut self.batch, Vec::with_capacity(BATCH));
+        match &self.tx {
+            Some(tx) if tx.send(batch).is_ok() => Ok(()),
+            _ => Err(io::Error::other("the recording thread is gone")),
+        }
+    }
+}
+
+/// The writer thread: record every batch, flush when due, finalize when the run is over.
+fn write(mut rec: Recorder, rx: Receiver<Vec<TickRecord>>) -> Result<RecorderStats, Error> {
+    for batch in rx {
+        for t in batch {
+            if let Some(c) = &t.command {
+                rec.command(c);
+            }
+            rec.tick(t.step, &t.out, nanos(t.out.time_s));
+        }
+        rec.poll(Instant::now());
+    }
+    rec.finish()
+}
+
+impl TickSink for McapSink {
+    fn tick(&mut self, command: Option<&ProfileCommand>, out: &Output) -> io::Result<()> {
+        let command = command.map(|c| {
+            let t = nanos(c.time_s);
+            CommandRecord {
+                step: c.effective_tick.saturating_sub(1),
+                receive_time_ns: t,
+                source_time_ns: t,
+                voltage: c.voltage,
+                origin: CommandOrigin::Profile,
+            }
+        });
+        self.batch.push(TickRecord {
+            command,
+            step: self.step,
+            out: *out,
+        });
+        self.step += 1;
+        if self.batch.len() == BATCH {
+            self.send()?;
+        }
+        Ok(())
+    }
+
+    /// A write failure during the run stopped the recording, not the run: it is reported here
+    /// (exit 1).
+    fn finish(&mut self) -> io::Result<()> {
+        let Some(writer) = self.writer.take() else {
+            return Ok(());
+        };
+        if !self.batch.is_empty() {
+            self.send()?;
+        }
+        self.tx = None;
+        let stats = writer
+            .join()
+            .map_err(|_| io::Error::other("the recording thread panicked"))?
+            .map_err(|e| io::Error::other(with_causes(&e)))?;
+        let bytes = std::fs::metadata(&stats.path).map_or(0, |m| m.len());
+        eprintln!(
+            "valve_sim simulate: recorded {} ticks ({} messages, {bytes} bytes) -> {}",
+            stats.ticks_written,
+            stats.messages_written,
+            self.path.display()
+        );
+        Ok(())
+    }
+}
