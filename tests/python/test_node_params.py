@@ -139,7 +139,9 @@ def test_param_dump_in_one_call_with_the_loopback_fast_dds_profile(valve_sim, ro
     names = ns.list_params(ros)
     client = procs.start(
         [sys.executable, str(HERE / "param_dump_client.py"), str(ros.domain_id), "/valve_sim"],
-        env={"FASTDDS_DEFAULT_PROFILES_FILE": str(LOOPBACK_PROFILE)},
+        # Fast DDS 3 (Kilted) reads FASTDDS_DEFAULT_PROFILES_FILE, Fast DDS 2 (Jazzy's 2.14,
+        # Humble's 2.6) only FASTRTPS_DEFAULT_PROFILES_FILE: a user sets both.
+        env={"FASTDDS_DEFAULT_PROFILES_FILE": str(LOOPBACK_PROFILE), "FASTRTPS_DEFAULT_PROFILES_FILE": str(LOOPBACK_PROFILE)},
     )
     assert client.wait(90) == 0, client.log()
     p.check_running()
