@@ -105,6 +105,7 @@ if [ $kilted = 1 ]; then
     if [ $rc = 0 ]; then step msgs vs_setup_msgs; fi
     # Not a step of its own: it must change VS_ENV in this shell, and it never fails.
     if [ $rc = 0 ]; then vs_setup_launch; fi
+    vs_setup_iproute2
     if [ $rc = 0 ]; then env_ok=1; fi
     [ $env_ok = 1 ] || skip environment "see the error above"
 fi

@@ -302,8 +302,22 @@ vs_setup_launch() {
     vs_log "launch: ${prefixes:-none}"
 }
 
+# Optional, never fails: `ip` (iproute2) for test_two_hosts.py's network namespaces, installed
+# when missing and root (without it, or without root, those tests skip and say why).
+vs_setup_iproute2() {
+    command -v ip >/dev/null && return 0
+    if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
+        vs_log "ip not found: installing iproute2 with apt-get"
+        { apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq iproute2; } >&2 ||
+            vs_log "installing iproute2 failed: the two-host tests skip"
+    else
+        vs_log "no ip (iproute2) and not root: the two-host tests skip"
+    fi
+    return 0
+}
+
 vs_setup_all() {
-    vs_paths && vs_setup_venv && vs_setup_links && vs_setup_msgs && vs_setup_launch
+    vs_paths && vs_setup_venv && vs_setup_links && vs_setup_msgs && vs_setup_launch && vs_setup_iproute2
 }
 
 # The Jazzy peer: its venv, links to its numpy headers, its valve_sim_msgs (the binary is

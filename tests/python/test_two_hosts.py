@@ -59,7 +59,10 @@ class TwoHosts:
             except RuntimeError as e:
                 pytest.skip(f"`ip netns add` refused here: {e}")
             request.addfinalizer(lambda ns=ns: _ip("netns", "del", ns))  # takes its end of the veth along
-        _ip("link", "add", "veth0", "netns", self.a, "mtu", "1500", "type", "veth", "peer", "name", "veth0", "netns", self.b, "mtu", "1500")
+        try:
+            _ip("link", "add", "veth0", "netns", self.a, "mtu", "1500", "type", "veth", "peer", "name", "veth0", "netns", self.b, "mtu", "1500")
+        except RuntimeError as e:
+            pytest.skip(f"a veth pair is refused here: {e}")
         for ns, addr in ((self.a, self.addr_a), (self.b, self.addr_b)):
             _ip("-n", ns, "link", "set", "lo", "up")
             _ip("-n", ns, "addr", "add", f"{addr}/24", "dev", "veth0")
