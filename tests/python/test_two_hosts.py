@@ -167,10 +167,10 @@ def test_reset_service_across_hosts(peer_report):
 
 @pytest.mark.xfail(
     strict=True,
-    reason="issue 11 (1): a reply larger than one datagram (rustdds sends DATA_FRAGs) never reaches "
-    "a Fast DDS service client with default settings, so `ros2 param dump` (every value and every "
-    "descriptor in one call each) times out; under investigation (helper P). Strict: the day it "
-    "passes, this fails and the mark goes.",
+    reason="known failure (issue 11, point 1): with default Fast DDS settings the reply to "
+    "get_parameters for every parameter (larger than one datagram: rustdds sends it as DATA_FRAGs) "
+    "never reaches the Fast DDS client, so `ros2 param dump` times out across hosts. Strict: the "
+    "day it passes, this fails and the mark goes.",
 )
 def test_param_dump_in_one_call_each_across_hosts(peer_report):
     c = _check(peer_report, "dump")
