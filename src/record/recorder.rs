@@ -130,9 +130,23 @@ impl RecordOptions {
         Ok(())
     }
 
-    /// `valve_sim_<UTC timestamp>.mcap`, e.g. `valve_sim_20261213T150501.123Z.mcap`.
-    pub fn default_file_name(now: chrono::DateTime<chrono::Utc>) -> String {
-        format!("valve_sim_{}.mcap", now.format("%Y%m%dT%H%M%S%.3fZ"))
+    /// The node's namespace and name, then the UTC time: `<ns>_<node>_<timestamp>.mcap` with
+    /// the namespace's `/` as `_`, e.g. `arm_elbow_flexor_valve_sim_20261213T150501.123Z.mcap`
+    /// for `/arm/elbow/flexor/valve_sim`, `valve_sim_20261213T150501.123Z.mcap` in the root
+    /// namespace. The valves of one launch file, started in the same millisecond, write files
+    /// a user can tell apart (and no two of them collide).
+    pub fn default_file_name(info: &RunInfo, now: chrono::DateTime<chrono::Utc>) -> String {
+        let stem: Vec<&str> = info
+            .namespace
+            .split('/')
+            .filter(|part| !part.is_empty())
+            .chain([info.node_name.as_str()])
+            .collect();
+        format!(
+            "{}_{}.mcap",
+            stem.join("_"),
+            now.format("%Y%m%dT%H%M%S%.3fZ")
+        )
     }
 }
 
@@ -246,7 +260,7 @@ impl Recorder {
         let name = opts
             .file_name
             .clone()
-            .unwrap_or_else(|| RecordOptions::default_file_name(now));
+            .unwrap_or_else(|| RecordOptions::default_file_name(info, now));
         let path = opts.dir.join(name);
         let create = |source| Error::Create {
             path: path.clone(),
@@ -645,9 +659,26 @@ mod tests {
     fn default_file_name_is_utc_stamped() {
         let t = chrono::DateTime::from_timestamp(1_800_000_000, 123_000_000).unwrap();
         assert_eq!(
-            RecordOptions::default_file_name(t),
+            RecordOptions::default_file_name(&info(), t),
             "valve_sim_20270115T080000.123Z.mcap"
         );
+    }
+
+    /// Regression: two valves of one launch file, started in the same millisecond, both chose
+    /// `valve_sim_<time>.mcap`; the second one's recording failed ("File exists") and it exited.
+    #[test]
+    fn two_nodes_started_in_one_millisecond_name_their_recordings_apart() {
+        let t = chrono::DateTime::from_timestamp(1_800_000_000, 123_000_000).unwrap();
+        let name = |ns: &str| {
+            let mut run = info();
+            run.namespace = ns.into();
+            RecordOptions::default_file_name(&run, t)
+        };
+        assert_eq!(
+            name("/arm/elbow/flexor"),
+            "arm_elbow_flexor_valve_sim_20270115T080000.123Z.mcap"
+        );
+        assert_ne!(name("/arm/elbow/flexor"), name("/arm/elbow/extensor"));
     }
 
     #[test]

@@ -41,7 +41,7 @@ def step_type():
 
 
 def recording(workdir: Path) -> Path:
-    files = sorted((workdir / "recordings").glob("valve_sim_*.mcap"))
+    files = sorted((workdir / "recordings").glob("*valve_sim_*.mcap"))
     assert len(files) == 1, f"expected one recording, found {files}"
     return files[0]
 
