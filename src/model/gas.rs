@@ -21,6 +21,8 @@
 //! Festo catalogue quotes). ISO 6358 sonic conductances refer to ISO 8778 (ANR): 293.15 K,
 //! 100 kPa, density 1.185 kg/m^3.
 
+use strum::{Display, EnumString, IntoStaticStr, VariantNames};
+
 /// Specific gas constant of dry air, J/(kg K). (The paper calls it the "universal gas
 /// constant"; using the universal 8.314 J/(mol K) in its place is what produces the paper's
 /// 5.88e-3 in eq. (12), see [`super::spool`].)
@@ -62,17 +64,7 @@ pub fn standard_l_min(mass_flow: f64) -> f64 {
 }
 
 /// Thermodynamic process of the gas in a chamber.
-#[derive(
-    Debug,
-    Clone,
-    Copy,
-    PartialEq,
-    Eq,
-    strum::EnumString,
-    strum::IntoStaticStr,
-    strum::VariantNames,
-    strum::Display,
-)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, EnumString, IntoStaticStr, VariantNames, Display)]
 #[strum(serialize_all = "snake_case")]
 pub enum ThermoProcess {
     /// Temperature stays at the ambient temperature (the paper's assumption).

@@ -11,7 +11,7 @@
 //!
 //! The presets (defaults) and their calibration are in [`super::presets`].
 
-use strum::VariantNames;
+use strum::{Display, EnumString, IntoStaticStr, VariantNames};
 use thiserror::Error;
 
 use super::gas::{ThermoProcess, KAPPA};
@@ -40,17 +40,7 @@ pub enum ConfigError {
 }
 
 /// Flow model per metering edge.
-#[derive(
-    Debug,
-    Clone,
-    Copy,
-    PartialEq,
-    Eq,
-    strum::EnumString,
-    strum::IntoStaticStr,
-    strum::VariantNames,
-    strum::Display,
-)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, EnumString, IntoStaticStr, VariantNames, Display)]
 #[strum(serialize_all = "snake_case")]
 pub enum FlowModel {
     Simple,
@@ -63,17 +53,7 @@ impl FlowModel {
 }
 
 /// Dry friction of the spool (the paper neglects it; it produces the datasheet hysteresis).
-#[derive(
-    Debug,
-    Clone,
-    Copy,
-    PartialEq,
-    Eq,
-    strum::EnumString,
-    strum::IntoStaticStr,
-    strum::VariantNames,
-    strum::Display,
-)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, EnumString, IntoStaticStr, VariantNames, Display)]
 #[strum(serialize_all = "snake_case")]
 pub enum FrictionModel {
     None,

@@ -4,7 +4,7 @@
 //! with a [`ParamError`] naming the parameter, the value and what is allowed, and nothing changes.
 
 use ros2_client::{parameters::ParameterType, ParameterValue};
-use strum::VariantNames;
+use strum::{Display, EnumString, IntoStaticStr, VariantNames};
 use thiserror::Error;
 
 use crate::model::{
@@ -16,16 +16,7 @@ use super::ros_args::{Origin, ParamAssignment};
 
 /// How the node's time advances.
 #[derive(
-    Debug,
-    Clone,
-    Copy,
-    Default,
-    PartialEq,
-    Eq,
-    strum::EnumString,
-    strum::IntoStaticStr,
-    strum::VariantNames,
-    strum::Display,
+    Debug, Clone, Copy, Default, PartialEq, Eq, EnumString, IntoStaticStr, VariantNames, Display,
 )]
 #[strum(serialize_all = "snake_case")]
 pub enum ClockMode {

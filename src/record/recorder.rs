@@ -21,6 +21,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
+use strum::{Display, EnumString, IntoStaticStr, VariantNames};
 
 use mcap::records::{MessageHeader, Metadata};
 use serde::Serialize;
@@ -34,17 +35,7 @@ use super::topics::{CommandOrigin, Role, ScheduleEvent};
 use super::{cdr, Error};
 
 /// Chunk compression.
-#[derive(
-    Debug,
-    Clone,
-    Copy,
-    PartialEq,
-    Eq,
-    strum::EnumString,
-    strum::IntoStaticStr,
-    strum::VariantNames,
-    strum::Display,
-)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, EnumString, IntoStaticStr, VariantNames, Display)]
 #[strum(serialize_all = "snake_case")]
 pub enum Compression {
     Zstd,
