@@ -67,6 +67,14 @@ pub enum Error {
         offset: u64,
         source: McapError,
     },
+    #[error("`{path}` is corrupt: chunk {chunk} (the chunk record at byte {offset}): {source}")]
+    BadChunk {
+        path: PathBuf,
+        /// Index of the chunk in the file, from 0.
+        chunk: u64,
+        offset: u64,
+        source: McapError,
+    },
     #[error("cannot read `{path}`: {source}")]
     Read { path: PathBuf, source: io::Error },
 
@@ -105,6 +113,16 @@ pub enum Error {
          recording: this run cannot be re-simulated bit for bit"
     )]
     DroppedEvents(u64),
+    #[error(
+        "`{path}` is corrupt near byte {offset}: a message claims model step {step}, but the \
+         file holds at most {limit} ticks"
+    )]
+    StepBeyondFile {
+        path: String,
+        offset: u64,
+        step: u64,
+        limit: u64,
+    },
 }
 
 /// `e` and each of its causes that its text does not already end with, `: `-separated (the mcap

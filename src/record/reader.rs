@@ -104,6 +104,11 @@ impl Reader {
         }
     }
 
+    /// Bytes of the file read so far.
+    pub fn offset(&self) -> u64 {
+        self.offset
+    }
+
     fn fail(&mut self, e: McapError) -> Error {
         self.done = true;
         match e {
@@ -113,13 +118,50 @@ impl Reader {
                 messages: self.messages,
             },
             McapError::BadMagic if self.offset <= 8 => Error::NotMcap(self.path.clone()),
-            source => Error::Corrupt {
+            source => match chunk_containing(&self.path, self.offset) {
+                Some((chunk, offset)) => Error::BadChunk {
+                    path: self.path.clone(),
+                    chunk,
+                    offset,
+                    source,
+                },
+                None => Error::Corrupt {
                 path: self.path.clone(),
-                offset: self.offset,
-                source,
+                    offset: self.offset,
+                    source,
+                },
             },
         }
     }
+}
+
+/// MCAP opcode of a chunk record.
+const CHUNK_OPCODE: u8 = 0x06;
+
+/// The chunk (index from 0, start offset) whose record holds the byte just before `pos`, found
+/// by walking the top-level records' (opcode, length) headers from the start; each step moves
+/// at least 9 bytes forward and the walk stops at `pos`.
+fn chunk_containing(path: &Path, pos: u64) -> Option<(u64, u64)> {
+    let mut f = File::open(path).ok()?;
+    let mut at = MAGIC.len() as u64;
+    let mut index = 0;
+    let mut head = [0u8; 9];
+    while at < pos {
+        f.seek(SeekFrom::Start(at)).ok()?;
+        if read_full(&mut f, &mut head).ok()? < head.len() {
+            return None;
+        }
+        let len = u64::from_le_bytes(head[1..].try_into().ok()?);
+        let end = at.checked_add(9)?.checked_add(len)?;
+        if head[0] == CHUNK_OPCODE {
+            if pos <= end {
+                return Some((index, at));
+            }
+            index += 1;
+        }
+        at = end;
+    }
+    None
 }
 
 fn read_full(f: &mut File, buf: &mut [u8]) -> io::Result<usize> {

@@ -13,7 +13,7 @@ use crate::model::{param_specs, Output, Valve, ValveParams};
 use crate::msgs::{Float64, FluidPressure, Header, TickMessages, Time, ValveState};
 
 use super::meta::{RunInfo, FINAL_METADATA, RUN_METADATA};
-use super::reader::Reader;
+use super::reader::{scan, Reader};
 use super::schema::{MESSAGE_ENCODING, PROFILE};
 use super::topics::{Role, ScheduleEvent};
 use super::{cdr, Error};
@@ -81,11 +81,14 @@ pub enum Outcome {
 }
 
 /// Replay `path`. A truncated file (not finalized) is an error unless `allow_truncated`, in
-/// which case its readable part is checked.
+/// which case its readable part is checked. Damage (a CRC that does not match, a record that
+/// does not parse) is an error, found before any re-simulation, never a divergence.
 pub fn verify(path: &Path, allow_truncated: bool) -> Result<Outcome, Error> {
+    let limit = step_limit(path, allow_truncated)?;
     let mut r = Reader::open(path)?;
-    let mut st = State::new(path);
+    let mut st = State::new(path, limit);
     loop {
+        st.offset = r.offset();
         let rec = match r.next_record() {
             Ok(Some(rec)) => rec,
             Ok(None) => {
@@ -103,6 +106,25 @@ pub fn verify(path: &Path, allow_truncated: bool) -> Result<Outcome, Error> {
         return Err(st.foreign(format!("it has no `{RUN_METADATA}` metadata record")));
     }
     Ok(Outcome::Identical(st.report))
+}
+
+/// A first linear pass over `path`: every CRC is checked (chunks, data section, summary), and
+/// the re-simulation is bounded by the ticks the file holds: the most messages of any one
+/// channel (every written tick has one message per output channel) plus the ticks the
+/// recorder says it dropped, at most as many as it wrote. A step beyond that is damage.
+fn step_limit(path: &Path, allow_truncated: bool) -> Result<u64, Error> {
+    let mut s = scan(path)?;
+    match s.problem.take() {
+        None => {}
+        Some(Error::Truncated { .. }) if allow_truncated => {}
+        Some(e) => return Err(e),
+    }
+    let written = s.channels.values().map(|c| c.count).max().unwrap_or(0);
+    let dropped = s
+        .metadata(FINAL_METADATA)
+        .and_then(|m| m.get("dropped_ticks")?.parse::<u64>().ok())
+        .unwrap_or(0);
+    Ok(written.saturating_add(dropped.min(written)))
 }
 
 struct Model {
@@ -123,6 +145,10 @@ struct State {
     model: Option<Model>,
     pending: VecDeque<ScheduleEvent>,
     last_step: u64,
+    /// Steps the file can justify (see [`step_limit`]).
+    limit: u64,
+    /// Bytes of the file read so far.
+    offset: u64,
     report: Report,
 }
 
@@ -163,7 +189,7 @@ fn first_difference(
 }
 
 impl State {
-    fn new(path: &Path) -> Self {
+    fn new(path: &Path, limit: u64) -> Self {
         State {
             path: path.display().to_string(),
             profile: None,
@@ -173,6 +199,8 @@ impl State {
             model: None,
             pending: VecDeque::new(),
             last_step: 0,
+            limit,
+            offset: 0,
             report: Report::default(),
         }
     }
@@ -275,6 +303,14 @@ impl State {
             Role::Command => self.report.commands += 1,
             _ => {
                 let step = unwrap_step(&mut self.last_step, header.sequence);
+                if step >= self.limit {
+                    return Err(Error::StepBeyondFile {
+                        path: self.path.clone(),
+                        offset: self.offset,
+                        step,
+                        limit: self.limit,
+                    });
+                }
                 let out = model.advance(step, &mut self.pending, &mut self.report)?;
                 self.report.messages_checked += 1;
                 return compare(role, topic, header.log_time, step, &out, data);

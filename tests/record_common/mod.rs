@@ -107,6 +107,16 @@ pub fn body<T: serde::de::DeserializeOwned>(data: &[u8]) -> T {
 
 /// Copy `src` to `dst` record by record, letting `edit` change a message's bytes.
 pub fn rewrite(src: &Path, dst: &Path, mut edit: impl FnMut(&str, u32, &mut Vec<u8>)) {
+    rewrite_messages(src, dst, |topic, h, data| edit(topic, h.sequence, data));
+}
+
+/// Copy `src` to `dst` record by record, letting `edit` change a message's header and bytes
+/// (the copy is a valid file: CRCs are computed anew).
+pub fn rewrite_messages(
+    src: &Path,
+    dst: &Path,
+    mut edit: impl FnMut(&str, &mut MessageHeader, &mut Vec<u8>),
+) {
     let mut r = Reader::open(src).unwrap();
     let mut w = mcap::WriteOptions::new()
         .profile("ros2")
@@ -136,11 +146,9 @@ pub fn rewrite(src: &Path, dst: &Path, mut edit: impl FnMut(&str, u32, &mut Vec<
             Record::Metadata(m) => w.write_metadata(&m).unwrap(),
             Record::Message { header, data } => {
                 let mut data = data.into_owned();
-                edit(&topics[&header.channel_id], header.sequence, &mut data);
-                let h = MessageHeader {
-                    channel_id: channels[&header.channel_id],
-                    ..header
-                };
+                let mut h = header;
+                edit(&topics[&header.channel_id], &mut h, &mut data);
+                h.channel_id = channels[&header.channel_id];
                 w.write_to_known_channel(&h, &data).unwrap();
             }
             _ => {}

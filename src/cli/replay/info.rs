@@ -64,6 +64,15 @@ fn summary(o: &mut String, file: &Path, s: &Scan) {
             Some(e) => format!("INCOMPLETE: {e}"),
         }
     );
+    outln!(
+        o,
+        "checks:    {}",
+        if s.problem.is_none() {
+            "chunk, data section and summary CRCs checked: all match"
+        } else {
+            "chunk CRCs checked up to the point above"
+        }
+    );
     outln!(o, "profile:   {:?}, written by {:?}", s.profile, s.library);
     if let Some((a, b)) = s.time_range() {
         outln!(
