@@ -141,22 +141,40 @@ fn replay_of_a_damaged_chunk_is_corruption_naming_the_chunk_not_a_divergence() {
     let dir = scratch("bad_chunk");
     let (clean, _) = record(&dir, Compression::None, 400);
     let mut b = std::fs::read(&clean).unwrap();
-    // The first chunk (opcode 6) after the header record; flip the last byte of its records
-    // (the last field of its last message).
-    let mut at = 8;
-    while b[at] != 6 {
-        at += 9 + u64::from_le_bytes(b[at + 1..at + 9].try_into().unwrap()) as usize;
-    }
-    let end = at + 9 + u64::from_le_bytes(b[at + 1..at + 9].try_into().unwrap()) as usize;
-    b[end - 1] ^= 0x01;
+    // The first chunk (opcode 6) with messages; flip the last byte (the last field) of a
+    // message in its middle, so that the messages before it are read and compared first.
+    let len = |b: &[u8], at: usize| u64::from_le_bytes(b[at + 1..at + 9].try_into().unwrap());
+    let (mut at, mut chunk) = (8, 0);
+    let message_ends = loop {
+        let end = at + 9 + len(&b, at) as usize;
+        let mut ends = Vec::new();
+        if b[at] == 6 {
+            let mut inner = at + 9 + 40; // times, sizes, CRC, no compression, records length
+            while inner < end {
+                let next = inner + 9 + len(&b, inner) as usize;
+                if b[inner] == 5 {
+                    ends.push(next);
+                }
+                inner = next;
+            }
+            if !ends.is_empty() {
+                break ends;
+            }
+            chunk += 1;
+        }
+        at = end;
+    };
+    b[message_ends[message_ends.len() / 2] - 1] ^= 0x01;
     let bad = dir.join("bad.mcap");
     std::fs::write(&bad, &b).unwrap();
     for allow in [false, true] {
         match verify_bounded(bad.clone(), allow) {
             Some(Err(e)) => {
-                let chunk0 = matches!(e, Error::BadChunk { chunk: 0, offset, .. } if offset == at as u64);
-                assert!(chunk0, "expected chunk 0 at byte {at}, got {e:?}");
-                assert!(e.to_string().contains(&format!("chunk 0 (the chunk record at byte {at})")));
+                let named = matches!(e, Error::BadChunk { chunk: c, offset, .. }
+                    if c == chunk && offset == at as u64);
+                assert!(named, "expected chunk {chunk} at byte {at}, got {e:?}");
+                let text = format!("chunk {chunk} (the chunk record at byte {at})");
+                assert!(e.to_string().contains(&text), "{e}");
             }
             other => panic!("expected BadChunk, got {other:?}"),
         }
@@ -200,5 +218,10 @@ fn fuzz_campaign() {
             peak_rss_kib() as f64 / 1024.0
         );
     }
-    assert_eq!(failures, 0, "unique failures (inputs in {})", keep.display());
+    assert_eq!(
+        failures,
+        0,
+        "unique failures (inputs in {})",
+        keep.display()
+    );
 }

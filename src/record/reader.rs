@@ -126,7 +126,7 @@ impl Reader {
                     source,
                 },
                 None => Error::Corrupt {
-                path: self.path.clone(),
+                    path: self.path.clone(),
                     offset: self.offset,
                     source,
                 },

@@ -24,14 +24,32 @@ pub const LIMIT: Duration = Duration::from_secs(10);
 /// One kind of damage; positions are taken modulo the input length.
 #[derive(Debug, Clone)]
 pub enum Damage {
-    Flip { at: usize, bit: u8 },
-    Overwrite { at: usize, bytes: [u8; 8] },
-    Truncate { at: usize },
-    Random { at: usize, bytes: Vec<u8> },
+    Flip {
+        at: usize,
+        bit: u8,
+    },
+    Overwrite {
+        at: usize,
+        bytes: [u8; 8],
+    },
+    Truncate {
+        at: usize,
+    },
+    Random {
+        at: usize,
+        bytes: Vec<u8>,
+    },
     /// The length field of the n-th top-level MCAP record (or 8 bytes at `n` elsewhere).
-    RecordLength { n: usize, len: u64 },
+    RecordLength {
+        n: usize,
+        len: u64,
+    },
     /// Copy `len` bytes from `from` and insert them at `to`.
-    Splice { from: usize, len: usize, to: usize },
+    Splice {
+        from: usize,
+        len: usize,
+        to: usize,
+    },
 }
 
 fn one_damage() -> impl Strategy<Value = Damage> {
@@ -60,7 +78,10 @@ fn record_starts(b: &[u8]) -> Vec<usize> {
     while at + 9 <= b.len() {
         out.push(at);
         let len = u64::from_le_bytes(b[at + 1..at + 9].try_into().unwrap());
-        match usize::try_from(len).ok().and_then(|l| (at + 9).checked_add(l)) {
+        match usize::try_from(len)
+            .ok()
+            .and_then(|l| (at + 9).checked_add(l))
+        {
             Some(next) if next > at => at = next,
             _ => break,
         }
@@ -122,7 +143,10 @@ pub fn mcap(path: &Path, _: &[u8]) -> Result<(), String> {
     for allow in [false, true] {
         if let Ok(Outcome::Identical(r) | Outcome::Diverged(_, r)) = verify(path, allow) {
             if r.steps > 2 * messages {
-                return Err(format!("{} steps re-simulated for {messages} messages", r.steps));
+                return Err(format!(
+                    "{} steps re-simulated for {messages} messages",
+                    r.steps
+                ));
             }
         }
     }
@@ -180,7 +204,11 @@ pub fn csv_profile(path: &Path, b: &[u8]) -> Result<(), String> {
 }
 
 /// What a failure was: a panic (with its message), a hang, or a broken bound.
-fn outcome(run: fn(&Path, &[u8]) -> Result<(), String>, path: PathBuf, input: Vec<u8>) -> Result<(), String> {
+fn outcome(
+    run: fn(&Path, &[u8]) -> Result<(), String>,
+    path: PathBuf,
+    input: Vec<u8>,
+) -> Result<(), String> {
     std::fs::write(&path, &input).expect("scratch file");
     let (tx, rx) = mpsc::channel();
     std::thread::spawn(move || {
@@ -230,7 +258,11 @@ pub fn campaign(dec: &Decoder, cases: u64, seed: u8, dir: &Path) -> Tally {
         let (i, damage) = strategy.new_tree(&mut runner).expect("strategy").current();
         let input = apply(&dec.seeds[i], &damage);
         let start = Instant::now();
-        let r = outcome(dec.run, dir.join(format!("{}-{case}", dec.name)), input.clone());
+        let r = outcome(
+            dec.run,
+            dir.join(format!("{}-{case}", dec.name)),
+            input.clone(),
+        );
         let dt = start.elapsed();
         t.cases += 1;
         t.total += dt;
@@ -245,7 +277,9 @@ pub fn campaign(dec: &Decoder, cases: u64, seed: u8, dir: &Path) -> Tally {
 /// Run every kept regression input of `dec` (`tests/fuzz/regressions/<name>/*`); the failures.
 pub fn regressions(dec: &Decoder, dir: &Path) -> Vec<(PathBuf, String)> {
     std::fs::create_dir_all(dir).expect("scratch dir");
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fuzz/regressions").join(dec.name);
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/fuzz/regressions")
+        .join(dec.name);
     let Ok(entries) = std::fs::read_dir(&root) else {
         return Vec::new();
     };
