@@ -162,6 +162,37 @@ fn setting_a_parameter_by_name_changes_that_field_and_no_other() {
 }
 
 #[test]
+fn a_value_of_the_wrong_type_is_a_wrong_type_error_not_a_false_range_error() {
+    let mut p = ValveParams::preset("mpye_5_1_8_hf").unwrap();
+    let before = p.clone();
+    for (name, value, text) in [
+        (
+            "supply_pressure",
+            ParamValue::I64(800_000),
+            "parameter `supply_pressure`: wrong type: expected float, got integer 800000",
+        ),
+        (
+            "substeps",
+            ParamValue::F64(4.0),
+            "parameter `substeps`: wrong type: expected integer, got float 4",
+        ),
+        (
+            "flow_model",
+            ParamValue::I64(1),
+            "parameter `flow_model`: wrong type: expected string, got integer 1",
+        ),
+    ] {
+        let e = p.set(name, &value).unwrap_err().to_string();
+        assert_eq!(e, text);
+        assert!(!e.contains("out of range"), "{e}");
+    }
+    assert_eq!(p, before);
+    // The right type out of range is still a range error.
+    let e = p.set("supply_pressure", &ParamValue::F64(1e9)).unwrap_err();
+    assert!(e.to_string().contains("out of range"), "{e}");
+}
+
+#[test]
 fn stribeck_friction_also_gives_hysteresis() {
     let mut p = ValveParams::preset("mpye_5_1_8_hf").unwrap();
     let fc = p.coulomb_friction;

@@ -25,6 +25,12 @@ pub enum ConfigError {
         value: String,
         allowed: String,
     },
+    #[error("parameter `{name}`: wrong type: expected {expected}, got {got}")]
+    WrongType {
+        name: String,
+        expected: &'static str,
+        got: String,
+    },
     #[error("unknown parameter `{0}`")]
     Unknown(String),
     #[error("parameter `{name}`: cannot parse `{value}` as {expected}")]
@@ -114,7 +120,27 @@ pub struct ParamSpec {
     pub runtime: bool,
 }
 
+impl ParamValue {
+    /// `float`, `integer` or `string`, as in [`ParamKind::type_name`].
+    pub fn type_name(&self) -> &'static str {
+        match self {
+            ParamValue::F64(_) => "float",
+            ParamValue::I64(_) => "integer",
+            ParamValue::Str(_) => "string",
+        }
+    }
+}
+
 impl ParamKind {
+    /// The type of value this kind takes, as in [`ParamValue::type_name`].
+    pub fn type_name(&self) -> &'static str {
+        match self {
+            ParamKind::Float { .. } => "float",
+            ParamKind::Int { .. } => "integer",
+            ParamKind::Choice(_) => "string",
+        }
+    }
+
     /// Whether `value` is of this kind and in its range (finite for floats).
     fn accepts(&self, value: &ParamValue) -> bool {
         match (self, value) {
@@ -369,6 +395,13 @@ impl ValveParams {
     /// nothing changes.
     pub fn set(&mut self, name: &str, value: &ParamValue) -> Result<(), ConfigError> {
         let spec = param_spec(name)?;
+        if spec.kind.type_name() != value.type_name() {
+            return Err(ConfigError::WrongType {
+                name: name.to_string(),
+                expected: spec.kind.type_name(),
+                got: format!("{} {value}", value.type_name()),
+            });
+        }
         if !spec.kind.accepts(value) {
             return Err(spec.out_of_range(value));
         }

@@ -436,9 +436,13 @@ fn startup_message(config: &Config, ros: &RosArgs, topics: &Topics) -> String {
         ),
         ClockMode::Wall => String::new(),
     };
+    let mut services = vec![ros.resolve("~/reset")];
+    if config.node.clock_mode == ClockMode::Lockstep {
+        services.push(ros.resolve("~/step"));
+    }
     format!(
         "valve_sim started: preset {}, flow model {}, {} Hz, {} substeps, clock {}{clock}; \
-         subscribes {} (std_msgs/Float64, V); publishes {}, {}, {}, {}, {}; services {}, {}",
+         subscribes {} (std_msgs/Float64, V); publishes {}, {}, {}, {}, {}; services {}",
         config.node.preset,
         config.valve.flow_model,
         config.valve.rate_hz,
@@ -450,8 +454,7 @@ fn startup_message(config: &Config, ros: &RosArgs, topics: &Topics) -> String {
         topics.recorded.chamber_pressure,
         topics.recorded.state,
         topics.diagnostics,
-        ros.resolve("~/reset"),
-        ros.resolve("~/step"),
+        services.join(", "),
     )
 }
 
@@ -517,6 +520,9 @@ impl Running {
         let recording = record_run(&fqn, &topics, &config)?;
         let (context, mut node, log) = join_network(&ros)?;
         log_skipped(&log, &skipped);
+        for (level, line) in config.startup_log() {
+            log.log(level, &line);
+        }
         let ends = Endpoints::create(&mut node, &topics, config.node.clock_mode)?;
 
         let stop = Arc::new(AtomicBool::new(false));

@@ -3,7 +3,7 @@
 //! the model's. Typed and validated here, once: a value is either applied completely or rejected
 //! with a [`ParamError`] naming the parameter, the value and what is allowed, and nothing changes.
 
-use ros2_client::{parameters::ParameterType, ParameterValue};
+use ros2_client::{parameters::ParameterType, ros2::LogLevel, ParameterValue};
 use strum::{Display, EnumString, IntoStaticStr, VariantNames};
 use thiserror::Error;
 
@@ -50,7 +50,13 @@ pub struct NodeSettings {
     /// PM QoS CPU wake-up latency the timed loop requests while it runs, µs; `None` = leave
     /// the system's setting alone (parameter value -1). See [`super::rt`].
     pub cpu_dma_latency_us: Option<u32>,
+    /// rcl's `use_sim_time`. This node is a time source itself and never follows another
+    /// node's `/clock`; see [`Config::startup_log`].
+    pub use_sim_time: bool,
 }
+
+/// A configuration and the changes that made it, as applied ([`Config::with_all`]).
+pub type Applied = (Config, Vec<(String, ParameterValue)>);
 
 /// The whole configuration: valve model parameters and node settings.
 #[derive(Debug, Clone, PartialEq)]
@@ -197,6 +203,9 @@ const NODE_PARAMS: &[NodeParam] = &[
     NodeParam { name: "cpu_dma_latency_us", runtime: false,
         kind: Kind::Integer { min: -1, max: MAX_CPU_DMA_LATENCY_US, field: Field { default: 0, get: |s| s.cpu_dma_latency_us.map_or(-1, i64::from), set: |s, i| s.cpu_dma_latency_us = u32::try_from(i).ok() } },
         description: "wall and sim modes: while the loop runs, the node asks the kernel (PM QoS, /dev/cpu_dma_latency) to wake CPUs from idle within this many microseconds; 0 keeps idle CPUs out of sleep states (lowest tick jitter, they poll instead), -1 leaves the system setting alone. Needs root; without it the node warns and runs on, with more jitter, us" },
+    NodeParam { name: "use_sim_time", runtime: false,
+        kind: Kind::Bool(Field { default: false, get: |s| s.use_sim_time, set: |s, b| s.use_sim_time = b }),
+        description: "every ROS 2 node's parameter (launch files set it on all nodes): take time from /clock. This node is a time source itself and never follows another node's /clock: in sim and lockstep modes it publishes /clock and stamps in that simulated time whatever this says; in wall mode it keeps the system clock (said at INFO at start-up when this is true)" },
 ];
 
 fn node_param(name: &str) -> Option<&'static NodeParam> {
@@ -560,14 +569,44 @@ impl Config {
         Ok(next)
     }
 
-    /// A copy with every assignment applied (all or nothing), checked for integrability.
-    pub fn with_all(&self, changes: &[(String, ParameterValue)]) -> Result<Self, ParamError> {
+    /// A copy with every assignment applied (all or nothing), checked for integrability, and
+    /// each change as applied: in the parameter's own type (an integer given for a double is
+    /// that double), which is what the loop, `/parameter_events` and a recording get, so that a
+    /// replay sets exactly what the node did.
+    pub fn with_all(&self, changes: &[(String, ParameterValue)]) -> Result<Applied, ParamError> {
         let mut next = self.clone();
+        let mut applied = Vec::with_capacity(changes.len());
         for (name, value) in changes {
             next = next.with(name, value, false)?;
+            let value = next.get(name).expect("a parameter just set has a value");
+            applied.push((name.clone(), value));
         }
         next.check_integrable()?;
-        Ok(next)
+        Ok((next, applied))
+    }
+
+    /// Start-up lines beyond the start-up message: what `use_sim_time` means here (INFO, when
+    /// true) and every parameter's value (DEBUG).
+    pub fn startup_log(&self) -> Vec<(LogLevel, String)> {
+        let mut lines = Vec::new();
+        if self.node.use_sim_time {
+            let what = match self.node.clock_mode {
+                ClockMode::Wall => {
+                    "clock_mode wall keeps the system clock; this node does not follow /clock \
+                     (clock_mode sim or lockstep makes it the /clock source)"
+                }
+                ClockMode::Sim | ClockMode::Lockstep => {
+                    "this node is the time source: it publishes /clock and stamps in that \
+                     simulated time"
+                }
+            };
+            lines.push((LogLevel::Info, format!("use_sim_time is true: {what}")));
+        }
+        lines.extend(self.values().into_iter().map(|(name, value)| {
+            let line = format!("parameter {name} = {}", show_value(&value));
+            (LogLevel::Debug, line)
+        }));
+        lines
     }
 
     /// The model rejects parameter sets it cannot integrate stably; check before applying.
@@ -688,7 +727,7 @@ mod tests {
             ("failsafe_voltage".into(), ParameterValue::Double(40.0)),
         ]);
         assert!(r.is_err());
-        let ok = c
+        let (ok, _) = c
             .with_all(&[("command_timeout".into(), ParameterValue::Double(0.5))])
             .unwrap();
         assert_eq!(ok.node.command_timeout, 0.5);
@@ -715,7 +754,7 @@ mod tests {
     #[test]
     fn wildcard_unknowns_are_skipped() {
         let a = ParamAssignment {
-            name: "use_sim_time".into(),
+            name: "another_nodes_parameter".into(),
             value: ParameterValue::Boolean(false),
             origin: Origin::WildcardFile("x.yaml".into()),
         };
@@ -737,8 +776,69 @@ mod tests {
                 record: true,
                 record_dir: "recordings".into(),
                 cpu_dma_latency_us: Some(0),
+                use_sim_time: false,
             }
         );
+    }
+
+    #[test]
+    fn integer_set_on_a_float_parameter_is_applied_and_reported_as_the_double() {
+        // `ros2 param set /valve_sim supply_pressure 800000` sends an integer: the loop and the
+        // recording get the double the node applied, or a replay refuses the integer.
+        let (c, _) = Config::from_assignments(&[]).unwrap();
+        let set = [("supply_pressure".into(), ParameterValue::Integer(800_000))];
+        let (next, applied) = c.with_all(&set).unwrap();
+        assert_eq!(next.valve.supply_pressure, 8e5);
+        assert_eq!(
+            applied,
+            [("supply_pressure".into(), ParameterValue::Double(8e5))]
+        );
+        let (_, applied) = c
+            .with_all(&[("substeps".into(), ParameterValue::Integer(6))])
+            .unwrap();
+        assert_eq!(applied, [("substeps".into(), ParameterValue::Integer(6))]);
+    }
+
+    #[test]
+    fn use_sim_time_is_accepted_and_says_what_it_does_here() {
+        let on = |mode: &str| {
+            Config::from_assignments(&[
+                cli("use_sim_time", ParameterValue::Boolean(true)),
+                cli("clock_mode", ParameterValue::String(mode.into())),
+            ])
+            .unwrap()
+            .0
+        };
+        let c = on("wall");
+        assert!(c.node.use_sim_time);
+        assert_eq!(c.get("use_sim_time"), Some(ParameterValue::Boolean(true)));
+        let d = Config::describe("use_sim_time").unwrap();
+        assert!(d.ptype == ParameterType::Bool && d.read_only);
+        assert!(d.description.contains("/clock"), "{}", d.description);
+        let info = |c: &Config| {
+            c.startup_log()
+                .into_iter()
+                .filter(|(l, _)| *l == LogLevel::Info)
+                .map(|(_, m)| m)
+                .collect::<Vec<_>>()
+        };
+        assert!(info(&c)[0].contains("keeps the system clock"), "{:?}", info(&c));
+        assert!(info(&on("sim"))[0].contains("publishes /clock"));
+        let (off, _) = Config::from_assignments(&[]).unwrap();
+        assert!(info(&off).is_empty());
+    }
+
+    #[test]
+    fn startup_log_has_every_parameter_at_debug() {
+        let (c, _) = Config::from_assignments(&[]).unwrap();
+        let debug: Vec<String> = c
+            .startup_log()
+            .into_iter()
+            .filter(|(l, _)| *l == LogLevel::Debug)
+            .map(|(_, m)| m)
+            .collect();
+        assert_eq!(debug.len(), Config::names().len());
+        assert!(debug.contains(&"parameter failsafe_voltage = 5".to_string()));
     }
 
     #[test]

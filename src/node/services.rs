@@ -1,6 +1,6 @@
 //! The node's services: the six `rcl_interfaces` parameter services (served here rather than by
 //! ros2-client's spinner, whose `describe_parameters` has no descriptions, ranges or read-only
-//! flags), `~/reset` (std_srvs/Trigger) and `~/step` (valve_sim_msgs/Step, lock-step mode).
+//! flags), `~/reset` (std_srvs/Trigger) and, in lock-step mode only, `~/step` (valve_sim_msgs/Step).
 
 use std::future::Future;
 use std::sync::{mpsc::SyncSender, Arc, Mutex};
@@ -18,7 +18,7 @@ use tokio::sync::oneshot;
 use crate::msgs::{Header, StepRequest, StepResponse, TriggerRequest, TriggerResponse, ValveState};
 
 use super::log::Logger;
-use super::params::{show_value, Config, Descriptor, ParamError};
+use super::params::{show_value, ClockMode, Config, Descriptor, ParamError};
 use super::rt::{now_stamp, Control, Error as StepError};
 use super::sink::TickEvent;
 use super::Error;
@@ -176,7 +176,7 @@ impl ParamState {
     /// (effective at its next tick), publishes a ParameterEvent and logs each change.
     pub fn set(&self, changes: Vec<(String, ParameterValue)>) -> Result<(), Refusal> {
         let mut c = self.config.lock().unwrap_or_else(|e| e.into_inner());
-        let next = c.with_all(&changes)?;
+        let (next, changes) = c.with_all(&changes)?;
         self.control
             .try_send(Control::Config {
                 config: Box::new(next.clone()),
@@ -441,6 +441,7 @@ pub fn create(
         log: log.clone(),
         tasks: Vec::new(),
     };
+    let mode = params.config.lock().unwrap_or_else(|e| e.into_inner()).node.clock_mode;
     add_parameter_services(&mut s, params)?;
     let ctl = control.clone();
     s.add(
@@ -448,11 +449,14 @@ pub fn create(
         ("std_srvs", "Trigger"),
         move |_: TriggerRequest| reset(ctl.clone(), log.clone()),
     )?;
-    s.add(
-        &resolve("~/step"),
-        ("valve_sim_msgs", "Step"),
-        move |r: StepRequest| step(control.clone(), frame_id.clone(), r),
-    )?;
+    // Only lock-step advances on request; elsewhere the service would only ever refuse.
+    if mode == ClockMode::Lockstep {
+        s.add(
+            &resolve("~/step"),
+            ("valve_sim_msgs", "Step"),
+            move |r: StepRequest| step(control.clone(), frame_id.clone(), r),
+        )?;
+    }
     Ok(s.tasks)
 }
 
