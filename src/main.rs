@@ -55,14 +55,29 @@ fn finish<E: ExitStatus>(result: Result<ExitCode, E>) -> ExitCode {
     }
 }
 
+/// A first word that is neither a subcommand nor an option (`--ros-args`, `-h`, ...) is a
+/// mistyped subcommand: one line naming it and the subcommands, exit code 2.
+fn unknown_subcommand(word: &str) -> ExitCode {
+    use clap::CommandFactory;
+    let names: Vec<String> = Cli::command()
+        .get_subcommands()
+        .map(|c| c.get_name().to_string())
+        .collect();
+    eprintln!(
+        "valve_sim: unknown subcommand `{word}`; the subcommands are {} (`valve_sim` alone or \
+         `valve_sim --ros-args ...` runs the node; see `valve_sim --help`)",
+        names.join(", ")
+    );
+    ExitCode::from(2)
+}
+
 fn main() -> ExitCode {
     let mut argv: Vec<String> = std::env::args().collect();
-    // `run` is the default subcommand.
-    if argv
-        .get(1)
-        .is_none_or(|a| !SUBCOMMANDS.contains(&a.as_str()))
-    {
-        argv.insert(1, "run".to_string());
+    match argv.get(1) {
+        Some(a) if SUBCOMMANDS.contains(&a.as_str()) => {}
+        Some(a) if !a.starts_with('-') => return unknown_subcommand(a),
+        // `run` is the default subcommand (`valve_sim`, `valve_sim --ros-args ...`).
+        _ => argv.insert(1, "run".to_string()),
     }
     let cli = match Cli::try_parse_from(argv) {
         Ok(cli) => cli,

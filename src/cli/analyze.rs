@@ -1,6 +1,7 @@
 //! `valve_sim analyze`: the transfer-function view (Table 1), the steady-state flow curves of
 //! all three flow models and the catalogue figures of a preset, as text or one JSON object.
 
+use std::fmt::{self, Write as _};
 use std::process::ExitCode;
 
 use serde::{Serialize, Serializer};
@@ -46,11 +47,16 @@ pub enum Error {
         "--inlet-pressure {inlet} Pa must be finite, positive and >= --outlet-pressure {outlet} Pa"
     )]
     Pressures { inlet: f64, outlet: f64 },
+    #[error("writing the analysis to standard output: {0}")]
+    Stdout(#[source] std::io::Error),
 }
 
 impl crate::ExitStatus for Error {
     fn exit_code(&self) -> u8 {
-        2
+        match self {
+            Error::Stdout(_) => 1,
+            _ => 2,
+        }
     }
 }
 
@@ -65,14 +71,19 @@ pub fn run(args: Args) -> Result<ExitCode, Error> {
         });
     }
     let a = Analysis::of(&p, p_in, p_out)?;
-    match args.format {
-        Format::Json => {
-            // Through a `Value`: its objects keep their keys sorted.
-            let v = serde_json::to_value(&a).expect("an analysis serializes");
-            println!("{v}");
+    let text = match args.format {
+        // Through a `Value`: its objects keep their keys sorted.
+        Format::Json => format!(
+            "{}\n",
+            serde_json::to_value(&a).expect("an analysis serializes")
+        ),
+        Format::Text => {
+            let mut o = String::new();
+            a.print(&mut o).expect("writing to a String cannot fail");
+            o
         }
-        Format::Text => a.print(),
-    }
+    };
+    super::print(&text).map_err(Error::Stdout)?;
     Ok(ExitCode::SUCCESS)
 }
 
@@ -139,69 +150,72 @@ impl<'a> Analysis<'a> {
     }
 
     /// The text report.
-    fn print(&self) {
-        println!("preset {}  flow model {}", self.preset, self.flow_model);
-        self.print_table1();
-        self.print_curves();
-        self.print_catalogue();
-        println!("\nFlow characteristic (6 -> 5 bar gauge), standard l/min, supply -> A positive");
+    fn print(&self, o: &mut String) -> fmt::Result {
+        writeln!(o, "preset {}  flow model {}", self.preset, self.flow_model)?;
+        self.print_table1(o)?;
+        self.print_curves(o)?;
+        self.print_catalogue(o)?;
+        writeln!(o, "\nFlow characteristic (6 -> 5 bar gauge), standard l/min, supply -> A positive")?;
         for c in self.flow_characteristic.iter().step_by(5) {
-            println!("  {:5.1} V  {:9.1}", c.voltage, c.flow_l_min);
+            writeln!(o, "  {:5.1} V  {:9.1}", c.voltage, c.flow_l_min)?;
         }
+        Ok(())
     }
 
-    fn print_table1(&self) {
+    fn print_table1(&self, o: &mut String) -> fmt::Result {
         let t = &self.table1;
         let (p_in, p_out) = (
             self.flow_curves.inlet_pressure_pa,
             self.flow_curves.outlet_pressure_pa,
         );
-        println!("\nTransfer function (Table 1; xi as in T_m^2 s^2 + xi T_m s + 1, zeta = xi/2)");
-        println!("  k_em {:.6e} N/V   T_em {:.6e} s", t.k_em, t.t_em);
-        println!(
+        writeln!(o, "\nTransfer function (Table 1; xi as in T_m^2 s^2 + xi T_m s + 1, zeta = xi/2)")?;
+        writeln!(o, "  k_em {:.6e} N/V   T_em {:.6e} s", t.k_em, t.t_em)?;
+        writeln!(o, 
             "  c_gd {:.6e} N/m   k_in {:.6e} N s/m   (eq. 12, 13 at choked flow, {:.0} Pa)",
             t.c_gd, t.k_in, self.supply_pressure
-        );
-        println!(
+        )?;
+        writeln!(o, 
             "  k_v  {:.6e} m^3/(s m) at full opening, {:.0} -> {:.0} Pa",
             t.k_v, p_in, p_out
-        );
-        println!("                                  T_m, s        xi       zeta");
-        println!(
+        )?;
+        writeln!(o, "                                  T_m, s        xi       zeta")?;
+        writeln!(o, 
             "  with gas-dynamic forces     {:.5e}   {:.4}   {:.4}",
             t.t_m_gd_s, t.xi_gd, t.zeta_gd
-        );
-        println!(
+        )?;
+        writeln!(o, 
             "  without gas-dynamic forces  {:.5e}   {:.4}   {:.4}",
             t.t_m_s, t.xi, t.zeta
-        );
+        )?;
+        Ok(())
     }
 
-    fn print_curves(&self) {
+    fn print_curves(&self, o: &mut String) -> fmt::Result {
         let FlowCurves {
             inlet_pressure_pa: p_in,
             outlet_pressure_pa: p_out,
             models: curves,
         } = &self.flow_curves;
-        println!(
+        writeln!(o, 
             "\nSteady-state flow of one edge, {p_in:.0} -> {p_out:.0} Pa: G in g/s, k_v in m^3/(s m)"
-        );
-        print!("  x/x_max");
+        )?;
+        write!(o, "  x/x_max")?;
         for (m, _) in curves {
-            print!("  {m:>9} G  {m:>9} k_v");
+            write!(o, "  {m:>9} G  {m:>9} k_v")?;
         }
-        println!();
+        writeln!(o)?;
         for i in 0..curves[0].1.len() {
-            print!("  {:7.2}", curves[0].1[i].opening);
+            write!(o, "  {:7.2}", curves[0].1[i].opening)?;
             for (_, c) in curves {
-                print!("  {:11.4}  {:13.4e}", c[i].mass_flow * 1e3, c[i].k_v);
+                write!(o, "  {:11.4}  {:13.4e}", c[i].mass_flow * 1e3, c[i].k_v)?;
             }
-            println!();
+            writeln!(o)?;
         }
+        Ok(())
     }
 
-    fn print_catalogue(&self) {
-        println!("\nCatalogue figures (6 -> 5 bar gauge, DIN 1343)       model     catalogue");
+    fn print_catalogue(&self, o: &mut String) -> fmt::Result {
+        writeln!(o, "\nCatalogue figures (6 -> 5 bar gauge, DIN 1343)       model     catalogue")?;
         let d = &self.datasheet;
         type Row = (
             &'static str,
@@ -244,7 +258,8 @@ impl<'a> Analysis<'a> {
             let reference = self.catalogue.map_or("-".to_string(), |c| {
                 format!("{relation}{}", catalogue_value(c))
             });
-            println!("  {name:<45}  {value:9.digits$}  {reference}");
+            writeln!(o, "  {name:<45}  {value:9.digits$}  {reference}")?;
         }
+        Ok(())
     }
 }

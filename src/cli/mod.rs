@@ -10,3 +10,15 @@ pub mod profile;
 pub mod record;
 pub mod replay;
 pub mod simulate;
+
+/// Writes `text` to standard output. A reader that closed the pipe (`| head`, `| grep -q`) has
+/// what it wanted: that ends the output quietly (`Ok`, so exit code 0, as `simulate --out -`
+/// does) instead of a panic; any other write error is returned.
+pub fn print(text: &str) -> std::io::Result<()> {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    match out.write_all(text.as_bytes()).and_then(|()| out.flush()) {
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
+        r => r,
+    }
+}

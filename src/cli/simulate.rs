@@ -340,6 +340,50 @@ impl<S: TickSink> TickSink for Named<S> {
     }
 }
 
+/// A sink that a closed pipe ends quietly: once its reader is gone (`--out - | head`), the
+/// reader has what it wanted, so the rest of the run (and its recording) goes on without it and
+/// the exit code stays 0. Other errors pass through.
+pub struct UntilClosed<S> {
+    sink: S,
+    closed: bool,
+}
+
+impl<S: TickSink> UntilClosed<S> {
+    pub fn new(sink: S) -> Self {
+        UntilClosed {
+            sink,
+            closed: false,
+        }
+    }
+
+    fn unless_closed(&mut self, r: io::Result<()>) -> io::Result<()> {
+        match r {
+            Err(e) if e.kind() == io::ErrorKind::BrokenPipe => {
+                self.closed = true;
+                Ok(())
+            }
+            r => r,
+        }
+    }
+}
+
+impl<S: TickSink> TickSink for UntilClosed<S> {
+    fn tick(&mut self, command: Option<&ProfileCommand>, out: &Output) -> io::Result<()> {
+        if self.closed {
+            return Ok(());
+        }
+        let r = self.sink.tick(command, out);
+        self.unless_closed(r)
+    }
+    fn finish(&mut self) -> io::Result<()> {
+        if self.closed {
+            return Ok(());
+        }
+        let r = self.sink.finish();
+        self.unless_closed(r)
+    }
+}
+
 /// Progress bar on stderr, shown only when stderr is a terminal and the run has already taken
 /// more than a second of wall time (short runs stay silent).
 pub struct ProgressSink {
@@ -458,7 +502,7 @@ pub fn run(args: Args) -> Result<ExitCode, Error> {
     let name = format!("--out `{target}`");
     let csv = CsvSink::new(BufWriter::with_capacity(1 << 16, writer))
         .map_err(|e| Error::Write(named(&name, e)))?;
-    let csv = Named { name, sink: csv };
+    let csv = UntilClosed::new(Named { name, sink: csv });
     let mut sinks = ((csv, ProgressSink::new(ticks)), mcap);
     run_ticks(&mut valve, &profile, ticks, &mut sinks).map_err(Error::Write)?;
     eprintln!(
