@@ -24,6 +24,7 @@ NODE_PARAMS = {
     "record": ParameterType.PARAMETER_BOOL,
     "record_dir": ParameterType.PARAMETER_STRING,
     "cpu_dma_latency_us": ParameterType.PARAMETER_INTEGER,
+    "use_sim_time": ParameterType.PARAMETER_BOOL,
 }
 MODEL_PARAMS = ["flow_model", "rate_hz", "substeps", "supply_pressure", "exhaust_pressure", "volume_a", "x_max"]
 

@@ -35,7 +35,7 @@ def test_discovery_names_namespace_topic_types_and_services(valve_sim, ros):
     harness.wait_until(lambda: "/valve_sim/reset" in dict(ros.node.get_service_names_and_types()), what="~/reset")
     services = dict(ros.node.get_service_names_and_types())
     assert services["/valve_sim/reset"] == ["std_srvs/srv/Trigger"]
-    assert services["/valve_sim/step"] == ["valve_sim_msgs/srv/Step"]
+    assert "/valve_sim/step" not in services  # lockstep only (test_newcomer_issue14.py)
     assert services["/valve_sim/set_parameters"] == ["rcl_interfaces/srv/SetParameters"]
 
 
@@ -339,14 +339,6 @@ def test_lockstep_runs_are_bit_identical(valve_sim, ros):
         runs.append([ns.bits(ns.step(ros, v, n, node, procs=[proc])) for v, n in sequence])
     assert runs[0] == runs[1]
     assert len(set(runs[0])) == len(sequence)
-
-
-def test_step_is_refused_outside_lockstep(valve_sim, ros):
-    from valve_sim_msgs.srv import Step
-
-    p = ns.start(valve_sim, ros, "-p", "record:=false")
-    r = ros.call(Step, "/valve_sim/step", Step.Request(command_voltage=6.0, ticks=10), procs=[p])
-    assert not r.success and "lockstep" in r.message
 
 
 def test_sim_clock_mode_publishes_clock_and_stamps_in_sim_time(valve_sim, ros):

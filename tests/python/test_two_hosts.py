@@ -133,8 +133,9 @@ def test_peer_on_the_other_host_discovers_the_node_its_topics_and_services(peer_
     c = _check(peer_report, "discovery")
     assert "valve_sim_msgs/msg/ValveState" in c["topic_types"]["state"]
     assert "std_msgs/msg/Float64" in c["topic_types"]["command_voltage"]
-    for srv in ("reset", "step", "get_parameters", "describe_parameters", "set_parameters"):
+    for srv in ("reset", "get_parameters", "describe_parameters", "set_parameters"):
         assert f"/valve_sim/{srv}" in c["services"], srv
+    assert "/valve_sim/step" not in c["services"], "~/step is offered only in lockstep"
 
 
 def test_topics_arrive_at_rate_hz_across_hosts(peer_report):
