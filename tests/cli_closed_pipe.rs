@@ -34,7 +34,14 @@ fn closed_stdout_is_a_clean_exit_0_for_every_subcommand() {
     let dir = tempfile::tempdir().unwrap();
     let mcap = dir.path().join("run.mcap");
     let made = valve_sim()
-        .args(["simulate", "--duration", "0.2", "--out", "run.csv", "--mcap"])
+        .args([
+            "simulate",
+            "--duration",
+            "0.2",
+            "--out",
+            "run.csv",
+            "--mcap",
+        ])
         .arg(&mcap)
         .current_dir(dir.path())
         .output()
@@ -85,7 +92,10 @@ fn mistyped_subcommand_is_named_with_the_list_of_subcommands() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{stderr}");
     assert_eq!(stderr.lines().count(), 1, "{stderr}");
-    assert!(stderr.contains("unknown subcommand `frobnicate`"), "{stderr}");
+    assert!(
+        stderr.contains("unknown subcommand `frobnicate`"),
+        "{stderr}"
+    );
     for name in ["run", "simulate", "replay", "analyze", "plot"] {
         assert!(stderr.contains(name), "{name}: {stderr}");
     }
@@ -94,5 +104,8 @@ fn mistyped_subcommand_is_named_with_the_list_of_subcommands() {
     let out = valve_sim().arg("--frobnicate").output().unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{stderr}");
-    assert!(stderr.contains("unknown argument `--frobnicate`"), "{stderr}");
+    assert!(
+        stderr.contains("unknown argument `--frobnicate`"),
+        "{stderr}"
+    );
 }

@@ -155,7 +155,10 @@ impl<'a> Analysis<'a> {
         self.print_table1(o)?;
         self.print_curves(o)?;
         self.print_catalogue(o)?;
-        writeln!(o, "\nFlow characteristic (6 -> 5 bar gauge), standard l/min, supply -> A positive")?;
+        writeln!(
+            o,
+            "\nFlow characteristic (6 -> 5 bar gauge), standard l/min, supply -> A positive"
+        )?;
         for c in self.flow_characteristic.iter().step_by(5) {
             writeln!(o, "  {:5.1} V  {:9.1}", c.voltage, c.flow_l_min)?;
         }
@@ -168,22 +171,32 @@ impl<'a> Analysis<'a> {
             self.flow_curves.inlet_pressure_pa,
             self.flow_curves.outlet_pressure_pa,
         );
-        writeln!(o, "\nTransfer function (Table 1; xi as in T_m^2 s^2 + xi T_m s + 1, zeta = xi/2)")?;
+        writeln!(
+            o,
+            "\nTransfer function (Table 1; xi as in T_m^2 s^2 + xi T_m s + 1, zeta = xi/2)"
+        )?;
         writeln!(o, "  k_em {:.6e} N/V   T_em {:.6e} s", t.k_em, t.t_em)?;
-        writeln!(o, 
+        writeln!(
+            o,
             "  c_gd {:.6e} N/m   k_in {:.6e} N s/m   (eq. 12, 13 at choked flow, {:.0} Pa)",
             t.c_gd, t.k_in, self.supply_pressure
         )?;
-        writeln!(o, 
+        writeln!(
+            o,
             "  k_v  {:.6e} m^3/(s m) at full opening, {:.0} -> {:.0} Pa",
             t.k_v, p_in, p_out
         )?;
-        writeln!(o, "                                  T_m, s        xi       zeta")?;
-        writeln!(o, 
+        writeln!(
+            o,
+            "                                  T_m, s        xi       zeta"
+        )?;
+        writeln!(
+            o,
             "  with gas-dynamic forces     {:.5e}   {:.4}   {:.4}",
             t.t_m_gd_s, t.xi_gd, t.zeta_gd
         )?;
-        writeln!(o, 
+        writeln!(
+            o,
             "  without gas-dynamic forces  {:.5e}   {:.4}   {:.4}",
             t.t_m_s, t.xi, t.zeta
         )?;
@@ -196,7 +209,8 @@ impl<'a> Analysis<'a> {
             outlet_pressure_pa: p_out,
             models: curves,
         } = &self.flow_curves;
-        writeln!(o, 
+        writeln!(
+            o,
             "\nSteady-state flow of one edge, {p_in:.0} -> {p_out:.0} Pa: G in g/s, k_v in m^3/(s m)"
         )?;
         write!(o, "  x/x_max")?;
@@ -215,7 +229,10 @@ impl<'a> Analysis<'a> {
     }
 
     fn print_catalogue(&self, o: &mut String) -> fmt::Result {
-        writeln!(o, "\nCatalogue figures (6 -> 5 bar gauge, DIN 1343)       model     catalogue")?;
+        writeln!(
+            o,
+            "\nCatalogue figures (6 -> 5 bar gauge, DIN 1343)       model     catalogue"
+        )?;
         let d = &self.datasheet;
         type Row = (
             &'static str,

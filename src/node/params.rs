@@ -822,7 +822,11 @@ mod tests {
                 .map(|(_, m)| m)
                 .collect::<Vec<_>>()
         };
-        assert!(info(&c)[0].contains("keeps the system clock"), "{:?}", info(&c));
+        assert!(
+            info(&c)[0].contains("keeps the system clock"),
+            "{:?}",
+            info(&c)
+        );
         assert!(info(&on("sim"))[0].contains("publishes /clock"));
         let (off, _) = Config::from_assignments(&[]).unwrap();
         assert!(info(&off).is_empty());

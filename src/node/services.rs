@@ -441,7 +441,12 @@ pub fn create(
         log: log.clone(),
         tasks: Vec::new(),
     };
-    let mode = params.config.lock().unwrap_or_else(|e| e.into_inner()).node.clock_mode;
+    let mode = params
+        .config
+        .lock()
+        .unwrap_or_else(|e| e.into_inner())
+        .node
+        .clock_mode;
     add_parameter_services(&mut s, params)?;
     let ctl = control.clone();
     s.add(
