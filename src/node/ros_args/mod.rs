@@ -162,6 +162,8 @@ impl RosArgs {
             domain_id: parse_domain_id(domain_env)?,
         };
         let mut in_ros_args = false;
+        // `(logger, level)` in order; applied once the node's final name is known.
+        let mut levels: Vec<(Option<String>, LogLevel)> = Vec::new();
         let mut it = args.iter();
         while let Some(arg) = it.next() {
             if !in_ros_args {
@@ -199,9 +201,7 @@ impl RosArgs {
                     let level = parse_log_level(level).ok_or_else(|| {
                         RosArgsError::malformed("--log-level", &v)(Malformed::LogLevel)
                     })?;
-                    if logger.is_none_or(|l| l == out.node_name) {
-                        out.log_level = level;
-                    }
+                    levels.push((logger.map(str::to_string), level));
                 }
                 "--enable-rosout-logs" => out.rosout_logs = true,
                 "--disable-rosout-logs" => out.rosout_logs = false,
@@ -210,7 +210,28 @@ impl RosArgs {
                 _ => return Err(RosArgsError::Unknown(arg.clone())),
             }
         }
+        out.apply_log_levels(&levels);
         Ok(out)
+    }
+
+    /// `--log-level` values, as rcl applies them: a bare level, or one for this node's logger,
+    /// named `name` or, as rcl names it, `ns.sub.name` (the namespace's dots), wherever the
+    /// `-r __node:=` / `__ns:=` remaps stand on the command line; the last one wins.
+    fn apply_log_levels(&mut self, levels: &[(Option<String>, LogLevel)]) {
+        let ns = self.namespace.trim_matches('/').replace('/', ".");
+        let dotted = if ns.is_empty() {
+            self.node_name.clone()
+        } else {
+            format!("{ns}.{}", self.node_name)
+        };
+        for (logger, level) in levels {
+            if logger
+                .as_deref()
+                .is_none_or(|l| l == self.node_name || l == dotted)
+            {
+                self.log_level = *level;
+            }
+        }
     }
 
     /// Every parameter assignment, in the order rcl applies them: params files in command-line
@@ -338,5 +359,39 @@ mod tests {
         let a = args(&["--ros-args", "--log-level", "valve_sim:=warn"]).unwrap();
         assert_eq!(a.log_level, LogLevel::Warn);
         assert_eq!(RosArgs::parse(&[], Some("42")).unwrap().domain_id, 42);
+    }
+
+    #[test]
+    fn log_level_for_the_nodes_logger_counts_wherever_the_node_is_renamed() {
+        // rcl matches logger names once the node is named: `--log-level left.valve:=debug`
+        // before `-r __ns:=/left -r __node:=valve` used to be dropped.
+        for order in [
+            &[
+                "--ros-args",
+                "--log-level",
+                "valve:=debug",
+                "-r",
+                "__node:=valve",
+            ][..],
+            &[
+                "--ros-args",
+                "--log-level",
+                "left.valve:=debug",
+                "-r",
+                "__ns:=/left",
+                "-r",
+                "__node:=valve",
+            ],
+        ] {
+            assert_eq!(args(order).unwrap().log_level, LogLevel::Debug, "{order:?}");
+        }
+        let a = args(&[
+            "--ros-args",
+            "--log-level",
+            "valve_sim:=debug",
+            "-r",
+            "__node:=b",
+        ]);
+        assert_eq!(a.unwrap().log_level, LogLevel::Info);
     }
 }
