@@ -793,10 +793,12 @@ mod tests {
             applied,
             [("supply_pressure".into(), ParameterValue::Double(8e5))]
         );
-        let (_, applied) = c
-            .with_all(&[("substeps".into(), ParameterValue::Integer(6))])
-            .unwrap();
-        assert_eq!(applied, [("substeps".into(), ParameterValue::Integer(6))]);
+        let set = [("failsafe_voltage".into(), ParameterValue::Integer(4))];
+        let applied = c.with_all(&set).unwrap().1;
+        assert_eq!(
+            applied,
+            [("failsafe_voltage".into(), ParameterValue::Double(4.0))]
+        );
     }
 
     #[test]
