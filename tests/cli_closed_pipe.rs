@@ -36,6 +36,8 @@ fn closed_stdout_is_a_clean_exit_0_for_every_subcommand() {
     let made = valve_sim()
         .args([
             "simulate",
+            "--input",
+            "step:to=7.5,at=0.1",
             "--duration",
             "0.2",
             "--out",
@@ -51,7 +53,16 @@ fn closed_stdout_is_a_clean_exit_0_for_every_subcommand() {
     for args in [
         &["analyze"][..],
         &["analyze", "--format", "json"],
-        &["simulate", "--no-record", "--duration", "2", "--out", "-"],
+        &[
+            "simulate",
+            "--input",
+            "step:to=7.5,at=0.1",
+            "--no-record",
+            "--duration",
+            "2",
+            "--out",
+            "-",
+        ],
         &["replay", mcap],
         &["replay", "--info", mcap],
         &["--help"],
@@ -69,6 +80,8 @@ fn simulate_with_a_closed_stdout_still_finishes_its_recording() {
     let dir = tempfile::tempdir().unwrap();
     let args = [
         "simulate",
+        "--input",
+        "step:to=7.5,at=0.1",
         "--duration",
         "1",
         "--out",
