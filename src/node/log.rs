@@ -1,12 +1,13 @@
 //! Node logging: one line on stderr and one `/rosout` message per event, filtered by
 //! `--log-level`. Never called from the real-time loop (which sends notices instead).
 
-use ros2_client::{ros2::LogLevel, rosout, NodeLoggingHandle};
+use ros2_client::{ros2::LogLevel, rosout::RosoutRaw, NodeLoggingHandle};
 
 pub struct Logger {
     rosout: Option<NodeLoggingHandle>,
     stdout: bool,
     level: LogLevel,
+    /// The logger name as rcl makes it (`arm.valve_sim`), on stderr and in `/rosout`.
     name: String,
 }
 
@@ -29,6 +30,7 @@ impl Logger {
         if level < self.level {
             return;
         }
+        let t = super::rt::now_stamp();
         if self.stdout {
             let tag = match level {
                 LogLevel::Debug => "DEBUG",
@@ -37,14 +39,15 @@ impl Logger {
                 LogLevel::Error => "ERROR",
                 LogLevel::Fatal => "FATAL",
             };
-            let t = super::rt::now_stamp();
             eprintln!(
                 "[{tag}] [{}.{:09}] [{}]: {msg}",
                 t.sec, t.nanosec, self.name
             );
         }
         if let Some(h) = &self.rosout {
-            rosout!(*h, level, "{}", msg);
+            // Not `rosout!`, which names the logger after the node's base name only.
+            let stamp = ros2_client::builtin_interfaces::Time::from_nanos(t.to_nanos());
+            h.rosout_raw(stamp, level, &self.name, msg, file!(), "log", line!());
         }
     }
 }

@@ -3,8 +3,17 @@
 //! Threads and tasks:
 //! - the real-time loop ([`rt`]) on its own thread owns the model;
 //! - the publishing thread ([`publish`]) turns ticks into messages;
-//! - tokio tasks: the ros2-client spinner (discovery, graph), the `command_voltage` reader, the
-//!   services ([`services`]), `/diagnostics` ([`diagnostics`]) and rosout notices.
+//! - tokio tasks: the `command_voltage` reader, the services ([`services`], the parameter
+//!   services included) and `/diagnostics` ([`diagnostics`]).
+//!
+//! No ros2-client `Spinner` runs: it would only subscribe `/clock` as `builtin_interfaces/msg/Time`
+//! (a second type on a topic that carries `rosgraph_msgs/msg/Clock`) and track the graph
+//! (`ros_discovery_info` of other nodes, DDS match events), which this node never asks about;
+//! the node announces itself in `ros_discovery_info` as it creates its endpoints.
+//!
+//! Shutdown releases the DDS entities in order, so that peers forget the node at once (rustdds
+//! disposes an endpoint's discovery data when it is dropped, and the participant's when the
+//! participant is): [`Running::release`].
 //!
 //! Start-up validates everything ([`ros_args`], [`params`]) before anything joins the network;
 //! a bad argument, value or params file is one line on stderr and exit code 2. A thread that
@@ -300,9 +309,26 @@ pub(crate) fn topic_publishers(
 /// Keep-last depth of the output topics (also recorded as their offered QoS).
 pub const DATA_DEPTH: usize = 1000;
 
+/// How long the participant outlives the node's endpoints at shutdown, so that rustdds's
+/// discovery thread has sent their disposes before the participant's own goes out.
+const DISPOSE_LINGER: Duration = Duration::from_millis(100);
+
+/// Leaves the DDS network so that peers forget this process at once, instead of keeping its
+/// endpoints as `_NODE_NAME_UNKNOWN_` until the participant's lease runs out: first the node
+/// (its own writers and its `ros_discovery_info` entry), then, after [`DISPOSE_LINGER`], the
+/// participant. rustdds disposes an endpoint's discovery data when the endpoint is dropped and
+/// the participant's (with every endpoint left) when the participant is. Drop every publisher,
+/// subscription and server before.
+pub(crate) fn leave_network(node: Node, context: Context) {
+    drop(node);
+    std::thread::sleep(DISPOSE_LINGER);
+    drop(context);
+}
+
 /// Everything that runs, until a signal stops it.
 struct Running {
-    // Declared (and so dropped) in this order: tasks, then the node, then the context.
+    // Released in this order at shutdown: threads and tasks (with the endpoints they own), then
+    // the logger (the `/rosout` writer), the node and the context ([`leave_network`]).
     runtime: tokio::runtime::Runtime,
     stop: Arc<AtomicBool>,
     loop_thread: JoinHandle<()>,
@@ -311,7 +337,7 @@ struct Running {
     recorder: Option<record::RecordingThread>,
     log: Arc<Logger>,
     node: Node,
-    _context: Context,
+    context: Context,
 }
 
 /// The node's endpoints other than its services.
@@ -398,7 +424,7 @@ fn join_network(ros: &RosArgs) -> Result<(Context, Node, Arc<Logger>), Error> {
         ros.rosout_logs.then(|| node.logging_handle()),
         ros.stdout_logs,
         ros.log_level,
-        &fqn,
+        &ros.logger_name(),
     ));
     Ok((context, node, log))
 }
@@ -466,8 +492,7 @@ fn log_skipped(log: &Logger, skipped: &[ros_args::ParamAssignment]) {
     }
 }
 
-/// Starts the tokio tasks: the ros2-client spinner, the `command_voltage` reader, the services
-/// and `/diagnostics`.
+/// Starts the tokio tasks: the `command_voltage` reader, the services and `/diagnostics`.
 fn spawn_tasks(
     runtime: &tokio::runtime::Runtime,
     node: &mut Node,
@@ -476,8 +501,6 @@ fn spawn_tasks(
     control: SyncSender<Control>,
     diag: diagnostics::DiagTask,
 ) -> Result<(), Error> {
-    let spinner = node.spinner().map_err(ros_err("spinner"))?;
-    runtime.spawn(spinner.spin());
     runtime.spawn(rt::receive_commands(
         commands,
         control.clone(),
@@ -582,7 +605,7 @@ impl Running {
             recorder,
             log,
             node,
-            _context: context,
+            context,
         })
     }
 
@@ -648,10 +671,11 @@ impl Running {
                 );
             }
         }
-        self.runtime.shutdown_timeout(Duration::from_millis(200));
-        self.node.stop_spinner();
-        drop(self.node);
+        // The loop is gone, so the notice queue is closed: the thread ends after the last one.
         outcome = outcome.and(joined(NOTICE_THREAD, self.notice_thread));
+        self.runtime.shutdown_timeout(Duration::from_millis(200));
+        drop(self.log);
+        leave_network(self.node, self.context);
         outcome.map(|()| ExitCode::SUCCESS)
     }
 }

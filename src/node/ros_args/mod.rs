@@ -162,6 +162,8 @@ impl RosArgs {
             domain_id: parse_domain_id(domain_env)?,
         };
         let mut in_ros_args = false;
+        // `--log-level [logger:=]LEVEL` in order; resolved once the node's name is known.
+        let mut levels = Vec::new();
         let mut it = args.iter();
         while let Some(arg) = it.next() {
             if !in_ros_args {
@@ -199,9 +201,7 @@ impl RosArgs {
                     let level = parse_log_level(level).ok_or_else(|| {
                         RosArgsError::malformed("--log-level", &v)(Malformed::LogLevel)
                     })?;
-                    if logger.is_none_or(|l| l == out.node_name) {
-                        out.log_level = level;
-                    }
+                    levels.push((logger.map(str::to_string), level));
                 }
                 "--enable-rosout-logs" => out.rosout_logs = true,
                 "--disable-rosout-logs" => out.rosout_logs = false,
@@ -210,7 +210,31 @@ impl RosArgs {
                 _ => return Err(RosArgsError::Unknown(arg.clone())),
             }
         }
+        out.log_level = out.node_log_level(&levels);
         Ok(out)
+    }
+
+    /// As rcutils: the last level given for this node's logger ([`RosArgs::logger_name`]) or,
+    /// failing that, for its nearest dotted ancestor (`arm` for `arm.valve_sim`), else the last
+    /// default level, else INFO; where `-r __ns:=`/`__node:=` stand does not matter.
+    fn node_log_level(&self, levels: &[(Option<String>, LogLevel)]) -> LogLevel {
+        let last = |logger: Option<&str>| {
+            levels
+                .iter()
+                .rev()
+                .find(|(l, _)| l.as_deref() == logger)
+                .map(|(_, level)| *level)
+        };
+        let name = self.logger_name();
+        let mut logger = Some(name.as_str());
+        std::iter::from_fn(|| {
+            let l = logger?;
+            logger = l.rsplit_once('.').map(|(parent, _)| parent);
+            Some(l)
+        })
+        .find_map(|l| last(Some(l)))
+        .or_else(|| last(None))
+        .unwrap_or(LogLevel::Info)
     }
 
     /// Every parameter assignment, in the order rcl applies them: params files in command-line
@@ -338,5 +362,35 @@ mod tests {
         let a = args(&["--ros-args", "--log-level", "valve_sim:=warn"]).unwrap();
         assert_eq!(a.log_level, LogLevel::Warn);
         assert_eq!(RosArgs::parse(&[], Some("42")).unwrap().domain_id, 42);
+    }
+
+    #[test]
+    fn per_logger_level_matches_the_rcl_logger_name_with_dots() {
+        // rcl's logger of /arm/valve_sim is `arm.valve_sim`; the level for it beats the
+        // default in any order, also when `__ns` comes after it.
+        let a = args(&[
+            "--ros-args",
+            "--log-level",
+            "arm.valve_sim:=debug",
+            "--log-level",
+            "warn",
+            "-r",
+            "__ns:=/arm",
+        ])
+        .unwrap();
+        assert_eq!(a.logger_name(), "arm.valve_sim");
+        assert_eq!(a.log_level, LogLevel::Debug);
+        let a = args(&[
+            "--ros-args",
+            "-r",
+            "__ns:=/arm",
+            "--log-level",
+            "valve_sim:=debug",
+        ]);
+        assert_eq!(a.unwrap().log_level, LogLevel::Info);
+        let a = args(&["--ros-args", "-r", "__ns:=/a/b", "-r", "__node:=v"]).unwrap();
+        assert_eq!(a.logger_name(), "a.b.v");
+        let a = args(&["--ros-args", "-r", "__ns:=/a/b", "--log-level", "a:=error"]);
+        assert_eq!(a.unwrap().log_level, LogLevel::Error);
     }
 }

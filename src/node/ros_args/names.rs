@@ -46,6 +46,19 @@ impl RosArgs {
         join(&self.namespace, &self.node_name)
     }
 
+    /// The node's logger name as rcl makes it: the namespace without its leading `/`, its
+    /// separators and the one before the node name as dots (`/arm/valve_sim` logs as
+    /// `arm.valve_sim`, `/valve_sim` as `valve_sim`). Console lines, `/rosout`'s `name` and
+    /// `--log-level NAME:=LEVEL` use it.
+    pub fn logger_name(&self) -> String {
+        let ns = self.namespace.trim_matches('/');
+        if ns.is_empty() {
+            self.node_name.clone()
+        } else {
+            format!("{}.{}", ns.replace('/', "."), self.node_name)
+        }
+    }
+
     /// Expands a topic or service name (relative, absolute or `~/private`) to its fully
     /// qualified form, then applies the first matching remap rule (compared after expansion, as
     /// rcl does).
