@@ -11,10 +11,6 @@
 //! (`ros_discovery_info` of other nodes, DDS match events), which this node never asks about;
 //! the node announces itself in `ros_discovery_info` as it creates its endpoints.
 //!
-//! Shutdown releases the DDS entities in order, so that peers forget the node at once (rustdds
-//! disposes an endpoint's discovery data when it is dropped, and the participant's when the
-//! participant is): [`Running::release`].
-//!
 //! Start-up validates everything ([`ros_args`], [`params`]) before anything joins the network;
 //! a bad argument, value or params file is one line on stderr and exit code 2. A thread that
 //! panics (the real-time loop, publishing) stops the node with an error and exit code 1.
@@ -309,26 +305,9 @@ pub(crate) fn topic_publishers(
 /// Keep-last depth of the output topics (also recorded as their offered QoS).
 pub const DATA_DEPTH: usize = 1000;
 
-/// How long the participant outlives the node's endpoints at shutdown, so that rustdds's
-/// discovery thread has sent their disposes before the participant's own goes out.
-const DISPOSE_LINGER: Duration = Duration::from_millis(100);
-
-/// Leaves the DDS network so that peers forget this process at once, instead of keeping its
-/// endpoints as `_NODE_NAME_UNKNOWN_` until the participant's lease runs out: first the node
-/// (its own writers and its `ros_discovery_info` entry), then, after [`DISPOSE_LINGER`], the
-/// participant. rustdds disposes an endpoint's discovery data when the endpoint is dropped and
-/// the participant's (with every endpoint left) when the participant is. Drop every publisher,
-/// subscription and server before.
-pub(crate) fn leave_network(node: Node, context: Context) {
-    drop(node);
-    std::thread::sleep(DISPOSE_LINGER);
-    drop(context);
-}
-
 /// Everything that runs, until a signal stops it.
 struct Running {
-    // Released in this order at shutdown: threads and tasks (with the endpoints they own), then
-    // the logger (the `/rosout` writer), the node and the context ([`leave_network`]).
+    // Declared (and so dropped) in this order: tasks, then the node, then the context.
     runtime: tokio::runtime::Runtime,
     stop: Arc<AtomicBool>,
     loop_thread: JoinHandle<()>,
@@ -337,7 +316,7 @@ struct Running {
     recorder: Option<record::RecordingThread>,
     log: Arc<Logger>,
     node: Node,
-    context: Context,
+    _context: Context,
 }
 
 /// The node's endpoints other than its services.
@@ -605,7 +584,7 @@ impl Running {
             recorder,
             log,
             node,
-            context,
+            _context: context,
         })
     }
 
@@ -671,11 +650,9 @@ impl Running {
                 );
             }
         }
-        // The loop is gone, so the notice queue is closed: the thread ends after the last one.
-        outcome = outcome.and(joined(NOTICE_THREAD, self.notice_thread));
         self.runtime.shutdown_timeout(Duration::from_millis(200));
-        drop(self.log);
-        leave_network(self.node, self.context);
+        drop(self.node);
+        outcome = outcome.and(joined(NOTICE_THREAD, self.notice_thread));
         outcome.map(|()| ExitCode::SUCCESS)
     }
 }

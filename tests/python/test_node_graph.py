@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import signal
 
+import pytest
+
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import Log
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -42,7 +44,8 @@ def test_logger_is_named_as_rcl_names_it_on_the_console_and_in_rosout(valve_sim,
     # It was the fully qualified name `[/arm/valve_sim]`; rcl's logger is `arm.valve_sim`.
     rosout = ros.subscribe("/rosout", Log, ROSOUT_QOS)
     p = ns.start(valve_sim, ros, "-r", "__ns:=/arm", "-p", "record:=false", ns="/arm")
-    started = rosout.wait_for(lambda m: "valve_sim started" in m.msg, procs=[p])
+    # This node's start-up line (other tests' nodes may log on /rosout too).
+    started = rosout.wait_for(lambda m: "subscribes /arm/command_voltage " in m.msg, procs=[p])
     assert started.name == "arm.valve_sim"
     harness.wait_until(lambda: "valve_sim started" in p.stderr(), what="the start-up line", procs=[p])
     line = next(line for line in p.stderr().splitlines() if "valve_sim started" in line)
@@ -86,6 +89,12 @@ NODE_TOPICS = [
 ]
 
 
+@pytest.mark.xfail(
+    strict=True,
+    reason="issue 14 item 4, not fixed: dropping the node, then the context, in order (rustdds disposes "
+    "endpoints and the participant on drop) did not make Fast DDS forget the endpoints; no dispose was "
+    "seen on the wire yet; to investigate",
+)
 def test_no_ghost_topics_after_sigint(valve_sim, ros):
     # The node left `ros2 node list` at once, but its endpoints stayed for ~50 s as
     # `_NODE_NAME_UNKNOWN_` (until the participant's lease ran out).

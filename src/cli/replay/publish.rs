@@ -95,15 +95,14 @@ fn runtime_with_signals() -> Result<(Runtime, Arc<AtomicBool>), Error> {
 
 /// A node on $ROS_DOMAIN_ID (0 if unset). No ros2-client `Spinner`: it would subscribe `/clock`
 /// with a second type (see [`crate::node`]).
-fn ros_node() -> Result<(Context, Node), Error> {
+fn ros_node() -> Result<Node, Error> {
     let domain = std::env::var("ROS_DOMAIN_ID")
         .ok()
         .and_then(|d| d.parse().ok())
         .unwrap_or(0);
     let context = Context::with_options(ContextOptions::new().domain_id(domain))?;
     let name = NodeName::new("/", &format!("valve_sim_replay_{}", std::process::id()))?;
-    let node = context.new_node(name, NodeOptions::new().enable_rosout(false))?;
-    Ok((context, node))
+    Ok(context.new_node(name, NodeOptions::new().enable_rosout(false))?)
 }
 
 /// Republish `path` until it ends (or forever with `repeat`), or until SIGINT/SIGTERM.
@@ -113,7 +112,7 @@ pub fn publish(path: &Path, rate: f64, repeat: bool) -> Result<(), Error> {
     }
     let (info, states) = read_states(path)?;
     let (runtime, stop) = runtime_with_signals()?;
-    let (context, mut node) = ros_node()?;
+    let mut node = ros_node()?;
     // Publish as the node did: `/clock` unless it ran on the wall clock.
     let mode = match info.clock_mode.parse() {
         Ok(ClockMode::Wall) => ClockMode::Wall,
@@ -146,7 +145,6 @@ pub fn publish(path: &Path, rate: f64, repeat: bool) -> Result<(), Error> {
     drop(tx);
     let _ = publisher.join();
     runtime.shutdown_timeout(Duration::from_millis(200));
-    crate::node::leave_network(node, context);
     Ok(())
 }
 
