@@ -162,8 +162,8 @@ impl RosArgs {
             domain_id: parse_domain_id(domain_env)?,
         };
         let mut in_ros_args = false;
-        // `(logger, level)` in order; applied once the node's final name is known.
-        let mut levels: Vec<(Option<String>, LogLevel)> = Vec::new();
+        // `--log-level [logger:=]LEVEL` in order; resolved once the node's name is known.
+        let mut levels = Vec::new();
         let mut it = args.iter();
         while let Some(arg) = it.next() {
             if !in_ros_args {
@@ -210,28 +210,31 @@ impl RosArgs {
                 _ => return Err(RosArgsError::Unknown(arg.clone())),
             }
         }
-        out.apply_log_levels(&levels);
+        out.log_level = out.node_log_level(&levels);
         Ok(out)
     }
 
-    /// `--log-level` values, as rcl applies them: a bare level, or one for this node's logger,
-    /// named `name` or, as rcl names it, `ns.sub.name` (the namespace's dots), wherever the
-    /// `-r __node:=` / `__ns:=` remaps stand on the command line; the last one wins.
-    fn apply_log_levels(&mut self, levels: &[(Option<String>, LogLevel)]) {
-        let ns = self.namespace.trim_matches('/').replace('/', ".");
-        let dotted = if ns.is_empty() {
-            self.node_name.clone()
-        } else {
-            format!("{ns}.{}", self.node_name)
+    /// As rcutils: the last level given for this node's logger ([`RosArgs::logger_name`]) or,
+    /// failing that, for its nearest dotted ancestor (`arm` for `arm.valve_sim`), else the last
+    /// default level, else INFO; where `-r __ns:=`/`__node:=` stand does not matter.
+    fn node_log_level(&self, levels: &[(Option<String>, LogLevel)]) -> LogLevel {
+        let last = |logger: Option<&str>| {
+            levels
+                .iter()
+                .rev()
+                .find(|(l, _)| l.as_deref() == logger)
+                .map(|(_, level)| *level)
         };
-        for (logger, level) in levels {
-            if logger
-                .as_deref()
-                .is_none_or(|l| l == self.node_name || l == dotted)
-            {
-                self.log_level = *level;
-            }
-        }
+        let name = self.logger_name();
+        let mut logger = Some(name.as_str());
+        std::iter::from_fn(|| {
+            let l = logger?;
+            logger = l.rsplit_once('.').map(|(parent, _)| parent);
+            Some(l)
+        })
+        .find_map(|l| last(Some(l)))
+        .or_else(|| last(None))
+        .unwrap_or(LogLevel::Info)
     }
 
     /// Every parameter assignment, in the order rcl applies them: params files in command-line
@@ -362,36 +365,32 @@ mod tests {
     }
 
     #[test]
-    fn log_level_for_the_nodes_logger_counts_wherever_the_node_is_renamed() {
-        // rcl matches logger names once the node is named: `--log-level left.valve:=debug`
-        // before `-r __ns:=/left -r __node:=valve` used to be dropped.
-        for order in [
-            &[
-                "--ros-args",
-                "--log-level",
-                "valve:=debug",
-                "-r",
-                "__node:=valve",
-            ][..],
-            &[
-                "--ros-args",
-                "--log-level",
-                "left.valve:=debug",
-                "-r",
-                "__ns:=/left",
-                "-r",
-                "__node:=valve",
-            ],
-        ] {
-            assert_eq!(args(order).unwrap().log_level, LogLevel::Debug, "{order:?}");
-        }
+    fn per_logger_level_matches_the_rcl_logger_name_with_dots() {
+        // rcl's logger of /arm/valve_sim is `arm.valve_sim`; the level for it beats the
+        // default in any order, also when `__ns` comes after it.
         let a = args(&[
             "--ros-args",
             "--log-level",
-            "valve_sim:=debug",
+            "arm.valve_sim:=debug",
+            "--log-level",
+            "warn",
             "-r",
-            "__node:=b",
+            "__ns:=/arm",
+        ])
+        .unwrap();
+        assert_eq!(a.logger_name(), "arm.valve_sim");
+        assert_eq!(a.log_level, LogLevel::Debug);
+        let a = args(&[
+            "--ros-args",
+            "-r",
+            "__ns:=/arm",
+            "--log-level",
+            "valve_sim:=debug",
         ]);
         assert_eq!(a.unwrap().log_level, LogLevel::Info);
+        let a = args(&["--ros-args", "-r", "__ns:=/a/b", "-r", "__node:=v"]).unwrap();
+        assert_eq!(a.logger_name(), "a.b.v");
+        let a = args(&["--ros-args", "-r", "__ns:=/a/b", "--log-level", "a:=error"]);
+        assert_eq!(a.unwrap().log_level, LogLevel::Error);
     }
 }
