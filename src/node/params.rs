@@ -195,8 +195,8 @@ const NODE_PARAMS: &[NodeParam] = &[
         kind: Kind::Text { choices: &[], default: "recordings", get: |s| s.record_dir.clone(), set: |s, v| { s.record_dir = v.to_string(); true } },
         description: "directory of the MCAP recordings" },
     NodeParam { name: "cpu_dma_latency_us", runtime: false,
-        kind: Kind::Integer { min: -1, max: MAX_CPU_DMA_LATENCY_US, field: Field { default: 0, get: |s| s.cpu_dma_latency_us.map_or(-1, i64::from), set: |s, i| s.cpu_dma_latency_us = u32::try_from(i).ok() } },
-        description: "wall and sim modes: while the loop runs, the node asks the kernel (PM QoS, /dev/cpu_dma_latency) to wake CPUs from idle within this many microseconds; 0 keeps idle CPUs out of sleep states (lowest tick jitter, they poll instead), -1 leaves the system setting alone. Needs root; without it the node warns and runs on, with more jitter, us" },
+        kind: Kind::Integer { min: -1, max: MAX_CPU_DMA_LATENCY_US, field: Field { default: -1, get: |s| s.cpu_dma_latency_us.map_or(-1, i64::from), set: |s, i| s.cpu_dma_latency_us = u32::try_from(i).ok() } },
+        description: "wall and sim modes: -1 (default) leaves the system's CPU power management alone (the loop wakes early and spins a learned margin before each deadline); 0 or more asks the kernel (PM QoS, /dev/cpu_dma_latency) while the loop runs to wake CPUs from idle within this many microseconds: 0 keeps idle CPUs polling instead of sleeping (lowest tick jitter, less CPU for the node, but idle CPUs burn power while it runs). Opt-in needs root; without it the node warns and runs on as with -1, us" },
 ];
 
 fn node_param(name: &str) -> Option<&'static NodeParam> {
@@ -696,13 +696,14 @@ mod tests {
     }
 
     #[test]
-    fn cpu_dma_latency_defaults_to_zero_and_minus_one_means_untouched() {
+    fn cpu_dma_latency_defaults_to_minus_one_leaving_the_system_alone_and_zero_opts_in() {
         let (c, _) = Config::from_assignments(&[]).unwrap();
-        assert_eq!(c.node.cpu_dma_latency_us, Some(0));
+        assert_eq!(c.node.cpu_dma_latency_us, None);
         let name = "cpu_dma_latency_us";
-        let off = c.with(name, &ParameterValue::Integer(-1), true).unwrap();
-        assert_eq!(off.node.cpu_dma_latency_us, None);
-        assert_eq!(off.get(name), Some(ParameterValue::Integer(-1)));
+        assert_eq!(c.get(name), Some(ParameterValue::Integer(-1)));
+        let on = c.with(name, &ParameterValue::Integer(0), true).unwrap();
+        assert_eq!(on.node.cpu_dma_latency_us, Some(0));
+        assert_eq!(on.get(name), Some(ParameterValue::Integer(0)));
         let d = Config::describe(name).unwrap();
         assert!(d.read_only && d.int_range == Some((-1, MAX_CPU_DMA_LATENCY_US)));
         assert!(c
@@ -736,7 +737,7 @@ mod tests {
                 failsafe_voltage: 5.0,
                 record: true,
                 record_dir: "recordings".into(),
-                cpu_dma_latency_us: Some(0),
+                cpu_dma_latency_us: None,
             }
         );
     }

@@ -37,7 +37,7 @@ def test_list_get_describe(valve_sim, ros):
     values = ns.get_params(ros, names)
     assert values["failsafe_voltage"] == 4.5 and values["record"] is False
     assert values["clock_mode"] == "wall" and values["command_timeout"] == 0.0
-    assert values["rate_hz"] == 1000.0 and values["cpu_dma_latency_us"] == 0
+    assert values["rate_hz"] == 1000.0 and values["cpu_dma_latency_us"] == -1
     d = ns.describe(ros, names + ["no_such_parameter"])
     for n, t in NODE_PARAMS.items():
         assert d[n].type == t, n

@@ -115,24 +115,26 @@ def pm_qos_latency_us() -> int:
 
 
 @pytest.mark.skipif(not os.access(PM_QOS, os.R_OK | os.W_OK), reason="needs root and /dev/cpu_dma_latency")
-def test_wall_loop_holds_the_pm_qos_request_while_it_runs_and_reports_it(valve_sim, ros):
+def test_wall_loop_leaves_pm_qos_alone_by_default_and_holds_the_request_only_when_asked(valve_sim, ros):
     before = pm_qos_latency_us()
     if before == 0:
         pytest.skip("something else holds a 0 us PM QoS request: the node's cannot be told apart")
     diags = ros.subscribe("/diagnostics", DiagnosticArray)
+    # The default (-1) leaves the system alone, and /diagnostics says so.
     p = ns.start(valve_sim, ros, "-p", "record:=false")
-    harness.wait_until(lambda: pm_qos_latency_us() == 0, what="the node's 0 us PM QoS request", procs=[p])
     diags.wait_for_count(1, timeout=10, procs=[p])
+    _, _, values = ns.diag_status(diags.messages[-1], "real-time loop")
+    assert values["cpu_dma_latency_us"] == "not held" and pm_qos_latency_us() == before
+    assert p.stop()[0] == 0
+    # Opt-in: 0 holds the request while the node runs and releases it with the process.
+    p = ns.start(valve_sim, ros, "-p", "record:=false", "-p", "cpu_dma_latency_us:=0")
+    harness.wait_until(lambda: pm_qos_latency_us() == 0, what="the node's 0 us PM QoS request", procs=[p])
+    n = len(diags.messages)
+    diags.wait_for_count(n + 1, timeout=10, procs=[p])
     _, _, values = ns.diag_status(diags.messages[-1], "real-time loop")
     assert values["cpu_dma_latency_us"] == "0" and int(values["sched_fifo_priority"]) > 0
     assert p.stop()[0] == 0
     assert pm_qos_latency_us() == before  # released with the process
-    # -1 leaves the system alone, and /diagnostics says so.
-    p = ns.start(valve_sim, ros, "-p", "record:=false", "-p", "cpu_dma_latency_us:=-1")
-    n = len(diags.messages)
-    diags.wait_for_count(n + 1, timeout=10, procs=[p])
-    _, _, values = ns.diag_status(diags.messages[-1], "real-time loop")
-    assert values["cpu_dma_latency_us"] == "not held" and pm_qos_latency_us() == before
 
 
 def test_state_decodes_and_agrees_with_the_other_topics(valve_sim, ros):

@@ -66,6 +66,8 @@ pub enum Notice {
     ParamsRejectedByModel(ConfigError),
     /// Whether the loop thread got a real-time scheduling class.
     Priority(Result<i32, Error>),
+    /// The loop thread's timer slack could not be lowered.
+    TimerSlack(Error),
     /// Whether the PM QoS CPU-latency request (µs) is held.
     CpuLatency(Result<u32, Error>),
 }

@@ -3,7 +3,8 @@
 //!
 //! - [`core`]: the decisions, without I/O. It is handed the time and the inputs and returns what
 //!   to emit ([`Effect`]s); the tests drive it with simulated time.
-//! - [`os`]: SCHED_FIFO, the PM QoS request, the clocks and the deadline wait.
+//! - [`margin`]: how early to wake before a deadline, learned from the sleeps' lateness (pure).
+//! - [`os`]: SCHED_FIFO, timer slack, the PM QoS request, the clocks and the deadline wait.
 //! - [`stats`]: the counters and the lateness histogram shared with `/diagnostics`.
 //! - this module: the thread ([`Loop`]) that reads the clocks, drains the [`Control`] queue,
 //!   calls the core and hands its effects to the sinks, the atomics and the notice queue.
@@ -13,14 +14,17 @@
 //!   tokio's millisecond timer wheel cannot hold a 1 kHz loop. A tick that starts a period or
 //!   more after its deadline is counted late; after a stall longer than [`RESYNC_AFTER`] the
 //!   loop skips ahead and counts the skipped ticks as missed instead of bursting through them.
-//! - Wake-up latency: while it runs, the timed loop holds a PM QoS CPU-latency request
-//!   (`/dev/cpu_dma_latency`, parameter `cpu_dma_latency_us`, default 0), the standard knob of
-//!   real-time Linux (cyclictest sets it too). Measured with cyclictest on these 2-vCPU KVM
-//!   machines (haltpoll idle driver), 1 kHz, SCHED_FIFO: a halted vCPU wakes in p50 43 µs /
-//!   p99 152 µs, a polling one in p50 21 µs / p99 52 µs; a bare 1 kHz wake costs 3.1 % and
-//!   1.9 % of a core respectively. Holding the request, the loop sleeps right up to the
-//!   deadline; without it (no root, or -1) it wakes [`os::SPIN_MARGIN`] early and spins the
-//!   rest, which buys back part of the jitter for about 6 % of a core.
+//! - Wake-up latency: by default (`cpu_dma_latency_us` -1) the loop leaves the system's power
+//!   management alone. It sleeps with `clock_nanosleep(TIMER_ABSTIME)` to a point before each
+//!   deadline and spins the rest; how early is learned ([`margin::SpinMargin`]) from how late
+//!   its recent sleeps returned. The thread's timer slack is 1 ns (a normal thread's default
+//!   of 50 µs would delay every wake-up; SCHED_FIFO threads have none). Opt-in: with
+//!   `cpu_dma_latency_us` 0 or more the loop holds a PM QoS CPU-latency request
+//!   (`/dev/cpu_dma_latency`), the standard knob of real-time Linux (cyclictest sets it too);
+//!   at most [`os::NO_SPIN_LATENCY_US`] keeps idle CPUs polling and the loop sleeps right up to
+//!   the deadline, at the price of idle CPUs that never sleep while the node runs. Measured
+//!   with cyclictest on these 2-vCPU KVM machines (haltpoll idle driver), 1 kHz, SCHED_FIFO: a
+//!   halted vCPU wakes in p50 43 µs / p99 152 µs, a polling one in p50 21 µs / p99 52 µs.
 //! - `sim`: the same, at `real_time_factor` × real time (0 = no waiting); stamps are simulated time.
 //! - `lockstep`: waits for `~/step` requests; each advances the model a given number of ticks.
 //!
@@ -29,6 +33,7 @@
 //! [`Sinks::emit`] (`try_send`), log notices through a bounded queue, counters through atomics.
 
 pub mod core;
+pub mod margin;
 pub mod os;
 pub mod stats;
 
@@ -54,6 +59,7 @@ use ros2_client::ros2::LogLevel;
 use super::log::Logger;
 use super::params::{ClockMode, Config};
 use super::sink::{Sinks, TickEvent};
+use margin::SpinMargin;
 pub use os::now_stamp;
 pub use stats::{LoopStats, Window};
 
@@ -71,6 +77,8 @@ pub enum Error {
     NoTickYet,
     #[error("SCHED_FIFO refused: {0}")]
     Priority(std::io::Error),
+    #[error("PR_SET_TIMERSLACK refused: {0}")]
+    TimerSlack(std::io::Error),
     #[error("{}: {source}", os::CpuLatencyRequest::PATH)]
     CpuLatency { source: std::io::Error },
     #[error(
@@ -178,18 +186,27 @@ impl Loop {
             self.outlets.stats.rt_priority.store(p, Relaxed);
             self.outlets.notify(Notice::Priority(priority));
         }
+        if let Err(e) = os::set_timer_slack() {
+            self.outlets.notify(Notice::TimerSlack(e));
+        }
         // Held until the loop returns; only a loop that sleeps needs fast wake-ups.
         let latency = match self.core.config().node.cpu_dma_latency_us {
             Some(us) if self.core.poll_timeout().is_some() => self.hold_cpu_latency(us),
             _ => None,
         };
-        let spin = os::CpuLatencyRequest::spin_margin(latency.as_ref());
-        let start = Instant::now();
+        // Without a fast-wake request the loop wakes early and spins, by a learned margin.
+        let mut spin = (!os::CpuLatencyRequest::wakes_fast(latency.as_ref()))
+            .then(|| SpinMargin::new(self.core.poll_timeout().unwrap_or_default()));
+        let clock = os::LoopClock::start();
         while !self.stop.load(Relaxed) {
             if let Some(deadline) = self.core.poll_timeout() {
-                os::wait_until(start + deadline, spin);
+                let margin = spin.as_ref().map_or(Duration::ZERO, SpinMargin::margin);
+                let oversleep = clock.wait_until(deadline, margin);
+                if let (Some(spin), Some(o)) = (spin.as_mut(), oversleep) {
+                    spin.record(o);
+                }
             }
-            let mono = start.elapsed();
+            let mono = clock.elapsed();
             self.drain_control();
             // `wall`: the tick's stamp, taken when the loop woke and took the setpoints.
             let wall = if wall { now_stamp() } else { Time::default() };
@@ -301,11 +318,15 @@ impl Notice {
             Notice::CpuLatency(Ok(us)) => (LogLevel::Info, format!("real-time loop: PM QoS CPU wake-up latency held at {us} us (cpu_dma_latency_us)")),
             Notice::CpuLatency(Err(e)) => (
                 LogLevel::Warn,
-                format!("real-time loop: no PM QoS CPU-latency request ({e}); the loop spins before each deadline instead (-p cpu_dma_latency_us:=-1 silences this)"),
+                format!("real-time loop: no PM QoS CPU-latency request ({e}); the loop spins before each deadline instead (the default -p cpu_dma_latency_us:=-1 asks for none)"),
             ),
             Notice::Priority(Err(e)) => (
                 LogLevel::Warn,
-                format!("real-time loop thread keeps the normal scheduler ({e}); expect more jitter"),
+                format!("real-time loop thread keeps the normal scheduler ({e}; SCHED_FIFO needs CAP_SYS_NICE or an rtprio limit); timer slack 1 ns, expect more jitter"),
+            ),
+            Notice::TimerSlack(e) => (
+                LogLevel::Warn,
+                format!("real-time loop thread keeps its timer slack ({e}); expect more jitter"),
             ),
         }
     }

@@ -1,21 +1,20 @@
-//! What the loop thread asks of the operating system: a real-time scheduling class, a PM QoS
-//! CPU wake-up latency, the clocks, and the sleep-then-spin wait for a deadline.
+//! What the loop thread asks of the operating system: a real-time scheduling class, its timer
+//! slack, a PM QoS CPU wake-up latency, the clocks, and the sleep-then-spin wait for a deadline.
 
 use std::io::Write;
-use std::time::{Duration, Instant, SystemTime};
+use std::time::{Duration, SystemTime};
 
 use crate::msgs::Time;
 
 use super::Error;
 
-/// How early the loop wakes before a deadline to spin the rest when it holds no PM QoS request
-/// with a latency of at most [`NO_SPIN_LATENCY_US`]: covers the wake-up from a halted CPU.
-/// Measured on these VMs: 20 µs under SCHED_FIFO gave p50 11 µs / p99 566 µs against 2 µs /
-/// 189 µs with 60 µs.
-pub const SPIN_MARGIN: Duration = Duration::from_micros(60);
 /// A held CPU-latency request at or below this (µs) keeps idle CPUs polling, which wakes the
 /// loop fast enough without spinning.
 pub const NO_SPIN_LATENCY_US: u32 = 10;
+
+/// Timer slack of the loop thread, ns: the kernel may delay a normal thread's timer wake-up by
+/// its slack (50 µs by default) to batch wake-ups; SCHED_FIFO threads have none.
+pub const TIMER_SLACK_NS: libc::c_ulong = 1;
 
 /// SCHED_FIFO priority of the `wall` loop thread (below the kernel's IRQ threads at 50 on
 /// PREEMPT_RT kernels is customary; the loop sleeps ~94 % of each period, so it cannot starve
@@ -44,12 +43,9 @@ impl CpuLatencyRequest {
         Ok(CpuLatencyRequest { us, _file: f })
     }
 
-    /// How long the loop spins before each deadline while this request (if any) is held.
-    pub fn spin_margin(request: Option<&Self>) -> Duration {
-        match request {
-            Some(r) if r.us <= NO_SPIN_LATENCY_US => Duration::ZERO,
-            _ => SPIN_MARGIN,
-        }
+    /// Whether this request (if any) wakes the loop fast enough that it need not spin.
+    pub fn wakes_fast(request: Option<&Self>) -> bool {
+        request.is_some_and(|r| r.us <= NO_SPIN_LATENCY_US)
     }
 }
 
@@ -77,13 +73,75 @@ pub fn now_stamp() -> Time {
     Time::from_nanos(ns)
 }
 
-/// Sleeps until `margin` before `deadline`, then spins to it.
-pub fn wait_until(deadline: Instant, margin: Duration) {
-    let now = Instant::now();
-    if deadline > now + margin {
-        std::thread::sleep(deadline - now - margin);
+/// Sets the calling thread's timer slack to [`TIMER_SLACK_NS`] (what a thread without a
+/// real-time class can do for its wake-up time).
+pub fn set_timer_slack() -> Result<(), Error> {
+    // SAFETY: PR_SET_TIMERSLACK takes one integer argument and affects the calling thread only.
+    let rc = unsafe { libc::prctl(libc::PR_SET_TIMERSLACK, TIMER_SLACK_NS) };
+    if rc == 0 {
+        Ok(())
+    } else {
+        Err(Error::TimerSlack(std::io::Error::last_os_error()))
     }
-    while Instant::now() < deadline {
-        std::hint::spin_loop();
+}
+
+/// CLOCK_MONOTONIC since the loop started: the loop's deadlines are in this time.
+#[derive(Debug, Clone, Copy)]
+pub struct LoopClock {
+    start: Duration,
+}
+
+impl LoopClock {
+    /// Time 0 is now.
+    pub fn start() -> Self {
+        LoopClock { start: monotonic() }
     }
+
+    /// Time since the start.
+    pub fn elapsed(&self) -> Duration {
+        monotonic().saturating_sub(self.start)
+    }
+
+    /// Sleeps (to an absolute time: no drift from computing a relative sleep) until `margin`
+    /// before `deadline`, then spins to it. Returns how late the sleep returned after the time
+    /// it asked for, or `None` when there was no time to sleep.
+    pub fn wait_until(&self, deadline: Duration, margin: Duration) -> Option<Duration> {
+        let wake = deadline.saturating_sub(margin);
+        let oversleep = (wake > self.elapsed()).then(|| {
+            sleep_until(self.start + wake);
+            self.elapsed().saturating_sub(wake)
+        });
+        while self.elapsed() < deadline {
+            std::hint::spin_loop();
+        }
+        oversleep
+    }
+}
+
+fn monotonic() -> Duration {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: CLOCK_MONOTONIC always exists; `ts` is a valid out-pointer.
+    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
+    Duration::new(ts.tv_sec as u64, ts.tv_nsec as u32)
+}
+
+/// Sleeps until CLOCK_MONOTONIC reads `t` (restarting after signals).
+fn sleep_until(t: Duration) {
+    let ts = libc::timespec {
+        tv_sec: t.as_secs() as libc::time_t,
+        tv_nsec: t.subsec_nanos() as libc::c_long,
+    };
+    // SAFETY: absolute sleep on an existing clock with a valid timespec; no remainder pointer.
+    while unsafe {
+        libc::clock_nanosleep(
+            libc::CLOCK_MONOTONIC,
+            libc::TIMER_ABSTIME,
+            &ts,
+            std::ptr::null_mut(),
+        )
+    } == libc::EINTR
+    {}
 }
