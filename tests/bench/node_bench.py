@@ -67,6 +67,7 @@ class Result:
     ticks_missing: int
     late_intervals: int
     cpu_percent: float
+    loop_cpu_percent: float
     latency: dict
     commands: int
     commands_unanswered: int
@@ -76,8 +77,23 @@ class Result:
     diagnostics: dict
 
 
+def thread_cpu_seconds(pid: int, comm: str) -> float:
+    """utime + stime of the process's threads named `comm` (0 when none), from /proc."""
+    total = 0.0
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        try:
+            if (task / "comm").read_text().strip() == comm:
+                total += harness.cpu_seconds(int(task.name))
+        except OSError:  # the thread exited
+            pass
+    return total
+
+
 def stamp_s(m: ValveState) -> float:
     return m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
+
+
+LOOP_THREAD = "valve_sim real-"  # the real-time loop thread (its name as /proc truncates it)
 
 
 def run_once(args: argparse.Namespace, record: bool) -> Result:
@@ -102,6 +118,7 @@ def run_once(args: argparse.Namespace, record: bool) -> Result:
 
             first = len(states)
             cpu0, t0, me0 = node.cpu_seconds(), time.monotonic(), time.process_time()
+            loop0 = thread_cpu_seconds(node.pid, LOOP_THREAD)
             commands: list[tuple[int, float]] = []  # (publish monotonic ns, value)
             k = 0
             end = t0 + args.duration
@@ -117,6 +134,7 @@ def run_once(args: argparse.Namespace, record: bool) -> Result:
                     next_cmd += args.command_interval
                 time.sleep(min(0.01, max(0.0, next_cmd - time.monotonic())))
             cpu1, t1, me1 = node.cpu_seconds(), time.monotonic(), time.process_time()
+            loop1 = thread_cpu_seconds(node.pid, LOOP_THREAD)
             load = list(os.getloadavg())
             time.sleep(0.5)  # the answer to the last command
             received = states.received[first:]
@@ -157,6 +175,7 @@ def run_once(args: argparse.Namespace, record: bool) -> Result:
         {
             "windows": len(windows),
             "p50_us_median": percentile([float(w["jitter_p50_us"]) for w in windows], 50),
+            "p99_us_median": percentile([float(w["jitter_p99_us"]) for w in windows], 50),
             "p99_us_max": max(float(w["jitter_p99_us"]) for w in windows),
             "max_us": max(float(w["jitter_max_us"]) for w in windows),
         }
@@ -179,6 +198,7 @@ def run_once(args: argparse.Namespace, record: bool) -> Result:
         ticks_missing=sum(g for g in gaps if g > 0),
         late_intervals=late,
         cpu_percent=100.0 * (cpu1 - cpu0) / (t1 - t0),
+        loop_cpu_percent=100.0 * (loop1 - loop0) / (t1 - t0),
         latency=summary_us(latencies),
         commands=len(commands),
         commands_unanswered=unanswered,
@@ -203,15 +223,17 @@ def report(r: Result) -> str:
         f"tick jitter (receive)  {fmt_jitter(r.receive_jitter)}",
         "loop lateness (node)   "
         + (
-            f"p50 {r.loop_lateness['p50_us_median']:.0f} us (median of seconds), p99 {r.loop_lateness['p99_us_max']:.0f} us "
-            f"and max {r.loop_lateness['max_us']:.0f} us (worst second), {r.loop_lateness['windows']} s"
+            f"p50 {r.loop_lateness['p50_us_median']:.0f} us and p99 {r.loop_lateness['p99_us_median']:.0f} us (median of seconds), "
+            f"p99 {r.loop_lateness['p99_us_max']:.0f} us and max {r.loop_lateness['max_us']:.0f} us (worst second), "
+            f"{r.loop_lateness['windows']} s"
             if r.loop_lateness.get("windows")
             else "no /diagnostics window"
         ),
         f"missed ticks           {r.ticks_missing} in {r.tick_gaps} gaps of state.tick; "
         f"{r.late_intervals} stamp intervals > 1.5 periods",
         f"node CPU               {r.cpu_percent:.2f} % of one core "
-        f"(the rclpy client: {r.client_cpu_percent:.1f} %; load average {r.load_average[0]:.2f} on {os.cpu_count()} cores)",
+        f"(the loop thread: {r.loop_cpu_percent:.2f} %; the rclpy client: {r.client_cpu_percent:.1f} %; "
+        f"load average {r.load_average[0]:.2f} on {os.cpu_count()} cores)",
         f"command -> state       {fmt_jitter(r.latency).replace('p50', 'median')}; "
         f"{r.commands_unanswered} of {r.commands} commands never seen in state",
     ]

@@ -14,11 +14,13 @@ use std::time::Duration;
 pub const QUANTILE: f64 = 0.95;
 /// Added to the quantile: the spin loop's own granularity and the clock read.
 pub const HEADROOM: Duration = Duration::from_micros(5);
-/// Bounds of the learned margin.
+/// Bounds of the learned margin. It only ever shrinks below the old fixed 60 µs: where wake-ups
+/// are slower (no SCHED_FIFO on a busy machine), spinning longer cost up to twice the CPU
+/// (18 % against 11 % of a core, tests/bench) without a better p99.
 pub const MIN: Duration = Duration::from_micros(5);
-pub const MAX: Duration = Duration::from_micros(200);
-/// The margin before the first window closed: what the loop used before it learned.
-pub const INITIAL: Duration = Duration::from_micros(60);
+pub const MAX: Duration = Duration::from_micros(60);
+/// The margin before the first window closed: the fixed margin the loop used before it learned.
+pub const INITIAL: Duration = MAX;
 
 /// The learned spin margin of one loop.
 #[derive(Debug, Clone)]
