@@ -83,7 +83,9 @@ def thread_cpu_seconds(pid: int, comm: str) -> float:
     for task in Path(f"/proc/{pid}/task").iterdir():
         try:
             if (task / "comm").read_text().strip() == comm:
-                total += harness.cpu_seconds(int(task.name))
+                stat = (task / "stat").read_text()  # this thread's own; /proc/<tid>/stat is the process's
+                fields = stat[stat.rindex(")") + 2 :].split()
+                total += (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
         except OSError:  # the thread exited
             pass
     return total
