@@ -3,8 +3,13 @@
 //! Threads and tasks:
 //! - the real-time loop ([`rt`]) on its own thread owns the model;
 //! - the publishing thread ([`publish`]) turns ticks into messages;
-//! - tokio tasks: the ros2-client spinner (discovery, graph), the `command_voltage` reader, the
-//!   services ([`services`]), `/diagnostics` ([`diagnostics`]) and rosout notices.
+//! - tokio tasks: the `command_voltage` reader, the services ([`services`], the parameter
+//!   services included) and `/diagnostics` ([`diagnostics`]).
+//!
+//! No ros2-client `Spinner` runs: it would only subscribe `/clock` as `builtin_interfaces/msg/Time`
+//! (a second type on a topic that carries `rosgraph_msgs/msg/Clock`) and track the graph
+//! (`ros_discovery_info` of other nodes, DDS match events), which this node never asks about;
+//! the node announces itself in `ros_discovery_info` as it creates its endpoints.
 //!
 //! Start-up validates everything ([`ros_args`], [`params`]) before anything joins the network;
 //! a bad argument, value or params file is one line on stderr and exit code 2. A thread that
@@ -398,7 +403,7 @@ fn join_network(ros: &RosArgs) -> Result<(Context, Node, Arc<Logger>), Error> {
         ros.rosout_logs.then(|| node.logging_handle()),
         ros.stdout_logs,
         ros.log_level,
-        &fqn,
+        &ros.logger_name(),
     ));
     Ok((context, node, log))
 }
@@ -436,9 +441,13 @@ fn startup_message(config: &Config, ros: &RosArgs, topics: &Topics) -> String {
         ),
         ClockMode::Wall => String::new(),
     };
+    let mut services = vec![ros.resolve("~/reset")];
+    if config.node.clock_mode == ClockMode::Lockstep {
+        services.push(ros.resolve("~/step"));
+    }
     format!(
         "valve_sim started: preset {}, flow model {}, {} Hz, {} substeps, clock {}{clock}; \
-         subscribes {} (std_msgs/Float64, V); publishes {}, {}, {}, {}, {}; services {}, {}",
+         subscribes {} (std_msgs/Float64, V); publishes {}, {}, {}, {}, {}; services {}",
         config.node.preset,
         config.valve.flow_model,
         config.valve.rate_hz,
@@ -450,8 +459,7 @@ fn startup_message(config: &Config, ros: &RosArgs, topics: &Topics) -> String {
         topics.recorded.chamber_pressure,
         topics.recorded.state,
         topics.diagnostics,
-        ros.resolve("~/reset"),
-        ros.resolve("~/step"),
+        services.join(", "),
     )
 }
 
@@ -466,8 +474,7 @@ fn log_skipped(log: &Logger, skipped: &[ros_args::ParamAssignment]) {
     }
 }
 
-/// Starts the tokio tasks: the ros2-client spinner, the `command_voltage` reader, the services
-/// and `/diagnostics`.
+/// Starts the tokio tasks: the `command_voltage` reader, the services and `/diagnostics`.
 fn spawn_tasks(
     runtime: &tokio::runtime::Runtime,
     node: &mut Node,
@@ -476,8 +483,6 @@ fn spawn_tasks(
     control: SyncSender<Control>,
     diag: diagnostics::DiagTask,
 ) -> Result<(), Error> {
-    let spinner = node.spinner().map_err(ros_err("spinner"))?;
-    runtime.spawn(spinner.spin());
     runtime.spawn(rt::receive_commands(
         commands,
         control.clone(),
@@ -517,6 +522,9 @@ impl Running {
         let recording = record_run(&fqn, &topics, &config)?;
         let (context, mut node, log) = join_network(&ros)?;
         log_skipped(&log, &skipped);
+        for (level, line) in config.startup_log() {
+            log.log(level, &line);
+        }
         let ends = Endpoints::create(&mut node, &topics, config.node.clock_mode)?;
 
         let stop = Arc::new(AtomicBool::new(false));
@@ -649,7 +657,6 @@ impl Running {
             }
         }
         self.runtime.shutdown_timeout(Duration::from_millis(200));
-        self.node.stop_spinner();
         drop(self.node);
         outcome = outcome.and(joined(NOTICE_THREAD, self.notice_thread));
         outcome.map(|()| ExitCode::SUCCESS)

@@ -35,7 +35,7 @@ def test_discovery_names_namespace_topic_types_and_services(valve_sim, ros):
     harness.wait_until(lambda: "/valve_sim/reset" in dict(ros.node.get_service_names_and_types()), what="~/reset")
     services = dict(ros.node.get_service_names_and_types())
     assert services["/valve_sim/reset"] == ["std_srvs/srv/Trigger"]
-    assert services["/valve_sim/step"] == ["valve_sim_msgs/srv/Step"]
+    assert "/valve_sim/step" not in services  # lockstep only (test_newcomer_issue14.py)
     assert services["/valve_sim/set_parameters"] == ["rcl_interfaces/srv/SetParameters"]
 
 
@@ -115,24 +115,26 @@ def pm_qos_latency_us() -> int:
 
 
 @pytest.mark.skipif(not os.access(PM_QOS, os.R_OK | os.W_OK), reason="needs root and /dev/cpu_dma_latency")
-def test_wall_loop_holds_the_pm_qos_request_while_it_runs_and_reports_it(valve_sim, ros):
+def test_wall_loop_leaves_pm_qos_alone_by_default_and_holds_the_request_only_when_asked(valve_sim, ros):
     before = pm_qos_latency_us()
     if before == 0:
         pytest.skip("something else holds a 0 us PM QoS request: the node's cannot be told apart")
     diags = ros.subscribe("/diagnostics", DiagnosticArray)
+    # The default (-1) leaves the system alone, and /diagnostics says so.
     p = ns.start(valve_sim, ros, "-p", "record:=false")
-    harness.wait_until(lambda: pm_qos_latency_us() == 0, what="the node's 0 us PM QoS request", procs=[p])
     diags.wait_for_count(1, timeout=10, procs=[p])
+    _, _, values = ns.diag_status(diags.messages[-1], "real-time loop")
+    assert values["cpu_dma_latency_us"] == "not held" and pm_qos_latency_us() == before
+    assert p.stop()[0] == 0
+    # Opt-in: 0 holds the request while the node runs and releases it with the process.
+    p = ns.start(valve_sim, ros, "-p", "record:=false", "-p", "cpu_dma_latency_us:=0")
+    harness.wait_until(lambda: pm_qos_latency_us() == 0, what="the node's 0 us PM QoS request", procs=[p])
+    n = len(diags.messages)
+    diags.wait_for_count(n + 1, timeout=10, procs=[p])
     _, _, values = ns.diag_status(diags.messages[-1], "real-time loop")
     assert values["cpu_dma_latency_us"] == "0" and int(values["sched_fifo_priority"]) > 0
     assert p.stop()[0] == 0
     assert pm_qos_latency_us() == before  # released with the process
-    # -1 leaves the system alone, and /diagnostics says so.
-    p = ns.start(valve_sim, ros, "-p", "record:=false", "-p", "cpu_dma_latency_us:=-1")
-    n = len(diags.messages)
-    diags.wait_for_count(n + 1, timeout=10, procs=[p])
-    _, _, values = ns.diag_status(diags.messages[-1], "real-time loop")
-    assert values["cpu_dma_latency_us"] == "not held" and pm_qos_latency_us() == before
 
 
 def test_state_decodes_and_agrees_with_the_other_topics(valve_sim, ros):
@@ -339,14 +341,6 @@ def test_lockstep_runs_are_bit_identical(valve_sim, ros):
         runs.append([ns.bits(ns.step(ros, v, n, node, procs=[proc])) for v, n in sequence])
     assert runs[0] == runs[1]
     assert len(set(runs[0])) == len(sequence)
-
-
-def test_step_is_refused_outside_lockstep(valve_sim, ros):
-    from valve_sim_msgs.srv import Step
-
-    p = ns.start(valve_sim, ros, "-p", "record:=false")
-    r = ros.call(Step, "/valve_sim/step", Step.Request(command_voltage=6.0, ticks=10), procs=[p])
-    assert not r.success and "lockstep" in r.message
 
 
 def test_sim_clock_mode_publishes_clock_and_stamps_in_sim_time(valve_sim, ros):
