@@ -77,7 +77,7 @@ def list_params(ros: harness.RosPeer, node: str = "/valve_sim") -> list[str]:
 # user's would, so it asks for a few parameters per call (README.md, "Known limitations";
 # test_param_dump_in_one_call_with_the_loopback_fast_dds_profile covers the one-call fix).
 BATCH = 8
-DESCRIBE_BATCH = 4  # descriptors are ~200 bytes each
+DESCRIBE_BATCH = 2  # descriptors are 200-700 bytes each: two fit one datagram (see BATCH)
 
 
 def _batches(names: list[str], n: int = BATCH) -> list[list[str]]:
