@@ -131,3 +131,18 @@ def diag_status(array: DiagnosticArray, part: str) -> tuple[int, str, dict[str, 
             level = s.level[0] if isinstance(s.level, (bytes, bytearray)) else int(s.level)
             return level, s.message, {kv.key: kv.value for kv in s.values}
     raise AssertionError(f"no `{part}` status in {[s.name for s in array.status]}")
+
+
+def recorded_schedule(workdir: Any) -> list[Any]:
+    """The replay schedule (valve_sim_msgs/msg/ScheduleEvent) of the one recording in
+    `workdir/recordings`, in file order, decoded with the schema stored in the file."""
+    from pathlib import Path
+
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    files = sorted((Path(workdir) / "recordings").glob("*.mcap"))
+    assert len(files) == 1, f"expected one recording, found {files}"
+    with open(files[0], "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        return [d for _s, ch, _m, d in reader.iter_decoded_messages(log_time_order=False) if ch.topic.endswith("/replay_schedule")]

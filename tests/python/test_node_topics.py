@@ -256,18 +256,18 @@ def test_wrong_type_publisher_does_not_disturb_the_node(valve_sim, ros, make_ros
     states.wait_for_count(n + 100, procs=[p])  # still ticking
 
 
-def test_watchdog_trips_and_recovers_in_wall_mode(valve_sim, ros):
-    p = ns.start(valve_sim, ros, "-p", "record:=false", "-p", "command_timeout:=0.2", "-p", "failsafe_voltage:=4.0")
+def test_watchdog_trips_and_recovers_in_wall_mode(valve_sim, ros, workdir):
+    p = ns.start(valve_sim, ros, "-p", "command_timeout:=0.2", "-p", "failsafe_voltage:=4.0")
     states = ros.subscribe("/state", ValveState)
     diags = ros.subscribe("/diagnostics", DiagnosticArray)
     pub = ros.publisher("/command_voltage", Float64)
     ros.wait_matched(pub, procs=[p])
     first = ns.command(pub, states, 7.5, procs=[p])
     tripped = states.wait_for(lambda s: s.applied_voltage == 4.0, procs=[p])
-    # 0.2 s after the last command; command() may have published once more after `first`.
     rate = ns.get_params(ros, ["rate_hz"])["rate_hz"]
-    held = tripped.tick - first.tick
-    assert 0.2 * rate <= held <= 0.25 * rate + 0.05 * rate, f"held {held} ticks"
+    # command() may have published more than once after `first`, so live this is a lower bound;
+    # the exact count is taken from the recording below.
+    assert tripped.tick - first.tick >= 0.2 * rate, f"tripped {tripped.tick - first.tick} ticks after 7.5 V"
     d = diags.wait_for(lambda a: ns.diag_status(a, "watchdog")[2]["tripped"] == "true", procs=[p])
     level, message, _ = ns.diag_status(d, "watchdog")
     assert level == 1 and "tripped" in message, (level, message)
@@ -281,6 +281,15 @@ def test_watchdog_trips_and_recovers_in_wall_mode(valve_sim, ros):
 
     harness.wait_until(recovered, what="/diagnostics to report the watchdog recovered", interval=0.05, procs=[p])
     assert states.messages[-1].applied_voltage == 6.0
+    p.stop()
+    # The node's own record of when it received each command and when the watchdog fired: the
+    # fail-safe takes effect exactly command_timeout * rate_hz ticks after the last command.
+    events = ns.recorded_schedule(workdir)
+    trip = next(i for i, e in enumerate(events) if e.kind == 0 and e.origin == 2)
+    last = max((e for e in events[:trip] if e.kind == 0 and e.origin == 0), key=lambda e: e.step)
+    assert last.command_voltage == 7.5
+    assert events[trip].step - last.step == round(0.2 * rate), (last.step, events[trip].step)
+    assert events[trip].command_voltage == 4.0
 
 
 def test_reset_service_returns_to_the_initial_state(valve_sim, ros):
