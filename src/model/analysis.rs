@@ -25,7 +25,7 @@
 //!   switched off for it so that the chamber history does not enter.
 
 use super::gas::{standard_l_min, P_ATM, R_AIR};
-use super::orifice::{effective_opening, EdgeFlow, Orifice};
+use super::orifice::{EdgeFlow, Orifice};
 use super::params::{ConfigError, FlowModel, ValveParams};
 use super::solenoid::CENTRE_VOLTAGE;
 use super::spool::{paper_c_gd, paper_k_in, Spool};
@@ -95,9 +95,9 @@ pub fn edge_flow(
     p_out: f64,
 ) -> EdgeFlow {
     let s = opening.clamp(-1.0, 1.0) * p.x_max - p.overlap;
-    let x = effective_opening(s, p.leak_opening, p.seal_length);
+    let orifice = Orifice::new(p, model);
     let t = p.supply_temperature;
-    Orifice::new(p, model).flow(x, p_in, t, p_out, t)
+    orifice.flow(orifice.port.effective(s), p_in, t, p_out, t)
 }
 
 /// One point of a steady-state flow curve.
@@ -147,10 +147,9 @@ pub fn steady_position(p: &ValveParams, voltage: f64, p_in: f64, p_out: f64) -> 
     let t = p.supply_temperature;
     // Net restoring force at |x|; monotone increasing in |x|.
     let restoring = |x: f64| {
-        let s = x - p.overlap;
-        let xe = effective_opening(s, p.leak_opening, p.seal_length);
-        let g = orifice.flow(xe, p_in, t, p_out, t).mass_flow;
-        let e = spool.edge_force(s, xe, g, p_in, t);
+        let s = orifice.port.uncovered(x - p.overlap);
+        let xe = orifice.port.effective(x - p.overlap);
+        let e = spool.edge_force(s, xe, &orifice.flow(xe, p_in, t, p_out, t));
         p.spring_stiffness * x + e.stiffness * e.opening
     };
     let target = demand.abs();

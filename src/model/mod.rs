@@ -40,8 +40,8 @@ pub mod valve;
 pub use gas::ThermoProcess;
 pub use orifice::FlowRegime;
 pub use params::{
-    param_spec, param_specs, ConfigError, FlowModel, FrictionModel, ParamKind, ParamSpec,
-    ParamValue, ValveParams,
+    param_spec, param_specs, ConfigError, FlowForceModel, FlowModel, FrictionModel, ParamKind,
+    ParamSpec, ParamValue, PortShape, ValveParams,
 };
 pub use presets::{catalogue, Catalogue, DEFAULT_PRESET, PRESETS};
 pub use solenoid::CENTRE_VOLTAGE;

@@ -70,8 +70,10 @@
 //! C_s is the sonic conductance at full opening (m^3/(s Pa)), rho_0, T_0 at ISO 8778 (ANR).
 //! The sonic conductance is assumed proportional to the effective opening.
 
+use std::f64::consts::PI;
+
 use super::gas::{CRITICAL_FLOW_CONSTANT, RHO_ANR, R_AIR, T_ANR};
-use super::params::{FlowModel, ValveParams};
+use super::params::{FlowModel, PortShape, ValveParams};
 use super::root::{illinois, Bracket};
 
 /// Flow regime of an edge (the valve reports the one that currently feeds or vents chamber A).
@@ -94,6 +96,65 @@ pub fn effective_opening(s: f64, leak_opening: f64, seal_length: f64) -> f64 {
         s + leak_opening
     } else {
         leak_opening * seal_length / (seal_length - s)
+    }
+}
+
+/// Uncovered area of `holes` round holes of diameter `d` with the edge `s` (m) past the holes'
+/// near rim, m^2: `n (d^2 / 4) [acos(1 - 2t) - 2 (1 - 2t) sqrt(t (1 - t))]`, `t = clamp(s/d)`.
+pub fn round_holes_area(s: f64, holes: f64, d: f64) -> f64 {
+    let t = (s / d).clamp(0.0, 1.0);
+    let c = 1.0 - 2.0 * t;
+    holes * 0.25 * d * d * (c.acos() - 2.0 * c * (t * (1.0 - t)).sqrt())
+}
+
+/// The port geometry of a metering edge: uncovered area and leakage as equivalent openings
+/// (area / port width, m), so that `b x` is an area for every port shape.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Port {
+    pub shape: PortShape,
+    pub width: f64,
+    pub holes: f64,
+    pub hole_diameter: f64,
+    pub overlap: f64,
+    pub leak_opening: f64,
+    pub seal_length: f64,
+    /// Equivalent opening of the fully open port, m (annulus: x_max; round holes: A_full / b).
+    pub full_opening: f64,
+}
+
+impl Port {
+    pub fn new(p: &ValveParams) -> Self {
+        let holes = p.port_holes as f64;
+        Port {
+            shape: p.port_shape,
+            width: p.port_width,
+            holes,
+            hole_diameter: p.hole_diameter,
+            overlap: p.overlap,
+            leak_opening: p.leak_opening,
+            seal_length: p.seal_length,
+            full_opening: match p.port_shape {
+                PortShape::Annulus => p.x_max,
+                PortShape::RoundHoles => holes * 0.25 * PI * p.hole_diameter.powi(2) / p.port_width,
+            },
+        }
+    }
+
+    /// Uncovered equivalent opening at geometric opening `s` (m past the overlap; negative:
+    /// covered, returned unchanged as the covered length).
+    pub fn uncovered(&self, s: f64) -> f64 {
+        match self.shape {
+            PortShape::Annulus => s,
+            PortShape::RoundHoles if s > 0.0 => {
+                round_holes_area(s, self.holes, self.hole_diameter) / self.width
+            }
+            PortShape::RoundHoles => s,
+        }
+    }
+
+    /// Effective (flow) opening at geometric opening `s`: uncovered port plus leakage, m.
+    pub fn effective(&self, s: f64) -> f64 {
+        effective_opening(self.uncovered(s), self.leak_opening, self.seal_length)
     }
 }
 
@@ -152,6 +213,19 @@ pub struct EdgeFlow {
     /// Upstream pressure (Pa) and temperature (K) of the actual flow direction.
     pub upstream_pressure: f64,
     pub upstream_temperature: f64,
+    /// The jet of the metering throttle (for the gas-dynamic force).
+    pub jet: Jet,
+}
+
+/// The jet leaving the metering throttle: the state the vena-contracta flow force needs.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Jet {
+    /// Pressure upstream of the metering throttle, Pa (series: p2 in reverse flow).
+    pub upstream_pressure: f64,
+    /// Downstream over upstream pressure across the metering throttle.
+    pub pressure_ratio: f64,
+    /// Effective (contracted) area mu A of the metering throttle, m^2.
+    pub effective_area: f64,
 }
 
 /// Coefficients of the flow model of every edge, taken from the parameters once.
@@ -159,7 +233,9 @@ pub struct EdgeFlow {
 pub struct Orifice {
     pub model: FlowModel,
     pub width: f64,
-    pub x_max: f64,
+    pub port: Port,
+    /// Equivalent opening of throttle 2 (series), m: `throttle2_area_ratio` x the full port.
+    pub throttle2_opening: f64,
     pub mu: f64,
     pub mu1_closed: f64,
     pub mu1_open: f64,
@@ -174,10 +250,12 @@ pub struct Orifice {
 
 impl Orifice {
     pub fn new(p: &ValveParams, model: FlowModel) -> Self {
+        let port = Port::new(p);
         Orifice {
             model,
             width: p.port_width,
-            x_max: p.x_max,
+            port,
+            throttle2_opening: p.throttle2_area_ratio * port.full_opening,
             mu: p.mu,
             mu1_closed: p.mu1_closed,
             mu1_open: p.mu1_open,
@@ -193,7 +271,7 @@ impl Orifice {
 
     /// Flow coefficient mu1 of the metering throttle at effective opening `x` (series model).
     pub fn mu1(&self, x: f64) -> f64 {
-        let frac = (x / self.x_max).clamp(0.0, 1.0);
+        let frac = (x / self.port.full_opening).clamp(0.0, 1.0);
         self.mu1_closed + (self.mu1_open - self.mu1_closed) * frac
     }
 
@@ -205,8 +283,8 @@ impl Orifice {
         } else {
             (p_b, t_b, p_a, -1.0)
         };
-        let (g, regime) = if x_eff <= 0.0 || pu <= 0.0 {
-            (0.0, FlowRegime::Closed)
+        let (g, regime, jet) = if x_eff <= 0.0 || pu <= 0.0 {
+            (0.0, FlowRegime::Closed, Jet::default())
         } else {
             self.forward(x_eff, pu, tu, pd, sign > 0.0)
         };
@@ -215,6 +293,7 @@ impl Orifice {
             regime,
             upstream_pressure: pu,
             upstream_temperature: tu,
+            jet,
         }
     }
 
@@ -227,18 +306,25 @@ impl Orifice {
         tu: f64,
         pd: f64,
         metering_first: bool,
-    ) -> (f64, FlowRegime) {
+    ) -> (f64, FlowRegime, Jet) {
         let r = pd / pu;
+        let jet = |mu: f64| Jet {
+            upstream_pressure: pu,
+            pressure_ratio: r,
+            effective_area: mu * self.width * x,
+        };
         match self.model {
             FlowModel::Simple => {
                 let k = CRITICAL_FLOW_CONSTANT * self.mu * self.width * x / tu.sqrt();
                 (
                     k * pu * flow_function_simple(r, self.laminar_ratio),
                     regime(r, SIMPLE_CRITICAL_RATIO, self.laminar_ratio),
+                    jet(self.mu),
                 )
             }
             FlowModel::Iso6358 => {
-                let k = self.sonic_conductance * (x / self.x_max) * RHO_ANR * (T_ANR / tu).sqrt();
+                let scale = x / self.port.full_opening;
+                let k = self.sonic_conductance * scale * RHO_ANR * (T_ANR / tu).sqrt();
                 let f = flow_function_iso(
                     r,
                     self.critical_ratio,
@@ -248,12 +334,17 @@ impl Orifice {
                 (
                     k * pu * f,
                     regime(r, self.critical_ratio, self.laminar_ratio),
+                    Jet {
+                        effective_area: self.iso_effective_area(scale),
+                        ..jet(0.0)
+                    },
                 )
             }
             FlowModel::Series => {
                 let c = CRITICAL_FLOW_CONSTANT * self.width / tu.sqrt();
-                let k_meter = c * self.mu1(x) * x;
-                let k_full = c * self.mu2 * self.x_max;
+                let mu1 = self.mu1(x);
+                let k_meter = c * mu1 * x;
+                let k_full = c * self.mu2 * self.throttle2_opening;
                 let (k1, k2) = if metering_first {
                     (k_meter, k_full)
                 } else {
@@ -267,9 +358,19 @@ impl Orifice {
                 } else {
                     regime(r, 0.0, self.laminar_ratio)
                 };
-                (s.mass_flow, regime)
+                (
+                    s.mass_flow,
+                    regime,
+                    series_jet(jet(mu1), &s, metering_first, pd),
+                )
             }
         }
+    }
+
+    /// ISO 6358: the effective area mu A that passes the sonic conductance's choked flow as an
+    /// isentropic nozzle, `C rho_0 sqrt(T_0) / C_crit`, at the fraction `scale` of the port.
+    fn iso_effective_area(&self, scale: f64) -> f64 {
+        self.sonic_conductance * scale * RHO_ANR * T_ANR.sqrt() / CRITICAL_FLOW_CONSTANT
     }
 
     /// Signed flow of one throttle with coefficient k (kg/(s Pa)).
@@ -359,6 +460,23 @@ impl Orifice {
             p1: root.x,
             p2,
             iterations: root.evaluations,
+        }
+    }
+}
+
+/// The metering throttle's jet in the series model: upstream p_a and ratio p1 / p_a when the
+/// flow meets it first, upstream p2 and ratio p_b / p2 in reverse flow.
+fn series_jet(jet: Jet, s: &SeriesSolution, metering_first: bool, pd: f64) -> Jet {
+    if metering_first {
+        Jet {
+            pressure_ratio: s.p1 / jet.upstream_pressure,
+            ..jet
+        }
+    } else {
+        Jet {
+            upstream_pressure: s.p2,
+            pressure_ratio: if s.p2 > 0.0 { pd / s.p2 } else { 1.0 },
+            ..jet
         }
     }
 }

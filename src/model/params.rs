@@ -58,6 +58,27 @@ impl FlowModel {
     pub const ALL: [FlowModel; 3] = [FlowModel::Simple, FlowModel::Series, FlowModel::Iso6358];
 }
 
+/// Shape of the metering ports in the sleeve (how the uncovered area grows with the opening).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, EnumString, IntoStaticStr, VariantNames, Display)]
+#[strum(serialize_all = "snake_case")]
+pub enum PortShape {
+    /// A full annulus of width `port_width`: area b s (the paper's eq. 5).
+    Annulus,
+    /// `port_holes` drilled circular holes of diameter `hole_diameter`: the circular-segment
+    /// area of [`super::orifice`].
+    RoundHoles,
+}
+
+/// Jet velocity of the gas-dynamic force (see [`super::spool`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, EnumString, IntoStaticStr, VariantNames, Display)]
+#[strum(serialize_all = "snake_case")]
+pub enum FlowForceModel {
+    /// The paper's eq. (12): upstream density and geometric area.
+    Paper,
+    /// Density and effective area of the vena contracta.
+    VenaContracta,
+}
+
 /// Dry friction of the spool (the paper neglects it; it produces the datasheet hysteresis).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, EnumString, IntoStaticStr, VariantNames, Display)]
 #[strum(serialize_all = "snake_case")]
@@ -228,7 +249,13 @@ macro_rules! choice_field {
     )*};
 }
 
-choice_field!(FlowModel, ThermoProcess, FrictionModel);
+choice_field!(
+    FlowModel,
+    ThermoProcess,
+    FrictionModel,
+    PortShape,
+    FlowForceModel
+);
 
 /// Declares every parameter once: `name: type = kind, "unit", runtime, "description";` gives
 /// the [`ValveParams`] field (documented with the description), its [`ParamSpec`] in registry
@@ -335,6 +362,14 @@ valve_params! {
         "sealing length over which the leakage opening halves";
     port_width: f64 = float(1.0e-5, 1.0), "m", false,
         "width b of every metering edge (port circumference)";
+    port_shape: PortShape = ParamKind::Choice(PortShape::VARIANTS), "", false,
+        "metering port shape: annulus (area b s, the paper) or round_holes (drilled holes in the sleeve)";
+    port_holes: i64 = int(1, 64), "", false,
+        "round_holes: number of holes per metering edge";
+    hole_diameter: f64 = float(1.0e-5, 0.05), "m", false,
+        "round_holes: diameter d of each hole";
+    throttle2_area_ratio: f64 = float(0.1, 100.0), "", false,
+        "series model: area of throttle 2 over the fully open port area (annulus: b x_max)";
     mu: f64 = float(0.05, 1.0), "", false,
         "flow coefficient mu of the simple model, eq. (5)";
     mu1_closed: f64 = float(0.05, 1.0), "", false,
@@ -355,6 +390,8 @@ valve_params! {
         "iso6358: subsonic index m";
     laminar_ratio: f64 = float(0.9, 0.99999), "", false,
         "pressure ratio above which flow is laminar (linear), all models";
+    flow_force_model: FlowForceModel = ParamKind::Choice(FlowForceModel::VARIANTS), "", false,
+        "jet velocity of the gas-dynamic force: paper (eq. 12: upstream density, geometric area) or vena_contracta";
     jet_angle_deg: f64 = float(0.0, 90.0), "deg", false,
         "jet angle theta of eq. (9) (Kirchhoff: 69)";
     momentum_coefficient: f64 = float(0.0, 2.0), "", false,

@@ -48,7 +48,9 @@
 use std::f64::consts::PI;
 
 use super::gas::{ThermoProcess, P_ATM};
-use super::params::{ConfigError, FlowModel, FrictionModel, ValveParams};
+use super::params::{
+    ConfigError, FlowForceModel, FlowModel, FrictionModel, PortShape, ValveParams,
+};
 
 /// Names of all presets; the default is `mpye_5_1_8_hf`.
 pub const PRESETS: &[&str] = &[
@@ -222,6 +224,11 @@ fn mpye(v: &Mpye) -> ValveParams {
         leak_opening: v.leak_fraction * v.x_max,
         seal_length: 0.03 * v.x_max,
         port_width: PI * v.size,
+        port_shape: PortShape::Annulus,
+        port_holes: 1,
+        hole_diameter: v.size,
+        throttle2_area_ratio: 1.0,
+        flow_force_model: FlowForceModel::Paper,
         mu: v.mu,
         mu1_closed: 1.0,
         mu1_open: 0.6,

@@ -58,8 +58,13 @@
 //! velocity entered the stick zone or changed sign while the applied force is below F_s is
 //! stopped exactly (v = 0), so it does not creep: this is what produces the hysteresis.
 
-use super::gas::{CRITICAL_FLOW_CONSTANT, R_AIR};
-use super::params::{FrictionModel, ValveParams};
+use super::gas::{CRITICAL_FLOW_CONSTANT, KAPPA, R_AIR};
+use super::orifice::EdgeFlow;
+use super::params::{FlowForceModel, FrictionModel, ValveParams};
+
+/// Isentropic critical pressure ratio (2 / (kappa + 1))^(kappa / (kappa - 1)) of air: the
+/// vena contracta of a choked jet is at this ratio.
+pub const ISENTROPIC_CRITICAL_RATIO: f64 = 0.528_281_787_717_174_5;
 
 /// Spool coefficients.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -74,6 +79,7 @@ pub struct Spool {
     pub stick_velocity: f64,
     pub x_max: f64,
     pub gas_dynamic: bool,
+    pub flow_force_model: FlowForceModel,
     /// n_c + cos(theta).
     pub jet_coefficient: f64,
     pub jet_length: f64,
@@ -112,6 +118,23 @@ pub fn paper_k_in(p: &ValveParams, pressure: f64, temperature: f64) -> f64 {
     CRITICAL_FLOW_CONSTANT * p.mu * p.port_width * pressure / temperature.sqrt() * p.jet_length
 }
 
+/// Jet velocity at the vena contracta, m/s: `v = |G| / (rho_vc mu A)` with the isentropic
+/// density `rho_vc = p_u / (R theta_u) max(r, r*)^(1/kappa)` at the throttle's pressure ratio
+/// (the critical ratio r* once choked) and its effective area mu A (0 without an area).
+pub fn jet_velocity(e: &EdgeFlow) -> f64 {
+    let j = &e.jet;
+    let expansion = j
+        .pressure_ratio
+        .max(ISENTROPIC_CRITICAL_RATIO)
+        .powf(1.0 / KAPPA);
+    let mass_velocity = j.upstream_pressure * expansion * j.effective_area;
+    if mass_velocity > 0.0 {
+        e.mass_flow.abs() * R_AIR * e.upstream_temperature / mass_velocity
+    } else {
+        0.0
+    }
+}
+
 impl Spool {
     pub fn new(p: &ValveParams) -> Self {
         Spool {
@@ -125,21 +148,30 @@ impl Spool {
             stick_velocity: p.stick_velocity,
             x_max: p.x_max,
             gas_dynamic: p.gas_dynamic_forces,
+            flow_force_model: p.flow_force_model,
             jet_coefficient: jet_coefficient(p),
             jet_length: p.jet_length,
             port_width: p.port_width,
         }
     }
 
-    /// Gas-dynamic coefficients of one edge: opening `s` (m), effective opening `x_eff` (m),
-    /// flow `g` (kg/s) with upstream pressure and temperature.
-    pub fn edge_force(&self, s: f64, x_eff: f64, g: f64, p_u: f64, t_u: f64) -> EdgeForce {
+    /// Gas-dynamic coefficients of one edge: uncovered opening `s` (m, equivalent opening of
+    /// the port), effective opening `x_eff` (m) and the edge's flow `e`.
+    pub fn edge_force(&self, s: f64, x_eff: f64, e: &EdgeFlow) -> EdgeForce {
+        let (g, p_u, t_u) = (e.mass_flow, e.upstream_pressure, e.upstream_temperature);
         if !self.gas_dynamic || s <= 0.0 || x_eff <= 0.0 || p_u <= 0.0 {
             return EdgeForce::default();
         }
+        let stiffness = match self.flow_force_model {
+            FlowForceModel::Paper => {
+                self.jet_coefficient * g * g * R_AIR * t_u / (p_u * self.port_width * x_eff * x_eff)
+            }
+            FlowForceModel::VenaContracta => {
+                self.jet_coefficient * g.abs() * jet_velocity(e) / x_eff
+            }
+        };
         EdgeForce {
-            stiffness: self.jet_coefficient * g * g * R_AIR * t_u
-                / (p_u * self.port_width * x_eff * x_eff),
+            stiffness,
             damping: self.jet_length * g.abs() / x_eff,
             opening: s,
         }

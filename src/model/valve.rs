@@ -31,7 +31,7 @@
 use super::chamber::{Chamber, Inflow};
 use super::gas::{RHO_NORMAL, R_AIR};
 pub use super::orifice::FlowRegime;
-use super::orifice::{effective_opening, EdgeFlow, Orifice};
+use super::orifice::{EdgeFlow, Jet, Orifice};
 use super::params::{ConfigError, ValveParams};
 use super::solenoid::{Solenoid, CENTRE_VOLTAGE, VOLTAGE_RANGE};
 use super::spool::{EdgeForce, Spool};
@@ -100,9 +100,6 @@ struct Model {
     exhaust_pressure: f64,
     supply_temperature: f64,
     ambient_temperature: f64,
-    overlap: f64,
-    leak_opening: f64,
-    seal_length: f64,
     h: f64,
     substeps: u32,
     rate_hz: f64,
@@ -122,6 +119,11 @@ const NO_FLOW: EdgeFlow = EdgeFlow {
     regime: FlowRegime::Closed,
     upstream_pressure: 0.0,
     upstream_temperature: 0.0,
+    jet: Jet {
+        upstream_pressure: 0.0,
+        pressure_ratio: 0.0,
+        effective_area: 0.0,
+    },
 };
 
 impl Model {
@@ -145,9 +147,6 @@ impl Model {
             exhaust_pressure: p.exhaust_pressure,
             supply_temperature: p.supply_temperature,
             ambient_temperature: p.ambient_temperature,
-            overlap: p.overlap,
-            leak_opening: p.leak_opening,
-            seal_length: p.seal_length,
             h: p.step_size(),
             substeps: p.substeps as u32,
             rate_hz: p.rate_hz,
@@ -157,18 +156,15 @@ impl Model {
     /// Geometric openings of the four edges at spool position x.
     fn openings(&self, x: f64) -> [f64; 4] {
         let x = x.clamp(-self.spool.x_max, self.spool.x_max);
-        [
-            x - self.overlap,
-            -x - self.overlap,
-            -x - self.overlap,
-            x - self.overlap,
-        ]
+        let o = self.orifice.port.overlap;
+        [x - o, -x - o, -x - o, x - o]
     }
 
     /// Flows and forces at state y with applied voltage u.
     fn aux(&self, y: &State, u: f64) -> Aux {
         let s = self.openings(y[X]);
-        let xe = s.map(|s| effective_opening(s, self.leak_opening, self.seal_length));
+        let port = &self.orifice.port;
+        let xe = s.map(|s| port.effective(s));
         let (ps, ts) = (self.supply_pressure, self.supply_temperature);
         let (pe, te) = (self.exhaust_pressure, self.ambient_temperature);
         let ta = self.chambers[0].temperature(y[PA], y[MA]);
@@ -185,14 +181,9 @@ impl Model {
         }
         let mut forces = [EdgeForce::default(); 4];
         for i in 0..4 {
-            let e = &edges[i];
-            forces[i] = self.spool.edge_force(
-                s[i],
-                xe[i],
-                e.mass_flow,
-                e.upstream_pressure,
-                e.upstream_temperature,
-            );
+            forces[i] = self
+                .spool
+                .edge_force(port.uncovered(s[i]), xe[i], &edges[i]);
         }
         Aux {
             edges,
@@ -299,7 +290,7 @@ pub fn check_stability(p: &ValveParams) -> Result<(), ConfigError> {
     };
     // Full-opening edge with choked supply flow: largest gas-dynamic coefficients and flows.
     let s_full = p.x_max - p.overlap;
-    let x_full = effective_opening(s_full, p.leak_opening, p.seal_length);
+    let x_full = m.orifice.port.effective(s_full);
     let open_edges = if p.chambers == 2 { 2.0 } else { 1.0 };
     let choked = m.orifice.flow(
         x_full,
@@ -308,13 +299,9 @@ pub fn check_stability(p: &ValveParams) -> Result<(), ConfigError> {
         0.1 * p.supply_pressure,
         p.supply_temperature,
     );
-    let f = m.spool.edge_force(
-        s_full,
-        x_full,
-        choked.mass_flow,
-        p.supply_pressure,
-        p.supply_temperature,
-    );
+    let f = m
+        .spool
+        .edge_force(m.orifice.port.uncovered(s_full), x_full, &choked);
     let stiffness = p.spring_stiffness + open_edges * f.stiffness;
     let damping = p.viscous_friction + open_edges * f.damping;
     let disc = damping * damping - 4.0 * p.spool_mass * stiffness;
