@@ -8,8 +8,20 @@ use valve_sim::model::{FlowModel, FlowRegime, ValveParams};
 const T: f64 = 293.15;
 const PU: f64 = 7.0e5;
 
+/// The 1/8-HF preset on the paper's annulus port (area b x, throttle 2 = b x_max, mu1 1 -> 0.6,
+/// its former x_max of 1.379 mm): these tests check the flow models' formulas, written for
+/// that geometry (the round-hole preset geometry is checked below).
 fn orifice(model: FlowModel) -> (ValveParams, Orifice) {
-    let p = ValveParams::preset("mpye_5_1_8_hf").unwrap();
+    let mut p = ValveParams::preset("mpye_5_1_8_hf").unwrap();
+    for a in [
+        "port_shape=annulus",
+        "x_max=1.379e-3",
+        "throttle2_area_ratio=1",
+        "mu1_closed=1",
+        "mu1_open=0.6",
+    ] {
+        p.set_assignment(a).unwrap();
+    }
     let o = Orifice::new(&p, model);
     (p, o)
 }
@@ -195,4 +207,47 @@ fn zero_opening_gives_zero_flow_and_reverse_flow_is_negative() {
             assert!(rel(-rev, fwd) < 0.5, "{fwd} {rev}");
         }
     }
+}
+
+#[test]
+fn round_holes_uncover_circular_segments() {
+    use std::f64::consts::PI;
+    use valve_sim::model::orifice::round_holes_area;
+    let (n, d) = (8.0, 2.0e-3);
+    let full = n * PI * d * d / 4.0;
+    assert_eq!(round_holes_area(0.0, n, d), 0.0);
+    assert_eq!(round_holes_area(-1e-3, n, d), 0.0);
+    // half uncovered: half a circle per hole; fully uncovered (and beyond): the full circle
+    assert!(rel(round_holes_area(0.5 * d, n, d), 0.5 * full) < 1e-15);
+    assert!(rel(round_holes_area(d, n, d), full) < 1e-15);
+    assert!(rel(round_holes_area(2.0 * d, n, d), full) < 1e-15);
+    // a thin segment: area ~ (4/3) sqrt(d) s^1.5 per hole (the soft start of the curve)
+    let s = 1e-4 * d;
+    let thin = n * 4.0 / 3.0 * d.sqrt() * s.powf(1.5);
+    assert!(rel(round_holes_area(s, n, d), thin) < 1e-3);
+    // symmetric about half: A(s) + A(d - s) = full
+    for t in [0.1, 0.25, 0.4] {
+        let sum = round_holes_area(t * d, n, d) + round_holes_area((1.0 - t) * d, n, d);
+        assert!(rel(sum, full) < 1e-12, "t={t}");
+    }
+}
+
+#[test]
+fn round_hole_ports_scale_the_models_by_the_uncovered_area() {
+    let p = ValveParams::preset("mpye_5_1_4").unwrap();
+    assert_eq!(p.get("port_shape").unwrap().to_string(), "round_holes");
+    let o = Orifice::new(&p, FlowModel::Iso6358);
+    let port = o.port;
+    // fully open (the holes end at overlap + d < x_max): the sonic conductance itself
+    let x_full = port.uncovered(p.hole_diameter);
+    // the holes are fully uncovered at the end stop (overlap + d = x_max)
+    assert!(rel(p.overlap + p.hole_diameter, p.x_max) < 1e-12);
+    assert!(rel(port.uncovered(p.x_max - p.overlap), x_full) < 1e-9);
+    assert!(rel(x_full, port.full_opening) < 1e-15);
+    let g = o.flow(x_full, PU, T, 0.1 * PU, T).mass_flow;
+    let choked = p.sonic_conductance * RHO_ANR * (T_ANR / T).sqrt() * PU;
+    assert!(rel(g, choked) < 1e-14, "{g} vs {choked}");
+    // half uncovered: half the flow
+    let half = o.flow(port.uncovered(0.5 * p.hole_diameter), PU, T, 0.1 * PU, T);
+    assert!(rel(half.mass_flow, 0.5 * choked) < 1e-12);
 }

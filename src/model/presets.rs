@@ -108,7 +108,9 @@ struct Mpye {
     name: &'static str,
     /// Nominal size, m.
     size: f64,
-    x_max: f64,
+    /// Drilled holes per metering edge and their diameter, m.
+    holes: i64,
+    hole_diameter: f64,
     mu: f64,
     sonic_conductance: f64,
     spool_mass: f64,
@@ -122,65 +124,78 @@ const MPYE: &[Mpye] = &[
     Mpye {
         name: "mpye_5_m5",
         size: 2.0e-3,
-        x_max: 0.612e-3,
-        mu: 0.4889,
+        holes: 4,
+        hole_diameter: 0.9792e-3,
+        mu: 0.5902,
         sonic_conductance: 4.46e-9,
         spool_mass: 0.02,
         natural_frequency_hz: 115.0,
-        leak_fraction: 0.0121,
+        leak_fraction: 0.0204,
         volume: 10.0e-6,
         dead_volume: 2.0e-6,
     },
     Mpye {
         name: "mpye_5_1_8_lf",
         size: 4.0e-3,
-        x_max: 1.047e-3,
-        mu: 0.4998,
+        holes: 6,
+        hole_diameter: 1.4864e-3,
+        mu: 0.6024,
         sonic_conductance: 15.6e-9,
-        spool_mass: 0.04,
+        spool_mass: 0.03,
         natural_frequency_hz: 95.0,
-        leak_fraction: 0.0104,
+        leak_fraction: 0.0192,
         volume: 50.0e-6,
         dead_volume: 5.0e-6,
     },
     Mpye {
         name: "mpye_5_1_8_hf",
         size: 6.0e-3,
-        x_max: 1.379e-3,
-        mu: 0.5061,
+        holes: 8,
+        hole_diameter: 1.8193e-3,
+        mu: 0.6115,
         sonic_conductance: 31.2e-9,
-        spool_mass: 0.06,
+        spool_mass: 0.04,
         natural_frequency_hz: 95.0,
-        leak_fraction: 0.0067,
+        leak_fraction: 0.0131,
         volume: 100.0e-6,
         dead_volume: 5.0e-6,
     },
     Mpye {
         name: "mpye_5_1_4",
         size: 8.0e-3,
-        x_max: 2.095e-3,
-        mu: 0.4998,
+        holes: 8,
+        hole_diameter: 2.5995e-3,
+        mu: 0.6049,
         sonic_conductance: 62.5e-9,
-        spool_mass: 0.1,
+        spool_mass: 0.05,
         natural_frequency_hz: 80.0,
-        leak_fraction: 0.0039,
+        leak_fraction: 0.0083,
         volume: 200.0e-6,
         dead_volume: 10.0e-6,
     },
     Mpye {
         name: "mpye_5_3_8",
         size: 10.0e-3,
-        x_max: 2.367e-3,
-        mu: 0.5055,
+        holes: 10,
+        hole_diameter: 2.7681e-3,
+        mu: 0.6111,
         sonic_conductance: 89.3e-9,
-        spool_mass: 0.15,
-        natural_frequency_hz: 70.0,
-        leak_fraction: 0.0033,
+        spool_mass: 0.06,
+        natural_frequency_hz: 66.0,
+        leak_fraction: 0.0073,
         volume: 400.0e-6,
         dead_volume: 10.0e-6,
     },
 ];
 
+/// Hole diameter over x_max: the holes are fully uncovered just before the end stop.
+const MPYE_HOLE_FRACTION: f64 = 0.90;
+/// Overlap over x_max (Festo's dead band: about 1 % of the flow at 7 % of the stroke).
+const MPYE_OVERLAP_FRACTION: f64 = 0.10;
+/// Constant flow coefficient of the holes (series model's mu1).
+const MPYE_MU1: f64 = 0.7;
+/// Throttle 2 (the channel's exit) over the full hole area.
+const MPYE_THROTTLE2_RATIO: f64 = 1.5;
 /// Effective damping ratio of the position-controlled MPYE spool.
 const MPYE_DAMPING_RATIO: f64 = 0.7;
 /// Breakaway friction as a fraction of x_max * k_sp (hysteresis just under 0.4 %).
@@ -191,7 +206,8 @@ const N_C: f64 = 0.465 - 0.358_367_949_545_300_4;
 fn mpye(v: &Mpye) -> ValveParams {
     let w = 2.0 * PI * v.natural_frequency_hz;
     let k = v.spool_mass * w * w;
-    let friction = MPYE_FRICTION_FRACTION * v.x_max * k;
+    let x_max = v.hole_diameter / MPYE_HOLE_FRACTION;
+    let friction = MPYE_FRICTION_FRACTION * x_max * k;
     ValveParams {
         preset: v.name.to_string(),
         flow_model: FlowModel::Series,
@@ -210,7 +226,7 @@ fn mpye(v: &Mpye) -> ValveParams {
         dead_volume_a: v.dead_volume,
         dead_volume_b: v.dead_volume,
         polytropic_exponent: 1.2,
-        k_em: k * v.x_max / 5.0,
+        k_em: k * x_max / 5.0,
         t_em: 2.0e-4,
         spool_mass: v.spool_mass,
         spring_stiffness: k,
@@ -219,19 +235,19 @@ fn mpye(v: &Mpye) -> ValveParams {
         static_friction: friction,
         stribeck_velocity: 1.0e-3,
         stick_velocity: 1.0e-5,
-        x_max: v.x_max,
-        overlap: 0.03 * v.x_max,
-        leak_opening: v.leak_fraction * v.x_max,
-        seal_length: 0.03 * v.x_max,
+        x_max,
+        overlap: MPYE_OVERLAP_FRACTION * x_max,
+        leak_opening: v.leak_fraction * x_max,
+        seal_length: 0.03 * x_max,
         port_width: PI * v.size,
-        port_shape: PortShape::Annulus,
-        port_holes: 1,
-        hole_diameter: v.size,
-        throttle2_area_ratio: 1.0,
-        flow_force_model: FlowForceModel::Paper,
+        port_shape: PortShape::RoundHoles,
+        port_holes: v.holes,
+        hole_diameter: v.hole_diameter,
+        throttle2_area_ratio: MPYE_THROTTLE2_RATIO,
+        flow_force_model: FlowForceModel::VenaContracta,
         mu: v.mu,
-        mu1_closed: 1.0,
-        mu1_open: 0.6,
+        mu1_closed: MPYE_MU1,
+        mu1_open: MPYE_MU1,
         mu2: 1.0,
         channel_loss: 0.5,
         channel_area: 0.25 * PI * v.size * v.size,
@@ -258,9 +274,26 @@ fn paper() -> ValveParams {
     p.spring_stiffness = 420_410.3;
     p.viscous_friction = 334.5519;
     p.jet_length = 0.109_564;
+    // The paper's annulus geometry (its eqs. 5-7 and 12): the 1/8-LF with a port of width
+    // pi * 4 mm, x_max sized for the catalogue's 350 l/min through the paper's series model
+    // (mu1 1 -> 0.6 as the paper states, throttle 2 = b x_max), 3 % overlap.
+    p.port_shape = PortShape::Annulus;
+    p.port_holes = 1;
+    p.hole_diameter = PAPER_X_MAX;
+    p.throttle2_area_ratio = 1.0;
+    p.flow_force_model = FlowForceModel::Paper;
+    p.mu1_closed = 1.0;
+    p.mu1_open = 0.6;
+    p.x_max = PAPER_X_MAX;
+    p.overlap = 0.03 * PAPER_X_MAX;
+    p.leak_opening = 0.0104 * PAPER_X_MAX;
+    p.seal_length = 0.03 * PAPER_X_MAX;
     p.k_em = p.spring_stiffness * p.x_max / 5.0;
     p
 }
+
+/// Spool travel of the `paper` preset, m.
+const PAPER_X_MAX: f64 = 1.047e-3;
 
 impl ValveParams {
     /// A preset by name (one of [`PRESETS`]; calibration: the module docs).
