@@ -64,7 +64,7 @@ fn step_plot_is_a_png_of_the_requested_size_with_all_series() {
 }
 
 #[test]
-fn flow_plot_is_a_png_of_the_requested_size_with_the_three_models() {
+fn flow_plot_is_a_png_of_the_requested_size_with_the_three_models_and_the_characteristic() {
     let (w, h, px) = plot("flow", (1000, 500));
     assert_eq!((w, h), (1000, 500));
     // simple blue, series orange, iso6358 green, each in both panels
@@ -83,6 +83,11 @@ fn flow_plot_is_a_png_of_the_requested_size_with_the_three_models() {
             "{name} curve missing"
         );
     }
+    // the flow characteristic (red) below them, with Festo's points
+    assert!(
+        count(&px, [214, 39, 40]) > 200,
+        "flow characteristic missing"
+    );
     assert!(count(&px, [0, 0, 0]) > 1000, "axes and labels missing");
 }
 

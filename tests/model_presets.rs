@@ -1,8 +1,12 @@
 //! Table 1 and every preset's catalogue figures, computed by the analysis code itself.
 
 use valve_sim::model::analysis::{self, PAPER_INLET, PAPER_OUTLET};
+use valve_sim::model::gas::{CRITICAL_FLOW_CONSTANT, R_AIR};
+use valve_sim::model::orifice::Orifice;
+use valve_sim::model::spool::{jet_velocity, Spool};
 use valve_sim::model::{
-    catalogue, param_specs, FlowModel, ParamKind, ParamValue, ValveParams, PRESETS,
+    catalogue, param_specs, FlowModel, ParamKind, ParamValue, ValveParams,
+    FESTO_FLOW_CHARACTERISTIC, PRESETS,
 };
 
 #[test]
@@ -212,4 +216,86 @@ fn eq_12_uses_the_specific_gas_constant() {
     let coefficient = c / (p.mu * p.mu * p.port_width * 5e5);
     assert!((coefficient - 0.2180).abs() < 5e-4, "{coefficient}");
     assert!((0.465 * 0.039f64.powi(2) * 8.314 - 5.88e-3).abs() < 1e-5);
+}
+
+/// Normalised flow (% of the branch maximum) of a preset's characteristic at `voltage`.
+fn normalised_flow(p: &ValveParams, voltage: f64, maximum: f64) -> f64 {
+    let g = analysis::valve_mass_flow(
+        p,
+        p.flow_model,
+        voltage,
+        analysis::NOMINAL_INLET,
+        analysis::NOMINAL_OUTLET,
+    );
+    100.0 * g / maximum
+}
+
+#[test]
+fn mpye_flow_characteristic_follows_festos_curve_on_both_branches() {
+    for name in PRESETS.iter().filter(|n| **n != "paper") {
+        let p = ValveParams::preset(name).unwrap();
+        let ch = analysis::flow_characteristic(
+            &p,
+            p.flow_model,
+            analysis::NOMINAL_INLET,
+            analysis::NOMINAL_OUTLET,
+        );
+        let up_max = ch.iter().map(|c| c.flow_l_min).fold(0.0, f64::max);
+        let down_max = ch.iter().map(|c| -c.flow_l_min).fold(0.0, f64::max);
+        let g_up = up_max / 60_000.0 * valve_sim::model::gas::RHO_NORMAL;
+        let g_down = -down_max / 60_000.0 * valve_sim::model::gas::RHO_NORMAL;
+        for (u, festo) in FESTO_FLOW_CHARACTERISTIC {
+            let up = normalised_flow(&p, u, g_up);
+            let down = normalised_flow(&p, 10.0 - u, g_down);
+            for (branch, q) in [("5-10 V", up), ("0-5 V", down)] {
+                assert!(
+                    (q - festo).abs() <= 10.0,
+                    "{name} {branch} at {u} V: {q:.1} % vs Festo {festo} %"
+                );
+            }
+        }
+        // ~100 % just before 10 V
+        assert!(normalised_flow(&p, 9.8, g_up) > 95.0, "{name}");
+    }
+}
+
+/// The vena-contracta flow force at a stated point, derived by hand. 1/4 preset, `simple`
+/// flow model, no leakage, holes fully uncovered (A = 8 pi (2.5995 mm)^2 / 4 = 42.458 mm^2),
+/// 7 -> 1 bar absolute at 293.15 K: choked, so G = C mu A p / sqrt(theta) = 0.0404149 * 0.6049
+/// * 42.458e-6 * 7e5 / 17.1216 = 42.44 g/s. The vena contracta is at the critical ratio
+/// r* = 0.52828, rho_vc = rho_u r*^(1/kappa) = 0.63394 rho_u, so
+/// v = G / (rho_vc mu A) = C sqrt(theta) R / r*^(1/kappa) = 313.33 m/s, independent of mu
+/// and A, and F = (n_c + cos 69 deg) G v = 0.465 * 0.04244 * 313.33 = 6.18 N. The paper's
+/// v = G R theta / (p A) gives 2.37 N: smaller by 1 / (mu r*^(1/kappa)) = 2.608.
+#[test]
+fn vena_contracta_flow_force_matches_the_hand_derivation() {
+    let mut p = ValveParams::preset("mpye_5_1_4").unwrap();
+    assert_eq!(
+        p.get("flow_force_model").unwrap().to_string(),
+        "vena_contracta"
+    );
+    p.set_str("flow_model", "simple").unwrap();
+    p.set_str("leak_opening", "0").unwrap();
+    let (pu, t) = (7.0e5, 293.15);
+    let force = |p: &ValveParams| {
+        let o = Orifice::new(p, FlowModel::Simple);
+        let x = o.port.full_opening;
+        let e = o.flow(x, pu, t, 1.0e5, t);
+        let f = Spool::new(p).edge_force(x, x, &e);
+        (f.stiffness * f.opening, e)
+    };
+    let (f_vc, e) = force(&p);
+    let area = 8.0 * std::f64::consts::PI * 2.5995e-3_f64.powi(2) / 4.0;
+    let g = CRITICAL_FLOW_CONSTANT * p.mu * area * pu / t.sqrt();
+    assert!((e.mass_flow / g - 1.0).abs() < 1e-12);
+    assert!((e.mass_flow - 0.042_44).abs() < 1e-5, "{}", e.mass_flow);
+    let v = jet_velocity(&e);
+    assert!((v - 313.33).abs() < 0.01, "jet velocity {v}");
+    assert!((f_vc - 0.465 * g * v).abs() < 1e-9 * f_vc);
+    assert!((f_vc - 6.18).abs() < 0.005, "force {f_vc} N");
+    p.set_str("flow_force_model", "paper").unwrap();
+    let (f_paper, _) = force(&p);
+    let paper = 0.465 * g * g * R_AIR * t / (pu * area);
+    assert!((f_paper / paper - 1.0).abs() < 1e-12);
+    assert!((f_vc / f_paper - 1.0 / (p.mu * 0.528_28_f64.powf(1.0 / 1.4))).abs() < 1e-4);
 }

@@ -1,6 +1,8 @@
 //! `valve_sim plot`: PNG plots of a step response (setpoint, spool position, mass flow, chamber
 //! pressure, one panel each over a shared time axis) and of the steady-state flow curves G(x)
-//! and k_v(x) of the three flow models side by side (the paper's Fig. 5/6).
+//! and k_v(x) of the three flow models side by side (the paper's Fig. 5/6), above the valve's
+//! flow characteristic (normalised flow vs setpoint at 6 -> 5 bar gauge) with Festo's
+//! published points.
 //!
 //! Text is rendered with plotters' `ttf` feature, which finds a sans-serif font through
 //! fontconfig (DejaVu Sans on the project's machines, Debian package `fonts-dejavu-core`).
@@ -10,14 +12,15 @@ use std::io;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::drawing::DrawingAreaErrorKind;
 use plotters::prelude::*;
 
 use crate::cli::profile::Profile;
 use crate::cli::simulate::{self, run_ticks, tick_count, ProfileCommand, TickSink, ValveArgs};
-use crate::model::analysis::{self, PAPER_INLET, PAPER_OUTLET};
-use crate::model::{FlowModel, Output, Valve};
+use crate::model::analysis::{self, NOMINAL_INLET, NOMINAL_OUTLET, PAPER_INLET, PAPER_OUTLET};
+use crate::model::{FlowModel, Output, Valve, ValveParams, FESTO_FLOW_CHARACTERISTIC};
 use crate::ExitStatus;
 
 /// Arguments of `valve_sim plot`.
@@ -32,7 +35,8 @@ pub struct Args {
 pub enum Plot {
     /// Step response: setpoint, spool position, mass flow and chamber pressure over time.
     Step(StepArgs),
-    /// Flow curves G(x) and k_v(x) of one metering edge for the three flow models.
+    /// Flow curves G(x) and k_v(x) of one metering edge for the three flow models, and the
+    /// flow characteristic against Festo's points.
     Flow(FlowArgs),
 }
 
@@ -220,7 +224,37 @@ fn flow(a: &FlowArgs) -> Result<(), Error> {
         p_out * 1e-5,
         p.preset
     );
-    render(&a.image, |img| draw_flow(img, &title, (0.0, x_mm), [g, kv]))
+    let characteristic = vec![("model", RED_, characteristic_percent(&p))];
+    render(&a.image, |img| {
+        draw_flow(img, &title, (0.0, x_mm), [g, kv], &characteristic)
+    })
+}
+
+/// The flow characteristic at 6 -> 5 bar gauge, % of each branch's maximum, vs setpoint (V).
+fn characteristic_percent(p: &ValveParams) -> Vec<(f64, f64)> {
+    let ch = analysis::flow_characteristic(p, p.flow_model, NOMINAL_INLET, NOMINAL_OUTLET);
+    let (lo, hi) = ch.iter().fold((0.0_f64, 0.0_f64), |(lo, hi), c| {
+        (lo.min(c.flow_l_min), hi.max(c.flow_l_min))
+    });
+    let scale = |q: f64| {
+        let max = if q >= 0.0 { hi } else { -lo };
+        if max > 0.0 {
+            100.0 * q / max
+        } else {
+            0.0
+        }
+    };
+    ch.iter()
+        .map(|c| (c.voltage, scale(c.flow_l_min)))
+        .collect()
+}
+
+/// Festo's published points of the characteristic on both branches (V, %).
+fn festo_points() -> Vec<(f64, f64)> {
+    FESTO_FLOW_CHARACTERISTIC
+        .iter()
+        .flat_map(|&(u, q)| [(u, q), (10.0 - u, -q)])
+        .collect()
 }
 
 fn draw_flow(
@@ -228,9 +262,11 @@ fn draw_flow(
     title: &str,
     x: (f64, f64),
     [g, kv]: [Vec<Series>; 2],
+    characteristic: &[Series],
 ) -> Result<(), PlotError> {
     let (root, body) = canvas(img, title)?;
-    let panels = body.split_evenly((1, 2));
+    let (top, bottom) = body.split_vertically(body.dim_in_pixel().1 * 11 / 20);
+    let panels = top.split_evenly((1, 2));
     let axes = |y_desc| Axes {
         x,
         x_desc: Some("spool position x / mm"),
@@ -239,6 +275,18 @@ fn draw_flow(
     };
     panel(&panels[0], &axes("mass flow G / g/s"), &g)?;
     panel(&panels[1], &axes("k_v = Q / x / (l/s)/mm"), &kv)?;
+    let axes = Axes {
+        x: (0.0, 10.0),
+        x_desc: Some("setpoint / V   (flow characteristic, 6 -> 5 bar gauge; dots: Festo)"),
+        y_desc: "flow / % of max",
+        legend: SeriesLabelPosition::UpperLeft,
+    };
+    let mut chart = panel(&bottom, &axes, characteristic)?;
+    chart.draw_series(
+        festo_points()
+            .into_iter()
+            .map(|p| Circle::new(p, 5, BLACK.filled())),
+    )?;
     root.present()
 }
 
@@ -337,8 +385,16 @@ struct Axes<'a> {
     legend: SeriesLabelPosition,
 }
 
+/// A panel's chart (to draw more into).
+type Chart<'a, 'b> =
+    ChartContext<'a, BitMapBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
 /// One panel: axes with labels, mesh, lines and a legend.
-fn panel(area: &Area, axes: &Axes, lines: &[Series]) -> Result<(), PlotError> {
+fn panel<'a, 'b>(
+    area: &'a Area<'b>,
+    axes: &Axes,
+    lines: &[Series],
+) -> Result<Chart<'a, 'b>, PlotError> {
     let Axes {
         x, x_desc, y_desc, ..
     } = *axes;
@@ -373,5 +429,6 @@ fn panel(area: &Area, axes: &Axes, lines: &[Series]) -> Result<(), PlotError> {
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
         .label_font(("sans-serif", 15))
-        .draw()
+        .draw()?;
+    Ok(chart)
 }

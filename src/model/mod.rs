@@ -43,6 +43,6 @@ pub use params::{
     param_spec, param_specs, ConfigError, FlowForceModel, FlowModel, FrictionModel, ParamKind,
     ParamSpec, ParamValue, PortShape, ValveParams,
 };
-pub use presets::{catalogue, Catalogue, DEFAULT_PRESET, PRESETS};
+pub use presets::{catalogue, Catalogue, DEFAULT_PRESET, FESTO_FLOW_CHARACTERISTIC, PRESETS};
 pub use solenoid::CENTRE_VOLTAGE;
 pub use valve::{check_stability, CommandOutcome, Output, Valve};

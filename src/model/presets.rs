@@ -98,6 +98,12 @@ const fn cat(preset: &'static str, q: f64, leak: f64, f: f64) -> Catalogue {
     }
 }
 
+/// Festo's normalised standard nominal flow (6 -> 5 bar) against the setpoint, the 5 -> 10 V
+/// branch (V, % of the maximum); the 0 -> 5 V branch mirrors it about 5 V. The curve reaches
+/// 100 % just before 10 V.
+pub const FESTO_FLOW_CHARACTERISTIC: [(f64, f64); 4] =
+    [(5.36, 1.0), (6.20, 10.8), (7.12, 40.0), (8.16, 67.1)];
+
 /// Catalogue figures of a preset (None for `paper`).
 pub fn catalogue(preset: &str) -> Option<&'static Catalogue> {
     CATALOGUE.iter().find(|c| c.preset == preset)

@@ -64,7 +64,7 @@ use super::params::{FlowForceModel, FrictionModel, ValveParams};
 
 /// Isentropic critical pressure ratio (2 / (kappa + 1))^(kappa / (kappa - 1)) of air: the
 /// vena contracta of a choked jet is at this ratio.
-pub const ISENTROPIC_CRITICAL_RATIO: f64 = 0.528_281_787_717_174_5;
+pub const ISENTROPIC_CRITICAL_RATIO: f64 = 0.528_281_787_717_174_2;
 
 /// Spool coefficients.
 #[derive(Debug, Clone, Copy, PartialEq)]
