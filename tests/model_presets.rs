@@ -261,12 +261,16 @@ fn mpye_flow_characteristic_follows_festos_curve_on_both_branches() {
 
 /// The vena-contracta flow force at a stated point, derived by hand. 1/4 preset, `simple`
 /// flow model, no leakage, holes fully uncovered (A = 8 pi (2.5995 mm)^2 / 4 = 42.458 mm^2),
-/// 7 -> 1 bar absolute at 293.15 K: choked, so G = C mu A p / sqrt(theta) = 0.0404149 * 0.6049
-/// * 42.458e-6 * 7e5 / 17.1216 = 42.44 g/s. The vena contracta is at the critical ratio
-/// r* = 0.52828, rho_vc = rho_u r*^(1/kappa) = 0.63394 rho_u, so
-/// v = G / (rho_vc mu A) = C sqrt(theta) R / r*^(1/kappa) = 313.33 m/s, independent of mu
-/// and A, and F = (n_c + cos 69 deg) G v = 0.465 * 0.04244 * 313.33 = 6.18 N. The paper's
-/// v = G R theta / (p A) gives 2.37 N: smaller by 1 / (mu r*^(1/kappa)) = 2.608.
+/// 7 -> 1 bar absolute at 293.15 K, so choked:
+///
+/// ```text
+/// G      = C mu A p / sqrt(theta) = 0.0404149 0.6049 42.458e-6 7e5 / 17.1216 = 42.44 g/s
+/// r*     = 0.52828 (the vena contracta of a choked jet), rho_vc = rho_u r*^(1/kappa)
+///        = 0.63394 rho_u
+/// v      = G / (rho_vc mu A) = C sqrt(theta) R / r*^(1/kappa) = 313.33 m/s (any mu, A)
+/// F      = (n_c + cos 69 deg) G v = 0.465 0.04244 313.33 = 6.18 N
+/// paper: v = G R theta / (p A) gives 2.37 N, smaller by 1 / (mu r*^(1/kappa)) = 2.608
+/// ```
 #[test]
 fn vena_contracta_flow_force_matches_the_hand_derivation() {
     let mut p = ValveParams::preset("mpye_5_1_4").unwrap();

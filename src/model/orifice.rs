@@ -18,6 +18,47 @@
 //! continuous at s = 0; the leakage falls off like the inverse of the sealing length, as the
 //! conductance of a clearance does. `x_eff` replaces `x_v` in eqs. (5)-(7).
 //!
+//! # Port geometry: the uncovered area ([`Port`], parameter `port_shape`)
+//! Every model works with an *equivalent opening* `x = A / b` (m), so that `b x` is the
+//! uncovered area A whatever the port's shape; the formulas below are the paper's with x_v
+//! replaced by it, and the leakage above is added to it.
+//!
+//! * `annulus` (the paper, and the `paper` preset): a full annulus of width b, `A = b s`:
+//!   the area grows linearly from the edge on.
+//! * `round_holes`: `n` drilled circular holes of diameter d in the sleeve (`port_holes`,
+//!   `hole_diameter`); the edge past the holes' near rim by s uncovers a circular segment
+//!   of each ([`round_holes_area`]):
+//!
+//!   ```text
+//!   A(s) = n (d^2 / 4) [acos(1 - 2t) - 2 (1 - 2t) sqrt(t (1 - t))],   t = clamp(s / d, 0, 1)
+//!   ```
+//!
+//!   soft at first (A ~ (4/3) n sqrt(d) s^1.5 for a thin segment), nearly linear around
+//!   t = 1/2, saturating at the full area `A_full = n pi d^2 / 4` when s = d.
+//!
+//! The fully open port is `A_full / b` for round holes and x_max for the annulus (the
+//! paper's full opening): it is the reference of the ISO 6358 scaling (the sonic conductance
+//! is that of the fully open valve, scaled by A(x) / A_full, b_c held constant), of mu1's
+//! variation and of throttle 2 (`throttle2_area_ratio` times it).
+//!
+//! **What the catalogue implies about the port geometry.** Festo's normalised flow against
+//! the setpoint (6 -> 5 bar; [`super::presets::FESTO_FLOW_CHARACTERISTIC`]) is 1 % at 5.36 V
+//! (7.2 % of the stroke), 10.8 % at 6.2 V, 40 % at 7.12 V, 67 % at 8.16 V and reaches 100 %
+//! just before 10 V: a dead band, a start growing faster than linear (like s^1.5), a linear
+//! middle and a saturation near full stroke. An annulus with a small overlap gives a curve
+//! that is linear from the dead band on and, behind a throttle 2 sized to the open edge,
+//! concave (the two equal orifices in series saturate: 37 % at 6.2 V). The S-shape is that of
+//! circular holes uncovered by the spool edge: with the overlap `o` and the hole diameter `d`
+//! as fractions of x_max, the catalogue points pin o ~ 0.10 (the edge reaches the holes at
+//! 10 % of the stroke; below it only the clearance leaks, which supplies the ~1 % at 5.36 V)
+//! and d ~ 0.90 (the holes are fully uncovered at the end stop: the flow saturates just
+//! before 10 V), with o + d ~ 1. The throttle behind the holes (the sleeve's channel exit)
+//! must be clearly larger than the holes (here 1.5 x their area) or it flattens the upper
+//! half of the curve; mu of the holes is then constant (0.7), not falling with the opening.
+//! The absolute size then follows from the nominal flow: `n mu pi d^2 / 4` is the valve's
+//! effective area (about 26 mm^2 for the 1/4 valve), e.g. 8 holes of 2.6 mm with a stroke of
+//! 2.9 mm. The presets' values and the resulting fit are in [`super::presets`].
+//!
 //! # `simple`: eqs. (3)-(5)
 //! `G = C * mu * b * x_eff * p_a / sqrt(theta_a) * f(p_b / p_a)` with the paper's elliptic flow
 //! function `f(r) = 2 sqrt(r (1 - r))`, `f = 1` when choked.
@@ -36,7 +77,9 @@
 //!
 //! # `series`: eqs. (6)-(7)
 //! Throttle 1 (the metering edge, opening x_eff, coefficient mu1), the channel with loss
-//! coefficient xi_ch and cross-section A_ch, throttle 2 (fully open, opening x_max, mu2):
+//! coefficient xi_ch and cross-section A_ch, throttle 2 (fully open, opening x_max, mu2; in
+//! general `throttle2_area_ratio` times the fully open port, the paper's x_max for the
+//! annulus with ratio 1):
 //!
 //! ```text
 //! G1 = C mu1 b x_eff p_a / sqrt(theta) f(p1 / p_a)
@@ -49,8 +92,10 @@
 //!   "mu2 decreases from 1 to 0.6 while aperture 2 is opening"; the second sentence can only be
 //!   about aperture 1, the metering edge (the explanation it gives, the jet from window 1 into the
 //!   narrow channel, is about aperture 1). **Decision:** mu2 is constant (`mu2`, default 1) and
-//!   mu1 varies linearly with the opening, from `mu1_closed` at x = 0 to `mu1_open` at x_max
-//!   (defaults 1 -> 0.6 as the paper states).
+//!   mu1 varies linearly with the opening, from `mu1_closed` at x = 0 to `mu1_open` at the
+//!   fully open port (1 -> 0.6 as the paper states, in the `paper` preset). The MPYE presets
+//!   hold mu1 constant: a falling mu1 double-counts the channel restriction that the series
+//!   model already has, and mu = 1 at small openings is unphysical.
 //! * **Solving for p1.** The residual `G2(p2(p1)) - G1(p1)` is monotone non-decreasing in p1, is
 //!   <= 0 at p1 = p_b and >= 0 at p1 = p_a, so we bracket the root in [p_b, p_a] and solve it
 //!   with the Illinois variant of regula falsi (guaranteed convergence, typically < 10
@@ -65,10 +110,18 @@
 //!   are subsonic, so it is used as a cross-check in the tests, not as the solver.
 //!
 //! # `iso6358`: ISO 6358-1:2013
-//! `G = C_s (x_eff / x_max) rho_0 sqrt(T_0 / theta_a) p_a phi(r)`, `phi = 1` for r <= b_c,
+//! `G = C_s (x_eff / x_full) rho_0 sqrt(T_0 / theta_a) p_a phi(r)`, `phi = 1` for r <= b_c,
 //! `phi = (1 - ((r - b_c)/(1 - b_c))^2)^m` up to the laminar ratio, then linear as above.
-//! C_s is the sonic conductance at full opening (m^3/(s Pa)), rho_0, T_0 at ISO 8778 (ANR).
-//! The sonic conductance is assumed proportional to the effective opening.
+//! C_s is the sonic conductance at full opening (m^3/(s Pa)), rho_0, T_0 at ISO 8778 (ANR),
+//! x_full the fully open port (see above). The sonic conductance is assumed proportional to
+//! the uncovered area.
+//!
+//! # The jet ([`Jet`])
+//! Each flow also reports the metering throttle's jet for the vena-contracta flow force of
+//! [`super::spool`]: the pressure upstream of the metering throttle and the pressure ratio
+//! across it (series: p_a and p1 / p_a, or in reverse flow p2 and p_b / p2), and its effective
+//! area mu A (`iso6358`: the area that passes the sonic conductance's choked flow as an
+//! isentropic nozzle, `C_s rho_0 sqrt(T_0) / C_crit`).
 
 use std::f64::consts::PI;
 

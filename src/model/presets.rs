@@ -19,22 +19,47 @@
 //! [`super::spool`]) the same table gives m_v = 31 g and L = 3.2 mm. So the paper's Table 1
 //! was evidently computed with the erroneous constant; the `paper` preset reproduces its
 //! printed digits with correct physics, and the MPYE presets use plausible values instead.
-//! The paper neglects dry friction and the solenoid lag, so does the preset (t_em = 0).
+//! The paper neglects dry friction and the solenoid lag, so does the preset (t_em = 0). It
+//! keeps the paper's geometry and formulas: an annulus port (A = b x, x_max = 1.047 mm for
+//! the catalogue's 350 l/min), 3 % overlap, mu1 falling 1 -> 0.6, throttle 2 = b x_max and the
+//! paper's jet velocity in the gas-dynamic force.
 //!
 //! # MPYE-5 presets
 //! Calibrated to the figures of the Festo MPYE-5 catalogue ([`CATALOGUE`]: standard nominal
-//! flow, maximum mid-position leakage, limit frequency, maximum hysteresis per variant):
-//! * Geometry: port width b = pi * nominal size; x_max chosen so that the default `series`
-//!   model gives the catalogue nominal flow at 6 -> 5 bar gauge; the `simple` model's mu and
-//!   the `iso6358` sonic conductance are calibrated to the same figure (b_c = 0.23, the value
-//!   the catalogue gives for the 1/4 valve, is used for all sizes), so every flow model meets
-//!   the catalogue.
-//! * Spool: the MPYE spool is position-controlled, so m_v, k_sp and f_fr are the effective
-//!   closed-loop values: damping ratio 0.7 (no resonance peak), a 0.2 ms solenoid lag, and the
-//!   natural frequency calibrated so that the simulated -3 dB frequency at full stroke is the
-//!   catalogue limit frequency.
-//! * Overlap 3 % of x_max (the low-flow zone around 5 V); the leakage opening gives about 40 %
-//!   of the catalogue's maximum mid-position leakage.
+//! flow, maximum mid-position leakage, limit frequency, maximum hysteresis per variant) and to
+//! the shape of its flow characteristic ([`FESTO_FLOW_CHARACTERISTIC`]). What each value rests
+//! on:
+//! * **Ports: drilled round holes** (`port_shape = round_holes`), overlap o = 0.10 x_max and
+//!   hole diameter d = 0.90 x_max: the shape of Festo's characteristic (dead band, soft start,
+//!   linear middle, saturation just before 10 V; the derivation is in [`super::orifice`]). The
+//!   hole count is a plausible layout around a spool of about the nominal size (4, 6, 8, 8, 10
+//!   holes from M5 to 3/8, spaced at least a diameter apart); d (and with it x_max = d / 0.9,
+//!   0.98 to 2.77 mm holes, 1.09 to 3.08 mm stroke) is then fixed by the catalogue's nominal
+//!   flow through the `series` model. Port width b = pi * nominal size only normalises the
+//!   equivalent opening (A = b x).
+//! * **Series channel:** mu1 = 0.7 constant (a sharp-edged hole; the falling 1 -> 0.6 of the
+//!   paper double-counts the channel), throttle 2 = 1.5 x the full hole area with mu2 = 1, the
+//!   paper's channel loss xi = 0.5 over the bore A_ch = pi size^2 / 4.
+//! * **The other flow models** meet the same nominal flow: `simple` with its mu calibrated
+//!   (0.59-0.61), `iso6358` with the catalogue's b_c = 0.23 and sonic conductance (6.25 l/(s
+//!   bar) for the 1/4 valve, the others scaled with the nominal flow), scaled by A(x) / A_full.
+//! * **Overlap and leakage:** the 10 % overlap is Festo's dead band (about 1 % of the flow at
+//!   7 % of the stroke, which only the clearance supplies); the leakage opening is set to give
+//!   about 40 % of the catalogue's maximum mid-position leakage.
+//! * **Gas-dynamic force** at the vena contracta (`flow_force_model = vena_contracta`,
+//!   [`super::spool`]): the physical jet velocity, 2-3x the paper's force.
+//! * **Spool:** the MPYE spool is position-controlled; m_v, k_sp and f_fr are effective
+//!   closed-loop values with a physical mass: 20, 30, 40, 50, 60 g from M5 to 3/8 (a grooved
+//!   steel spool of ~10 x 70 mm weighs ~30 g, 30-60 g with the armature), damping ratio 0.7
+//!   (no resonance peak), a 0.2 ms solenoid lag, and k_sp = m_v omega_n^2 with omega_n set so
+//!   that the simulated -3 dB frequency at full stroke is the catalogue limit frequency (the
+//!   catalogue's value, except 66 Hz for the 3/8 valve, whose flow forces raise the full-stroke
+//!   response to 70 Hz).
+//! * **Known limitation: flow-force droop.** With the physical mass the stiffness k_sp is
+//!   lower and the physical flow force larger, so the static position at 10 V falls short of
+//!   x_max by 1 % (M5) to 8 % (3/8) at 6 -> 5 bar and by 4 % to 25 % with choked flow
+//!   (supply to exhaust pressure). The real MPYE's position loop (integral action, review S3,
+//!   not modelled yet) rejects it; the catalogue figures above hold regardless.
 //! * Karnopp friction with breakaway force 0.0033 x_max k_sp: a quasi-static band of 0.33 % of
 //!   the stroke, plus the rate-dependent lag of the hysteresis ramp gives just under the
 //!   catalogue's 0.4 %.
@@ -43,7 +68,15 @@
 //!   steps, a 2 s sine-driven run differs by < 5e-5 x_max in spool position and < 1e-5
 //!   relative in chamber pressure for every flow model (well inside the 0.1 % goal).
 //!
-//! The calibration is checked by tests that compute every figure with [`super::analysis`].
+//! The calibration is checked by tests that compute every figure with [`super::analysis`]:
+//!
+//! | preset | nominal l/min | leakage l/min | limit Hz | hysteresis % | worst vs Festo, points |
+//! |---|---|---|---|---|---|
+//! | mpye_5_m5 | 100.0 | 2.8 | 114.8 | 0.36 | 5.1 (6.2 V) |
+//! | mpye_5_1_8_lf | 350.0 | 7.9 | 95.9 | 0.37 | 3.9 (6.2 V) |
+//! | mpye_5_1_8_hf | 700.0 | 9.9 | 96.1 | 0.37 | 3.4 (7.12 V) |
+//! | mpye_5_1_4 | 1400.0 | 12.0 | 81.8 | 0.38 | 4.5 (7.12 V) |
+//! | mpye_5_3_8 | 2000.0 | 14.0 | 70.5 | 0.39 | 6.0 (7.12 V) |
 
 use std::f64::consts::PI;
 

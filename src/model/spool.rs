@@ -9,7 +9,8 @@
 //! ```
 //!
 //! # Gas-dynamic force, eqs. (9)-(13)
-//! Per open metering edge e (opening s_e > 0, effective opening x_e incl. leakage) with mass
+//! Per open metering edge e (uncovered equivalent opening s_e > 0, see [`super::orifice`],
+//! effective opening x_e incl. leakage) with mass
 //! flow G_e and upstream state p_u, theta_u, the jet force of the outflow cell (9) and the
 //! braking force of the inflow cell (10) together are `(n_c + cos theta) G v` with the jet
 //! velocity `v = G R theta_u / (p_u b x_e)` (the paper's v = G R theta/(p S)). Written as a
@@ -27,6 +28,25 @@
 //! shrinks with f(r)^2 and vanishes with the pressure difference, as a jet force must; it always
 //! acts to close the edge, whatever the flow direction (the paper: "gas-dynamics forces are
 //! closing throttle aperture").
+//!
+//! **The jet velocity: `flow_force_model`.** The paper's `v = G R theta_u / (p_u b x_e)`
+//! (`paper`) takes the density upstream and the geometric area. The jet leaves the throttle
+//! at its vena contracta, contracted to the effective area mu A and expanded to the pressure
+//! there (`vena_contracta`):
+//!
+//! ```text
+//! v = |G| / (rho_vc mu A),   rho_vc = p_u / (R theta_u) max(r, r*)^(1/kappa)
+//! c_gd,e = (n_c + cos theta) |G_e| v / x_e
+//! ```
+//!
+//! with r the pressure ratio across the metering throttle (series: across throttle 1, not the
+//! whole valve), r* = 0.5283 the isentropic critical ratio (a choked jet's vena contracta is
+//! at r*), mu A the throttle's effective area ([`super::orifice::Jet`]). Choked, v = C_crit
+//! sqrt(theta) R / r*^(1/kappa) = 313 m/s at 293 K for any mu and A; the paper's force is
+//! smaller by 1 / (mu r^(1/kappa)): 3.2x choked, 2.2x at 6 -> 5 bar for mu = 0.5 (the review's
+//! D1). **Decision:** the `paper` preset keeps the paper's formula (Table 1 is the paper's
+//! model); the MPYE presets use the vena contracta. The derivative term k_in is the same in
+//! both.
 //!
 //! **The constant 5.88e-3 in (12).** The derivation before it gives
 //! `0.465 * 0.039^2 * R * mu^2 * b * p`; with the specific gas constant of air, R = 287.05
