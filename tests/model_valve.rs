@@ -77,6 +77,8 @@ fn chamber_fills_linearly_through_a_fixed_choked_opening() {
         &mut p,
         &[
             "flow_model=simple",
+            // the annulus port (A = b s), the geometry of the formula below
+            "port_shape=annulus",
             "leak_opening=0",
             "volume_a=0.005",
             "dead_volume_a=0",
@@ -288,9 +290,12 @@ fn the_two_ports_are_mirror_images_around_5_v() {
                 );
             }
         }
+        // 0.3 V (6 % of the stroke) is inside the MPYE presets' 10 % overlap: only the
+        // clearance leaks, so the port fills only outside it
         let last = a.last().unwrap();
+        let open = d / 5.0 > p.overlap / p.x_max;
         assert!(
-            last.pressure_a > 4e5 && last.pressure_b < 2e5,
+            !open || (last.pressure_a > 4e5 && last.pressure_b < 2e5),
             "{d}: {last:?}"
         );
     }
