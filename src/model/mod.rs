@@ -24,7 +24,7 @@
 /// Version of the model's numerics: same inputs give the same bits out within one version.
 /// Bump it whenever a change alters any output bit (the golden determinism hashes in
 /// `tests/` pin it); every recording's metadata carries it, and `replay` reports it.
-pub const MODEL_VERSION: u32 = 1;
+pub const MODEL_VERSION: u32 = 2;
 
 pub mod analysis;
 pub mod chamber;
@@ -40,9 +40,9 @@ pub mod valve;
 pub use gas::ThermoProcess;
 pub use orifice::FlowRegime;
 pub use params::{
-    param_spec, param_specs, ConfigError, FlowModel, FrictionModel, ParamKind, ParamSpec,
-    ParamValue, ValveParams,
+    param_spec, param_specs, ConfigError, FlowForceModel, FlowModel, FrictionModel, ParamKind,
+    ParamSpec, ParamValue, PortShape, ValveParams,
 };
-pub use presets::{catalogue, Catalogue, DEFAULT_PRESET, PRESETS};
+pub use presets::{catalogue, Catalogue, DEFAULT_PRESET, FESTO_FLOW_CHARACTERISTIC, PRESETS};
 pub use solenoid::CENTRE_VOLTAGE;
 pub use valve::{check_stability, CommandOutcome, Output, Valve};

@@ -18,6 +18,47 @@
 //! continuous at s = 0; the leakage falls off like the inverse of the sealing length, as the
 //! conductance of a clearance does. `x_eff` replaces `x_v` in eqs. (5)-(7).
 //!
+//! # Port geometry: the uncovered area ([`Port`], parameter `port_shape`)
+//! Every model works with an *equivalent opening* `x = A / b` (m), so that `b x` is the
+//! uncovered area A whatever the port's shape; the formulas below are the paper's with x_v
+//! replaced by it, and the leakage above is added to it.
+//!
+//! * `annulus` (the paper, and the `paper` preset): a full annulus of width b, `A = b s`:
+//!   the area grows linearly from the edge on.
+//! * `round_holes`: `n` drilled circular holes of diameter d in the sleeve (`port_holes`,
+//!   `hole_diameter`); the edge past the holes' near rim by s uncovers a circular segment
+//!   of each ([`round_holes_area`]):
+//!
+//!   ```text
+//!   A(s) = n (d^2 / 4) [acos(1 - 2t) - 2 (1 - 2t) sqrt(t (1 - t))],   t = clamp(s / d, 0, 1)
+//!   ```
+//!
+//!   soft at first (A ~ (4/3) n sqrt(d) s^1.5 for a thin segment), nearly linear around
+//!   t = 1/2, saturating at the full area `A_full = n pi d^2 / 4` when s = d.
+//!
+//! The fully open port is `A_full / b` for round holes and x_max for the annulus (the
+//! paper's full opening): it is the reference of the ISO 6358 scaling (the sonic conductance
+//! is that of the fully open valve, scaled by A(x) / A_full, b_c held constant), of mu1's
+//! variation and of throttle 2 (`throttle2_area_ratio` times it).
+//!
+//! **What the catalogue implies about the port geometry.** Festo's normalised flow against
+//! the setpoint (6 -> 5 bar; [`super::presets::FESTO_FLOW_CHARACTERISTIC`]) is 1 % at 5.36 V
+//! (7.2 % of the stroke), 10.8 % at 6.2 V, 40 % at 7.12 V, 67 % at 8.16 V and reaches 100 %
+//! just before 10 V: a dead band, a start growing faster than linear (like s^1.5), a linear
+//! middle and a saturation near full stroke. An annulus with a small overlap gives a curve
+//! that is linear from the dead band on and, behind a throttle 2 sized to the open edge,
+//! concave (the two equal orifices in series saturate: 37 % at 6.2 V). The S-shape is that of
+//! circular holes uncovered by the spool edge: with the overlap `o` and the hole diameter `d`
+//! as fractions of x_max, the catalogue points pin o ~ 0.10 (the edge reaches the holes at
+//! 10 % of the stroke; below it only the clearance leaks, which supplies the ~1 % at 5.36 V)
+//! and d ~ 0.90 (the holes are fully uncovered at the end stop: the flow saturates just
+//! before 10 V), with o + d ~ 1. The throttle behind the holes (the sleeve's channel exit)
+//! must be clearly larger than the holes (here 1.5 x their area) or it flattens the upper
+//! half of the curve; mu of the holes is then constant (0.7), not falling with the opening.
+//! The absolute size then follows from the nominal flow: `n mu pi d^2 / 4` is the valve's
+//! effective area (about 26 mm^2 for the 1/4 valve), e.g. 8 holes of 2.6 mm with a stroke of
+//! 2.9 mm. The presets' values and the resulting fit are in [`super::presets`].
+//!
 //! # `simple`: eqs. (3)-(5)
 //! `G = C * mu * b * x_eff * p_a / sqrt(theta_a) * f(p_b / p_a)` with the paper's elliptic flow
 //! function `f(r) = 2 sqrt(r (1 - r))`, `f = 1` when choked.
@@ -36,7 +77,9 @@
 //!
 //! # `series`: eqs. (6)-(7)
 //! Throttle 1 (the metering edge, opening x_eff, coefficient mu1), the channel with loss
-//! coefficient xi_ch and cross-section A_ch, throttle 2 (fully open, opening x_max, mu2):
+//! coefficient xi_ch and cross-section A_ch, throttle 2 (fully open, opening x_max, mu2; in
+//! general `throttle2_area_ratio` times the fully open port, the paper's x_max for the
+//! annulus with ratio 1):
 //!
 //! ```text
 //! G1 = C mu1 b x_eff p_a / sqrt(theta) f(p1 / p_a)
@@ -49,8 +92,10 @@
 //!   "mu2 decreases from 1 to 0.6 while aperture 2 is opening"; the second sentence can only be
 //!   about aperture 1, the metering edge (the explanation it gives, the jet from window 1 into the
 //!   narrow channel, is about aperture 1). **Decision:** mu2 is constant (`mu2`, default 1) and
-//!   mu1 varies linearly with the opening, from `mu1_closed` at x = 0 to `mu1_open` at x_max
-//!   (defaults 1 -> 0.6 as the paper states).
+//!   mu1 varies linearly with the opening, from `mu1_closed` at x = 0 to `mu1_open` at the
+//!   fully open port (1 -> 0.6 as the paper states, in the `paper` preset). The MPYE presets
+//!   hold mu1 constant: a falling mu1 double-counts the channel restriction that the series
+//!   model already has, and mu = 1 at small openings is unphysical.
 //! * **Solving for p1.** The residual `G2(p2(p1)) - G1(p1)` is monotone non-decreasing in p1, is
 //!   <= 0 at p1 = p_b and >= 0 at p1 = p_a, so we bracket the root in [p_b, p_a] and solve it
 //!   with the Illinois variant of regula falsi (guaranteed convergence, typically < 10
@@ -65,13 +110,23 @@
 //!   are subsonic, so it is used as a cross-check in the tests, not as the solver.
 //!
 //! # `iso6358`: ISO 6358-1:2013
-//! `G = C_s (x_eff / x_max) rho_0 sqrt(T_0 / theta_a) p_a phi(r)`, `phi = 1` for r <= b_c,
+//! `G = C_s (x_eff / x_full) rho_0 sqrt(T_0 / theta_a) p_a phi(r)`, `phi = 1` for r <= b_c,
 //! `phi = (1 - ((r - b_c)/(1 - b_c))^2)^m` up to the laminar ratio, then linear as above.
-//! C_s is the sonic conductance at full opening (m^3/(s Pa)), rho_0, T_0 at ISO 8778 (ANR).
-//! The sonic conductance is assumed proportional to the effective opening.
+//! C_s is the sonic conductance at full opening (m^3/(s Pa)), rho_0, T_0 at ISO 8778 (ANR),
+//! x_full the fully open port (see above). The sonic conductance is assumed proportional to
+//! the uncovered area.
+//!
+//! # The jet ([`Jet`])
+//! Each flow also reports the metering throttle's jet for the vena-contracta flow force of
+//! [`super::spool`]: the pressure upstream of the metering throttle and the pressure ratio
+//! across it (series: p_a and p1 / p_a, or in reverse flow p2 and p_b / p2), and its effective
+//! area mu A (`iso6358`: the area that passes the sonic conductance's choked flow as an
+//! isentropic nozzle, `C_s rho_0 sqrt(T_0) / C_crit`).
+
+use std::f64::consts::PI;
 
 use super::gas::{CRITICAL_FLOW_CONSTANT, RHO_ANR, R_AIR, T_ANR};
-use super::params::{FlowModel, ValveParams};
+use super::params::{FlowModel, PortShape, ValveParams};
 use super::root::{illinois, Bracket};
 
 /// Flow regime of an edge (the valve reports the one that currently feeds or vents chamber A).
@@ -94,6 +149,65 @@ pub fn effective_opening(s: f64, leak_opening: f64, seal_length: f64) -> f64 {
         s + leak_opening
     } else {
         leak_opening * seal_length / (seal_length - s)
+    }
+}
+
+/// Uncovered area of `holes` round holes of diameter `d` with the edge `s` (m) past the holes'
+/// near rim, m^2: `n (d^2 / 4) [acos(1 - 2t) - 2 (1 - 2t) sqrt(t (1 - t))]`, `t = clamp(s/d)`.
+pub fn round_holes_area(s: f64, holes: f64, d: f64) -> f64 {
+    let t = (s / d).clamp(0.0, 1.0);
+    let c = 1.0 - 2.0 * t;
+    holes * 0.25 * d * d * (c.acos() - 2.0 * c * (t * (1.0 - t)).sqrt())
+}
+
+/// The port geometry of a metering edge: uncovered area and leakage as equivalent openings
+/// (area / port width, m), so that `b x` is an area for every port shape.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Port {
+    pub shape: PortShape,
+    pub width: f64,
+    pub holes: f64,
+    pub hole_diameter: f64,
+    pub overlap: f64,
+    pub leak_opening: f64,
+    pub seal_length: f64,
+    /// Equivalent opening of the fully open port, m (annulus: x_max; round holes: A_full / b).
+    pub full_opening: f64,
+}
+
+impl Port {
+    pub fn new(p: &ValveParams) -> Self {
+        let holes = p.port_holes as f64;
+        Port {
+            shape: p.port_shape,
+            width: p.port_width,
+            holes,
+            hole_diameter: p.hole_diameter,
+            overlap: p.overlap,
+            leak_opening: p.leak_opening,
+            seal_length: p.seal_length,
+            full_opening: match p.port_shape {
+                PortShape::Annulus => p.x_max,
+                PortShape::RoundHoles => holes * 0.25 * PI * p.hole_diameter.powi(2) / p.port_width,
+            },
+        }
+    }
+
+    /// Uncovered equivalent opening at geometric opening `s` (m past the overlap; negative:
+    /// covered, returned unchanged as the covered length).
+    pub fn uncovered(&self, s: f64) -> f64 {
+        match self.shape {
+            PortShape::Annulus => s,
+            PortShape::RoundHoles if s > 0.0 => {
+                round_holes_area(s, self.holes, self.hole_diameter) / self.width
+            }
+            PortShape::RoundHoles => s,
+        }
+    }
+
+    /// Effective (flow) opening at geometric opening `s`: uncovered port plus leakage, m.
+    pub fn effective(&self, s: f64) -> f64 {
+        effective_opening(self.uncovered(s), self.leak_opening, self.seal_length)
     }
 }
 
@@ -152,6 +266,19 @@ pub struct EdgeFlow {
     /// Upstream pressure (Pa) and temperature (K) of the actual flow direction.
     pub upstream_pressure: f64,
     pub upstream_temperature: f64,
+    /// The jet of the metering throttle (for the gas-dynamic force).
+    pub jet: Jet,
+}
+
+/// The jet leaving the metering throttle: the state the vena-contracta flow force needs.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Jet {
+    /// Pressure upstream of the metering throttle, Pa (series: p2 in reverse flow).
+    pub upstream_pressure: f64,
+    /// Downstream over upstream pressure across the metering throttle.
+    pub pressure_ratio: f64,
+    /// Effective (contracted) area mu A of the metering throttle, m^2.
+    pub effective_area: f64,
 }
 
 /// Coefficients of the flow model of every edge, taken from the parameters once.
@@ -159,7 +286,9 @@ pub struct EdgeFlow {
 pub struct Orifice {
     pub model: FlowModel,
     pub width: f64,
-    pub x_max: f64,
+    pub port: Port,
+    /// Equivalent opening of throttle 2 (series), m: `throttle2_area_ratio` x the full port.
+    pub throttle2_opening: f64,
     pub mu: f64,
     pub mu1_closed: f64,
     pub mu1_open: f64,
@@ -174,10 +303,12 @@ pub struct Orifice {
 
 impl Orifice {
     pub fn new(p: &ValveParams, model: FlowModel) -> Self {
+        let port = Port::new(p);
         Orifice {
             model,
             width: p.port_width,
-            x_max: p.x_max,
+            port,
+            throttle2_opening: p.throttle2_area_ratio * port.full_opening,
             mu: p.mu,
             mu1_closed: p.mu1_closed,
             mu1_open: p.mu1_open,
@@ -193,7 +324,7 @@ impl Orifice {
 
     /// Flow coefficient mu1 of the metering throttle at effective opening `x` (series model).
     pub fn mu1(&self, x: f64) -> f64 {
-        let frac = (x / self.x_max).clamp(0.0, 1.0);
+        let frac = (x / self.port.full_opening).clamp(0.0, 1.0);
         self.mu1_closed + (self.mu1_open - self.mu1_closed) * frac
     }
 
@@ -205,8 +336,8 @@ impl Orifice {
         } else {
             (p_b, t_b, p_a, -1.0)
         };
-        let (g, regime) = if x_eff <= 0.0 || pu <= 0.0 {
-            (0.0, FlowRegime::Closed)
+        let (g, regime, jet) = if x_eff <= 0.0 || pu <= 0.0 {
+            (0.0, FlowRegime::Closed, Jet::default())
         } else {
             self.forward(x_eff, pu, tu, pd, sign > 0.0)
         };
@@ -215,6 +346,7 @@ impl Orifice {
             regime,
             upstream_pressure: pu,
             upstream_temperature: tu,
+            jet,
         }
     }
 
@@ -227,18 +359,25 @@ impl Orifice {
         tu: f64,
         pd: f64,
         metering_first: bool,
-    ) -> (f64, FlowRegime) {
+    ) -> (f64, FlowRegime, Jet) {
         let r = pd / pu;
+        let jet = |mu: f64| Jet {
+            upstream_pressure: pu,
+            pressure_ratio: r,
+            effective_area: mu * self.width * x,
+        };
         match self.model {
             FlowModel::Simple => {
                 let k = CRITICAL_FLOW_CONSTANT * self.mu * self.width * x / tu.sqrt();
                 (
                     k * pu * flow_function_simple(r, self.laminar_ratio),
                     regime(r, SIMPLE_CRITICAL_RATIO, self.laminar_ratio),
+                    jet(self.mu),
                 )
             }
             FlowModel::Iso6358 => {
-                let k = self.sonic_conductance * (x / self.x_max) * RHO_ANR * (T_ANR / tu).sqrt();
+                let scale = x / self.port.full_opening;
+                let k = self.sonic_conductance * scale * RHO_ANR * (T_ANR / tu).sqrt();
                 let f = flow_function_iso(
                     r,
                     self.critical_ratio,
@@ -248,12 +387,17 @@ impl Orifice {
                 (
                     k * pu * f,
                     regime(r, self.critical_ratio, self.laminar_ratio),
+                    Jet {
+                        effective_area: self.iso_effective_area(scale),
+                        ..jet(0.0)
+                    },
                 )
             }
             FlowModel::Series => {
                 let c = CRITICAL_FLOW_CONSTANT * self.width / tu.sqrt();
-                let k_meter = c * self.mu1(x) * x;
-                let k_full = c * self.mu2 * self.x_max;
+                let mu1 = self.mu1(x);
+                let k_meter = c * mu1 * x;
+                let k_full = c * self.mu2 * self.throttle2_opening;
                 let (k1, k2) = if metering_first {
                     (k_meter, k_full)
                 } else {
@@ -267,9 +411,19 @@ impl Orifice {
                 } else {
                     regime(r, 0.0, self.laminar_ratio)
                 };
-                (s.mass_flow, regime)
+                (
+                    s.mass_flow,
+                    regime,
+                    series_jet(jet(mu1), &s, metering_first, pd),
+                )
             }
         }
+    }
+
+    /// ISO 6358: the effective area mu A that passes the sonic conductance's choked flow as an
+    /// isentropic nozzle, `C rho_0 sqrt(T_0) / C_crit`, at the fraction `scale` of the port.
+    fn iso_effective_area(&self, scale: f64) -> f64 {
+        self.sonic_conductance * scale * RHO_ANR * T_ANR.sqrt() / CRITICAL_FLOW_CONSTANT
     }
 
     /// Signed flow of one throttle with coefficient k (kg/(s Pa)).
@@ -359,6 +513,23 @@ impl Orifice {
             p1: root.x,
             p2,
             iterations: root.evaluations,
+        }
+    }
+}
+
+/// The metering throttle's jet in the series model: upstream p_a and ratio p1 / p_a when the
+/// flow meets it first, upstream p2 and ratio p_b / p2 in reverse flow.
+fn series_jet(jet: Jet, s: &SeriesSolution, metering_first: bool, pd: f64) -> Jet {
+    if metering_first {
+        Jet {
+            pressure_ratio: s.p1 / jet.upstream_pressure,
+            ..jet
+        }
+    } else {
+        Jet {
+            upstream_pressure: s.p2,
+            pressure_ratio: if s.p2 > 0.0 { pd / s.p2 } else { 1.0 },
+            ..jet
         }
     }
 }

@@ -19,22 +19,47 @@
 //! [`super::spool`]) the same table gives m_v = 31 g and L = 3.2 mm. So the paper's Table 1
 //! was evidently computed with the erroneous constant; the `paper` preset reproduces its
 //! printed digits with correct physics, and the MPYE presets use plausible values instead.
-//! The paper neglects dry friction and the solenoid lag, so does the preset (t_em = 0).
+//! The paper neglects dry friction and the solenoid lag, so does the preset (t_em = 0). It
+//! keeps the paper's geometry and formulas: an annulus port (A = b x, x_max = 1.047 mm for
+//! the catalogue's 350 l/min), 3 % overlap, mu1 falling 1 -> 0.6, throttle 2 = b x_max and the
+//! paper's jet velocity in the gas-dynamic force.
 //!
 //! # MPYE-5 presets
 //! Calibrated to the figures of the Festo MPYE-5 catalogue ([`CATALOGUE`]: standard nominal
-//! flow, maximum mid-position leakage, limit frequency, maximum hysteresis per variant):
-//! * Geometry: port width b = pi * nominal size; x_max chosen so that the default `series`
-//!   model gives the catalogue nominal flow at 6 -> 5 bar gauge; the `simple` model's mu and
-//!   the `iso6358` sonic conductance are calibrated to the same figure (b_c = 0.23, the value
-//!   the catalogue gives for the 1/4 valve, is used for all sizes), so every flow model meets
-//!   the catalogue.
-//! * Spool: the MPYE spool is position-controlled, so m_v, k_sp and f_fr are the effective
-//!   closed-loop values: damping ratio 0.7 (no resonance peak), a 0.2 ms solenoid lag, and the
-//!   natural frequency calibrated so that the simulated -3 dB frequency at full stroke is the
-//!   catalogue limit frequency.
-//! * Overlap 3 % of x_max (the low-flow zone around 5 V); the leakage opening gives about 40 %
-//!   of the catalogue's maximum mid-position leakage.
+//! flow, maximum mid-position leakage, limit frequency, maximum hysteresis per variant) and to
+//! the shape of its flow characteristic ([`FESTO_FLOW_CHARACTERISTIC`]). What each value rests
+//! on:
+//! * **Ports: drilled round holes** (`port_shape = round_holes`), overlap o = 0.10 x_max and
+//!   hole diameter d = 0.90 x_max: the shape of Festo's characteristic (dead band, soft start,
+//!   linear middle, saturation just before 10 V; the derivation is in [`super::orifice`]). The
+//!   hole count is a plausible layout around a spool of about the nominal size (4, 6, 8, 8, 10
+//!   holes from M5 to 3/8, spaced at least a diameter apart); d (and with it x_max = d / 0.9,
+//!   0.98 to 2.77 mm holes, 1.09 to 3.08 mm stroke) is then fixed by the catalogue's nominal
+//!   flow through the `series` model. Port width b = pi * nominal size only normalises the
+//!   equivalent opening (A = b x).
+//! * **Series channel:** mu1 = 0.7 constant (a sharp-edged hole; the falling 1 -> 0.6 of the
+//!   paper double-counts the channel), throttle 2 = 1.5 x the full hole area with mu2 = 1, the
+//!   paper's channel loss xi = 0.5 over the bore A_ch = pi size^2 / 4.
+//! * **The other flow models** meet the same nominal flow: `simple` with its mu calibrated
+//!   (0.59-0.61), `iso6358` with the catalogue's b_c = 0.23 and sonic conductance (6.25 l/(s
+//!   bar) for the 1/4 valve, the others scaled with the nominal flow), scaled by A(x) / A_full.
+//! * **Overlap and leakage:** the 10 % overlap is Festo's dead band (about 1 % of the flow at
+//!   7 % of the stroke, which only the clearance supplies); the leakage opening is set to give
+//!   about 40 % of the catalogue's maximum mid-position leakage.
+//! * **Gas-dynamic force** at the vena contracta (`flow_force_model = vena_contracta`,
+//!   [`super::spool`]): the physical jet velocity, 2-3x the paper's force.
+//! * **Spool:** the MPYE spool is position-controlled; m_v, k_sp and f_fr are effective
+//!   closed-loop values with a physical mass: 20, 30, 40, 50, 60 g from M5 to 3/8 (a grooved
+//!   steel spool of ~10 x 70 mm weighs ~30 g, 30-60 g with the armature), damping ratio 0.7
+//!   (no resonance peak), a 0.2 ms solenoid lag, and k_sp = m_v omega_n^2 with omega_n set so
+//!   that the simulated -3 dB frequency at full stroke is the catalogue limit frequency (the
+//!   catalogue's value, except 66 Hz for the 3/8 valve, whose flow forces raise the full-stroke
+//!   response to 70 Hz).
+//! * **Known limitation: flow-force droop.** With the physical mass the stiffness k_sp is
+//!   lower and the physical flow force larger, so the static position at 10 V falls short of
+//!   x_max by 1 % (M5) to 8 % (3/8) at 6 -> 5 bar and by 4 % to 25 % with choked flow
+//!   (supply to exhaust pressure). The real MPYE's position loop (integral action, review S3,
+//!   not modelled yet) rejects it; the catalogue figures above hold regardless.
 //! * Karnopp friction with breakaway force 0.0033 x_max k_sp: a quasi-static band of 0.33 % of
 //!   the stroke, plus the rate-dependent lag of the hysteresis ramp gives just under the
 //!   catalogue's 0.4 %.
@@ -43,12 +68,22 @@
 //!   steps, a 2 s sine-driven run differs by < 5e-5 x_max in spool position and < 1e-5
 //!   relative in chamber pressure for every flow model (well inside the 0.1 % goal).
 //!
-//! The calibration is checked by tests that compute every figure with [`super::analysis`].
+//! The calibration is checked by tests that compute every figure with [`super::analysis`]:
+//!
+//! | preset | nominal l/min | leakage l/min | limit Hz | hysteresis % | worst vs Festo, points |
+//! |---|---|---|---|---|---|
+//! | mpye_5_m5 | 100.0 | 2.8 | 114.8 | 0.36 | 5.1 (6.2 V) |
+//! | mpye_5_1_8_lf | 350.0 | 7.9 | 95.9 | 0.37 | 3.9 (6.2 V) |
+//! | mpye_5_1_8_hf | 700.0 | 9.9 | 96.1 | 0.37 | 3.4 (7.12 V) |
+//! | mpye_5_1_4 | 1400.0 | 12.0 | 81.8 | 0.38 | 4.5 (7.12 V) |
+//! | mpye_5_3_8 | 2000.0 | 14.0 | 70.5 | 0.39 | 6.0 (7.12 V) |
 
 use std::f64::consts::PI;
 
 use super::gas::{ThermoProcess, P_ATM};
-use super::params::{ConfigError, FlowModel, FrictionModel, ValveParams};
+use super::params::{
+    ConfigError, FlowForceModel, FlowModel, FrictionModel, PortShape, ValveParams,
+};
 
 /// Names of all presets; the default is `mpye_5_1_8_hf`.
 pub const PRESETS: &[&str] = &[
@@ -96,6 +131,12 @@ const fn cat(preset: &'static str, q: f64, leak: f64, f: f64) -> Catalogue {
     }
 }
 
+/// Festo's normalised standard nominal flow (6 -> 5 bar) against the setpoint, the 5 -> 10 V
+/// branch (V, % of the maximum); the 0 -> 5 V branch mirrors it about 5 V. The curve reaches
+/// 100 % just before 10 V.
+pub const FESTO_FLOW_CHARACTERISTIC: [(f64, f64); 4] =
+    [(5.36, 1.0), (6.20, 10.8), (7.12, 40.0), (8.16, 67.1)];
+
 /// Catalogue figures of a preset (None for `paper`).
 pub fn catalogue(preset: &str) -> Option<&'static Catalogue> {
     CATALOGUE.iter().find(|c| c.preset == preset)
@@ -106,7 +147,9 @@ struct Mpye {
     name: &'static str,
     /// Nominal size, m.
     size: f64,
-    x_max: f64,
+    /// Drilled holes per metering edge and their diameter, m.
+    holes: i64,
+    hole_diameter: f64,
     mu: f64,
     sonic_conductance: f64,
     spool_mass: f64,
@@ -120,65 +163,78 @@ const MPYE: &[Mpye] = &[
     Mpye {
         name: "mpye_5_m5",
         size: 2.0e-3,
-        x_max: 0.612e-3,
-        mu: 0.4889,
+        holes: 4,
+        hole_diameter: 0.9792e-3,
+        mu: 0.5902,
         sonic_conductance: 4.46e-9,
         spool_mass: 0.02,
         natural_frequency_hz: 115.0,
-        leak_fraction: 0.0121,
+        leak_fraction: 0.0204,
         volume: 10.0e-6,
         dead_volume: 2.0e-6,
     },
     Mpye {
         name: "mpye_5_1_8_lf",
         size: 4.0e-3,
-        x_max: 1.047e-3,
-        mu: 0.4998,
+        holes: 6,
+        hole_diameter: 1.4864e-3,
+        mu: 0.6024,
         sonic_conductance: 15.6e-9,
-        spool_mass: 0.04,
+        spool_mass: 0.03,
         natural_frequency_hz: 95.0,
-        leak_fraction: 0.0104,
+        leak_fraction: 0.0192,
         volume: 50.0e-6,
         dead_volume: 5.0e-6,
     },
     Mpye {
         name: "mpye_5_1_8_hf",
         size: 6.0e-3,
-        x_max: 1.379e-3,
-        mu: 0.5061,
+        holes: 8,
+        hole_diameter: 1.8193e-3,
+        mu: 0.6115,
         sonic_conductance: 31.2e-9,
-        spool_mass: 0.06,
+        spool_mass: 0.04,
         natural_frequency_hz: 95.0,
-        leak_fraction: 0.0067,
+        leak_fraction: 0.0131,
         volume: 100.0e-6,
         dead_volume: 5.0e-6,
     },
     Mpye {
         name: "mpye_5_1_4",
         size: 8.0e-3,
-        x_max: 2.095e-3,
-        mu: 0.4998,
+        holes: 8,
+        hole_diameter: 2.5995e-3,
+        mu: 0.6049,
         sonic_conductance: 62.5e-9,
-        spool_mass: 0.1,
+        spool_mass: 0.05,
         natural_frequency_hz: 80.0,
-        leak_fraction: 0.0039,
+        leak_fraction: 0.0083,
         volume: 200.0e-6,
         dead_volume: 10.0e-6,
     },
     Mpye {
         name: "mpye_5_3_8",
         size: 10.0e-3,
-        x_max: 2.367e-3,
-        mu: 0.5055,
+        holes: 10,
+        hole_diameter: 2.7681e-3,
+        mu: 0.6111,
         sonic_conductance: 89.3e-9,
-        spool_mass: 0.15,
-        natural_frequency_hz: 70.0,
-        leak_fraction: 0.0033,
+        spool_mass: 0.06,
+        natural_frequency_hz: 66.0,
+        leak_fraction: 0.0073,
         volume: 400.0e-6,
         dead_volume: 10.0e-6,
     },
 ];
 
+/// Hole diameter over x_max: the holes are fully uncovered just before the end stop.
+const MPYE_HOLE_FRACTION: f64 = 0.90;
+/// Overlap over x_max (Festo's dead band: about 1 % of the flow at 7 % of the stroke).
+const MPYE_OVERLAP_FRACTION: f64 = 0.10;
+/// Constant flow coefficient of the holes (series model's mu1).
+const MPYE_MU1: f64 = 0.7;
+/// Throttle 2 (the channel's exit) over the full hole area.
+const MPYE_THROTTLE2_RATIO: f64 = 1.5;
 /// Effective damping ratio of the position-controlled MPYE spool.
 const MPYE_DAMPING_RATIO: f64 = 0.7;
 /// Breakaway friction as a fraction of x_max * k_sp (hysteresis just under 0.4 %).
@@ -189,7 +245,8 @@ const N_C: f64 = 0.465 - 0.358_367_949_545_300_4;
 fn mpye(v: &Mpye) -> ValveParams {
     let w = 2.0 * PI * v.natural_frequency_hz;
     let k = v.spool_mass * w * w;
-    let friction = MPYE_FRICTION_FRACTION * v.x_max * k;
+    let x_max = v.hole_diameter / MPYE_HOLE_FRACTION;
+    let friction = MPYE_FRICTION_FRACTION * x_max * k;
     ValveParams {
         preset: v.name.to_string(),
         flow_model: FlowModel::Series,
@@ -208,7 +265,7 @@ fn mpye(v: &Mpye) -> ValveParams {
         dead_volume_a: v.dead_volume,
         dead_volume_b: v.dead_volume,
         polytropic_exponent: 1.2,
-        k_em: k * v.x_max / 5.0,
+        k_em: k * x_max / 5.0,
         t_em: 2.0e-4,
         spool_mass: v.spool_mass,
         spring_stiffness: k,
@@ -217,14 +274,19 @@ fn mpye(v: &Mpye) -> ValveParams {
         static_friction: friction,
         stribeck_velocity: 1.0e-3,
         stick_velocity: 1.0e-5,
-        x_max: v.x_max,
-        overlap: 0.03 * v.x_max,
-        leak_opening: v.leak_fraction * v.x_max,
-        seal_length: 0.03 * v.x_max,
+        x_max,
+        overlap: MPYE_OVERLAP_FRACTION * x_max,
+        leak_opening: v.leak_fraction * x_max,
+        seal_length: 0.03 * x_max,
         port_width: PI * v.size,
+        port_shape: PortShape::RoundHoles,
+        port_holes: v.holes,
+        hole_diameter: v.hole_diameter,
+        throttle2_area_ratio: MPYE_THROTTLE2_RATIO,
+        flow_force_model: FlowForceModel::VenaContracta,
         mu: v.mu,
-        mu1_closed: 1.0,
-        mu1_open: 0.6,
+        mu1_closed: MPYE_MU1,
+        mu1_open: MPYE_MU1,
         mu2: 1.0,
         channel_loss: 0.5,
         channel_area: 0.25 * PI * v.size * v.size,
@@ -251,9 +313,26 @@ fn paper() -> ValveParams {
     p.spring_stiffness = 420_410.3;
     p.viscous_friction = 334.5519;
     p.jet_length = 0.109_564;
+    // The paper's annulus geometry (its eqs. 5-7 and 12): the 1/8-LF with a port of width
+    // pi * 4 mm, x_max sized for the catalogue's 350 l/min through the paper's series model
+    // (mu1 1 -> 0.6 as the paper states, throttle 2 = b x_max), 3 % overlap.
+    p.port_shape = PortShape::Annulus;
+    p.port_holes = 1;
+    p.hole_diameter = PAPER_X_MAX;
+    p.throttle2_area_ratio = 1.0;
+    p.flow_force_model = FlowForceModel::Paper;
+    p.mu1_closed = 1.0;
+    p.mu1_open = 0.6;
+    p.x_max = PAPER_X_MAX;
+    p.overlap = 0.03 * PAPER_X_MAX;
+    p.leak_opening = 0.0104 * PAPER_X_MAX;
+    p.seal_length = 0.03 * PAPER_X_MAX;
     p.k_em = p.spring_stiffness * p.x_max / 5.0;
     p
 }
+
+/// Spool travel of the `paper` preset, m.
+const PAPER_X_MAX: f64 = 1.047e-3;
 
 impl ValveParams {
     /// A preset by name (one of [`PRESETS`]; calibration: the module docs).
