@@ -1,0 +1,76 @@
+"""The README's commands, run as written (issue 14, item 9), so the README cannot rot.
+
+A fenced block right after a `<!-- readme-test[: KIND] -->` comment is run here:
+- no KIND: a `sh` block, run with bash (errexit, pipefail) in an empty directory, with the binary
+  under test first on PATH as `valve_sim`;
+- `in-repo`: the same, in the repository root (for `tests/setup_env.sh`);
+- `lockstep`: a `python` block, run with this rclpy against the real node started with
+  `-p clock_mode:=lockstep`; it must print what the README says it prints ("It prints `...`").
+Blocks that need a ROS installation (`ros2 ...`, colcon) are not marked: there is none here.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import harness
+
+REPO = Path(__file__).resolve().parents[2]
+README = REPO / "README.md"
+MARKED = re.compile(r"<!-- readme-test(?::\s*([\w-]+))? -->\n```(\w+)\n(.*?)\n```", re.S)
+SHELL_KINDS = {"scratch", "in-repo"}
+
+
+def marked_blocks() -> list[tuple[str, str, str]]:
+    """(kind, language, text) of every marked block, in README order."""
+    return [(kind or "scratch", lang, body) for kind, lang, body in MARKED.findall(README.read_text())]
+
+
+def _shell_ids() -> list[str]:
+    return [f"{i}-{kind}-{body.split()[0]}" for i, (kind, _, body) in enumerate(marked_blocks()) if kind in SHELL_KINDS]
+
+
+def test_readme_marks_every_kind_of_runnable_block() -> None:
+    blocks = marked_blocks()
+    kinds = {kind for kind, _, _ in blocks}
+    assert kinds == SHELL_KINDS | {"lockstep"}, kinds
+    for kind, lang, body in blocks:
+        assert lang == ("python" if kind == "lockstep" else "sh"), (kind, lang, body[:80])
+    # Every subcommand that runs without ROS is exercised by some marked block.
+    text = "\n".join(body for _, _, body in blocks)
+    for sub in ("simulate", "replay", "analyze", "plot"):
+        assert re.search(rf"^valve_sim {sub}\b", text, re.M), f"no marked README block runs `valve_sim {sub}`"
+
+
+@pytest.mark.parametrize("index", [int(i.split("-")[0]) for i in _shell_ids()], ids=_shell_ids())
+def test_readme_shell_block_runs_as_written(index: int, workdir: Path) -> None:
+    kind, _, body = marked_blocks()[index]
+    env = dict(os.environ)
+    env["PATH"] = f"{Path(harness.valve_sim_bin()).parent}{os.pathsep}{env['PATH']}"
+    cwd = REPO if kind == "in-repo" else workdir
+    run = subprocess.run(
+        ["bash", "-euo", "pipefail", "-c", body], cwd=cwd, env=env, capture_output=True, text=True, timeout=600
+    )
+    assert run.returncode == 0, f"README block exited {run.returncode}:\n{body}\n--- stdout\n{run.stdout[-3000:]}\n--- stderr\n{run.stderr[-3000:]}"
+
+
+def test_readme_lockstep_example_runs_and_prints_what_the_readme_says(procs: harness.ProcessGroup, workdir: Path) -> None:
+    [example] = [body for kind, _, body in marked_blocks() if kind == "lockstep"]
+    promised = re.search(r"It prints `([^`]+)`", README.read_text())
+    assert promised, "the README no longer says what the lock-step example prints"
+    script = workdir / "lockstep_example.py"
+    script.write_text(example + "\n")
+    node = procs.valve_sim("--ros-args", "-p", "clock_mode:=lockstep", "-p", "record:=false")
+    client = procs.start([sys.executable, str(script)], name="readme-lockstep")
+    code = client.wait(timeout=120.0)
+    assert code == 0, f"{client.log()}\n--- node\n{node.log()}"
+    # The controller really ran: 300 ticks after the first, near its target of 4e5 Pa.
+    assert client.stdout().strip() == promised.group(1), client.log()
+    pressure = float(re.search(r"pressure_a (\d+) Pa", client.stdout()).group(1))
+    assert 3.8e5 < pressure < 4.2e5, pressure
