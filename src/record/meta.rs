@@ -17,7 +17,7 @@ use super::Error;
 pub const RUN_METADATA: &str = "valve_sim";
 /// Name of the metadata record written when a recording is finalized.
 pub const FINAL_METADATA: &str = "valve_sim.final";
-/// Version of the layout described in README.md, "Recording to MCAP".
+/// Version of the layout described in docs/recording-format.md.
 pub const FORMAT_VERSION: &str = "1";
 
 /// What produced a recording.

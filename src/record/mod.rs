@@ -1,5 +1,5 @@
-//! The MCAP format layer: recording and reading runs in rosbag2's MCAP conventions (README.md,
-//! "Recording to MCAP"). It knows the model and the messages, and nothing of the node or the
+//! The MCAP format layer: recording and reading runs in rosbag2's MCAP conventions
+//! (docs/recording-format.md). It knows the model and the messages, and nothing of the node or the
 //! command line: the shells that record (`node::record`, `cli::record`) own their threads and
 //! queues and call the synchronous [`Recorder`].
 //!

@@ -91,9 +91,10 @@ NODE_TOPICS = [
 
 @pytest.mark.xfail(
     strict=True,
-    reason="issue 14 item 4, not fixed: dropping the node, then the context, in order (rustdds disposes "
-    "endpoints and the participant on drop) did not make Fast DDS forget the endpoints; no dispose was "
-    "seen on the wire yet; to investigate",
+    reason="issue 14 item 4, a rustdds bug (docs/upstream-rustdds-dispose.md): rustdds 0.15.1 does send "
+    "DATA(w[UD]), DATA(r[UD]) and DATA(p[UD]) on shutdown, but with a 28-byte serialized key and no "
+    "PID_KEY_HASH, which Fast DDS 3 ignores, so peers keep the endpoints until the 50 s lease runs out; "
+    "with a rustdds whose disposes carry PID_KEY_HASH this test passes (XPASS, tried)",
 )
 def test_no_ghost_topics_after_sigint(valve_sim, ros):
     # The node left `ros2 node list` at once, but its endpoints stayed for ~50 s as
