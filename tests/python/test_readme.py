@@ -74,3 +74,26 @@ def test_readme_lockstep_example_runs_and_prints_what_the_readme_says(procs: har
     assert client.stdout().strip() == promised.group(1), client.log()
     pressure = float(re.search(r"pressure_a (\d+) Pa", client.stdout()).group(1))
     assert 3.8e5 < pressure < 4.2e5, pressure
+
+
+def test_readme_model_parameter_defaults_are_the_default_presets(workdir: Path) -> None:
+    # The README once documented `substeps` as 10 while every preset uses 4: compare each row of
+    # its parameter tables with what a run of the default preset records (`replay --info`).
+    bin_ = harness.valve_sim_bin()
+    run = [bin_, "simulate", "--input", "step:to=5", "--duration", "0.01", "--out", "out.csv", "--mcap", "p.mcap"]
+    subprocess.run(run, cwd=workdir, check=True, capture_output=True, timeout=60)
+    info = subprocess.run([bin_, "replay", "--info", "p.mcap"], cwd=workdir, check=True, capture_output=True, text=True)
+    recorded = dict(re.findall(r"^  (\w+) = (\S+)", info.stdout, re.M))
+    assert "substeps" in recorded, info.stdout
+    rows = dict(re.findall(r"^\| `(\w+)` \| `([^`]+)` \| (?:yes|no) \|", README.read_text(), re.M))
+    missing = sorted(set(recorded) - set(rows))
+    assert not missing, f"parameters missing from the README's table: {missing}"
+
+    def same(documented: str, actual: str) -> bool:
+        try:
+            return float(documented) == float(actual)
+        except ValueError:
+            return documented == actual
+
+    wrong = {name: (rows[name], value) for name, value in recorded.items() if not same(rows[name], value)}
+    assert not wrong, f"README default != recorded default (documented, recorded): {wrong}"
