@@ -52,10 +52,18 @@
 //!   mu1 varies linearly with the opening, from `mu1_closed` at x = 0 to `mu1_open` at x_max
 //!   (defaults 1 -> 0.6 as the paper states).
 //! * **Solving for p1.** The residual `G2(p2(p1)) - G1(p1)` is monotone non-decreasing in p1, is
-//!   <= 0 at p1 = p_b and >= 0 at p1 = p_a, so we bracket the root in [p_b, p_a] and solve it
-//!   with the Illinois variant of regula falsi (guaranteed convergence, typically < 10
-//!   iterations). This is correct at zero opening (G = 0), choked or not, and in reverse flow
-//!   (apertures in the reverse order).
+//!   <= 0 at p1 = p_b and >= 0 at p1 = p_a, so the root lies in [p_b, p_a]. We start from the
+//!   closed-form solution of the regime the flow is in (throttle 1 choked; throttle 1 subsonic
+//!   with throttle 2 choked; both subsonic: eq. 7), exact outside the laminar region, and
+//!   finish with Newton's method on the analytic derivative, safeguarded by that bracket
+//!   (bisection where a step would leave it; [`super::root`]). Tolerance: |G2 - G1| <= 1e-12 G1
+//!   ([`SERIES_RESIDUAL_TOLERANCE`]), or the next step below 1e-12 (p_a - p_b) plus 4 units of
+//!   roundoff of p_a ([`series_p1_tolerance`]). Typically 1 evaluation (1.4 on average over the
+//!   default preset's chirp, at most 5). Correct at zero opening (G = 0), choked or not, and in
+//!   reverse flow (apertures in the reverse order). Up to model version 1 the solver was
+//!   bracketed Illinois regula falsi stopping at a bracket of 1e-10 p_a (loose where a throttle
+//!   drops less than a pascal); the two agree on p1 within 1.7e-10 (relative) over a grid of
+//!   openings and pressures (test `model::series_reference`).
 //! * **The closed form (7)** follows from the system when both throttles are subsonic and the
 //!   channel loss is linearised in the same way; we re-derived it ([`series_p1_closed_form`]):
 //!   `p1 = 1/2 {p_a - K(1+eps) p_b + sqrt((p_a - K(1+eps) p_b)^2 + 4 K (p_b + eps p_a) p_b)}`,
@@ -72,7 +80,7 @@
 
 use super::gas::{CRITICAL_FLOW_CONSTANT, RHO_ANR, R_AIR, T_ANR};
 use super::params::{FlowModel, ValveParams};
-use super::root::{illinois, Bracket};
+use super::root::{newton, Eval};
 
 /// Flow regime of an edge (the valve reports the one that currently feeds or vents chamber A).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -272,30 +280,26 @@ impl Orifice {
         }
     }
 
-    /// Signed flow of one throttle with coefficient k (kg/(s Pa)).
-    fn throttle(&self, k: f64, p_up: f64, p_down: f64) -> f64 {
+    /// Signed flow of one throttle with coefficient k (kg/(s Pa)), and its derivatives with
+    /// respect to p_up and p_down (for the Newton solve).
+    pub(super) fn throttle(&self, k: f64, p_up: f64, p_down: f64) -> (f64, f64, f64) {
         if p_up >= p_down {
-            k * p_up * flow_function_simple(p_down / p_up, self.laminar_ratio)
+            let r = p_down / p_up;
+            let (f, df) = simple_with_slope(r, self.laminar_ratio);
+            (k * p_up * f, k * (f - r * df), k * df)
         } else if p_up <= 0.0 {
-            -k * p_down
+            (-k * p_down, 0.0, -k)
         } else {
-            -k * p_down * flow_function_simple(p_up / p_down, self.laminar_ratio)
+            let r = p_up / p_down;
+            let (f, df) = simple_with_slope(r, self.laminar_ratio);
+            (-k * p_down * f, -k * df, -k * (f - r * df))
         }
-    }
-
-    /// Pressure after the channel for intermediate pressure p1 and flow g.
-    fn channel_outlet(&self, p1: f64, g: f64, t: f64) -> f64 {
-        if p1 <= 0.0 {
-            return 0.0;
-        }
-        p1 - self.channel_loss * g * g * R_AIR * t
-            / (2.0 * p1 * self.channel_area * self.channel_area)
     }
 
     /// Closed-form p1 of eq. (6) for the regime the flow is in: throttle 1 choked (exact
     /// channel), throttle 1 subsonic with throttle 2 choked, or both subsonic (eq. 7). Exact
     /// except when a throttle is in its laminar region; only a starting point for the solver.
-    fn series_guess(&self, k1: f64, k2: f64, pu: f64, pd: f64, t: f64) -> f64 {
+    pub(super) fn series_guess(&self, k1: f64, k2: f64, pu: f64, pd: f64, t: f64) -> f64 {
         let c = self.channel_loss * R_AIR * t / (2.0 * self.channel_area * self.channel_area);
         // throttle 1 choked: G = k1 pu; invert throttle 2 for p2; the channel for p1
         let g = k1 * pu;
@@ -326,40 +330,71 @@ impl Orifice {
         series_p1_closed_form(k1, k2, eps, pu, pd)
     }
 
-    /// Solves eq. (6) for p1 by bracketed Illinois regula falsi on [pd, pu].
+    /// Solves eq. (6) for p1 by Newton's method safeguarded by the bracket [pd, pu], from the
+    /// closed-form guess; stops at |G2 - G1| <= [`SERIES_RESIDUAL_TOLERANCE`] G1 or where the
+    /// next step would be below [`series_p1_tolerance`].
     pub fn series_solve(&self, k1: f64, k2: f64, pu: f64, pd: f64, t: f64) -> SeriesSolution {
-        let residual = |p1: f64| {
-            let g1 = self.throttle(k1, pu, p1);
-            let p2 = self.channel_outlet(p1, g1, t);
-            (self.throttle(k2, p2, pd) - g1, g1, p2)
-        };
         if k1 <= 0.0 || pu <= pd {
-            return SeriesSolution {
-                mass_flow: 0.0,
-                p1: pu,
-                p2: pu,
-                iterations: 0,
-            };
+            return SeriesSolution::no_flow(pu);
         }
-        // Start from the closed-form solution of the regime the flow is in (exact outside the
-        // laminar region): two evaluations around it then bracket the root tightly and one
-        // secant step finishes.
-        // Otherwise the bracket is completed with the ends [pd, pu] (residual <= 0 at pd,
-        // >= 0 at pu, see the module docs).
+        // channel (eq. 6): p2 = p1 - c G^2 / p1
+        let c = self.channel_loss * R_AIR * t / (2.0 * self.channel_area * self.channel_area);
+        let mut at_root = (0.0, 0.0);
+        let residual = |p1: f64| {
+            let (g1, _, dg1) = self.throttle(k1, pu, p1);
+            let (p2, dp2) = if p1 > 0.0 {
+                let q = g1 / p1;
+                (p1 - c * g1 * q, 1.0 - c * q * (2.0 * dg1 - q))
+            } else {
+                (0.0, 0.0)
+            };
+            let (g2, dg2, _) = self.throttle(k2, p2, pd);
+            at_root = (g1, p2);
+            let value = g2 - g1;
+            Eval {
+                value,
+                slope: dg2 * dp2 - dg1,
+                done: value.abs() <= SERIES_RESIDUAL_TOLERANCE * g1.abs(),
+            }
+        };
+        // The closed-form solution of the regime the flow is in is exact outside the laminar
+        // region: then the first evaluation already meets the tolerance.
         let guess = self.series_guess(k1, k2, pu, pd, t);
-        let (bracket, evaluations) =
-            Bracket::around(pd, pu, guess, 1e-7 * (pu - pd), |p| residual(p).0);
-        let root = illinois(bracket, guess, evaluations, 1e-10 * pu, |p| {
-            let (f, g1, _) = residual(p);
-            (f, f.abs() <= 1e-12 * g1.abs())
-        });
-        let (_, g1, p2) = residual(root.x);
+        let root = newton(pd, pu, guess, series_p1_tolerance(pu, pd), residual);
+        let (g1, p2) = at_root;
         SeriesSolution {
             mass_flow: g1.max(0.0),
             p1: root.x,
             p2,
             iterations: root.evaluations,
         }
+    }
+}
+
+/// Tolerance of the series solve on the flow: |G2 - G1| <= this times G1 (relative).
+pub const SERIES_RESIDUAL_TOLERANCE: f64 = 1e-12;
+/// Tolerance of the series solve on p1, relative to the pressure drop pu - pd: it stops where
+/// the next Newton step would be shorter than this times pu - pd plus 4 units of roundoff of pu
+/// (the floor where rounding keeps the residual above [`SERIES_RESIDUAL_TOLERANCE`]).
+pub const SERIES_P1_TOLERANCE: f64 = 1e-12;
+
+/// The p1 tolerance in Pa for a drop from pu to pd (see [`SERIES_P1_TOLERANCE`]).
+pub fn series_p1_tolerance(pu: f64, pd: f64) -> f64 {
+    SERIES_P1_TOLERANCE * (pu - pd) + 4.0 * f64::EPSILON * pu
+}
+
+/// The paper's flow function (4) as [`flow_function_simple`] (the same bits), and its
+/// derivative df/dr: 0 when choked, (1 - 2r) / sqrt(r (1 - r)) on the ellipse, the laminar
+/// slope -f(r_l) / (1 - r_l) above `r_lam`.
+fn simple_with_slope(r: f64, r_lam: f64) -> (f64, f64) {
+    if r <= SIMPLE_CRITICAL_RATIO {
+        (1.0, 0.0)
+    } else if r < r_lam {
+        let s = (r * (1.0 - r)).max(0.0).sqrt();
+        (2.0 * s, (1.0 - 2.0 * r) / s)
+    } else {
+        let f_l = 2.0 * (r_lam * (1.0 - r_lam)).max(0.0).sqrt();
+        (f_l * (1.0 - r) / (1.0 - r_lam), -f_l / (1.0 - r_lam))
     }
 }
 
@@ -370,6 +405,18 @@ pub struct SeriesSolution {
     pub p1: f64,
     pub p2: f64,
     pub iterations: u32,
+}
+
+impl SeriesSolution {
+    /// No flow (closed throttle or no pressure drop): p1 = p2 = pu.
+    pub fn no_flow(pu: f64) -> Self {
+        SeriesSolution {
+            mass_flow: 0.0,
+            p1: pu,
+            p2: pu,
+            iterations: 0,
+        }
+    }
 }
 
 /// The closed form of eq. (7) (re-derived, see the module docs): intermediate pressure p1 when

@@ -1,151 +1,126 @@
-//! A bracketed scalar root finder: the Illinois variant of regula falsi.
+//! A bracketed scalar root finder: Newton's method safeguarded by a bracket.
 //!
-//! For a function that is negative at the lower and non-negative at the upper end of a bracket
-//! (the series flow model's residual, see [`super::orifice`]). Regula falsi keeps the root
-//! bracketed, so it always converges; the Illinois modification (halving the stored value of
-//! the end that stayed twice in a row) keeps it from converging one-sidedly. Allocation-free and
-//! deterministic: the same function gives the same iterates, bit for bit.
+//! For a non-decreasing function that is <= 0 at the lower and >= 0 at the upper end of a
+//! bracket (the series flow model's residual, see [`super::orifice`]), with its derivative.
+//! Every evaluation narrows the bracket by the sign of the value; the next point is the Newton
+//! step from it when that lands strictly inside the bracket (and the slope is positive), the
+//! bracket's midpoint otherwise. So it always converges (at worst by bisection), and from a good
+//! start quadratically. The function's values at the ends are never needed: the bracket holds by
+//! construction. Allocation-free and deterministic: the same function gives the same iterates,
+//! bit for bit.
 
-/// Most function evaluations [`illinois`] makes (counting the ones that built the bracket).
+/// Most function evaluations [`newton`] makes.
 pub const MAX_EVALUATIONS: u32 = 200;
 
-/// An interval `[lo, hi]` with the function's values at both ends (`f_lo < 0 <= f_hi`).
+/// One evaluation of the function for [`newton`].
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Bracket {
-    pub lo: f64,
-    pub hi: f64,
-    pub f_lo: f64,
-    pub f_hi: f64,
+pub struct Eval {
+    /// The function's value.
+    pub value: f64,
+    /// Its derivative.
+    pub slope: f64,
+    /// Whether the value is small enough to stop here.
+    pub done: bool,
 }
 
-impl Bracket {
-    /// The bracket `[lo, hi]` narrowed to `guess ± d` where those points lie inside it, and the
-    /// number of evaluations that took (0 to 2; the ends that were not replaced are evaluated
-    /// too, but not counted).
-    pub fn around(
-        lo: f64,
-        hi: f64,
-        guess: f64,
-        d: f64,
-        mut f: impl FnMut(f64) -> f64,
-    ) -> (Self, u32) {
-        let mut b = Bracket {
-            lo,
-            hi,
-            f_lo: f64::NAN,
-            f_hi: f64::NAN,
-        };
-        let mut evaluations = 0;
-        if guess.is_finite() {
-            for p in [guess - d, guess + d] {
-                if p > b.lo && p < b.hi {
-                    evaluations += 1;
-                    let v = f(p);
-                    if v < 0.0 {
-                        (b.lo, b.f_lo) = (p, v);
-                    } else {
-                        (b.hi, b.f_hi) = (p, v);
-                    }
-                }
-            }
-        }
-        if b.f_lo.is_nan() {
-            b.f_lo = f(b.lo);
-        }
-        if b.f_hi.is_nan() {
-            b.f_hi = f(b.hi);
-        }
-        (b, evaluations)
-    }
-}
-
-/// The result of [`illinois`].
+/// The result of [`newton`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Root {
-    /// The last point evaluated (`x0`, or the bracket's midpoint, if none was).
+    /// The last point evaluated.
     pub x: f64,
-    /// Evaluations made, including the `evaluations` passed in.
+    /// Evaluations made.
     pub evaluations: u32,
 }
 
-/// Illinois regula falsi on `b`, starting the count at `evaluations`. `f` returns the residual
-/// and whether it is small enough to stop. Stops when `f` says so, when the bracket is narrower
-/// than `x_tol`, or after [`MAX_EVALUATIONS`].
-pub fn illinois(
-    b: Bracket,
-    x0: f64,
-    evaluations: u32,
-    x_tol: f64,
-    mut f: impl FnMut(f64) -> (f64, bool),
-) -> Root {
-    let Bracket {
-        mut lo,
-        mut hi,
-        mut f_lo,
-        mut f_hi,
-    } = b;
-    let mut best = if x0 > lo && x0 < hi {
+/// Newton's method on `[lo, hi]` (`f(lo) <= 0 <= f(hi)`, f non-decreasing) from `x0` (the
+/// midpoint if `x0` is not inside). Stops after the evaluation `f` says is done, after the
+/// evaluation that follows a step shorter than `x_tol`, when the bracket is narrower than
+/// `x_tol`, or after [`MAX_EVALUATIONS`]. The last point evaluated is the answer, so the caller
+/// can keep what it computed there.
+pub fn newton(lo: f64, hi: f64, x0: f64, x_tol: f64, mut f: impl FnMut(f64) -> Eval) -> Root {
+    let (mut lo, mut hi) = (lo, hi);
+    let mut x = if x0 > lo && x0 < hi {
         x0
     } else {
         0.5 * (lo + hi)
     };
-    let mut n = evaluations;
-    let mut side = 0i8;
-    while n < MAX_EVALUATIONS && hi - lo > x_tol {
+    let mut n = 0;
+    loop {
         n += 1;
-        let mut p = if f_hi != f_lo {
-            (lo * f_hi - hi * f_lo) / (f_hi - f_lo)
+        let e = f(x);
+        if e.done || n >= MAX_EVALUATIONS {
+            break;
+        }
+        if e.value < 0.0 {
+            lo = x;
+        } else {
+            hi = x;
+        }
+        if hi - lo <= x_tol {
+            break;
+        }
+        let step = e.value / e.slope;
+        if e.slope > 0.0 && step.abs() <= x_tol {
+            break;
+        }
+        x = if e.slope > 0.0 && x - step > lo && x - step < hi {
+            x - step
         } else {
             0.5 * (lo + hi)
         };
-        if !(p > lo && p < hi) {
-            p = 0.5 * (lo + hi);
-        }
-        let (v, done) = f(p);
-        best = p;
-        if done {
-            break;
-        }
-        if v < 0.0 {
-            (lo, f_lo) = (p, v);
-            if side == -1 {
-                f_hi *= 0.5;
-            }
-            side = -1;
-        } else {
-            (hi, f_hi) = (p, v);
-            if side == 1 {
-                f_lo *= 0.5;
-            }
-            side = 1;
-        }
     }
-    Root {
-        x: best,
-        evaluations: n,
-    }
+    Root { x, evaluations: n }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    #[test]
-    fn finds_the_cube_root_of_two_inside_the_bracket() {
-        let f = |x: f64| x * x * x - 2.0;
-        let (b, n) = Bracket::around(0.0, 2.0, 1.2, 1e-3, f);
-        assert_eq!(n, 2);
-        assert!(b.f_lo < 0.0 && b.f_hi >= 0.0);
-        let r = illinois(b, 1.2, n, 1e-14, |x| (f(x), f(x).abs() < 1e-15));
-        assert!((r.x - 2f64.cbrt()).abs() < 1e-12, "{r:?}");
-        assert!(r.evaluations < 40, "{r:?}");
+    fn cube(x: f64) -> Eval {
+        Eval {
+            value: x * x * x - 2.0,
+            slope: 3.0 * x * x,
+            done: false,
+        }
     }
 
     #[test]
-    fn a_guess_outside_the_bracket_falls_back_to_its_ends() {
-        let (b, n) = Bracket::around(0.0, 1.0, f64::NAN, 0.1, |x| x - 0.25);
-        assert_eq!((n, b.f_lo, b.f_hi), (0, -0.25, 0.75));
-        let r = illinois(b, 7.0, n, 1e-12, |x| (x - 0.25, false));
+    fn finds_the_cube_root_of_two_quadratically() {
+        let r = newton(0.0, 2.0, 1.2, 1e-14, cube);
+        assert!((r.x - 2f64.cbrt()).abs() < 1e-14, "{r:?}");
+        assert!(r.evaluations <= 7, "{r:?}");
+    }
+
+    #[test]
+    fn a_start_outside_the_bracket_or_a_flat_function_falls_back_to_bisection() {
+        // from x0 = 7 (outside) the start is the midpoint 0.5; slope 0 forces bisection
+        let f = |x: f64| Eval {
+            value: if x < 0.25 { -1.0 } else { 1.0 },
+            slope: 0.0,
+            done: false,
+        };
+        let r = newton(0.0, 1.0, 7.0, 1e-12, f);
         assert!((r.x - 0.25).abs() < 1e-12, "{r:?}");
+        assert!(r.evaluations >= 38 && r.evaluations <= 42, "{r:?}");
+        // a Newton step leaving the bracket is replaced by the midpoint: x^3 - 2 from 0.01
+        // steps far beyond 2 first
+        let r = newton(0.0, 2.0, 0.01, 1e-14, cube);
+        assert!((r.x - 2f64.cbrt()).abs() < 1e-14, "{r:?}");
+    }
+
+    #[test]
+    fn stops_where_the_function_says_it_is_done() {
+        let f = |x: f64| Eval {
+            value: x - 0.3,
+            slope: 1.0,
+            done: true,
+        };
+        assert_eq!(
+            newton(0.0, 1.0, 0.9, 1e-12, f),
+            Root {
+                x: 0.9,
+                evaluations: 1
+            }
+        );
     }
 }
