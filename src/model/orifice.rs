@@ -297,9 +297,17 @@ impl Orifice {
     }
 
     /// Closed-form p1 of eq. (6) for the regime the flow is in: throttle 1 choked (exact
-    /// channel), throttle 1 subsonic with throttle 2 choked, or both subsonic (eq. 7). Exact
-    /// except when a throttle is in its laminar region; only a starting point for the solver.
-    pub(super) fn series_guess(&self, k1: f64, k2: f64, pu: f64, pd: f64, t: f64) -> f64 {
+    /// channel), throttle 1 subsonic with throttle 2 choked, or both subsonic (eq. 7), and the
+    /// flow and p2 there when the closed form is exact (always with throttle 1 choked; otherwise
+    /// when neither throttle is in its laminar region); else only a start for the solver.
+    pub(super) fn series_guess(
+        &self,
+        k1: f64,
+        k2: f64,
+        pu: f64,
+        pd: f64,
+        t: f64,
+    ) -> (f64, Option<(f64, f64)>) {
         let c = self.channel_loss * R_AIR * t / (2.0 * self.channel_area * self.channel_area);
         // throttle 1 choked: G = k1 pu; invert throttle 2 for p2; the channel for p1
         let g = k1 * pu;
@@ -316,8 +324,18 @@ impl Orifice {
         };
         let p1 = 0.5 * (p2 + (p2 * p2 + 4.0 * c * g * g).sqrt());
         if p1 <= SIMPLE_CRITICAL_RATIO * pu {
-            return p1;
+            return (p1, Some((g, p2)));
         }
+        // subsonic throttle 1: exact unless a throttle is laminar
+        let solution = |p1: f64| {
+            let r1 = p1 / pu;
+            if r1 >= r_l {
+                return (p1, None);
+            }
+            let g = k1 * pu * flow_function_simple(r1, r_l);
+            let p2 = p1 - c * g * (g / p1);
+            (p1, (pd / p2 < r_l).then_some((g, p2)))
+        };
         // throttle 1 subsonic: p2 = p1 - eps (pu - p1)
         let eps = 4.0 * c * k1 * k1;
         let (a, b0) = (1.0 + eps, eps * pu);
@@ -325,9 +343,9 @@ impl Orifice {
         let qb = 2.0 * k2 * k2 * a * b0 + 4.0 * k1 * k1 * pu;
         let p1 = (qb + (qb * qb - 4.0 * qa * k2 * k2 * b0 * b0).max(0.0).sqrt()) / (2.0 * qa);
         if pd <= SIMPLE_CRITICAL_RATIO * (a * p1 - b0) {
-            return p1;
+            return solution(p1);
         }
-        series_p1_closed_form(k1, k2, eps, pu, pd)
+        solution(series_p1_closed_form(k1, k2, eps, pu, pd))
     }
 
     /// Solves eq. (6) for p1 by Newton's method safeguarded by the bracket [pd, pu], from the
@@ -358,8 +376,16 @@ impl Orifice {
             }
         };
         // The closed-form solution of the regime the flow is in is exact outside the laminar
-        // region: then the first evaluation already meets the tolerance.
-        let guess = self.series_guess(k1, k2, pu, pd, t);
+        // region (to rounding): then no evaluation is needed.
+        let (guess, exact) = self.series_guess(k1, k2, pu, pd, t);
+        if let Some((g, p2)) = exact {
+            return SeriesSolution {
+                mass_flow: g.max(0.0),
+                p1: guess,
+                p2,
+                iterations: 0,
+            };
+        }
         let root = newton(pd, pu, guess, series_p1_tolerance(pu, pd), residual);
         let (g1, p2) = at_root;
         SeriesSolution {
