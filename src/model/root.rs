@@ -33,10 +33,10 @@ pub struct Root {
 }
 
 /// Newton's method on `[lo, hi]` (`f(lo) <= 0 <= f(hi)`, f non-decreasing) from `x0` (the
-/// midpoint if `x0` is not inside). Stops after the evaluation `f` says is done, after the
-/// evaluation that follows a step shorter than `x_tol`, when the bracket is narrower than
-/// `x_tol`, or after [`MAX_EVALUATIONS`]. The last point evaluated is the answer, so the caller
-/// can keep what it computed there.
+/// midpoint if `x0` is not inside). Stops at the evaluation `f` says is done, where the next
+/// Newton step would be shorter than `x_tol`, when the bracket is narrower than `x_tol`, or
+/// after [`MAX_EVALUATIONS`]. The last point evaluated is the answer, so the caller can keep
+/// what it computed there.
 pub fn newton(lo: f64, hi: f64, x0: f64, x_tol: f64, mut f: impl FnMut(f64) -> Eval) -> Root {
     let (mut lo, mut hi) = (lo, hi);
     let mut x = if x0 > lo && x0 < hi {
