@@ -33,6 +33,8 @@ pub mod orifice;
 pub mod params;
 pub mod presets;
 pub mod root;
+#[cfg(test)]
+mod series_reference;
 pub mod solenoid;
 pub mod spool;
 pub mod valve;
