@@ -3,6 +3,7 @@
 //! parameter changes, stability checks, and a property test over arbitrary setpoint histories.
 
 use proptest::prelude::*;
+use valve_sim::model::chamber::compact_wall_area;
 use valve_sim::model::gas::{CRITICAL_FLOW_CONSTANT, KAPPA, R_AIR};
 use valve_sim::model::{
     CommandOutcome, ConfigError, FlowModel, FlowRegime, Output, ThermoProcess, Valve, ValveParams,
@@ -255,6 +256,139 @@ fn adiabatic_chamber_obeys_the_first_law() {
              {inflow:e} J (quadrature error bound {err:e} J)"
         );
     }
+}
+
+/// First law with wall heat: as above plus the heat through the wall, h A_w (T_amb - T) with
+/// the compact-cylinder wall area of the fixed chamber, integrated the same way. The test fails
+/// if the heat term is missing (it is about 10 % of the energy moved at this h), has the wrong
+/// sign or the wrong factor (kappa - 1) / V.
+#[test]
+fn adiabatic_chamber_with_wall_heat_obeys_the_first_law() {
+    let mut p = balance_params(ThermoProcess::Adiabatic);
+    p.heat_transfer = 2000.0;
+    let cp = KAPPA * R_AIR / (KAPPA - 1.0);
+    let samples = sampled_run(&p, &BALANCE_HISTORY);
+    let dt = 1.0 / p.rate_hz;
+    let enthalpy = |g: f64, t_in: f64, t: f64| cp * g * if g > 0.0 { t_in } else { t };
+    for c in 0..2 {
+        let volume = p.chamber_volume(c == 1);
+        let area = compact_wall_area(volume);
+        let (mut flows, mut heat) = (Vec::new(), Vec::new());
+        for s in &samples {
+            let s = s[c];
+            flows.push(
+                enthalpy(s.g_supply, p.supply_temperature, s.temperature)
+                    + enthalpy(s.g_exhaust, p.ambient_temperature, s.temperature),
+            );
+            heat.push(p.heat_transfer * area * (p.ambient_temperature - s.temperature));
+        }
+        let (h_in, h_err) = trapezoid(&flows, dt);
+        let (q_in, q_err) = trapezoid(&heat, dt);
+        let (first, last) = (samples[0][c], samples[samples.len() - 1][c]);
+        let gain = (last.pressure - first.pressure) * volume / (KAPPA - 1.0);
+        let moved: f64 = flows.iter().map(|x| x.abs()).sum::<f64>() * dt;
+        assert!(
+            q_in.abs() > 0.02 * moved,
+            "chamber {c}: too little heat {q_in:e} J"
+        );
+        assert!(
+            (gain - h_in - q_in).abs() <= h_err + q_err + 1e-12 * moved,
+            "chamber {c}: internal energy gain {gain:e} J, enthalpy {h_in:e} J + heat {q_in:e} J \
+             (quadrature error bound {:e} J)",
+            h_err + q_err
+        );
+    }
+}
+
+/// Filling a 100 cm^3 chamber 1 -> 7 bar through the 1/8 HF valve (10 V step): the
+/// open-system polytropic form with n = kappa is the adiabatic energy balance bit for bit, and
+/// with n = 1.2 neither its temperature nor its pressure passes the adiabatic run's at any tick
+/// (the closed-system law p / rho^n reached 511 K at n = 1.4 and pressures above the adiabatic
+/// curve at n = 1.2, review D3). The adiabatic filling ends at the 388 K of the review's
+/// energy balance (the limit kappa T_in = 410 K is approached only from vacuum).
+#[test]
+fn polytropic_filling_never_exceeds_the_adiabatic_temperature_or_pressure() {
+    let fill = |process: &str, n: &str| {
+        let mut p = preset("mpye_5_1_8_hf");
+        set(
+            &mut p,
+            &[
+                &format!("thermo_process={process}"),
+                &format!("polytropic_exponent={n}"),
+                "volume_a=0.0001",
+                "dead_volume_a=0",
+            ],
+        );
+        let mut valve = Valve::new(p).unwrap();
+        valve.command(10.0);
+        (0..200)
+            .map(|_| {
+                let o = valve.step();
+                (o.pressure_a, valve.chamber_temperatures()[0])
+            })
+            .collect::<Vec<_>>()
+    };
+    let adiabatic = fill("adiabatic", "1.2");
+    let kappa = fill("polytropic", "1.4");
+    let n12 = fill("polytropic", "1.2");
+    for ((a, k), n) in adiabatic.iter().zip(&kappa).zip(&n12) {
+        assert_eq!(a.0.to_bits(), k.0.to_bits());
+        assert_eq!(a.1.to_bits(), k.1.to_bits());
+        // the pressure while rising (at the end both settle at the supply pressure, where
+        // the cooler, denser polytropic gas may lead by a few Pa)
+        let rising = a.0 < 0.95 * 701_325.0;
+        assert!(
+            (n.0 <= a.0 || !rising) && n.1 <= a.1 + 1e-9,
+            "{n:?} above adiabatic {a:?}"
+        );
+    }
+    let (p_end, t_end) = *adiabatic.last().unwrap();
+    assert!(p_end > 6.9e5, "{p_end}");
+    assert!(
+        (370.0..400.0).contains(&t_end),
+        "adiabatic end temperature {t_end} K"
+    );
+    let t_max = n12.iter().map(|s| s.1).fold(0.0, f64::max);
+    assert!(t_max < 1.2 * 293.15 + 1e-9, "n = 1.2 reached {t_max} K");
+}
+
+/// Wall heat: after an adiabatic filling the closed valve (no leakage, closed centre: constant
+/// mass and volume) lets the chamber cool as dT/dt = (T_amb - T) / tau, tau = m c_v / (h A_w).
+/// Over one tau the excess temperature falls to 1/e of its value (to RK4's accuracy), and the
+/// chamber ends at ambient.
+#[test]
+fn wall_heat_relaxes_the_temperature_to_ambient_with_the_stated_time_constant() {
+    let mut p = preset("mpye_5_1_8_hf");
+    set(
+        &mut p,
+        &[
+            "thermo_process=adiabatic",
+            "heat_transfer=50",
+            "leak_opening=0",
+            "t_em=0",
+        ],
+    );
+    let mut valve = Valve::new(p.clone()).unwrap();
+    run(&mut valve, 10.0, 15);
+    run(&mut valve, 5.0, 30);
+    let t0 = valve.chamber_temperatures()[0];
+    let m = valve.chamber_masses()[0];
+    assert!(t0 > p.ambient_temperature + 10.0, "{t0}");
+    let cv = R_AIR / (KAPPA - 1.0);
+    let tau = m * cv / (p.heat_transfer * compact_wall_area(p.chamber_volume(false)));
+    let ticks = (tau * p.rate_hz).round() as usize;
+    let elapsed = ticks as f64 / p.rate_hz;
+    run(&mut valve, 5.0, ticks);
+    assert_eq!(valve.chamber_masses()[0], m, "the closed chamber lost mass");
+    let ratio =
+        (valve.chamber_temperatures()[0] - p.ambient_temperature) / (t0 - p.ambient_temperature);
+    let expected = (-elapsed / tau).exp();
+    assert!(
+        (ratio / expected - 1.0).abs() < 1e-4,
+        "{ratio} vs {expected} (tau {tau} s)"
+    );
+    run(&mut valve, 5.0, 20 * ticks);
+    assert!((valve.chamber_temperatures()[0] - p.ambient_temperature).abs() < 1e-3);
 }
 
 #[test]

@@ -69,9 +69,12 @@ pub fn standard_l_min(mass_flow: f64) -> f64 {
 pub enum ThermoProcess {
     /// Temperature stays at the ambient temperature (the paper's assumption).
     Isothermal,
-    /// No heat exchange: energy balance with the enthalpy of the inflowing gas.
+    /// Energy balance of the open system with the enthalpy of the inflowing gas; wall heat
+    /// only through `heat_transfer` (0: none).
     Adiabatic,
-    /// p / rho^n = const with the exponent `polytropic_exponent` (1 <= n <= kappa).
+    /// Open-system polytropic form (Richer-Hurmuzlu) with the exponent `polytropic_exponent`
+    /// in place of kappa (1 <= n <= kappa; n = kappa is the adiabatic balance), see
+    /// [`super::chamber`].
     Polytropic,
 }
 

@@ -24,7 +24,7 @@
 /// Version of the model's numerics: same inputs give the same bits out within one version.
 /// Bump it whenever a change alters any output bit (the golden determinism hashes in
 /// `tests/` pin it); every recording's metadata carries it, and `replay` reports it.
-pub const MODEL_VERSION: u32 = 1;
+pub const MODEL_VERSION: u32 = 2;
 
 pub mod analysis;
 pub mod chamber;

@@ -306,7 +306,9 @@ valve_params! {
     dead_volume_b: f64 = float(0.0, 1.0), "m^3", true,
         "dead volume of chamber B (port, tubing)";
     polytropic_exponent: f64 = float(1.0, KAPPA), "", false,
-        "exponent n of the polytropic process";
+        "exponent n of the open-system polytropic process (kappa: adiabatic)";
+    heat_transfer: f64 = float(0.0, 1.0e4), "W/(m^2 K)", true,
+        "wall heat-transfer coefficient h of the adiabatic and polytropic chambers (0: none)";
     k_em: f64 = float(1.0e-6, 1.0e6), "N/V", false,
         "transfer coefficient of the electromagnetic part, eq. (1): force per volt from 5 V";
     t_em: f64 = float(0.0, 1.0), "s", false,

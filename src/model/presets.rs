@@ -208,6 +208,7 @@ fn mpye(v: &Mpye) -> ValveParams {
         dead_volume_a: v.dead_volume,
         dead_volume_b: v.dead_volume,
         polytropic_exponent: 1.2,
+        heat_transfer: 0.0,
         k_em: k * v.x_max / 5.0,
         t_em: 2.0e-4,
         spool_mass: v.spool_mass,

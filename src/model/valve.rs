@@ -28,7 +28,7 @@
 //! [0, 10] V is clamped and counted; a non-finite one is rejected (the previous one is held)
 //! and counted.
 
-use super::chamber::{Chamber, Inflow};
+use super::chamber::{Chamber, Geometry, Inflow};
 use super::gas::{RHO_NORMAL, R_AIR};
 pub use super::orifice::FlowRegime;
 use super::orifice::{effective_opening, EdgeFlow, Orifice};
@@ -85,12 +85,37 @@ const MA: usize = 3;
 const PA: usize = 4;
 const MB: usize = 5;
 const PB: usize = 6;
-const N: usize = 7;
-type State = [f64; N];
+pub(crate) const N: usize = 7;
+/// `[x, x', F_c, m_A, p_A, m_B, p_B]`.
+pub(crate) type State = [f64; N];
+/// Indices of chamber A's and B's `(m, p)` in [`State`].
+pub(crate) const CHAMBER_STATE: [(usize, usize); 2] = [(MA, PA), (MB, PB)];
+
+/// One classical RK4 step of size `h` of `dy/dt = f(y)`.
+pub(crate) fn rk4_step<const M: usize>(
+    y: &mut [f64; M],
+    h: f64,
+    f: impl Fn(&[f64; M]) -> [f64; M],
+) {
+    let add = |y: &[f64; M], k: &[f64; M], c: f64| -> [f64; M] {
+        let mut r = *y;
+        for i in 0..M {
+            r[i] += c * k[i];
+        }
+        r
+    };
+    let k1 = f(y);
+    let k2 = f(&add(y, &k1, 0.5 * h));
+    let k3 = f(&add(y, &k2, 0.5 * h));
+    let k4 = f(&add(y, &k3, h));
+    for i in 0..M {
+        y[i] += h / 6.0 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]);
+    }
+}
 
 /// Everything derived from the parameters that the step needs.
 #[derive(Debug, Clone, Copy, PartialEq)]
-struct Model {
+pub(crate) struct Model {
     orifice: Orifice,
     spool: Spool,
     solenoid: Solenoid,
@@ -131,6 +156,7 @@ impl Model {
             process: p.thermo_process,
             polytropic_exponent: p.polytropic_exponent,
             ambient_temperature: p.ambient_temperature,
+            heat_transfer: p.heat_transfer,
         };
         Model {
             orifice: Orifice::new(p, p.flow_model),
@@ -165,13 +191,26 @@ impl Model {
         ]
     }
 
+    /// Geometry of the two fixed chambers.
+    pub(crate) fn fixed_geometry(&self) -> [Geometry; 2] {
+        self.chambers.map(|c| c.fixed_geometry())
+    }
+
+    /// Temperatures of chambers A and B at state y and geometry `geo`, K.
+    pub(crate) fn temperatures(&self, y: &State, geo: &[Geometry; 2]) -> [f64; 2] {
+        [0, 1].map(|i| {
+            let (m, p) = CHAMBER_STATE[i];
+            self.chambers[i].temperature(y[p], y[m], geo[i].volume)
+        })
+    }
+
     /// Flows and forces at state y with applied voltage u.
-    fn aux(&self, y: &State, u: f64) -> Aux {
+    fn aux(&self, y: &State, u: f64, geo: &[Geometry; 2]) -> Aux {
         let s = self.openings(y[X]);
         let xe = s.map(|s| effective_opening(s, self.leak_opening, self.seal_length));
         let (ps, ts) = (self.supply_pressure, self.supply_temperature);
         let (pe, te) = (self.exhaust_pressure, self.ambient_temperature);
-        let ta = self.chambers[0].temperature(y[PA], y[MA]);
+        let [ta, tb] = self.temperatures(y, geo);
         let mut edges = [
             self.orifice.flow(xe[0], ps, ts, y[PA], ta),
             self.orifice.flow(xe[1], y[PA], ta, pe, te),
@@ -179,7 +218,6 @@ impl Model {
             NO_FLOW,
         ];
         if self.two_chambers {
-            let tb = self.chambers[1].temperature(y[PB], y[MB]);
             edges[2] = self.orifice.flow(xe[2], ps, ts, y[PB], tb);
             edges[3] = self.orifice.flow(xe[3], y[PB], tb, pe, te);
         }
@@ -202,9 +240,9 @@ impl Model {
         }
     }
 
-    /// dy/dt.
-    fn rates(&self, y: &State, u: f64) -> State {
-        let a = self.aux(y, u);
+    /// dy/dt with chamber geometry `geo`.
+    pub(crate) fn rates(&self, y: &State, u: f64, geo: &[Geometry; 2]) -> State {
+        let a = self.aux(y, u, geo);
         let g = a.edges.map(|e| e.mass_flow);
         let (ts, te) = (self.supply_temperature, self.ambient_temperature);
         let mut d = [0.0; N];
@@ -225,38 +263,31 @@ impl Model {
                 },
             ]
         };
-        (d[MA], d[PA]) = self.chambers[0].rates(y[PA], y[MA], &inflow(g[0], g[1]));
+        (d[MA], d[PA]) = self.chambers[0].rates(y[PA], y[MA], &inflow(g[0], g[1]), &geo[0]);
         if self.two_chambers {
-            (d[MB], d[PB]) = self.chambers[1].rates(y[PB], y[MB], &inflow(g[2], g[3]));
+            (d[MB], d[PB]) = self.chambers[1].rates(y[PB], y[MB], &inflow(g[2], g[3]), &geo[1]);
         }
         d
     }
 
-    /// One RK4 step of size h, then end stops and sticking.
+    /// One RK4 step of size h of the fixed chambers, then end stops and sticking.
     fn rk4(&self, y: &mut State, u: f64) {
-        let h = self.h;
-        let add = |y: &State, k: &State, c: f64| -> State {
-            let mut r = *y;
-            for i in 0..N {
-                r[i] += c * k[i];
-            }
-            r
-        };
-        let k1 = self.rates(y, u);
-        let k2 = self.rates(&add(y, &k1, 0.5 * h), u);
-        let k3 = self.rates(&add(y, &k2, 0.5 * h), u);
-        let k4 = self.rates(&add(y, &k3, h), u);
+        let geo = self.fixed_geometry();
         let v_before = y[V];
-        for i in 0..N {
-            y[i] += h / 6.0 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]);
-        }
+        rk4_step(y, self.h, |y| self.rates(y, u, &geo));
+        self.settle(y, v_before, u, &geo);
+    }
+
+    /// After a step: the spool's end stops and sticking (spool velocity `v_before` at the
+    /// start of the step).
+    pub(crate) fn settle(&self, y: &mut State, v_before: f64, u: f64, geo: &[Geometry; 2]) {
         let (mut x, mut v) = (y[X], y[V]);
         self.spool.end_stops(&mut x, &mut v);
         (y[X], y[V]) = (x, v);
         if self.spool.may_stick(y[V], v_before) {
             let mut rest = *y;
             rest[V] = 0.0;
-            let a = self.aux(&rest, u);
+            let a = self.aux(&rest, u, geo);
             let applied =
                 self.spool
                     .applied_force(rest[X], 0.0, a.control_force, a.gas_dynamic_force);
@@ -268,19 +299,41 @@ impl Model {
 
     /// Initial state: spool centred at rest, force at the centre demand, chambers at exhaust
     /// pressure and ambient temperature.
-    fn initial_state(&self) -> State {
+    pub(crate) fn initial_state(&self, geo: &[Geometry; 2]) -> State {
         let mut y = [0.0; N];
         y[F] = self.solenoid.demand(CENTRE_VOLTAGE);
-        for (i, (m, p)) in [(MA, PA), (MB, PB)].into_iter().enumerate() {
+        for (i, (m, p)) in CHAMBER_STATE.into_iter().enumerate() {
             y[p] = self.exhaust_pressure;
-            y[m] = self.chambers[i].mass(self.exhaust_pressure, self.ambient_temperature);
+            y[m] = self.chambers[i].mass(
+                self.exhaust_pressure,
+                self.ambient_temperature,
+                geo[i].volume,
+            );
         }
         y
+    }
+
+    /// Step size of one RK4 step, s, and RK4 steps per output tick.
+    pub(crate) fn step_size(&self) -> (f64, u32) {
+        (self.h, self.substeps)
+    }
+
+    /// Applies the end-of-tick rule of a lag-free solenoid (its force is the demand).
+    pub(crate) fn end_tick(&self, y: &mut State, u: f64) {
+        if self.solenoid.t_em == 0.0 {
+            y[F] = self.solenoid.demand(u);
+        }
     }
 }
 
 /// Checks that RK4 with the step `1/(rate_hz substeps)` is stable for this parameter set.
 pub fn check_stability(p: &ValveParams) -> Result<(), ConfigError> {
+    check_stability_at(p, [p.chamber_volume(false), p.chamber_volume(true)])
+}
+
+/// [`check_stability`] with the chamber volumes `volumes` (A, B) in place of the fixed ones:
+/// a moving chamber is checked at its smallest volume, where its pressure mode is fastest.
+pub fn check_stability_at(p: &ValveParams, volumes: [f64; 2]) -> Result<(), ConfigError> {
     p.validate()?;
     let m = Model::new(p);
     let h = m.h;
@@ -340,7 +393,7 @@ pub fn check_stability(p: &ValveParams) -> Result<(), ConfigError> {
     let slope = laminar.mass_flow / dp * (1.0 + p.leak_opening / x_full);
     for (i, c) in m.chambers.iter().enumerate().take(p.chambers as usize) {
         let heat = c.exponent() * c.exponent();
-        let rate = heat * R_AIR * t_max / c.volume * slope;
+        let rate = heat * R_AIR * t_max / volumes[i] * slope;
         need(
             if i == 0 {
                 "chamber A (volume_a + dead_volume_a vs. valve flow)"
@@ -376,7 +429,7 @@ impl Valve {
         let mut v = Valve {
             params,
             model,
-            y: model.initial_state(),
+            y: model.initial_state(&model.fixed_geometry()),
             command_voltage: CENTRE_VOLTAGE,
             applied_voltage: CENTRE_VOLTAGE,
             tick: 0,
@@ -396,9 +449,9 @@ impl Valve {
     pub fn update_params(&mut self, params: ValveParams) -> Result<(), ConfigError> {
         check_stability(&params)?;
         let model = Model::new(&params);
-        for (i, (m, p)) in [(MA, PA), (MB, PB)].into_iter().enumerate() {
-            let t = self.model.chambers[i].temperature(self.y[p], self.y[m]);
-            self.y[m] = model.chambers[i].mass(self.y[p], t);
+        let t = self.chamber_temperatures();
+        for (i, (m, p)) in CHAMBER_STATE.into_iter().enumerate() {
+            self.y[m] = model.chambers[i].mass(self.y[p], t[i], model.chambers[i].volume);
         }
         if model.solenoid.t_em == 0.0 {
             self.y[F] = model.solenoid.demand(self.applied_voltage);
@@ -410,7 +463,7 @@ impl Valve {
 
     /// Back to the initial state: spool centred, chambers at exhaust, 5 V, counters zero.
     pub fn reset(&mut self) {
-        self.y = self.model.initial_state();
+        self.y = self.model.initial_state(&self.model.fixed_geometry());
         self.command_voltage = CENTRE_VOLTAGE;
         self.applied_voltage = CENTRE_VOLTAGE;
         self.tick = 0;
@@ -440,21 +493,24 @@ impl Valve {
         for _ in 0..self.model.substeps {
             self.model.rk4(&mut self.y, u);
         }
-        if self.model.solenoid.t_em == 0.0 {
-            self.y[F] = self.model.solenoid.demand(u);
-        }
+        self.model.end_tick(&mut self.y, u);
         self.tick += 1;
         self.output()
     }
 
     /// The output at the current state (what the last `step` returned).
     pub fn output(&self) -> Output {
+        self.output_at(&self.model.fixed_geometry())
+    }
+
+    /// The output at the current state with chamber geometry `geo`.
+    pub(crate) fn output_at(&self, geo: &[Geometry; 2]) -> Output {
         let m = &self.model;
         let y = &self.y;
-        let a = m.aux(y, self.applied_voltage);
+        let a = m.aux(y, self.applied_voltage, geo);
         let g = a.edges.map(|e| e.mass_flow);
         let mass_flow = g[0] - g[1];
-        let t_a = m.chambers[0].temperature(y[PA], y[MA]);
+        let t_a = m.temperatures(y, geo)[0];
         let regime = if a.openings[0] > 0.0 {
             a.edges[0].regime
         } else if a.openings[1] > 0.0 {
@@ -497,9 +553,18 @@ impl Valve {
 
     /// Chamber temperatures A and B, K.
     pub fn chamber_temperatures(&self) -> [f64; 2] {
-        [
-            self.model.chambers[0].temperature(self.y[PA], self.y[MA]),
-            self.model.chambers[1].temperature(self.y[PB], self.y[MB]),
-        ]
+        self.model
+            .temperatures(&self.y, &self.model.fixed_geometry())
+    }
+
+    /// The model, the state and the applied voltage, for a system that integrates the valve
+    /// together with an actuator ([`super::actuator`]).
+    pub(crate) fn parts(&mut self) -> (&Model, &mut State, f64) {
+        (&self.model, &mut self.y, self.applied_voltage)
+    }
+
+    /// Counts one output tick of a system that advanced the state itself.
+    pub(crate) fn count_tick(&mut self) {
+        self.tick += 1;
     }
 }
