@@ -6,7 +6,11 @@
 //! - [`solenoid`]: eq. (1), the electromagnetic lag.
 //! - [`spool`]: eqs. (8)-(14), mass, stiffness, friction, gas-dynamic forces, end stops.
 //! - [`orifice`]: eqs. (3)-(7), the three flow models of a metering edge, overlap, leakage.
-//! - [`chamber`]: mass balance and pressure of the working chambers.
+//! - [`chamber`]: mass and energy balance of the working chambers (fixed or moving volume,
+//!   wall heat).
+//! - [`actuator`]: what the valve drives: fixed chambers (default), a cylinder, a fluidic
+//!   muscle, a muscle pair on a joint; [`actuator::Actuated`] integrates valve(s) and actuator
+//!   in one RK4 step.
 //! - [`gas`]: air properties, the critical-flow constant, normal conditions.
 //! - [`valve`]: the assembled 5/3 valve and its RK4 integration; [`analysis`]: Table 1,
 //!   flow curves and catalogue figures; [`params`] / [`presets`]: the parameter registry;
@@ -26,6 +30,7 @@
 /// `tests/` pin it); every recording's metadata carries it, and `replay` reports it.
 pub const MODEL_VERSION: u32 = 2;
 
+pub mod actuator;
 pub mod analysis;
 pub mod chamber;
 pub mod gas;
@@ -37,6 +42,7 @@ pub mod solenoid;
 pub mod spool;
 pub mod valve;
 
+pub use actuator::{Actuated, ActuatedOutput, Actuator, ActuatorError, JointState};
 pub use gas::ThermoProcess;
 pub use orifice::FlowRegime;
 pub use params::{

@@ -86,6 +86,8 @@ const PA: usize = 4;
 const MB: usize = 5;
 const PB: usize = 6;
 pub(crate) const N: usize = 7;
+/// Index of the spool velocity in [`State`].
+pub(crate) const SPOOL_VELOCITY: usize = V;
 /// `[x, x', F_c, m_A, p_A, m_B, p_B]`.
 pub(crate) type State = [f64; N];
 /// Indices of chamber A's and B's `(m, p)` in [`State`].
@@ -557,10 +559,24 @@ impl Valve {
             .temperatures(&self.y, &self.model.fixed_geometry())
     }
 
-    /// The model, the state and the applied voltage, for a system that integrates the valve
-    /// together with an actuator ([`super::actuator`]).
-    pub(crate) fn parts(&mut self) -> (&Model, &mut State, f64) {
-        (&self.model, &mut self.y, self.applied_voltage)
+    /// The model, for a system that integrates the valve together with an actuator.
+    pub(crate) fn model(&self) -> &Model {
+        &self.model
+    }
+
+    /// The applied (clamped) setpoint, V.
+    pub(crate) fn applied(&self) -> f64 {
+        self.applied_voltage
+    }
+
+    /// The state, for a system that integrates the valve together with an actuator.
+    pub(crate) fn state(&self) -> &State {
+        &self.y
+    }
+
+    /// The state, mutable (see [`Valve::state`]).
+    pub(crate) fn state_mut(&mut self) -> &mut State {
+        &mut self.y
     }
 
     /// Counts one output tick of a system that advanced the state itself.
