@@ -396,15 +396,13 @@ pub fn check_stability_at(p: &ValveParams, volumes: [f64; 2]) -> Result<(), Conf
     for (i, c) in m.chambers.iter().enumerate().take(p.chambers as usize) {
         let heat = c.exponent() * c.exponent();
         let rate = heat * R_AIR * t_max / volumes[i] * slope;
-        need(
-            if i == 0 {
-                "chamber A (volume_a + dead_volume_a vs. valve flow)"
-            } else {
-                "chamber B (volume_b + dead_volume_b vs. valve flow)"
-            },
-            rate,
-            1.0,
-        )?;
+        let what = match (i, volumes[i] == p.chamber_volume(i == 1)) {
+            (0, true) => "chamber A (volume_a + dead_volume_a vs. valve flow)",
+            (_, true) => "chamber B (volume_b + dead_volume_b vs. valve flow)",
+            (0, false) => "chamber A (the actuator's smallest volume vs. valve flow)",
+            _ => "chamber B (the actuator's smallest volume vs. valve flow)",
+        };
+        need(what, rate, 1.0)?;
     }
     Ok(())
 }
