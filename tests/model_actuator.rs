@@ -7,7 +7,7 @@
 use valve_sim::model::actuator::contact::Stop;
 use valve_sim::model::actuator::cylinder::Cylinder;
 use valve_sim::model::actuator::joint::MusclePair;
-use valve_sim::model::actuator::muscle::{Muscle, CATALOGUE_GAUGE};
+use valve_sim::model::actuator::muscle::{Muscle, MuscleLoad, CATALOGUE_GAUGE};
 use valve_sim::model::gas::{KAPPA, P_ATM, R_AIR};
 use valve_sim::model::{
     Actuated, ActuatedOutput, Actuator, ActuatorError, ConfigError, ThermoProcess, Valve,
@@ -101,7 +101,7 @@ fn cylinder_on_its_stop_carries_the_force_balance() {
         load_force: 100.0,
         ..Cylinder::dsnu_25()
     };
-    let mut sys = Actuated::new(&[p.clone()], Actuator::Cylinder(c)).unwrap();
+    let mut sys = Actuated::new(std::slice::from_ref(&p), Actuator::Cylinder(c)).unwrap();
     let last = *run(&mut sys, &[10.0], 2000).last().unwrap();
     let j = last.joint.unwrap();
     let (pa, pb) = (last.valves[0].pressure_a, last.valves[0].pressure_b);
@@ -193,7 +193,15 @@ fn energies(c: &Cylinder, p: &ValveParams, o: &ActuatedOutput) -> (f64, f64) {
 /// Runs the cylinder through fill, vent and reverse (hitting both stops) at 20 kHz output
 /// ticks, one RK4 step each, and returns (integrated net enthalpy inflow, its quadrature error
 /// bound, energy moved, the stored energy's change, the largest speed).
-fn cylinder_energy(c: Cylinder) -> (f64, f64, f64, f64, f64) {
+/// The cylinder is frictionless (no viscous term either) against a 50 N load, its stops damped
+/// with `stop_damping`.
+fn cylinder_energy(stop_damping: f64) -> (f64, f64, f64, f64, f64) {
+    let c = Cylinder {
+        viscous_friction: 0.0,
+        stop_damping,
+        load_force: 50.0,
+        ..frictionless()
+    };
     let p = valve(
         2,
         &[
@@ -203,7 +211,7 @@ fn cylinder_energy(c: Cylinder) -> (f64, f64, f64, f64, f64) {
             "substeps=1",
         ],
     );
-    let mut sys = Actuated::new(&[p.clone()], Actuator::Cylinder(c)).unwrap();
+    let mut sys = Actuated::new(std::slice::from_ref(&p), Actuator::Cylinder(c)).unwrap();
     let mut samples = vec![sys.output()];
     for (u, ticks) in [
         (8.0, 4000),
@@ -233,13 +241,7 @@ fn cylinder_energy(c: Cylinder) -> (f64, f64, f64, f64, f64) {
 /// in U = p V / (kappa - 1) is missing (each is percent of the energy moved).
 #[test]
 fn cylinder_obeys_the_first_law() {
-    let c = Cylinder {
-        viscous_friction: 0.0,
-        stop_damping: 0.0,
-        load_force: 50.0,
-        ..frictionless()
-    };
-    let (inflow, err, moved, gain, speed) = cylinder_energy(c);
+    let (inflow, err, moved, gain, speed) = cylinder_energy(0.0);
     assert!(speed > 0.3, "the piston barely moved: {speed} m/s");
     assert!(
         (gain - inflow).abs() <= err + 1e-9 * moved,
@@ -252,13 +254,7 @@ fn cylinder_obeys_the_first_law() {
 /// by more than the quadrature bound (the stops took energy out), never less.
 #[test]
 fn damped_end_stops_only_dissipate() {
-    let c = Cylinder {
-        viscous_friction: 0.0,
-        stop_damping: 2.0,
-        load_force: 50.0,
-        ..frictionless()
-    };
-    let (inflow, err, moved, gain, _) = cylinder_energy(c);
+    let (inflow, err, moved, gain, _) = cylinder_energy(2.0);
     let dissipated = inflow - gain;
     assert!(
         dissipated > err + 1e-9 * moved,
@@ -334,7 +330,7 @@ fn an_impact_on_a_stop_does_not_gain_energy() {
 fn the_piston_stays_within_its_stroke() {
     let c = Cylinder::dsnu_25();
     let p = valve(2, &[]);
-    let mut sys = Actuated::new(&[p.clone()], Actuator::Cylinder(c)).unwrap();
+    let mut sys = Actuated::new(std::slice::from_ref(&p), Actuator::Cylinder(c)).unwrap();
     let mut out = run(&mut sys, &[10.0], 800);
     out.extend(run(&mut sys, &[0.0], 800));
     let speed = out
@@ -382,7 +378,7 @@ fn stability_is_checked_at_the_smallest_volume() {
         dead_volume_b: 0.5e-6,
         ..Cylinder::dsnu_25()
     };
-    let e = Actuated::new(&[p.clone()], Actuator::Cylinder(c)).unwrap_err();
+    let e = Actuated::new(std::slice::from_ref(&p), Actuator::Cylinder(c)).unwrap_err();
     assert!(
         matches!(&e, ActuatorError::Config(ConfigError::Unstable(m)) if m.contains("chamber A")),
         "{e}"
@@ -412,4 +408,27 @@ fn the_fixed_actuator_is_the_valve_bit_for_bit() {
         }
     }
     assert_eq!(ThermoProcess::Adiabatic, plain.params().thermo_process);
+}
+
+/// One DMSP-20 on port A lifting its load: with the valve open it settles where the
+/// Tondu-Lopez tension at the supply pressure equals the load, inside the stroke.
+#[test]
+fn a_muscle_lifts_its_load_to_the_force_balance() {
+    let p = valve(1, &[]);
+    let m = MuscleLoad::dmsp_20();
+    let mut sys = Actuated::new(std::slice::from_ref(&p), Actuator::Muscle(m)).unwrap();
+    let last = *run(&mut sys, &[10.0], 3000).last().unwrap();
+    let j = last.joint.unwrap();
+    let eps = j.position / m.muscle.length;
+    assert!(eps > 0.05 && eps < 0.24, "contraction {eps}");
+    assert!(j.velocity.abs() < 1e-6, "{j:?}");
+    let pa = last.valves[0].pressure_a;
+    assert!((pa / p.supply_pressure - 1.0).abs() < 1e-3, "{pa}");
+    let tension = m.muscle.force(pa, eps);
+    assert!(
+        (tension - m.load_force).abs() < 1e-3,
+        "{tension} N vs {} N",
+        m.load_force
+    );
+    assert!((j.effort - tension).abs() < 1e-9);
 }

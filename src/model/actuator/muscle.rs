@@ -35,7 +35,8 @@
 //!   at eps < 0 beyond the formula (the end stop at eps = 0 carries an overstretch).
 //! - Wall area for heat transfer: the bladder's 2 pi r0 L0. V_dead: the end fittings and the
 //!   tubing (default 10 cm^3).
-//! - The single muscle (`MuscleLoad`) hangs a mass M with a load force F_load:
+//! - The single muscle (`MuscleLoad`) moves a mass M against a load force F_load (the weight
+//!   of a hanging load included):
 //!   `M z'' = F(p, z / L0) - F_load - c z' + F_stop`, z = L0 eps in [0, eps_max L0].
 
 use super::contact::Stop;
@@ -161,7 +162,7 @@ pub struct MuscleLoad {
     pub muscle: Muscle,
     /// Moving mass, kg.
     pub mass: f64,
-    /// Load force against contraction, N.
+    /// Load force against contraction (weight included), N.
     pub load_force: f64,
     /// Viscous damping, N s/m.
     pub damping: f64,
@@ -172,7 +173,7 @@ pub struct MuscleLoad {
 }
 
 impl MuscleLoad {
-    /// A DMSP-20 of 200 mm lifting 5 kg with a 200 N load.
+    /// A DMSP-20 of 200 mm moving 5 kg against a 200 N load (weight included).
     pub fn dmsp_20() -> Self {
         MuscleLoad {
             muscle: Muscle::dmsp(20, 0.2).expect("DMSP-20"),
