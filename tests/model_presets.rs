@@ -133,8 +133,14 @@ fn setting_a_parameter_by_name_changes_that_field_and_no_other() {
     for spec in param_specs() {
         let old = p.get(spec.name).unwrap();
         let candidates = match (&spec.kind, &old) {
-            (ParamKind::Float { .. }, ParamValue::F64(v)) => {
-                vec![ParamValue::F64(v * 1.001), ParamValue::F64(v * 0.999)]
+            (ParamKind::Float { min, max }, ParamValue::F64(v)) => {
+                // the midpoint of the range for a default of 0 (heat_transfer), which scaling
+                // cannot change
+                vec![
+                    ParamValue::F64(v * 1.001),
+                    ParamValue::F64(v * 0.999),
+                    ParamValue::F64(0.5 * (min + max)),
+                ]
             }
             (ParamKind::Int { .. }, ParamValue::I64(v)) => {
                 vec![ParamValue::I64(v + 1), ParamValue::I64(v - 1)]
