@@ -134,3 +134,19 @@ fn plot_into_a_missing_directory_says_cannot_write_and_why_not_a_debug_dump() {
         );
     }
 }
+
+/// `plot cylinder`: the DSNU-25 step response (setpoint and chamber B blue, position green,
+/// chamber A red, force orange) is drawn.
+#[test]
+fn cylinder_plot_is_a_png_with_position_pressures_and_force() {
+    let (w, h, px) = plot("cylinder", (900, 700));
+    assert_eq!((w, h), (900, 700));
+    for (name, rgb) in [
+        ("blue", [31, 119, 180]),
+        ("orange", [255, 127, 14]),
+        ("green", [44, 160, 44]),
+        ("red", [214, 39, 40]),
+    ] {
+        assert!(count(&px, rgb) > 100, "{name} series missing");
+    }
+}

@@ -6,6 +6,7 @@
 
 pub mod analyze;
 pub mod plot;
+pub mod plot_cylinder;
 pub mod profile;
 pub mod record;
 pub mod replay;

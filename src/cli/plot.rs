@@ -14,10 +14,11 @@ use plotters::coord::Shift;
 use plotters::drawing::DrawingAreaErrorKind;
 use plotters::prelude::*;
 
+use crate::cli::plot_cylinder;
 use crate::cli::profile::Profile;
 use crate::cli::simulate::{self, run_ticks, tick_count, ProfileCommand, TickSink, ValveArgs};
 use crate::model::analysis::{self, PAPER_INLET, PAPER_OUTLET};
-use crate::model::{FlowModel, Output, Valve};
+use crate::model::{ActuatorError, FlowModel, Output, Valve};
 use crate::ExitStatus;
 
 /// Arguments of `valve_sim plot`.
@@ -34,6 +35,8 @@ pub enum Plot {
     Step(StepArgs),
     /// Flow curves G(x) and k_v(x) of one metering edge for the three flow models.
     Flow(FlowArgs),
+    /// A DSNU-25 cylinder on ports A and B: setpoint, position, pressures, force over time.
+    Cylinder(plot_cylinder::CylinderArgs),
 }
 
 /// Arguments of `valve_sim plot step`.
@@ -88,6 +91,8 @@ const MAX_PX: i64 = 8000;
 pub enum Error {
     #[error(transparent)]
     Sim(#[from] simulate::Error),
+    #[error(transparent)]
+    Actuator(#[from] ActuatorError),
     #[error(
         "--inlet-pressure {inlet} Pa and --outlet-pressure {outlet} Pa: allowed finite, outlet > 0 and inlet >= outlet"
     )]
@@ -105,7 +110,7 @@ impl ExitStatus for Error {
     fn exit_code(&self) -> u8 {
         match self {
             Error::Sim(e) => e.exit_code(),
-            Error::Pressures { .. } => 2,
+            Error::Pressures { .. } | Error::Actuator(_) => 2,
             Error::Write { .. } | Error::Draw { .. } => 1,
         }
     }
@@ -115,6 +120,7 @@ pub fn run(args: Args) -> Result<ExitCode, Error> {
     match args.plot {
         Plot::Step(a) => step(&a)?,
         Plot::Flow(a) => flow(&a)?,
+        Plot::Cylinder(a) => plot_cylinder::cylinder(&a)?,
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -154,7 +160,7 @@ fn step(a: &StepArgs) -> Result<(), Error> {
 /// Draws a plot into `--out`. Opens the file first, so that an I/O error is reported with its
 /// cause (plotters writes it only at the end); if drawing fails, a file that did not exist
 /// before is removed again.
-fn render(
+pub(crate) fn render(
     img: &ImageArgs,
     draw: impl FnOnce(&ImageArgs) -> Result<(), PlotError>,
 ) -> Result<(), Error> {
@@ -253,17 +259,15 @@ fn canvas<'a>(img: &'a ImageArgs, title: &str) -> Result<(Area<'a>, Area<'a>), P
 }
 
 /// One line of a panel: label, colour, points.
-type Series<'a> = (&'a str, RGBColor, Vec<(f64, f64)>);
+pub(crate) type Series<'a> = (&'a str, RGBColor, Vec<(f64, f64)>);
 
-const BLUE_: RGBColor = RGBColor(31, 119, 180);
-const ORANGE_: RGBColor = RGBColor(255, 127, 14);
-const GREEN_: RGBColor = RGBColor(44, 160, 44);
-const RED_: RGBColor = RGBColor(214, 39, 40);
+pub(crate) const BLUE_: RGBColor = RGBColor(31, 119, 180);
+pub(crate) const ORANGE_: RGBColor = RGBColor(255, 127, 14);
+pub(crate) const GREEN_: RGBColor = RGBColor(44, 160, 44);
+pub(crate) const RED_: RGBColor = RGBColor(214, 39, 40);
 
 fn draw_step(img: &ImageArgs, title: &str, run: &Collect) -> Result<(), PlotError> {
     let rows = &run.outputs;
-    let (root, body) = canvas(img, title)?;
-    let panels = body.split_evenly((4, 1));
     let t_ms: Vec<f64> = rows.iter().map(|o| o.time_s * 1e3).collect();
     let series = |f: fn(&Output) -> f64| -> Vec<(f64, f64)> {
         t_ms.iter().zip(rows).map(|(&t, o)| (t, f(o))).collect()
@@ -300,6 +304,18 @@ fn draw_step(img: &ImageArgs, title: &str, run: &Collect) -> Result<(), PlotErro
             ],
         ),
     ];
+    time_panels(img, title, t_end, &content)
+}
+
+/// Panels stacked over a shared time axis from 0 to `t_end` ms, one per `(y label, lines)`.
+pub(crate) fn time_panels(
+    img: &ImageArgs,
+    title: &str,
+    t_end: f64,
+    content: &[(&str, Vec<Series>)],
+) -> Result<(), PlotError> {
+    let (root, body) = canvas(img, title)?;
+    let panels = body.split_evenly((content.len(), 1));
     let last = content.len() - 1;
     for (i, (area, (y_desc, lines))) in panels.iter().zip(content).enumerate() {
         let axes = Axes {
@@ -308,7 +324,7 @@ fn draw_step(img: &ImageArgs, title: &str, run: &Collect) -> Result<(), PlotErro
             y_desc,
             legend: SeriesLabelPosition::LowerRight,
         };
-        panel(area, &axes, &lines)?;
+        panel(area, &axes, lines)?;
     }
     root.present()
 }
