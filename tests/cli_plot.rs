@@ -42,12 +42,8 @@ fn plot(kind: &str, (width, height): (u32, u32)) -> (u32, u32, Vec<[u8; 3]>) {
     decode(&out)
 }
 
-#[test]
-fn step_plot_is_a_png_of_the_requested_size_with_all_series() {
-    let (w, h, px) = plot("step", (900, 700));
-    assert_eq!((w, h), (900, 700));
-    // every panel's line colour is drawn (setpoint/position blue, command orange,
-    // mass flow green, pressure red), and there is text and axes in black
+/// Each of the four line colours (blue, orange, green, red) covers more than 100 pixels.
+fn assert_four_series(px: &[[u8; 3]]) {
     for (name, rgb) in [
         ("blue", [31, 119, 180]),
         ("orange", [255, 127, 14]),
@@ -56,6 +52,15 @@ fn step_plot_is_a_png_of_the_requested_size_with_all_series() {
     ] {
         assert!(count(&px, rgb) > 100, "{name} series missing");
     }
+}
+
+#[test]
+fn step_plot_is_a_png_of_the_requested_size_with_all_series() {
+    let (w, h, px) = plot("step", (900, 700));
+    assert_eq!((w, h), (900, 700));
+    // every panel's line colour is drawn (setpoint/position blue, command orange,
+    // mass flow green, pressure red), and there is text and axes in black
+    assert_four_series(&px);
     assert!(count(&px, [0, 0, 0]) > 1000, "axes and labels missing");
     assert!(
         count(&px, [255, 255, 255]) > px.len() / 2,
@@ -141,12 +146,5 @@ fn plot_into_a_missing_directory_says_cannot_write_and_why_not_a_debug_dump() {
 fn cylinder_plot_is_a_png_with_position_pressures_and_force() {
     let (w, h, px) = plot("cylinder", (900, 700));
     assert_eq!((w, h), (900, 700));
-    for (name, rgb) in [
-        ("blue", [31, 119, 180]),
-        ("orange", [255, 127, 14]),
-        ("green", [44, 160, 44]),
-        ("red", [214, 39, 40]),
-    ] {
-        assert!(count(&px, rgb) > 100, "{name} series missing");
-    }
+    assert_four_series(&px);
 }
