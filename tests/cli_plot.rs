@@ -50,7 +50,7 @@ fn assert_four_series(px: &[[u8; 3]]) {
         ("green", [44, 160, 44]),
         ("red", [214, 39, 40]),
     ] {
-        assert!(count(&px, rgb) > 100, "{name} series missing");
+        assert!(count(px, rgb) > 100, "{name} series missing");
     }
 }
 
