@@ -75,6 +75,37 @@ pub struct ValveState {
     pub rejected_commands: u64,
 }
 
+/// valve_sim_msgs/msg/ValveStateArray (msg/ValveStateArray.msg): every valve of a terminal at
+/// one tick, `states[i]` being the valve `names[i]`.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct ValveStateArray {
+    pub header: Header,
+    pub names: Vec<String>,
+    pub states: Vec<ValveState>,
+}
+
+/// std_msgs/msg/MultiArrayDimension.
+#[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct MultiArrayDimension {
+    pub label: String,
+    pub size: u32,
+    pub stride: u32,
+}
+
+/// std_msgs/msg/MultiArrayLayout.
+#[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct MultiArrayLayout {
+    pub dim: Vec<MultiArrayDimension>,
+    pub data_offset: u32,
+}
+
+/// std_msgs/msg/Float64MultiArray: the terminal's `command_voltages` (one value per valve, V).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct Float64MultiArray {
+    pub layout: MultiArrayLayout,
+    pub data: Vec<f64>,
+}
+
 /// `.msg` texts, for `ros2msg` MCAP schemas. valve_sim_msgs come from `msg/`.
 pub mod definitions {
     pub const VALVE_STATE: &str = include_str!("../msg/ValveState.msg");
@@ -86,6 +117,11 @@ pub mod definitions {
     pub const CLOCK: &str = "builtin_interfaces/Time clock\n";
     pub const STEP_SRV: &str = include_str!("../srv/Step.srv");
     pub const SCHEDULE_EVENT: &str = include_str!("../msg/ScheduleEvent.msg");
+    pub const VALVE_STATE_ARRAY: &str = include_str!("../msg/ValveStateArray.msg");
+    // std_msgs multi-arrays (comments of the upstream files left out).
+    pub const FLOAT64_MULTI_ARRAY: &str = "MultiArrayLayout layout\nfloat64[] data\n";
+    pub const MULTI_ARRAY_LAYOUT: &str = "MultiArrayDimension[] dim\nuint32 data_offset\n";
+    pub const MULTI_ARRAY_DIMENSION: &str = "string label\nuint32 size\nuint32 stride\n";
 }
 
 /// valve_sim_msgs/msg/ScheduleEvent (msg/ScheduleEvent.msg): one input event of the replay
@@ -183,6 +219,10 @@ impl_message!(
     Float64,
     FluidPressure,
     ValveState,
+    ValveStateArray,
+    MultiArrayDimension,
+    MultiArrayLayout,
+    Float64MultiArray,
     Clock,
     KeyValue,
     DiagnosticStatus,
@@ -346,6 +386,8 @@ mod tests {
         t.trace_simple_type::<StepResponse>().unwrap();
         t.trace_simple_type::<TriggerResponse>().unwrap();
         t.trace_simple_type::<ScheduleEvent>().unwrap();
+        t.trace_simple_type::<ValveStateArray>().unwrap();
+        t.trace_simple_type::<Float64MultiArray>().unwrap();
         t.registry().unwrap()
     }
 
@@ -374,6 +416,14 @@ mod tests {
         assert_matches(&reg, "FluidPressure", definitions::FLUID_PRESSURE);
         assert_matches(&reg, "Clock", definitions::CLOCK);
         assert_matches(&reg, "ScheduleEvent", definitions::SCHEDULE_EVENT);
+        assert_matches(&reg, "ValveStateArray", definitions::VALVE_STATE_ARRAY);
+        assert_matches(&reg, "Float64MultiArray", definitions::FLOAT64_MULTI_ARRAY);
+        assert_matches(&reg, "MultiArrayLayout", definitions::MULTI_ARRAY_LAYOUT);
+        assert_matches(
+            &reg,
+            "MultiArrayDimension",
+            definitions::MULTI_ARRAY_DIMENSION,
+        );
         let (req, resp) = definitions::STEP_SRV.split_once("\n---").unwrap();
         assert_matches(&reg, "StepRequest", req);
         assert_matches(&reg, "StepResponse", resp);

@@ -19,46 +19,55 @@ pub enum MsgType {
     FluidPressure,
     ValveState,
     ScheduleEvent,
+    ValveStateArray,
+    Float64MultiArray,
 }
 
-/// Top-level text of a dependency, by its `pkg/Type` name as it appears in a `.msg` file.
-fn dependency_text(name: &str) -> Option<&'static str> {
-    match name {
-        "std_msgs/Header" => Some(definitions::HEADER),
-        "builtin_interfaces/Time" => Some(definitions::TIME),
-        _ => None,
-    }
-}
+/// Every type a recorded schema may depend on: `pkg/Type` as it appears after `MSG: `, and
+/// its text.
+const DEPENDENCIES: [(&str, &str); 5] = [
+    ("std_msgs/Header", definitions::HEADER),
+    ("builtin_interfaces/Time", definitions::TIME),
+    ("valve_sim_msgs/ValveState", definitions::VALVE_STATE),
+    ("std_msgs/MultiArrayLayout", definitions::MULTI_ARRAY_LAYOUT),
+    (
+        "std_msgs/MultiArrayDimension",
+        definitions::MULTI_ARRAY_DIMENSION,
+    ),
+];
 
-/// Dependencies named in a `.msg` text, in order of first appearance, as `pkg/Type`.
-/// `Header` alone means `std_msgs/Header` (rosidl's rule); other bare names are same-package
-/// types, which none of our messages use.
-fn dependencies(text: &str) -> Vec<&'static str> {
+/// Dependencies named in the `.msg` text of a type of package `pkg`, in order of first
+/// appearance, as `pkg/Type` with their texts. `Header` alone means `std_msgs/Header`
+/// (rosidl's rule); other bare names are types of the same package.
+fn dependencies(text: &str, pkg: &str) -> Vec<(&'static str, &'static str)> {
     let mut deps = Vec::new();
     for line in text.lines() {
         let line = line.split('#').next().unwrap_or("").trim();
         let Some(ty) = line.split_whitespace().next() else {
             continue;
         };
-        let ty = ty.split('[').next().unwrap_or(ty);
-        let full = match ty {
-            "Header" | "std_msgs/Header" => "std_msgs/Header",
-            "builtin_interfaces/Time" => "builtin_interfaces/Time",
-            _ => continue,
+        let ty = ty.split(['[', '<']).next().unwrap_or(ty);
+        let full = match (ty, ty.contains('/')) {
+            ("Header", _) => "std_msgs/Header".to_string(),
+            (_, true) => ty.to_string(),
+            _ => format!("{pkg}/{ty}"),
         };
-        if !deps.contains(&full) {
-            deps.push(full);
+        let Some(&dep) = DEPENDENCIES.iter().find(|(name, _)| *name == full) else {
+            continue; // a primitive type
+        };
+        if !deps.contains(&dep) {
+            deps.push(dep);
         }
     }
     deps
 }
 
-/// The rosbag2 full text: the type's own text, then depth first, each dependency once:
-/// a newline, 80 `=`, `MSG: pkg/Type`, and its text.
-pub fn full_definition(top: &str) -> String {
-    fn append(out: &mut String, text: &str, seen: &mut Vec<&'static str>) {
+/// The rosbag2 full text of a type of package `pkg`: its own text, then depth first, each
+/// dependency once: a newline, 80 `=`, `MSG: pkg/Type`, and its text.
+pub fn full_definition(top: &str, pkg: &str) -> String {
+    fn append(out: &mut String, text: &str, pkg: &str, seen: &mut Vec<&'static str>) {
         out.push_str(text);
-        for dep in dependencies(text) {
+        for (dep, dep_text) in dependencies(text, pkg) {
             if seen.contains(&dep) {
                 continue;
             }
@@ -68,11 +77,12 @@ pub fn full_definition(top: &str) -> String {
             out.push_str("\nMSG: ");
             out.push_str(dep);
             out.push('\n');
-            append(out, dependency_text(dep).unwrap_or(""), seen);
+            let dep_pkg = dep.split('/').next().unwrap_or(pkg);
+            append(out, dep_text, dep_pkg, seen);
         }
     }
     let mut out = String::new();
-    append(&mut out, top, &mut Vec::new());
+    append(&mut out, top, pkg, &mut Vec::new());
     out
 }
 
@@ -84,6 +94,8 @@ impl MsgType {
             MsgType::FluidPressure => "sensor_msgs/msg/FluidPressure",
             MsgType::ValveState => "valve_sim_msgs/msg/ValveState",
             MsgType::ScheduleEvent => "valve_sim_msgs/msg/ScheduleEvent",
+            MsgType::ValveStateArray => "valve_sim_msgs/msg/ValveStateArray",
+            MsgType::Float64MultiArray => "std_msgs/msg/Float64MultiArray",
         }
     }
 
@@ -94,12 +106,15 @@ impl MsgType {
             MsgType::FluidPressure => definitions::FLUID_PRESSURE,
             MsgType::ValveState => definitions::VALVE_STATE,
             MsgType::ScheduleEvent => definitions::SCHEDULE_EVENT,
+            MsgType::ValveStateArray => definitions::VALVE_STATE_ARRAY,
+            MsgType::Float64MultiArray => definitions::FLOAT64_MULTI_ARRAY,
         }
     }
 
     /// The schema data: the full text with dependencies.
     pub fn schema(self) -> String {
-        full_definition(self.text())
+        let pkg = self.name().split('/').next().unwrap_or("");
+        full_definition(self.text(), pkg)
     }
 }
 
@@ -210,6 +225,32 @@ mod tests {
             definitions::TIME
         );
         assert_eq!(s, expected);
+    }
+
+    #[test]
+    fn state_array_schema_nests_the_state_after_header_and_time() {
+        let sep = "=".repeat(80);
+        let expected = format!(
+            "{}\n{sep}\nMSG: std_msgs/Header\n{}\n{sep}\nMSG: builtin_interfaces/Time\n{}\
+             \n{sep}\nMSG: valve_sim_msgs/ValveState\n{}",
+            definitions::VALVE_STATE_ARRAY,
+            definitions::HEADER,
+            definitions::TIME,
+            definitions::VALVE_STATE
+        );
+        assert_eq!(MsgType::ValveStateArray.schema(), expected);
+    }
+
+    #[test]
+    fn multi_array_bare_names_resolve_in_std_msgs() {
+        let sep = "=".repeat(80);
+        let expected = format!(
+            "{}\n{sep}\nMSG: std_msgs/MultiArrayLayout\n{}\n{sep}\nMSG: std_msgs/MultiArrayDimension\n{}",
+            definitions::FLOAT64_MULTI_ARRAY,
+            definitions::MULTI_ARRAY_LAYOUT,
+            definitions::MULTI_ARRAY_DIMENSION
+        );
+        assert_eq!(MsgType::Float64MultiArray.schema(), expected);
     }
 
     #[test]
