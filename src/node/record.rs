@@ -21,6 +21,7 @@ use std::time::{Duration, Instant};
 use crate::record::schema::Qos;
 use crate::record::{
     with_causes, CommandOrigin, CommandRecord, Error, RecordOptions, Recorder, RunInfo, TopicNames,
+    ValveRun,
 };
 
 use ros2_client::ros2::LogLevel;
@@ -75,8 +76,12 @@ impl Recording {
             node_name,
             namespace,
             clock_mode: node.clock_mode.to_string(),
-            params: config.valve.clone(),
-            topics: topics.clone(),
+            valves: vec![ValveRun {
+                name: String::new(),
+                params: config.valve.clone(),
+                topics: topics.clone(),
+            }],
+            terminal: None,
             extra: BTreeMap::from(extra.map(|(k, v)| (k.to_string(), format!("{v:?}")))),
         };
         let opts = RecordOptions {

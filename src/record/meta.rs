@@ -17,8 +17,41 @@ use super::Error;
 pub const RUN_METADATA: &str = "valve_sim";
 /// Name of the metadata record written when a recording is finalized.
 pub const FINAL_METADATA: &str = "valve_sim.final";
-/// Version of the layout described in README.md, "Recording to MCAP".
+/// Version of the layout described in README.md, "Recording to MCAP", of a single valve's
+/// recording (unchanged since the first release).
 pub const FORMAT_VERSION: &str = "1";
+/// Version of a valve terminal's recording: [`FORMAT_VERSION`] plus the valve list, per-valve
+/// keys `valve.<name>.*` and the terminal-wide topics (README.md, "Valve terminals").
+pub const TERMINAL_FORMAT_VERSION: &str = "2";
+
+/// One valve of a run: its name (empty for the single valve of a run without `valves`), its
+/// parameters and its topics.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ValveRun {
+    pub name: String,
+    pub params: ValveParams,
+    pub topics: TopicNames,
+}
+
+/// The terminal-wide topics of a valve terminal's run.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct TerminalTopics {
+    /// `valve_sim_msgs/msg/ValveStateArray`, every valve every tick.
+    pub states: String,
+    /// `std_msgs/msg/Float64MultiArray`, one setpoint per valve.
+    pub command_voltages: String,
+}
+
+impl TerminalTopics {
+    /// Names for a node in namespace `ns` (`/` or `/a/b`) without remapping.
+    pub fn for_node(ns: &str) -> Self {
+        let base = ns.trim_end_matches('/');
+        TerminalTopics {
+            states: format!("{base}/states"),
+            command_voltages: format!("{base}/command_voltages"),
+        }
+    }
+}
 
 /// What produced a recording.
 #[derive(Debug, Clone, PartialEq)]
@@ -29,8 +62,12 @@ pub struct RunInfo {
     pub namespace: String,
     /// `wall`, `sim`, `lockstep` (node) or `simulate`.
     pub clock_mode: String,
-    pub params: ValveParams,
-    pub topics: TopicNames,
+    /// The valves, in the order of the node's `valves` parameter. A run without `valves` has
+    /// exactly one, with an empty name, and [`Self::terminal`] `None`: its file is a single
+    /// valve's recording, byte for byte the format of [`FORMAT_VERSION`].
+    pub valves: Vec<ValveRun>,
+    /// A valve terminal's terminal-wide topics (`None` for a single valve).
+    pub terminal: Option<TerminalTopics>,
     /// Anything else worth keeping (real_time_factor, input profile, watchdog, ...).
     pub extra: BTreeMap<String, String>,
 }
@@ -95,19 +132,160 @@ pub fn rebuild_params(
     Ok(p)
 }
 
+/// Check a valve name of a terminal: a ROS name token (`[A-Za-z_][A-Za-z0-9_]*`), since it
+/// prefixes the valve's parameters and topics.
+pub fn check_valve_name(name: &str) -> Result<(), Error> {
+    let bad = |reason| {
+        Err(Error::ValveName {
+            name: name.to_string(),
+            reason,
+        })
+    };
+    let mut chars = name.chars();
+    match chars.next() {
+        None => bad("a valve name must not be empty"),
+        Some(c) if !(c.is_ascii_alphabetic() || c == '_') => {
+            bad("a valve name starts with a letter or `_`")
+        }
+        _ if !chars.all(|c| c.is_ascii_alphanumeric() || c == '_') => {
+            bad("a valve name has only letters, digits and `_`")
+        }
+        _ => Ok(()),
+    }
+}
+
+/// Write one valve's keys under `prefix` (empty for a single valve).
+fn put_valve(m: &mut BTreeMap<String, String>, prefix: &str, v: &ValveRun) {
+    let mut put = |k: &str, val: String| {
+        m.insert(format!("{prefix}{k}"), val);
+    };
+    put("preset", v.params.preset.clone());
+    put("flow_model", v.params.flow_model.to_string());
+    for (name, val) in param_values(&v.params) {
+        put(&format!("param.{name}"), value_text(&val));
+    }
+    for role in Role::ALL {
+        put(&format!("topic.{}", role.key()), v.topics.get(role).into());
+    }
+}
+
+/// Read one valve's keys under `prefix`.
+fn get_valve(m: &BTreeMap<String, String>, prefix: &str, name: &str) -> Result<ValveRun, Error> {
+    let get = |k: &str| {
+        let k = format!("{prefix}{k}");
+        m.get(&k).cloned().ok_or(Error::MetaMissing(k))
+    };
+    let param_prefix = format!("{prefix}param.");
+    let values: Vec<(String, ParamValue)> = m
+        .iter()
+        .filter_map(|(k, v)| k.strip_prefix(param_prefix.as_str()).map(|n| (n, v)))
+        .map(|(n, v)| Ok((n.to_string(), parse_value(n, v)?)))
+        .collect::<Result<_, ConfigError>>()?;
+    let params = rebuild_params(&get("preset")?, &values)?;
+    let topic = |role: Role| get(&format!("topic.{}", role.key()));
+    let topics = TopicNames {
+        command: topic(Role::Command)?,
+        spool_position: topic(Role::SpoolPosition)?,
+        mass_flow: topic(Role::MassFlow)?,
+        chamber_pressure: topic(Role::ChamberPressure)?,
+        state: topic(Role::State)?,
+        schedule: topic(Role::Schedule)?,
+    };
+    Ok(ValveRun {
+        name: name.to_string(),
+        params,
+        topics,
+    })
+}
+
 impl RunInfo {
     /// A run of `valve_sim simulate`: no node, so the default node name, namespace and topic
     /// names, and the simulated clock. `extra` holds the run's inputs (profile, duration).
     pub fn simulate(params: ValveParams, extra: BTreeMap<String, String>) -> Self {
+        let valve = ValveRun {
+            name: String::new(),
+            params,
+            topics: TopicNames::default(),
+        };
+        Self::simulated(vec![valve], None, extra)
+    }
+
+    fn simulated(
+        valves: Vec<ValveRun>,
+        terminal: Option<TerminalTopics>,
+        extra: BTreeMap<String, String>,
+    ) -> Self {
         RunInfo {
             source: "simulate".into(),
             node_name: "valve_sim".into(),
             namespace: "/".into(),
             clock_mode: "simulate".into(),
-            params,
-            topics: TopicNames::default(),
+            valves,
+            terminal,
             extra,
         }
+    }
+
+    /// A valve terminal run of `valve_sim simulate`: as [`Self::simulate`], one named valve
+    /// each, with the topic names a node `valve_sim` in `/` would use.
+    pub fn simulate_terminal(
+        valves: Vec<(String, ValveParams)>,
+        extra: BTreeMap<String, String>,
+    ) -> Self {
+        let valves = valves
+            .into_iter()
+            .map(|(name, params)| ValveRun {
+                topics: TopicNames::for_valve("/", "valve_sim", &name),
+                name,
+                params,
+            })
+            .collect();
+        Self::simulated(valves, Some(TerminalTopics::for_node("/")), extra)
+    }
+
+    /// The single valve of a run without `valves` (or a terminal's first valve).
+    pub fn valve(&self) -> &ValveRun {
+        &self.valves[0]
+    }
+
+    /// Whether the run is a valve terminal's (the node had `valves`).
+    pub fn is_terminal(&self) -> bool {
+        self.terminal.is_some()
+    }
+
+    /// Check the valve list: exactly one unnamed valve without a terminal; with one, at least
+    /// one valve, each named by a ROS name token, no name twice.
+    pub fn validate(&self) -> Result<(), Error> {
+        if !self.is_terminal() {
+            return match self.valves.as_slice() {
+                [v] if v.name.is_empty() => Ok(()),
+                _ => Err(Error::ValveName {
+                    name: self.names().join(","),
+                    reason: "a run without a terminal has one unnamed valve",
+                }),
+            };
+        }
+        if self.valves.is_empty() {
+            return Err(Error::ValveName {
+                name: String::new(),
+                reason: "a terminal has at least one valve",
+            });
+        }
+        for (i, v) in self.valves.iter().enumerate() {
+            check_valve_name(&v.name)?;
+            if self.valves[..i].iter().any(|w| w.name == v.name) {
+                return Err(Error::ValveName {
+                    name: v.name.clone(),
+                    reason: "each valve name appears once",
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// The valves' names, in order.
+    pub fn names(&self) -> Vec<&str> {
+        self.valves.iter().map(|v| v.name.as_str()).collect()
     }
 
     /// The `valve_sim` metadata record.
@@ -116,7 +294,11 @@ impl RunInfo {
         let mut put = |k: &str, v: String| {
             m.insert(k.to_string(), v);
         };
-        put("format_version", FORMAT_VERSION.into());
+        let version = match self.terminal {
+            None => FORMAT_VERSION,
+            Some(_) => TERMINAL_FORMAT_VERSION,
+        };
+        put("format_version", version.into());
         put("program", "valve_sim".into());
         put("program_version", env!("CARGO_PKG_VERSION").into());
         put("model_version", crate::model::MODEL_VERSION.to_string());
@@ -125,22 +307,23 @@ impl RunInfo {
         put("node_name", self.node_name.clone());
         put("namespace", self.namespace.clone());
         put("clock_mode", self.clock_mode.clone());
-        put("preset", self.params.preset.clone());
-        put("flow_model", self.params.flow_model.to_string());
-        put("rate_hz", format!("{:?}", self.params.rate_hz));
-        put("substeps", self.params.substeps.to_string());
+        // One loop: the first valve's rate and substeps are the terminal's.
+        put("rate_hz", format!("{:?}", self.valve().params.rate_hz));
+        put("substeps", self.valve().params.substeps.to_string());
         put("start_time_ns", start_time_ns.to_string());
-        for (name, v) in param_values(&self.params) {
-            put(&format!("param.{name}"), value_text(&v));
-        }
-        for role in Role::ALL {
-            put(
-                &format!("topic.{}", role.key()),
-                self.topics.get(role).into(),
-            );
-        }
         for (k, v) in &self.extra {
             put(&format!("extra.{k}"), v.clone());
+        }
+        match &self.terminal {
+            None => put_valve(&mut m, "", self.valve()),
+            Some(t) => {
+                m.insert("valves".into(), self.names().join(","));
+                m.insert("topic.states".into(), t.states.clone());
+                m.insert("topic.command_voltages".into(), t.command_voltages.clone());
+                for v in &self.valves {
+                    put_valve(&mut m, &format!("valve.{}.", v.name), v);
+                }
+            }
         }
         m
     }
@@ -149,37 +332,36 @@ impl RunInfo {
     pub fn from_metadata(m: &BTreeMap<String, String>) -> Result<Self, Error> {
         let get = |k: &str| m.get(k).cloned().ok_or(Error::MetaMissing(k.to_string()));
         let version = get("format_version")?;
-        if version != FORMAT_VERSION {
-            return Err(Error::MetaVersion(version));
-        }
-        let values: Vec<(String, ParamValue)> = m
-            .iter()
-            .filter_map(|(k, v)| k.strip_prefix("param.").map(|n| (n, v)))
-            .map(|(n, v)| Ok((n.to_string(), parse_value(n, v)?)))
-            .collect::<Result<_, ConfigError>>()?;
-        let params = rebuild_params(&get("preset")?, &values)?;
-        let topic = |role: Role| get(&format!("topic.{}", role.key()));
-        let topics = TopicNames {
-            command: topic(Role::Command)?,
-            spool_position: topic(Role::SpoolPosition)?,
-            mass_flow: topic(Role::MassFlow)?,
-            chamber_pressure: topic(Role::ChamberPressure)?,
-            state: topic(Role::State)?,
-            schedule: topic(Role::Schedule)?,
+        let (valves, terminal) = match version.as_str() {
+            FORMAT_VERSION => (vec![get_valve(m, "", "")?], None),
+            TERMINAL_FORMAT_VERSION => {
+                let valves = get("valves")?
+                    .split(',')
+                    .map(|name| get_valve(m, &format!("valve.{name}."), name))
+                    .collect::<Result<_, _>>()?;
+                let terminal = TerminalTopics {
+                    states: get("topic.states")?,
+                    command_voltages: get("topic.command_voltages")?,
+                };
+                (valves, Some(terminal))
+            }
+            _ => return Err(Error::MetaVersion(version)),
         };
         let extra = m
             .iter()
             .filter_map(|(k, v)| k.strip_prefix("extra.").map(|k| (k.to_string(), v.clone())))
             .collect();
-        Ok(RunInfo {
+        let info = RunInfo {
             source: get("source")?,
             node_name: get("node_name")?,
             namespace: get("namespace")?,
             clock_mode: get("clock_mode")?,
-            params,
-            topics,
+            valves,
+            terminal,
             extra,
-        })
+        };
+        info.validate()?;
+        Ok(info)
     }
 }
 
@@ -209,10 +391,26 @@ mod tests {
             node_name: "v".into(),
             namespace: "/ns".into(),
             clock_mode: "sim".into(),
-            params,
-            topics: TopicNames::for_node("/ns", "v"),
+            valves: vec![ValveRun {
+                name: String::new(),
+                params,
+                topics: TopicNames::for_node("/ns", "v"),
+            }],
+            terminal: None,
             extra: BTreeMap::from([("real_time_factor".into(), "2.0".into())]),
         }
+    }
+
+    fn terminal() -> RunInfo {
+        let mut flexor = ValveParams::preset("mpye_5_1_8_hf").unwrap();
+        flexor
+            .set("supply_pressure", &ParamValue::F64(5.5e5 + 1e-9))
+            .unwrap();
+        let extensor = ValveParams::preset("mpye_5_1_4").unwrap();
+        RunInfo::simulate_terminal(
+            vec![("flexor".into(), flexor), ("extensor".into(), extensor)],
+            BTreeMap::new(),
+        )
     }
 
     #[test]
@@ -224,9 +422,64 @@ mod tests {
         let back = RunInfo::from_metadata(&m).unwrap();
         assert_eq!(back, i);
         assert_eq!(
-            back.params.supply_pressure.to_bits(),
-            i.params.supply_pressure.to_bits()
+            back.valve().params.supply_pressure.to_bits(),
+            i.valve().params.supply_pressure.to_bits()
         );
+    }
+
+    #[test]
+    fn a_terminal_round_trips_with_every_valve_and_version_2() {
+        let t = terminal();
+        let m = t.to_metadata(7);
+        assert_eq!(m["format_version"], TERMINAL_FORMAT_VERSION);
+        assert_eq!(m["valves"], "flexor,extensor");
+        assert_eq!(m["valve.extensor.preset"], "mpye_5_1_4");
+        assert_eq!(m["valve.flexor.topic.state"], "/flexor/state");
+        assert_eq!(
+            m["valve.flexor.topic.replay_schedule"],
+            "/valve_sim/flexor/replay_schedule"
+        );
+        assert_eq!(m["topic.states"], "/states");
+        assert!(!m.contains_key("preset") && !m.contains_key("param.substeps"));
+        let back = RunInfo::from_metadata(&m).unwrap();
+        assert_eq!(back, t);
+        assert_eq!(back.names(), ["flexor", "extensor"]);
+    }
+
+    #[test]
+    fn a_single_valve_record_has_no_terminal_keys() {
+        let m = info().to_metadata(0);
+        assert_eq!(m["format_version"], FORMAT_VERSION);
+        assert!(m
+            .keys()
+            .all(|k| !k.starts_with("valve") && k != "topic.states"));
+    }
+
+    #[test]
+    fn valve_names_are_checked() {
+        for (names, bad) in [
+            (vec!["a", "a"], "a"),
+            (vec!["ok", "9lives"], "9lives"),
+            (vec!["x.y"], "x.y"),
+            (vec![""], ""),
+        ] {
+            let mut t = terminal();
+            t.valves = names
+                .iter()
+                .map(|n| ValveRun {
+                    name: n.to_string(),
+                    ..t.valves[0].clone()
+                })
+                .collect();
+            let e = t.validate().unwrap_err();
+            assert!(
+                matches!(&e, Error::ValveName { name, .. } if name == bad),
+                "{names:?}: {e}"
+            );
+        }
+        let mut single = info();
+        single.valves[0].name = "named".into();
+        assert!(single.validate().is_err());
     }
 
     #[test]

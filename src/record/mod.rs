@@ -26,9 +26,9 @@ pub mod schema;
 pub mod topics;
 pub mod verify;
 
-pub use meta::RunInfo;
+pub use meta::{RunInfo, TerminalTopics, ValveRun};
 pub use recorder::{CommandRecord, Compression, RecordOptions, Recorder, RecorderStats};
-pub use topics::{CommandOrigin, Role, ScheduleEvent, TopicNames};
+pub use topics::{CommandOrigin, Role, ScheduleEvent, TerminalRole, TopicNames};
 
 /// Everything that can go wrong in the record layer: recording, reading, replaying.
 #[derive(Debug, thiserror::Error)]
@@ -86,6 +86,8 @@ pub enum Error {
         v = meta::FORMAT_VERSION
     )]
     MetaVersion(String),
+    #[error("valve name `{name}` is invalid: {reason}")]
+    ValveName { name: String, reason: &'static str },
     #[error("recorded parameters are invalid: {0}")]
     Params(#[from] ConfigError),
 

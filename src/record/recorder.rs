@@ -5,6 +5,14 @@
 //! and no queue and drops nothing: the shell that records owns those (the node's recording
 //! thread drains the node's record sink; `simulate` writes from its own loop).
 //!
+//! A valve terminal ([`RunInfo::terminal`]) records, per valve, the channels of a single valve
+//! under the valve's topics (its own replay schedule among them) and, terminal-wide, `states`
+//! (every valve every tick, [`Recorder::states`]) and `command_voltages`
+//! ([`Recorder::command_voltages`]). The per-valve plain outputs ([`Recorder::valve_tick`])
+//! may be recorded at any rate (what the node publishes); replay needs the schedules and
+//! `states`. Without a terminal the file is exactly a single valve's recording, and the
+//! per-valve methods take valve index 0.
+//!
 //! Crash safety: the shell calls [`Recorder::poll`] regularly; at least every `flush_interval`
 //! (<= 1 s) it closes the current chunk, flushes and (by default) `fdatasync`s, so a SIGKILL or
 //! power loss loses at most that much, and the rest reads in the mcap linear reader.
@@ -27,11 +35,13 @@ use mcap::records::{MessageHeader, Metadata};
 use serde::Serialize;
 
 use crate::model::{Output, ParamValue};
-use crate::msgs::{Float64, TickMessages, Time};
+use crate::msgs::{
+    Float64, Float64MultiArray, Header, TickMessages, Time, ValveState, ValveStateArray,
+};
 
 use super::meta::{value_text, RunInfo, FINAL_METADATA, RUN_METADATA};
 use super::schema::{Qos, MESSAGE_ENCODING, PROFILE, SCHEMA_ENCODING};
-use super::topics::{CommandOrigin, Role, ScheduleEvent};
+use super::topics::{CommandOrigin, Role, ScheduleEvent, TerminalRole};
 use super::{cdr, Error};
 
 /// Chunk compression.
@@ -159,7 +169,7 @@ pub struct CommandRecord {
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct RecorderStats {
     pub path: PathBuf,
-    /// Ticks written (each is 4 messages).
+    /// Ticks written (each is 4 messages; of a terminal, one `states` message).
     pub ticks_written: u64,
     /// MCAP messages written.
     pub messages_written: u64,
@@ -224,12 +234,23 @@ pub struct Recorder<W: Write + Seek = SyncedFile> {
     /// `None` once finished or after the first write failure.
     writer: Option<mcap::Writer<Counted<W>>>,
     path: PathBuf,
-    channels: [u16; 6],
+    /// Per valve, its channel of each [`Role`] (in [`Role::ALL`] order).
+    channels: Vec<[u16; 6]>,
+    /// Channel of each [`TerminalRole`] (a terminal only).
+    terminal: Option<[u16; 2]>,
+    /// Valve names, for the final record (empty for a single valve).
+    names: Vec<String>,
     /// Header frame id of the stamped messages (the node's name, as the node publishes).
     frame_id: String,
     buf: Vec<u8>,
-    command_seq: u32,
-    schedule_seq: u32,
+    /// Per valve: MCAP sequence of its next command and of its next schedule entry.
+    command_seq: Vec<u32>,
+    schedule_seq: Vec<u32>,
+    /// The `states` message, reused tick after tick.
+    states: ValveStateArray,
+    /// The `command_voltages` message, reused.
+    voltages: Float64MultiArray,
+    voltages_seq: u32,
     /// `step name=value` of every parameter change, for the final record.
     param_changes: Vec<String>,
     flush_interval: Duration,
@@ -284,6 +305,50 @@ fn channel_of(role: Role) -> usize {
         .expect("role listed")
 }
 
+/// Add a channel of type `ty` on `topic` (its schema once per file).
+fn add_channel<W: Write + Seek>(
+    writer: &mut mcap::Writer<W>,
+    ty: super::schema::MsgType,
+    topic: &str,
+    qos: Qos,
+) -> mcap::McapResult<u16> {
+    let schema = writer.add_schema(ty.name(), SCHEMA_ENCODING, ty.schema().as_bytes())?;
+    writer.add_channel(schema, topic, MESSAGE_ENCODING, &qos.channel_metadata())
+}
+
+/// Every channel of a run: per valve (in order) its six, then the terminal's two.
+#[allow(clippy::type_complexity)]
+fn add_channels<W: Write + Seek>(
+    writer: &mut mcap::Writer<W>,
+    opts: &RecordOptions,
+    info: &RunInfo,
+) -> mcap::McapResult<(Vec<[u16; 6]>, Option<[u16; 2]>)> {
+    let mut channels = Vec::with_capacity(info.valves.len());
+    for valve in &info.valves {
+        let mut ids = [0u16; 6];
+        for (i, role) in Role::ALL.iter().enumerate() {
+            let qos = match role {
+                Role::Command => opts.command_qos,
+                _ => opts.output_qos,
+            };
+            ids[i] = add_channel(writer, role.msg_type(), valve.topics.get(*role), qos)?;
+        }
+        channels.push(ids);
+    }
+    let Some(t) = &info.terminal else {
+        return Ok((channels, None));
+    };
+    let mut ids = [0u16; 2];
+    for (i, role) in TerminalRole::ALL.iter().enumerate() {
+        let qos = match role {
+            TerminalRole::CommandVoltages => opts.command_qos,
+            TerminalRole::States => opts.output_qos,
+        };
+        ids[i] = add_channel(writer, role.msg_type(), role.topic(t), qos)?;
+    }
+    Ok((channels, Some(ids)))
+}
+
 impl<W: Write + Seek> Recorder<W> {
     /// Start a recording on `w` (shown as `path` in messages); `start_ns` is the wall time of
     /// the start, for the run metadata.
@@ -312,26 +377,8 @@ impl<W: Write + Seek> Recorder<W> {
             .chunk_size(Some(opts.chunk_size))
             .create(counted)
             .map_err(werr)?;
-        let mut channels = [0u16; 6];
-        for (i, role) in Role::ALL.iter().enumerate() {
-            let ty = role.msg_type();
-            let schema = writer
-                .add_schema(ty.name(), SCHEMA_ENCODING, ty.schema().as_bytes())
-                .map_err(werr)?;
-            let qos = if *role == Role::Command {
-                opts.command_qos
-            } else {
-                opts.output_qos
-            };
-            channels[i] = writer
-                .add_channel(
-                    schema,
-                    info.topics.get(*role),
-                    MESSAGE_ENCODING,
-                    &qos.channel_metadata(),
-                )
-                .map_err(werr)?;
-        }
+        info.validate()?;
+        let (channels, terminal) = add_channels(&mut writer, opts, info).map_err(werr)?;
         writer
             .write_metadata(&Metadata {
                 name: RUN_METADATA.to_string(),
@@ -339,14 +386,35 @@ impl<W: Write + Seek> Recorder<W> {
             })
             .map_err(werr)?;
         writer.flush().map_err(werr)?;
+        let n = info.valves.len();
+        let header = Header {
+            stamp: Time::default(),
+            frame_id: info.node_name.clone(),
+        };
+        let states = ValveStateArray {
+            header: header.clone(),
+            names: info.valves.iter().map(|v| v.name.clone()).collect(),
+            states: vec![
+                ValveState {
+                    header,
+                    ..ValveState::default()
+                };
+                n
+            ],
+        };
         Ok(Recorder {
             writer: Some(writer),
             path,
             channels,
+            terminal,
+            names: info.valves.iter().map(|v| v.name.clone()).collect(),
             frame_id: info.node_name.clone(),
             buf: Vec::with_capacity(512),
-            command_seq: 0,
-            schedule_seq: 0,
+            command_seq: vec![0; n],
+            schedule_seq: vec![0; n],
+            states,
+            voltages: Float64MultiArray::default(),
+            voltages_seq: 0,
             param_changes: Vec::new(),
             flush_interval: opts.flush_interval,
             next_flush: None,
@@ -363,55 +431,143 @@ impl<W: Write + Seek> Recorder<W> {
         &self.path
     }
 
-    /// Record one output tick: `step` = steps completed before it (its MCAP sequence),
-    /// `stamp_ns` = the stamp it was published with (its log and publish time).
+    /// Record one output tick of a single valve: `step` = steps completed before it (its MCAP
+    /// sequence), `stamp_ns` = the stamp it was published with (its log and publish time).
     pub fn tick(&mut self, step: u64, out: &Output, stamp_ns: i64) {
         if self.writer.is_none() {
             return;
         }
+        self.valve_tick(0, step, out, stamp_ns);
+        self.ticks_written += 1;
+    }
+
+    /// Record the four plain output messages of valve `valve` (index in [`RunInfo::valves`])
+    /// at one tick, as in [`Self::tick`]. A terminal may record them at any rate.
+    pub fn valve_tick(&mut self, valve: usize, step: u64, out: &Output, stamp_ns: i64) {
+        if self.writer.is_none() {
+            return;
+        }
         let msgs = TickMessages::new(out, Time::from_nanos(stamp_ns), &self.frame_id);
+        let ch = self.channels[valve];
         let seq = step as u32;
-        let at = |role| (role, seq, stamp_ns, stamp_ns);
+        let at = |role| (ch[channel_of(role)], seq, stamp_ns, stamp_ns);
         self.write(at(Role::SpoolPosition), &msgs.spool_position);
         self.write(at(Role::MassFlow), &msgs.mass_flow);
         self.write(at(Role::ChamberPressure), &msgs.chamber_pressure);
         self.write(at(Role::State), &msgs.state);
+    }
+
+    /// Record a terminal's `states` at one tick: `outs[i]` is valve `i`'s output (every valve,
+    /// in order); every state's header is the message's (stamp, node name). No allocation.
+    pub fn states(&mut self, step: u64, outs: &[Output], stamp_ns: i64) {
+        let Some(ch) = self.terminal else {
+            return;
+        };
+        if self.writer.is_none() {
+            return;
+        }
+        assert_eq!(outs.len(), self.states.states.len(), "one output per valve");
+        let stamp = Time::from_nanos(stamp_ns);
+        let mut msg = std::mem::take(&mut self.states);
+        msg.header.stamp = stamp;
+        for (state, out) in msg.states.iter_mut().zip(outs) {
+            let mut header = std::mem::take(&mut state.header);
+            header.stamp = stamp;
+            *state = ValveState::from_output(out, header);
+        }
+        let id = ch[TerminalRole::States as usize];
+        self.write((id, step as u32, stamp_ns, stamp_ns), &msg);
+        self.states = msg;
         self.ticks_written += 1;
     }
 
-    /// Record a command, also when it was clamped or rejected: on the command channel if it
-    /// came from the topic, and in the replay schedule.
+    /// Record a command to the single valve (see [`Self::valve_command`]).
     pub fn command(&mut self, c: &CommandRecord) {
+        self.valve_command(0, c);
+    }
+
+    /// Record a command to valve `valve`, also when it was clamped or rejected: on the valve's
+    /// command channel if it came from the valve's command topic, and in its replay schedule.
+    pub fn valve_command(&mut self, valve: usize, c: &CommandRecord) {
         if self.writer.is_none() {
             return;
         }
-        let seq = self.command_seq;
-        self.command_seq = seq.wrapping_add(1);
+        let seq = self.command_seq[valve];
+        self.command_seq[valve] = seq.wrapping_add(1);
         if c.origin == CommandOrigin::Topic {
-            let publish = if c.source_time_ns > 0 {
-                c.source_time_ns
-            } else {
-                c.receive_time_ns
-            };
+            let id = self.channels[valve][channel_of(Role::Command)];
             let msg = Float64 { data: c.voltage };
-            self.write((Role::Command, seq, c.receive_time_ns, publish), &msg);
+            self.write((id, seq, c.receive_time_ns, publish_time(c)), &msg);
         }
-        self.schedule(&ScheduleEvent::command(c));
+        self.schedule(valve, &ScheduleEvent::command(c));
     }
 
-    /// Record a parameter change that takes effect before step `step`.
-    pub fn parameter(&mut self, step: u64, time_ns: i64, name: &str, value: &ParamValue) {
+    /// Record a terminal's `command_voltages` message as received (`data`, V, one per valve),
+    /// and the commands it gives: with one value per valve, a command (origin topic, taking
+    /// effect like `c`) to each valve whose value is not NaN (NaN keeps the setpoint); a
+    /// message of any other length is recorded and gives none (the node rejects it).
+    /// `c.voltage` is not used.
+    pub fn command_voltages(&mut self, c: &CommandRecord, data: &[f64]) {
+        let Some(ch) = self.terminal else {
+            return;
+        };
         if self.writer.is_none() {
             return;
         }
-        self.param_changes
-            .push(format!("{step} {name}={}", value_text(value)));
-        self.schedule(&ScheduleEvent::parameter(step, time_ns, name, value));
+        let mut msg = std::mem::take(&mut self.voltages);
+        msg.data.clear();
+        msg.data.extend_from_slice(data);
+        let id = ch[TerminalRole::CommandVoltages as usize];
+        let seq = self.voltages_seq;
+        self.voltages_seq = seq.wrapping_add(1);
+        self.write((id, seq, c.receive_time_ns, publish_time(c)), &msg);
+        self.voltages = msg;
+        if data.len() != self.channels.len() {
+            return;
+        }
+        for (valve, v) in data.iter().enumerate().filter(|(_, v)| !v.is_nan()) {
+            let ev = ScheduleEvent::command(&CommandRecord {
+                voltage: *v,
+                origin: CommandOrigin::Topic,
+                ..*c
+            });
+            self.schedule(valve, &ev);
+        }
     }
 
-    /// Record a model reset that takes effect before step `step`.
+    /// Record a parameter change of the single valve (see [`Self::valve_parameter`]).
+    pub fn parameter(&mut self, step: u64, time_ns: i64, name: &str, value: &ParamValue) {
+        self.valve_parameter(0, step, time_ns, name, value);
+    }
+
+    /// Record a parameter change of valve `valve` that takes effect before step `step`: `name`
+    /// is the model's (unprefixed) name, recorded in that valve's schedule.
+    pub fn valve_parameter(
+        &mut self,
+        valve: usize,
+        step: u64,
+        time_ns: i64,
+        name: &str,
+        value: &ParamValue,
+    ) {
+        if self.writer.is_none() {
+            return;
+        }
+        let prefix = match self.names.get(valve) {
+            Some(n) if !n.is_empty() => format!("{n}."),
+            _ => String::new(),
+        };
+        self.param_changes
+            .push(format!("{step} {prefix}{name}={}", value_text(value)));
+        self.schedule(valve, &ScheduleEvent::parameter(step, time_ns, name, value));
+    }
+
+    /// Record a model reset (of every valve) that takes effect before step `step`.
     pub fn reset(&mut self, step: u64, time_ns: i64) {
-        self.schedule(&ScheduleEvent::reset(step, time_ns));
+        let ev = ScheduleEvent::reset(step, time_ns);
+        for valve in 0..self.channels.len() {
+            self.schedule(valve, &ev);
+        }
     }
 
     /// Events the shell's own queue dropped before they reached the recorder (the node's record
@@ -485,15 +641,15 @@ impl<W: Write + Seek> Recorder<W> {
         }
     }
 
-    /// Write one message: (role, MCAP sequence, log time, publish time).
+    /// Write one message: (channel, MCAP sequence, log time, publish time).
     fn write<T: Serialize>(
         &mut self,
-        (role, sequence, log, publish): (Role, u32, i64, i64),
+        (channel_id, sequence, log, publish): (u16, u32, i64, i64),
         msg: &T,
     ) {
         cdr::encode_into(&mut self.buf, msg);
         let header = MessageHeader {
-            channel_id: self.channels[channel_of(role)],
+            channel_id,
             sequence,
             log_time: log.max(0) as u64,
             publish_time: publish.max(0) as u64,
@@ -505,18 +661,19 @@ impl<W: Write + Seek> Recorder<W> {
         self.buf = buf;
     }
 
-    fn schedule(&mut self, ev: &ScheduleEvent) {
+    fn schedule(&mut self, valve: usize, ev: &ScheduleEvent) {
         if self.writer.is_none() {
             return;
         }
-        let seq = self.schedule_seq;
-        self.schedule_seq = seq.wrapping_add(1);
+        let seq = self.schedule_seq[valve];
+        self.schedule_seq[valve] = seq.wrapping_add(1);
         let publish = if ev.source_time_ns > 0 {
             ev.source_time_ns
         } else {
             ev.receive_time_ns
         };
-        self.write((Role::Schedule, seq, ev.receive_time_ns, publish), ev);
+        let id = self.channels[valve][channel_of(Role::Schedule)];
+        self.write((id, seq, ev.receive_time_ns, publish), ev);
     }
 
     fn finalize(&mut self) {
@@ -559,6 +716,15 @@ impl<W: Write + Seek> Recorder<W> {
                 }
             }
         }
+    }
+}
+
+/// Publish time of a command: the sender's source time if known, else the receive time.
+fn publish_time(c: &CommandRecord) -> i64 {
+    if c.source_time_ns > 0 {
+        c.source_time_ns
+    } else {
+        c.receive_time_ns
     }
 }
 

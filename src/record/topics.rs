@@ -59,6 +59,33 @@ impl Role {
     }
 }
 
+/// The role of a terminal-wide channel of a valve terminal's recording.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum TerminalRole {
+    States = 0,
+    CommandVoltages = 1,
+}
+
+impl TerminalRole {
+    pub const ALL: [TerminalRole; 2] = [TerminalRole::States, TerminalRole::CommandVoltages];
+
+    pub fn msg_type(self) -> super::schema::MsgType {
+        use super::schema::MsgType;
+        match self {
+            TerminalRole::States => MsgType::ValveStateArray,
+            TerminalRole::CommandVoltages => MsgType::Float64MultiArray,
+        }
+    }
+
+    /// The role's topic in a run.
+    pub fn topic(self, t: &super::meta::TerminalTopics) -> &str {
+        match self {
+            TerminalRole::States => &t.states,
+            TerminalRole::CommandVoltages => &t.command_voltages,
+        }
+    }
+}
+
 /// Topic names of a run, after remapping and namespacing.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct TopicNames {
@@ -84,6 +111,16 @@ impl TopicNames {
             state: t("state"),
             schedule: format!("{base}/{node}/replay_schedule"),
         }
+    }
+
+    /// Names of valve `valve` of a terminal node `node` in namespace `ns`: its topics under
+    /// its name (`<ns>/<valve>/state`), its schedule under the node's private namespace
+    /// (`<ns>/<node>/<valve>/replay_schedule`).
+    pub fn for_valve(ns: &str, node: &str, valve: &str) -> Self {
+        let base = ns.trim_end_matches('/');
+        let mut t = TopicNames::for_node(&format!("{base}/{valve}"), valve);
+        t.schedule = format!("{base}/{node}/{valve}/replay_schedule");
+        t
     }
 
     pub fn get(&self, role: Role) -> &str {
@@ -198,6 +235,14 @@ mod tests {
         assert_eq!(t.state, "/left/state");
         assert_eq!(t.schedule, "/left/valve/replay_schedule");
         assert_eq!(TopicNames::default().command, "/command_voltage");
+        let v = TopicNames::for_valve("/arm", "terminal", "flexor");
+        assert_eq!(v.command, "/arm/flexor/command_voltage");
+        assert_eq!(v.state, "/arm/flexor/state");
+        assert_eq!(v.schedule, "/arm/terminal/flexor/replay_schedule");
+        assert_eq!(
+            TopicNames::for_valve("/", "n", "e").mass_flow,
+            "/e/mass_flow"
+        );
     }
 
     #[test]

@@ -1,6 +1,9 @@
 //! Bit-exact re-simulation of a recording: rebuild the model from the `valve_sim` metadata
 //! record, apply the replay schedule (commands, parameter changes, resets) at the recorded
 //! steps, and compare every recorded output message byte for byte with the recomputed one.
+//! A valve terminal's recording re-simulates every valve, each from its own schedule, and
+//! checks `states` (every valve) and whatever per-valve outputs were recorded; a divergence
+//! names the valve.
 
 use std::collections::{BTreeMap, VecDeque};
 use std::path::Path;
@@ -10,17 +13,21 @@ use serde::de::DeserializeOwned;
 use serde::Serialize;
 
 use crate::model::{param_specs, Output, Valve, ValveParams};
-use crate::msgs::{Float64, FluidPressure, Header, TickMessages, Time, ValveState};
+use crate::msgs::{
+    Float64, FluidPressure, Header, TickMessages, Time, ValveState, ValveStateArray,
+};
 
 use super::meta::{RunInfo, FINAL_METADATA, RUN_METADATA};
 use super::reader::{scan, Reader};
 use super::schema::{MESSAGE_ENCODING, PROFILE};
-use super::topics::{Role, ScheduleEvent};
+use super::topics::{Role, ScheduleEvent, TerminalRole};
 use super::{cdr, Error};
 
 /// The first recorded value that the re-simulation does not reproduce.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Divergence {
+    /// The valve of a terminal whose output diverged (`None` for a single valve).
+    pub valve: Option<String>,
     pub topic: String,
     /// Log time of the recorded message, ns.
     pub log_time_ns: u64,
@@ -34,6 +41,9 @@ pub struct Divergence {
 
 impl std::fmt::Display for Divergence {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if let Some(v) = &self.valve {
+            write!(f, "valve `{v}`: ")?;
+        }
         write!(
             f,
             "first divergence on `{}` at log time {}.{:09} s (step {}): field `{}` recorded {} \
@@ -102,7 +112,7 @@ pub fn verify(path: &Path, allow_truncated: bool) -> Result<Outcome, Error> {
             return Ok(Outcome::Diverged(Box::new(d), st.report));
         }
     }
-    if st.model.is_none() {
+    if st.models.is_empty() {
         return Err(st.foreign(format!("it has no `{RUN_METADATA}` metadata record")));
     }
     Ok(Outcome::Identical(st.report))
@@ -127,11 +137,27 @@ fn step_limit(path: &Path, allow_truncated: bool) -> Result<u64, Error> {
     Ok(written.saturating_add(dropped.min(written)))
 }
 
+/// One valve's re-simulation.
 struct Model {
+    /// The valve's name (empty for a single valve).
+    name: String,
     valve: Valve,
     params: ValveParams,
+    /// Its schedule entries not applied yet.
+    pending: VecDeque<ScheduleEvent>,
     steps: u64,
     last: Option<Output>,
+    /// Whether its resets are counted (a terminal's reset is in every valve's schedule: the
+    /// first valve's count).
+    counts_resets: bool,
+}
+
+/// What a recorded channel is to replay.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Channel {
+    /// A channel of valve `.0` (index in [`RunInfo::valves`]).
+    Valve(usize, Role),
+    Terminal(TerminalRole),
 }
 
 struct State {
@@ -141,9 +167,9 @@ struct State {
     schemas: BTreeMap<u16, String>,
     /// channel id -> (topic, schema name, message encoding).
     channels: BTreeMap<u16, (String, String, String)>,
-    roles: BTreeMap<u16, Role>,
-    model: Option<Model>,
-    pending: VecDeque<ScheduleEvent>,
+    roles: BTreeMap<u16, Channel>,
+    /// Per valve; empty until the `valve_sim` metadata record.
+    models: Vec<Model>,
     last_step: u64,
     /// Steps the file can justify (see [`step_limit`]).
     limit: u64,
@@ -196,8 +222,7 @@ impl State {
             schemas: BTreeMap::new(),
             channels: BTreeMap::new(),
             roles: BTreeMap::new(),
-            model: None,
-            pending: VecDeque::new(),
+            models: Vec::new(),
             last_step: 0,
             limit,
             offset: 0,
@@ -230,16 +255,21 @@ impl State {
                 self.map_roles();
             }
             Record::Metadata(m) if m.name == RUN_METADATA => {
-                if self.model.is_some() {
+                if !self.models.is_empty() {
                     return Err(self.foreign(format!("it has two `{RUN_METADATA}` records")));
                 }
                 let info = RunInfo::from_metadata(&m.metadata)?;
-                self.model = Some(Model {
-                    valve: Valve::new(info.params.clone()).map_err(Error::Model)?,
-                    params: info.params.clone(),
-                    steps: 0,
-                    last: None,
-                });
+                for (i, v) in info.valves.iter().enumerate() {
+                    self.models.push(Model {
+                        name: v.name.clone(),
+                        valve: Valve::new(v.params.clone()).map_err(Error::Model)?,
+                        params: v.params.clone(),
+                        pending: VecDeque::new(),
+                        steps: 0,
+                        last: None,
+                        counts_resets: i == 0,
+                    });
+                }
                 self.report.info = Some(info);
                 self.map_roles();
             }
@@ -268,12 +298,20 @@ impl State {
             return;
         };
         for (id, (topic, schema, enc)) in &self.channels {
-            for role in Role::ALL {
-                if info.topics.get(role) == topic
-                    && role.msg_type().name() == schema
-                    && enc == MESSAGE_ENCODING
-                {
-                    self.roles.insert(*id, role);
+            if enc != MESSAGE_ENCODING {
+                continue;
+            }
+            for (i, valve) in info.valves.iter().enumerate() {
+                for role in Role::ALL {
+                    if valve.topics.get(role) == topic && role.msg_type().name() == schema {
+                        self.roles.insert(*id, Channel::Valve(i, role));
+                    }
+                }
+            }
+            for role in TerminalRole::ALL {
+                let ours = info.terminal.as_ref().map(|t| role.topic(t));
+                if ours == Some(topic.as_str()) && role.msg_type().name() == schema {
+                    self.roles.insert(*id, Channel::Terminal(role));
                 }
             }
         }
@@ -285,38 +323,60 @@ impl State {
         header: &MessageHeader,
         data: &[u8],
     ) -> Result<Option<Divergence>, Error> {
-        let Some(model) = self.model.as_mut() else {
+        if self.models.is_empty() {
             return Err(foreign(
                 &self.path,
                 format!("a message comes before any `{RUN_METADATA}` metadata record"),
             ));
-        };
-        let Some(role) = self.roles.get(&header.channel_id).copied() else {
+        }
+        let Some(channel) = self.roles.get(&header.channel_id).copied() else {
             return Ok(None); // a channel replay does not check
         };
-        let topic = &self.channels[&header.channel_id].0;
-        match role {
-            Role::Schedule => {
-                let ev: ScheduleEvent = decode(topic, header.sequence, data)?;
-                self.pending.push_back(ev);
+        let topic = self.channels[&header.channel_id].0.clone();
+        let step = match channel {
+            Channel::Valve(v, Role::Schedule) => {
+                let ev: ScheduleEvent = decode(&topic, header.sequence, data)?;
+                self.models[v].pending.push_back(ev);
+                return Ok(None);
             }
-            Role::Command => self.report.commands += 1,
-            _ => {
-                let step = unwrap_step(&mut self.last_step, header.sequence);
-                if step >= self.limit {
-                    return Err(Error::StepBeyondFile {
-                        path: self.path.clone(),
-                        offset: self.offset,
-                        step,
-                        limit: self.limit,
-                    });
-                }
-                let out = model.advance(step, &mut self.pending, &mut self.report)?;
-                self.report.messages_checked += 1;
-                return compare(role, topic, header.log_time, step, &out, data);
+            Channel::Valve(_, Role::Command) | Channel::Terminal(TerminalRole::CommandVoltages) => {
+                self.report.commands += 1;
+                return Ok(None);
+            }
+            _ => self.output_step(header.sequence)?,
+        };
+        self.report.messages_checked += 1;
+        let at = (topic.as_str(), header.log_time, step);
+        match channel {
+            Channel::Valve(v, role) => {
+                let out = self.models[v].advance(step, &mut self.report)?;
+                let d = compare(role, at, &out, data)?;
+                Ok(d.map(|d| self.models[v].named(d)))
+            }
+            Channel::Terminal(_) => {
+                let outs = self
+                    .models
+                    .iter_mut()
+                    .map(|m| m.advance(step, &mut self.report))
+                    .collect::<Result<Vec<_>, _>>()?;
+                compare_states(&self.models, at, &outs, data)
             }
         }
-        Ok(None)
+    }
+
+    /// The model step of an output message (its MCAP sequence, unwrapped), checked against
+    /// what the file can justify.
+    fn output_step(&mut self, sequence: u32) -> Result<u64, Error> {
+        let step = unwrap_step(&mut self.last_step, sequence);
+        if step >= self.limit {
+            return Err(Error::StepBeyondFile {
+                path: self.path.clone(),
+                offset: self.offset,
+                step,
+                limit: self.limit,
+            });
+        }
+        Ok(step)
     }
 }
 
@@ -333,12 +393,7 @@ fn unwrap_step(last_step: &mut u64, seq: u32) -> u64 {
 impl Model {
     /// Run the model until its output of `step` is known and return it, applying the pending
     /// schedule entries at their steps.
-    fn advance(
-        &mut self,
-        step: u64,
-        pending: &mut VecDeque<ScheduleEvent>,
-        report: &mut Report,
-    ) -> Result<Output, Error> {
+    fn advance(&mut self, step: u64, report: &mut Report) -> Result<Output, Error> {
         if self.steps > step + 1 {
             return Err(Error::Schedule(format!(
                 "an output of step {step} comes after outputs of step {}",
@@ -346,9 +401,9 @@ impl Model {
             )));
         }
         while self.steps <= step {
-            while let Some(ev) = pending.pop_front() {
+            while let Some(ev) = self.pending.pop_front() {
                 if ev.step > self.steps {
-                    pending.push_front(ev);
+                    self.pending.push_front(ev);
                     break;
                 }
                 if ev.step < self.steps {
@@ -363,7 +418,7 @@ impl Model {
             let out = self.valve.step();
             self.last = Some(out);
             self.steps += 1;
-            report.steps = self.steps;
+            report.steps = report.steps.max(self.steps);
         }
         self.last
             .ok_or_else(|| Error::Schedule(format!("no output of step {step}")))
@@ -397,20 +452,97 @@ impl Model {
             }
             ScheduleEvent::KIND_RESET => {
                 self.valve.reset();
-                report.resets += 1;
+                report.resets += u64::from(self.counts_resets);
             }
             k => return Err(Error::Schedule(format!("unknown event kind {k}"))),
         }
         Ok(())
     }
+
+    /// `d` with this valve's name (none for a single valve).
+    fn named(&self, d: Divergence) -> Divergence {
+        Divergence {
+            valve: (!self.name.is_empty()).then(|| self.name.clone()),
+            ..d
+        }
+    }
+}
+
+/// Where a recorded output is: (topic, log time, model step).
+type At<'a> = (&'a str, u64, u64);
+
+/// Compare a terminal's recorded `states` with the ones recomputed from `outs` (one per
+/// valve, in order): the divergence names the first valve that differs.
+fn compare_states(
+    models: &[Model],
+    (topic, log_time, step): At,
+    outs: &[Output],
+    data: &[u8],
+) -> Result<Option<Divergence>, Error> {
+    let rec: ValveStateArray = decode(topic, step as u32, data)?;
+    let diverged = |valve: Option<&Model>, (field, recorded, recomputed)| Divergence {
+        valve: valve.map(|m| m.name.clone()),
+        topic: topic.to_string(),
+        log_time_ns: log_time,
+        step,
+        field,
+        recorded,
+        recomputed,
+    };
+    let names: Vec<String> = models.iter().map(|m| m.name.clone()).collect();
+    if rec.names != names || rec.states.len() != outs.len() {
+        let (a, b) = (
+            to_json(&(&rec.names, rec.states.len())),
+            to_json(&(&names, outs.len())),
+        );
+        let what = (
+            "(names, number of states)".into(),
+            a.to_string(),
+            b.to_string(),
+        );
+        return Ok(Some(diverged(None, what)));
+    }
+    let ours = ValveStateArray {
+        header: rec.header.clone(),
+        names,
+        states: rec
+            .states
+            .iter()
+            .zip(outs)
+            .map(|(s, o)| ValveState::from_output(o, s.header.clone()))
+            .collect(),
+    };
+    if cdr::encode(&ours) == data {
+        return Ok(None);
+    }
+    let differs = |(r, o): &(&ValveState, &ValveState)| cdr::encode(*r) != cdr::encode(*o);
+    let Some((i, (r, o))) = rec
+        .states
+        .iter()
+        .zip(&ours.states)
+        .enumerate()
+        .find(|(_, p)| differs(p))
+    else {
+        let what = ("header".into(), to_json(&rec.header).to_string(), "".into());
+        return Ok(Some(diverged(None, what)));
+    };
+    let what = first_difference("", &to_json(r), &to_json(o)).unwrap_or_else(bit_pattern);
+    Ok(Some(diverged(Some(&models[i]), what)))
+}
+
+/// What a divergence of identical JSON values is.
+fn bit_pattern() -> (String, String, String) {
+    (
+        "(bytes)".into(),
+        "a value".into(),
+        "a different bit pattern (sign of zero or NaN payload)".into(),
+    )
 }
 
 /// Compare a recorded output message with the one recomputed from `out`.
 fn compare(
     role: Role,
-    topic: &str,
-    log_time: u64,
-    step: u64,
+    (topic, log_time, step): At,
     out: &Output,
     data: &[u8],
 ) -> Result<Option<Divergence>, Error> {
@@ -430,12 +562,9 @@ fn compare(
     let Some(recomputed) = recomputed else {
         return Ok(None); // identical bytes
     };
-    let (field, a, b) = first_difference("", &recorded, &recomputed).unwrap_or((
-        "(bytes)".into(),
-        "a value".into(),
-        "a different bit pattern (sign of zero or NaN payload)".into(),
-    ));
+    let (field, a, b) = first_difference("", &recorded, &recomputed).unwrap_or_else(bit_pattern);
     Ok(Some(Divergence {
+        valve: None,
         topic: topic.to_string(),
         log_time_ns: log_time,
         step,

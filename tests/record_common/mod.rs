@@ -11,6 +11,7 @@ use valve_sim::model::{Output, ParamValue, Valve, ValveParams};
 use valve_sim::record::reader::Reader;
 use valve_sim::record::{
     CommandOrigin, CommandRecord, Compression, RecordOptions, Recorder, RunInfo, TopicNames,
+    ValveRun,
 };
 
 pub const PERIOD_NS: i64 = 1_000_000;
@@ -27,8 +28,12 @@ pub fn info(clock_mode: &str) -> RunInfo {
         node_name: "valve".into(),
         namespace: "/left".into(),
         clock_mode: clock_mode.into(),
-        params: ValveParams::preset("mpye_5_1_8_hf").unwrap(),
-        topics: TopicNames::for_node("/left", "valve"),
+        valves: vec![ValveRun {
+            name: String::new(),
+            params: ValveParams::preset("mpye_5_1_8_hf").unwrap(),
+            topics: TopicNames::for_node("/left", "valve"),
+        }],
+        terminal: None,
         extra: BTreeMap::new(),
     }
 }

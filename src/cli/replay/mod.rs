@@ -106,10 +106,11 @@ pub fn run(args: Args) -> Result<ExitCode, Error> {
 /// The line a bit-exact replay prints.
 fn identical(r: &Report) -> String {
     let run = r.info.as_ref().map_or(String::new(), |i| {
-        format!(
-            " ({} run, clock {}, preset {})",
-            i.source, i.clock_mode, i.params.preset
-        )
+        let valves = match i.valves.as_slice() {
+            [v] if !i.is_terminal() => format!("preset {}", v.params.preset),
+            vs => format!("terminal of {} valves", vs.len()),
+        };
+        format!(" ({} run, clock {}, {valves})", i.source, i.clock_mode)
     });
     format!(
         "replay: identical{run}: {} steps re-simulated, {} output messages reproduced bit for \

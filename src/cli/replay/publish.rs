@@ -52,7 +52,7 @@ fn read_states(path: &Path) -> Result<(RunInfo, Vec<(u64, ValveState)>), Error> 
                 let Some(info) = &info else {
                     return Err(foreign());
                 };
-                if channels.get(&header.channel_id) != Some(&info.topics.state) {
+                if channels.get(&header.channel_id) != Some(&info.valve().topics.state) {
                     continue;
                 }
                 if let Ok(s) = cdr::decode::<ValveState>(&data) {
@@ -119,7 +119,7 @@ pub fn publish(path: &Path, rate: f64, repeat: bool) -> Result<(), Error> {
         _ => ClockMode::Sim,
     };
     let topics = Topics {
-        recorded: info.topics.clone(),
+        recorded: info.valve().topics.clone(),
         diagnostics: "/diagnostics".into(),
         clock: "/clock".into(),
     };
@@ -137,7 +137,7 @@ pub fn publish(path: &Path, rate: f64, repeat: bool) -> Result<(), Error> {
         "valve_sim replay: publishing {} ticks of {} on {}, ... at {rate}x{}",
         states.len(),
         path.display(),
-        info.topics.state,
+        info.valve().topics.state,
         if repeat { ", looping" } else { "" }
     );
     play(&states, rate, repeat, &tx, &stop);
