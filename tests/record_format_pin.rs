@@ -1,0 +1,99 @@
+//! A single valve's recording is byte for byte the format it had before valve terminals
+//! (issue 9): a fixed run, recorded uncompressed into memory, hashes to the value the recorder
+//! of commit 6abd050 produced. Everything up to the final metadata record is pinned (that
+//! record holds the wall-clock end time). Re-pin only on a deliberate format change, a new
+//! `MODEL_VERSION` or crate version (both are in the run metadata): the message says how.
+
+mod record_common;
+
+use std::io::{Cursor, Seek, SeekFrom, Write};
+use std::sync::{Arc, Mutex};
+
+use record_common::*;
+use valve_sim::model::{ParamValue, Valve, ValveParams};
+use valve_sim::record::{CommandOrigin, CommandRecord, Compression, Recorder};
+
+/// An in-memory file the test keeps a handle to.
+#[derive(Clone, Default)]
+struct Shared(Arc<Mutex<Cursor<Vec<u8>>>>);
+
+impl Write for Shared {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.0.lock().unwrap().write(buf)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+impl Seek for Shared {
+    fn seek(&mut self, pos: SeekFrom) -> std::io::Result<u64> {
+        self.0.lock().unwrap().seek(pos)
+    }
+}
+
+/// FNV-1a, 64 bit.
+fn fnv1a(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, b| {
+        (h ^ u64::from(*b)).wrapping_mul(0x0100_0000_01b3)
+    })
+}
+
+/// Commands (on the topic and from the watchdog), a parameter change, a reset, 300 ticks.
+fn drive<W: Write + Seek>(rec: &mut Recorder<W>) {
+    let mut params = ValveParams::preset("mpye_5_1_8_hf").unwrap();
+    let mut valve = Valve::new(params.clone()).unwrap();
+    for step in 0..300u64 {
+        let now = (step as i64 + 1000) * PERIOD_NS;
+        if let Some((voltage, origin)) = match step {
+            0 => Some((7.5, CommandOrigin::Topic)),
+            40 => Some((f64::NAN, CommandOrigin::Topic)),
+            80 => Some((5.0, CommandOrigin::Watchdog)),
+            _ => None,
+        } {
+            valve.command(voltage);
+            rec.command(&CommandRecord {
+                step,
+                receive_time_ns: now + 17,
+                source_time_ns: now - 1000,
+                voltage,
+                origin,
+            });
+        }
+        if step == 150 {
+            let v = ParamValue::F64(5.5e5);
+            params.set("supply_pressure", &v).unwrap();
+            valve.update_params(params.clone()).unwrap();
+            rec.parameter(step, now, "supply_pressure", &v);
+        }
+        if step == 250 {
+            valve.reset();
+            rec.reset(step, now);
+        }
+        rec.tick(step, &valve.step(), now + PERIOD_NS);
+    }
+}
+
+const PINNED: u64 = 0xc3c7_1a73_2a67_0f6f;
+
+#[test]
+fn a_single_valve_recording_is_byte_for_byte_the_format_before_terminals() {
+    let mut opts = options(std::path::Path::new("."), Compression::None);
+    opts.chunk_size = 16 * 1024;
+    let file = Shared::default();
+    let mut rec =
+        Recorder::with_writer(file.clone(), "pin.mcap".into(), &opts, &info("wall"), 0).unwrap();
+    drive(&mut rec);
+    rec.finish().unwrap();
+    let bytes = file.0.lock().unwrap().get_ref().clone();
+    let end = bytes
+        .windows(15)
+        .position(|w| w == b"valve_sim.final")
+        .expect("a final metadata record");
+    let hash = fnv1a(&bytes[..end]);
+    assert_eq!(
+        hash, PINNED,
+        "the single-valve recording format changed ({end} bytes hash to {hash:#x}); if that is \
+         deliberate (a format, model or crate version change), set PINNED to {hash:#x}"
+    );
+}
