@@ -1,5 +1,6 @@
 //! Recording of `valve_sim simulate`: its command-line flags and a [`TickSink`] that records
-//! every tick and every profile command, losslessly (no real time to keep).
+//! every tick and every profile command, losslessly (no real time to keep); and
+//! [`TerminalRecording`], a valve terminal's, written from the simulation loop itself.
 
 use std::collections::BTreeMap;
 use std::io;
@@ -71,7 +72,6 @@ pub struct McapSink {
     batch: Vec<TickRecord>,
     tx: Option<SyncSender<Vec<TickRecord>>>,
     writer: Option<JoinHandle<Result<RecorderStats, Error>>>,
-    path: PathBuf,
     step: u64,
 }
 
@@ -121,7 +121,6 @@ impl McapSink {
             batch: Vec::with_capacity(BATCH),
             tx: Some(tx),
             writer: Some(writer),
-            path,
             step: 0,
         })
     }
@@ -149,18 +148,78 @@ fn write(mut rec: Recorder, rx: Receiver<Vec<TickRecord>>) -> Result<RecorderSta
     rec.finish()
 }
 
+/// The recorded command of a profile command.
+fn command_record(c: &ProfileCommand) -> CommandRecord {
+    let t = nanos(c.time_s);
+    CommandRecord {
+        step: c.effective_tick.saturating_sub(1),
+        receive_time_ns: t,
+        source_time_ns: t,
+        voltage: c.voltage,
+        origin: CommandOrigin::Profile,
+    }
+}
+
+/// The line a finished recording prints.
+fn report(stats: &RecorderStats) {
+    let bytes = std::fs::metadata(&stats.path).map_or(0, |m| m.len());
+    eprintln!(
+        "valve_sim simulate: recorded {} ticks ({} messages, {bytes} bytes) -> {}",
+        stats.ticks_written,
+        stats.messages_written,
+        stats.path.display()
+    );
+}
+
+/// Records a valve terminal's `simulate` run: every valve's outputs and `states` every tick,
+/// each valve's profile commands in its schedule. Written synchronously from the simulation
+/// loop (the recorder allocates nothing per tick).
+pub struct TerminalRecording {
+    rec: Recorder,
+}
+
+impl TerminalRecording {
+    /// Ticks between checks whether a flush is due.
+    const POLL_EVERY: u64 = 256;
+
+    /// Create the recording (errors here come before the run: exit 2).
+    pub fn start(opts: &RecordOptions, info: &RunInfo) -> Result<Self, Error> {
+        Ok(TerminalRecording {
+            rec: Recorder::create(opts, info)?,
+        })
+    }
+
+    /// A profile command to valve `valve`, before the step it takes effect in.
+    pub fn command(&mut self, valve: usize, c: &ProfileCommand) {
+        self.rec.valve_command(valve, &command_record(c));
+    }
+
+    /// Tick `step`: every valve's output, in order.
+    pub fn tick(&mut self, step: u64, outs: &[Output]) {
+        let stamp = nanos(outs.first().map_or(0.0, |o| o.time_s));
+        for (valve, out) in outs.iter().enumerate() {
+            self.rec.valve_tick(valve, step, out, stamp);
+        }
+        self.rec.states(step, outs, stamp);
+        if step.is_multiple_of(Self::POLL_EVERY) {
+            self.rec.poll(Instant::now());
+        }
+    }
+
+    /// Finalize; a write failure during the run is reported here (exit 1).
+    pub fn finish(self) -> io::Result<()> {
+        let stats = self
+            .rec
+            .finish()
+            .map_err(|e| io::Error::other(with_causes(&e)))?;
+        report(&stats);
+        Ok(())
+    }
+}
+
 impl TickSink for McapSink {
     fn tick(&mut self, command: Option<&ProfileCommand>, out: &Output) -> io::Result<()> {
-        let command = command.map(|c| {
-            let t = nanos(c.time_s);
-            CommandRecord {
-                step: c.effective_tick.saturating_sub(1),
-                receive_time_ns: t,
-                source_time_ns: t,
-                voltage: c.voltage,
-                origin: CommandOrigin::Profile,
-            }
-        });
+        let command = command.map(command_record);
         self.batch.push(TickRecord {
             command,
             step: self.step,
@@ -187,13 +246,7 @@ impl TickSink for McapSink {
             .join()
             .map_err(|_| io::Error::other("the recording thread panicked"))?
             .map_err(|e| io::Error::other(with_causes(&e)))?;
-        let bytes = std::fs::metadata(&stats.path).map_or(0, |m| m.len());
-        eprintln!(
-            "valve_sim simulate: recorded {} ticks ({} messages, {bytes} bytes) -> {}",
-            stats.ticks_written,
-            stats.messages_written,
-            self.path.display()
-        );
+        report(&stats);
         Ok(())
     }
 }

@@ -71,9 +71,20 @@ pub struct Args {
     pub valve: ValveArgs,
     /// Setpoint profile: `step:to=V[,from=5][,at=0]`, `ramp:to=V,end=T[,from=5][,start=0]`,
     /// `sine:amplitude=A,freq=F[,offset=5][,phase=0]`, `chirp:amplitude=A,f0=F0,f1=F1,end=T[,offset=5]`,
-    /// or `csv:PATH` / `PATH.csv` with (t, voltage) rows held until the next row.
-    #[arg(long, value_name = "PROFILE")]
-    pub input: String,
+    /// or `csv:PATH` / `PATH.csv` with (t, voltage) rows held until the next row. With
+    /// `--valves`, every valve's.
+    #[arg(long, value_name = "PROFILE", required_unless_present = "terminal")]
+    pub input: Option<String>,
+    /// Simulate a valve terminal: `N` valves `v0`..`v{N-1}`, or the names `a,b,c`; each with
+    /// the valve options and `--input` above. CSV rows get a leading `valve` column; the
+    /// recording has per-valve channels and `states`.
+    #[arg(long, value_name = "N|NAMES", conflicts_with = "terminal")]
+    pub valves: Option<String>,
+    /// Simulate the valve terminal this YAML file describes (each valve's name, preset,
+    /// flow_model, params and input; see README.md, "Valve terminals").
+    #[arg(long, value_name = "FILE.yaml",
+          conflicts_with_all = ["input", "preset", "set", "flow_model"])]
+    pub terminal: Option<PathBuf>,
     /// Simulated time, s (rounded to the nearest output tick).
     #[arg(long, value_name = "T")]
     pub duration: f64,
@@ -105,6 +116,8 @@ pub enum Error {
     Write(io::Error),
     #[error(transparent)]
     Record(#[from] crate::record::Error),
+    #[error(transparent)]
+    Terminal(#[from] crate::cli::terminal::Error),
 }
 
 impl crate::ExitStatus for Error {
@@ -171,24 +184,43 @@ pub fn run_ticks<S: TickSink + ?Sized>(
     ticks: u64,
     sink: &mut S,
 ) -> io::Result<()> {
-    let rate_hz = valve.params().rate_hz;
-    let mut last_sent: Option<u64> = None;
+    let mut driver = ProfileDriver::new(profile);
     for i in 0..ticks {
-        let time_s = i as f64 / rate_hz;
-        let voltage = profile.voltage_at(time_s);
-        let command = (last_sent != Some(voltage.to_bits())).then(|| {
-            last_sent = Some(voltage.to_bits());
+        let command = driver.before_step(valve, i);
+        let out = valve.step();
+        sink.tick(command.as_ref(), &out)?;
+    }
+    sink.finish()
+}
+
+/// Feeds a profile to a valve, tick by tick, as [`run_ticks`] describes.
+pub struct ProfileDriver<'a> {
+    profile: &'a Profile,
+    last_sent: Option<u64>,
+}
+
+impl<'a> ProfileDriver<'a> {
+    pub fn new(profile: &'a Profile) -> Self {
+        ProfileDriver {
+            profile,
+            last_sent: None,
+        }
+    }
+
+    /// Before the step of tick `i`: sample the profile and send a changed value.
+    pub fn before_step(&mut self, valve: &mut Valve, i: u64) -> Option<ProfileCommand> {
+        let time_s = i as f64 / valve.params().rate_hz;
+        let voltage = self.profile.voltage_at(time_s);
+        (self.last_sent != Some(voltage.to_bits())).then(|| {
+            self.last_sent = Some(voltage.to_bits());
             ProfileCommand {
                 effective_tick: i + 1,
                 time_s,
                 voltage,
                 outcome: valve.command(voltage),
             }
-        });
-        let out = valve.step();
-        sink.tick(command.as_ref(), &out)?;
+        })
     }
-    sink.finish()
 }
 
 /// CSV column names with units, in the order [`CsvSink`] writes them. Names follow
@@ -225,17 +257,31 @@ pub struct CsvSink<W: Write> {
     w: W,
     floats: ryu::Buffer,
     ints: itoa::Buffer,
+    /// A terminal's valve names (empty: no `valve` column) and the valve of the next row.
+    names: Vec<String>,
+    next: usize,
 }
 
 impl<W: Write> CsvSink<W> {
     /// Wraps `w` (give it a buffered writer) and writes the header line.
-    pub fn new(mut w: W) -> io::Result<Self> {
+    pub fn new(w: W) -> io::Result<Self> {
+        Self::with_valve_column(w, Vec::new())
+    }
+
+    /// As [`Self::new`], for a valve terminal: a leading `valve` column; the ticks come valve
+    /// by valve, in the order of `names` (ROS name tokens: no quoting needed).
+    pub fn with_valve_column(mut w: W, names: Vec<String>) -> io::Result<Self> {
+        if !names.is_empty() {
+            w.write_all(b"valve,")?;
+        }
         w.write_all(CSV_HEADER.join(",").as_bytes())?;
         w.write_all(b"\n")?;
         Ok(CsvSink {
             w,
             floats: ryu::Buffer::new(),
             ints: itoa::Buffer::new(),
+            names,
+            next: 0,
         })
     }
 
@@ -280,6 +326,11 @@ impl<W: Write> TickSink for CsvSink<W> {
             clamped_commands,
             rejected_commands,
         } = *out;
+        if let Some(name) = self.names.get(self.next) {
+            self.w.write_all(name.as_bytes())?;
+            self.w.write_all(b",")?;
+            self.next = (self.next + 1) % self.names.len();
+        }
         self.u(tick)?;
         self.w.write_all(b",")?;
         for v in [
@@ -455,6 +506,35 @@ pub fn tick_count(duration: f64, rate_hz: f64) -> Result<u64, Error> {
     }
 }
 
+/// The CSV writer of `--out`.
+pub type CsvFile = CsvSink<BufWriter<Box<dyn Write>>>;
+
+/// The CSV output of `--out` (`header` writes its header line), and its name for messages.
+pub fn open_csv(
+    out: &PathBuf,
+    header: impl FnOnce(BufWriter<Box<dyn Write>>) -> io::Result<CsvFile>,
+) -> Result<(UntilClosed<Named<CsvFile>>, String), Error> {
+    let target = if out.as_os_str() == "-" {
+        OutPath::Stdout
+    } else {
+        OutPath::File(out)
+    };
+    let writer: Box<dyn Write> = match target {
+        OutPath::Stdout => Box::new(io::stdout().lock()),
+        OutPath::File(path) => Box::new(File::create(path).map_err(|source| Error::Create {
+            path: path.clone(),
+            source,
+        })?),
+    };
+    let name = format!("--out `{target}`");
+    let csv = header(BufWriter::with_capacity(1 << 16, writer))
+        .map_err(|e| Error::Write(named(&name, e)))?;
+    Ok((
+        UntilClosed::new(Named { name, sink: csv }),
+        target.to_string(),
+    ))
+}
+
 /// Where the CSV goes.
 enum OutPath<'a> {
     Stdout,
@@ -471,9 +551,13 @@ impl fmt::Display for OutPath<'_> {
 }
 
 pub fn run(args: Args) -> Result<ExitCode, Error> {
+    if args.valves.is_some() || args.terminal.is_some() {
+        return crate::cli::terminal::run(args);
+    }
     // Validate everything before creating the output file.
     let params = args.valve.params()?;
-    let profile: Profile = args.input.parse()?;
+    let input = args.input.clone().unwrap_or_default();
+    let profile: Profile = input.parse()?;
     let ticks = tick_count(args.duration, params.rate_hz)?;
     let mut valve = Valve::new(params)?;
     // The recording starts first, so a recording that cannot start leaves no CSV behind.
@@ -481,28 +565,13 @@ pub fn run(args: Args) -> Result<ExitCode, Error> {
         Some(o) => Some(crate::cli::record::McapSink::start(
             &o,
             valve.params(),
-            &args.input,
+            &input,
             args.duration,
         )?),
         None => None,
     };
-    let target = if args.out.as_os_str() == "-" {
-        OutPath::Stdout
-    } else {
-        OutPath::File(&args.out)
-    };
-    let writer: Box<dyn Write> = match target {
-        OutPath::Stdout => Box::new(io::stdout().lock()),
-        OutPath::File(path) => Box::new(File::create(path).map_err(|source| Error::Create {
-            path: path.clone(),
-            source,
-        })?),
-    };
+    let (csv, target) = open_csv(&args.out, CsvSink::new)?;
     let started = Instant::now();
-    let name = format!("--out `{target}`");
-    let csv = CsvSink::new(BufWriter::with_capacity(1 << 16, writer))
-        .map_err(|e| Error::Write(named(&name, e)))?;
-    let csv = UntilClosed::new(Named { name, sink: csv });
     let mut sinks = ((csv, ProgressSink::new(ticks)), mcap);
     run_ticks(&mut valve, &profile, ticks, &mut sinks).map_err(Error::Write)?;
     eprintln!(

@@ -316,13 +316,15 @@ fn add_channel<W: Write + Seek>(
     writer.add_channel(schema, topic, MESSAGE_ENCODING, &qos.channel_metadata())
 }
 
+/// Channel ids: per valve its six, the terminal's two.
+type Channels = (Vec<[u16; 6]>, Option<[u16; 2]>);
+
 /// Every channel of a run: per valve (in order) its six, then the terminal's two.
-#[allow(clippy::type_complexity)]
 fn add_channels<W: Write + Seek>(
     writer: &mut mcap::Writer<W>,
     opts: &RecordOptions,
     info: &RunInfo,
-) -> mcap::McapResult<(Vec<[u16; 6]>, Option<[u16; 2]>)> {
+) -> mcap::McapResult<Channels> {
     let mut channels = Vec::with_capacity(info.valves.len());
     for valve in &info.valves {
         let mut ids = [0u16; 6];
