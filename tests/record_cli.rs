@@ -215,3 +215,130 @@ fn simulate_with_an_unwritable_record_dir_exits_2_before_writing_anything() {
     );
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+#[test]
+fn simulate_valves_3_replays_bit_exact_and_info_lists_the_valves() {
+    let dir = tmpdir("sim_terminal");
+    std::fs::create_dir_all(&dir).unwrap();
+    let csv = dir.join("out.csv");
+    let mcap = dir.join("terminal.mcap");
+    let o = simulate(
+        &csv,
+        "step:to=8,at=0.01",
+        "0.2",
+        &["--valves", "3", "--mcap", mcap.to_str().unwrap()],
+    );
+    assert_eq!(o.status.code(), Some(0), "{:?}", text(&o));
+    // One row per valve and tick, valve first.
+    let rows = std::fs::read_to_string(&csv).unwrap();
+    let lines: Vec<&str> = rows.lines().collect();
+    assert_eq!(lines.len(), 1 + 3 * 200);
+    assert!(lines[0].starts_with("valve,tick,"), "{}", lines[0]);
+    assert!(lines[1].starts_with("v0,1,") && lines[3].starts_with("v2,1,"));
+    assert!(lines[600].starts_with("v2,200,"), "{}", lines[600]);
+
+    let o = replay(&[mcap.to_str().unwrap()]);
+    let (out, err) = text(&o);
+    assert_eq!(o.status.code(), Some(0), "{out}{err}");
+    // 200 `states` + 3 valves x 200 ticks x 4 plain messages; 2 profile commands per valve.
+    assert!(
+        out.contains("200 steps") && out.contains("2600 output messages"),
+        "{out}"
+    );
+    assert!(
+        out.contains("terminal of 3 valves") && out.contains("6 commands"),
+        "{out}"
+    );
+
+    let o = replay(&["--info", mcap.to_str().unwrap()]);
+    let (out, err) = text(&o);
+    assert_eq!(o.status.code(), Some(0), "{out}{err}");
+    assert!(out.contains("terminal:  3 valves"), "{out}");
+    for v in ["v0", "v1", "v2"] {
+        assert!(
+            out.contains(&format!("  {v}  preset mpye_5_1_8_hf, flow model ")),
+            "{out}"
+        );
+        assert!(
+            out.contains(&format!("/valve_sim/{v}/replay_schedule")),
+            "{out}"
+        );
+    }
+    assert!(
+        out.contains("/states") && out.contains("ValveStateArray"),
+        "{out}"
+    );
+
+    // A divergence names the valve.
+    let bad = dir.join("bad.mcap");
+    rewrite(&mcap, &bad, |topic, seq, data| {
+        if topic == "/v1/spool_position" && seq == 50 {
+            *data = encode(&Float64 { data: 1.0 });
+        }
+    });
+    let o = replay(&[bad.to_str().unwrap()]);
+    let (out, err) = text(&o);
+    assert_eq!(o.status.code(), Some(1), "{out}{err}");
+    assert!(
+        err.contains("valve `v1`") && err.contains("/v1/spool_position"),
+        "{out}{err}"
+    );
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn a_terminal_file_gives_each_valve_its_profile_and_errors_name_the_field() {
+    let dir = tmpdir("sim_terminal_file");
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("terminal.yaml");
+    std::fs::write(
+        &file,
+        "valves:\n\
+         - {name: flexor, input: 'step:to=8,at=0.01'}\n\
+         - {name: extensor, preset: mpye_5_1_4, input: 'step:to=2', params: {supply_pressure: 5.5e5}}\n",
+    )
+    .unwrap();
+    let csv = dir.join("out.csv");
+    let mcap = dir.join("t.mcap");
+    let run = |extra: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_valve_sim"))
+            .args(["simulate", "--duration", "0.05", "--terminal"])
+            .arg(&file)
+            .arg("--out")
+            .arg(&csv)
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let o = run(&["--mcap", mcap.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{:?}", text(&o));
+    let rows = std::fs::read_to_string(&csv).unwrap();
+    let last = |name: &str| {
+        let row = rows.lines().rfind(|l| l.starts_with(name)).unwrap();
+        row.split(',').map(str::to_string).collect::<Vec<_>>()
+    };
+    // command_voltage_v is the 4th column (after valve, tick, time_s); supply_pressure_pa 19th.
+    assert_eq!(
+        (last("flexor")[3].as_str(), last("extensor")[3].as_str()),
+        ("8.0", "2.0")
+    );
+    assert_eq!(last("extensor")[18], "550000.0");
+    let o = replay(&[mcap.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{:?}", text(&o));
+    let (out, _) = text(&replay(&["--info", mcap.to_str().unwrap()]));
+    assert!(out.contains("supply_pressure = 550000.0 Pa"), "{out}");
+
+    std::fs::write(
+        &file,
+        "valves:\n- {name: a, input: 'step:to=8', params: {supply_pressure: 1.0e9}}\n",
+    )
+    .unwrap();
+    let o = run(&["--no-record"]);
+    let (_, err) = text(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("valves[0].params.supply_pressure") && err.contains("allowed"),
+        "{err}"
+    );
+    std::fs::remove_dir_all(dir).unwrap();
+}

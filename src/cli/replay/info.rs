@@ -6,7 +6,7 @@ use std::path::Path;
 use std::process::ExitCode;
 
 use crate::model::param_specs;
-use crate::record::meta::{RunInfo, FINAL_METADATA, RUN_METADATA};
+use crate::record::meta::{param_values, value_text, RunInfo, FINAL_METADATA, RUN_METADATA};
 use crate::record::reader::{scan, Scan};
 
 use super::Error;
@@ -125,14 +125,18 @@ fn run(o: &mut String, m: &BTreeMap<String, String>) {
         g("program_version"),
         g("ros_distro")
     );
-    outln!(
-        o,
-        "model:     preset {}, flow model {}, rate {} Hz, {} substeps",
-        g("preset"),
-        g("flow_model"),
-        g("rate_hz"),
-        g("substeps")
-    );
+    if let Some(names) = m.get("valves") {
+        terminal(o, m, names);
+    } else {
+        outln!(
+            o,
+            "model:     preset {}, flow model {}, rate {} Hz, {} substeps",
+            g("preset"),
+            g("flow_model"),
+            g("rate_hz"),
+            g("substeps")
+        );
+    }
     outln!(o, "parameters:");
     let with = |prefix: &'static str| {
         m.iter()
@@ -150,6 +154,49 @@ fn run(o: &mut String, m: &BTreeMap<String, String>) {
     }
     if let Err(e) = RunInfo::from_metadata(m) {
         outln!(o, "  WARNING: cannot be replayed: {e}");
+    }
+}
+
+/// A valve terminal: one line per valve (name, preset, flow model), then its parameters that
+/// differ from its preset's.
+fn terminal(o: &mut String, m: &BTreeMap<String, String>, names: &str) {
+    let g = |k: &str| m.get(k).map_or("?", |v| v.as_str());
+    let names: Vec<&str> = names.split(',').collect();
+    outln!(
+        o,
+        "terminal:  {} valves, rate {} Hz, {} substeps",
+        names.len(),
+        g("rate_hz"),
+        g("substeps")
+    );
+    outln!(o, "valves:");
+    let width = names.iter().map(|n| n.len()).max().unwrap_or(0);
+    for name in names {
+        let key = |k: &str| format!("valve.{name}.{k}");
+        let preset = g(&key("preset"));
+        outln!(
+            o,
+            "  {name:width$}  preset {preset}, flow model {}",
+            g(&key("flow_model"))
+        );
+        let Ok(defaults) = crate::model::ValveParams::preset(preset) else {
+            continue;
+        };
+        for (p, v) in param_values(&defaults) {
+            let recorded = g(&key(&format!("param.{p}")));
+            if recorded != value_text(&v) && p != "flow_model" {
+                let unit = param_specs()
+                    .iter()
+                    .find(|s| s.name == p)
+                    .map_or("", |s| s.unit);
+                outln!(
+                    o,
+                    "  {:width$}    {p} = {recorded} {unit} (preset: {})",
+                    "",
+                    value_text(&v)
+                );
+            }
+        }
     }
 }
 
