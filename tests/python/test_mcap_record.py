@@ -426,3 +426,51 @@ def test_a_write_failure_while_running_reports_error_and_the_node_keeps_publishi
     assert error is not None
     ticks = [d.tick for t, _m, d in got if t == "/state"]
     assert len(ticks) > 200 and ticks == list(range(1, len(ticks) + 1))
+
+
+def test_simulate_terminal_recording_reads_in_mcap_rosbags_and_rclpy(workdir):
+    """`simulate --valves 3`: per-valve channels and `states` decode with the schemas in the
+    file alone (mcap-ros2-support, rosbags) and with the rosidl-generated ValveStateArray."""
+    from rclpy.serialization import deserialize_message
+    from rosbags.highlevel import AnyReader
+    from valve_sim_msgs.msg import ValveStateArray
+
+    sim = subprocess.run(
+        [harness.valve_sim_bin(), "simulate", "--valves", "3", "--input", "step:to=8,at=0.01",
+         "--duration", "0.3", "--out", "out.csv", "--mcap", "terminal.mcap"],
+        cwd=workdir, capture_output=True, text=True, timeout=120,
+    )
+    assert sim.returncode == 0, sim.stderr
+    path = workdir / "terminal.mcap"
+    got = decode_all(path)
+    topics = {t: s for t, s, *_ in got}
+    assert topics["/states"] == "valve_sim_msgs/msg/ValveStateArray"
+    assert {f"/v{i}/state" for i in range(3)} <= set(topics)
+    states = {seq: m for t, _s, _l, _p, seq, m in got if t == "/states"}
+    per_valve = {(t, seq): m for t, _s, _l, _p, seq, m in got if t.endswith("/state") and t != "/states"}
+    assert len(states) == 300
+    for seq, arr in states.items():
+        assert list(arr.names) == ["v0", "v1", "v2"] and len(arr.states) == 3
+        for i, st in enumerate(arr.states):
+            one = per_valve[(f"/v{i}/state", seq)]
+            assert st.tick == one.tick == seq + 1
+            assert bits(st.spool_position) == bits(one.spool_position)
+    assert states[299].states[0].command_voltage == 8.0
+
+    with open(path, "rb") as f:
+        raw = [m.data for _s, c, m in make_reader(f).iter_messages(topics=["/states"])]
+    typed = deserialize_message(raw[-1], ValveStateArray)
+    assert list(typed.names) == ["v0", "v1", "v2"] and typed.states[2].tick == 300
+
+    seen: dict[str, int] = {}
+    with AnyReader([path]) as reader:
+        types = {c.topic: c.msgtype for c in reader.connections}
+        assert types["/command_voltages"] == "std_msgs/msg/Float64MultiArray"
+        for conn, _t, data in reader.messages():
+            msg = reader.deserialize(data, conn.msgtype)
+            seen[conn.topic] = seen.get(conn.topic, 0) + 1
+            if conn.topic == "/states":
+                assert len(msg.states) == 3 and msg.states[1].supply_pressure > msg.states[1].exhaust_pressure
+    assert seen["/states"] == 300 and seen["/v1/mass_flow"] == 300
+    r = replay(path)
+    assert r.returncode == 0 and "terminal of 3 valves" in r.stdout, r.stdout + r.stderr
