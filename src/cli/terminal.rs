@@ -3,7 +3,7 @@
 //! profile; the CSV has one row per valve and tick with a leading `valve` column, and the
 //! recording is a terminal's (per-valve channels and schedules, `states`).
 //!
-//! The description file (README.md, "Valve terminals") lists the valves:
+//! The description file (README.md, "A valve terminal headless") lists the valves:
 //!
 //! ```yaml
 //! valves:

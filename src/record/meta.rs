@@ -21,7 +21,7 @@ pub const FINAL_METADATA: &str = "valve_sim.final";
 /// recording (unchanged since the first release).
 pub const FORMAT_VERSION: &str = "1";
 /// Version of a valve terminal's recording: [`FORMAT_VERSION`] plus the valve list, per-valve
-/// keys `valve.<name>.*` and the terminal-wide topics (README.md, "Valve terminals").
+/// keys `valve.<name>.*` and the terminal-wide topics (README.md, "Valve terminals in a recording").
 pub const TERMINAL_FORMAT_VERSION: &str = "2";
 
 /// One valve of a run: its name (empty for the single valve of a run without `valves`), its

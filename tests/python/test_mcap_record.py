@@ -474,3 +474,38 @@ def test_simulate_terminal_recording_reads_in_mcap_rosbags_and_rclpy(workdir):
     assert seen["/states"] == 300 and seen["/v1/mass_flow"] == 300
     r = replay(path)
     assert r.returncode == 0 and "terminal of 3 valves" in r.stdout, r.stdout + r.stderr
+
+
+def test_replay_publish_republishes_a_terminal_states_and_each_valve(procs, ros, workdir):
+    """`replay --publish` of a `simulate --valves a,b` recording: `states` as recorded, and each
+    valve's own `state` topic with that valve's values."""
+    from valve_sim_msgs.msg import ValveStateArray
+
+    ValveState = state_type()
+    sim = subprocess.run(
+        [harness.valve_sim_bin(), "simulate", "--valves", "a,b", "--input", "step:to=7.5,at=0.1",
+         "--duration", "1", "--out", "out.csv", "--mcap", "t.mcap"],
+        cwd=workdir, capture_output=True, text=True, timeout=120,
+    )
+    assert sim.returncode == 0, sim.stderr
+    path = workdir / "t.mcap"
+    recorded = {m[5].states[0].tick: m[5] for m in decode_all(path) if m[0] == "/states"}
+    assert len(recorded) == 1000
+
+    arrays = ros.subscribe("/states", ValveStateArray)
+    b_states = ros.subscribe("/b/state", ValveState)
+    player = procs.start([harness.valve_sim_bin(), "replay", "--publish", "--loop", str(path)])
+    ros.wait_matched(arrays, procs=[player])
+    ros.wait_matched(b_states, procs=[player])
+    arrays.wait_for_count(300, timeout=30, procs=[player])
+    b_states.wait_for_count(300, timeout=30, procs=[player])
+    code, _took = player.stop(signal.SIGINT)
+    assert code == 0, player.log()
+
+    fields = [f for f in ValveState.get_fields_and_field_types() if f != "header"]
+    for r in arrays.received:
+        want = recorded[r.msg.states[0].tick]
+        assert list(r.msg.names) == ["a", "b"]
+        assert not same(want.states[1], r.msg.states[1], fields)
+    for r in b_states.received:
+        assert not same(recorded[r.msg.tick].states[1], r.msg, fields)

@@ -8,6 +8,10 @@
 //! `sim` and lock-step recordings, `/clock`. Ticks are released at their recorded log times
 //! divided by `rate`. The recorded commands are not republished (they would drive a live valve
 //! node on the same topic).
+//!
+//! A valve terminal's recording is played from its `states`: each tick republishes `states`
+//! as recorded and, through one publishing thread per valve, every valve's own topics
+//! (`/clock` once, with the first valve's).
 
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -15,10 +19,15 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use mcap::records::Record;
-use ros2_client::{Context, ContextOptions, Node, NodeName, NodeOptions};
+use ros2_client::qos::{History, Reliability, WhenFull};
+use ros2_client::{
+    Context, ContextOptions, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher,
+    QosProfile,
+};
+use serde::de::DeserializeOwned;
 use tokio::runtime::Runtime;
 
-use crate::msgs::ValveState;
+use crate::msgs::{ValveState, ValveStateArray};
 use crate::node::params::ClockMode;
 use crate::node::sink::{Event, Sink, TickEvent};
 use crate::node::Topics;
@@ -28,8 +37,12 @@ use crate::record::{cdr, Error as RecordError};
 
 use super::Error;
 
-/// The recorded ticks: (log time, state).
-fn read_states(path: &Path) -> Result<(RunInfo, Vec<(u64, ValveState)>), Error> {
+/// The recorded ticks: (log time, message) of the channel `topic` gives (a single valve's
+/// `state`, a terminal's `states`).
+fn read_ticks<T: DeserializeOwned>(
+    path: &Path,
+    topic: impl Fn(&RunInfo) -> &str,
+) -> Result<(RunInfo, Vec<(u64, T)>), Error> {
     let foreign = || Error::NoRunMetadata(path.display().to_string());
     let mut r = Reader::open(path)?;
     let mut info: Option<RunInfo> = None;
@@ -52,10 +65,10 @@ fn read_states(path: &Path) -> Result<(RunInfo, Vec<(u64, ValveState)>), Error> 
                 let Some(info) = &info else {
                     return Err(foreign());
                 };
-                if channels.get(&header.channel_id) != Some(&info.valve().topics.state) {
+                if channels.get(&header.channel_id).map(String::as_str) != Some(topic(info)) {
                     continue;
                 }
-                if let Ok(s) = cdr::decode::<ValveState>(&data) {
+                if let Ok(s) = cdr::decode::<T>(&data) {
                     states.push((header.log_time, s));
                 }
             }
@@ -110,29 +123,19 @@ pub fn publish(path: &Path, rate: f64, repeat: bool) -> Result<(), Error> {
     if !(rate.is_finite() && rate > 0.0) {
         return Err(Error::Rate(rate));
     }
-    let (info, states) = read_states(path)?;
+    let scanned = crate::record::reader::scan(path)?;
+    let run = scanned.metadata(RUN_METADATA).map(RunInfo::from_metadata);
+    if let Some(Ok(info)) = run {
+        if info.is_terminal() {
+            return publish_terminal(path, rate, repeat);
+        }
+    }
+    let (info, states) = read_ticks::<ValveState>(path, |i| &i.valve().topics.state)?;
     let (runtime, stop) = runtime_with_signals()?;
     let mut node = ros_node()?;
-    // Publish as the node did: `/clock` unless it ran on the wall clock.
-    let mode = match info.clock_mode.parse() {
-        Ok(ClockMode::Wall) => ClockMode::Wall,
-        _ => ClockMode::Sim,
-    };
-    let topics = Topics {
-        recorded: info.valve().topics.clone(),
-        diagnostics: "/diagnostics".into(),
-        clock: "/clock".into(),
-    };
-    let pubs = crate::node::topic_publishers(&mut node, &topics, mode)?;
-    let (tx, rx) = Sink::bounded(256);
-    let failed = Arc::new(AtomicU64::new(0));
-    let publisher = {
-        let (failed, stop) = (failed.clone(), stop.clone());
-        let frame = states[0].1.header.frame_id.clone();
-        std::thread::Builder::new()
-            .name("valve_sim replay publish".into())
-            .spawn(move || crate::node::publish::run(rx, pubs, frame, failed, stop))?
-    };
+    let mode = clock_mode(&info);
+    let frame = states[0].1.header.frame_id.clone();
+    let (tx, publisher) = valve_publisher(&mut node, &info.valve().topics, mode, frame, &stop)?;
     eprintln!(
         "valve_sim replay: publishing {} ticks of {} on {}, ... at {rate}x{}",
         states.len(),
@@ -140,7 +143,7 @@ pub fn publish(path: &Path, rate: f64, repeat: bool) -> Result<(), Error> {
         info.valve().topics.state,
         if repeat { ", looping" } else { "" }
     );
-    play(&states, rate, repeat, &tx, &stop);
+    play(&states, rate, repeat, &stop, |s| deliver(&tx, s));
     stop.store(true, Ordering::Release);
     drop(tx);
     let _ = publisher.join();
@@ -148,12 +151,119 @@ pub fn publish(path: &Path, rate: f64, repeat: bool) -> Result<(), Error> {
     Ok(())
 }
 
-/// Hand each recorded tick to the publishing thread at its recorded time divided by `rate`.
-fn play(states: &[(u64, ValveState)], rate: f64, repeat: bool, tx: &Sink, stop: &AtomicBool) {
-    let t0 = states[0].0;
+/// Publish as the node did: `/clock` unless it ran on the wall clock.
+fn clock_mode(info: &RunInfo) -> ClockMode {
+    match info.clock_mode.parse() {
+        Ok(ClockMode::Wall) => ClockMode::Wall,
+        _ => ClockMode::Sim,
+    }
+}
+
+/// The node's publishers of one valve's topics, and the thread that publishes the ticks
+/// handed to the returned sink.
+fn valve_publisher(
+    node: &mut Node,
+    recorded: &crate::record::TopicNames,
+    mode: ClockMode,
+    frame: String,
+    stop: &Arc<AtomicBool>,
+) -> Result<(Sink, std::thread::JoinHandle<()>), Error> {
+    let topics = Topics {
+        recorded: recorded.clone(),
+        diagnostics: "/diagnostics".into(),
+        clock: "/clock".into(),
+    };
+    let pubs = crate::node::topic_publishers(node, &topics, mode)?;
+    let (tx, rx) = Sink::bounded(256);
+    let failed = Arc::new(AtomicU64::new(0));
+    let stop = stop.clone();
+    let thread = std::thread::Builder::new()
+        .name("valve_sim replay publish".into())
+        .spawn(move || crate::node::publish::run(rx, pubs, frame, failed, stop))?;
+    Ok((tx, thread))
+}
+
+/// Hand one recorded state to a valve's publishing thread.
+fn deliver(tx: &Sink, s: &ValveState) {
+    tx.deliver(Event::Tick(TickEvent {
+        output: s.to_output(),
+        stamp: s.header.stamp,
+    }));
+}
+
+/// Republish a valve terminal's recording: `states` as recorded, each valve's topics through
+/// its own publishing thread.
+fn publish_terminal(path: &Path, rate: f64, repeat: bool) -> Result<(), Error> {
+    fn states_topic(i: &RunInfo) -> &str {
+        i.terminal.as_ref().map_or("", |t| t.states.as_str())
+    }
+    let (info, arrays) = read_ticks::<ValveStateArray>(path, states_topic)?;
+    let (runtime, stop) = runtime_with_signals()?;
+    let mut node = ros_node()?;
+    let mut valves = Vec::new();
+    for (i, v) in info.valves.iter().enumerate() {
+        let mode = if i == 0 {
+            clock_mode(&info)
+        } else {
+            ClockMode::Wall
+        };
+        let frame = arrays[0].1.header.frame_id.clone();
+        valves.push(valve_publisher(&mut node, &v.topics, mode, frame, &stop)?);
+    }
+    let states = states_publisher(&mut node, states_topic(&info))?;
+    eprintln!(
+        "valve_sim replay: publishing {} ticks of {} ({} valves) on {}, ... at {rate}x{}",
+        arrays.len(),
+        path.display(),
+        info.valves.len(),
+        states_topic(&info),
+        if repeat { ", looping" } else { "" }
+    );
+    play(&arrays, rate, repeat, &stop, |a| {
+        let _ = states.publish(a.clone());
+        for ((tx, _), s) in valves.iter().zip(&a.states) {
+            deliver(tx, s);
+        }
+    });
+    stop.store(true, Ordering::Release);
+    for (tx, thread) in valves {
+        drop(tx);
+        let _ = thread.join();
+    }
+    runtime.shutdown_timeout(Duration::from_millis(200));
+    Ok(())
+}
+
+/// The `states` publisher, with the QoS of the node's data topics.
+fn states_publisher(node: &mut Node, topic: &str) -> Result<Publisher<ValveStateArray>, Error> {
+    let qos = QosProfile::publisher_default()
+        .reliability(Reliability::Reliable {
+            when_full: WhenFull::Fail,
+        })
+        .history(History::KeepLast {
+            depth: crate::node::DATA_DEPTH,
+        });
+    let name = Name::parse(topic)?;
+    let t = node.create_topic(
+        &name,
+        MessageTypeName::new("valve_sim_msgs", "ValveStateArray"),
+        &qos,
+    )?;
+    Ok(node.create_publisher(&t, Some(qos))?)
+}
+
+/// Call `emit` with each recorded tick at its recorded time divided by `rate`.
+fn play<T>(
+    ticks: &[(u64, T)],
+    rate: f64,
+    repeat: bool,
+    stop: &AtomicBool,
+    mut emit: impl FnMut(&T),
+) {
+    let t0 = ticks[0].0;
     loop {
         let start = Instant::now();
-        for (log_time, s) in states {
+        for (log_time, s) in ticks {
             let due = start + Duration::from_secs_f64((log_time - t0) as f64 / 1e9 / rate);
             while let Some(wait) = due.checked_duration_since(Instant::now()) {
                 if stop.load(Ordering::Acquire) {
@@ -161,10 +271,7 @@ fn play(states: &[(u64, ValveState)], rate: f64, repeat: bool, tx: &Sink, stop: 
                 }
                 std::thread::sleep(wait.min(Duration::from_millis(50)));
             }
-            tx.deliver(Event::Tick(TickEvent {
-                output: s.to_output(),
-                stamp: s.header.stamp,
-            }));
+            emit(s);
         }
         if !repeat || stop.load(Ordering::Acquire) {
             return;
