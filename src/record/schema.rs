@@ -214,43 +214,46 @@ impl Qos {
 mod tests {
     use super::*;
 
+    /// `top`, then each dependency `(name, text)` after its 80-`=` separator line.
+    fn expected(top: &str, deps: &[(&str, &str)]) -> String {
+        let sep = "=".repeat(80);
+        let mut out = top.to_string();
+        for (name, text) in deps {
+            out.push_str(&format!("\n{sep}\nMSG: {name}\n{text}"));
+        }
+        out
+    }
+
+    const HEADER_AND_TIME: [(&str, &str); 2] = [
+        ("std_msgs/Header", definitions::HEADER),
+        ("builtin_interfaces/Time", definitions::TIME),
+    ];
+
     #[test]
     fn state_schema_has_header_then_time_depth_first() {
-        let s = MsgType::ValveState.schema();
-        let sep = "=".repeat(80);
-        let expected = format!(
-            "{}\n{sep}\nMSG: std_msgs/Header\n{}\n{sep}\nMSG: builtin_interfaces/Time\n{}",
-            definitions::VALVE_STATE,
-            definitions::HEADER,
-            definitions::TIME
-        );
-        assert_eq!(s, expected);
+        let want = expected(definitions::VALVE_STATE, &HEADER_AND_TIME);
+        assert_eq!(MsgType::ValveState.schema(), want);
     }
 
     #[test]
     fn state_array_schema_nests_the_state_after_header_and_time() {
-        let sep = "=".repeat(80);
-        let expected = format!(
-            "{}\n{sep}\nMSG: std_msgs/Header\n{}\n{sep}\nMSG: builtin_interfaces/Time\n{}\
-             \n{sep}\nMSG: valve_sim_msgs/ValveState\n{}",
-            definitions::VALVE_STATE_ARRAY,
-            definitions::HEADER,
-            definitions::TIME,
-            definitions::VALVE_STATE
-        );
-        assert_eq!(MsgType::ValveStateArray.schema(), expected);
+        let mut deps = HEADER_AND_TIME.to_vec();
+        deps.push(("valve_sim_msgs/ValveState", definitions::VALVE_STATE));
+        let want = expected(definitions::VALVE_STATE_ARRAY, &deps);
+        assert_eq!(MsgType::ValveStateArray.schema(), want);
     }
 
     #[test]
     fn multi_array_bare_names_resolve_in_std_msgs() {
-        let sep = "=".repeat(80);
-        let expected = format!(
-            "{}\n{sep}\nMSG: std_msgs/MultiArrayLayout\n{}\n{sep}\nMSG: std_msgs/MultiArrayDimension\n{}",
-            definitions::FLOAT64_MULTI_ARRAY,
-            definitions::MULTI_ARRAY_LAYOUT,
-            definitions::MULTI_ARRAY_DIMENSION
-        );
-        assert_eq!(MsgType::Float64MultiArray.schema(), expected);
+        let deps = [
+            ("std_msgs/MultiArrayLayout", definitions::MULTI_ARRAY_LAYOUT),
+            (
+                "std_msgs/MultiArrayDimension",
+                definitions::MULTI_ARRAY_DIMENSION,
+            ),
+        ];
+        let want = expected(definitions::FLOAT64_MULTI_ARRAY, &deps);
+        assert_eq!(MsgType::Float64MultiArray.schema(), want);
     }
 
     #[test]

@@ -428,6 +428,17 @@ def test_a_write_failure_while_running_reports_error_and_the_node_keeps_publishi
     assert len(ticks) > 200 and ticks == list(range(1, len(ticks) + 1))
 
 
+def simulate_terminal(workdir: Path, valves: str, profile: str, duration: str) -> Path:
+    """`valve_sim simulate --valves VALVES` recorded to terminal.mcap in workdir."""
+    sim = subprocess.run(
+        [harness.valve_sim_bin(), "simulate", "--valves", valves, "--input", profile,
+         "--duration", duration, "--out", "out.csv", "--mcap", "terminal.mcap"],
+        cwd=workdir, capture_output=True, text=True, timeout=120,
+    )
+    assert sim.returncode == 0, sim.stderr
+    return workdir / "terminal.mcap"
+
+
 def test_simulate_terminal_recording_reads_in_mcap_rosbags_and_rclpy(workdir):
     """`simulate --valves 3`: per-valve channels and `states` decode with the schemas in the
     file alone (mcap-ros2-support, rosbags) and with the rosidl-generated ValveStateArray."""
@@ -435,13 +446,7 @@ def test_simulate_terminal_recording_reads_in_mcap_rosbags_and_rclpy(workdir):
     from rosbags.highlevel import AnyReader
     from valve_sim_msgs.msg import ValveStateArray
 
-    sim = subprocess.run(
-        [harness.valve_sim_bin(), "simulate", "--valves", "3", "--input", "step:to=8,at=0.01",
-         "--duration", "0.3", "--out", "out.csv", "--mcap", "terminal.mcap"],
-        cwd=workdir, capture_output=True, text=True, timeout=120,
-    )
-    assert sim.returncode == 0, sim.stderr
-    path = workdir / "terminal.mcap"
+    path = simulate_terminal(workdir, "3", "step:to=8,at=0.01", "0.3")
     got = decode_all(path)
     topics = {t: s for t, s, *_ in got}
     assert topics["/states"] == "valve_sim_msgs/msg/ValveStateArray"
@@ -482,13 +487,7 @@ def test_replay_publish_republishes_a_terminal_states_and_each_valve(procs, ros,
     from valve_sim_msgs.msg import ValveStateArray
 
     ValveState = state_type()
-    sim = subprocess.run(
-        [harness.valve_sim_bin(), "simulate", "--valves", "a,b", "--input", "step:to=7.5,at=0.1",
-         "--duration", "1", "--out", "out.csv", "--mcap", "t.mcap"],
-        cwd=workdir, capture_output=True, text=True, timeout=120,
-    )
-    assert sim.returncode == 0, sim.stderr
-    path = workdir / "t.mcap"
+    path = simulate_terminal(workdir, "a,b", "step:to=7.5,at=0.1", "1")
     recorded = {m[5].states[0].tick: m[5] for m in decode_all(path) if m[0] == "/states"}
     assert len(recorded) == 1000
 
