@@ -426,3 +426,85 @@ def test_a_write_failure_while_running_reports_error_and_the_node_keeps_publishi
     assert error is not None
     ticks = [d.tick for t, _m, d in got if t == "/state"]
     assert len(ticks) > 200 and ticks == list(range(1, len(ticks) + 1))
+
+
+def simulate_terminal(workdir: Path, valves: str, profile: str, duration: str) -> Path:
+    """`valve_sim simulate --valves VALVES` recorded to terminal.mcap in workdir."""
+    sim = subprocess.run(
+        [harness.valve_sim_bin(), "simulate", "--valves", valves, "--input", profile,
+         "--duration", duration, "--out", "out.csv", "--mcap", "terminal.mcap"],
+        cwd=workdir, capture_output=True, text=True, timeout=120,
+    )
+    assert sim.returncode == 0, sim.stderr
+    return workdir / "terminal.mcap"
+
+
+def test_simulate_terminal_recording_reads_in_mcap_rosbags_and_rclpy(workdir):
+    """`simulate --valves 3`: per-valve channels and `states` decode with the schemas in the
+    file alone (mcap-ros2-support, rosbags) and with the rosidl-generated ValveStateArray."""
+    from rclpy.serialization import deserialize_message
+    from rosbags.highlevel import AnyReader
+    from valve_sim_msgs.msg import ValveStateArray
+
+    path = simulate_terminal(workdir, "3", "step:to=8,at=0.01", "0.3")
+    got = decode_all(path)
+    topics = {t: s for t, s, *_ in got}
+    assert topics["/states"] == "valve_sim_msgs/msg/ValveStateArray"
+    assert {f"/v{i}/state" for i in range(3)} <= set(topics)
+    states = {seq: m for t, _s, _l, _p, seq, m in got if t == "/states"}
+    per_valve = {(t, seq): m for t, _s, _l, _p, seq, m in got if t.endswith("/state") and t != "/states"}
+    assert len(states) == 300
+    for seq, arr in states.items():
+        assert list(arr.names) == ["v0", "v1", "v2"] and len(arr.states) == 3
+        for i, st in enumerate(arr.states):
+            one = per_valve[(f"/v{i}/state", seq)]
+            assert st.tick == one.tick == seq + 1
+            assert bits(st.spool_position) == bits(one.spool_position)
+    assert states[299].states[0].command_voltage == 8.0
+
+    with open(path, "rb") as f:
+        raw = [m.data for _s, c, m in make_reader(f).iter_messages(topics=["/states"])]
+    typed = deserialize_message(raw[-1], ValveStateArray)
+    assert list(typed.names) == ["v0", "v1", "v2"] and typed.states[2].tick == 300
+
+    seen: dict[str, int] = {}
+    with AnyReader([path]) as reader:
+        types = {c.topic: c.msgtype for c in reader.connections}
+        assert types["/command_voltages"] == "std_msgs/msg/Float64MultiArray"
+        for conn, _t, data in reader.messages():
+            msg = reader.deserialize(data, conn.msgtype)
+            seen[conn.topic] = seen.get(conn.topic, 0) + 1
+            if conn.topic == "/states":
+                assert len(msg.states) == 3 and msg.states[1].supply_pressure > msg.states[1].exhaust_pressure
+    assert seen["/states"] == 300 and seen["/v1/mass_flow"] == 300
+    r = replay(path)
+    assert r.returncode == 0 and "terminal of 3 valves" in r.stdout, r.stdout + r.stderr
+
+
+def test_replay_publish_republishes_a_terminal_states_and_each_valve(procs, ros, workdir):
+    """`replay --publish` of a `simulate --valves a,b` recording: `states` as recorded, and each
+    valve's own `state` topic with that valve's values."""
+    from valve_sim_msgs.msg import ValveStateArray
+
+    ValveState = state_type()
+    path = simulate_terminal(workdir, "a,b", "step:to=7.5,at=0.1", "1")
+    recorded = {m[5].states[0].tick: m[5] for m in decode_all(path) if m[0] == "/states"}
+    assert len(recorded) == 1000
+
+    arrays = ros.subscribe("/states", ValveStateArray)
+    b_states = ros.subscribe("/b/state", ValveState)
+    player = procs.start([harness.valve_sim_bin(), "replay", "--publish", "--loop", str(path)])
+    ros.wait_matched(arrays, procs=[player])
+    ros.wait_matched(b_states, procs=[player])
+    arrays.wait_for_count(300, timeout=30, procs=[player])
+    b_states.wait_for_count(300, timeout=30, procs=[player])
+    code, _took = player.stop(signal.SIGINT)
+    assert code == 0, player.log()
+
+    fields = [f for f in ValveState.get_fields_and_field_types() if f != "header"]
+    for r in arrays.received:
+        want = recorded[r.msg.states[0].tick]
+        assert list(r.msg.names) == ["a", "b"]
+        assert not same(want.states[1], r.msg.states[1], fields)
+    for r in b_states.received:
+        assert not same(recorded[r.msg.tick].states[1], r.msg, fields)
