@@ -511,7 +511,7 @@ impl Orifice {
         }
         // channel (eq. 6): p2 = p1 - c G^2 / p1
         let c = self.channel_loss * R_AIR * t / (2.0 * self.channel_area * self.channel_area);
-        let mut at_root = (0.0, 0.0);
+        let mut at_root = (0.0, 0.0, 0.0, 0.0);
         let residual = |p1: f64| {
             let (g1, _, dg1) = self.throttle(k1, pu, p1);
             let (p2, dp2) = if p1 > 0.0 {
@@ -521,7 +521,7 @@ impl Orifice {
                 (0.0, 0.0)
             };
             let (g2, dg2, _) = self.throttle(k2, p2, pd);
-            at_root = (g1, p2);
+            at_root = (g1, dg1, p2, dp2);
             let value = g2 - g1;
             Eval {
                 value,
@@ -541,11 +541,14 @@ impl Orifice {
             };
         }
         let root = newton(pd, pu, guess, series_p1_tolerance(pu, pd), residual);
-        let (g1, p2) = at_root;
+        // Where it stopped on the step length, the last Newton step carries p1, G and p2 to
+        // the root to first order: G1 is steep in p1 when throttle 1 is wide and drops little
+        // (p1 within 1e-12 of the drop can still be 1e-7 off in G), G and p2 are not.
+        let (g1, dg1, p2, dp2) = at_root;
         SeriesSolution {
-            mass_flow: g1.max(0.0),
-            p1: root.x,
-            p2,
+            mass_flow: (g1 + dg1 * root.step).max(0.0),
+            p1: root.x + root.step,
+            p2: p2 + dp2 * root.step,
             iterations: root.evaluations,
         }
     }

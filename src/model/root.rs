@@ -28,6 +28,11 @@ pub struct Eval {
 pub struct Root {
     /// The last point evaluated.
     pub x: f64,
+    /// The Newton step from `x` that was due when it stopped because the step fell below the
+    /// tolerance (0 when it stopped otherwise): the root is at `x + step` to second order, and
+    /// a caller can carry quantities evaluated at `x` there to first order with their
+    /// derivatives, at no further evaluation.
+    pub step: f64,
     /// Evaluations made.
     pub evaluations: u32,
 }
@@ -61,7 +66,11 @@ pub fn newton(lo: f64, hi: f64, x0: f64, x_tol: f64, mut f: impl FnMut(f64) -> E
         }
         let step = e.value / e.slope;
         if e.slope > 0.0 && step.abs() <= x_tol {
-            break;
+            return Root {
+                x,
+                step: -step,
+                evaluations: n,
+            };
         }
         x = if e.slope > 0.0 && x - step > lo && x - step < hi {
             x - step
@@ -69,7 +78,11 @@ pub fn newton(lo: f64, hi: f64, x0: f64, x_tol: f64, mut f: impl FnMut(f64) -> E
             0.5 * (lo + hi)
         };
     }
-    Root { x, evaluations: n }
+    Root {
+        x,
+        step: 0.0,
+        evaluations: n,
+    }
 }
 
 #[cfg(test)]
@@ -119,6 +132,7 @@ mod tests {
             newton(0.0, 1.0, 0.9, 1e-12, f),
             Root {
                 x: 0.9,
+                step: 0.0,
                 evaluations: 1
             }
         );

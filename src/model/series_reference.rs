@@ -9,7 +9,9 @@ use super::orifice::{series_p1_tolerance, Orifice, SeriesSolution, SERIES_RESIDU
 use super::params::{FlowModel, ValveParams};
 use super::presets::PRESETS;
 
-/// Agreement of p1 between the two solves, relative to p1.
+/// Agreement of p1 between the two solves, relative to the upstream pressure pu: version 1
+/// stopped on a bracket of 1e-10 pu, so where p1 is a small fraction of pu (round-hole ports
+/// nearly closed behind a wide throttle 2: p1 = 0.05 pu) its p1 is good to ~2e-9 of p1 only.
 const P1_AGREEMENT: f64 = 1e-9;
 /// Agreement of the mass flow, relative to the flow, where the version-1 solve converged.
 const FLOW_AGREEMENT: f64 = 1e-8;
@@ -161,7 +163,7 @@ fn the_newton_solve_agrees_with_the_version_1_solve() {
                         let pd = (r * pu).max(1.0);
                         let new = o.series_solve(k1, k2, pu, pd, T);
                         let old = reference_solve(&o, k1, k2, pu, pd, T);
-                        let dp1 = (new.p1 - old.p1).abs() / old.p1;
+                        let dp1 = (new.p1 - old.p1).abs() / pu;
                         let dg = (new.mass_flow - old.mass_flow).abs() / old.mass_flow;
                         let res_new = residual(&o, k1, k2, pu, pd, new.p1, T).abs();
                         let res_old = residual(&o, k1, k2, pu, pd, old.p1, T).abs();
@@ -190,7 +192,7 @@ fn the_newton_solve_agrees_with_the_version_1_solve() {
         }
     }
     println!(
-        "{cases} cases: max |dp1|/p1 {worst_p1:.2e}, max |dG|/G {worst_g:.2e} (where version 1 converged), \
+        "{cases} cases: max |dp1|/pu {worst_p1:.2e}, max |dG|/G {worst_g:.2e} (where version 1 converged), \
          {:.2} evaluations per solve",
         f64::from(evaluations) / f64::from(cases)
     );
