@@ -11,9 +11,9 @@ use ros2_client::Publisher;
 use crate::msgs::{DiagnosticArray, DiagnosticStatus, Header, KeyValue, Time};
 
 use super::params::{ClockMode, Config};
-use super::rt::{self, LoopStats, Window};
+use super::rt::{self, LoopStats, ValveCounts, Window};
 use super::services::ParamState;
-use super::sink::{Level, RecorderStatus, SharedRecorderStatus, Sink};
+use super::sink::{Level, RecorderStatus, Routed, SharedRecorderStatus, Sink};
 
 /// Totals read once per report.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -23,6 +23,9 @@ pub struct Counters {
     pub missed_ticks: u64,
     pub non_finite_outputs: u64,
     pub commands: u64,
+    /// `command_voltages` arrays taken and refused (wrong length).
+    pub command_arrays: u64,
+    pub rejected_arrays: u64,
     pub clamped: u64,
     pub rejected: u64,
     /// Commands lost because the loop's control queue was full.
@@ -47,6 +50,8 @@ impl Counters {
             missed_ticks: stats.missed_ticks.load(Relaxed),
             non_finite_outputs: stats.non_finite_outputs.load(Relaxed),
             commands: stats.commands.load(Relaxed),
+            command_arrays: stats.command_arrays.load(Relaxed),
+            rejected_arrays: stats.rejected_arrays.load(Relaxed),
             clamped: stats.clamped.load(Relaxed),
             rejected: stats.rejected.load(Relaxed),
             watchdog_trips: stats.watchdog_trips.load(Relaxed),
@@ -62,6 +67,8 @@ pub struct Inputs<'a> {
     pub counters: Counters,
     pub window: Window,
     pub watchdog_tripped: bool,
+    /// Each valve's counters, in bank order.
+    pub valves: Vec<ValveCounts>,
     pub config: &'a Config,
     /// `None` when no recorder is attached.
     pub recorder: Option<RecorderStatus>,
@@ -98,33 +105,42 @@ impl Reporter {
             level: level as u8,
             name: format!("{n}: {what}"),
             message,
-            hardware_id: format!("valve_sim:{}", i.config.node.preset),
+            hardware_id: format!("valve_sim:{}", i.config.valves[0].settings.preset),
             values,
         };
-        DiagnosticArray {
+        let mut commands = vec![
+            kv("received", c.commands),
+            kv("clamped", c.clamped),
+            kv("rejected", c.rejected),
+            kv("dropped", c.commands_dropped),
+            kv("undecodable", c.undecodable_commands),
+        ];
+        if i.config.terminal() {
+            commands.extend([
+                kv("arrays", c.command_arrays),
+                kv("rejected_arrays", c.rejected_arrays),
+            ]);
+        }
+        let mut array = DiagnosticArray {
             header: Header {
                 stamp: i.stamp,
                 frame_id: String::new(),
             },
             status: vec![
                 at("real-time loop", loop_level(i, &p), loop_values(i, &p)),
-                at(
-                    "commands",
-                    commands_level(&c, &p),
-                    vec![
-                        kv("received", c.commands),
-                        kv("clamped", c.clamped),
-                        kv("rejected", c.rejected),
-                        kv("dropped", c.commands_dropped),
-                        kv("undecodable", c.undecodable_commands),
-                    ],
-                ),
+                at("commands", commands_level(&c, &p), commands),
                 at(
                     "watchdog",
                     watchdog_level(i),
                     vec![
-                        kv("command_timeout_s", i.config.node.command_timeout),
-                        kv("failsafe_voltage", i.config.node.failsafe_voltage),
+                        kv(
+                            "command_timeout_s",
+                            i.config.valves[0].settings.command_timeout,
+                        ),
+                        kv(
+                            "failsafe_voltage",
+                            i.config.valves[0].settings.failsafe_voltage,
+                        ),
                         kv("tripped", i.watchdog_tripped),
                         kv("trips", c.watchdog_trips),
                     ],
@@ -139,8 +155,55 @@ impl Reporter {
                     ],
                 ),
             ],
-        }
+        };
+        array.status.extend(valve_statuses(i, n));
+        array
     }
+}
+
+/// Terminal mode: one status per valve, `node: valve`, hardware_id the valve's name.
+fn valve_statuses(i: &Inputs, node: &str) -> Vec<DiagnosticStatus> {
+    if !i.config.terminal() {
+        return Vec::new();
+    }
+    let counts = i
+        .valves
+        .iter()
+        .copied()
+        .chain(std::iter::repeat(ValveCounts::default()));
+    i.config
+        .valves
+        .iter()
+        .zip(counts)
+        .map(|(v, c)| {
+            let s = &v.settings;
+            let (level, message) = match (c.tripped, s.command_timeout > 0.0) {
+                (true, _) => (
+                    Level::Warn,
+                    format!(
+                        "watchdog tripped: fail-safe {} V applied",
+                        s.failsafe_voltage
+                    ),
+                ),
+                (false, true) => (Level::Ok, format!("ok, watchdog {} s", s.command_timeout)),
+                (false, false) => (Level::Ok, "ok, watchdog disabled".to_string()),
+            };
+            DiagnosticStatus {
+                level: level as u8,
+                name: format!("{node}: {}", v.name),
+                message,
+                hardware_id: v.name.clone(),
+                values: vec![
+                    kv("preset", &s.preset),
+                    kv("commands", c.commands),
+                    kv("command_timeout_s", s.command_timeout),
+                    kv("failsafe_voltage", s.failsafe_voltage),
+                    kv("tripped", c.tripped),
+                    kv("trips", c.trips),
+                ],
+            }
+        })
+        .collect()
 }
 
 fn grew(now: u64, before: u64) -> bool {
@@ -187,7 +250,7 @@ fn loop_values(i: &Inputs, p: &Counters) -> Vec<KeyValue> {
     let (c, w) = (&i.counters, &i.window);
     let mut values = vec![
         kv("clock_mode", i.config.node.clock_mode),
-        kv("rate_hz", i.config.valve.rate_hz),
+        kv("rate_hz", i.config.rate_hz()),
         kv("ticks", c.ticks),
         kv("ticks_last_second", c.ticks - p.ticks),
         kv("late_ticks", c.late_ticks),
@@ -220,7 +283,15 @@ fn loop_values(i: &Inputs, p: &Counters) -> Vec<KeyValue> {
 }
 
 fn commands_level(c: &Counters, p: &Counters) -> (Level, String) {
-    if grew(c.rejected, p.rejected) || grew(c.clamped, p.clamped) {
+    if grew(c.rejected_arrays, p.rejected_arrays) {
+        (
+            Level::Warn,
+            format!(
+                "{} command_voltages arrays of the wrong length rejected in the last second",
+                c.rejected_arrays - p.rejected_arrays
+            ),
+        )
+    } else if grew(c.rejected, p.rejected) || grew(c.clamped, p.clamped) {
         (
             Level::Warn,
             format!(
@@ -245,7 +316,16 @@ fn commands_level(c: &Counters, p: &Counters) -> (Level, String) {
 }
 
 fn watchdog_level(i: &Inputs) -> (Level, String) {
-    let timeout = i.config.node.command_timeout;
+    let settings = &i.config.valves[0].settings;
+    let timeout = settings.command_timeout;
+    if i.config.terminal() {
+        let tripped = i.valves.iter().filter(|v| v.tripped).count();
+        let level = if tripped > 0 { Level::Warn } else { Level::Ok };
+        return (
+            level,
+            format!("{tripped} of {} valves tripped", i.valves.len()),
+        );
+    }
     if timeout <= 0.0 {
         (Level::Ok, "disabled (command_timeout = 0)".to_string())
     } else if i.watchdog_tripped {
@@ -253,7 +333,7 @@ fn watchdog_level(i: &Inputs) -> (Level, String) {
             Level::Warn,
             format!(
                 "tripped: no command for {timeout} s, fail-safe {} V applied",
-                i.config.node.failsafe_voltage
+                settings.failsafe_voltage
             ),
         )
     } else {
@@ -298,8 +378,8 @@ pub struct DiagTask {
     pub reporter: Reporter,
     pub stats: Arc<LoopStats>,
     pub params: Arc<ParamState>,
-    pub publish_sink: Sink,
-    pub record_sink: Option<Sink>,
+    pub publish_sink: Sink<Routed>,
+    pub record_sink: Option<Sink<Routed>>,
     pub recorder_status: Option<SharedRecorderStatus>,
     pub counters: ShellCounters,
 }
@@ -330,6 +410,7 @@ impl DiagTask {
                 counters,
                 window: self.stats.take_window(),
                 watchdog_tripped: self.stats.watchdog_tripped.load(Relaxed),
+                valves: self.stats.valves.iter().map(|v| v.load()).collect(),
                 config: &config,
                 recorder: self
                     .recorder_status
@@ -352,6 +433,7 @@ mod tests {
             counters: c,
             window: Window::default(),
             watchdog_tripped: tripped,
+            valves: vec![ValveCounts::default()],
             config,
             recorder: None,
             stamp: Time::default(),
@@ -389,7 +471,7 @@ mod tests {
             r.report(&inputs(&config, missed, false)).status[0].level,
             DiagnosticStatus::ERROR
         );
-        config.node.command_timeout = 0.5;
+        config.valves[0].settings.command_timeout = 0.5;
         assert_eq!(
             r.report(&inputs(&config, missed, true)).status[2].level,
             DiagnosticStatus::WARN

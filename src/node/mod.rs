@@ -47,7 +47,7 @@ use ros2_client::{
 };
 use serde::Serialize;
 
-use crate::msgs::{DiagnosticArray, Float64};
+use crate::msgs::{DiagnosticArray, Float64, Float64MultiArray};
 use crate::record::TopicNames;
 use log::Logger;
 use params::{ClockMode, Config, ParamError};
@@ -171,6 +171,36 @@ pub struct Topics {
     pub clock: String,
 }
 
+/// The resolved topics of a terminal: each valve's under its name, and the terminal-wide ones.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TerminalTopics {
+    /// In bank order; each valve's `schedule` is unused.
+    pub valves: Vec<TopicNames>,
+    pub command_voltages: String,
+    pub states: String,
+}
+
+impl TerminalTopics {
+    fn resolve(ros: &RosArgs, names: &[String]) -> Self {
+        let of = |valve: &str, topic: &str| ros.resolve(&format!("{valve}/{topic}"));
+        TerminalTopics {
+            valves: names
+                .iter()
+                .map(|v| TopicNames {
+                    command: of(v, "command_voltage"),
+                    spool_position: of(v, "spool_position"),
+                    mass_flow: of(v, "mass_flow"),
+                    chamber_pressure: of(v, "chamber_pressure"),
+                    state: of(v, "state"),
+                    schedule: String::new(),
+                })
+                .collect(),
+            command_voltages: ros.resolve("command_voltages"),
+            states: ros.resolve("states"),
+        }
+    }
+}
+
 impl Topics {
     fn resolve(ros: &RosArgs) -> Self {
         let fqn = ros.fully_qualified_name();
@@ -289,17 +319,57 @@ pub(crate) fn topic_publishers(
             "ValveState",
             data_qos.clone(),
         )?,
-        clock: match mode {
-            ClockMode::Wall => None,
-            ClockMode::Sim | ClockMode::Lockstep => Some(publisher(
-                node,
-                &topics.clock,
-                "rosgraph_msgs",
-                "Clock",
-                reliable_qos(DATA_DEPTH, mode),
-            )?),
-        },
+        clock: topic_clock(node, topics, mode)?,
     })
+}
+
+/// The publishers of a terminal: each valve's four topics and `state`, `states`, `/clock`.
+fn terminal_publishers(
+    node: &mut Node,
+    topics: &Topics,
+    terminal: &TerminalTopics,
+    mode: ClockMode,
+) -> Result<publish::TerminalPublishers, Error> {
+    let mut valves = Vec::with_capacity(terminal.valves.len());
+    for names in &terminal.valves {
+        let valve = Topics {
+            recorded: names.clone(),
+            ..topics.clone()
+        };
+        // The clock is the terminal's, below.
+        valves.push(topic_publishers(node, &valve, ClockMode::Wall)?);
+    }
+    let states = publisher(
+        node,
+        &terminal.states,
+        "valve_sim_msgs",
+        "ValveStateArray",
+        reliable_qos(DATA_DEPTH, mode),
+    )?;
+    Ok(publish::TerminalPublishers {
+        valves,
+        states,
+        clock: topic_clock(node, topics, mode)?,
+    })
+}
+
+/// `/clock` in `sim` and `lockstep` modes.
+fn topic_clock(
+    node: &mut Node,
+    topics: &Topics,
+    mode: ClockMode,
+) -> Result<Option<Publisher<crate::msgs::Clock>>, Error> {
+    match mode {
+        ClockMode::Wall => Ok(None),
+        ClockMode::Sim | ClockMode::Lockstep => Some(publisher(
+            node,
+            &topics.clock,
+            "rosgraph_msgs",
+            "Clock",
+            reliable_qos(DATA_DEPTH, mode),
+        ))
+        .transpose(),
+    }
 }
 
 /// Keep-last depth of the output topics (also recorded as their offered QoS).
@@ -319,19 +389,56 @@ struct Running {
     _context: Context,
 }
 
+/// What the node publishes on: one valve's topics, or a terminal's.
+enum Outputs {
+    Valve(publish::TopicPublishers),
+    Terminal(publish::TerminalPublishers),
+}
+
 /// The node's endpoints other than its services.
 struct Endpoints {
-    topics: publish::TopicPublishers,
+    outputs: Outputs,
     diagnostics: Publisher<DiagnosticArray>,
     param_events: Publisher<ParameterEvent>,
-    commands: Subscription<Float64>,
+    /// One per valve, in bank order.
+    commands: Vec<Subscription<Float64>>,
+    /// Terminal mode: `command_voltages`.
+    command_arrays: Option<Subscription<crate::msgs::Float64MultiArray>>,
 }
 
 impl Endpoints {
-    fn create(node: &mut Node, topics: &Topics, mode: ClockMode) -> Result<Self, Error> {
+    fn create(
+        node: &mut Node,
+        topics: &Topics,
+        terminal: Option<&TerminalTopics>,
+        mode: ClockMode,
+    ) -> Result<Self, Error> {
         let wall = |depth| reliable_qos(depth, ClockMode::Wall);
+        let (outputs, commands, command_arrays) = match terminal {
+            None => (
+                Outputs::Valve(topic_publishers(node, topics, mode)?),
+                vec![command_subscription(
+                    node,
+                    &topics.recorded.command,
+                    "Float64",
+                )?],
+                None,
+            ),
+            Some(t) => (
+                Outputs::Terminal(terminal_publishers(node, topics, t, mode)?),
+                t.valves
+                    .iter()
+                    .map(|v| command_subscription(node, &v.command, "Float64"))
+                    .collect::<Result<_, _>>()?,
+                Some(command_subscription(
+                    node,
+                    &t.command_voltages,
+                    "Float64MultiArray",
+                )?),
+            ),
+        };
         Ok(Endpoints {
-            topics: topic_publishers(node, topics, mode)?,
+            outputs,
             diagnostics: publisher(
                 node,
                 &topics.diagnostics,
@@ -346,23 +453,29 @@ impl Endpoints {
                 "ParameterEvent",
                 wall(1000),
             )?,
-            commands: command_subscription(node, &topics.recorded.command)?,
+            commands,
+            command_arrays,
         })
     }
 }
 
-/// `command_voltage`. Best effort matches both reliable and best-effort publishers.
-fn command_subscription(node: &mut Node, topic: &str) -> Result<Subscription<Float64>, Error> {
+/// `command_voltage` (std_msgs `ty`). Best effort matches both reliable and best-effort
+/// publishers.
+fn command_subscription<M: 'static>(
+    node: &mut Node,
+    topic: &str,
+    ty: &str,
+) -> Result<Subscription<M>, Error> {
     let qos = QosProfile::subscription_default().history(History::KeepLast { depth: 10 });
     let t = node
         .create_topic(
             &parse_name("topic", topic)?,
-            MessageTypeName::new("std_msgs", "Float64"),
+            MessageTypeName::new("std_msgs", ty),
             &qos,
         )
-        .map_err(ros_err("command_voltage"))?;
+        .map_err(ros_err(topic))?;
     node.create_subscription(&t, Some(qos))
-        .map_err(ros_err("command_voltage"))
+        .map_err(ros_err(topic))
 }
 
 /// The recording of this run, if `record` is set.
@@ -371,7 +484,7 @@ fn record_run(
     topics: &Topics,
     config: &Config,
 ) -> Result<Option<record::Recording>, Error> {
-    if !config.node.record {
+    if !config.node.record || config.terminal() {
         return Ok(None);
     }
     attach_recorder(fqn, topics, config).map(Some)
@@ -428,7 +541,12 @@ fn joined(thread: &'static str, handle: JoinHandle<()>) -> Result<(), Error> {
 }
 
 /// The start-up line: what runs and the names it uses.
-fn startup_message(config: &Config, ros: &RosArgs, topics: &Topics) -> String {
+fn startup_message(
+    config: &Config,
+    ros: &RosArgs,
+    topics: &Topics,
+    terminal: Option<&TerminalTopics>,
+) -> String {
     let clock = match config.node.clock_mode {
         ClockMode::Sim => format!(
             " (real_time_factor {}, publishes {})",
@@ -445,19 +563,34 @@ fn startup_message(config: &Config, ros: &RosArgs, topics: &Topics) -> String {
     if config.node.clock_mode == ClockMode::Lockstep {
         services.push(ros.resolve("~/step"));
     }
+    let valve = &config.valves[0];
+    let io = match terminal {
+        None => format!(
+            "subscribes {} (std_msgs/Float64, V); publishes {}, {}, {}, {}",
+            topics.recorded.command,
+            topics.recorded.spool_position,
+            topics.recorded.mass_flow,
+            topics.recorded.chamber_pressure,
+            topics.recorded.state,
+        ),
+        Some(t) => format!(
+            "valves {} (each: VALVE/command_voltage in; VALVE/spool_position, VALVE/mass_flow, \
+             VALVE/chamber_pressure, VALVE/state out at {} Hz); subscribes {} \
+             (std_msgs/Float64MultiArray, V per valve); publishes {} every tick",
+            config.valve_names().join(", "),
+            config.node.per_valve_rate_hz,
+            t.command_voltages,
+            t.states,
+        ),
+    };
     format!(
         "valve_sim started: preset {}, flow model {}, {} Hz, {} substeps, clock {}{clock}; \
-         subscribes {} (std_msgs/Float64, V); publishes {}, {}, {}, {}, {}; services {}",
-        config.node.preset,
-        config.valve.flow_model,
-        config.valve.rate_hz,
-        config.valve.substeps,
+         {io}, {}; services {}",
+        valve.settings.preset,
+        valve.params.flow_model,
+        config.rate_hz(),
+        config.substeps(),
         config.node.clock_mode,
-        topics.recorded.command,
-        topics.recorded.spool_position,
-        topics.recorded.mass_flow,
-        topics.recorded.chamber_pressure,
-        topics.recorded.state,
         topics.diagnostics,
         services.join(", "),
     )
@@ -479,16 +612,31 @@ fn spawn_tasks(
     runtime: &tokio::runtime::Runtime,
     node: &mut Node,
     ros: &RosArgs,
-    commands: Subscription<Float64>,
+    (commands, arrays): (
+        Vec<Subscription<Float64>>,
+        Option<Subscription<Float64MultiArray>>,
+    ),
     control: SyncSender<Control>,
     diag: diagnostics::DiagTask,
 ) -> Result<(), Error> {
-    runtime.spawn(rt::receive_commands(
-        commands,
-        control.clone(),
-        diag.counters.undecodable.clone(),
-        diag.counters.commands_dropped.clone(),
-    ));
+    let counters = &diag.counters;
+    for (valve, sub) in commands.into_iter().enumerate() {
+        runtime.spawn(rt::receive_commands(
+            sub,
+            valve,
+            control.clone(),
+            counters.undecodable.clone(),
+            counters.commands_dropped.clone(),
+        ));
+    }
+    if let Some(sub) = arrays {
+        runtime.spawn(rt::receive_command_arrays(
+            sub,
+            control.clone(),
+            counters.undecodable.clone(),
+            counters.commands_dropped.clone(),
+        ));
+    }
     let tasks = services::create(
         node,
         &|n| ros.resolve(n),
@@ -502,6 +650,39 @@ fn spawn_tasks(
     }
     runtime.spawn(diag.run());
     Ok(())
+}
+
+/// Said at start-up when a terminal is asked to record.
+const TERMINAL_NOT_RECORDED: &str =
+    "record: a valve terminal is not recorded yet (the terminal recorder is not in this build); \
+     this run is not recorded";
+
+/// Starts the publishing thread on `outputs`. Terminal mode publishes each valve's own topics
+/// every `round(rate_hz / per_valve_rate_hz)` ticks.
+fn spawn_publisher(
+    outputs: Outputs,
+    rx: sink::SinkReceiver<sink::Routed>,
+    (config, ros): (&Config, &RosArgs),
+    failed: Arc<std::sync::atomic::AtomicU64>,
+    stop: Arc<AtomicBool>,
+) -> Result<JoinHandle<()>, Error> {
+    let frame = ros.node_name.clone();
+    match outputs {
+        Outputs::Valve(pubs) => spawn(PUBLISH_THREAD, move || {
+            publish::run(rx, pubs, frame, failed, stop)
+        }),
+        Outputs::Terminal(pubs) => {
+            let rate = config.node.per_valve_rate_hz;
+            let every = match rate > 0.0 {
+                true => (config.rate_hz() / rate).round().max(1.0) as u64,
+                false => 0,
+            };
+            let names = config.valve_names();
+            spawn(PUBLISH_THREAD, move || {
+                publish::run_terminal(rx, pubs, (frame, names), every, failed, stop)
+            })
+        }
+    }
 }
 
 /// Why the node stops.
@@ -518,6 +699,9 @@ impl Running {
         skipped: Vec<ros_args::ParamAssignment>,
     ) -> Result<Self, Error> {
         let topics = Topics::resolve(&ros);
+        let terminal = config
+            .terminal()
+            .then(|| TerminalTopics::resolve(&ros, &config.valve_names()));
         let fqn = ros.fully_qualified_name();
         let recording = record_run(&fqn, &topics, &config)?;
         let (context, mut node, log) = join_network(&ros)?;
@@ -525,14 +709,22 @@ impl Running {
         for (level, line) in config.startup_log() {
             log.log(level, &line);
         }
-        let ends = Endpoints::create(&mut node, &topics, config.node.clock_mode)?;
+        if config.terminal() && config.node.record {
+            log.log(LogLevel::Warn, TERMINAL_NOT_RECORDED);
+        }
+        let ends = Endpoints::create(
+            &mut node,
+            &topics,
+            terminal.as_ref(),
+            config.node.clock_mode,
+        )?;
 
         let stop = Arc::new(AtomicBool::new(false));
-        let stats = Arc::new(LoopStats::default());
+        let stats = Arc::new(LoopStats::new(config.valves.len()));
         let counters = diagnostics::ShellCounters::default();
         let (control_tx, control_rx) = std::sync::mpsc::sync_channel::<Control>(CONTROL_QUEUE);
         let (notice_tx, notice_rx) = std::sync::mpsc::sync_channel::<Notice>(64);
-        let (publish_sink, publish_rx) = Sink::bounded(PUBLISH_QUEUE);
+        let (publish_sink, publish_rx) = Sink::bounded(PUBLISH_QUEUE * config.valves.len());
         let record_sink = recording.as_ref().map(|r| r.sink.clone());
         let recorder_status = recording.as_ref().map(|r| r.status.clone());
         let recorder = recording
@@ -553,17 +745,16 @@ impl Running {
             stop.clone(),
         )
         .map_err(Error::Loop)?;
-        let (failed, stopped, frame) = (
+        let publish_thread = spawn_publisher(
+            ends.outputs,
+            publish_rx,
+            (&config, &ros),
             counters.publish_failed.clone(),
             stop.clone(),
-            ros.node_name.clone(),
-        );
-        let publish_thread = spawn(PUBLISH_THREAD, move || {
-            publish::run(publish_rx, ends.topics, frame, failed, stopped)
-        })?;
-        let notice_log = log.clone();
+        )?;
+        let (notice_log, names) = (log.clone(), config.valve_names());
         let notice_thread = spawn(NOTICE_THREAD, move || {
-            rt::log_notices(notice_rx, &notice_log)
+            rt::log_notices(notice_rx, &notice_log, &names)
         })?;
 
         let diag = diagnostics::DiagTask {
@@ -576,10 +767,12 @@ impl Running {
             recorder_status,
             counters,
         };
-        spawn_tasks(&runtime, &mut node, &ros, ends.commands, control_tx, diag)?;
+        let commands = (ends.commands, ends.command_arrays);
+        spawn_tasks(&runtime, &mut node, &ros, commands, control_tx, diag)?;
 
         let loop_thread = spawn(LOOP_THREAD, move || rt_loop.run())?;
-        log.log(LogLevel::Info, &startup_message(&config, &ros, &topics));
+        let started = startup_message(&config, &ros, &topics, terminal.as_ref());
+        log.log(LogLevel::Info, &started);
 
         Ok(Running {
             runtime,

@@ -32,17 +32,13 @@ pub enum ClockMode {
 /// Largest `cpu_dma_latency_us`: one second (the kernel's own default is 2000 s, "no limit").
 pub const MAX_CPU_DMA_LATENCY_US: i64 = 1_000_000;
 
-/// Settings of the node shell (not of the valve model). Defaults: the `NODE_PARAMS` table.
+/// Settings of the node shell that hold for the whole node (not of a valve). Defaults: the
+/// `NODE_PARAMS` table.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct NodeSettings {
-    pub preset: String,
     pub clock_mode: ClockMode,
     /// `sim` mode: simulated seconds per wall second; 0 = as fast as possible.
     pub real_time_factor: f64,
-    /// Watchdog: seconds (simulated) without a command before the fail-safe setpoint; 0 = off.
-    pub command_timeout: f64,
-    /// Watchdog fail-safe setpoint, V.
-    pub failsafe_voltage: f64,
     /// Record the run to MCAP.
     pub record: bool,
     /// Directory for recordings (relative to the working directory).
@@ -53,17 +49,56 @@ pub struct NodeSettings {
     /// rcl's `use_sim_time`. This node is a time source itself and never follows another
     /// node's `/clock`; see [`Config::startup_log`].
     pub use_sim_time: bool,
+    /// Terminal mode: rate of each valve's own topics (`name/state`, ...), Hz; 0 = off. The
+    /// terminal-wide `states` carries every valve at every tick.
+    pub per_valve_rate_hz: f64,
+}
+
+/// The shell's settings of one valve (preset and watchdog). Defaults: the `VALVE_SHELL_PARAMS`
+/// table.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ValveSettings {
+    pub preset: String,
+    /// Watchdog: seconds (simulated) without a command before the fail-safe setpoint; 0 = off.
+    pub command_timeout: f64,
+    /// Watchdog fail-safe setpoint, V.
+    pub failsafe_voltage: f64,
+}
+
+/// One valve of the node: its name (empty for the single valve), settings and model.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ValveConfig {
+    pub name: String,
+    pub settings: ValveSettings,
+    pub params: ValveParams,
 }
 
 /// A configuration and the changes that made it, as applied ([`Config::with_all`]).
 pub type Applied = (Config, Vec<(String, ParameterValue)>);
 
-/// The whole configuration: valve model parameters and node settings.
+/// The whole configuration: node settings and the bank of valves.
+///
+/// Single-valve mode (`valves` absent or empty): one valve with an empty name, its parameters
+/// unprefixed as always. Terminal mode (`valves:=[flexor, extensor]`): every valve parameter
+/// is prefixed by its valve's name (`flexor.supply_pressure`, `flexor.preset`,
+/// `flexor.command_timeout`); `rate_hz` and `substeps` stay unprefixed and hold for every
+/// valve (one loop); unprefixed `preset`, `command_timeout` and `failsafe_voltage` are the
+/// start-up defaults of every valve (read-only while running).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Config {
-    pub valve: ValveParams,
     pub node: NodeSettings,
+    /// Terminal mode: what each valve starts from; single-valve mode: unused (the valve's own).
+    pub defaults: ValveSettings,
+    /// At least one.
+    pub valves: Vec<ValveConfig>,
 }
+
+/// The parameter naming the valves of a terminal.
+pub const VALVES: &str = "valves";
+/// Model parameters that hold for the whole terminal (one loop): never prefixed.
+const TERMINAL_WIDE: [&str; 2] = ["rate_hz", "substeps"];
+/// Most valves one node serves.
+pub const MAX_VALVES: usize = 256;
 
 /// A rejected parameter value or assignment.
 #[derive(Debug, Clone, PartialEq, Error)]
@@ -103,16 +138,37 @@ pub enum ParamError {
         value: String,
         choices: &'static [&'static str],
     },
-    #[error("parameter `preset` ({origin}): {} is not a string", show(.value))]
+    #[error("parameter `{name}` ({origin}): {} is not a string", show(.value))]
     PresetNotString {
+        name: String,
         origin: Origin,
         value: ParameterValue,
     },
-    #[error("parameter `preset`: {0}")]
-    Preset(#[source] ConfigError),
+    #[error("parameter `{name}`: {source}")]
+    Preset {
+        name: String,
+        #[source]
+        source: ConfigError,
+    },
+    #[error(
+        "parameter `valves` = {}: {why}; allowed: up to {MAX_VALVES} distinct names of \
+         letters, digits and `_`, not starting with a digit",
+        show(.value)
+    )]
+    BadValves {
+        value: ParameterValue,
+        why: &'static str,
+    },
     /// The model's own validation (its range, cross-field rules, stability).
     #[error(transparent)]
     Model(#[from] ConfigError),
+    /// The model's validation of one valve of a terminal.
+    #[error("valve `{valve}`: {source}")]
+    InValve {
+        valve: String,
+        #[source]
+        source: ConfigError,
+    },
     /// A start-up assignment, with where it came from.
     #[error("{source} ({origin})")]
     At {
@@ -135,65 +191,68 @@ pub struct Descriptor {
     pub int_range: Option<(i64, i64)>,
 }
 
-/// A field of [`NodeSettings`] and its default.
-#[derive(Clone, Copy)]
-struct Field<T> {
+/// A field of the settings `S` and its default.
+struct Field<S, T> {
     default: T,
-    get: fn(&NodeSettings) -> T,
-    set: fn(&mut NodeSettings, T),
+    get: fn(&S) -> T,
+    set: fn(&mut S, T),
 }
 
-/// The type, allowed values, default and field of one node parameter.
-#[derive(Clone, Copy)]
-enum Kind {
+impl<S, T: Copy> Clone for Field<S, T> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+impl<S, T: Copy> Copy for Field<S, T> {}
+
+/// The type, allowed values, default and field of one shell parameter over settings `S`.
+enum Kind<S> {
     Double {
         min: f64,
         max: f64,
-        field: Field<f64>,
+        field: Field<S, f64>,
     },
     Integer {
         min: i64,
         max: i64,
-        field: Field<i64>,
+        field: Field<S, i64>,
     },
-    Bool(Field<bool>),
+    Bool(Field<S, bool>),
     /// A non-empty string, one of `choices` unless that is empty; `set` refuses (false) what
     /// it cannot take.
     Text {
         choices: &'static [&'static str],
         default: &'static str,
-        get: fn(&NodeSettings) -> String,
-        set: fn(&mut NodeSettings, &str) -> bool,
+        get: fn(&S) -> String,
+        set: fn(&mut S, &str) -> bool,
     },
 }
 
-/// One of the node's own parameters.
-struct NodeParam {
+impl<S> Clone for Kind<S> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+impl<S> Copy for Kind<S> {}
+
+/// One of the shell's own parameters (names not in the model's registry).
+struct NodeParam<S> {
     name: &'static str,
-    kind: Kind,
+    kind: Kind<S>,
     /// Can change while running (applied at the next tick).
     runtime: bool,
     description: &'static str,
 }
 
-/// The node's own parameters (names not in the model's registry).
+/// The node's own parameters, one value for the whole node.
 #[rustfmt::skip]
-const NODE_PARAMS: &[NodeParam] = &[
-    NodeParam { name: "preset", runtime: false,
-        kind: Kind::Text { choices: PRESETS, default: DEFAULT_PRESET, get: |s| s.preset.clone(), set: |s, v| { s.preset = v.to_string(); true } },
-        description: "valve preset the model parameters start from" },
+const NODE_PARAMS: &[NodeParam<NodeSettings>] = &[
     NodeParam { name: "clock_mode", runtime: false,
         kind: Kind::Text { choices: ClockMode::VARIANTS, default: "wall", get: |s| s.clock_mode.to_string(), set: |s, v| v.parse().map(|m| s.clock_mode = m).is_ok() },
         description: "wall: real-time loop on the system clock; sim: the node publishes /clock and runs at real_time_factor; lockstep: advances only through the ~/step service" },
     NodeParam { name: "real_time_factor", runtime: true,
         kind: Kind::Double { min: 0.0, max: 1000.0, field: Field { default: 1.0, get: |s| s.real_time_factor, set: |s, x| s.real_time_factor = x } },
         description: "sim mode: simulated seconds per wall-clock second (0 = as fast as possible), 1" },
-    NodeParam { name: "command_timeout", runtime: true,
-        kind: Kind::Double { min: 0.0, max: 3600.0, field: Field { default: 0.0, get: |s| s.command_timeout, set: |s, x| s.command_timeout = x } },
-        description: "watchdog: after this long without a command (simulated time) the setpoint goes to failsafe_voltage (0 disables), s" },
-    NodeParam { name: "failsafe_voltage", runtime: true,
-        kind: Kind::Double { min: 0.0, max: 10.0, field: Field { default: 5.0, get: |s| s.failsafe_voltage, set: |s, x| s.failsafe_voltage = x } },
-        description: "watchdog fail-safe setpoint (5 V = closed centre), V" },
     NodeParam { name: "record", runtime: false,
         kind: Kind::Bool(Field { default: true, get: |s| s.record, set: |s, b| s.record = b }),
         description: "record the run to MCAP" },
@@ -206,13 +265,34 @@ const NODE_PARAMS: &[NodeParam] = &[
     NodeParam { name: "use_sim_time", runtime: false,
         kind: Kind::Bool(Field { default: false, get: |s| s.use_sim_time, set: |s, b| s.use_sim_time = b }),
         description: "every ROS 2 node's parameter (launch files set it on all nodes): take time from /clock. This node is a time source itself and never follows another node's /clock: in sim and lockstep modes it publishes /clock and stamps in that simulated time whatever this says; in wall mode it keeps the system clock (said at INFO at start-up when this is true)" },
+    NodeParam { name: "per_valve_rate_hz", runtime: false,
+        kind: Kind::Double { min: 0.0, max: 100_000.0, field: Field { default: 10.0, get: |s| s.per_valve_rate_hz, set: |s, x| s.per_valve_rate_hz = x } },
+        description: "terminal mode (valves set): rate of each valve's own topics (name/state, name/spool_position, name/mass_flow, name/chamber_pressure), every round(rate_hz / this) ticks; 0 = off, rate_hz or more = every tick. The terminal-wide states topic has every valve at every tick. Single-valve mode publishes every tick and ignores this, Hz" },
 ];
 
-fn node_param(name: &str) -> Option<&'static NodeParam> {
+/// Each valve's shell parameters (prefixed by the valve's name in terminal mode).
+#[rustfmt::skip]
+const VALVE_SHELL_PARAMS: &[NodeParam<ValveSettings>] = &[
+    NodeParam { name: "preset", runtime: false,
+        kind: Kind::Text { choices: PRESETS, default: DEFAULT_PRESET, get: |s| s.preset.clone(), set: |s, v| { s.preset = v.to_string(); true } },
+        description: "valve preset the model parameters start from" },
+    NodeParam { name: "command_timeout", runtime: true,
+        kind: Kind::Double { min: 0.0, max: 3600.0, field: Field { default: 0.0, get: |s| s.command_timeout, set: |s, x| s.command_timeout = x } },
+        description: "watchdog: after this long without a command (simulated time) the setpoint goes to failsafe_voltage (0 disables), s" },
+    NodeParam { name: "failsafe_voltage", runtime: true,
+        kind: Kind::Double { min: 0.0, max: 10.0, field: Field { default: 5.0, get: |s| s.failsafe_voltage, set: |s, x| s.failsafe_voltage = x } },
+        description: "watchdog fail-safe setpoint (5 V = closed centre), V" },
+];
+
+fn node_param(name: &str) -> Option<&'static NodeParam<NodeSettings>> {
     NODE_PARAMS.iter().find(|p| p.name == name)
 }
 
-impl Kind {
+fn shell_param(name: &str) -> Option<&'static NodeParam<ValveSettings>> {
+    VALVE_SHELL_PARAMS.iter().find(|p| p.name == name)
+}
+
+impl<S> Kind<S> {
     fn ptype(&self) -> ParameterType {
         match self {
             Kind::Double { .. } => ParameterType::Double,
@@ -222,7 +302,7 @@ impl Kind {
         }
     }
 
-    fn get(&self, s: &NodeSettings) -> ParameterValue {
+    fn get(&self, s: &S) -> ParameterValue {
         match self {
             Kind::Double { field, .. } => ParameterValue::Double((field.get)(s)),
             Kind::Integer { field, .. } => ParameterValue::Integer((field.get)(s)),
@@ -231,7 +311,7 @@ impl Kind {
         }
     }
 
-    fn set_default(&self, s: &mut NodeSettings) {
+    fn set_default(&self, s: &mut S) {
         match *self {
             Kind::Double { field, .. } => (field.set)(s, field.default),
             Kind::Integer { field, .. } => (field.set)(s, field.default),
@@ -243,7 +323,7 @@ impl Kind {
     }
 
     /// Validates `v` and stores it; on error `s` is unchanged.
-    fn set(&self, name: &str, s: &mut NodeSettings, v: &ParameterValue) -> Result<(), ParamError> {
+    fn set(&self, name: &str, s: &mut S, v: &ParameterValue) -> Result<(), ParamError> {
         let wrong_type = || ParamError::WrongType {
             name: name.to_string(),
             value: v.clone(),
@@ -284,8 +364,9 @@ impl Kind {
     }
 }
 
-impl NodeParam {
-    fn descriptor(&self) -> Descriptor {
+impl<S> NodeParam<S> {
+    /// The descriptor under the parameter's full (possibly prefixed) `name`.
+    fn descriptor(&self, name: &str) -> Descriptor {
         let mut description = self.description.to_string();
         let (mut float_range, mut int_range) = (None, None);
         match self.kind {
@@ -297,7 +378,7 @@ impl NodeParam {
             Kind::Bool(_) | Kind::Text { .. } => {}
         }
         Descriptor {
-            name: self.name.to_string(),
+            name: name.to_string(),
             ptype: self.kind.ptype(),
             description: with_mutability(description, self.runtime),
             additional_constraints: String::new(),
@@ -308,15 +389,13 @@ impl NodeParam {
     }
 }
 
-impl NodeSettings {
-    /// The defaults of [`NODE_PARAMS`].
-    fn defaults() -> Self {
-        let mut s = NodeSettings::default();
-        for p in NODE_PARAMS {
-            p.kind.set_default(&mut s);
-        }
-        s
+/// The defaults of a table of shell parameters.
+fn defaults<S: Default>(table: &[NodeParam<S>]) -> S {
+    let mut s = S::default();
+    for p in table {
+        p.kind.set_default(&mut s);
     }
+    s
 }
 
 fn type_name(t: ParameterType) -> &'static str {
@@ -408,23 +487,24 @@ fn check_range(name: &str, x: f64, min: f64, max: f64) -> Result<(), ParamError>
     }
 }
 
-/// `v` as a value of model parameter `spec` (doubles accept integers).
-fn model_value(spec: &ParamSpec, v: &ParameterValue) -> Result<ParamValue, ParamError> {
+/// `v` as a value of model parameter `spec`, named `name` (doubles accept integers).
+fn model_value(name: &str, spec: &ParamSpec, v: &ParameterValue) -> Result<ParamValue, ParamError> {
     let expected = match spec.kind {
-        ParamKind::Float { .. } => return as_f64(spec.name, v).map(ParamValue::F64),
+        ParamKind::Float { .. } => return as_f64(name, v).map(ParamValue::F64),
         ParamKind::Int { .. } => ParameterType::Integer,
         ParamKind::Choice(_) => ParameterType::String,
     };
     to_model_value(v)
         .filter(|_| v.to_parameter_type() == expected)
         .ok_or_else(|| ParamError::DoesNotFit {
-            name: spec.name.to_string(),
+            name: name.to_string(),
             value: v.clone(),
             allowed: spec.kind.to_string(),
         })
 }
 
-fn model_descriptor(spec: &ParamSpec) -> Descriptor {
+/// The descriptor of model parameter `spec` under its full (possibly prefixed) `name`.
+fn model_descriptor(name: &str, spec: &ParamSpec) -> Descriptor {
     let unit = if spec.unit.is_empty() {
         String::new()
     } else {
@@ -451,7 +531,7 @@ fn model_descriptor(spec: &ParamSpec) -> Descriptor {
         ),
     };
     Descriptor {
-        name: spec.name.to_string(),
+        name: name.to_string(),
         ptype,
         description: with_mutability(
             format!("{}{unit}; {range_text}", spec.description),
@@ -464,39 +544,159 @@ fn model_descriptor(spec: &ParamSpec) -> Descriptor {
     }
 }
 
+/// The model's error about valve `valve` of a terminal, naming its prefixed parameters.
+fn in_valve(e: ConfigError, valve: &str) -> ConfigError {
+    let full = |name: String| format!("{valve}.{name}");
+    match e {
+        ConfigError::OutOfRange {
+            name,
+            value,
+            allowed,
+        } => ConfigError::OutOfRange {
+            name: full(name),
+            value,
+            allowed,
+        },
+        ConfigError::WrongType {
+            name,
+            expected,
+            got,
+        } => ConfigError::WrongType {
+            name: full(name),
+            expected,
+            got,
+        },
+        ConfigError::Parse {
+            name,
+            value,
+            expected,
+        } => ConfigError::Parse {
+            name: full(name),
+            value,
+            expected,
+        },
+        ConfigError::Unknown(name) => ConfigError::Unknown(full(name)),
+        ConfigError::Unstable(why) => ConfigError::Unstable(format!("valve `{valve}`: {why}")),
+        e @ ConfigError::UnknownPreset(..) => e,
+    }
+}
+
+/// Which valves a valve parameter addresses.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Valves {
+    One(usize),
+    /// `rate_hz` and `substeps` of a terminal.
+    All,
+}
+
+/// What a parameter name denotes in a configuration.
+#[derive(Clone, Copy)]
+enum Target {
+    /// The `valves` list.
+    Valves,
+    Node(&'static NodeParam<NodeSettings>),
+    /// Terminal mode: the start-up default of every valve's shell parameter.
+    Default(&'static NodeParam<ValveSettings>),
+    Shell(usize, &'static NodeParam<ValveSettings>),
+    Model(Valves, &'static ParamSpec),
+}
+
+/// The valve names of the last `valves` assignment (none: single-valve mode), validated.
+fn valve_names(assignments: &[ParamAssignment]) -> Result<Vec<String>, ParamError> {
+    let Some(a) = assignments.iter().rev().find(|a| a.name == VALVES) else {
+        return Ok(Vec::new());
+    };
+    let bad = |why| ParamError::At {
+        origin: a.origin.clone(),
+        source: Box::new(ParamError::BadValves {
+            value: a.value.clone(),
+            why,
+        }),
+    };
+    let names = match &a.value {
+        ParameterValue::StringArray(names) => names.clone(),
+        ParameterValue::BooleanArray(v) if v.is_empty() => Vec::new(),
+        _ => return Err(bad("not a list of strings")),
+    };
+    let valid = |n: &String| {
+        let mut chars = n.chars();
+        chars
+            .next()
+            .is_some_and(|c| c.is_ascii_alphabetic() || c == '_')
+            && chars.all(|c| c.is_ascii_alphanumeric() || c == '_')
+    };
+    if names.len() > MAX_VALVES {
+        return Err(bad("too many valves"));
+    }
+    if !names.iter().all(valid) {
+        return Err(bad("a name is not a valid ROS name token"));
+    }
+    let mut sorted = names.clone();
+    sorted.sort();
+    sorted.dedup();
+    if sorted.len() != names.len() {
+        return Err(bad("a name appears twice"));
+    }
+    Ok(names)
+}
+
+/// The preset of the last assignment named `name`, if any.
+fn preset_of(assignments: &[ParamAssignment], name: &str) -> Result<Option<String>, ParamError> {
+    match assignments.iter().rev().find(|a| a.name == name) {
+        None => Ok(None),
+        Some(ParamAssignment {
+            value: ParameterValue::String(p),
+            ..
+        }) => Ok(Some(p.clone())),
+        Some(a) => Err(ParamError::PresetNotString {
+            name: name.to_string(),
+            origin: a.origin.clone(),
+            value: a.value.clone(),
+        }),
+    }
+}
+
+impl ValveConfig {
+    /// Valve `name` with `settings`, its model parameters from `settings.preset`.
+    fn new(name: &str, settings: ValveSettings) -> Result<Self, ParamError> {
+        let key = if name.is_empty() {
+            "preset".to_string()
+        } else {
+            format!("{name}.preset")
+        };
+        let params = ValveParams::preset(&settings.preset)
+            .map_err(|source| ParamError::Preset { name: key, source })?;
+        Ok(ValveConfig {
+            name: name.to_string(),
+            settings,
+            params,
+        })
+    }
+}
+
 impl Config {
-    /// The start-up configuration: the preset named by the last `preset` assignment (default
-    /// [`DEFAULT_PRESET`]), then every other assignment in order. Names this node does not have
-    /// are errors, except from wildcard params-file sections (shared by many nodes), which are
-    /// returned as skipped.
+    /// The start-up configuration. The `valves` list first (the last one given); then each
+    /// valve's preset (the last `name.preset`, else the last `preset`, else
+    /// [`DEFAULT_PRESET`]); in terminal mode the unprefixed `command_timeout` and
+    /// `failsafe_voltage`, in order, as every valve's defaults; then every other assignment in
+    /// order. Names this node does not have are errors, except from wildcard params-file
+    /// sections (shared by many nodes), which are returned as skipped.
     pub fn from_assignments(
         assignments: &[ParamAssignment],
     ) -> Result<(Self, Vec<ParamAssignment>), ParamError> {
-        let preset = match assignments.iter().rev().find(|a| a.name == "preset") {
-            None => DEFAULT_PRESET.to_string(),
-            Some(ParamAssignment {
-                value: ParameterValue::String(p),
-                ..
-            }) => p.clone(),
-            Some(a) => {
-                return Err(ParamError::PresetNotString {
-                    origin: a.origin.clone(),
-                    value: a.value.clone(),
-                })
-            }
-        };
-        let mut config = Config {
-            valve: ValveParams::preset(&preset).map_err(ParamError::Preset)?,
-            node: NodeSettings {
-                preset,
-                ..NodeSettings::defaults()
-            },
-        };
+        let names = valve_names(assignments)?;
+        let mut config = Config::start(assignments, &names)?;
         let mut skipped = Vec::new();
-        for a in assignments.iter().filter(|a| a.name != "preset") {
-            if !Self::has(&a.name) && matches!(a.origin, Origin::WildcardFile(_)) {
-                skipped.push(a.clone());
-                continue;
+        for a in assignments {
+            match config.target(&a.name) {
+                None if matches!(a.origin, Origin::WildcardFile(_)) => {
+                    skipped.push(a.clone());
+                    continue;
+                }
+                // Applied by `start`.
+                Some(Target::Valves | Target::Default(_)) => continue,
+                Some(Target::Shell(_, p)) if p.name == "preset" => continue,
+                _ => {}
             }
             config = config
                 .with(&a.name, &a.value, true)
@@ -509,42 +709,185 @@ impl Config {
         Ok((config, skipped))
     }
 
-    /// Every parameter name, sorted.
-    pub fn names() -> Vec<String> {
-        let mut names: Vec<String> = param_specs()
+    /// The bank of valves `names` (none: the single valve) from their presets and defaults.
+    fn start(assignments: &[ParamAssignment], names: &[String]) -> Result<Self, ParamError> {
+        let preset = preset_of(assignments, "preset")?.unwrap_or(DEFAULT_PRESET.to_string());
+        let mut defaults = ValveSettings {
+            preset,
+            ..self::defaults(VALVE_SHELL_PARAMS)
+        };
+        if names.is_empty() {
+            let valve = ValveConfig::new("", defaults.clone())?;
+            return Ok(Config {
+                node: self::defaults(NODE_PARAMS),
+                defaults,
+                valves: vec![valve],
+            });
+        }
+        for a in assignments.iter().filter(|a| a.name != "preset") {
+            if let Some(p) = shell_param(&a.name) {
+                p.kind
+                    .set(&a.name, &mut defaults, &a.value)
+                    .map_err(|e| ParamError::At {
+                        origin: a.origin.clone(),
+                        source: Box::new(e),
+                    })?;
+            }
+        }
+        let valves = names
             .iter()
-            .map(|s| s.name)
-            .chain(NODE_PARAMS.iter().map(|p| p.name))
+            .map(|name| {
+                let preset = preset_of(assignments, &format!("{name}.preset"))?;
+                let settings = ValveSettings {
+                    preset: preset.unwrap_or(defaults.preset.clone()),
+                    ..defaults.clone()
+                };
+                ValveConfig::new(name, settings)
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(Config {
+            node: self::defaults(NODE_PARAMS),
+            defaults,
+            valves,
+        })
+    }
+
+    /// Whether this is a terminal (a `valves` list), with prefixed valve parameters.
+    pub fn terminal(&self) -> bool {
+        !self.valves[0].name.is_empty()
+    }
+
+    /// The output tick rate of the whole node, Hz.
+    pub fn rate_hz(&self) -> f64 {
+        self.valves[0].params.rate_hz
+    }
+
+    /// RK4 steps per output tick of the whole node.
+    pub fn substeps(&self) -> i64 {
+        self.valves[0].params.substeps
+    }
+
+    fn target(&self, name: &str) -> Option<Target> {
+        if name == VALVES {
+            return Some(Target::Valves);
+        }
+        if let Some(p) = node_param(name) {
+            return Some(Target::Node(p));
+        }
+        let valve_param = |i: usize, name: &str| {
+            shell_param(name).map(|p| Target::Shell(i, p)).or_else(|| {
+                param_spec(name)
+                    .ok()
+                    .map(|s| Target::Model(Valves::One(i), s))
+            })
+        };
+        if !self.terminal() {
+            return valve_param(0, name);
+        }
+        if TERMINAL_WIDE.contains(&name) {
+            return param_spec(name).ok().map(|s| Target::Model(Valves::All, s));
+        }
+        if let Some(p) = shell_param(name) {
+            return Some(Target::Default(p));
+        }
+        let (valve, rest) = name.split_once('.')?;
+        let i = self.valves.iter().position(|v| v.name == valve)?;
+        valve_param(i, rest).filter(|_| !TERMINAL_WIDE.contains(&rest))
+    }
+
+    /// Every parameter name, sorted.
+    pub fn names(&self) -> Vec<String> {
+        let own = VALVE_SHELL_PARAMS
+            .iter()
+            .map(|p| p.name)
+            .chain(param_specs().iter().map(|s| s.name));
+        let mut names: Vec<String> = NODE_PARAMS
+            .iter()
+            .map(|p| p.name)
+            .chain([VALVES])
             .map(str::to_string)
             .collect();
+        if self.terminal() {
+            let shell = VALVE_SHELL_PARAMS.iter().map(|p| p.name);
+            names.extend(TERMINAL_WIDE.into_iter().chain(shell).map(str::to_string));
+            for v in &self.valves {
+                let own = own.clone().filter(|n| !TERMINAL_WIDE.contains(n));
+                names.extend(own.map(|n| format!("{}.{n}", v.name)));
+            }
+        } else {
+            names.extend(own.map(str::to_string));
+        }
         names.sort();
         names
     }
 
-    pub fn has(name: &str) -> bool {
-        node_param(name).is_some() || param_spec(name).is_ok()
+    pub fn has(&self, name: &str) -> bool {
+        self.target(name).is_some()
+    }
+
+    /// The names of the valves (empty in single-valve mode).
+    pub fn valve_names(&self) -> Vec<String> {
+        match self.terminal() {
+            true => self.valves.iter().map(|v| v.name.clone()).collect(),
+            false => Vec::new(),
+        }
     }
 
     pub fn get(&self, name: &str) -> Option<ParameterValue> {
-        match node_param(name) {
-            Some(p) => Some(p.kind.get(&self.node)),
-            None => self.valve.get(name).ok().map(to_ros_value),
-        }
+        Some(match self.target(name)? {
+            Target::Valves => ParameterValue::StringArray(self.valve_names()),
+            Target::Node(p) => p.kind.get(&self.node),
+            Target::Default(p) => p.kind.get(&self.defaults),
+            Target::Shell(i, p) => p.kind.get(&self.valves[i].settings),
+            Target::Model(sel, spec) => {
+                let i = if let Valves::One(i) = sel { i } else { 0 };
+                to_ros_value(self.valves[i].params.get(spec.name).ok()?)
+            }
+        })
     }
 
     /// Every parameter and its value, sorted by name.
     pub fn values(&self) -> Vec<(String, ParameterValue)> {
-        Self::names()
+        self.names()
             .into_iter()
             .filter_map(|n| self.get(&n).map(|v| (n, v)))
             .collect()
     }
 
-    pub fn describe(name: &str) -> Option<Descriptor> {
-        match node_param(name) {
-            Some(p) => Some(p.descriptor()),
-            None => param_spec(name).ok().map(model_descriptor),
-        }
+    pub fn describe(&self, name: &str) -> Option<Descriptor> {
+        Some(match self.target(name)? {
+            Target::Valves => Descriptor {
+                name: name.to_string(),
+                ptype: ParameterType::StringArray,
+                description: with_mutability(
+                    "the valves of a terminal, one per name: their parameters are prefixed \
+                     (name.supply_pressure), their topics under name/ (name/command_voltage); \
+                     empty = one valve with unprefixed names"
+                        .to_string(),
+                    false,
+                ),
+                additional_constraints: format!(
+                    "up to {MAX_VALVES} distinct names of letters, digits and _"
+                ),
+                read_only: true,
+                float_range: None,
+                int_range: None,
+            },
+            Target::Node(p) => p.descriptor(name),
+            Target::Default(p) => Descriptor {
+                description: with_mutability(
+                    format!(
+                        "terminal default of every valve's VALVE.{name} (a valve's own wins): {}",
+                        p.description
+                    ),
+                    false,
+                ),
+                read_only: true,
+                ..p.descriptor(name)
+            },
+            Target::Shell(_, p) => p.descriptor(name),
+            Target::Model(_, spec) => model_descriptor(name, spec),
+        })
     }
 
     /// A copy with `name` set to `value`, validated; `startup` allows read-only parameters.
@@ -554,16 +897,31 @@ impl Config {
         value: &ParameterValue,
         startup: bool,
     ) -> Result<Self, ParamError> {
-        let d = Self::describe(name).ok_or_else(|| ParamError::Unknown(name.to_string()))?;
-        if d.read_only && !startup {
+        let target = self
+            .target(name)
+            .ok_or_else(|| ParamError::Unknown(name.to_string()))?;
+        let read_only = self.describe(name).is_none_or(|d| d.read_only);
+        if read_only && !startup {
             return Err(ParamError::ReadOnly(name.to_string()));
         }
         let mut next = self.clone();
-        match node_param(name) {
-            Some(p) => p.kind.set(name, &mut next.node, value)?,
-            None => {
-                let v = model_value(param_spec(name)?, value)?;
-                next.valve.set(name, &v)?;
+        match target {
+            // The list is taken before anything else (`from_assignments`).
+            Target::Valves if Some(value) == self.get(name).as_ref() => {}
+            Target::Valves => return Err(ParamError::ReadOnly(name.to_string())),
+            Target::Node(p) => p.kind.set(name, &mut next.node, value)?,
+            Target::Default(p) => p.kind.set(name, &mut next.defaults, value)?,
+            Target::Shell(i, p) => p.kind.set(name, &mut next.valves[i].settings, value)?,
+            Target::Model(sel, spec) => {
+                let v = model_value(name, spec, value)?;
+                for (i, valve) in next.valves.iter_mut().enumerate() {
+                    if sel == Valves::One(i) || sel == Valves::All {
+                        valve.params.set(spec.name, &v).map_err(|e| match sel {
+                            Valves::One(_) if self.terminal() => in_valve(e, &valve.name),
+                            _ => e,
+                        })?;
+                    }
+                }
             }
         }
         Ok(next)
@@ -611,7 +969,12 @@ impl Config {
 
     /// The model rejects parameter sets it cannot integrate stably; check before applying.
     pub fn check_integrable(&self) -> Result<(), ParamError> {
-        Valve::new(self.valve.clone()).map(|_| ())?;
+        for v in &self.valves {
+            Valve::new(v.params.clone()).map_err(|e| match self.terminal() {
+                true => in_valve(e, &v.name),
+                false => e,
+            })?;
+        }
         Ok(())
     }
 }
@@ -638,7 +1001,7 @@ mod tests {
 
     #[test]
     fn node_and_model_names_do_not_collide() {
-        let names = Config::names();
+        let names = Config::from_assignments(&[]).unwrap().0.names();
         let mut dedup = names.clone();
         dedup.dedup();
         assert_eq!(names, dedup);
@@ -650,9 +1013,9 @@ mod tests {
     #[test]
     fn every_parameter_round_trips_and_is_described() {
         let (c, _) = Config::from_assignments(&[]).unwrap();
-        assert_eq!(c.node.preset, DEFAULT_PRESET);
+        assert_eq!(c.valves[0].settings.preset, DEFAULT_PRESET);
         for (name, value) in c.values() {
-            let d = Config::describe(&name).unwrap();
+            let d = c.describe(&name).unwrap();
             assert_eq!(d.ptype, value.to_parameter_type(), "{name}");
             assert!(d.description.len() > 20, "{name}: {}", d.description);
             // Setting a parameter to its own value at start-up changes nothing.
@@ -668,7 +1031,7 @@ mod tests {
             cli("clock_mode", ParameterValue::String("lockstep".into())),
         ])
         .unwrap();
-        assert_eq!(c.valve.supply_pressure, 6e5);
+        assert_eq!(c.valves[0].params.supply_pressure, 6e5);
         assert_eq!(c.node.clock_mode, ClockMode::Lockstep);
     }
 
@@ -730,8 +1093,8 @@ mod tests {
         let (ok, _) = c
             .with_all(&[("command_timeout".into(), ParameterValue::Double(0.5))])
             .unwrap();
-        assert_eq!(ok.node.command_timeout, 0.5);
-        assert_eq!(c.node.command_timeout, 0.0);
+        assert_eq!(ok.valves[0].settings.command_timeout, 0.5);
+        assert_eq!(c.valves[0].settings.command_timeout, 0.0);
     }
 
     #[test]
@@ -743,7 +1106,7 @@ mod tests {
         let on = c.with(name, &ParameterValue::Integer(0), true).unwrap();
         assert_eq!(on.node.cpu_dma_latency_us, Some(0));
         assert_eq!(on.get(name), Some(ParameterValue::Integer(0)));
-        let d = Config::describe(name).unwrap();
+        let d = c.describe(name).unwrap();
         assert!(d.read_only && d.int_range == Some((-1, MAX_CPU_DMA_LATENCY_US)));
         assert!(c
             .with(name, &ParameterValue::Integer(10), false)
@@ -769,15 +1132,21 @@ mod tests {
         assert_eq!(
             c.node,
             NodeSettings {
-                preset: DEFAULT_PRESET.into(),
                 clock_mode: ClockMode::Wall,
                 real_time_factor: 1.0,
-                command_timeout: 0.0,
-                failsafe_voltage: 5.0,
                 record: true,
                 record_dir: "recordings".into(),
                 cpu_dma_latency_us: None,
                 use_sim_time: false,
+                per_valve_rate_hz: 10.0,
+            }
+        );
+        assert_eq!(
+            c.valves[0].settings,
+            ValveSettings {
+                preset: DEFAULT_PRESET.into(),
+                command_timeout: 0.0,
+                failsafe_voltage: 5.0,
             }
         );
     }
@@ -789,7 +1158,7 @@ mod tests {
         let (c, _) = Config::from_assignments(&[]).unwrap();
         let set = [("supply_pressure".into(), ParameterValue::Integer(800_000))];
         let (next, applied) = c.with_all(&set).unwrap();
-        assert_eq!(next.valve.supply_pressure, 8e5);
+        assert_eq!(next.valves[0].params.supply_pressure, 8e5);
         assert_eq!(
             applied,
             [("supply_pressure".into(), ParameterValue::Double(8e5))]
@@ -815,7 +1184,7 @@ mod tests {
         let c = on("wall");
         assert!(c.node.use_sim_time);
         assert_eq!(c.get("use_sim_time"), Some(ParameterValue::Boolean(true)));
-        let d = Config::describe("use_sim_time").unwrap();
+        let d = c.describe("use_sim_time").unwrap();
         assert!(d.ptype == ParameterType::Bool && d.read_only);
         assert!(d.description.contains("/clock"), "{}", d.description);
         let info = |c: &Config| {
@@ -844,7 +1213,7 @@ mod tests {
             .filter(|(l, _)| *l == LogLevel::Debug)
             .map(|(_, m)| m)
             .collect();
-        assert_eq!(debug.len(), Config::names().len());
+        assert_eq!(debug.len(), c.names().len());
         assert!(debug.contains(&"parameter failsafe_voltage = 5".to_string()));
     }
 
@@ -901,7 +1270,10 @@ mod tests {
         let e = Config::from_assignments(&[cli("preset", ParameterValue::String("x".into()))]);
         assert!(matches!(
             e,
-            Err(ParamError::Preset(ConfigError::UnknownPreset(..)))
+            Err(ParamError::Preset {
+                source: ConfigError::UnknownPreset(..),
+                ..
+            })
         ));
     }
 

@@ -1,6 +1,8 @@
 //! The publishing thread: turns each tick from the publish sink into the four topics, `state`
-//! and (in `sim`/`lockstep`) `/clock`. Publishers never wait for a full reliable send window
-//! (`WhenFull::Fail`): a slow subscriber costs dropped samples, counted, not a stalled thread.
+//! and (in `sim`/`lockstep`) `/clock`; in terminal mode into `states` (every valve, every tick)
+//! and each valve's own topics at `per_valve_rate_hz`. Publishers never wait for a full
+//! reliable send window (`WhenFull::Fail`): a slow subscriber costs dropped samples, counted,
+//! not a stalled thread.
 
 use std::sync::{
     atomic::{AtomicBool, AtomicU64, Ordering::Relaxed},
@@ -11,9 +13,11 @@ use std::time::Duration;
 
 use ros2_client::Publisher;
 
-use crate::msgs::{Clock, Float64, FluidPressure, TickMessages, ValveState};
+use crate::msgs::{
+    Clock, Float64, FluidPressure, Header, TickMessages, ValveState, ValveStateArray,
+};
 
-use super::sink::{Event, SinkReceiver};
+use super::sink::{Event, Routed, SinkReceiver, TickEvent};
 
 pub struct TopicPublishers {
     pub spool_position: Publisher<Float64>,
@@ -24,33 +28,130 @@ pub struct TopicPublishers {
     pub clock: Option<Publisher<Clock>>,
 }
 
-/// Publishes until `stop` is set and the queue is drained (or its sender is gone).
-pub fn run(
-    rx: SinkReceiver,
+/// The publishers of a terminal.
+pub struct TerminalPublishers {
+    /// Each valve's own topics, in bank order (their `clock` is `None`).
+    pub valves: Vec<TopicPublishers>,
+    pub states: Publisher<ValveStateArray>,
+    /// `sim` and `lockstep` only.
+    pub clock: Option<Publisher<Clock>>,
+}
+
+/// An item of a publish sink that may be a tick of a valve of the bank.
+pub trait Item {
+    fn into_tick(self) -> Option<(usize, TickEvent)>;
+}
+
+impl Item for Event {
+    /// A single valve's.
+    fn into_tick(self) -> Option<(usize, TickEvent)> {
+        match self {
+            Event::Tick(t) => Some((0, t)),
+            _ => None,
+        }
+    }
+}
+
+impl Item for Routed {
+    fn into_tick(self) -> Option<(usize, TickEvent)> {
+        match (self.valve, self.event) {
+            (Some(v), Event::Tick(t)) => Some((v, t)),
+            _ => None,
+        }
+    }
+}
+
+/// Calls `each` with every tick taken from `rx` until `stop` is set and the queue is drained
+/// (or its sender is gone).
+fn drain<T: Item>(rx: SinkReceiver<T>, stop: &AtomicBool, mut each: impl FnMut(usize, TickEvent)) {
+    loop {
+        let item = match rx.recv_timeout(Duration::from_millis(50)) {
+            Ok(e) => e,
+            Err(RecvTimeoutError::Timeout) if !stop.load(Relaxed) => continue,
+            Err(_) => return,
+        };
+        if let Some((valve, t)) = item.into_tick() {
+            each(valve, t);
+        }
+    }
+}
+
+/// Counts a failed publish in `failed`.
+fn counter(failed: &AtomicU64) -> impl Fn(bool) + '_ {
+    move |ok: bool| {
+        if !ok {
+            failed.fetch_add(1, Relaxed);
+        }
+    }
+}
+
+impl TopicPublishers {
+    /// One tick on the four topics and `state` (not `/clock`).
+    fn publish(&self, t: &TickEvent, frame_id: &str, count: &impl Fn(bool)) {
+        let m = TickMessages::new(&t.output, t.stamp, frame_id);
+        count(self.spool_position.publish(m.spool_position).is_ok());
+        count(self.mass_flow.publish(m.mass_flow).is_ok());
+        count(self.chamber_pressure.publish(m.chamber_pressure).is_ok());
+        count(self.state.publish(m.state).is_ok());
+    }
+}
+
+/// Publishes one valve's ticks until `stop` is set and the queue is drained (or its sender is
+/// gone).
+pub fn run<T: Item>(
+    rx: SinkReceiver<T>,
     pubs: TopicPublishers,
     frame_id: String,
     failed: Arc<AtomicU64>,
     stop: Arc<AtomicBool>,
 ) {
-    let count = |ok: bool| {
-        if !ok {
-            failed.fetch_add(1, Relaxed);
-        }
-    };
-    loop {
-        let event = match rx.recv_timeout(Duration::from_millis(50)) {
-            Ok(e) => e,
-            Err(RecvTimeoutError::Timeout) if !stop.load(Relaxed) => continue,
-            Err(_) => return,
-        };
-        let Event::Tick(t) = event else { continue };
-        let m = TickMessages::new(&t.output, t.stamp, &frame_id);
+    let count = counter(&failed);
+    drain(rx, &stop, |_, t| {
         if let Some(clock) = &pubs.clock {
             count(clock.publish(Clock { clock: t.stamp }).is_ok());
         }
-        count(pubs.spool_position.publish(m.spool_position).is_ok());
-        count(pubs.mass_flow.publish(m.mass_flow).is_ok());
-        count(pubs.chamber_pressure.publish(m.chamber_pressure).is_ok());
-        count(pubs.state.publish(m.state).is_ok());
-    }
+        pubs.publish(&t, &frame_id, &count);
+    });
+}
+
+/// Publishes a terminal's ticks: once the last valve of a tick is in, `states` (header frame
+/// `frame_id`, each state framed by its valve's name) and `/clock`; each valve's own topics on
+/// every `every`-th tick (0: never).
+pub fn run_terminal(
+    rx: SinkReceiver<Routed>,
+    pubs: TerminalPublishers,
+    (frame_id, names): (String, Vec<String>),
+    every: u64,
+    failed: Arc<AtomicU64>,
+    stop: Arc<AtomicBool>,
+) {
+    let count = counter(&failed);
+    let mut states = ValveStateArray {
+        header: Header::default(),
+        names: names.clone(),
+        states: vec![ValveState::default(); names.len()],
+    };
+    drain(rx, &stop, |valve, t| {
+        let (Some(p), Some(name)) = (pubs.valves.get(valve), names.get(valve)) else {
+            return;
+        };
+        if every > 0 && t.output.tick % every == 0 {
+            p.publish(&t, name, &count);
+        }
+        let header = Header {
+            stamp: t.stamp,
+            frame_id: name.clone(),
+        };
+        states.states[valve] = ValveState::from_output(&t.output, header);
+        if valve + 1 == names.len() {
+            if let Some(clock) = &pubs.clock {
+                count(clock.publish(Clock { clock: t.stamp }).is_ok());
+            }
+            states.header = Header {
+                stamp: t.stamp,
+                frame_id: frame_id.clone(),
+            };
+            count(pubs.states.publish(states.clone()).is_ok());
+        }
+    });
 }

@@ -27,7 +27,7 @@ use ros2_client::ros2::LogLevel;
 
 use super::log::Logger;
 use super::params::Config;
-use super::sink::{Event, Level, RecorderStatus, SharedRecorderStatus, Sink, SinkReceiver};
+use super::sink::{Event, Level, RecorderStatus, Routed, SharedRecorderStatus, Sink, SinkReceiver};
 
 /// Events the node's record sink holds (about 8 s at 1 kHz).
 pub const NODE_QUEUE: usize = 8192;
@@ -43,10 +43,10 @@ const STATUS_EVERY: Duration = Duration::from_millis(500);
 /// the network, so that an unwritable directory is a start-up error (exit 2).
 pub struct Recording {
     /// The sink the real-time loop records through ([`super::sink::Sinks::record`]).
-    pub sink: Sink,
+    pub sink: Sink<Routed>,
     /// The recorder's health, for `/diagnostics`.
     pub status: SharedRecorderStatus,
-    rx: SinkReceiver,
+    rx: SinkReceiver<Routed>,
     recorder: Recorder,
 }
 
@@ -65,17 +65,18 @@ impl Recording {
             None => ("/".to_string(), fqn.to_string()),
         };
         let node = &config.node;
+        let valve = &config.valves[0];
         let extra = [
             ("real_time_factor", node.real_time_factor),
-            ("command_timeout", node.command_timeout),
-            ("failsafe_voltage", node.failsafe_voltage),
+            ("command_timeout", valve.settings.command_timeout),
+            ("failsafe_voltage", valve.settings.failsafe_voltage),
         ];
         let run = RunInfo {
             source: "node".into(),
             node_name,
             namespace,
             clock_mode: node.clock_mode.to_string(),
-            params: config.valve.clone(),
+            params: valve.params.clone(),
             topics: topics.clone(),
             extra: BTreeMap::from(extra.map(|(k, v)| (k.to_string(), format!("{v:?}")))),
         };
@@ -158,7 +159,13 @@ impl<W: Write + Seek> Writer<W> {
 
     /// Drain, write and flush until `stop` is set and the sink is empty (or every sink is
     /// gone), then finalize.
-    fn run(mut self, rx: &SinkReceiver, sink: &Sink, stop: &AtomicBool, log: &mut Log) {
+    fn run(
+        mut self,
+        rx: &SinkReceiver<Routed>,
+        sink: &Sink<Routed>,
+        stop: &AtomicBool,
+        log: &mut Log,
+    ) {
         let mut next_status = Instant::now();
         loop {
             // Read before draining: whatever the loop queued before it stopped is taken.
@@ -183,12 +190,12 @@ impl<W: Write + Seek> Writer<W> {
 
     /// Write everything queued, flush if due and log a new write failure. Returns the number
     /// of events taken and whether every sink is gone.
-    fn pass(&mut self, rx: &SinkReceiver, now: Instant, log: &mut Log) -> (usize, bool) {
+    fn pass(&mut self, rx: &SinkReceiver<Routed>, now: Instant, log: &mut Log) -> (usize, bool) {
         let mut got = 0;
         let gone = loop {
             match rx.try_recv() {
-                Ok(e) => {
-                    self.event(e);
+                Ok(r) => {
+                    self.event(r.event);
                     got += 1;
                 }
                 Err(TryRecvError::Empty) => break false,
@@ -306,14 +313,17 @@ mod tests {
     use crate::record::recorder::testing::on_full_disk;
 
     /// Offer output ticks `first..first + n`, 1 ms apart.
-    fn offer_ticks(sink: &Sink, first: u64, n: u64) {
+    fn offer_ticks(sink: &Sink<Routed>, first: u64, n: u64) {
         for tick in first..first + n {
             let output = Output {
                 tick,
                 ..Output::default()
             };
             let stamp = Time::from_nanos(tick as i64 * 1_000_000);
-            sink.offer(Event::Tick(TickEvent { output, stamp }));
+            sink.offer(Routed {
+                valve: Some(0),
+                event: Event::Tick(TickEvent { output, stamp }),
+            });
         }
     }
 

@@ -152,6 +152,14 @@ impl ParamState {
         })
     }
 
+    /// A copy of the configuration in force.
+    pub fn config(&self) -> Config {
+        self.config
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .clone()
+    }
+
     fn get(&self, names: &[String]) -> Vec<raw::ParameterValue> {
         let c = self.config.lock().unwrap_or_else(|e| e.into_inner());
         names
@@ -381,22 +389,25 @@ fn add_parameter_services(s: &mut Services, params: Arc<ParamState>) -> Result<(
             })
         },
     )?;
+    let ps = params.clone();
     s.add(
         &p("list_parameters"),
         rcl("ListParameters"),
-        |r: ListParametersRequest| {
-            let result = list(&Config::names(), &r.prefixes, r.depth);
+        move |r: ListParametersRequest| {
+            let result = list(&ps.config().names(), &r.prefixes, r.depth);
             std::future::ready(ListParametersResponse { result })
         },
     )?;
+    let ps = params.clone();
     s.add(
         &p("describe_parameters"),
         rcl("DescribeParameters"),
-        |r: DescribeParametersRequest| {
+        move |r: DescribeParametersRequest| {
+            let c = ps.config();
             let values = r
                 .names
                 .iter()
-                .map(|n| descriptor_raw(n, Config::describe(n)))
+                .map(|n| descriptor_raw(n, c.describe(n)))
                 .collect();
             std::future::ready(DescribeParametersResponse { values })
         },
@@ -489,13 +500,25 @@ mod tests {
 
     #[test]
     fn descriptors_carry_ranges_and_read_only() {
-        let d = descriptor_raw("failsafe_voltage", Config::describe("failsafe_voltage"));
+        let d = descriptor_raw(
+            "failsafe_voltage",
+            Config::from_assignments(&[])
+                .unwrap()
+                .0
+                .describe("failsafe_voltage"),
+        );
         assert_eq!(d.r#type, ParameterType::Double as u8);
         assert!(!d.read_only);
         assert_eq!(d.floating_point_range.len(), 1);
         assert_eq!(d.floating_point_range[0].to_value, 10.0);
         assert!(d.description.contains('V'));
-        let d = descriptor_raw("clock_mode", Config::describe("clock_mode"));
+        let d = descriptor_raw(
+            "clock_mode",
+            Config::from_assignments(&[])
+                .unwrap()
+                .0
+                .describe("clock_mode"),
+        );
         assert!(d.read_only && d.description.contains("lockstep"));
         let d = descriptor_raw("nope", None);
         assert_eq!(d.r#type, 0);

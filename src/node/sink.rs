@@ -85,10 +85,18 @@ pub enum Event {
     },
 }
 
+/// An event of the loop and the valve of the bank it belongs to (`None`: the whole bank, as a
+/// parameter change or a reset).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Routed {
+    pub valve: Option<usize>,
+    pub event: Event,
+}
+
 /// What a sink and its receiver share.
 #[derive(Debug)]
-struct Shared {
-    queue: ArrayQueue<Event>,
+struct Shared<T> {
+    queue: ArrayQueue<T>,
     /// The thread parked in [`SinkReceiver::recv_timeout`], once it has called it.
     consumer: OnceLock<Thread>,
     /// Cleared when the [`SinkReceiver`] is dropped.
@@ -97,24 +105,32 @@ struct Shared {
 }
 
 /// A bounded, never-blocking (for the real-time loop) event queue with a drop counter.
-#[derive(Debug, Clone)]
-pub struct Sink {
-    shared: Arc<Shared>,
+#[derive(Debug)]
+pub struct Sink<T = Event> {
+    shared: Arc<Shared<T>>,
+}
+
+impl<T> Clone for Sink<T> {
+    fn clone(&self) -> Self {
+        Sink {
+            shared: self.shared.clone(),
+        }
+    }
 }
 
 /// The consuming end of a [`Sink`] (one consumer thread).
 #[derive(Debug)]
-pub struct SinkReceiver {
-    shared: Arc<Shared>,
+pub struct SinkReceiver<T = Event> {
+    shared: Arc<Shared<T>>,
 }
 
 /// How long [`Sink::deliver`] sleeps while the queue is full.
 const DELIVER_BACKOFF: Duration = Duration::from_micros(50);
 
-impl Sink {
+impl<T> Sink<T> {
     /// A sink holding at most `capacity` (at least 1) events, and the receiving end for its
     /// consumer.
-    pub fn bounded(capacity: usize) -> (Sink, SinkReceiver) {
+    pub fn bounded(capacity: usize) -> (Sink<T>, SinkReceiver<T>) {
         let shared = Arc::new(Shared {
             queue: ArrayQueue::new(capacity.max(1)),
             consumer: OnceLock::new(),
@@ -141,7 +157,7 @@ impl Sink {
 
     /// Hands an event over without waiting (lock-free); if the queue is full or the consumer
     /// is gone, the event is dropped and counted.
-    pub fn offer(&self, event: Event) {
+    pub fn offer(&self, event: T) {
         if !self.shared.receiver_alive.load(Ordering::Acquire) {
             return self.count_drop();
         }
@@ -153,7 +169,7 @@ impl Sink {
 
     /// Hands an event over, waiting for room (only for `lockstep`, which has no deadline);
     /// counted as dropped only if the consumer is gone.
-    pub fn deliver(&self, mut event: Event) {
+    pub fn deliver(&self, mut event: T) {
         loop {
             if !self.shared.receiver_alive.load(Ordering::Acquire) {
                 return self.count_drop();
@@ -175,10 +191,10 @@ impl Sink {
     }
 }
 
-impl SinkReceiver {
+impl<T> SinkReceiver<T> {
     /// The next event if one is queued; `Disconnected` once the queue is empty and every
     /// [`Sink`] is gone.
-    pub fn try_recv(&self) -> Result<Event, TryRecvError> {
+    pub fn try_recv(&self) -> Result<T, TryRecvError> {
         if let Some(e) = self.shared.queue.pop() {
             return Ok(e);
         }
@@ -190,13 +206,13 @@ impl SinkReceiver {
     }
 
     /// Every event queued now.
-    pub fn try_iter(&self) -> impl Iterator<Item = Event> + '_ {
+    pub fn try_iter(&self) -> impl Iterator<Item = T> + '_ {
         std::iter::from_fn(|| self.try_recv().ok())
     }
 
     /// Waits up to `timeout` for an event, parked (woken by the sink's push). Always call it
     /// from the same thread: the first call registers the calling thread as the consumer.
-    pub fn recv_timeout(&self, timeout: Duration) -> Result<Event, RecvTimeoutError> {
+    pub fn recv_timeout(&self, timeout: Duration) -> Result<T, RecvTimeoutError> {
         let me = self.shared.consumer.get_or_init(std::thread::current);
         debug_assert_eq!(me.id(), std::thread::current().id());
         let deadline = Instant::now() + timeout;
@@ -216,7 +232,7 @@ impl SinkReceiver {
     }
 }
 
-impl Drop for SinkReceiver {
+impl<T> Drop for SinkReceiver<T> {
     fn drop(&mut self) {
         self.shared.receiver_alive.store(false, Ordering::Release);
     }
@@ -226,15 +242,23 @@ impl Drop for SinkReceiver {
 #[derive(Debug, Clone, Default)]
 pub struct Sinks {
     /// Publishing on ROS; receives [`Event::Tick`] only.
-    pub publish: Option<Sink>,
+    pub publish: Option<Sink<Routed>>,
     /// Recording; receives every event.
-    pub record: Option<Sink>,
+    pub record: Option<Sink<Routed>>,
 }
 
 impl Sinks {
-    /// Hands `event` to every sink that wants it; `wait` selects [`Sink::deliver`].
-    pub fn emit(&self, event: Event, wait: bool) {
-        let hand = |s: &Sink, e: Event| if wait { s.deliver(e) } else { s.offer(e) };
+    /// Hands `event` of `valve` (`None`: the bank) to every sink that wants it; `wait`
+    /// selects [`Sink::deliver`].
+    pub fn emit(&self, valve: Option<usize>, event: Event, wait: bool) {
+        let hand = |s: &Sink<Routed>, event: Event| {
+            let r = Routed { valve, event };
+            if wait {
+                s.deliver(r)
+            } else {
+                s.offer(r)
+            }
+        };
         if let (Some(p), Event::Tick(t)) = (&self.publish, &event) {
             hand(p, Event::Tick(*t));
         }
@@ -342,9 +366,16 @@ mod tests {
             name: "supply_pressure".into(),
             value: ParameterValue::Double(6e5),
         });
-        sinks.emit(tick(1), false);
-        sinks.emit(change.clone(), true);
-        assert_eq!(prx.try_iter().collect::<Vec<_>>(), vec![tick(1)]);
-        assert_eq!(rrx.try_iter().collect::<Vec<_>>(), vec![tick(1), change]);
+        sinks.emit(Some(1), tick(1), false);
+        sinks.emit(None, change.clone(), true);
+        let routed = |valve, event| Routed { valve, event };
+        assert_eq!(
+            prx.try_iter().collect::<Vec<_>>(),
+            vec![routed(Some(1), tick(1))]
+        );
+        assert_eq!(
+            rrx.try_iter().collect::<Vec<_>>(),
+            vec![routed(Some(1), tick(1)), routed(None, change)]
+        );
     }
 }

@@ -18,7 +18,7 @@ use ros2_client::ParameterValue;
 use crate::model::{CommandOutcome, ConfigError, Output, Valve};
 use crate::msgs::Time;
 
-use super::super::params::{ClockMode, Config, NodeSettings};
+use super::super::params::{ClockMode, Config, ValveSettings};
 use super::super::sink::{CommandEvent, Event, ParamChangeEvent, TickEvent};
 use super::Error;
 
@@ -54,10 +54,12 @@ pub struct Command {
 #[derive(Debug)]
 pub enum Notice {
     WatchdogTripped {
+        valve: usize,
         timeout_s: f64,
         failsafe_voltage: f64,
     },
     WatchdogRecovered {
+        valve: usize,
         voltage: f64,
     },
     Resynchronised {
@@ -92,6 +94,9 @@ pub struct LoopCounts {
     /// Ticks skipped when resynchronising after a stall.
     pub missed_ticks: u64,
     pub commands: u64,
+    /// `command_voltages` arrays taken, and those refused for a length other than the bank's.
+    pub command_arrays: u64,
+    pub rejected_arrays: u64,
     /// The model's clamped and rejected setpoints, summed over the bank.
     pub clamped: u64,
     pub rejected: u64,
@@ -103,9 +108,18 @@ pub struct LoopCounts {
     pub last_stamp: Time,
 }
 
+/// What `/diagnostics` shows of one valve.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ValveCounts {
+    pub commands: u64,
+    pub tripped: bool,
+    pub trips: u64,
+}
+
 /// One valve of the bank and its watchdog.
 struct ValveSlot {
     valve: Valve,
+    counts: ValveCounts,
     /// Ticks since the last accepted command.
     since_command: u64,
     /// Armed by the first accepted command (and by none after a reset).
@@ -117,8 +131,8 @@ struct ValveSlot {
 
 impl ValveSlot {
     /// Applies the fail-safe setpoint if the watchdog is due; returns the voltage applied.
-    fn watchdog(&mut self, node: &NodeSettings, rate_hz: f64) -> Option<f64> {
-        let timeout = node.command_timeout;
+    fn watchdog(&mut self, settings: &ValveSettings, rate_hz: f64) -> Option<f64> {
+        let timeout = settings.command_timeout;
         if timeout <= 0.0 || !self.armed || self.tripped {
             return None;
         }
@@ -126,9 +140,10 @@ impl ValveSlot {
         if self.since_command < limit {
             return None;
         }
-        self.valve.command(node.failsafe_voltage);
+        self.valve.command(settings.failsafe_voltage);
         self.tripped = true;
-        Some(node.failsafe_voltage)
+        self.counts.trips += 1;
+        Some(settings.failsafe_voltage)
     }
 }
 
@@ -155,13 +170,16 @@ pub struct Core {
 }
 
 impl Core {
-    /// A bank of `valves` (at least one) identical valves, all configured by `config.valve`;
-    /// time 0 is the start of the deadline series.
-    pub fn new(config: Config, valves: usize) -> Result<Self, ConfigError> {
-        let slots = (0..valves.max(1))
-            .map(|_| {
+    /// The bank of `config.valves`, each configured by its own parameters; time 0 is the
+    /// start of the deadline series.
+    pub fn new(config: Config) -> Result<Self, ConfigError> {
+        let slots = config
+            .valves
+            .iter()
+            .map(|v| {
                 Ok(ValveSlot {
-                    valve: Valve::new(config.valve.clone())?,
+                    valve: Valve::new(v.params.clone())?,
+                    counts: ValveCounts::default(),
                     since_command: 0,
                     armed: false,
                     tripped: false,
@@ -186,6 +204,14 @@ impl Core {
     /// The configuration in force.
     pub fn config(&self) -> &Config {
         &self.config
+    }
+
+    /// Each valve's totals, in bank order.
+    pub fn valve_counts(&self) -> impl Iterator<Item = ValveCounts> + '_ {
+        self.slots.iter().map(|s| ValveCounts {
+            tripped: s.tripped,
+            ..s.counts
+        })
     }
 
     /// The totals so far.
@@ -242,12 +268,14 @@ impl Core {
         };
         let outcome = slot.valve.command(c.value);
         self.counts.commands += 1;
+        slot.counts.commands += 1;
         if outcome != CommandOutcome::Rejected {
             slot.since_command = 0;
             slot.armed = true;
             if slot.tripped {
                 slot.tripped = false;
                 out.push(Effect::Notice(Notice::WatchdogRecovered {
+                    valve: c.valve,
                     voltage: c.value,
                 }));
             }
@@ -265,21 +293,41 @@ impl Core {
         });
     }
 
+    /// `command_voltages`: one setpoint per valve in bank order, NaN keeping that valve's;
+    /// an array of another length is refused as a whole and counted.
+    pub fn command_all(&mut self, values: &[f64], c: Command, out: &mut Vec<Effect>) {
+        if values.len() != self.slots.len() {
+            self.counts.rejected_arrays += 1;
+            return;
+        }
+        self.counts.command_arrays += 1;
+        for (valve, &value) in values.iter().enumerate() {
+            if !value.is_nan() {
+                self.command(Command { valve, value, ..c }, out);
+            }
+        }
+    }
+
     /// Puts a validated new configuration in force from the next tick, announcing each of
-    /// `changes`; if the model refuses the valve parameters nothing changes.
+    /// `changes`; if the model refuses any valve's parameters nothing changes.
     pub fn configure(
         &mut self,
         config: Config,
         changes: Vec<(String, ParameterValue)>,
         out: &mut Vec<Effect>,
     ) {
-        if config.valve != self.config.valve {
-            // Every valve gets the same parameters: the first refuses before any changes.
-            for slot in &mut self.slots {
-                if let Err(e) = slot.valve.update_params(config.valve.clone()) {
-                    out.push(Effect::Notice(Notice::ParamsRejectedByModel(e)));
-                    return;
+        let pairs = config.valves.iter().zip(&self.config.valves);
+        for (i, (new, old)) in pairs.enumerate() {
+            if new.params == old.params {
+                continue;
+            }
+            if let Err(e) = self.slots[i].valve.update_params(new.params.clone()) {
+                // Back to the parameters in force (valid, so accepted) for those already set.
+                for (slot, old) in self.slots[..i].iter_mut().zip(&self.config.valves) {
+                    let _ = slot.valve.update_params(old.params.clone());
                 }
+                out.push(Effect::Notice(Notice::ParamsRejectedByModel(e)));
+                return;
             }
         }
         self.config = config;
@@ -308,8 +356,8 @@ impl Core {
         after_tick
     }
 
-    /// `lockstep`: checks a `~/step` request and applies its setpoint to the first valve (NaN =
-    /// keep the setpoint); the caller then runs [`Core::step_tick`] `ticks` times.
+    /// `lockstep`: checks a `~/step` request and applies its setpoint to every valve of the
+    /// bank (NaN = keep each setpoint); the caller then runs [`Core::step_tick`] `ticks` times.
     pub fn begin_step(
         &mut self,
         command: f64,
@@ -325,13 +373,15 @@ impl Core {
             return Err(Error::TooManyTicks { ticks });
         }
         if !command.is_nan() {
-            let c = Command {
-                valve: 0,
-                value: command,
-                receive_time,
-                source_time: None,
-            };
-            self.command(c, out);
+            for valve in 0..self.slots.len() {
+                let c = Command {
+                    valve,
+                    value: command,
+                    receive_time,
+                    source_time: None,
+                };
+                self.command(c, out);
+            }
         }
         Ok(ticks)
     }
@@ -348,7 +398,7 @@ impl Core {
 
     /// Advances every valve one tick (each watchdog first).
     fn tick(&mut self, wall: Time, out: &mut Vec<Effect>) {
-        let rate_hz = self.config.valve.rate_hz;
+        let rate_hz = self.config.rate_hz();
         self.clock_ticks += 1;
         let stamp = match self.config.node.clock_mode {
             // `wall`: the system time at which the tick starts (the sample's acquisition time).
@@ -361,8 +411,9 @@ impl Core {
         // The valves step together: this is tick `last_tick + 1` of each.
         let effective_tick = self.last_tick + 1;
         let (mut clamped, mut rejected) = (0, 0);
-        for (valve, slot) in self.slots.iter_mut().enumerate() {
-            if let Some(v) = slot.watchdog(&self.config.node, rate_hz) {
+        let settings = self.config.valves.iter().map(|v| &v.settings);
+        for (valve, (slot, settings)) in self.slots.iter_mut().zip(settings).enumerate() {
+            if let Some(v) = slot.watchdog(settings, rate_hz) {
                 self.counts.watchdog_trips += 1;
                 let event = Event::WatchdogTrip {
                     effective_tick,
@@ -370,7 +421,8 @@ impl Core {
                 };
                 out.push(Effect::Valve { valve, event });
                 out.push(Effect::Notice(Notice::WatchdogTripped {
-                    timeout_s: self.config.node.command_timeout,
+                    valve,
+                    timeout_s: settings.command_timeout,
                     failsafe_voltage: v,
                 }));
             }
@@ -397,7 +449,7 @@ impl Core {
 
 /// Wall time between ticks in the configured mode; `None` when the loop does not wait.
 fn wall_period(config: &Config) -> Option<Duration> {
-    let period = Duration::from_secs_f64(1.0 / config.valve.rate_hz);
+    let period = Duration::from_secs_f64(1.0 / config.rate_hz());
     let node = &config.node;
     match node.clock_mode {
         ClockMode::Lockstep => None,

@@ -49,10 +49,10 @@ use ros2_client::{ParameterValue, Subscription};
 use tokio::sync::oneshot;
 
 use crate::model::ConfigError;
-use crate::msgs::{Float64, Time};
+use crate::msgs::{Float64, Float64MultiArray, Time};
 
 pub use self::core::{
-    Command, Core, Effect, LoopCounts, Notice, Now, MAX_STEP_TICKS, RESYNC_AFTER,
+    Command, Core, Effect, LoopCounts, Notice, Now, ValveCounts, MAX_STEP_TICKS, RESYNC_AFTER,
 };
 use ros2_client::ros2::LogLevel;
 
@@ -91,8 +91,10 @@ pub enum Error {
 /// Inputs to the loop.
 #[derive(Debug)]
 pub enum Control {
-    /// A setpoint from `command_voltage`.
+    /// A setpoint from `command_voltage` (or a valve's `name/command_voltage`).
     Command(Command),
+    /// `command_voltages`: one setpoint per valve (NaN keeps one); `command.valve` unused.
+    CommandAll { values: Vec<f64>, command: Command },
     /// A validated new configuration and the changes that produced it.
     Config {
         config: Box<Config>,
@@ -125,11 +127,11 @@ impl Outlets {
     /// Publishes the core's totals, then hands over (and clears) `effects` in order.
     fn flush(&self, core: &Core, effects: &mut Vec<Effect>) {
         self.stats.store(&core.counts());
+        self.stats.store_valves(core.valve_counts());
         for e in effects.drain(..) {
             match e {
-                Effect::Valve { event, .. } | Effect::Bank(event) => {
-                    self.sinks.emit(event, self.wait)
-                }
+                Effect::Valve { valve, event } => self.sinks.emit(Some(valve), event, self.wait),
+                Effect::Bank(event) => self.sinks.emit(None, event, self.wait),
                 Effect::Notice(n) => self.notify(n),
             }
         }
@@ -157,7 +159,7 @@ impl Loop {
     ) -> Result<Self, ConfigError> {
         let wait = config.node.clock_mode == ClockMode::Lockstep;
         Ok(Loop {
-            core: Core::new(config, 1)?,
+            core: Core::new(config)?,
             outlets: Outlets {
                 sinks,
                 notices,
@@ -261,6 +263,7 @@ impl Loop {
         let out = &mut self.effects;
         match c {
             Control::Command(c) => self.core.command(c, out),
+            Control::CommandAll { values, command } => self.core.command_all(&values, command, out),
             Control::Config { config, changes } => self.core.configure(*config, changes, out),
             Control::Reset(reply) => {
                 let after_tick = self.core.reset(out);
@@ -295,19 +298,25 @@ impl Loop {
 }
 
 impl Notice {
-    /// The rosout line of this notice.
-    pub fn log_line(&self) -> (LogLevel, String) {
+    /// The rosout line of this notice; `valves` are the terminal's names (empty: one valve).
+    pub fn log_line(&self, valves: &[String]) -> (LogLevel, String) {
+        let of = |i: &usize| {
+            valves
+                .get(*i)
+                .map_or(String::new(), |n| format!(" of valve {n}"))
+        };
         match self {
             Notice::WatchdogTripped {
+                valve,
                 timeout_s,
                 failsafe_voltage,
             } => (
                 LogLevel::Warn,
-                format!("watchdog: no command for {timeout_s} s, fail-safe setpoint {failsafe_voltage} V applied"),
+                format!("watchdog{}: no command for {timeout_s} s, fail-safe setpoint {failsafe_voltage} V applied", of(valve)),
             ),
-            Notice::WatchdogRecovered { voltage } => (
+            Notice::WatchdogRecovered { valve, voltage } => (
                 LogLevel::Info,
-                format!("watchdog: command {voltage} V received, fail-safe released"),
+                format!("watchdog{}: command {voltage} V received, fail-safe released", of(valve)),
             ),
             Notice::Resynchronised { skipped_ticks } => (
                 LogLevel::Error,
@@ -332,36 +341,74 @@ impl Notice {
     }
 }
 
-/// Logs the loop's notices until the loop is gone (runs on its own thread).
-pub fn log_notices(rx: Receiver<Notice>, log: &Logger) {
+/// Logs the loop's notices until the loop is gone (runs on its own thread); `valves` are the
+/// terminal's names (empty: one valve).
+pub fn log_notices(rx: Receiver<Notice>, log: &Logger, valves: &[String]) {
     for n in rx {
-        let (severity, msg) = n.log_line();
+        let (severity, msg) = n.log_line(valves);
         log.log(severity, &msg);
     }
 }
 
-/// Feeds `command_voltage` samples to the loop (as setpoints of valve 0), counting samples that
-/// did not decode and commands lost to a full control queue.
+/// Feeds `command_voltage` samples to the loop as setpoints of valve `valve`, counting samples
+/// that did not decode and commands lost to a full control queue.
 pub async fn receive_commands(
     sub: Subscription<Float64>,
+    valve: usize,
     control: SyncSender<Control>,
     undecodable: Arc<AtomicU64>,
     dropped: Arc<AtomicU64>,
+) {
+    receive(sub, control, undecodable, dropped, move |msg, command| {
+        Control::Command(Command {
+            valve,
+            value: msg.data,
+            ..command
+        })
+    })
+    .await
+}
+
+/// Feeds `command_voltages` arrays to the loop (one setpoint per valve), counting as
+/// [`receive_commands`] does.
+pub async fn receive_command_arrays(
+    sub: Subscription<Float64MultiArray>,
+    control: SyncSender<Control>,
+    undecodable: Arc<AtomicU64>,
+    dropped: Arc<AtomicU64>,
+) {
+    receive(sub, control, undecodable, dropped, |msg, command| {
+        Control::CommandAll {
+            values: msg.data,
+            command,
+        }
+    })
+    .await
+}
+
+/// Reads `sub` until it ends, handing each sample to the loop as `control(sample, command)`,
+/// where `command` carries the receive and source times.
+async fn receive<M: serde::de::DeserializeOwned + 'static>(
+    sub: Subscription<M>,
+    control: SyncSender<Control>,
+    undecodable: Arc<AtomicU64>,
+    dropped: Arc<AtomicU64>,
+    to_control: impl Fn(M, Command) -> Control,
 ) {
     let stream = sub.async_stream();
     futures::pin_mut!(stream);
     while let Some(r) = stream.next().await {
         match r {
             Ok((msg, info)) => {
-                let c = Control::Command(Command {
+                let command = Command {
                     valve: 0,
-                    value: msg.data,
+                    value: f64::NAN,
                     receive_time: now_stamp(),
                     source_time: info
                         .source_timestamp()
                         .map(|t| Time::from_nanos(t.to_nanos())),
-                });
-                if control.try_send(c).is_err() {
+                };
+                if control.try_send(to_control(msg, command)).is_err() {
                     dropped.fetch_add(1, Relaxed);
                 }
             }

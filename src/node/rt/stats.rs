@@ -6,7 +6,7 @@ use std::sync::atomic::{
 };
 use std::time::Duration;
 
-use super::core::LoopCounts;
+use super::core::{LoopCounts, ValveCounts};
 
 /// Number of lateness histogram buckets: 1 µs wide up to 1 ms, then 100 µs wide to ~105 ms.
 const BUCKETS: usize = 2048;
@@ -18,6 +18,8 @@ pub struct LoopStats {
     pub late_ticks: AtomicU64,
     pub missed_ticks: AtomicU64,
     pub commands: AtomicU64,
+    pub command_arrays: AtomicU64,
+    pub rejected_arrays: AtomicU64,
     pub clamped: AtomicU64,
     pub rejected: AtomicU64,
     pub non_finite_outputs: AtomicU64,
@@ -34,6 +36,27 @@ pub struct LoopStats {
     max_step_ns: AtomicU64,
     /// Tick-start lateness (actual start − deadline) since the last window.
     lateness: Box<[AtomicU32]>,
+    /// Each valve's counters, in bank order.
+    pub valves: Box<[ValveStats]>,
+}
+
+/// One valve's counters.
+#[derive(Debug, Default)]
+pub struct ValveStats {
+    pub commands: AtomicU64,
+    pub watchdog_tripped: AtomicBool,
+    pub watchdog_trips: AtomicU64,
+}
+
+impl ValveStats {
+    /// A snapshot.
+    pub fn load(&self) -> ValveCounts {
+        ValveCounts {
+            commands: self.commands.load(Relaxed),
+            tripped: self.watchdog_tripped.load(Relaxed),
+            trips: self.watchdog_trips.load(Relaxed),
+        }
+    }
 }
 
 /// Lateness percentiles of one diagnostics window.
@@ -65,11 +88,21 @@ fn bucket_upper_us(b: usize) -> f64 {
 
 impl Default for LoopStats {
     fn default() -> Self {
+        LoopStats::new(1)
+    }
+}
+
+impl LoopStats {
+    /// Counters of a bank of `valves` valves.
+    pub fn new(valves: usize) -> Self {
         LoopStats {
+            valves: (0..valves).map(|_| ValveStats::default()).collect(),
             ticks: AtomicU64::new(0),
             late_ticks: AtomicU64::new(0),
             missed_ticks: AtomicU64::new(0),
             commands: AtomicU64::new(0),
+            command_arrays: AtomicU64::new(0),
+            rejected_arrays: AtomicU64::new(0),
             clamped: AtomicU64::new(0),
             rejected: AtomicU64::new(0),
             non_finite_outputs: AtomicU64::new(0),
@@ -82,15 +115,24 @@ impl Default for LoopStats {
             lateness: (0..BUCKETS).map(|_| AtomicU32::new(0)).collect(),
         }
     }
-}
 
-impl LoopStats {
+    /// Publishes each valve's totals, in bank order.
+    pub fn store_valves(&self, counts: impl Iterator<Item = ValveCounts>) {
+        for (s, c) in self.valves.iter().zip(counts) {
+            s.commands.store(c.commands, Relaxed);
+            s.watchdog_tripped.store(c.tripped, Relaxed);
+            s.watchdog_trips.store(c.trips, Relaxed);
+        }
+    }
+
     /// Publishes the core's totals (the loop thread is the only writer).
     pub fn store(&self, c: &LoopCounts) {
         self.ticks.store(c.ticks, Relaxed);
         self.late_ticks.store(c.late_ticks, Relaxed);
         self.missed_ticks.store(c.missed_ticks, Relaxed);
         self.commands.store(c.commands, Relaxed);
+        self.command_arrays.store(c.command_arrays, Relaxed);
+        self.rejected_arrays.store(c.rejected_arrays, Relaxed);
         self.clamped.store(c.clamped, Relaxed);
         self.rejected.store(c.rejected, Relaxed);
         self.non_finite_outputs.store(c.non_finite_outputs, Relaxed);

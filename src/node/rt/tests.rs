@@ -4,12 +4,12 @@ use std::sync::{atomic::Ordering::Relaxed, Arc};
 
 use super::*;
 use crate::model::CommandOutcome;
-use crate::node::sink::{CommandEvent, Event, Sink, SinkReceiver};
+use crate::node::sink::{CommandEvent, Event, Routed, Sink, SinkReceiver};
 
-fn lockstep_loop() -> (Loop, Arc<LoopStats>, SinkReceiver) {
+fn lockstep_loop() -> (Loop, Arc<LoopStats>, SinkReceiver<Routed>) {
     let (mut config, _) = Config::from_assignments(&[]).unwrap();
     config.node.clock_mode = ClockMode::Lockstep;
-    config.node.command_timeout = 0.01;
+    config.valves[0].settings.command_timeout = 0.01;
     let (sink, rx) = Sink::bounded(100_000);
     let (_ctl_tx, ctl_rx) = std::sync::mpsc::sync_channel(1);
     let (ntx, _nrx) = std::sync::mpsc::sync_channel(16);
@@ -51,13 +51,13 @@ fn events_carry_effective_ticks_and_watchdog_trips() {
     let (mut l, stats, rx) = lockstep_loop();
     l.step(7.5, 3).unwrap();
     // 0.01 s at the preset's rate, then the watchdog applies the fail-safe.
-    let limit = (0.01 * l.core.config().valve.rate_hz).round() as u32;
+    let limit = (0.01 * l.core.config().rate_hz()).round() as u32;
     l.step(f64::NAN, limit + 2).unwrap();
     assert!(stats.watchdog_tripped.load(Relaxed));
     assert_eq!(stats.watchdog_trips.load(Relaxed), 1);
     assert_eq!(stats.ticks.load(Relaxed), limit as u64 + 5);
     assert_eq!(stats.commands.load(Relaxed), 1);
-    let events: Vec<Event> = rx.try_iter().collect();
+    let events: Vec<Event> = rx.try_iter().map(|r| r.event).collect();
     assert!(matches!(
         events[0],
         Event::Command(CommandEvent {
@@ -96,21 +96,21 @@ fn step_needs_lockstep_and_bounds_ticks() {
     assert!(e.to_string().contains("ticks"), "{e}");
     let (mut config, _) = Config::from_assignments(&[]).unwrap();
     config.node.clock_mode = ClockMode::Wall;
-    l.core = Core::new(config, 1).unwrap();
+    l.core = Core::new(config).unwrap();
     let e = l.step(5.0, 1).unwrap_err();
     assert!(e.to_string().contains("lockstep"), "{e}");
 }
 
 #[test]
 fn notices_keep_their_rosout_lines() {
-    let (s, line) = Notice::Resynchronised { skipped_ticks: 7 }.log_line();
+    let (s, line) = Notice::Resynchronised { skipped_ticks: 7 }.log_line(&[]);
     assert_eq!(s, LogLevel::Error);
     assert_eq!(
         line,
         "real-time loop stalled: skipped 7 ticks to catch up with the clock"
     );
     let refused = Error::Priority(std::io::Error::from_raw_os_error(libc::EPERM));
-    let (s, line) = Notice::Priority(Err(refused)).log_line();
+    let (s, line) = Notice::Priority(Err(refused)).log_line(&[]);
     assert_eq!(s, LogLevel::Warn);
     assert!(
         line.starts_with("real-time loop thread keeps the normal scheduler (SCHED_FIFO refused: "),

@@ -16,7 +16,7 @@ fn config(mode: ClockMode, edit: impl FnOnce(&mut Config)) -> Config {
 }
 
 fn core(mode: ClockMode, edit: impl FnOnce(&mut Config)) -> Core {
-    Core::new(config(mode, edit), 1).unwrap()
+    Core::new(config(mode, edit)).unwrap()
 }
 
 const P: Duration = Duration::from_millis(1);
@@ -50,7 +50,9 @@ fn on_time(c: &mut Core, out: &mut Vec<Effect>) -> Option<Duration> {
 
 /// A loop with watchdog `command_timeout` that has received the setpoint 7.5 V.
 fn commanded(mode: ClockMode, command_timeout: f64) -> (Core, Vec<Effect>) {
-    let mut c = core(mode, |c| c.node.command_timeout = command_timeout);
+    let mut c = core(mode, |c| {
+        c.valves[0].settings.command_timeout = command_timeout
+    });
     let mut out = Vec::new();
     c.command(command(7.5), &mut out);
     (c, out)
@@ -215,8 +217,8 @@ fn wall_ticks_are_stamped_with_the_system_time_they_start_at() {
 #[test]
 fn wall_watchdog_trips_after_command_timeout_of_simulated_time_and_recovers() {
     let mut c = core(ClockMode::Wall, |c| {
-        c.node.command_timeout = 0.05;
-        c.node.failsafe_voltage = 2.0;
+        c.valves[0].settings.command_timeout = 0.05;
+        c.valves[0].settings.failsafe_voltage = 2.0;
     });
     let mut out = Vec::new();
     // Not armed before the first command.
@@ -236,7 +238,7 @@ fn wall_watchdog_trips_after_command_timeout_of_simulated_time_and_recovers() {
     );
     assert!(out.iter().any(|e| matches!(
         e,
-        Effect::Notice(Notice::WatchdogTripped { timeout_s, failsafe_voltage })
+        Effect::Notice(Notice::WatchdogTripped { valve: 0, timeout_s, failsafe_voltage })
             if *timeout_s == 0.05 && *failsafe_voltage == 2.0
     )));
     assert!(c.counts().watchdog_tripped);
@@ -250,7 +252,10 @@ fn wall_watchdog_trips_after_command_timeout_of_simulated_time_and_recovers() {
         out[..],
         [
             Effect::Valve { .. },
-            Effect::Notice(Notice::WatchdogRecovered { voltage: 6.0 }),
+            Effect::Notice(Notice::WatchdogRecovered {
+                valve: 0,
+                voltage: 6.0
+            }),
             Effect::Valve { .. }
         ]
     ));
@@ -298,7 +303,7 @@ fn a_command_and_a_parameter_change_before_one_tick_take_effect_at_it_in_queue_o
         assert_ne!(before.supply_pressure, 5e5);
         out.clear();
         let mut new = c.config().clone();
-        new.valve.supply_pressure = 5e5;
+        new.valves[0].params.supply_pressure = 5e5;
         let changes = vec![("supply_pressure".into(), ParameterValue::Double(5e5))];
         if command_first {
             c.command(command(7.5), &mut out);
@@ -317,7 +322,7 @@ fn a_command_and_a_parameter_change_before_one_tick_take_effect_at_it_in_queue_o
         let after = ticks(&out)[0].output;
         assert_eq!(after.supply_pressure, 5e5);
         assert_eq!(after.command_voltage, 7.5);
-        assert_eq!(c.config().valve.supply_pressure, 5e5);
+        assert_eq!(c.config().valves[0].params.supply_pressure, 5e5);
     }
 }
 
@@ -326,9 +331,9 @@ fn parameters_the_model_rejects_change_nothing() {
     let mut c = core(ClockMode::Wall, |_| {});
     let mut out = Vec::new();
     let mut bad = c.config().clone();
-    bad.valve.substeps = 1;
-    bad.valve.rate_hz = 1.0;
-    let expected = Valve::new(bad.valve.clone()).unwrap_err();
+    bad.valves[0].params.substeps = 1;
+    bad.valves[0].params.rate_hz = 1.0;
+    let expected = Valve::new(bad.valves[0].params.clone()).unwrap_err();
     let changes = vec![("substeps".into(), ParameterValue::Integer(1))];
     c.configure(bad, changes, &mut out);
     assert!(matches!(
@@ -336,8 +341,8 @@ fn parameters_the_model_rejects_change_nothing() {
         [Effect::Notice(Notice::ParamsRejectedByModel(e))] if *e == expected
     ));
     assert_eq!(
-        c.config().valve.substeps,
-        config(ClockMode::Wall, |_| {}).valve.substeps
+        c.config().substeps(),
+        config(ClockMode::Wall, |_| {}).substeps()
     );
 }
 
@@ -451,13 +456,29 @@ fn lockstep_advances_only_through_step_with_simulated_stamps() {
     ));
 }
 
+/// A terminal of `names` in `mode` from start-up assignments `-p name:=value`.
+fn terminal(mode: ClockMode, names: &[&str], set: &[(&str, ParameterValue)]) -> Core {
+    use crate::node::ros_args::{Origin, ParamAssignment};
+    let cli = |name: &str, value| ParamAssignment {
+        name: name.into(),
+        value,
+        origin: Origin::CommandLine,
+    };
+    let valves = ParameterValue::StringArray(names.iter().map(|n| n.to_string()).collect());
+    let mut a = vec![cli("valves", valves)];
+    a.extend(set.iter().map(|(n, v)| cli(n, v.clone())));
+    let (mut config, _) = Config::from_assignments(&a).unwrap();
+    config.node.clock_mode = mode;
+    Core::new(config).unwrap()
+}
+
 #[test]
 fn each_valve_of_a_bank_ticks_together_and_has_its_own_watchdog() {
-    let mut c = Core::new(
-        config(ClockMode::Wall, |c| c.node.command_timeout = 0.005),
-        2,
-    )
-    .unwrap();
+    let mut c = terminal(
+        ClockMode::Wall,
+        &["a", "b"],
+        &[("command_timeout", ParameterValue::Double(0.005))],
+    );
     let mut out = Vec::new();
     c.command(
         Command {
@@ -492,4 +513,137 @@ fn each_valve_of_a_bank_ticks_together_and_has_its_own_watchdog() {
     );
     assert!(out.is_empty());
     assert_eq!(c.counts().commands, 1);
+}
+
+/// The valves' last applied voltages, in bank order.
+fn applied(out: &[Effect]) -> Vec<f64> {
+    let mut last = Vec::new();
+    for e in out {
+        if let Effect::Valve {
+            valve,
+            event: Event::Tick(t),
+        } = e
+        {
+            last.resize(last.len().max(valve + 1), f64::NAN);
+            last[*valve] = t.output.applied_voltage;
+        }
+    }
+    last
+}
+
+#[test]
+fn a_terminal_s_valves_have_their_own_parameters_watchdogs_and_commands() {
+    let d = ParameterValue::Double;
+    let mut c = terminal(
+        ClockMode::Sim,
+        &["flexor", "extensor", "wrist"],
+        &[
+            ("flexor.supply_pressure", d(5e5)),
+            ("extensor.command_timeout", d(0.01)),
+            ("extensor.failsafe_voltage", d(3.0)),
+        ],
+    );
+    let pressures: Vec<f64> = c
+        .config()
+        .valves
+        .iter()
+        .map(|v| v.params.supply_pressure)
+        .collect();
+    assert_eq!(pressures[0], 5e5);
+    assert!(pressures[1] != 5e5 && pressures[1] == pressures[2]);
+    let mut out = Vec::new();
+    let at = |valve, value| Command {
+        valve,
+        ..command(value)
+    };
+    c.command(at(1, 7.0), &mut out);
+    c.command(at(2, 6.0), &mut out);
+    c.handle_timeout(at_time(0), &mut out);
+    // Each valve answers only its own command; valve 0 keeps the closed centre.
+    assert_eq!(applied(&out), [5.0, 7.0, 6.0]);
+    // Only the extensor's watchdog is set: 10 ticks at 1 kHz after its command took effect.
+    for _ in 0..20 {
+        c.handle_timeout(at_time(0), &mut out);
+    }
+    assert_eq!(trips(&out), [(1, 11, 3.0)]);
+    assert_eq!(applied(&out), [5.0, 3.0, 6.0]);
+    let counts: Vec<ValveCounts> = c.valve_counts().collect();
+    assert_eq!(
+        counts
+            .iter()
+            .map(|v| (v.commands, v.tripped, v.trips))
+            .collect::<Vec<_>>(),
+        [(0, false, 0), (1, true, 1), (1, false, 0)]
+    );
+    // `states` and the reply to `~/step` come from one tick of the whole bank.
+    assert_eq!(ticks(&out).len(), 21 * 3);
+}
+
+fn at_time(ms: u64) -> Now {
+    at(p(ms))
+}
+
+#[test]
+fn command_voltages_set_every_valve_at_once_nan_keeps_one_and_a_wrong_length_is_refused() {
+    let mut c = terminal(ClockMode::Sim, &["a", "b", "c"], &[]);
+    let mut out = Vec::new();
+    c.command_all(&[6.0, 7.0, 8.0], command(f64::NAN), &mut out);
+    c.handle_timeout(at_time(0), &mut out);
+    assert_eq!(applied(&out), [6.0, 7.0, 8.0]);
+    c.command_all(&[1.0, f64::NAN, 2.0], command(f64::NAN), &mut out);
+    c.handle_timeout(at_time(0), &mut out);
+    assert_eq!(applied(&out), [1.0, 7.0, 2.0]);
+    for wrong in [&[9.0, 9.0][..], &[9.0; 4][..], &[][..]] {
+        c.command_all(wrong, command(f64::NAN), &mut out);
+    }
+    c.handle_timeout(at_time(0), &mut out);
+    assert_eq!(applied(&out), [1.0, 7.0, 2.0]);
+    let n = c.counts();
+    assert_eq!((n.command_arrays, n.rejected_arrays, n.commands), (2, 3, 5));
+}
+
+#[test]
+fn a_terminal_step_drives_every_valve_and_answers_with_the_first_and_reset_resets_all() {
+    let mut c = terminal(ClockMode::Lockstep, &["a", "b"], &[]);
+    let mut out = Vec::new();
+    c.command(
+        Command {
+            valve: 1,
+            ..command(9.0)
+        },
+        &mut out,
+    );
+    let first = step(&mut c, 7.5, 3, &mut out).unwrap();
+    assert_eq!((first.output.tick, first.output.applied_voltage), (3, 7.5));
+    assert_eq!(applied(&out), [7.5, 7.5]);
+    step(&mut c, f64::NAN, 1, &mut out).unwrap();
+    c.reset(&mut out);
+    out.clear();
+    let after = step(&mut c, f64::NAN, 1, &mut out).unwrap();
+    assert_eq!(after.output.tick, 1);
+    assert_eq!(
+        applied(&out),
+        [5.0, 5.0],
+        "every valve back to its initial state"
+    );
+}
+
+#[test]
+fn a_parameter_the_model_refuses_for_one_valve_changes_no_valve() {
+    let mut c = terminal(ClockMode::Sim, &["a", "b"], &[]);
+    let mut out = Vec::new();
+    let mut next = c.config().clone();
+    next.valves[0].params.supply_pressure = 5e5;
+    next.valves[1].params.substeps = 1;
+    next.valves[1].params.rate_hz = 1.0;
+    c.configure(next, vec![], &mut out);
+    assert!(matches!(
+        &out[..],
+        [Effect::Notice(Notice::ParamsRejectedByModel(_))]
+    ));
+    assert_ne!(c.config().valves[0].params.supply_pressure, 5e5);
+    out.clear();
+    c.handle_timeout(at_time(0), &mut out);
+    let first = ticks(&out)[0];
+    assert_ne!(first.output.supply_pressure, 5e5, "valve a rolled back");
 }
