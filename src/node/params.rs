@@ -1300,4 +1300,214 @@ mod tests {
             "[1, 2]"
         );
     }
+
+    fn terminal(names: &[&str], more: &[ParamAssignment]) -> Result<Config, ParamError> {
+        let names = names.iter().map(|n| n.to_string()).collect();
+        let mut a = vec![cli(VALVES, ParameterValue::StringArray(names))];
+        a.extend(more.iter().cloned());
+        Config::from_assignments(&a).map(|(c, _)| c)
+    }
+
+    fn double(x: f64) -> ParameterValue {
+        ParameterValue::Double(x)
+    }
+
+    #[test]
+    fn no_or_an_empty_valves_list_is_exactly_the_single_valve() {
+        let (single, _) = Config::from_assignments(&[]).unwrap();
+        let empty = [cli(VALVES, ParameterValue::BooleanArray(vec![]))];
+        assert_eq!(Config::from_assignments(&empty).unwrap().0, single);
+        assert!(!single.terminal() && single.valves.len() == 1);
+        assert_eq!(
+            single.get(VALVES),
+            Some(ParameterValue::StringArray(vec![]))
+        );
+        assert!(single.has("supply_pressure") && !single.has("a.supply_pressure"));
+        let d = single.describe(VALVES).unwrap();
+        assert!(d.read_only && d.ptype == ParameterType::StringArray);
+    }
+
+    #[test]
+    fn a_terminal_prefixes_every_valve_parameter_and_keeps_the_node_wide_ones() {
+        let c = terminal(&["flexor", "extensor"], &[]).unwrap();
+        let names = c.names();
+        let per_valve = VALVE_SHELL_PARAMS.len() + param_specs().len() - TERMINAL_WIDE.len();
+        let node_wide = NODE_PARAMS.len() + 1 + TERMINAL_WIDE.len() + VALVE_SHELL_PARAMS.len();
+        assert_eq!(names.len(), node_wide + 2 * per_valve);
+        for n in [
+            "flexor.supply_pressure",
+            "extensor.flow_model",
+            "flexor.preset",
+            "extensor.command_timeout",
+            "rate_hz",
+            "substeps",
+            "clock_mode",
+            "per_valve_rate_hz",
+            "preset",
+        ] {
+            assert!(names.contains(&n.to_string()), "{n}");
+            assert!(
+                c.get(n).is_some() && c.describe(n).unwrap().name == n,
+                "{n}"
+            );
+        }
+        for n in [
+            "supply_pressure",
+            "flexor.rate_hz",
+            "wrist.supply_pressure",
+            "flexor.",
+        ] {
+            assert!(!c.has(n), "{n}");
+        }
+        assert_eq!(
+            c.get(VALVES),
+            Some(ParameterValue::StringArray(vec![
+                "flexor".into(),
+                "extensor".into()
+            ]))
+        );
+        // Every listed parameter round-trips and is described.
+        for (name, value) in c.values() {
+            assert_eq!(
+                c.describe(&name).unwrap().ptype,
+                value.to_parameter_type(),
+                "{name}"
+            );
+            assert_eq!(c.with(&name, &value, true).unwrap(), c, "{name}");
+        }
+        assert!(c
+            .describe("flexor.supply_pressure")
+            .unwrap()
+            .description
+            .contains("Pa"));
+        assert!(c.describe("preset").unwrap().read_only);
+    }
+
+    #[test]
+    fn each_valve_s_preset_sets_its_defaults_then_the_node_wide_and_own_values_apply() {
+        let c = terminal(
+            &["a", "b", "c"],
+            &[
+                cli("preset", ParameterValue::String("paper".into())),
+                cli("b.preset", ParameterValue::String("mpye_5_m5".into())),
+                cli("b.supply_pressure", double(6e5)),
+                cli("command_timeout", double(0.5)),
+                cli("c.command_timeout", double(0.2)),
+                cli("rate_hz", double(500.0)),
+            ],
+        )
+        .unwrap();
+        let presets: Vec<&str> = c
+            .valves
+            .iter()
+            .map(|v| v.settings.preset.as_str())
+            .collect();
+        assert_eq!(presets, ["paper", "mpye_5_m5", "paper"]);
+        assert_eq!(c.valves[0].params, {
+            let mut p = ValveParams::preset("paper").unwrap();
+            p.rate_hz = 500.0;
+            p
+        });
+        assert_eq!(c.valves[1].params.supply_pressure, 6e5);
+        let timeouts: Vec<f64> = c
+            .valves
+            .iter()
+            .map(|v| v.settings.command_timeout)
+            .collect();
+        assert_eq!(timeouts, [0.5, 0.5, 0.2]);
+        assert!(c.valves.iter().all(|v| v.params.rate_hz == 500.0));
+        assert_eq!(c.rate_hz(), 500.0);
+    }
+
+    #[test]
+    fn a_terminal_s_errors_name_the_prefixed_parameter() {
+        let c = terminal(&["flexor", "extensor"], &[]).unwrap();
+        for (name, value, text) in [
+            (
+                "flexor.supply_pressure",
+                double(-1.0),
+                "parameter `flexor.supply_pressure` = -1",
+            ),
+            (
+                "extensor.failsafe_voltage",
+                double(11.0),
+                "parameter `extensor.failsafe_voltage` = 11",
+            ),
+            (
+                "flexor.flow_model",
+                ParameterValue::Integer(3),
+                "parameter `flexor.flow_model`: integer 3",
+            ),
+            (
+                "flexor.supply_pressure",
+                ParameterValue::String("x".into()),
+                "`flexor.supply_pressure`: string `x` is not a number",
+            ),
+            ("flexor.x_max", double(1.0), "flexor.x_max"),
+            (
+                "flexor.rate_hz",
+                double(1.0),
+                "unknown parameter `flexor.rate_hz`",
+            ),
+        ] {
+            let e = c.with(name, &value, true).unwrap_err().to_string();
+            assert!(e.contains(text), "{name}: {e}");
+        }
+        for name in ["flexor.flow_model", "preset", "command_timeout", VALVES] {
+            let v = c.get(name).unwrap();
+            let e = c.with(name, &v, false).unwrap_err();
+            assert_eq!(e, ParamError::ReadOnly(name.into()), "{name}");
+        }
+        // Atomic: one bad value for one valve changes no valve.
+        let r = c.with_all(&[
+            ("flexor.supply_pressure".into(), double(6e5)),
+            ("extensor.supply_pressure".into(), double(-6e5)),
+        ]);
+        assert!(r
+            .unwrap_err()
+            .to_string()
+            .contains("extensor.supply_pressure"));
+        let (ok, applied) = c
+            .with_all(&[(
+                "extensor.supply_pressure".into(),
+                ParameterValue::Integer(600_000),
+            )])
+            .unwrap();
+        assert_eq!(ok.valves[1].params.supply_pressure, 6e5);
+        assert_eq!(ok.valves[0].params, c.valves[0].params);
+        assert_eq!(applied, [("extensor.supply_pressure".into(), double(6e5))]);
+    }
+
+    #[test]
+    fn bad_valves_lists_are_refused_naming_the_parameter() {
+        let list = |names: &[&str]| names.iter().map(|n| n.to_string()).collect();
+        for (value, why) in [
+            (ParameterValue::StringArray(list(&["a", "a"])), "twice"),
+            (ParameterValue::StringArray(list(&["a/b"])), "token"),
+            (ParameterValue::StringArray(list(&["1a"])), "token"),
+            (ParameterValue::StringArray(list(&[""])), "token"),
+            (ParameterValue::String("a".into()), "not a list"),
+            (ParameterValue::IntegerArray(vec![1]), "not a list"),
+        ] {
+            let e = Config::from_assignments(&[cli(VALVES, value)])
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains("parameter `valves`") && e.contains(why), "{e}");
+        }
+        let e = terminal(&["a"], &[cli("b.supply_pressure", double(6e5))]).unwrap_err();
+        assert!(
+            e.to_string()
+                .contains("unknown parameter `b.supply_pressure`"),
+            "{e}"
+        );
+        // A wildcard section's names for other valves (or none) are skipped, not errors.
+        let shared = ParamAssignment {
+            name: "b.supply_pressure".into(),
+            value: double(6e5),
+            origin: Origin::WildcardFile("x.yaml".into()),
+        };
+        let names = ParameterValue::StringArray(list(&["a"]));
+        let (_, skipped) = Config::from_assignments(&[cli(VALVES, names), shared.clone()]).unwrap();
+        assert_eq!(skipped, [shared]);
+    }
 }
