@@ -391,8 +391,8 @@ struct Running {
 
 /// What the node publishes on: one valve's topics, or a terminal's.
 enum Outputs {
-    Valve(publish::TopicPublishers),
-    Terminal(publish::TerminalPublishers),
+    Valve(Box<publish::TopicPublishers>),
+    Terminal(Box<publish::TerminalPublishers>),
 }
 
 /// The node's endpoints other than its services.
@@ -416,7 +416,7 @@ impl Endpoints {
         let wall = |depth| reliable_qos(depth, ClockMode::Wall);
         let (outputs, commands, command_arrays) = match terminal {
             None => (
-                Outputs::Valve(topic_publishers(node, topics, mode)?),
+                Outputs::Valve(Box::new(topic_publishers(node, topics, mode)?)),
                 vec![command_subscription(
                     node,
                     &topics.recorded.command,
@@ -425,7 +425,7 @@ impl Endpoints {
                 None,
             ),
             Some(t) => (
-                Outputs::Terminal(terminal_publishers(node, topics, t, mode)?),
+                Outputs::Terminal(Box::new(terminal_publishers(node, topics, t, mode)?)),
                 t.valves
                     .iter()
                     .map(|v| command_subscription(node, &v.command, "Float64"))
@@ -669,7 +669,7 @@ fn spawn_publisher(
     let frame = ros.node_name.clone();
     match outputs {
         Outputs::Valve(pubs) => spawn(PUBLISH_THREAD, move || {
-            publish::run(rx, pubs, frame, failed, stop)
+            publish::run(rx, *pubs, frame, failed, stop)
         }),
         Outputs::Terminal(pubs) => {
             let rate = config.node.per_valve_rate_hz;
@@ -679,7 +679,7 @@ fn spawn_publisher(
             };
             let names = config.valve_names();
             spawn(PUBLISH_THREAD, move || {
-                publish::run_terminal(rx, pubs, (frame, names), every, failed, stop)
+                publish::run_terminal(rx, *pubs, (frame, names), every, failed, stop)
             })
         }
     }
