@@ -174,7 +174,7 @@ pub struct Topics {
 /// The resolved topics of a terminal: each valve's under its name, and the terminal-wide ones.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TerminalTopics {
-    /// In bank order; each valve's `schedule` is unused.
+    /// In bank order; each valve's `schedule` is `<node>/<valve>/replay_schedule`.
     pub valves: Vec<TopicNames>,
     pub command_voltages: String,
     pub states: String,
@@ -183,6 +183,7 @@ pub struct TerminalTopics {
 impl TerminalTopics {
     fn resolve(ros: &RosArgs, names: &[String]) -> Self {
         let of = |valve: &str, topic: &str| ros.resolve(&format!("{valve}/{topic}"));
+        let fqn = ros.fully_qualified_name();
         TerminalTopics {
             valves: names
                 .iter()
@@ -192,7 +193,7 @@ impl TerminalTopics {
                     mass_flow: of(v, "mass_flow"),
                     chamber_pressure: of(v, "chamber_pressure"),
                     state: of(v, "state"),
-                    schedule: String::new(),
+                    schedule: format!("{}/{v}/replay_schedule", fqn.trim_end_matches('/')),
                 })
                 .collect(),
             command_voltages: ros.resolve("command_voltages"),
@@ -224,9 +225,32 @@ impl Topics {
 pub fn attach_recorder(
     fqn: &str,
     topics: &Topics,
+    terminal: Option<&TerminalTopics>,
     config: &Config,
 ) -> Result<record::Recording, Error> {
-    Ok(record::Recording::open(fqn, &topics.recorded, config)?)
+    let layout = terminal.map(|t| record::Layout {
+        names: config.valve_names(),
+        valves: t.valves.clone(),
+        states: t.states.clone(),
+        command_voltages: t.command_voltages.clone(),
+        every: per_valve_every(config),
+    });
+    Ok(record::Recording::open(
+        fqn,
+        &topics.recorded,
+        layout,
+        config,
+    )?)
+}
+
+/// Terminal mode: each valve's own topics go out every this many ticks (0: never), from
+/// `per_valve_rate_hz`.
+fn per_valve_every(config: &Config) -> u64 {
+    let rate = config.node.per_valve_rate_hz;
+    match rate > 0.0 {
+        true => (config.rate_hz() / rate).round().max(1.0) as u64,
+        false => 0,
+    }
 }
 
 /// Entry point of `valve_sim run`.
@@ -482,12 +506,13 @@ fn command_subscription<M: 'static>(
 fn record_run(
     fqn: &str,
     topics: &Topics,
+    terminal: Option<&TerminalTopics>,
     config: &Config,
 ) -> Result<Option<record::Recording>, Error> {
-    if !config.node.record || config.terminal() {
+    if !config.node.record {
         return Ok(None);
     }
-    attach_recorder(fqn, topics, config).map(Some)
+    attach_recorder(fqn, topics, terminal, config).map(Some)
 }
 
 /// The DDS participant, the node and its logger.
@@ -652,11 +677,6 @@ fn spawn_tasks(
     Ok(())
 }
 
-/// Said at start-up when a terminal is asked to record.
-const TERMINAL_NOT_RECORDED: &str =
-    "record: a valve terminal is not recorded yet (the terminal recorder is not in this build); \
-     this run is not recorded";
-
 /// Starts the publishing thread on `outputs`. Terminal mode publishes each valve's own topics
 /// every `round(rate_hz / per_valve_rate_hz)` ticks.
 fn spawn_publisher(
@@ -672,11 +692,7 @@ fn spawn_publisher(
             publish::run(rx, *pubs, frame, failed, stop)
         }),
         Outputs::Terminal(pubs) => {
-            let rate = config.node.per_valve_rate_hz;
-            let every = match rate > 0.0 {
-                true => (config.rate_hz() / rate).round().max(1.0) as u64,
-                false => 0,
-            };
+            let every = per_valve_every(config);
             let names = config.valve_names();
             spawn(PUBLISH_THREAD, move || {
                 publish::run_terminal(rx, *pubs, (frame, names), every, failed, stop)
@@ -703,14 +719,11 @@ impl Running {
             .terminal()
             .then(|| TerminalTopics::resolve(&ros, &config.valve_names()));
         let fqn = ros.fully_qualified_name();
-        let recording = record_run(&fqn, &topics, &config)?;
+        let recording = record_run(&fqn, &topics, terminal.as_ref(), &config)?;
         let (context, mut node, log) = join_network(&ros)?;
         log_skipped(&log, &skipped);
         for (level, line) in config.startup_log() {
             log.log(level, &line);
-        }
-        if config.terminal() && config.node.record {
-            log.log(LogLevel::Warn, TERMINAL_NOT_RECORDED);
         }
         let ends = Endpoints::create(
             &mut node,

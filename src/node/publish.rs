@@ -114,9 +114,9 @@ pub fn run<T: Item>(
     });
 }
 
-/// Publishes a terminal's ticks: once the last valve of a tick is in, `states` (header frame
-/// `frame_id`, each state framed by its valve's name) and `/clock`; each valve's own topics on
-/// every `every`-th tick (0: never).
+/// Publishes a terminal's ticks: once the last valve of a tick is in, `states` and `/clock`;
+/// each valve's own topics on every `every`-th tick (0: never). Every header has the tick's
+/// stamp and `frame_id` (the node's name), as the recording has them.
 pub fn run_terminal(
     rx: SinkReceiver<Routed>,
     pubs: TerminalPublishers,
@@ -132,15 +132,15 @@ pub fn run_terminal(
         states: vec![ValveState::default(); names.len()],
     };
     drain(rx, &stop, |valve, t| {
-        let (Some(p), Some(name)) = (pubs.valves.get(valve), names.get(valve)) else {
+        let Some(p) = pubs.valves.get(valve) else {
             return;
         };
         if every > 0 && t.output.tick % every == 0 {
-            p.publish(&t, name, &count);
+            p.publish(&t, &frame_id, &count);
         }
         let header = Header {
             stamp: t.stamp,
-            frame_id: name.clone(),
+            frame_id: frame_id.clone(),
         };
         states.states[valve] = ValveState::from_output(&t.output, header);
         if valve + 1 == names.len() {

@@ -57,6 +57,9 @@ pub struct CommandEvent {
     pub effective_tick: u64,
     /// What the model did with it.
     pub outcome: CommandOutcome,
+    /// Terminal mode: one value of a `command_voltages` array (recorded as the array, in its
+    /// [`Event::CommandArray`]), not a sample of the valve's own topic.
+    pub array: bool,
 }
 
 /// A parameter that changed while running.
@@ -74,6 +77,14 @@ pub enum Event {
     Tick(TickEvent),
     Command(CommandEvent),
     ParamChange(ParamChangeEvent),
+    /// A `command_voltages` array as received, before the commands it gave (none when its
+    /// length was not the bank's).
+    CommandArray {
+        receive_time: Time,
+        source_time: Option<Time>,
+        effective_tick: u64,
+        values: Vec<f64>,
+    },
     /// The watchdog applied the fail-safe setpoint (no command for `command_timeout`).
     WatchdogTrip {
         effective_tick: u64,

@@ -263,6 +263,11 @@ impl Core {
     /// Hands a setpoint to its valve; an accepted one (re)arms the valve's watchdog and
     /// releases its fail-safe. It takes effect at the next tick.
     pub fn command(&mut self, c: Command, out: &mut Vec<Effect>) {
+        self.accept(c, false, out)
+    }
+
+    /// [`Core::command`]; `array`: one value of a `command_voltages` array.
+    fn accept(&mut self, c: Command, array: bool, out: &mut Vec<Effect>) {
         let Some(slot) = self.slots.get_mut(c.valve) else {
             return;
         };
@@ -286,6 +291,7 @@ impl Core {
             value: c.value,
             effective_tick: self.last_tick + 1,
             outcome,
+            array,
         });
         out.push(Effect::Valve {
             valve: c.valve,
@@ -294,17 +300,32 @@ impl Core {
     }
 
     /// `command_voltages`: one setpoint per valve in bank order, NaN keeping that valve's;
-    /// an array of another length is refused as a whole and counted.
-    pub fn command_all(&mut self, values: &[f64], c: Command, out: &mut Vec<Effect>) {
-        if values.len() != self.slots.len() {
+    /// an array of another length is refused as a whole and counted. The array is handed on
+    /// (for the recording) before the commands it gives.
+    pub fn command_all(&mut self, values: Vec<f64>, c: Command, out: &mut Vec<Effect>) {
+        let fits = values.len() == self.slots.len();
+        if fits {
+            self.counts.command_arrays += 1;
+        } else {
             self.counts.rejected_arrays += 1;
-            return;
         }
-        self.counts.command_arrays += 1;
-        for (valve, &value) in values.iter().enumerate() {
-            if !value.is_nan() {
-                self.command(Command { valve, value, ..c }, out);
-            }
+        let commands: Vec<(usize, f64)> = match fits {
+            true => values
+                .iter()
+                .copied()
+                .enumerate()
+                .filter(|(_, v)| !v.is_nan())
+                .collect(),
+            false => Vec::new(),
+        };
+        out.push(Effect::Bank(Event::CommandArray {
+            receive_time: c.receive_time,
+            source_time: c.source_time,
+            effective_tick: self.last_tick + 1,
+            values,
+        }));
+        for (valve, value) in commands {
+            self.accept(Command { valve, value, ..c }, true, out);
         }
     }
 

@@ -263,7 +263,7 @@ impl Loop {
         let out = &mut self.effects;
         match c {
             Control::Command(c) => self.core.command(c, out),
-            Control::CommandAll { values, command } => self.core.command_all(&values, command, out),
+            Control::CommandAll { values, command } => self.core.command_all(values, command, out),
             Control::Config { config, changes } => self.core.configure(*config, changes, out),
             Control::Reset(reply) => {
                 let after_tick = self.core.reset(out);

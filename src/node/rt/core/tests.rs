@@ -587,15 +587,25 @@ fn at_time(ms: u64) -> Now {
 fn command_voltages_set_every_valve_at_once_nan_keeps_one_and_a_wrong_length_is_refused() {
     let mut c = terminal(ClockMode::Sim, &["a", "b", "c"], &[]);
     let mut out = Vec::new();
-    c.command_all(&[6.0, 7.0, 8.0], command(f64::NAN), &mut out);
+    c.command_all(vec![6.0, 7.0, 8.0], command(f64::NAN), &mut out);
     c.handle_timeout(at_time(0), &mut out);
     assert_eq!(applied(&out), [6.0, 7.0, 8.0]);
-    c.command_all(&[1.0, f64::NAN, 2.0], command(f64::NAN), &mut out);
+    c.command_all(vec![1.0, f64::NAN, 2.0], command(f64::NAN), &mut out);
     c.handle_timeout(at_time(0), &mut out);
     assert_eq!(applied(&out), [1.0, 7.0, 2.0]);
-    for wrong in [&[9.0, 9.0][..], &[9.0; 4][..], &[][..]] {
+    out.clear();
+    for wrong in [vec![9.0, 9.0], vec![9.0; 4], vec![]] {
         c.command_all(wrong, command(f64::NAN), &mut out);
     }
+    // Each refused array is still handed on (the recording keeps it), with no commands.
+    let arrays: Vec<usize> = out
+        .iter()
+        .map(|e| match e {
+            Effect::Bank(Event::CommandArray { values, .. }) => values.len(),
+            e => panic!("only arrays, got {e:?}"),
+        })
+        .collect();
+    assert_eq!(arrays, [2, 4, 0]);
     c.handle_timeout(at_time(0), &mut out);
     assert_eq!(applied(&out), [1.0, 7.0, 2.0]);
     let n = c.counts();
