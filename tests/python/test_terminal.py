@@ -11,6 +11,7 @@ from typing import Any
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import ParameterType
 from rcl_interfaces.srv import ListParameters
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64, Float64MultiArray
 from valve_sim_msgs.msg import ValveStateArray
 
@@ -18,6 +19,13 @@ import harness
 import node_support as ns
 
 VALVES = ["a", "b", "c", "d"]
+# Bursts of ticks from one `~/step` must all be kept: a reader keeping the last 10 loses some.
+DEEP = QoSProfile(
+    depth=1000,
+    history=HistoryPolicy.KEEP_LAST,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
 VALVES_ARG = f"valves:=[{', '.join(VALVES)}]"
 
 
@@ -59,7 +67,7 @@ def test_terminal_topics_and_each_valve_answers_only_its_own_command(valve_sim, 
     ros.wait_for_topic("/command_voltages", "std_msgs/msg/Float64MultiArray", procs=[p])
     topics = ros.topics()
     assert "/state" not in topics and "/command_voltage" not in topics
-    col = ros.subscribe("/states", ValveStateArray)
+    col = ros.subscribe("/states", ValveStateArray, DEEP)
     ros.wait_matched(col, procs=[p])
     first = ns.step(ros, math.nan, 1, procs=[p])
     s = col.wait_for(lambda m: True, procs=[p])
@@ -74,7 +82,7 @@ def test_terminal_topics_and_each_valve_answers_only_its_own_command(valve_sim, 
     assert applied(s) == [5.0, 7.5, 5.0, 2.5]
     # The valves' own topics carry their own state (every tick in lock-step at the default
     # per_valve_rate_hz 10: every 100th tick).
-    b = ros.subscribe("/b/state", ns.ValveState)
+    b = ros.subscribe("/b/state", ns.ValveState, DEEP)
     ros.wait_matched(b, procs=[p])
     ns.step(ros, math.nan, 200, procs=[p])
     got = b.wait_for_count(1, procs=[p])
@@ -83,7 +91,7 @@ def test_terminal_topics_and_each_valve_answers_only_its_own_command(valve_sim, 
 
 def test_command_voltages_drive_all_nan_keeps_one_and_wrong_lengths_are_rejected_and_counted(valve_sim, ros):
     p = terminal(valve_sim, ros)
-    col = ros.subscribe("/states", ValveStateArray)
+    col = ros.subscribe("/states", ValveStateArray, DEEP)
     ros.wait_matched(col, procs=[p])
     pub = ros.publisher("/command_voltages", Float64MultiArray)
     target = [6.0, 7.0, 8.0, 9.0]
@@ -135,7 +143,7 @@ def test_per_valve_parameters_through_the_parameter_services(valve_sim, ros):
     assert ns.get_params(ros, ["a.supply_pressure"])["a.supply_pressure"] != 6e5
     (r,) = ns.set_params(ros, {"d.supply_pressure": 600000})
     assert r.successful, r.reason
-    col = ros.subscribe("/states", ValveStateArray)
+    col = ros.subscribe("/states", ValveStateArray, DEEP)
     ros.wait_matched(col, procs=[p])
     ns.step(ros, math.nan, 1, procs=[p])
     s = col.wait_for(lambda m: True, procs=[p])
@@ -145,7 +153,7 @@ def test_per_valve_parameters_through_the_parameter_services(valve_sim, ros):
 
 def test_reset_and_lockstep_step_drive_the_whole_terminal(valve_sim, ros):
     p = terminal(valve_sim, ros)
-    col = ros.subscribe("/states", ValveStateArray)
+    col = ros.subscribe("/states", ValveStateArray, DEEP)
     ros.wait_matched(col, procs=[p])
     first = ns.step(ros, 7.5, 10, procs=[p])
     got = col.wait_for_count(10, procs=[p])
@@ -164,7 +172,7 @@ def test_reset_and_lockstep_step_drive_the_whole_terminal(valve_sim, ros):
 def test_each_valve_has_its_own_watchdog(valve_sim, ros):
     # c: 10 ms (10 ticks at 1 kHz) to 2 V; the others off.
     p = terminal(valve_sim, ros, "-p", "c.command_timeout:=0.01", "-p", "c.failsafe_voltage:=2.0")
-    col = ros.subscribe("/states", ValveStateArray)
+    col = ros.subscribe("/states", ValveStateArray, DEEP)
     ros.wait_matched(col, procs=[p])
     ns.step(ros, 7.5, 1, procs=[p])  # arms every watchdog: a step's setpoint is a command
     ns.step(ros, math.nan, 20, procs=[p])
