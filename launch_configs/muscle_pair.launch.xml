@@ -1,10 +1,10 @@
-<!-- Two valves for an antagonistic muscle pair, PAIR/flexor/valve_sim and PAIR/extensor/valve_sim
-     (same as muscle_pair.launch.py).
+<!-- An antagonistic muscle pair: ONE valve_sim node, PAIR/valve_sim, serving two valves, flexor
+     and extensor (topics PAIR/flexor/command_voltage, PAIR/extensor/state, PAIR/states,
+     PAIR/command_voltages; same as muscle_pair.launch.py).
        ros2 launch launch_configs/muscle_pair.launch.xml pair:=/arm/elbow -->
 <launch>
   <arg name="valve_sim" default="valve_sim" description="valve_sim binary"/>
   <arg name="preset" default="mpye_5_1_8_hf" description="preset of both valves"/>
   <arg name="pair" default="/muscle_pair" description="namespace of the pair"/>
-  <executable name="flexor" cmd="$(var valve_sim) --ros-args -r __ns:=$(var pair)/flexor --params-file $(dirname)/params/$(var preset).yaml --params-file $(dirname)/params/muscle_pair.yaml" output="screen"/>
-  <executable name="extensor" cmd="$(var valve_sim) --ros-args -r __ns:=$(var pair)/extensor --params-file $(dirname)/params/$(var preset).yaml --params-file $(dirname)/params/muscle_pair.yaml" output="screen"/>
+  <executable name="muscle_pair" cmd="$(var valve_sim) --ros-args -r __ns:=$(var pair) --params-file $(dirname)/params/$(var preset).yaml --params-file $(dirname)/params/muscle_pair.yaml" output="screen"/>
 </launch>

@@ -1,14 +1,16 @@
-# Per-valve settings of the antagonistic muscle pair (muscle_pair.launch.*), loaded after the
-# preset's file. Each valve feeds one muscle from its working port A (port B plugged).
-# A muscle is a volume that should not be held open without a live controller: the watchdog
-# closes the valve (5 V, closed centre) after 0.5 s without a command.
-/**/flexor/valve_sim:
+# The antagonistic muscle pair (muscle_pair.launch.*): one valve_sim node serving two valves,
+# `flexor` and `extensor` (topics <pair>/flexor/command_voltage, <pair>/extensor/state, ...),
+# loaded after the preset's file. Each valve feeds one muscle from its working port A (port B
+# plugged). A muscle is a volume that should not be held open without a live controller: each
+# valve's watchdog closes it (5 V, closed centre) after 0.5 s without a command.
+/**:
   ros__parameters:
-    chambers: 1
-    command_timeout: 0.5
-    failsafe_voltage: 5.0
-/**/extensor/valve_sim:
-  ros__parameters:
-    chambers: 1
-    command_timeout: 0.5
-    failsafe_voltage: 5.0
+    valves: [flexor, extensor]
+    flexor:
+      chambers: 1
+      command_timeout: 0.5
+      failsafe_voltage: 5.0
+    extensor:
+      chambers: 1
+      command_timeout: 0.5
+      failsafe_voltage: 5.0

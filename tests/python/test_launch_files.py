@@ -30,12 +30,21 @@ def _prefixes() -> dict[str, str]:
 
 
 BRANCHES = ("humble", "jazzy", "rolling")
-# file, its arguments, and the (name, namespace) of every node it must start
+# file, its arguments, and the (name, namespace) of every node it must start with what its
+# start-up line says (the valves of a terminal and its topics)
 CASES = {
-    "valve_sim": (["namespace:=/launch_test", "preset:=mpye_5_m5"], [("valve_sim", "/launch_test")]),
+    "valve_sim": (
+        ["namespace:=/launch_test", "preset:=mpye_5_m5"],
+        [("valve_sim", "/launch_test", ["subscribes /launch_test/command_voltage"])],
+    ),
+    # One node serving both valves (issue 9); the valves' topics are those of the two nodes before.
     "muscle_pair": (
         ["pair:=/arm/elbow", "preset:=mpye_5_1_8_lf"],
-        [("valve_sim", "/arm/elbow/flexor"), ("valve_sim", "/arm/elbow/extensor")],
+        [("valve_sim", "/arm/elbow", ["valves flexor, extensor", "subscribes /arm/elbow/command_voltages"])],
+    ),
+    "terminal": (
+        ["namespace:=/hand"],
+        [("valve_sim", "/hand", ["valves thumb, index, middle", "publishes /hand/states"])],
     ),
 }
 
@@ -59,15 +68,15 @@ def test_launch_file_starts_every_node_and_stops_cleanly(branch, case, fmt, proc
     )
     try:
         # Each node says where it runs: launch gave it the namespace and the params files.
-        for _name, namespace in nodes:
-            started = f"subscribes {namespace}/command_voltage"
-            harness.wait_until(
-                lambda: started in launch.stdout() + launch.stderr(), what=f"`{started}` in launch's output", procs=[launch]
-            )
+        for _name, _namespace, said in nodes:
+            for started in said:
+                harness.wait_until(
+                    lambda: started in launch.stdout() + launch.stderr(), what=f"`{started}` in launch's output", procs=[launch]
+                )
         # A peer sees it. (Two valve_sim processes started together: the Fast DDS peer has been
         # seen to miss one of them for more than 20 s, so the graph check is for one node.)
         if len(nodes) == 1:
-            ros.wait_for_node(*nodes[0], procs=[launch])
+            ros.wait_for_node(*nodes[0][:2], procs=[launch])
         code, _ = launch.stop(signal.SIGINT, timeout=15.0)
     finally:
         # launch's children share its session: none may outlive a failed case.

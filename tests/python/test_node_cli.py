@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pytest
 import yaml
+from rcl_interfaces.msg import ParameterType
 
 import harness
 import node_support as ns
@@ -70,24 +71,35 @@ def _file_values(path: Path, fqn: str) -> dict:
     """The parameters a params file gives the node `fqn` (sections matched as the node does)."""
     doc = yaml.safe_load(path.read_text())
     out = {}
+
+    def flat(values: dict, prefix: str = "") -> None:
+        # Nested mappings are dotted names, as rcl reads them (a terminal's `thumb: {...}`).
+        for k, v in values.items():
+            if isinstance(v, dict):
+                flat(v, f"{prefix}{k}.")
+            else:
+                out[f"{prefix}{k}"] = v
+
     for key, section in doc.items():
         pattern = "^" + re.escape("/" + key.lstrip("/")).replace(r"/\*\*", "(/[^/]+)*").replace(r"\*", "[^/]+") + "$"
         if re.match(pattern, fqn):
-            out.update(section["ros__parameters"])
+            flat(section["ros__parameters"])
     return out
 
 
 @pytest.mark.parametrize("params_file", PARAMS, ids=[p.stem for p in PARAMS])
 def test_every_params_file_loads_into_the_real_node(valve_sim, ros, params_file):
-    # muscle_pair.yaml is for the valves of the muscle pair launch files.
-    namespace = "/muscle_pair/flexor" if params_file.stem == "muscle_pair" else "/"
+    # muscle_pair.yaml and gripper.yaml are valve terminals (a `valves` list): their parameters
+    # are checked by describing them (the list of a terminal's names can be larger than one
+    # datagram; README, Known limitations).
+    namespace = "/"
     p = ns.start(valve_sim, ros, "-r", f"__ns:={namespace}", "--params-file", str(params_file), "-p", "record:=false", ns=namespace)
     node = ns.fqn(ns=namespace)
     expected = {k: v for k, v in _file_values(params_file, node).items() if k != "record"}
     assert expected, f"{params_file.name} has no section for {node}"
-    names = set(ns.list_params(ros, node))
+    described = ns.describe(ros, list(expected), node)
     for k in expected:
-        assert k in names, f"{k} from {params_file.name} is not a parameter of the node"
+        assert described[k].type != ParameterType.PARAMETER_NOT_SET, f"{k} from {params_file.name} is not a parameter of the node"
     got = ns.get_params(ros, list(expected), node)
     for k, v in expected.items():
         assert got[k] == pytest.approx(v) if isinstance(v, float) else got[k] == v, (k, got[k], v)

@@ -1,0 +1,49 @@
+"""A valve terminal: ONE valve_sim node, <namespace>/valve_sim, serving the valves of
+params/gripper.yaml (thumb, index, middle), each with its own params file
+params/gripper/<valve>.yaml, after the preset's file (params/<preset>.yaml). Topics <namespace>/<valve>/command_voltage, <namespace>/states,
+<namespace>/command_voltages.
+
+    ros2 launch launch_configs/terminal.launch.py namespace:=/hand
+"""
+
+import os
+
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument, ExecuteProcess
+from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
+
+PARAMS_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "params")
+DEFAULT_PRESET = "mpye_5_1_8_hf"
+TERMINAL_PARAMS = "gripper.yaml"
+# The valves of params/gripper.yaml, each with params/gripper/<valve>.yaml.
+VALVES = ("thumb", "index", "middle")
+
+
+def generate_launch_description():
+    valve_files = []
+    for valve in VALVES:
+        valve_files += ["--params-file", os.path.join(PARAMS_DIR, "gripper", f"{valve}.yaml")]
+    node = ExecuteProcess(
+        name="terminal",
+        cmd=[
+            LaunchConfiguration("valve_sim"),
+            "--ros-args",
+            "-r",
+            ["__ns:=", LaunchConfiguration("namespace")],
+            "--params-file",
+            # The preset of every valve without its own (see muscle_pair.launch.py for the form).
+            [PathJoinSubstitution([PARAMS_DIR, LaunchConfiguration("preset")]), ".yaml"],
+            "--params-file",
+            os.path.join(PARAMS_DIR, TERMINAL_PARAMS),
+            *valve_files,
+        ],
+        output="screen",
+    )
+    return LaunchDescription(
+        [
+            DeclareLaunchArgument("valve_sim", default_value="valve_sim", description="valve_sim binary"),
+            DeclareLaunchArgument("namespace", default_value="/gripper", description="namespace of the terminal"),
+            DeclareLaunchArgument("preset", default_value=DEFAULT_PRESET, description="preset of the valves without their own"),
+            node,
+        ]
+    )
