@@ -181,6 +181,12 @@ pub struct TerminalTopics {
 }
 
 impl TerminalTopics {
+    /// The topics of `config`'s terminal; `None` with one valve.
+    fn of(ros: &RosArgs, config: &Config) -> Option<Self> {
+        let names = config.valve_names();
+        config.terminal().then(|| Self::resolve(ros, &names))
+    }
+
     fn resolve(ros: &RosArgs, names: &[String]) -> Self {
         let of = |valve: &str, topic: &str| ros.resolve(&format!("{valve}/{topic}"));
         let fqn = ros.fully_qualified_name();
@@ -621,6 +627,46 @@ fn startup_message(
     )
 }
 
+/// The start-up lines before the start-up message: skipped wildcard entries, `use_sim_time`,
+/// every parameter.
+fn log_startup(log: &Logger, skipped: &[ros_args::ParamAssignment], config: &Config) {
+    log_skipped(log, skipped);
+    for (level, line) in config.startup_log() {
+        log.log(level, &line);
+    }
+}
+
+/// The recording's sink and status, and its thread once started.
+type Started = (
+    Option<Sink<sink::Routed>>,
+    Option<sink::SharedRecorderStatus>,
+    Option<record::RecordingThread>,
+);
+
+/// Starts the recording thread of `recording`, if any.
+fn start_recording(
+    recording: Option<record::Recording>,
+    log: &Arc<Logger>,
+) -> Result<Started, Error> {
+    let sink = recording.as_ref().map(|r| r.sink.clone());
+    let status = recording.as_ref().map(|r| r.status.clone());
+    let thread = recording
+        .map(|r| r.start(log.clone()))
+        .transpose()
+        .map_err(io_err("recording thread"))?;
+    Ok((sink, status, thread))
+}
+
+/// The thread that logs the loop's notices (naming the valves of a terminal).
+fn spawn_notices(
+    rx: std::sync::mpsc::Receiver<Notice>,
+    log: &Arc<Logger>,
+    valves: Vec<String>,
+) -> Result<JoinHandle<()>, Error> {
+    let log = log.clone();
+    spawn(NOTICE_THREAD, move || rt::log_notices(rx, &log, &valves))
+}
+
 /// Wildcard params-file entries this node does not have, at DEBUG.
 fn log_skipped(log: &Logger, skipped: &[ros_args::ParamAssignment]) {
     for s in skipped {
@@ -715,16 +761,11 @@ impl Running {
         skipped: Vec<ros_args::ParamAssignment>,
     ) -> Result<Self, Error> {
         let topics = Topics::resolve(&ros);
-        let terminal = config
-            .terminal()
-            .then(|| TerminalTopics::resolve(&ros, &config.valve_names()));
+        let terminal = TerminalTopics::of(&ros, &config);
         let fqn = ros.fully_qualified_name();
         let recording = record_run(&fqn, &topics, terminal.as_ref(), &config)?;
         let (context, mut node, log) = join_network(&ros)?;
-        log_skipped(&log, &skipped);
-        for (level, line) in config.startup_log() {
-            log.log(level, &line);
-        }
+        log_startup(&log, &skipped, &config);
         let ends = Endpoints::create(
             &mut node,
             &topics,
@@ -738,12 +779,7 @@ impl Running {
         let (control_tx, control_rx) = std::sync::mpsc::sync_channel::<Control>(CONTROL_QUEUE);
         let (notice_tx, notice_rx) = std::sync::mpsc::sync_channel::<Notice>(64);
         let (publish_sink, publish_rx) = Sink::bounded(PUBLISH_QUEUE * config.valves.len());
-        let record_sink = recording.as_ref().map(|r| r.sink.clone());
-        let recorder_status = recording.as_ref().map(|r| r.status.clone());
-        let recorder = recording
-            .map(|r| r.start(log.clone()))
-            .transpose()
-            .map_err(io_err("recording thread"))?;
+        let (record_sink, recorder_status, recorder) = start_recording(recording, &log)?;
         let sinks = Sinks {
             publish: Some(publish_sink.clone()),
             record: record_sink.clone(),
@@ -765,10 +801,7 @@ impl Running {
             counters.publish_failed.clone(),
             stop.clone(),
         )?;
-        let (notice_log, names) = (log.clone(), config.valve_names());
-        let notice_thread = spawn(NOTICE_THREAD, move || {
-            rt::log_notices(notice_rx, &notice_log, &names)
-        })?;
+        let notice_thread = spawn_notices(notice_rx, &log, config.valve_names())?;
 
         let diag = diagnostics::DiagTask {
             publisher: ends.diagnostics,
