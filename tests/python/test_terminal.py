@@ -196,3 +196,46 @@ def test_each_valve_has_its_own_watchdog(valve_sim, ros):
     statuses = {s.name: s for s in diag.messages[-1].status}
     assert statuses["/valve_sim: c"].hardware_id == "c"
     assert ns.diag_status(diag.messages[-1], "a")[2]["tripped"] == "false"
+
+
+def test_a_terminal_run_records_and_replays_bit_for_bit(valve_sim, ros, workdir):
+    """Commands on several valves (an array, a valve's own topic, a refused array, a watchdog
+    trip), a parameter change on one valve and a reset: `valve_sim replay` re-simulates the
+    whole terminal and reproduces every recorded output bit for bit."""
+    import signal
+    import subprocess
+
+    from std_srvs.srv import Trigger
+
+    p = terminal(valve_sim, ros, "-p", "record:=true", "-p", "c.command_timeout:=0.02")
+    col = ros.subscribe("/states", ValveStateArray, DEEP)
+    ros.wait_matched(col, procs=[p])
+    arrays = ros.publisher("/command_voltages", Float64MultiArray)
+    target = [6.0, 7.0, 8.0, 9.0]
+    step_until(ros, col, lambda: arrays.publish(Float64MultiArray(data=target)), lambda m: applied(m) == target, p)
+    b = ros.publisher("/b/command_voltage", Float64)
+    step_until(ros, col, lambda: b.publish(Float64(data=2.5)), lambda m: applied(m)[1] == 2.5, p)
+    arrays.publish(Float64MultiArray(data=[1.0]))
+    ns.step(ros, math.nan, 50, procs=[p])  # c's watchdog trips
+    (r,) = ns.set_params(ros, {"d.supply_pressure": 5.5e5})
+    assert r.successful, r.reason
+    ns.step(ros, 8.0, 30, procs=[p])
+    assert ros.call(Trigger, "/valve_sim/reset", Trigger.Request(), procs=[p]).success
+    ns.step(ros, math.nan, 20, procs=[p])
+    code, _ = p.stop(signal.SIGTERM, timeout=5.0)
+    assert code == 0, p.log()
+    files = sorted((workdir / "recordings").glob("*.mcap"))
+    assert len(files) == 1, files
+
+    def replay(*args: str) -> subprocess.CompletedProcess:
+        cmd = [harness.valve_sim_bin(), "replay", *args, str(files[0])]
+        return subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+
+    r = replay()
+    assert r.returncode == 0 and "identical" in r.stdout, r.stdout + r.stderr
+    assert "terminal of 4 valves" in r.stdout and "1 resets" in r.stdout, r.stdout
+    assert "1 parameter changes" in r.stdout, r.stdout
+    info = replay("--info")
+    assert info.returncode == 0, info.stderr
+    for topic in ["/states", "/command_voltages", "/b/command_voltage", "/d/state"]:
+        assert topic in info.stdout, (topic, info.stdout)
