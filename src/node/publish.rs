@@ -114,6 +114,12 @@ pub fn run<T: Item>(
     });
 }
 
+/// Whether output tick `tick` goes out on a terminal valve's own topics, every `every`-th tick
+/// (0: never); the recording keeps the same ticks.
+pub fn per_valve_due(every: u64, tick: u64) -> bool {
+    every > 0 && tick.is_multiple_of(every)
+}
+
 /// Publishes a terminal's ticks: once the last valve of a tick is in, `states` and `/clock`;
 /// each valve's own topics on every `every`-th tick (0: never). Every header has the tick's
 /// stamp and `frame_id` (the node's name), as the recording has them.
@@ -135,7 +141,7 @@ pub fn run_terminal(
         let Some(p) = pubs.valves.get(valve) else {
             return;
         };
-        if every > 0 && t.output.tick % every == 0 {
+        if per_valve_due(every, t.output.tick) {
             p.publish(&t, &frame_id, &count);
         }
         let header = Header {

@@ -345,7 +345,7 @@ impl<W: Write + Seek> Writer<W> {
         let Some(t) = self.terminal.as_mut() else {
             return self.recorder.tick(step, &out, stamp_ns);
         };
-        if t.every > 0 && out.tick % t.every == 0 {
+        if super::publish::per_valve_due(t.every, out.tick) {
             self.recorder.valve_tick(valve, step, &out, stamp_ns);
         }
         if let Some(slot) = t.outs.get_mut(valve) {
