@@ -18,6 +18,7 @@ use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
+use crate::model::Output;
 use crate::record::schema::Qos;
 use crate::record::{
     with_causes, CommandOrigin, CommandRecord, Error, RecordOptions, Recorder, RunInfo, TopicNames,
@@ -28,7 +29,7 @@ use ros2_client::ros2::LogLevel;
 
 use super::log::Logger;
 use super::params::Config;
-use super::sink::{Event, Level, RecorderStatus, SharedRecorderStatus, Sink, SinkReceiver};
+use super::sink::{Event, Level, RecorderStatus, Routed, SharedRecorderStatus, Sink, SinkReceiver};
 
 /// Events the node's record sink holds (about 8 s at 1 kHz).
 pub const NODE_QUEUE: usize = 8192;
@@ -44,11 +45,31 @@ const STATUS_EVERY: Duration = Duration::from_millis(500);
 /// the network, so that an unwritable directory is a start-up error (exit 2).
 pub struct Recording {
     /// The sink the real-time loop records through ([`super::sink::Sinks::record`]).
-    pub sink: Sink,
+    pub sink: Sink<Routed>,
     /// The recorder's health, for `/diagnostics`.
     pub status: SharedRecorderStatus,
-    rx: SinkReceiver,
+    rx: SinkReceiver<Routed>,
     recorder: Recorder,
+    layout: Option<Layout>,
+}
+
+/// A terminal's recording: its valves' names and topics, and which ticks get the per-valve
+/// topics (`every`-th, 0: none), as published.
+#[derive(Debug, Clone)]
+pub struct Layout {
+    pub names: Vec<String>,
+    pub valves: Vec<TopicNames>,
+    pub states: String,
+    pub command_voltages: String,
+    pub every: u64,
+}
+
+/// What the recording thread keeps of a terminal.
+struct TerminalState {
+    names: Vec<String>,
+    every: u64,
+    /// The outputs of the tick being assembled, in bank order.
+    outs: Vec<Output>,
 }
 
 /// The running recording thread.
@@ -59,30 +80,59 @@ pub struct RecordingThread {
 
 impl Recording {
     /// Create the recording of node `fqn` in `config.node.record_dir`.
-    pub fn open(fqn: &str, topics: &TopicNames, config: &Config) -> Result<Self, Error> {
+    pub fn open(
+        fqn: &str,
+        topics: &TopicNames,
+        layout: Option<Layout>,
+        config: &Config,
+    ) -> Result<Self, Error> {
         let (namespace, node_name) = match fqn.rsplit_once('/') {
             Some(("", n)) => ("/".to_string(), n.to_string()),
             Some((ns, n)) => (ns.to_string(), n.to_string()),
             None => ("/".to_string(), fqn.to_string()),
         };
         let node = &config.node;
-        let extra = [
-            ("real_time_factor", node.real_time_factor),
-            ("command_timeout", node.command_timeout),
-            ("failsafe_voltage", node.failsafe_voltage),
-        ];
+        let mut extra = BTreeMap::from([(
+            "real_time_factor".to_string(),
+            format!("{:?}", node.real_time_factor),
+        )]);
+        for v in &config.valves {
+            let key = |k: &str| match v.name.is_empty() {
+                true => k.to_string(),
+                false => format!("{}.{k}", v.name),
+            };
+            let s = &v.settings;
+            extra.insert(key("command_timeout"), format!("{:?}", s.command_timeout));
+            extra.insert(key("failsafe_voltage"), format!("{:?}", s.failsafe_voltage));
+        }
+        let valves = match &layout {
+            None => vec![ValveRun {
+                name: String::new(),
+                params: config.valves[0].params.clone(),
+                topics: topics.clone(),
+            }],
+            Some(l) => config
+                .valves
+                .iter()
+                .zip(&l.valves)
+                .map(|(v, topics)| ValveRun {
+                    name: v.name.clone(),
+                    params: v.params.clone(),
+                    topics: topics.clone(),
+                })
+                .collect(),
+        };
         let run = RunInfo {
             source: "node".into(),
             node_name,
             namespace,
             clock_mode: node.clock_mode.to_string(),
-            valves: vec![ValveRun {
-                name: String::new(),
-                params: config.valve.clone(),
-                topics: topics.clone(),
-            }],
-            terminal: None,
-            extra: BTreeMap::from(extra.map(|(k, v)| (k.to_string(), format!("{v:?}")))),
+            valves,
+            terminal: layout.as_ref().map(|l| crate::record::TerminalTopics {
+                states: l.states.clone(),
+                command_voltages: l.command_voltages.clone(),
+            }),
+            extra,
         };
         let opts = RecordOptions {
             dir: node.record_dir.clone().into(),
@@ -103,6 +153,7 @@ impl Recording {
             status,
             rx,
             recorder,
+            layout,
         })
     }
 
@@ -113,6 +164,7 @@ impl Recording {
             status,
             rx,
             recorder,
+            layout,
         } = self;
         let stop = Arc::new(AtomicBool::new(false));
         let thread = {
@@ -120,7 +172,13 @@ impl Recording {
             std::thread::Builder::new()
                 .name("valve_sim record".into())
                 .spawn(move || {
-                    Writer::new(recorder, status).run(&rx, &sink, &stop, &mut |s, m| log.log(s, m))
+                    let mut w = Writer::new(recorder, status);
+                    w.terminal = layout.map(|l| TerminalState {
+                        outs: vec![Output::default(); l.names.len()],
+                        names: l.names,
+                        every: l.every,
+                    });
+                    w.run(&rx, &sink, &stop, &mut |s, m| log.log(s, m))
                 })?
         };
         Ok(RecordingThread { stop, thread })
@@ -148,6 +206,8 @@ struct Writer<W: Write + Seek> {
     last_stamp_ns: i64,
     /// Whether the write failure has been logged.
     reported: bool,
+    /// Terminal mode.
+    terminal: Option<TerminalState>,
 }
 
 impl<W: Write + Seek> Writer<W> {
@@ -158,12 +218,19 @@ impl<W: Write + Seek> Writer<W> {
             base: 0,
             last_stamp_ns: 0,
             reported: false,
+            terminal: None,
         }
     }
 
     /// Drain, write and flush until `stop` is set and the sink is empty (or every sink is
     /// gone), then finalize.
-    fn run(mut self, rx: &SinkReceiver, sink: &Sink, stop: &AtomicBool, log: &mut Log) {
+    fn run(
+        mut self,
+        rx: &SinkReceiver<Routed>,
+        sink: &Sink<Routed>,
+        stop: &AtomicBool,
+        log: &mut Log,
+    ) {
         let mut next_status = Instant::now();
         loop {
             // Read before draining: whatever the loop queued before it stopped is taken.
@@ -188,12 +255,12 @@ impl<W: Write + Seek> Writer<W> {
 
     /// Write everything queued, flush if due and log a new write failure. Returns the number
     /// of events taken and whether every sink is gone.
-    fn pass(&mut self, rx: &SinkReceiver, now: Instant, log: &mut Log) -> (usize, bool) {
+    fn pass(&mut self, rx: &SinkReceiver<Routed>, now: Instant, log: &mut Log) -> (usize, bool) {
         let mut got = 0;
         let gone = loop {
             match rx.try_recv() {
-                Ok(e) => {
-                    self.event(e);
+                Ok(r) => {
+                    self.event(r.valve.unwrap_or(0), r.event);
                     got += 1;
                 }
                 Err(TryRecvError::Empty) => break false,
@@ -219,42 +286,95 @@ impl<W: Write + Seek> Writer<W> {
         self.base + tick.saturating_sub(1)
     }
 
-    fn event(&mut self, e: Event) {
+    /// Records `e` of valve `valve` (0 for the bank's events).
+    fn event(&mut self, valve: usize, e: Event) {
         match e {
-            Event::Tick(t) => {
-                self.last_stamp_ns = t.stamp.to_nanos();
-                let step = self.step(t.output.tick);
-                self.recorder.tick(step, &t.output, self.last_stamp_ns);
-            }
-            Event::Command(c) => self.recorder.command(&CommandRecord {
-                step: self.step(c.effective_tick),
-                receive_time_ns: c.receive_time.to_nanos(),
-                source_time_ns: c.source_time.map_or(0, |t| t.to_nanos()),
-                voltage: c.value,
-                origin: CommandOrigin::Topic,
-            }),
-            Event::ParamChange(p) => {
-                if let Some(v) = super::params::to_model_value(&p.value) {
-                    let step = self.step(p.effective_tick);
-                    self.recorder
-                        .parameter(step, self.last_stamp_ns, &p.name, &v);
-                }
-            }
+            Event::Tick(t) => self.tick(valve, t.output, t.stamp.to_nanos()),
+            Event::Command(c) if c.array => {} // Recorded as its array.
+            Event::Command(c) => self.recorder.valve_command(
+                valve,
+                &CommandRecord {
+                    step: self.step(c.effective_tick),
+                    receive_time_ns: c.receive_time.to_nanos(),
+                    source_time_ns: c.source_time.map_or(0, |t| t.to_nanos()),
+                    voltage: c.value,
+                    origin: CommandOrigin::Topic,
+                },
+            ),
+            Event::CommandArray {
+                receive_time,
+                source_time,
+                effective_tick,
+                values,
+            } => self.recorder.command_voltages(
+                &CommandRecord {
+                    step: self.step(effective_tick),
+                    receive_time_ns: receive_time.to_nanos(),
+                    source_time_ns: source_time.map_or(0, |t| t.to_nanos()),
+                    voltage: f64::NAN,
+                    origin: CommandOrigin::Topic,
+                },
+                &values,
+            ),
+            Event::ParamChange(p) => self.parameter(p),
             Event::WatchdogTrip {
                 effective_tick,
                 failsafe_voltage,
-            } => self.recorder.command(&CommandRecord {
-                step: self.step(effective_tick),
-                receive_time_ns: self.last_stamp_ns,
-                source_time_ns: 0,
-                voltage: failsafe_voltage,
-                origin: CommandOrigin::Watchdog,
-            }),
+            } => self.recorder.valve_command(
+                valve,
+                &CommandRecord {
+                    step: self.step(effective_tick),
+                    receive_time_ns: self.last_stamp_ns,
+                    source_time_ns: 0,
+                    voltage: failsafe_voltage,
+                    origin: CommandOrigin::Watchdog,
+                },
+            ),
             Event::Reset { after_tick } => {
                 let step = self.base + after_tick;
                 self.recorder.reset(step, self.last_stamp_ns);
                 self.base = step;
             }
+        }
+    }
+
+    /// One valve's output tick; a terminal's `states` once its last valve is in.
+    fn tick(&mut self, valve: usize, out: Output, stamp_ns: i64) {
+        self.last_stamp_ns = stamp_ns;
+        let step = self.step(out.tick);
+        let Some(t) = self.terminal.as_mut() else {
+            return self.recorder.tick(step, &out, stamp_ns);
+        };
+        if super::publish::per_valve_due(t.every, out.tick) {
+            self.recorder.valve_tick(valve, step, &out, stamp_ns);
+        }
+        if let Some(slot) = t.outs.get_mut(valve) {
+            *slot = out;
+        }
+        if valve + 1 == t.outs.len() {
+            self.recorder.states(step, &t.outs, stamp_ns);
+        }
+    }
+
+    /// A parameter change: a terminal's `valve.name` goes to that valve's schedule as `name`;
+    /// a terminal's node-wide parameters (`real_time_factor`) leave the model alone and are
+    /// not scheduled.
+    fn parameter(&mut self, p: super::sink::ParamChangeEvent) {
+        let Some(v) = super::params::to_model_value(&p.value) else {
+            return;
+        };
+        let step = self.step(p.effective_tick);
+        let Some(t) = &self.terminal else {
+            return self
+                .recorder
+                .parameter(step, self.last_stamp_ns, &p.name, &v);
+        };
+        let Some((valve, name)) = p.name.split_once('.') else {
+            return;
+        };
+        if let Some(i) = t.names.iter().position(|n| n == valve) {
+            self.recorder
+                .valve_parameter(i, step, self.last_stamp_ns, name, &v);
         }
     }
 
@@ -311,14 +431,17 @@ mod tests {
     use crate::record::recorder::testing::on_full_disk;
 
     /// Offer output ticks `first..first + n`, 1 ms apart.
-    fn offer_ticks(sink: &Sink, first: u64, n: u64) {
+    fn offer_ticks(sink: &Sink<Routed>, first: u64, n: u64) {
         for tick in first..first + n {
             let output = Output {
                 tick,
                 ..Output::default()
             };
             let stamp = Time::from_nanos(tick as i64 * 1_000_000);
-            sink.offer(Event::Tick(TickEvent { output, stamp }));
+            sink.offer(Routed {
+                valve: Some(0),
+                event: Event::Tick(TickEvent { output, stamp }),
+            });
         }
     }
 
