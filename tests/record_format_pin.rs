@@ -74,7 +74,10 @@ fn drive<W: Write + Seek>(rec: &mut Recorder<W>) {
     }
 }
 
-const PINNED: u64 = 0xc3c7_1a73_2a67_0f6f;
+/// First pinned with the recorder of 6abd050 (model version 1; the terminal recorder passed it
+/// unchanged), re-pinned for model version 2: the same bytes except the model's outputs and the
+/// `model_version` metadata.
+const PINNED: u64 = 0x83eb_0629_18f1_8449;
 
 #[test]
 fn a_single_valve_recording_is_byte_for_byte_the_format_before_terminals() {
