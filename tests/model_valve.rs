@@ -37,7 +37,12 @@ fn linear_spool(model: &str) -> ValveParams {
 #[test]
 fn spool_step_response_matches_the_second_order_solution() {
     let mut p = linear_spool("mpye_5_1_8_hf");
-    set(&mut p, &["rate_hz=10000", "substeps=4"]);
+    // eq. (8) as the paper has it: the spring, no integral action (the MPYE presets' position
+    // loop adds a third, slow pole: tests/model_drive.rs)
+    set(
+        &mut p,
+        &["rate_hz=10000", "substeps=4", "spool_drive=open_loop"],
+    );
     let (m, k, f) = (p.spool_mass, p.spring_stiffness, p.viscous_friction);
     let wn = (k / m).sqrt();
     let zeta = f / (2.0 * (m * k).sqrt());

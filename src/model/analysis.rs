@@ -11,7 +11,8 @@
 //! * Edge flow at a normalized spool position: the edge opening is `x - overlap` (leakage
 //!   included), between a fixed inlet and outlet pressure.
 //! * Flow characteristic: at a setpoint, the static spool position from the force balance
-//!   `k_em (u - 5) = k_sp x + c_gd s` (dry friction ignored: the centre of the hysteresis band);
+//!   `k_em (u - 5) = k_sp x + c_gd s` (open loop; the position loop holds `x_set = k_em (u - 5)
+//!   / k_sp` within its force limit; dry friction ignored: the centre of the hysteresis band);
 //!   the signed flow is that of the supply -> A edge minus that of the A -> exhaust edge, each
 //!   between the given inlet and outlet pressure (the catalogue's measurement: the flowing port
 //!   at inlet pressure, the receiving one at outlet pressure).
@@ -26,7 +27,7 @@
 
 use super::gas::{standard_l_min, P_ATM, R_AIR};
 use super::orifice::{EdgeFlow, Orifice};
-use super::params::{ConfigError, FlowModel, ValveParams};
+use super::params::{ConfigError, FlowModel, SpoolDrive, ValveParams};
 use super::solenoid::CENTRE_VOLTAGE;
 use super::spool::{paper_c_gd, paper_k_in, Spool};
 use super::valve::Valve;
@@ -139,24 +140,39 @@ pub fn flow_curve(
 }
 
 /// Static spool position at setpoint `voltage` with the gas-dynamic stiffness of the flowing
-/// edge between `p_in` and `p_out` (dry friction ignored), m.
+/// edge between `p_in` and `p_out` (dry friction ignored), m. Open loop: where
+/// `k_sp x + F_gd(x)` balances `k_em (u - 5)`. Position loop: the setpoint `x_set = k_em (u -
+/// 5) / k_sp` (integral action), unless the flow force there exceeds the drive-force limit;
+/// then where `F_gd(x) = F_max` below it.
 pub fn steady_position(p: &ValveParams, voltage: f64, p_in: f64, p_out: f64) -> f64 {
     let demand = p.k_em * (voltage.clamp(0.0, 10.0) - CENTRE_VOLTAGE);
     let spool = Spool::new(p);
     let orifice = Orifice::new(p, p.flow_model);
     let t = p.supply_temperature;
-    // Net restoring force at |x|; monotone increasing in |x|.
-    let restoring = |x: f64| {
+    let flow_force = |x: f64| {
         let s = orifice.port.uncovered(x - p.overlap);
         let xe = orifice.port.effective(x - p.overlap);
         let e = spool.edge_force(s, xe, &orifice.flow(xe, p_in, t, p_out, t));
-        p.spring_stiffness * x + e.stiffness * e.opening
+        e.stiffness * e.opening
     };
-    let target = demand.abs();
-    if restoring(p.x_max) <= target {
-        return p.x_max.copysign(demand);
+    // Net restoring force at |x| (monotone increasing in |x|), what it must not exceed, and
+    // the largest |x|.
+    let (restoring, target, x_end): (&dyn Fn(f64) -> f64, f64, f64) = match p.spool_drive {
+        SpoolDrive::OpenLoop => (
+            &|x| p.spring_stiffness * x + flow_force(x),
+            demand.abs(),
+            p.x_max,
+        ),
+        SpoolDrive::PositionLoop => (
+            &flow_force,
+            p.drive_force_max,
+            (demand.abs() / p.spring_stiffness).min(p.x_max),
+        ),
+    };
+    if restoring(x_end) <= target {
+        return x_end.copysign(demand);
     }
-    let (mut lo, mut hi) = (0.0, p.x_max);
+    let (mut lo, mut hi) = (0.0, x_end);
     for _ in 0..80 {
         let mid = 0.5 * (lo + hi);
         if restoring(mid) < target {

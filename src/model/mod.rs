@@ -5,6 +5,7 @@
 //! assumptions and departures from the paper:
 //! - [`solenoid`]: eq. (1), the electromagnetic lag.
 //! - [`spool`]: eqs. (8)-(14), mass, stiffness, friction, gas-dynamic forces, end stops.
+//! - [`drive`]: eq. (8)'s drive: the paper's open loop or the MPYE's position loop.
 //! - [`orifice`]: eqs. (3)-(7), the three flow models of a metering edge, overlap, leakage.
 //! - [`chamber`]: mass balance and pressure of the working chambers.
 //! - [`gas`]: air properties, the critical-flow constant, normal conditions.
@@ -24,10 +25,11 @@
 /// Version of the model's numerics: same inputs give the same bits out within one version.
 /// Bump it whenever a change alters any output bit (the golden determinism hashes in
 /// `tests/` pin it); every recording's metadata carries it, and `replay` reports it.
-pub const MODEL_VERSION: u32 = 2;
+pub const MODEL_VERSION: u32 = 3;
 
 pub mod analysis;
 pub mod chamber;
+pub mod drive;
 pub mod gas;
 pub mod orifice;
 pub mod params;
@@ -41,7 +43,7 @@ pub use gas::ThermoProcess;
 pub use orifice::FlowRegime;
 pub use params::{
     param_spec, param_specs, ConfigError, FlowForceModel, FlowModel, FrictionModel, ParamKind,
-    ParamSpec, ParamValue, PortShape, ValveParams,
+    ParamSpec, ParamValue, PortShape, SpoolDrive, ValveParams,
 };
 pub use presets::{catalogue, Catalogue, DEFAULT_PRESET, FESTO_FLOW_CHARACTERISTIC, PRESETS};
 pub use solenoid::CENTRE_VOLTAGE;

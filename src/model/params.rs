@@ -79,6 +79,16 @@ pub enum FlowForceModel {
     VenaContracta,
 }
 
+/// How the spool is driven (see [`super::drive`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, EnumString, IntoStaticStr, VariantNames, Display)]
+#[strum(serialize_all = "snake_case")]
+pub enum SpoolDrive {
+    /// The paper's eq. (8): solenoid force against a spring.
+    OpenLoop,
+    /// The MPYE's position loop: PI with velocity feedback, force-limited.
+    PositionLoop,
+}
+
 /// Dry friction of the spool (the paper neglects it; it produces the datasheet hysteresis).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, EnumString, IntoStaticStr, VariantNames, Display)]
 #[strum(serialize_all = "snake_case")]
@@ -254,7 +264,8 @@ choice_field!(
     ThermoProcess,
     FrictionModel,
     PortShape,
-    FlowForceModel
+    FlowForceModel,
+    SpoolDrive
 );
 
 /// Declares every parameter once: `name: type = kind, "unit", runtime, "description";` gives
@@ -338,12 +349,18 @@ valve_params! {
         "transfer coefficient of the electromagnetic part, eq. (1): force per volt from 5 V";
     t_em: f64 = float(0.0, 1.0), "s", false,
         "time constant of the electromagnetic part, eq. (1); 0 = no lag";
+    spool_drive: SpoolDrive = ParamKind::Choice(SpoolDrive::VARIANTS), "", false,
+        "spool drive: open_loop (eq. 8, solenoid against the spring) or position_loop (PI + velocity feedback, force-limited)";
+    loop_integral_time: f64 = float(1.0e-5, 100.0), "s", false,
+        "position_loop: integral time T_i of the position controller";
+    drive_force_max: f64 = float(1.0e-6, 1.0e6), "N", false,
+        "position_loop: limit of the drive force on the spool";
     spool_mass: f64 = float(1.0e-5, 100.0), "kg", false,
         "(effective) moving mass of the spool m_v, eq. (8)";
     spring_stiffness: f64 = float(1.0e-3, 1.0e9), "N/m", false,
-        "(effective) restoring stiffness k_sp, eq. (14)";
+        "(effective) restoring stiffness k_sp, eq. (14); position_loop: the proportional gain";
     viscous_friction: f64 = float(0.0, 1.0e6), "N s/m", false,
-        "viscous friction coefficient f_fr, eq. (14)";
+        "viscous friction coefficient f_fr, eq. (14); position_loop: the velocity feedback";
     coulomb_friction: f64 = float(0.0, 1.0e3), "N", false,
         "Coulomb (sliding) dry friction force";
     static_friction: f64 = float(0.0, 1.0e3), "N", false,

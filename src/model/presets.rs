@@ -48,21 +48,24 @@
 //!   about 40 % of the catalogue's maximum mid-position leakage.
 //! * **Gas-dynamic force** at the vena contracta (`flow_force_model = vena_contracta`,
 //!   [`super::spool`]): the physical jet velocity, 2-3x the paper's force.
-//! * **Spool:** the MPYE spool is position-controlled; m_v, k_sp and f_fr are effective
-//!   closed-loop values with a physical mass: 20, 30, 40, 50, 60 g from M5 to 3/8 (a grooved
-//!   steel spool of ~10 x 70 mm weighs ~30 g, 30-60 g with the armature), damping ratio 0.7
-//!   (no resonance peak), a 0.2 ms solenoid lag, and k_sp = m_v omega_n^2 with omega_n set so
-//!   that the simulated -3 dB frequency at full stroke is the catalogue limit frequency (the
-//!   catalogue's value, except 66 Hz for the 3/8 valve, whose flow forces raise the full-stroke
-//!   response to 70 Hz).
-//! * **Known limitation: flow-force droop.** With the physical mass the stiffness k_sp is
-//!   lower and the physical flow force larger, so the static position at 10 V falls short of
-//!   x_max by 1 % (M5) to 8 % (3/8) at 6 -> 5 bar and by 4 % to 25 % with choked flow
-//!   (supply to exhaust pressure). The real MPYE's position loop (integral action, review S3,
-//!   not modelled yet) rejects it; the catalogue figures above hold regardless.
-//! * Karnopp friction with breakaway force 0.0033 x_max k_sp: a quasi-static band of 0.33 % of
-//!   the stroke, plus the rate-dependent lag of the hysteresis ramp gives just under the
-//!   catalogue's 0.4 %.
+//! * **Spool: the MPYE's position loop** (`spool_drive = position_loop`, [`super::drive`]).
+//!   A physical mass, 20, 30, 40, 50, 60 g from M5 to 3/8 (a grooved steel spool of ~10 x 70
+//!   mm weighs ~30 g, 30-60 g with the armature); the loop's proportional gain k_sp = m_v
+//!   omega_n^2 and velocity feedback f_fr = 2 zeta m_v omega_n with zeta = 0.7 (no resonance
+//!   peak), omega_n at the catalogue limit frequency (the simulated -3 dB frequency at full
+//!   stroke then lands within 3 % of it); integral time T_i = 20 / omega_n (28-45 ms: a corner
+//!   1/20 of omega_n, raising the -3 dB frequency by ~2 %); drive-force limit 2 k_sp x_max; a
+//!   0.2 ms lag on the setpoint. The loop's full-scale setpoint is 0.995 x_max (`k_em = 0.995
+//!   k_sp x_max / 5 V`), just inside the end stop: a loop with integral action that rests on a
+//!   stop winds up there (the error is 0 at the stop while z keeps the integral of the
+//!   approach), which alone made 0.4-1.1 % of hysteresis at x_set = x_max; 0.5 % inside, the
+//!   error at the stop unwinds it. With the loop the spool holds 0.995 x_max at 10 V against
+//!   the choked flow force (open loop it fell short by 4 % (M5) to 25 % (3/8),
+//!   `tests/model_drive.rs`).
+//! * Karnopp friction with breakaway force 0.0047 x_max k_sp: the integral action wears down
+//!   the quasi-static band (the stuck spool breaks away once `k_sp e + z / T_i` reaches the
+//!   breakaway force), so the fraction is larger than the open loop's 0.0033 for the same
+//!   hysteresis, 0.32-0.37 %, under the catalogue's 0.4 %.
 //!
 //! * Integration: 1 kHz output with 4 RK4 substeps (h = 0.25 ms). Against a run with 10x finer
 //!   steps, a 2 s sine-driven run differs by < 5e-5 x_max in spool position and < 1e-5
@@ -72,17 +75,17 @@
 //!
 //! | preset | nominal l/min | leakage l/min | limit Hz | hysteresis % | worst vs Festo, points |
 //! |---|---|---|---|---|---|
-//! | mpye_5_m5 | 100.0 | 2.8 | 114.8 | 0.36 | 5.1 (6.2 V) |
-//! | mpye_5_1_8_lf | 350.0 | 7.9 | 95.9 | 0.37 | 3.9 (6.2 V) |
-//! | mpye_5_1_8_hf | 700.0 | 9.9 | 96.1 | 0.37 | 3.4 (7.12 V) |
-//! | mpye_5_1_4 | 1400.0 | 12.0 | 81.8 | 0.38 | 4.5 (7.12 V) |
-//! | mpye_5_3_8 | 2000.0 | 14.0 | 70.5 | 0.39 | 6.0 (7.12 V) |
+//! | mpye_5_m5 | 100.0 | 2.8 | 117.2 | 0.32 | 5.1 (6.2 V) |
+//! | mpye_5_1_8_lf | 350.0 | 7.9 | 96.6 | 0.34 | 4.1 (6.2 V) |
+//! | mpye_5_1_8_hf | 700.0 | 9.9 | 96.4 | 0.34 | 2.6 (6.2 V) |
+//! | mpye_5_1_4 | 1400.0 | 12.0 | 80.7 | 0.36 | 2.4 (7.12 V) |
+//! | mpye_5_3_8 | 2000.0 | 14.0 | 70.3 | 0.37 | 2.9 (7.12 V) |
 
 use std::f64::consts::PI;
 
 use super::gas::{ThermoProcess, P_ATM};
 use super::params::{
-    ConfigError, FlowForceModel, FlowModel, FrictionModel, PortShape, ValveParams,
+    ConfigError, FlowForceModel, FlowModel, FrictionModel, PortShape, SpoolDrive, ValveParams,
 };
 
 /// Names of all presets; the default is `mpye_5_1_8_hf`.
@@ -220,7 +223,7 @@ const MPYE: &[Mpye] = &[
         mu: 0.6111,
         sonic_conductance: 89.3e-9,
         spool_mass: 0.06,
-        natural_frequency_hz: 66.0,
+        natural_frequency_hz: 70.0,
         leak_fraction: 0.0073,
         volume: 400.0e-6,
         dead_volume: 10.0e-6,
@@ -235,10 +238,16 @@ const MPYE_OVERLAP_FRACTION: f64 = 0.10;
 const MPYE_MU1: f64 = 0.7;
 /// Throttle 2 (the channel's exit) over the full hole area.
 const MPYE_THROTTLE2_RATIO: f64 = 1.5;
-/// Effective damping ratio of the position-controlled MPYE spool.
+/// Damping ratio of the MPYE's position loop.
 const MPYE_DAMPING_RATIO: f64 = 0.7;
-/// Breakaway friction as a fraction of x_max * k_sp (hysteresis just under 0.4 %).
-const MPYE_FRICTION_FRACTION: f64 = 0.0033;
+/// Breakaway friction as a fraction of x_max * k_sp (hysteresis 0.32-0.37 % with the loop).
+const MPYE_FRICTION_FRACTION: f64 = 0.0047;
+/// Integral time of the position loop times omega_n (integral corner at omega_n / 20).
+const MPYE_INTEGRAL_PERIODS: f64 = 20.0;
+/// Spool position at 10 V over x_max: the loop's full-scale setpoint lies just inside the stop.
+const MPYE_SETPOINT_SPAN: f64 = 0.995;
+/// Drive-force limit over k_sp x_max (the open loop's largest in-stroke force).
+const MPYE_FORCE_LIMIT: f64 = 2.0;
 /// cos(69 deg): the paper's n_c + cos(theta) = 0.465.
 const N_C: f64 = 0.465 - 0.358_367_949_545_300_4;
 
@@ -265,8 +274,11 @@ fn mpye(v: &Mpye) -> ValveParams {
         dead_volume_a: v.dead_volume,
         dead_volume_b: v.dead_volume,
         polytropic_exponent: 1.2,
-        k_em: k * x_max / 5.0,
+        k_em: k * MPYE_SETPOINT_SPAN * x_max / 5.0,
         t_em: 2.0e-4,
+        spool_drive: SpoolDrive::PositionLoop,
+        loop_integral_time: MPYE_INTEGRAL_PERIODS / w,
+        drive_force_max: MPYE_FORCE_LIMIT * k * x_max,
         spool_mass: v.spool_mass,
         spring_stiffness: k,
         viscous_friction: 2.0 * MPYE_DAMPING_RATIO * v.spool_mass * w,
@@ -303,6 +315,7 @@ fn mpye(v: &Mpye) -> ValveParams {
 fn paper() -> ValveParams {
     let mut p = mpye(&MPYE[1]);
     p.preset = "paper".to_string();
+    p.spool_drive = SpoolDrive::OpenLoop;
     p.friction_model = FrictionModel::None;
     p.coulomb_friction = 0.0;
     p.static_friction = 0.0;

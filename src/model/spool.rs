@@ -4,9 +4,12 @@
 //! Units: m, m/s, N, kg, s.
 //!
 //! ```text
-//! m_v x'' = F_c - k_sp x - f_fr x' - F_gd - F_dry                        (8), (14)
+//! m_v x'' = F_d - F_gd - F_dry,   F_d = F_c - k_sp x - f_fr x'         (8), (14)
 //! F_gd    = c_gd x + k_in x'                                           (11)
 //! ```
+//!
+//! F_d is the net drive of [`super::drive`]: the paper's open loop above, or the MPYE's
+//! force-limited position loop (`spool_drive = position_loop`).
 //!
 //! # Gas-dynamic force, eqs. (9)-(13)
 //! Per open metering edge e (uncovered equivalent opening s_e > 0, see [`super::orifice`],
@@ -90,8 +93,6 @@ pub const ISENTROPIC_CRITICAL_RATIO: f64 = 0.528_281_787_717_174_2;
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Spool {
     pub mass: f64,
-    pub stiffness: f64,
-    pub viscous: f64,
     pub friction: FrictionModel,
     pub coulomb: f64,
     pub breakaway: f64,
@@ -159,8 +160,6 @@ impl Spool {
     pub fn new(p: &ValveParams) -> Self {
         Spool {
             mass: p.spool_mass,
-            stiffness: p.spring_stiffness,
-            viscous: p.viscous_friction,
             friction: p.friction_model,
             coulomb: p.coulomb_friction,
             breakaway: p.static_friction,
@@ -208,9 +207,10 @@ impl Spool {
         x.signum() * spring + damping * v
     }
 
-    /// The force the dry friction has to balance: everything but dry friction, N.
-    pub fn applied_force(&self, x: f64, v: f64, control: f64, f_gd: f64) -> f64 {
-        control - self.stiffness * x - self.viscous * v - f_gd
+    /// The force the dry friction has to balance: everything but dry friction, from the net
+    /// drive F_d of [`super::drive`] (solenoid, spring, damping), N.
+    pub fn applied_force(&self, drive: f64, f_gd: f64) -> f64 {
+        drive - f_gd
     }
 
     /// Dry friction force opposing motion (sign convention: subtracted in eq. (8)).
@@ -231,8 +231,8 @@ impl Spool {
     }
 
     /// Acceleration, m/s^2.
-    pub fn acceleration(&self, x: f64, v: f64, control: f64, f_gd: f64) -> f64 {
-        let applied = self.applied_force(x, v, control, f_gd);
+    pub fn acceleration(&self, v: f64, drive: f64, f_gd: f64) -> f64 {
+        let applied = self.applied_force(drive, f_gd);
         (applied - self.dry_friction(v, applied)) / self.mass
     }
 

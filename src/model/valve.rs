@@ -12,7 +12,8 @@
 //! implicit method: the output is on a fixed tick, the work per tick must be bounded and
 //! allocation-free, and results must be bit-for-bit reproducible (replay); with the laminar
 //! region of the flow functions the system is not stiff at the preset step sizes, and the
-//! stability bound below is checked up front. The state is `[x, x', F_c, m_A, p_A, m_B, p_B]`.
+//! stability bound below is checked up front. The state is `[x, x', F_c, m_A, p_A, m_B, p_B, z]`
+//! with z the position loop's integral state ([`super::drive`]; 0 in open loop).
 //! End stops and sticking are applied between steps (see [`super::spool`]).
 //!
 //! # Stability
@@ -29,6 +30,7 @@
 //! and counted.
 
 use super::chamber::{Chamber, Inflow};
+use super::drive::Drive;
 use super::gas::{RHO_NORMAL, R_AIR};
 pub use super::orifice::FlowRegime;
 use super::orifice::{EdgeFlow, Jet, Orifice};
@@ -53,7 +55,8 @@ pub struct Output {
     pub command_voltage: f64,
     /// Setpoint after clamping to [0, 10] V, V.
     pub applied_voltage: f64,
-    /// Solenoid control force F_c, N.
+    /// The solenoid's force on the spool, N: F_c (open loop, against the spring) or the
+    /// position loop's clamped drive force (see [`super::drive`]).
     pub control_force: f64,
     pub spool_position: f64,
     pub spool_velocity: f64,
@@ -85,7 +88,8 @@ const MA: usize = 3;
 const PA: usize = 4;
 const MB: usize = 5;
 const PB: usize = 6;
-const N: usize = 7;
+const Z: usize = 7;
+const N: usize = 8;
 type State = [f64; N];
 
 /// Everything derived from the parameters that the step needs.
@@ -93,6 +97,7 @@ type State = [f64; N];
 struct Model {
     orifice: Orifice,
     spool: Spool,
+    drive: Drive,
     solenoid: Solenoid,
     chambers: [Chamber; 2],
     two_chambers: bool,
@@ -111,7 +116,8 @@ struct Aux {
     edges: [EdgeFlow; 4],
     openings: [f64; 4],
     gas_dynamic_force: f64,
-    control_force: f64,
+    /// Setpoint force F_c (eq. 1).
+    setpoint_force: f64,
 }
 
 const NO_FLOW: EdgeFlow = EdgeFlow {
@@ -137,6 +143,7 @@ impl Model {
         Model {
             orifice: Orifice::new(p, p.flow_model),
             spool: Spool::new(p),
+            drive: Drive::new(p),
             solenoid: Solenoid {
                 k_em: p.k_em,
                 t_em: p.t_em,
@@ -189,7 +196,7 @@ impl Model {
             edges,
             openings: s,
             gas_dynamic_force: self.spool.gas_dynamic_force(y[X], y[V], &forces),
-            control_force: self.solenoid.force(u, y[F]),
+            setpoint_force: self.solenoid.force(u, y[F]),
         }
     }
 
@@ -200,10 +207,11 @@ impl Model {
         let (ts, te) = (self.supply_temperature, self.ambient_temperature);
         let mut d = [0.0; N];
         d[X] = y[V];
-        d[V] = self
-            .spool
-            .acceleration(y[X], y[V], a.control_force, a.gas_dynamic_force);
+        let f_c = a.setpoint_force;
+        let drive = self.drive.net_force(y[X], y[V], f_c, y[Z]);
+        d[V] = self.spool.acceleration(y[V], drive, a.gas_dynamic_force);
         d[F] = self.solenoid.force_rate(u, y[F]);
+        d[Z] = self.drive.integral_rate(y[X], y[V], f_c, y[Z]);
         let inflow = |g_supply: f64, g_exhaust: f64| {
             [
                 Inflow {
@@ -248,9 +256,10 @@ impl Model {
             let mut rest = *y;
             rest[V] = 0.0;
             let a = self.aux(&rest, u);
-            let applied =
-                self.spool
-                    .applied_force(rest[X], 0.0, a.control_force, a.gas_dynamic_force);
+            let drive = self
+                .drive
+                .net_force(rest[X], 0.0, a.setpoint_force, rest[Z]);
+            let applied = self.spool.applied_force(drive, a.gas_dynamic_force);
             if self.spool.sticks(applied) {
                 y[V] = 0.0;
             }
@@ -454,7 +463,7 @@ impl Valve {
             time_s: self.tick as f64 / m.rate_hz,
             command_voltage: self.command_voltage,
             applied_voltage: self.applied_voltage,
-            control_force: a.control_force,
+            control_force: m.drive.solenoid_force(y[X], y[V], a.setpoint_force, y[Z]),
             spool_position: y[X],
             spool_velocity: y[V],
             opening: y[X] / m.spool.x_max,
