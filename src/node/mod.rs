@@ -317,9 +317,9 @@ pub(crate) fn topic_publishers(
     node: &mut Node,
     topics: &Topics,
     mode: ClockMode,
+    depth: usize,
 ) -> Result<publish::TopicPublishers, Error> {
-    // A window of 1000 samples: a subscriber may lag a second (at 1 kHz) in acknowledging.
-    let data_qos = reliable_qos(DATA_DEPTH, mode);
+    let data_qos = reliable_qos(depth, mode);
     Ok(publish::TopicPublishers {
         spool_position: publisher(
             node,
@@ -367,14 +367,19 @@ fn terminal_publishers(
             ..topics.clone()
         };
         // The clock is the terminal's, below.
-        valves.push(topic_publishers(node, &valve, ClockMode::Wall)?);
+        valves.push(topic_publishers(
+            node,
+            &valve,
+            ClockMode::Wall,
+            TERMINAL_DATA_DEPTH,
+        )?);
     }
     let states = publisher(
         node,
         &terminal.states,
         "valve_sim_msgs",
         "ValveStateArray",
-        reliable_qos(DATA_DEPTH, mode),
+        reliable_qos(TERMINAL_DATA_DEPTH, mode),
     )?;
     Ok(publish::TerminalPublishers {
         valves,
@@ -402,8 +407,25 @@ fn topic_clock(
     }
 }
 
-/// Keep-last depth of the output topics (also recorded as their offered QoS).
+/// Keep-last depth of the output topics of a single valve (also recorded as their offered
+/// QoS): a subscriber may lag a second (at 1 kHz) in acknowledging.
 pub const DATA_DEPTH: usize = 1000;
+/// Keep-last depth of every output topic of a valve terminal: 0.1 s of `states` at 1 kHz, 10 s
+/// of a valve's own topics at the default `per_valve_rate_hz`. Every reliable writer holds its
+/// last `depth` samples: at [`DATA_DEPTH`] forty valves' 200 per-valve writers and a 9 kB
+/// `states` would hold over 100 MB (measured: RSS +0.67 MB/s with per-valve topics at 10 Hz
+/// and nobody subscribed, still filling after 15 s).
+pub const TERMINAL_DATA_DEPTH: usize = 100;
+
+/// The keep-last depth of the output topics: [`DATA_DEPTH`] for one valve,
+/// [`TERMINAL_DATA_DEPTH`] for a terminal.
+pub fn data_depth(terminal: bool) -> usize {
+    if terminal {
+        TERMINAL_DATA_DEPTH
+    } else {
+        DATA_DEPTH
+    }
+}
 
 /// Everything that runs, until a signal stops it.
 struct Running {
@@ -446,7 +468,7 @@ impl Endpoints {
         let wall = |depth| reliable_qos(depth, ClockMode::Wall);
         let (outputs, commands, command_arrays) = match terminal {
             None => (
-                Outputs::Valve(Box::new(topic_publishers(node, topics, mode)?)),
+                Outputs::Valve(Box::new(topic_publishers(node, topics, mode, DATA_DEPTH)?)),
                 vec![command_subscription(
                     node,
                     &topics.recorded.command,

@@ -137,7 +137,7 @@ impl Recording {
         let opts = RecordOptions {
             dir: node.record_dir.clone().into(),
             output_qos: Qos {
-                depth: super::DATA_DEPTH as u32,
+                depth: super::data_depth(layout.is_some()) as u32,
                 ..Qos::DEFAULT
             },
             ..RecordOptions::default()

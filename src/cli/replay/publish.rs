@@ -173,7 +173,7 @@ fn valve_publisher(
         diagnostics: "/diagnostics".into(),
         clock: "/clock".into(),
     };
-    let pubs = crate::node::topic_publishers(node, &topics, mode)?;
+    let pubs = crate::node::topic_publishers(node, &topics, mode, crate::node::DATA_DEPTH)?;
     let (tx, rx) = Sink::bounded(256);
     let failed = Arc::new(AtomicU64::new(0));
     let stop = stop.clone();
@@ -234,14 +234,14 @@ fn publish_terminal(path: &Path, rate: f64, repeat: bool) -> Result<(), Error> {
     Ok(())
 }
 
-/// The `states` publisher, with the QoS of the node's data topics.
+/// The `states` publisher, with the QoS of the node's terminal topics.
 fn states_publisher(node: &mut Node, topic: &str) -> Result<Publisher<ValveStateArray>, Error> {
     let qos = QosProfile::publisher_default()
         .reliability(Reliability::Reliable {
             when_full: WhenFull::Fail,
         })
         .history(History::KeepLast {
-            depth: crate::node::DATA_DEPTH,
+            depth: crate::node::TERMINAL_DATA_DEPTH,
         });
     let name = Name::parse(topic)?;
     let t = node.create_topic(
