@@ -13,7 +13,8 @@
 //!   in one RK4 step.
 //! - [`gas`]: air properties, the critical-flow constant, normal conditions.
 //! - [`valve`]: the assembled 5/3 valve and its RK4 integration; [`analysis`]: Table 1,
-//!   flow curves and catalogue figures; [`params`] / [`presets`]: the parameter registry;
+//!   flow curves and catalogue figures; [`linear`]: the model linearised at an operating
+//!   point (nalgebra): poles, spool mode, frequency response; [`params`] / [`presets`]: the parameter registry;
 //!   [`root`]: the bracketed root finder of the series flow model.
 //!
 //! Shells use:
@@ -34,6 +35,7 @@ pub mod actuator;
 pub mod analysis;
 pub mod chamber;
 pub mod gas;
+pub mod linear;
 pub mod orifice;
 pub mod params;
 pub mod presets;

@@ -86,8 +86,12 @@ const PA: usize = 4;
 const MB: usize = 5;
 const PB: usize = 6;
 pub(crate) const N: usize = 7;
+/// Index of the spool position in [`State`].
+pub(crate) const SPOOL_POSITION: usize = X;
 /// Index of the spool velocity in [`State`].
 pub(crate) const SPOOL_VELOCITY: usize = V;
+/// Index of the solenoid force lag state in [`State`].
+pub(crate) const SOLENOID_FORCE: usize = F;
 /// `[x, x', F_c, m_A, p_A, m_B, p_B]`.
 pub(crate) type State = [f64; N];
 /// Indices of chamber A's and B's `(m, p)` in [`State`].
@@ -293,17 +297,43 @@ impl Model {
     /// Initial state: spool centred at rest, force at the centre demand, chambers at exhaust
     /// pressure and ambient temperature.
     pub(crate) fn initial_state(&self, geo: &[Geometry; 2]) -> State {
+        self.state_at([self.exhaust_pressure; 2], geo)
+    }
+
+    /// Spool centred at rest, force at the centre demand, chambers A and B at `pressures` (Pa)
+    /// and ambient temperature.
+    pub(crate) fn state_at(&self, pressures: [f64; 2], geo: &[Geometry; 2]) -> State {
         let mut y = [0.0; N];
         y[F] = self.solenoid.demand(CENTRE_VOLTAGE);
         for (i, (m, p)) in CHAMBER_STATE.into_iter().enumerate() {
-            y[p] = self.exhaust_pressure;
-            y[m] = self.chambers[i].mass(
-                self.exhaust_pressure,
+            y[p] = pressures[i];
+            y[m] = self.chambers[i].mass(pressures[i], self.ambient_temperature, geo[i].volume);
+        }
+        y
+    }
+
+    /// A typical magnitude of each state variable (its unit), for relative perturbations:
+    /// x_max, x_max / T_m (the spool's velocity scale), the full-scale force k_em 5 V, the
+    /// chambers' mass and pressure at supply. A state without an entry here gets 1.
+    pub(crate) fn state_scale(&self, geo: &[Geometry; 2]) -> State {
+        let mut s = [1.0; N];
+        s[X] = self.spool.x_max;
+        s[V] = self.spool.x_max * (self.spool.stiffness / self.spool.mass).sqrt();
+        s[F] = self.solenoid.k_em * CENTRE_VOLTAGE;
+        for (i, (m, p)) in CHAMBER_STATE.into_iter().enumerate() {
+            s[p] = self.supply_pressure;
+            s[m] = self.chambers[i].mass(
+                self.supply_pressure,
                 self.ambient_temperature,
                 geo[i].volume,
             );
         }
-        y
+        s
+    }
+
+    /// Spool travel to either end stop, m.
+    pub(crate) fn x_max(&self) -> f64 {
+        self.spool.x_max
     }
 
     /// Step size of one RK4 step, s, and RK4 steps per output tick.
