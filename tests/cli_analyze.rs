@@ -121,3 +121,68 @@ fn bad_input_exits_2_with_a_message_naming_it() {
         assert!(err.contains(needle), "{args:?}: {err}");
     }
 }
+
+/// `analyze` reports the small-signal view: poles, the spool mode and its time constants; for
+/// the `paper` preset Table 1's T_m and xi from the poles agree with the `table1` object
+/// within 1e-7; the MPYE default preset's solenoid time constant is its T_em (0.2 ms).
+#[test]
+fn json_reports_the_poles_and_table1_from_them() {
+    let json = |args: &[&str]| -> serde_json::Value {
+        let out = analyze(args);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        serde_json::from_slice(&out.stdout).unwrap()
+    };
+    let v = json(&["--preset", "paper", "--format", "json"]);
+    let s = &v["small_signal"];
+    assert_eq!(s["operating_point"]["setpoint_v"], 7.5);
+    assert!(s["solenoid_time_constant_s"].is_null(), "paper: no lag");
+    assert!(s["chamber_time_constants_s"][1].is_null(), "one chamber");
+    let f_n = s["spool"]["natural_frequency_hz"].as_f64().unwrap();
+    assert!((f_n - 100.06).abs() < 0.01, "{f_n}");
+    assert!(!s["poles"].as_array().unwrap().is_empty());
+    for key in ["t_m_s", "xi", "t_m_gd_s", "xi_gd"] {
+        let (lin, table) = (
+            s["table1_from_poles"][key].as_f64().unwrap(),
+            v["table1"][key].as_f64().unwrap(),
+        );
+        assert!(
+            (lin - table).abs() < 1e-7 * table,
+            "{key}: {lin} vs {table}"
+        );
+    }
+    let v = json(&["--format", "json", "--setpoint", "6.5"]);
+    let s = &v["small_signal"];
+    assert_eq!(s["operating_point"]["setpoint_v"], 6.5);
+    assert!(
+        s["table1_from_poles"].is_null(),
+        "only for the paper preset"
+    );
+    let t = s["solenoid_time_constant_s"].as_f64().unwrap();
+    assert!((t - 2.0e-4).abs() < 1e-10, "{t}");
+    assert!(s["position_minus_3db_hz"].as_f64().unwrap() > 50.0);
+}
+
+#[test]
+fn text_reports_the_spool_mode_and_refuses_a_bad_operating_point() {
+    let out = analyze(&["--preset", "paper"]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("spool mode        f_n 100.057 Hz   zeta 0.2508"),
+        "{text}"
+    );
+    assert!(
+        text.contains("T_m,gd, s  1.590281e-3   Table 1 1.590281e-3"),
+        "{text}"
+    );
+    let out = analyze(&["--setpoint", "11"]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("`setpoint` = 11") && err.contains("[0, 10] V"),
+        "{err}"
+    );
+}

@@ -1,15 +1,18 @@
 //! `valve_sim analyze`: the transfer-function view (Table 1), the steady-state flow curves of
-//! all three flow models and the catalogue figures of a preset, as text or one JSON object.
+//! all three flow models, the catalogue figures of a preset and the small-signal view (poles,
+//! spool mode; [`super::small_signal`]), as text or one JSON object.
 
 use std::fmt::{self, Write as _};
 use std::process::ExitCode;
 
 use serde::{Serialize, Serializer};
 
+use super::small_signal::SmallSignal;
 use crate::model::analysis::{
     self, CharacteristicPoint, CurvePoint, Datasheet, Table1, NOMINAL_INLET, NOMINAL_OUTLET,
     PAPER_INLET, PAPER_OUTLET,
 };
+use crate::model::linear::{LinearError, OperatingPoint};
 use crate::model::{
     catalogue, check_stability, Catalogue, ConfigError, FlowModel, ParamValue, ValveParams,
 };
@@ -25,6 +28,8 @@ pub struct Args {
     /// Outlet pressure of the flow curves, Pa absolute (default 3 bar).
     #[arg(long, default_value_t = PAPER_OUTLET)]
     pub outlet_pressure: f64,
+    #[command(flatten)]
+    pub point: super::small_signal::PointArgs,
     /// Output format.
     #[arg(long, value_enum, default_value_t = Format::Text)]
     pub format: Format,
@@ -43,6 +48,8 @@ pub enum Error {
     Valve(#[from] super::simulate::Error),
     #[error("{0}")]
     Config(#[from] ConfigError),
+    #[error("small-signal analysis: {0}")]
+    Linear(#[from] LinearError),
     #[error(
         "--inlet-pressure {inlet} Pa must be finite, positive and >= --outlet-pressure {outlet} Pa"
     )]
@@ -70,7 +77,7 @@ pub fn run(args: Args) -> Result<ExitCode, Error> {
             outlet: p_out,
         });
     }
-    let a = Analysis::of(&p, p_in, p_out)?;
+    let a = Analysis::of(&p, p_in, p_out, args.point.point(&p))?;
     let text = match args.format {
         // Through a `Value`: its objects keep their keys sorted.
         Format::Json => format!(
@@ -98,6 +105,7 @@ struct Analysis<'a> {
     catalogue: Option<&'static Catalogue>,
     flow_curves: FlowCurves,
     flow_characteristic: Vec<CharacteristicPoint>,
+    small_signal: SmallSignal,
     #[serde(serialize_with = "as_map")]
     parameters: Vec<(&'static str, ParamValue)>,
     #[serde(skip)]
@@ -123,7 +131,7 @@ fn as_map<K: Serialize, V: Serialize, S: Serializer>(
 }
 
 impl<'a> Analysis<'a> {
-    fn of(p: &'a ValveParams, p_in: f64, p_out: f64) -> Result<Self, ConfigError> {
+    fn of(p: &'a ValveParams, p_in: f64, p_out: f64, point: OperatingPoint) -> Result<Self, Error> {
         Ok(Analysis {
             preset: &p.preset,
             flow_model: p.flow_model.into(),
@@ -144,6 +152,7 @@ impl<'a> Analysis<'a> {
                 NOMINAL_INLET,
                 NOMINAL_OUTLET,
             ),
+            small_signal: SmallSignal::of(p, point)?,
             parameters: p.values(),
             supply_pressure: p.supply_pressure,
         })
@@ -162,7 +171,9 @@ impl<'a> Analysis<'a> {
         for c in self.flow_characteristic.iter().step_by(5) {
             writeln!(o, "  {:5.1} V  {:9.1}", c.voltage, c.flow_l_min)?;
         }
-        Ok(())
+        let t = &self.table1;
+        self.small_signal
+            .print(o, [t.t_m_s, t.xi, t.t_m_gd_s, t.xi_gd])
     }
 
     fn print_table1(&self, o: &mut String) -> fmt::Result {

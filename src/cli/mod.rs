@@ -12,6 +12,7 @@ pub mod profile;
 pub mod record;
 pub mod replay;
 pub mod simulate;
+pub mod small_signal;
 pub mod terminal;
 
 /// Writes `text` to standard output. A reader that closed the pipe (`| head`, `| grep -q`) has

@@ -58,7 +58,8 @@
 //! linearised: an operating point whose spool rests on a stop is refused. Everything here is
 //! pure and deterministic; evaluating G(jw) allocates nothing (nalgebra static matrices).
 
-use nalgebra::{Complex, SMatrix, SVector};
+pub use nalgebra::Complex;
+use nalgebra::{SMatrix, SVector};
 
 use super::chamber::Geometry;
 use super::params::{ConfigError, FlowModel, FrictionModel, ValveParams};
@@ -379,6 +380,37 @@ impl Linear {
         let z = m.lu().solve(&b)?;
         let c = self.c.map(|v| Complex::new(v, 0.0));
         Some(c * z + self.d.map(|v| Complex::new(v, 0.0)))
+    }
+}
+
+/// Reference frequency of the small-signal -3 dB point, Hz (the 2 Hz of
+/// [`super::analysis::limit_frequency_hz`]).
+pub const REFERENCE_HZ: f64 = 2.0;
+
+impl Linear {
+    /// Small-signal -3 dB frequency of `output`: where |G(jw)| first falls below
+    /// 1/sqrt(2) of |G| at [`REFERENCE_HZ`] (scanned in 2 % steps up to 10 kHz, then bisected
+    /// to 1e-6), Hz; None if it does not fall that far.
+    pub fn minus_3db_hz(&self, output: usize) -> Option<f64> {
+        let gain = |f: f64| self.frequency_response(f).map(|g| g[output].norm());
+        let target = gain(REFERENCE_HZ)? * std::f64::consts::FRAC_1_SQRT_2;
+        let (mut lo, mut hi) = (REFERENCE_HZ, REFERENCE_HZ);
+        while gain(hi)? >= target {
+            lo = hi;
+            hi *= 1.02;
+            if hi > 1.0e4 {
+                return None;
+            }
+        }
+        while hi - lo > 1e-6 * hi {
+            let mid = 0.5 * (lo + hi);
+            if gain(mid)? >= target {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        Some(0.5 * (lo + hi))
     }
 }
 
