@@ -108,16 +108,22 @@ fn bad_plot_arguments_exit_2() {
         &["plot", "flow", "--outlet-pressure", "NaN"][..],
         &["plot", "flow", "--flow-model", "laminar"][..],
     ] {
-        let r = Command::new(BIN)
-            .args(args)
-            .arg("--out")
-            .arg(&out)
-            .output()
-            .unwrap();
-        let stderr = String::from_utf8_lossy(&r.stderr);
-        assert_eq!(r.status.code(), Some(2), "{args:?}: {stderr}");
-        assert!(!out.exists(), "{args:?} wrote a file");
+        refused(args, &out);
     }
+}
+
+/// Runs `valve_sim ARGS --out OUT`, expects exit code 2 and no file; returns stderr.
+fn refused(args: &[&str], out: &Path) -> String {
+    let r = Command::new(BIN)
+        .args(args)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&r.stderr).into_owned();
+    assert_eq!(r.status.code(), Some(2), "{args:?}: {stderr}");
+    assert!(!out.exists(), "{args:?} wrote a file");
+    stderr
 }
 
 /// The error used to be plotters' Debug form, `ImageError(IoError(Os { code: 2, .. }))`.
@@ -152,4 +158,39 @@ fn cylinder_plot_is_a_png_with_position_pressures_and_force() {
     let (w, h, px) = plot("cylinder", (900, 700));
     assert_eq!((w, h), (900, 700));
     assert_four_series(&px);
+}
+
+/// `plot bode`: magnitude and phase curves (blue, four panels), the model's full-stroke limit
+/// frequency (red) and the small-signal -3 dB (green) as vertical lines in every panel.
+#[test]
+fn bode_plot_is_a_png_with_the_curves_and_the_limit_frequency_marks() {
+    let (w, h, px) = plot("bode", (1000, 800));
+    assert_eq!((w, h), (1000, 800));
+    for (name, rgb, min) in [
+        ("blue curves", [31, 119, 180], 2000),
+        ("red limit frequency", [214, 39, 40], 400),
+        ("green small-signal -3 dB", [44, 160, 44], 400),
+    ] {
+        let n = count(&px, rgb);
+        assert!(n > min, "{name}: {n} px");
+    }
+}
+
+#[test]
+fn bad_bode_arguments_exit_2_with_the_field() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("x.png");
+    for (args, says) in [
+        (&["--min-freq", "0"][..], "--min-freq 0 Hz"),
+        (
+            &["--min-freq", "100", "--max-freq", "10"][..],
+            "0 < min < max",
+        ),
+        (&["--setpoint", "11"][..], "`setpoint` = 11"),
+        (&["--chamber-pressure", "1"][..], "`pressure_a` = 1"),
+    ] {
+        let args = [&["plot", "bode"][..], args].concat();
+        let stderr = refused(&args, &out);
+        assert!(stderr.contains(says), "{args:?}: {stderr}");
+    }
 }

@@ -7,6 +7,7 @@
 
 pub mod analyze;
 pub mod plot;
+pub mod plot_bode;
 pub mod plot_cylinder;
 pub mod profile;
 pub mod record;

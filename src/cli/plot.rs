@@ -2,7 +2,7 @@
 //! pressure, one panel each over a shared time axis) and of the steady-state flow curves G(x)
 //! and k_v(x) of the three flow models side by side (the paper's Fig. 5/6), above the valve's
 //! flow characteristic (normalised flow vs setpoint at 6 -> 5 bar gauge) with Festo's
-//! published points.
+//! published points. `plot cylinder` and `plot bode` are in their own modules.
 //!
 //! Text is rendered with plotters' `ttf` feature, which finds a sans-serif font through
 //! fontconfig (DejaVu Sans on the project's machines, Debian package `fonts-dejavu-core`).
@@ -17,10 +17,11 @@ use plotters::coord::Shift;
 use plotters::drawing::DrawingAreaErrorKind;
 use plotters::prelude::*;
 
-use crate::cli::plot_cylinder;
 use crate::cli::profile::Profile;
 use crate::cli::simulate::{self, run_ticks, tick_count, ProfileCommand, TickSink, ValveArgs};
+use crate::cli::{plot_bode, plot_cylinder};
 use crate::model::analysis::{self, NOMINAL_INLET, NOMINAL_OUTLET, PAPER_INLET, PAPER_OUTLET};
+use crate::model::linear::LinearError;
 use crate::model::{
     ActuatorError, FlowModel, Output, Valve, ValveParams, FESTO_FLOW_CHARACTERISTIC,
 };
@@ -43,6 +44,9 @@ pub enum Plot {
     Flow(FlowArgs),
     /// A DSNU-25 cylinder on ports A and B: setpoint, position, pressures, force over time.
     Cylinder(plot_cylinder::CylinderArgs),
+    /// Bode plot of the linearised valve: setpoint -> spool position and -> mass flow, with
+    /// the limit frequency as Festo defines it.
+    Bode(plot_bode::BodeArgs),
 }
 
 /// Arguments of `valve_sim plot step`.
@@ -103,6 +107,10 @@ pub enum Error {
         "--inlet-pressure {inlet} Pa and --outlet-pressure {outlet} Pa: allowed finite, outlet > 0 and inlet >= outlet"
     )]
     Pressures { inlet: f64, outlet: f64 },
+    #[error("--min-freq {min} Hz and --max-freq {max} Hz: allowed finite, 0 < min < max")]
+    Frequencies { min: f64, max: f64 },
+    #[error("small-signal model: {0}")]
+    Linear(#[from] LinearError),
     #[error("cannot write `{path}`: {source}")]
     Write { path: PathBuf, source: io::Error },
     #[error("cannot draw `{path}`: {source}")]
@@ -116,7 +124,10 @@ impl ExitStatus for Error {
     fn exit_code(&self) -> u8 {
         match self {
             Error::Sim(e) => e.exit_code(),
-            Error::Pressures { .. } | Error::Actuator(_) => 2,
+            Error::Pressures { .. }
+            | Error::Frequencies { .. }
+            | Error::Linear(_)
+            | Error::Actuator(_) => 2,
             Error::Write { .. } | Error::Draw { .. } => 1,
         }
     }
@@ -127,6 +138,7 @@ pub fn run(args: Args) -> Result<ExitCode, Error> {
         Plot::Step(a) => step(&a)?,
         Plot::Flow(a) => flow(&a)?,
         Plot::Cylinder(a) => plot_cylinder::cylinder(&a)?,
+        Plot::Bode(a) => plot_bode::bode(&a)?,
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -298,10 +310,13 @@ fn draw_flow(
     root.present()
 }
 
-type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
+pub(crate) type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
 
 /// A white image with a title: the whole image (to present) and the area below the title.
-fn canvas<'a>(img: &'a ImageArgs, title: &str) -> Result<(Area<'a>, Area<'a>), PlotError> {
+pub(crate) fn canvas<'a>(
+    img: &'a ImageArgs,
+    title: &str,
+) -> Result<(Area<'a>, Area<'a>), PlotError> {
     let root = BitMapBackend::new(&img.out, (img.width, img.height)).into_drawing_area();
     root.fill(&WHITE)?;
     let body = root.titled(title, ("sans-serif", 22))?;
