@@ -5,7 +5,7 @@ use std::f64::consts::PI;
 
 use valve_sim::model::analysis::{self, PAPER_INLET, PAPER_OUTLET};
 use valve_sim::model::linear::{
-    self, linearise, OperatingPoint, OUT_MASS_FLOW, OUT_POSITION, TABLE1_SETPOINT,
+    self, linearise, Complex, OperatingPoint, OUT_MASS_FLOW, OUT_POSITION, TABLE1_SETPOINT,
 };
 use valve_sim::model::{FrictionModel, Valve, ValveParams, DEFAULT_PRESET};
 
@@ -190,4 +190,32 @@ fn operating_points_outside_the_range_are_refused() {
         .expect_err("end stop")
         .to_string();
     assert!(e.contains("end stop"), "{e}");
+}
+
+/// Without gas-dynamic forces, setpoint -> x is `k_em / ((1 + j w T_em)(k - m w^2 + j w f))`:
+/// G(jw) of the linearisation equals it within 1e-6 at 10, 100 and 1000 Hz, and the
+/// small-signal -3 dB frequency is where its magnitude is 1/sqrt(2) of the 2 Hz value.
+#[test]
+fn position_response_is_the_known_second_order_with_lag() {
+    let mut p = ValveParams::preset(DEFAULT_PRESET).expect("preset");
+    p.gas_dynamic_forces = false;
+    let (m, k, f, t) = (p.spool_mass, p.spring_stiffness, p.viscous_friction, p.t_em);
+    let exact = |hz: f64| {
+        let w = 2.0 * PI * hz;
+        let lag = Complex::new(1.0, w * t);
+        let spool = Complex::new(k - m * w * w, w * f);
+        Complex::new(p.k_em, 0.0) / (lag * spool)
+    };
+    let l = linearise(&p, point(&p, 7.0)).expect("linearises");
+    for hz in [10.0, 100.0, 1000.0] {
+        let g = l.frequency_response(hz).expect("not a pole")[OUT_POSITION];
+        let e = exact(hz);
+        assert!((g - e).norm() < 1e-6 * e.norm(), "{hz} Hz: {g} vs {e}");
+    }
+    let f3 = l.minus_3db_hz(OUT_POSITION).expect("falls off");
+    let ratio = exact(f3).norm() / exact(linear::REFERENCE_HZ).norm();
+    assert!(
+        (ratio - std::f64::consts::FRAC_1_SQRT_2).abs() < 1e-5,
+        "{f3} Hz: {ratio}"
+    );
 }
