@@ -224,8 +224,8 @@ fn position_response_is_the_known_second_order_with_lag() {
     );
 }
 
-/// The default preset's position loop without gas-dynamic forces: `m x'' = D`, `D = e + z / T_i
-/// - f x'`, `z' = e`, `e = F_c - k x` (away from the force limit), so setpoint -> x is
+/// The default preset's position loop without gas-dynamic forces: `m x'' = D` with
+/// `D = e + z / T_i - f x'`, `z' = e`, `e = F_c - k x` (away from the force limit), so setpoint -> x is
 /// `k_em (1 + s T_i) / ((1 + s T_em)(m T_i s^3 + f T_i s^2 + k T_i s + k))`: G(jw) of the
 /// linearisation equals it within 1e-6 at 1, 10, 100 and 1000 Hz (the integral pole enters).
 #[test]
