@@ -9,4 +9,4 @@ cd "$(dirname "$0")/../.."
 vs_setup_all
 # The same build as tests/run.sh (--all-targets: one feature set, nothing rebuilt twice).
 cargo build --locked --all-targets --release
-exec env "${VS_ENV[@]}" "$VALVE_SIM_VENV/bin/python" tests/bench/node_bench.py "$@"
+exec env "${VS_ENV[@]}" "$VALVE_SIM_VENV/bin/python" "tests/bench/${VS_BENCH_SCRIPT:-node_bench.py}" "$@"
