@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Benchmark of the running node (not run by tests/run.sh): same cached environment as the tests,
-# release binary. Arguments go to node_bench.py, e.g.
+# release binary. Arguments go to node_bench.py (or $VS_BENCH_SCRIPT, see terminal.sh), e.g.
 #   tests/bench/run.sh --duration 60 --record both
 set -euo pipefail
 cd "$(dirname "$0")/../.."
