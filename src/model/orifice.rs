@@ -163,7 +163,15 @@ pub fn effective_opening(s: f64, leak_opening: f64, seal_length: f64) -> f64 {
 /// Uncovered area of `holes` round holes of diameter `d` with the edge `s` (m) past the holes'
 /// near rim, m^2: `n (d^2 / 4) [acos(1 - 2t) - 2 (1 - 2t) sqrt(t (1 - t))]`, `t = clamp(s/d)`.
 pub fn round_holes_area(s: f64, holes: f64, d: f64) -> f64 {
-    let t = (s / d).clamp(0.0, 1.0);
+    // Covered and fully open holes skip the transcendental calls (the same bits: acos(1) = 0,
+    // acos(-1) = pi): at most two of the four edges are part-open at a time.
+    if s <= 0.0 {
+        return 0.0;
+    }
+    if s >= d {
+        return holes * 0.25 * d * d * PI;
+    }
+    let t = s / d;
     let c = 1.0 - 2.0 * t;
     holes * 0.25 * d * d * (c.acos() - 2.0 * c * (t * (1.0 - t)).sqrt())
 }
