@@ -10,8 +10,7 @@ use std::io::{Cursor, Seek, SeekFrom, Write};
 use std::sync::{Arc, Mutex};
 
 use record_common::*;
-use valve_sim::model::{ParamValue, Valve, ValveParams};
-use valve_sim::record::{CommandOrigin, CommandRecord, Compression, Recorder};
+use valve_sim::record::{CommandOrigin, Compression, Recorder};
 
 /// An in-memory file the test keeps a handle to.
 #[derive(Clone, Default)]
@@ -39,41 +38,6 @@ fn fnv1a(bytes: &[u8]) -> u64 {
     })
 }
 
-/// Commands (on the topic and from the watchdog), a parameter change, a reset, 300 ticks.
-fn drive<W: Write + Seek>(rec: &mut Recorder<W>) {
-    let mut params = ValveParams::preset("mpye_5_1_8_hf").unwrap();
-    let mut valve = Valve::new(params.clone()).unwrap();
-    for step in 0..300u64 {
-        let now = (step as i64 + 1000) * PERIOD_NS;
-        if let Some((voltage, origin)) = match step {
-            0 => Some((7.5, CommandOrigin::Topic)),
-            40 => Some((f64::NAN, CommandOrigin::Topic)),
-            80 => Some((5.0, CommandOrigin::Watchdog)),
-            _ => None,
-        } {
-            valve.command(voltage);
-            rec.command(&CommandRecord {
-                step,
-                receive_time_ns: now + 17,
-                source_time_ns: now - 1000,
-                voltage,
-                origin,
-            });
-        }
-        if step == 150 {
-            let v = ParamValue::F64(5.5e5);
-            params.set("supply_pressure", &v).unwrap();
-            valve.update_params(params.clone()).unwrap();
-            rec.parameter(step, now, "supply_pressure", &v);
-        }
-        if step == 250 {
-            valve.reset();
-            rec.reset(step, now);
-        }
-        rec.tick(step, &valve.step(), now + PERIOD_NS);
-    }
-}
-
 /// First pinned with the recorder of 6abd050 (model version 1; the terminal recorder passed it
 /// unchanged), re-pinned for model version 2: the same bytes except the model's outputs and the
 /// `model_version` metadata.
@@ -86,7 +50,16 @@ fn a_single_valve_recording_is_byte_for_byte_the_format_before_terminals() {
     let file = Shared::default();
     let mut rec =
         Recorder::with_writer(file.clone(), "pin.mcap".into(), &opts, &info("wall"), 0).unwrap();
-    drive(&mut rec);
+    // Commands on the topic and from the watchdog, a parameter change, a reset, 300 ticks.
+    drive_with(
+        &mut rec,
+        300,
+        &[
+            (0, 7.5, CommandOrigin::Topic),
+            (40, f64::NAN, CommandOrigin::Topic),
+            (80, 5.0, CommandOrigin::Watchdog),
+        ],
+    );
     rec.finish().unwrap();
     let bytes = file.0.lock().unwrap().get_ref().clone();
     let end = bytes

@@ -53,30 +53,40 @@ pub fn options(dir: &Path, compression: Compression) -> RecordOptions {
 /// Drive the model the way the node does (commands, a parameter change, a reset), record it,
 /// and return the outputs it produced live.
 pub fn drive(h: &mut Recorder, steps: u64) -> Vec<Output> {
+    let t = CommandOrigin::Topic;
+    let commands = [
+        (0, 7.5, t),
+        (40, f64::NAN, t),
+        (41, 12.0, t),
+        (80, -3.0, t),
+        (120, 2.5, t),
+        (121, 2.5, t),
+        (300, 6.0, t),
+    ];
+    drive_with(h, steps, &commands)
+}
+
+/// [`drive`] with its own `(step, voltage, origin)` commands, into any writer: the default
+/// preset, the commands at their steps, `supply_pressure` 5.5e5 at step 150, a reset at 250.
+pub fn drive_with<W: std::io::Write + std::io::Seek>(
+    h: &mut Recorder<W>,
+    steps: u64,
+    commands: &[(u64, f64, CommandOrigin)],
+) -> Vec<Output> {
     let mut params = ValveParams::preset("mpye_5_1_8_hf").unwrap();
     let mut valve = Valve::new(params.clone()).unwrap();
-    let commands = [
-        (0, 7.5),
-        (40, f64::NAN),
-        (41, 12.0),
-        (80, -3.0),
-        (120, 2.5),
-        (121, 2.5),
-        (300, 6.0),
-    ];
     let mut outs = Vec::new();
     for step in 0..steps {
         let now = (step as i64 + 1000) * PERIOD_NS;
-        for &(s, v) in commands.iter().filter(|c| c.0 == step) {
-            valve.command(v);
+        for &(_, voltage, origin) in commands.iter().filter(|c| c.0 == step) {
+            valve.command(voltage);
             h.command(&CommandRecord {
                 step,
                 receive_time_ns: now + 17,
                 source_time_ns: now - 1000,
-                voltage: v,
-                origin: CommandOrigin::Topic,
+                voltage,
+                origin,
             });
-            assert_eq!(s, step);
         }
         if step == 150 {
             let v = ParamValue::F64(5.5e5);
