@@ -10,7 +10,11 @@ client subscribed to `states`, and reports:
   of the per-second p99s and the largest per-second p99 and max; the longest tick computation
   (`max_step_us`, the whole terminal's model step);
 - CPU of the node (utime + stime over the window, % of one core) and of its loop thread;
-- RSS of the node at the end (VmRSS).
+- RSS of the node at the end (VmRSS) and its peak over the run (VmHWM), and the per-second p99
+  lateness of every window (to find the worst second).
+With `--states-reliability best_effort` the client subscribes to `states` best effort (what
+`qos_profile_sensor_data` does): rustdds then keeps only the writer's keep-last depth instead of
+every sample of the last cache cleaning period (docs/performance.md, "Where the memory goes").
 Then the marginal cost per valve (CPU and step time between the smallest and the largest N).
 With `--singles K` (default 40) it also runs K single-valve processes side by side (today's way:
 each its own participant and threads, nobody subscribed) and reports their summed CPU and RSS.
@@ -36,15 +40,16 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "python"))
 import harness  # noqa: E402
 import node_support  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
-from rclpy.qos import QoSProfile  # noqa: E402
+from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from valve_sim_msgs.msg import ValveStateArray  # noqa: E402
 
 from node_bench import LOOP_THREAD, percentile, thread_cpu_seconds  # noqa: E402
 
 
-def rss_mib(pid: int) -> float:
+def rss_mib(pid: int, field: str = "VmRSS") -> float:
+    """`field` of /proc/PID/status (VmRSS: now; VmHWM: the peak), MiB."""
     for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-        if line.startswith("VmRSS:"):
+        if line.startswith(f"{field}:"):
             return int(line.split()[1]) / 1024
     return float("nan")
 
@@ -69,7 +74,9 @@ def terminal_run(args: argparse.Namespace, n: int) -> dict:
                 "-p", "record:=false", "-p", "preset:=mpye_5_1_8_hf", *args.node_arg,
             )  # fmt: skip
             peer = harness.RosPeer(lease.domain_id, "valve_sim_terminal_bench")
-            states = peer.subscribe("/states", ValveStateArray, QoSProfile(depth=max(100, int(args.rate))))
+            reliability = ReliabilityPolicy[args.states_reliability.upper()]
+            qos = QoSProfile(depth=max(100, int(args.rate)), reliability=reliability)
+            states = peer.subscribe("/states", ValveStateArray, qos)
             diags = peer.subscribe("/diagnostics", DiagnosticArray)
             peer.wait_matched(states, timeout=60, procs=[node])
             states.wait_for_count(1, timeout=60, procs=[node])
@@ -80,7 +87,7 @@ def terminal_run(args: argparse.Namespace, n: int) -> dict:
                 node.check_running()
                 time.sleep(0.1)
             cpu1, loop1, t1 = node.cpu_seconds(), thread_cpu_seconds(node.pid, LOOP_THREAD), time.monotonic()
-            rss = rss_mib(node.pid)
+            rss, rss_peak = rss_mib(node.pid), rss_mib(node.pid, "VmHWM")
             time.sleep(1.2)  # the /diagnostics window that closes the run
             received = [r for r in states.received[first:] if r.monotonic_ns <= t1 * 1e9]
             windows = loop_windows(diags.received, t0, t1 + 1.1)
@@ -106,6 +113,9 @@ def terminal_run(args: argparse.Namespace, n: int) -> dict:
         "cpu_percent": 100 * (cpu1 - cpu0) / (t1 - t0),
         "loop_cpu_percent": 100 * (loop1 - loop0) / (t1 - t0),
         "rss_mib": rss,
+        "rss_peak_mib": rss_peak,
+        "states_reliability": args.states_reliability,
+        "jitter_p99_us_per_second": [float(w["jitter_p99_us"]) for w in windows],
         "load_average": list(os.getloadavg()),
     }
 
@@ -158,6 +168,10 @@ def main() -> int:
     ap.add_argument("--warmup", type=float, default=2.0, help="seconds after the first states before measuring")
     ap.add_argument("--valves", default="1,10,40", help="terminal sizes, comma separated (default 1,10,40)")
     ap.add_argument("--singles", type=int, default=40, help="single-valve processes side by side (0: skip)")
+    ap.add_argument(
+        "--states-reliability", choices=["reliable", "best_effort"], default="reliable",
+        help="the client's subscription to states (default reliable, as rclpy's default QoS)",
+    )  # fmt: skip
     ap.add_argument("--node-arg", action="append", default=[], help="extra argument for the terminal node")
     ap.add_argument("--json", type=Path, help="also write the results as JSON here")
     args = ap.parse_args()
