@@ -9,7 +9,8 @@ client subscribed to `states`, and reports:
 - tick-start lateness (jitter) from the node's once-a-second /diagnostics windows: the median
   of the per-second p99s and the largest per-second p99 and max; the longest tick computation
   (`max_step_us`, the whole terminal's model step);
-- CPU of the node (utime + stime over the window, % of one core) and of its loop thread;
+- CPU of the node (utime + stime over the window, % of one core) and of its loop thread, and
+  the loop thread's page faults and context switches over the window;
 - RSS of the node at the end (VmRSS) and its peak over the run (VmHWM), and the per-second p99
   lateness of every window (to find the worst second).
 With `--states-reliability best_effort` the client subscribes to `states` best effort (what
@@ -54,6 +55,27 @@ def rss_mib(pid: int, field: str = "VmRSS") -> float:
     return float("nan")
 
 
+def thread_counters(pid: int, comm: str) -> dict[str, int]:
+    """Page faults and context switches of the process's threads named `comm`, from /proc: a
+    loop thread that stalls without faulting or being switched out was stopped from outside."""
+    total = {"minflt": 0, "majflt": 0, "voluntary_ctxt_switches": 0, "nonvoluntary_ctxt_switches": 0}
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        try:
+            if (task / "comm").read_text().strip() != comm:
+                continue
+            stat = (task / "stat").read_text()
+            fields = stat[stat.rindex(")") + 2 :].split()
+            total["minflt"] += int(fields[7])
+            total["majflt"] += int(fields[9])
+            for line in (task / "status").read_text().splitlines():
+                key, _, value = line.partition(":")
+                if key in total:
+                    total[key] += int(value)
+        except OSError:  # the thread exited
+            pass
+    return total
+
+
 def loop_windows(diags: list, t0: float, t1: float) -> list[dict]:
     """The `real-time loop` values of the /diagnostics windows that closed inside [t0 + 1, t1]."""
     msgs = [r.msg for r in diags if t0 * 1e9 + 1e9 < r.monotonic_ns <= t1 * 1e9]
@@ -82,11 +104,13 @@ def terminal_run(args: argparse.Namespace, n: int) -> dict:
             states.wait_for_count(1, timeout=60, procs=[node])
             time.sleep(args.warmup)
             first = len(states)
+            counters0 = thread_counters(node.pid, LOOP_THREAD)
             cpu0, loop0, t0 = node.cpu_seconds(), thread_cpu_seconds(node.pid, LOOP_THREAD), time.monotonic()
             while time.monotonic() < t0 + args.duration:
                 node.check_running()
                 time.sleep(0.1)
             cpu1, loop1, t1 = node.cpu_seconds(), thread_cpu_seconds(node.pid, LOOP_THREAD), time.monotonic()
+            counters1 = thread_counters(node.pid, LOOP_THREAD)
             rss, rss_peak = rss_mib(node.pid), rss_mib(node.pid, "VmHWM")
             time.sleep(1.2)  # the /diagnostics window that closes the run
             received = [r for r in states.received[first:] if r.monotonic_ns <= t1 * 1e9]
@@ -115,6 +139,7 @@ def terminal_run(args: argparse.Namespace, n: int) -> dict:
         "rss_mib": rss,
         "rss_peak_mib": rss_peak,
         "states_reliability": args.states_reliability,
+        "loop_thread": {k: counters1[k] - counters0[k] for k in counters0},
         "jitter_p99_us_per_second": [float(w["jitter_p99_us"]) for w in windows],
         "load_average": list(os.getloadavg()),
     }
