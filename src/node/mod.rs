@@ -411,10 +411,12 @@ fn topic_clock(
 /// QoS): a subscriber may lag a second (at 1 kHz) in acknowledging.
 pub const DATA_DEPTH: usize = 1000;
 /// Keep-last depth of every output topic of a valve terminal: 0.1 s of `states` at 1 kHz, 10 s
-/// of a valve's own topics at the default `per_valve_rate_hz`. Every reliable writer holds its
-/// last `depth` samples: at [`DATA_DEPTH`] forty valves' 200 per-valve writers and a 9 kB
-/// `states` would hold over 100 MB (measured: RSS +0.67 MB/s with per-valve topics at 10 Hz
-/// and nobody subscribed, still filling after 15 s).
+/// of a valve's own topics at the default `per_valve_rate_hz`. A writer with no reliable reader
+/// holds its last `depth` samples: at [`DATA_DEPTH`] forty valves' 200 per-valve writers and a
+/// 10 kB `states` would hold over 100 MB (measured: RSS +0.67 MB/s with per-valve topics at 10 Hz
+/// and nobody subscribed, still filling after 15 s). With a reliable reader rustdds also keeps
+/// every sample since its last cache cleaning (every 6 s), whatever the depth: about 60 MiB of
+/// `states` for forty valves at 1 kHz (docs/performance.md, "Where the memory goes").
 pub const TERMINAL_DATA_DEPTH: usize = 100;
 
 /// The keep-last depth of the output topics: [`DATA_DEPTH`] for one valve,
