@@ -223,7 +223,12 @@ impl Port {
 
     /// Effective (flow) opening at geometric opening `s`: uncovered port plus leakage, m.
     pub fn effective(&self, s: f64) -> f64 {
-        effective_opening(self.uncovered(s), self.leak_opening, self.seal_length)
+        self.effective_uncovered(self.uncovered(s))
+    }
+
+    /// Effective opening from the uncovered opening `u` ([`Port::uncovered`]), m.
+    pub fn effective_uncovered(&self, u: f64) -> f64 {
+        effective_opening(u, self.leak_opening, self.seal_length)
     }
 }
 

@@ -132,6 +132,8 @@ pub(crate) struct Model {
     drive: Drive,
     solenoid: Solenoid,
     chambers: [Chamber; 2],
+    /// The fixed chambers' geometry ([`Chamber::fixed_geometry`]), computed once.
+    geometry: [Geometry; 2],
     two_chambers: bool,
     supply_pressure: f64,
     exhaust_pressure: f64,
@@ -141,6 +143,10 @@ pub(crate) struct Model {
     substeps: u32,
     rate_hz: f64,
 }
+
+/// Which of the two distinct openings each edge has: edges 0 and 3 open with the spool
+/// (x - o), edges 1 and 2 against it (-x - o); see [`Model::openings`].
+const EDGE_SIDE: [usize; 4] = [0, 1, 1, 0];
 
 /// Instantaneous flows and forces at one state.
 #[derive(Debug, Clone, Copy)]
@@ -173,6 +179,7 @@ impl Model {
             ambient_temperature: p.ambient_temperature,
             heat_transfer: p.heat_transfer,
         };
+        let chambers = [chamber(false), chamber(true)];
         Model {
             orifice: Orifice::new(p, p.flow_model),
             spool: Spool::new(p),
@@ -181,7 +188,8 @@ impl Model {
                 k_em: p.k_em,
                 t_em: p.t_em,
             },
-            chambers: [chamber(false), chamber(true)],
+            chambers,
+            geometry: chambers.map(|c| c.fixed_geometry()),
             two_chambers: p.chambers == 2,
             supply_pressure: p.supply_pressure,
             exhaust_pressure: p.exhaust_pressure,
@@ -193,7 +201,8 @@ impl Model {
         }
     }
 
-    /// Geometric openings of the four edges at spool position x.
+    /// Geometric openings of the four edges at spool position x: `[x - o, -x - o, -x - o, x - o]`
+    /// (edge i has the opening of [`EDGE_SIDE`]`[i]`).
     fn openings(&self, x: f64) -> [f64; 4] {
         let x = x.clamp(-self.spool.x_max, self.spool.x_max);
         let o = self.orifice.port.overlap;
@@ -202,7 +211,7 @@ impl Model {
 
     /// Geometry of the two fixed chambers.
     pub(crate) fn fixed_geometry(&self) -> [Geometry; 2] {
-        self.chambers.map(|c| c.fixed_geometry())
+        self.geometry
     }
 
     /// Temperatures of chambers A and B at state y and geometry `geo`, K.
@@ -217,7 +226,10 @@ impl Model {
     fn aux(&self, y: &State, u: f64, geo: &[Geometry; 2]) -> Aux {
         let s = self.openings(y[X]);
         let port = &self.orifice.port;
-        let xe = s.map(|s| port.effective(s));
+        // Edges 0 and 3 have one opening, edges 1 and 2 the other: each port area once.
+        let side = [port.uncovered(s[0]), port.uncovered(s[1])];
+        let uncovered = EDGE_SIDE.map(|i| side[i]);
+        let xe = uncovered.map(|u| port.effective_uncovered(u));
         let (ps, ts) = (self.supply_pressure, self.supply_temperature);
         let (pe, te) = (self.exhaust_pressure, self.ambient_temperature);
         let [ta, tb] = self.temperatures(y, geo);
@@ -235,7 +247,7 @@ impl Model {
         for i in 0..4 {
             forces[i] = self
                 .spool
-                .edge_force(port.uncovered(s[i]), xe[i], &edges[i]);
+                .edge_force(uncovered[i], xe[i], &edges[i]);
         }
         Aux {
             edges,
