@@ -89,6 +89,11 @@ use super::params::{FlowForceModel, FrictionModel, ValveParams};
 /// vena contracta of a choked jet is at this ratio.
 pub const ISENTROPIC_CRITICAL_RATIO: f64 = 0.528_281_787_717_174_2;
 
+/// `r*^(1/kappa)`, the density ratio of a choked jet's vena contracta: what [`jet_velocity`]'s
+/// `powf` gives at [`ISENTROPIC_CRITICAL_RATIO`], the same bits (pinned by a test), without
+/// the call.
+pub const CHOKED_EXPANSION: f64 = 0.633_938_145_260_609;
+
 /// Spool coefficients.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Spool {
@@ -144,10 +149,11 @@ pub fn paper_k_in(p: &ValveParams, pressure: f64, temperature: f64) -> f64 {
 /// (the critical ratio r* once choked) and its effective area mu A (0 without an area).
 pub fn jet_velocity(e: &EdgeFlow) -> f64 {
     let j = &e.jet;
-    let expansion = j
-        .pressure_ratio
-        .max(ISENTROPIC_CRITICAL_RATIO)
-        .powf(1.0 / KAPPA);
+    let expansion = if j.pressure_ratio <= ISENTROPIC_CRITICAL_RATIO {
+        CHOKED_EXPANSION
+    } else {
+        j.pressure_ratio.powf(1.0 / KAPPA)
+    };
     let mass_velocity = j.upstream_pressure * expansion * j.effective_area;
     if mass_velocity > 0.0 {
         e.mass_flow.abs() * R_AIR * e.upstream_temperature / mass_velocity
@@ -258,5 +264,16 @@ impl Spool {
     /// Does the spool stick under the applied force (at rest)?
     pub fn sticks(&self, applied_at_rest: f64) -> bool {
         applied_at_rest.abs() <= self.breakaway
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_choked_expansion_is_the_bits_of_the_powf_it_replaces() {
+        let powf = ISENTROPIC_CRITICAL_RATIO.powf(1.0 / KAPPA);
+        assert_eq!(CHOKED_EXPANSION.to_bits(), powf.to_bits(), "{powf:e}");
     }
 }
