@@ -320,6 +320,13 @@ pub struct Orifice {
     pub critical_ratio: f64,
     pub iso_exponent: f64,
     pub laminar_ratio: f64,
+    /// Constants of the series solve, from the parameters (the same bits as computing them
+    /// per call): [`flow_function_simple`] at the laminar ratio, `2 sqrt(r_l (1 - r_l))`, and
+    /// the channel loss `xi_ch R` over `2 A_ch^2` (see [`Orifice::channel_coefficient`]).
+    laminar_flow: f64,
+    laminar_ellipse: f64,
+    channel_loss_r: f64,
+    channel_area_2: f64,
 }
 
 impl Orifice {
@@ -340,7 +347,17 @@ impl Orifice {
             critical_ratio: p.critical_ratio,
             iso_exponent: p.iso_exponent,
             laminar_ratio: p.laminar_ratio,
+            laminar_flow: flow_function_simple(p.laminar_ratio, p.laminar_ratio),
+            laminar_ellipse: 2.0 * (p.laminar_ratio * (1.0 - p.laminar_ratio)).max(0.0).sqrt(),
+            channel_loss_r: p.channel_loss * R_AIR,
+            channel_area_2: 2.0 * p.channel_area * p.channel_area,
         }
+    }
+
+    /// The channel's `c = xi_ch R theta / (2 A_ch^2)` at temperature `t` (eq. 6: p2 = p1 - c
+    /// G^2 / p1), Pa^2 s^2/kg^2.
+    pub(super) fn channel_coefficient(&self, t: f64) -> f64 {
+        self.channel_loss_r * t / self.channel_area_2
     }
 
     /// Flow coefficient mu1 of the metering throttle at effective opening `x` (series model).
@@ -452,13 +469,13 @@ impl Orifice {
     pub(super) fn throttle(&self, k: f64, p_up: f64, p_down: f64) -> (f64, f64, f64) {
         if p_up >= p_down {
             let r = p_down / p_up;
-            let (f, df) = simple_with_slope(r, self.laminar_ratio);
+            let (f, df) = simple_with_slope(r, self.laminar_ratio, self.laminar_ellipse);
             (k * p_up * f, k * (f - r * df), k * df)
         } else if p_up <= 0.0 {
             (-k * p_down, 0.0, -k)
         } else {
             let r = p_up / p_down;
-            let (f, df) = simple_with_slope(r, self.laminar_ratio);
+            let (f, df) = simple_with_slope(r, self.laminar_ratio, self.laminar_ellipse);
             (-k * p_down * f, -k * df, -k * (f - r * df))
         }
     }
@@ -467,15 +484,15 @@ impl Orifice {
     /// channel), throttle 1 subsonic with throttle 2 choked, or both subsonic (eq. 7), and the
     /// flow and p2 there when the closed form is exact (always with throttle 1 choked; otherwise
     /// when neither throttle is in its laminar region); else only a start for the solver.
+    /// `c`: the channel coefficient at the upstream temperature ([`Self::channel_coefficient`]).
     pub(super) fn series_guess(
         &self,
         k1: f64,
         k2: f64,
         pu: f64,
         pd: f64,
-        t: f64,
+        c: f64,
     ) -> (f64, Option<(f64, f64)>) {
-        let c = self.channel_loss * R_AIR * t / (2.0 * self.channel_area * self.channel_area);
         // throttle 1 choked: G = k1 pu; invert throttle 2 for p2; the channel for p1
         let g = k1 * pu;
         let r_l = self.laminar_ratio;
@@ -486,7 +503,7 @@ impl Orifice {
             if pd / sub < r_l {
                 sub
             } else {
-                pd + g * (1.0 - r_l) / (k2 * flow_function_simple(r_l, r_l))
+                pd + g * (1.0 - r_l) / (k2 * self.laminar_flow)
             }
         };
         let p1 = 0.5 * (p2 + (p2 * p2 + 4.0 * c * g * g).sqrt());
@@ -523,7 +540,7 @@ impl Orifice {
             return SeriesSolution::no_flow(pu);
         }
         // channel (eq. 6): p2 = p1 - c G^2 / p1
-        let c = self.channel_loss * R_AIR * t / (2.0 * self.channel_area * self.channel_area);
+        let c = self.channel_coefficient(t);
         let mut at_root = (0.0, 0.0, 0.0, 0.0);
         let residual = |p1: f64| {
             let (g1, _, dg1) = self.throttle(k1, pu, p1);
@@ -544,7 +561,7 @@ impl Orifice {
         };
         // The closed-form solution of the regime the flow is in is exact outside the laminar
         // region (to rounding): then no evaluation is needed.
-        let (guess, exact) = self.series_guess(k1, k2, pu, pd, t);
+        let (guess, exact) = self.series_guess(k1, k2, pu, pd, c);
         if let Some((g, p2)) = exact {
             return SeriesSolution {
                 mass_flow: g.max(0.0),
@@ -598,15 +615,14 @@ pub fn series_p1_tolerance(pu: f64, pd: f64) -> f64 {
 
 /// The paper's flow function (4) as [`flow_function_simple`] (the same bits), and its
 /// derivative df/dr: 0 when choked, (1 - 2r) / sqrt(r (1 - r)) on the ellipse, the laminar
-/// slope -f(r_l) / (1 - r_l) above `r_lam`.
-fn simple_with_slope(r: f64, r_lam: f64) -> (f64, f64) {
+/// slope -f(r_l) / (1 - r_l) above `r_lam` (`f_l`: f(r_l) = 2 sqrt(r_l (1 - r_l))).
+fn simple_with_slope(r: f64, r_lam: f64, f_l: f64) -> (f64, f64) {
     if r <= SIMPLE_CRITICAL_RATIO {
         (1.0, 0.0)
     } else if r < r_lam {
         let s = (r * (1.0 - r)).max(0.0).sqrt();
         (2.0 * s, (1.0 - 2.0 * r) / s)
     } else {
-        let f_l = 2.0 * (r_lam * (1.0 - r_lam)).max(0.0).sqrt();
         (f_l * (1.0 - r) / (1.0 - r_lam), -f_l / (1.0 - r_lam))
     }
 }

@@ -125,7 +125,7 @@ fn reference_solve(o: &Orifice, k1: f64, k2: f64, pu: f64, pd: f64, t: f64) -> S
     if k1 <= 0.0 || pu <= pd {
         return SeriesSolution::no_flow(pu);
     }
-    let guess = o.series_guess(k1, k2, pu, pd, t).0;
+    let guess = o.series_guess(k1, k2, pu, pd, o.channel_coefficient(t)).0;
     let (bracket, n) = around(pd, pu, guess, 1e-7 * (pu - pd), |p| residual(p).0);
     let p1 = illinois(bracket, guess, n, 1e-10 * pu, |p| {
         let (f, g1, _) = residual(p);
