@@ -108,6 +108,17 @@ pub(crate) fn rk4_step<const M: usize>(
     h: f64,
     f: impl Fn(&[f64; M]) -> [f64; M],
 ) {
+    let k1 = f(y);
+    rk4_step_from(y, h, k1, f);
+}
+
+/// [`rk4_step`] with its first stage `k1 = f(y)` given (the same bits when it is).
+pub(crate) fn rk4_step_from<const M: usize>(
+    y: &mut [f64; M],
+    h: f64,
+    k1: [f64; M],
+    f: impl Fn(&[f64; M]) -> [f64; M],
+) {
     let add = |y: &[f64; M], k: &[f64; M], c: f64| -> [f64; M] {
         let mut r = *y;
         for i in 0..M {
@@ -115,7 +126,6 @@ pub(crate) fn rk4_step<const M: usize>(
         }
         r
     };
-    let k1 = f(y);
     let k2 = f(&add(y, &k1, 0.5 * h));
     let k3 = f(&add(y, &k2, 0.5 * h));
     let k4 = f(&add(y, &k3, h));
@@ -142,6 +152,23 @@ pub(crate) struct Model {
     h: f64,
     substeps: u32,
     rate_hz: f64,
+}
+
+/// What the rates take from [`Aux`] besides the setpoint force: the edges' mass flows, kg/s, and
+/// the gas-dynamic force, N. Both depend on the state only, not on the setpoint.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Forcing {
+    mass_flow: [f64; 4],
+    gas_dynamic_force: f64,
+}
+
+impl Aux {
+    fn forcing(&self) -> Forcing {
+        Forcing {
+            mass_flow: self.edges.map(|e| e.mass_flow),
+            gas_dynamic_force: self.gas_dynamic_force,
+        }
+    }
 }
 
 /// Which of the two distinct openings each edge has: edges 0 and 3 open with the spool
@@ -259,14 +286,22 @@ impl Model {
 
     /// dy/dt with chamber geometry `geo`.
     pub(crate) fn rates(&self, y: &State, u: f64, geo: &[Geometry; 2]) -> State {
-        let a = self.aux(y, u, geo);
-        let g = a.edges.map(|e| e.mass_flow);
+        self.rates_from(y, u, geo, &self.aux(y, u, geo))
+    }
+
+    /// dy/dt from the flows and forces `a` at state y ([`Model::aux`]).
+    fn rates_from(&self, y: &State, u: f64, geo: &[Geometry; 2], a: &Aux) -> State {
+        self.rates_with(y, u, geo, &a.forcing(), a.setpoint_force)
+    }
+
+    /// dy/dt from the edge flows and gas-dynamic force `w` and the setpoint force `f_c` at y.
+    fn rates_with(&self, y: &State, u: f64, geo: &[Geometry; 2], w: &Forcing, f_c: f64) -> State {
+        let g = w.mass_flow;
         let (ts, te) = (self.supply_temperature, self.ambient_temperature);
         let mut d = [0.0; N];
         d[X] = y[V];
-        let f_c = a.setpoint_force;
         let drive = self.drive.net_force(y[X], y[V], f_c, y[Z]);
-        d[V] = self.spool.acceleration(y[V], drive, a.gas_dynamic_force);
+        d[V] = self.spool.acceleration(y[V], drive, w.gas_dynamic_force);
         d[F] = self.solenoid.force_rate(u, y[F]);
         d[Z] = self.drive.integral_rate(y[X], y[V], f_c, y[Z]);
         let inflow = |g_supply: f64, g_exhaust: f64| {
@@ -288,11 +323,19 @@ impl Model {
         d
     }
 
-    /// One RK4 step of size h of the fixed chambers, then end stops and sticking.
-    fn rk4(&self, y: &mut State, u: f64) {
+    /// One RK4 step of size h of the fixed chambers, then end stops and sticking. `at_y`: the
+    /// edge flows and gas-dynamic force at y, if known.
+    fn rk4(&self, y: &mut State, u: f64, at_y: Option<&Forcing>) {
         let geo = self.fixed_geometry();
         let v_before = y[V];
-        rk4_step(y, self.h, |y| self.rates(y, u, &geo));
+        let rates = |y: &State| self.rates(y, u, &geo);
+        match at_y {
+            Some(w) => {
+                let k1 = self.rates_with(y, u, &geo, w, self.solenoid.force(u, y[F]));
+                rk4_step_from(y, self.h, k1, rates);
+            }
+            None => rk4_step(y, self.h, rates),
+        }
         self.settle(y, v_before, u, &geo);
     }
 
@@ -454,6 +497,10 @@ pub struct Valve {
     params: ValveParams,
     model: Model,
     y: State,
+    /// The edge flows and gas-dynamic force the last output was computed from, with the state
+    /// they are at: the next tick's first RK4 stage is at that state and reuses them (the same
+    /// bits; a state changed in between, by `reset` or an actuator, does not match).
+    last_forcing: Option<(State, Forcing)>,
     command_voltage: f64,
     applied_voltage: f64,
     tick: u64,
@@ -471,6 +518,7 @@ impl Valve {
             params,
             model,
             y: model.initial_state(&model.fixed_geometry()),
+            last_forcing: None,
             command_voltage: CENTRE_VOLTAGE,
             applied_voltage: CENTRE_VOLTAGE,
             tick: 0,
@@ -499,6 +547,7 @@ impl Valve {
         }
         self.model = model;
         self.params = params;
+        self.last_forcing = None;
         Ok(())
     }
 
@@ -531,12 +580,17 @@ impl Valve {
     /// Advances one output tick (`substeps` RK4 steps) and returns the state at its end.
     pub fn step(&mut self) -> Output {
         let u = self.applied_voltage;
+        let same_state = |(y, _): &(State, Forcing)| y.map(f64::to_bits) == self.y.map(f64::to_bits);
+        let mut at_y = self.last_forcing.take().filter(same_state).map(|(_, w)| w);
         for _ in 0..self.model.substeps {
-            self.model.rk4(&mut self.y, u);
+            self.model.rk4(&mut self.y, u, at_y.take().as_ref());
         }
         self.model.end_tick(&mut self.y, u);
         self.tick += 1;
-        self.output()
+        let geo = self.model.fixed_geometry();
+        let a = self.model.aux(&self.y, u, &geo);
+        self.last_forcing = Some((self.y, a.forcing()));
+        self.output_from(&geo, &a)
     }
 
     /// The output at the current state (what the last `step` returned).
@@ -546,9 +600,14 @@ impl Valve {
 
     /// The output at the current state with chamber geometry `geo`.
     pub(crate) fn output_at(&self, geo: &[Geometry; 2]) -> Output {
+        let a = self.model.aux(&self.y, self.applied_voltage, geo);
+        self.output_from(geo, &a)
+    }
+
+    /// The output at the current state from its flows and forces `a`.
+    fn output_from(&self, geo: &[Geometry; 2], a: &Aux) -> Output {
         let m = &self.model;
         let y = &self.y;
-        let a = m.aux(y, self.applied_voltage, geo);
         let g = a.edges.map(|e| e.mass_flow);
         let mass_flow = g[0] - g[1];
         let t_a = m.temperatures(y, geo)[0];
@@ -621,5 +680,48 @@ impl Valve {
     /// Counts one output tick of a system that advanced the state itself.
     pub(crate) fn count_tick(&mut self) {
         self.tick += 1;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn bits(o: &Output) -> Vec<u64> {
+        let g = o.edge_mass_flow;
+        [o.control_force, o.spool_position, o.spool_velocity, o.mass_flow]
+            .into_iter()
+            .chain(g)
+            .chain([o.pressure_a, o.pressure_b, o.gas_dynamic_force])
+            .map(f64::to_bits)
+            .collect()
+    }
+
+    /// The first RK4 stage of a tick reuses the flows of the last output (`last_forcing`):
+    /// every tick must give the bits of a valve that computes them afresh, also after a
+    /// parameter change, a reset and a state changed from outside (as an actuator does).
+    #[test]
+    fn reusing_the_last_outputs_flows_gives_the_bits_of_computing_them_again() {
+        let p = ValveParams::preset(super::super::DEFAULT_PRESET).expect("preset");
+        let mut valve = Valve::new(p.clone()).expect("valve");
+        let mut reused = 0;
+        for tick in 0..400u32 {
+            valve.command(5.0 + 4.0 * (f64::from(tick) * 0.05).sin());
+            match tick {
+                100 => {
+                    let mut q = p.clone();
+                    q.supply_pressure *= 0.8;
+                    valve.update_params(q).expect("params");
+                }
+                200 => valve.reset(),
+                300 => valve.state_mut()[PA] *= 1.01,
+                _ => {}
+            }
+            let mut fresh = valve.clone();
+            fresh.last_forcing = None;
+            reused += u32::from(valve.last_forcing.is_some_and(|(y, _)| y == valve.y));
+            assert_eq!(bits(&valve.step()), bits(&fresh.step()), "tick {tick}");
+        }
+        assert!(reused >= 396, "reused on {reused} of 400 ticks");
     }
 }
