@@ -712,6 +712,8 @@ mod tests {
                     let mut q = p.clone();
                     q.supply_pressure *= 0.8;
                     valve.update_params(q).expect("params");
+                    // the state may keep its bits across a parameter change; the flows do not
+                    assert!(valve.last_forcing.is_none(), "flows kept across new parameters");
                 }
                 200 => valve.reset(),
                 300 => valve.state_mut()[PA] *= 1.01,
