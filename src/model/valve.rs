@@ -272,9 +272,7 @@ impl Model {
         }
         let mut forces = [EdgeForce::default(); 4];
         for i in 0..4 {
-            forces[i] = self
-                .spool
-                .edge_force(uncovered[i], xe[i], &edges[i]);
+            forces[i] = self.spool.edge_force(uncovered[i], xe[i], &edges[i]);
         }
         Aux {
             edges,
@@ -580,7 +578,8 @@ impl Valve {
     /// Advances one output tick (`substeps` RK4 steps) and returns the state at its end.
     pub fn step(&mut self) -> Output {
         let u = self.applied_voltage;
-        let same_state = |(y, _): &(State, Forcing)| y.map(f64::to_bits) == self.y.map(f64::to_bits);
+        let same_state =
+            |(y, _): &(State, Forcing)| y.map(f64::to_bits) == self.y.map(f64::to_bits);
         let mut at_y = self.last_forcing.take().filter(same_state).map(|(_, w)| w);
         for _ in 0..self.model.substeps {
             self.model.rk4(&mut self.y, u, at_y.take().as_ref());
@@ -689,12 +688,17 @@ mod tests {
 
     fn bits(o: &Output) -> Vec<u64> {
         let g = o.edge_mass_flow;
-        [o.control_force, o.spool_position, o.spool_velocity, o.mass_flow]
-            .into_iter()
-            .chain(g)
-            .chain([o.pressure_a, o.pressure_b, o.gas_dynamic_force])
-            .map(f64::to_bits)
-            .collect()
+        [
+            o.control_force,
+            o.spool_position,
+            o.spool_velocity,
+            o.mass_flow,
+        ]
+        .into_iter()
+        .chain(g)
+        .chain([o.pressure_a, o.pressure_b, o.gas_dynamic_force])
+        .map(f64::to_bits)
+        .collect()
     }
 
     /// The first RK4 stage of a tick reuses the flows of the last output (`last_forcing`):
@@ -713,7 +717,10 @@ mod tests {
                     q.supply_pressure *= 0.8;
                     valve.update_params(q).expect("params");
                     // the state may keep its bits across a parameter change; the flows do not
-                    assert!(valve.last_forcing.is_none(), "flows kept across new parameters");
+                    assert!(
+                        valve.last_forcing.is_none(),
+                        "flows kept across new parameters"
+                    );
                 }
                 200 => valve.reset(),
                 300 => valve.state_mut()[PA] *= 1.01,
