@@ -436,16 +436,39 @@ impl Valve {
     pub fn update_params(&mut self, params: ValveParams) -> Result<(), ConfigError> {
         check_stability(&params)?;
         let model = Model::new(&params);
-        let t = self.chamber_temperatures();
+        let (old, new) = (self.model.fixed_geometry(), model.fixed_geometry());
+        self.replace_model(model, params, &old, &new);
+        Ok(())
+    }
+
+    /// [`Valve::update_params`] with the chambers' geometry before (`old`) and after (`new`)
+    /// given by the caller (an actuator's), parameters already checked: each chamber keeps its
+    /// pressure and temperature, its gas mass follows the new volume.
+    pub(crate) fn update_params_at(
+        &mut self,
+        params: ValveParams,
+        old: &[Geometry; 2],
+        new: &[Geometry; 2],
+    ) {
+        self.replace_model(Model::new(&params), params, old, new);
+    }
+
+    fn replace_model(
+        &mut self,
+        model: Model,
+        params: ValveParams,
+        old: &[Geometry; 2],
+        new: &[Geometry; 2],
+    ) {
+        let t = self.model.temperatures(&self.y, old);
         for (i, (m, p)) in CHAMBER_STATE.into_iter().enumerate() {
-            self.y[m] = model.chambers[i].mass(self.y[p], t[i], model.chambers[i].volume);
+            self.y[m] = model.chambers[i].mass(self.y[p], t[i], new[i].volume);
         }
         if model.solenoid.t_em == 0.0 {
             self.y[F] = model.solenoid.demand(self.applied_voltage);
         }
         self.model = model;
         self.params = params;
-        Ok(())
     }
 
     /// Back to the initial state: spool centred, chambers at exhaust, 5 V, counters zero.

@@ -19,6 +19,7 @@
 //! recording ([`record`], on its own thread) attaches through [`attach_recorder`].
 
 pub mod diagnostics;
+pub mod joints;
 pub mod log;
 pub mod params;
 pub mod publish;
@@ -76,7 +77,7 @@ pub enum Error {
     Record(#[from] crate::record::Error),
     /// The real-time loop's model refused the configuration.
     #[error(transparent)]
-    Loop(crate::model::ConfigError),
+    Loop(ParamError),
     #[error("{what} name `{name}`: {source}")]
     Name {
         what: &'static str,

@@ -8,9 +8,11 @@ use strum::{Display, EnumString, IntoStaticStr, VariantNames};
 use thiserror::Error;
 
 use crate::model::{
-    param_spec, param_specs, ConfigError, ParamKind, ParamSpec, ParamValue, Valve, ValveParams,
-    DEFAULT_PRESET, PRESETS,
+    param_spec, param_specs, Actuated, ActuatorError, ConfigError, ParamKind, ParamSpec,
+    ParamValue, Valve, ValveParams, DEFAULT_PRESET, PRESETS,
 };
+
+use super::joints::{self, ActuatorParam, JointConfig, DEFAULT_JOINT, KINDS};
 
 use super::ros_args::{Origin, ParamAssignment};
 
@@ -91,10 +93,15 @@ pub struct Config {
     pub defaults: ValveSettings,
     /// At least one.
     pub valves: Vec<ValveConfig>,
+    /// The joints and their actuators ([`super::joints`]); single-valve mode: exactly one,
+    /// whose actuator may be `fixed` (then there is no joint).
+    pub joints: Vec<JointConfig>,
 }
 
 /// The parameter naming the valves of a terminal.
 pub const VALVES: &str = "valves";
+/// The parameter naming the joints of a terminal.
+pub const JOINTS: &str = "joints";
 /// Model parameters that hold for the whole terminal (one loop): never prefixed.
 const TERMINAL_WIDE: [&str; 2] = ["rate_hz", "substeps"];
 /// Most valves one node serves.
@@ -151,13 +158,21 @@ pub enum ParamError {
         source: ConfigError,
     },
     #[error(
-        "parameter `valves` = {}: {why}; allowed: up to {MAX_VALVES} distinct names of \
+        "parameter `{name}` = {}: {why}; allowed: up to {MAX_VALVES} distinct names of \
          letters, digits and `_`, not starting with a digit",
         show(.value)
     )]
-    BadValves {
+    BadList {
+        name: String,
         value: ParameterValue,
         why: &'static str,
+    },
+    /// An actuator that does not fit its valves (count, `chambers`, step).
+    #[error("joint `{joint}`: {source}")]
+    Actuator {
+        joint: String,
+        #[source]
+        source: ActuatorError,
     },
     /// The model's own validation (its range, cross-field rules, stability).
     #[error(transparent)]
@@ -599,16 +614,26 @@ enum Target {
     Default(&'static NodeParam<ValveSettings>),
     Shell(usize, &'static NodeParam<ValveSettings>),
     Model(Valves, &'static ParamSpec),
+    /// The `joints` list of a terminal.
+    Joints,
+    /// Single-valve mode: the joint's name.
+    JointName,
+    /// A joint's `actuator`.
+    Kind(usize),
+    /// A terminal joint's `valves`.
+    JointValves(usize),
+    Actuator(usize, &'static ActuatorParam),
 }
 
-/// The valve names of the last `valves` assignment (none: single-valve mode), validated.
-fn valve_names(assignments: &[ParamAssignment]) -> Result<Vec<String>, ParamError> {
-    let Some(a) = assignments.iter().rev().find(|a| a.name == VALVES) else {
+/// The names of the last assignment to the list `list` (none: an empty list), validated.
+fn name_list(assignments: &[ParamAssignment], list: &str) -> Result<Vec<String>, ParamError> {
+    let Some(a) = assignments.iter().rev().find(|a| a.name == list) else {
         return Ok(Vec::new());
     };
     let bad = |why| ParamError::At {
         origin: a.origin.clone(),
-        source: Box::new(ParamError::BadValves {
+        source: Box::new(ParamError::BadList {
+            name: list.to_string(),
             value: a.value.clone(),
             why,
         }),
@@ -640,8 +665,8 @@ fn valve_names(assignments: &[ParamAssignment]) -> Result<Vec<String>, ParamErro
     Ok(names)
 }
 
-/// The preset of the last assignment named `name`, if any.
-fn preset_of(assignments: &[ParamAssignment], name: &str) -> Result<Option<String>, ParamError> {
+/// The string of the last assignment named `name` (a preset, an actuator), if any.
+fn string_of(assignments: &[ParamAssignment], name: &str) -> Result<Option<String>, ParamError> {
     match assignments.iter().rev().find(|a| a.name == name) {
         None => Ok(None),
         Some(ParamAssignment {
@@ -653,6 +678,120 @@ fn preset_of(assignments: &[ParamAssignment], name: &str) -> Result<Option<Strin
             origin: a.origin.clone(),
             value: a.value.clone(),
         }),
+    }
+}
+
+/// The joints of the configuration's valves (see [`super::joints`]), actuators at their presets.
+fn joint_configs(
+    assignments: &[ParamAssignment],
+    config: &Config,
+) -> Result<Vec<JointConfig>, ParamError> {
+    let kind = |name: &str, default: Option<&str>| -> Result<_, ParamError> {
+        let kind = string_of(assignments, name)?.or(default.map(str::to_string));
+        let choices = if default.is_some() {
+            KINDS
+        } else {
+            &KINDS[1..]
+        };
+        kind.as_deref()
+            .filter(|k| choices.contains(k))
+            .and_then(joints::actuator_of)
+            .ok_or_else(|| ParamError::NotAChoice {
+                name: name.to_string(),
+                value: kind.clone().unwrap_or_default(),
+                choices,
+            })
+    };
+    if !config.terminal() {
+        let name = string_of(assignments, "joint")?.unwrap_or(DEFAULT_JOINT.to_string());
+        let actuator = kind("actuator", Some("fixed"))?;
+        return Ok(vec![JointConfig {
+            name,
+            valves: vec![0],
+            actuator,
+        }]);
+    }
+    let names = name_list(assignments, JOINTS)?;
+    let bad = |why| ParamError::BadList {
+        name: JOINTS.to_string(),
+        value: ParameterValue::StringArray(names.clone()),
+        why,
+    };
+    let mut used = vec![false; config.valves.len()];
+    let mut out = Vec::new();
+    for name in &names {
+        if config.valves.iter().any(|v| &v.name == name) {
+            return Err(bad("a joint has the name of a valve"));
+        }
+        let actuator = kind(&format!("{name}.actuator"), None)?;
+        let list = format!("{name}.valves");
+        let mut valves = Vec::new();
+        for v in name_list(assignments, &list)? {
+            let bad = |why| ParamError::BadList {
+                name: list.clone(),
+                value: ParameterValue::String(v.clone()),
+                why,
+            };
+            let i = (config.valves.iter().position(|c| c.name == v))
+                .ok_or_else(|| bad("names a valve not in `valves`"))?;
+            if std::mem::replace(&mut used[i], true) {
+                return Err(bad("a valve drives two joints"));
+            }
+            valves.push(i);
+        }
+        out.push(JointConfig {
+            name: name.clone(),
+            valves,
+            actuator,
+        });
+    }
+    Ok(out)
+}
+
+/// The descriptor of a joint parameter.
+fn joint_descriptor(name: &str, target: Target) -> Descriptor {
+    let (ptype, description, runtime) = match target {
+        Target::Joints => (
+            ParameterType::StringArray,
+            "the joints of a terminal (joint_states names): each has JOINT.actuator \
+             (cylinder | muscle_pair), JOINT.valves (its valves; a muscle pair's flexor first) \
+             and its parameters prefixed (JOINT.pulley_radius)"
+                .to_string(),
+            false,
+        ),
+        Target::JointName => (
+            ParameterType::String,
+            "name of the actuator's joint on joint_states".to_string(),
+            false,
+        ),
+        Target::Kind(_) => (
+            ParameterType::String,
+            format!(
+                "what the valve(s) drive: fixed (fixed chambers volume_a/volume_b, no joint), \
+                 cylinder (DSNU-25 preset, port A piston side), muscle_pair (two DMSP-20 on a \
+                 pulley); one of: {}",
+                KINDS.join(", ")
+            ),
+            false,
+        ),
+        Target::JointValves(_) => (
+            ParameterType::StringArray,
+            "the valves driving the joint: one for a cylinder, flexor then extensor for a \
+             muscle pair"
+                .to_string(),
+            false,
+        ),
+        Target::Actuator(_, p) => (ParameterType::Double, p.description.to_string(), p.runtime),
+        _ => unreachable!("not a joint parameter"),
+    };
+    Descriptor {
+        name: name.to_string(),
+        ptype,
+        description: with_mutability(description, runtime),
+        additional_constraints: String::new(),
+        read_only: !runtime,
+        float_range: None,
+        int_range: None,
     }
 }
 
@@ -684,8 +823,9 @@ impl Config {
     pub fn from_assignments(
         assignments: &[ParamAssignment],
     ) -> Result<(Self, Vec<ParamAssignment>), ParamError> {
-        let names = valve_names(assignments)?;
+        let names = name_list(assignments, VALVES)?;
         let mut config = Config::start(assignments, &names)?;
+        config.joints = joint_configs(assignments, &config)?;
         let mut skipped = Vec::new();
         for a in assignments {
             match config.target(&a.name) {
@@ -694,7 +834,14 @@ impl Config {
                     continue;
                 }
                 // Applied by `start`.
-                Some(Target::Valves | Target::Default(_)) => continue,
+                Some(
+                    Target::Valves
+                    | Target::Default(_)
+                    | Target::Joints
+                    | Target::JointName
+                    | Target::Kind(_)
+                    | Target::JointValves(_),
+                ) => continue,
                 Some(Target::Shell(_, p)) if p.name == "preset" => continue,
                 _ => {}
             }
@@ -711,7 +858,7 @@ impl Config {
 
     /// The bank of valves `names` (none: the single valve) from their presets and defaults.
     fn start(assignments: &[ParamAssignment], names: &[String]) -> Result<Self, ParamError> {
-        let preset = preset_of(assignments, "preset")?.unwrap_or(DEFAULT_PRESET.to_string());
+        let preset = string_of(assignments, "preset")?.unwrap_or(DEFAULT_PRESET.to_string());
         let mut defaults = ValveSettings {
             preset,
             ..self::defaults(VALVE_SHELL_PARAMS)
@@ -722,6 +869,7 @@ impl Config {
                 node: self::defaults(NODE_PARAMS),
                 defaults,
                 valves: vec![valve],
+                joints: Vec::new(),
             });
         }
         for a in assignments.iter().filter(|a| a.name != "preset") {
@@ -737,7 +885,7 @@ impl Config {
         let valves = names
             .iter()
             .map(|name| {
-                let preset = preset_of(assignments, &format!("{name}.preset"))?;
+                let preset = string_of(assignments, &format!("{name}.preset"))?;
                 let settings = ValveSettings {
                     preset: preset.unwrap_or(defaults.preset.clone()),
                     ..defaults.clone()
@@ -749,6 +897,7 @@ impl Config {
             node: self::defaults(NODE_PARAMS),
             defaults,
             valves,
+            joints: Vec::new(),
         })
     }
 
@@ -782,7 +931,10 @@ impl Config {
             })
         };
         if !self.terminal() {
-            return valve_param(0, name);
+            return valve_param(0, name).or_else(|| self.joint_target(0, name));
+        }
+        if name == JOINTS {
+            return Some(Target::Joints);
         }
         if TERMINAL_WIDE.contains(&name) {
             return param_spec(name).ok().map(|s| Target::Model(Valves::All, s));
@@ -791,8 +943,40 @@ impl Config {
             return Some(Target::Default(p));
         }
         let (valve, rest) = name.split_once('.')?;
+        if let Some(j) = self.joints.iter().position(|j| j.name == valve) {
+            return self.joint_target(j, rest);
+        }
         let i = self.valves.iter().position(|v| v.name == valve)?;
         valve_param(i, rest).filter(|_| !TERMINAL_WIDE.contains(&rest))
+    }
+
+    /// What `name` (without the joint's prefix) denotes of joint `j`.
+    fn joint_target(&self, j: usize, name: &str) -> Option<Target> {
+        let terminal = self.terminal();
+        match name {
+            "actuator" => Some(Target::Kind(j)),
+            "joint" if !terminal => Some(Target::JointName),
+            "valves" if terminal => Some(Target::JointValves(j)),
+            _ => joints::param(&self.joints.get(j)?.actuator, name).map(|p| Target::Actuator(j, p)),
+        }
+    }
+
+    /// Every joint parameter's name (prefixed in terminal mode).
+    fn joint_names(&self) -> Vec<String> {
+        let mut names = Vec::new();
+        for j in &self.joints {
+            let (prefix, own) = match self.terminal() {
+                true => (format!("{}.", j.name), "valves"),
+                false => (String::new(), "joint"),
+            };
+            let params = joints::params_of(&j.actuator).map(|p| p.name);
+            let all = ["actuator", own].into_iter().chain(params);
+            names.extend(all.map(|n| format!("{prefix}{n}")));
+        }
+        if self.terminal() {
+            names.push(JOINTS.to_string());
+        }
+        names
     }
 
     /// Every parameter name, sorted.
@@ -817,6 +1001,7 @@ impl Config {
         } else {
             names.extend(own.map(str::to_string));
         }
+        names.extend(self.joint_names());
         names.sort();
         names
     }
@@ -843,6 +1028,19 @@ impl Config {
                 let i = if let Valves::One(i) = sel { i } else { 0 };
                 to_ros_value(self.valves[i].params.get(spec.name).ok()?)
             }
+            Target::Joints => {
+                ParameterValue::StringArray(self.joints.iter().map(|j| j.name.clone()).collect())
+            }
+            Target::JointName => ParameterValue::String(self.joints[0].name.clone()),
+            Target::Kind(j) => ParameterValue::String(self.joints[j].actuator.name().to_string()),
+            Target::JointValves(j) => ParameterValue::StringArray(
+                self.joints[j]
+                    .valves
+                    .iter()
+                    .map(|&i| self.valves[i].name.clone())
+                    .collect(),
+            ),
+            Target::Actuator(j, p) => ParameterValue::Double((p.get)(&self.joints[j].actuator)?),
         })
     }
 
@@ -887,6 +1085,7 @@ impl Config {
             },
             Target::Shell(_, p) => p.descriptor(name),
             Target::Model(_, spec) => model_descriptor(name, spec),
+            t => joint_descriptor(name, t),
         })
     }
 
@@ -909,6 +1108,13 @@ impl Config {
             // The list is taken before anything else (`from_assignments`).
             Target::Valves if Some(value) == self.get(name).as_ref() => {}
             Target::Valves => return Err(ParamError::ReadOnly(name.to_string())),
+            // Taken by `joint_configs`, read-only.
+            Target::Joints | Target::JointName | Target::Kind(_) | Target::JointValves(_)
+                if Some(value) == self.get(name).as_ref() => {}
+            Target::Joints | Target::JointName | Target::Kind(_) | Target::JointValves(_) => {
+                return Err(ParamError::ReadOnly(name.to_string()))
+            }
+            Target::Actuator(j, p) => (p.set)(&mut next.joints[j].actuator, as_f64(name, value)?),
             Target::Node(p) => p.kind.set(name, &mut next.node, value)?,
             Target::Default(p) => p.kind.set(name, &mut next.defaults, value)?,
             Target::Shell(i, p) => p.kind.set(name, &mut next.valves[i].settings, value)?,
@@ -975,7 +1181,54 @@ impl Config {
                 false => e,
             })?;
         }
+        for j in self.actuated() {
+            Actuated::new(&self.joint_params(j), j.actuator).map_err(|e| self.in_joint(j, e))?;
+        }
         Ok(())
+    }
+
+    /// The joints with an actuator (not `fixed`).
+    pub fn actuated(&self) -> impl Iterator<Item = &JointConfig> {
+        self.joints
+            .iter()
+            .filter(|j| j.actuator != crate::model::Actuator::Fixed)
+    }
+
+    /// The model parameters of joint `j`'s valves.
+    pub fn joint_params(&self, j: &JointConfig) -> Vec<ValveParams> {
+        j.valves
+            .iter()
+            .map(|&i| self.valves[i].params.clone())
+            .collect()
+    }
+
+    /// The actuator's error about joint `j`, naming its (prefixed) parameters.
+    fn in_joint(&self, j: &JointConfig, e: ActuatorError) -> ParamError {
+        let prefix = match self.terminal() {
+            true => format!("{}.", j.name),
+            false => String::new(),
+        };
+        match e {
+            ActuatorError::OutOfRange {
+                name,
+                value,
+                min,
+                max,
+            } => ParamError::OutOfRange {
+                name: format!(
+                    "{prefix}{}",
+                    joints::ros_name(&j.actuator, name).unwrap_or(name)
+                ),
+                value,
+                min,
+                max,
+            },
+            ActuatorError::Config(e) if !self.terminal() => ParamError::Model(e),
+            source => ParamError::Actuator {
+                joint: j.name.clone(),
+                source,
+            },
+        }
     }
 }
 
@@ -1332,7 +1585,8 @@ mod tests {
         let c = terminal(&["flexor", "extensor"], &[]).unwrap();
         let names = c.names();
         let per_valve = VALVE_SHELL_PARAMS.len() + param_specs().len() - TERMINAL_WIDE.len();
-        let node_wide = NODE_PARAMS.len() + 1 + TERMINAL_WIDE.len() + VALVE_SHELL_PARAMS.len();
+        // `valves` and `joints` (empty) besides the tables.
+        let node_wide = NODE_PARAMS.len() + 2 + TERMINAL_WIDE.len() + VALVE_SHELL_PARAMS.len();
         assert_eq!(names.len(), node_wide + 2 * per_valve);
         for n in [
             "flexor.supply_pressure",

@@ -290,6 +290,7 @@ impl<W: Write + Seek> Writer<W> {
     fn event(&mut self, valve: usize, e: Event) {
         match e {
             Event::Tick(t) => self.tick(valve, t.output, t.stamp.to_nanos()),
+            Event::Joint(_) => {}
             Event::Command(c) if c.array => {} // Recorded as its array.
             Event::Command(c) => self.recorder.valve_command(
                 valve,

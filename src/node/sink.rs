@@ -31,7 +31,7 @@ use std::time::{Duration, Instant};
 use crossbeam_queue::ArrayQueue;
 use ros2_client::ParameterValue;
 
-use crate::model::{CommandOutcome, Output};
+use crate::model::{CommandOutcome, JointState, Output};
 use crate::msgs::Time;
 
 /// One output tick of the model.
@@ -62,6 +62,18 @@ pub struct CommandEvent {
     pub array: bool,
 }
 
+/// One output tick of an actuated joint (after its valves' ticks of the same tick).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct JointEvent {
+    /// Index among the configuration's actuated joints ([`super::params::Config::actuated`]).
+    pub joint: usize,
+    /// The tick (as its valves' `tick`).
+    pub tick: u64,
+    /// As its valves' [`TickEvent::stamp`].
+    pub stamp: Time,
+    pub state: JointState,
+}
+
 /// A parameter that changed while running.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ParamChangeEvent {
@@ -75,6 +87,7 @@ pub struct ParamChangeEvent {
 #[derive(Debug, Clone, PartialEq)]
 pub enum Event {
     Tick(TickEvent),
+    Joint(JointEvent),
     Command(CommandEvent),
     ParamChange(ParamChangeEvent),
     /// A `command_voltages` array as received, before the commands it gave (none when its
@@ -252,7 +265,7 @@ impl<T> Drop for SinkReceiver<T> {
 /// The loop's optional consumers.
 #[derive(Debug, Clone, Default)]
 pub struct Sinks {
-    /// Publishing on ROS; receives [`Event::Tick`] only.
+    /// Publishing on ROS; receives [`Event::Tick`] and [`Event::Joint`] only.
     pub publish: Option<Sink<Routed>>,
     /// Recording; receives every event.
     pub record: Option<Sink<Routed>>,
@@ -270,8 +283,10 @@ impl Sinks {
                 s.offer(r)
             }
         };
-        if let (Some(p), Event::Tick(t)) = (&self.publish, &event) {
-            hand(p, Event::Tick(*t));
+        if let Some(p) = &self.publish {
+            if matches!(event, Event::Tick(_) | Event::Joint(_)) {
+                hand(p, event.clone());
+            }
         }
         if let Some(r) = &self.record {
             hand(r, event);

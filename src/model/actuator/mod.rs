@@ -72,6 +72,11 @@ pub enum ActuatorError {
         value: f64,
         first: f64,
     },
+    #[error("a running {had} actuator cannot become a {got} actuator")]
+    Kind {
+        had: &'static str,
+        got: &'static str,
+    },
 }
 
 /// What the valve(s) drive.
@@ -355,6 +360,31 @@ impl Actuated {
         }
         next.check_ranges()?;
         self.actuator = next;
+        Ok(())
+    }
+
+    /// New valve parameters and actuator (the same kind), effective from the next step,
+    /// checked as [`Actuated::new`] checks them (nothing changes if rejected). The mechanism
+    /// keeps its state; each chamber its pressure and temperature, its gas mass follows the
+    /// new volume.
+    pub fn update(
+        &mut self,
+        params: &[ValveParams],
+        actuator: Actuator,
+    ) -> Result<(), ActuatorError> {
+        let fresh = Actuated::new(params, actuator)?;
+        if actuator.name() != self.actuator.name() {
+            return Err(ActuatorError::Kind {
+                had: self.actuator.name(),
+                got: actuator.name(),
+            });
+        }
+        let old = self.actuator.geometry(self.q, self.qd, &self.fixed);
+        let new = actuator.geometry(self.q, self.qd, &fresh.fixed);
+        for (i, (v, p)) in self.valves.iter_mut().zip(params).enumerate() {
+            v.update_params_at(p.clone(), &old[i], &new[i]);
+        }
+        (self.actuator, self.fixed) = (actuator, fresh.fixed);
         Ok(())
     }
 

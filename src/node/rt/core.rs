@@ -15,11 +15,13 @@ use std::time::Duration;
 
 use ros2_client::ParameterValue;
 
-use crate::model::{CommandOutcome, ConfigError, Output, Valve};
+use crate::model::{
+    Actuated, Actuator, ActuatorError, CommandOutcome, ConfigError, JointState, Output, Valve,
+};
 use crate::msgs::Time;
 
-use super::super::params::{ClockMode, Config, ValveSettings};
-use super::super::sink::{CommandEvent, Event, ParamChangeEvent, TickEvent};
+use super::super::params::{ClockMode, Config, ParamError, ValveSettings};
+use super::super::sink::{CommandEvent, Event, JointEvent, ParamChangeEvent, TickEvent};
 use super::Error;
 
 /// A stall longer than this is not caught up: the loop skips ahead and counts missed ticks.
@@ -66,6 +68,11 @@ pub enum Notice {
         skipped_ticks: u64,
     },
     ParamsRejectedByModel(ConfigError),
+    /// An actuated joint refused its valves' or actuator's new parameters.
+    ParamsRejectedByActuator {
+        joint: String,
+        error: ActuatorError,
+    },
     /// Whether the loop thread got a real-time scheduling class.
     Priority(Result<i32, Error>),
     /// The loop thread's timer slack could not be lowered.
@@ -116,9 +123,28 @@ pub struct ValveCounts {
     pub trips: u64,
 }
 
+/// What steps: a valve on its fixed chambers, or an actuated joint's valves and mechanism
+/// ([`Actuated`], one RK4 step for all of it).
+#[derive(Clone)]
+enum Plant {
+    /// A valve in no joint and its bank index.
+    Valve(Valve, usize),
+    Joint {
+        system: Box<Actuated>,
+        /// Index in [`Config::joints`].
+        index: usize,
+        /// The joint's bank indices, in the system's order.
+        valves: Vec<usize>,
+        /// The state after the last step.
+        joint: JointState,
+    },
+}
+
 /// One valve of the bank and its watchdog.
 struct ValveSlot {
-    valve: Valve,
+    /// The plant the valve is part of ([`Core::plants`]) and its index there.
+    plant: usize,
+    sub: usize,
     counts: ValveCounts,
     /// Ticks since the last accepted command.
     since_command: u64,
@@ -127,10 +153,13 @@ struct ValveSlot {
     tripped: bool,
     /// The last tick, for `~/step` with 0 ticks.
     last: Option<TickEvent>,
+    /// The output of the tick being run, and the fail-safe voltage its watchdog applied.
+    output: Output,
+    trip: Option<f64>,
 }
 
 impl ValveSlot {
-    /// Applies the fail-safe setpoint if the watchdog is due; returns the voltage applied.
+    /// Trips the watchdog if it is due; returns the fail-safe voltage to apply.
     fn watchdog(&mut self, settings: &ValveSettings, rate_hz: f64) -> Option<f64> {
         let timeout = settings.command_timeout;
         if timeout <= 0.0 || !self.armed || self.tripped {
@@ -140,7 +169,6 @@ impl ValveSlot {
         if self.since_command < limit {
             return None;
         }
-        self.valve.command(settings.failsafe_voltage);
         self.tripped = true;
         self.counts.trips += 1;
         Some(settings.failsafe_voltage)
@@ -160,6 +188,7 @@ struct Schedule {
 /// The loop's state machine.
 pub struct Core {
     slots: Vec<ValveSlot>,
+    plants: Vec<Plant>,
     config: Config,
     schedule: Schedule,
     /// `tick` of the bank's last output (0 after start and reset; the valves step together).
@@ -172,24 +201,12 @@ pub struct Core {
 impl Core {
     /// The bank of `config.valves`, each configured by its own parameters; time 0 is the
     /// start of the deadline series.
-    pub fn new(config: Config) -> Result<Self, ConfigError> {
-        let slots = config
-            .valves
-            .iter()
-            .map(|v| {
-                Ok(ValveSlot {
-                    valve: Valve::new(v.params.clone())?,
-                    counts: ValveCounts::default(),
-                    since_command: 0,
-                    armed: false,
-                    tripped: false,
-                    last: None,
-                })
-            })
-            .collect::<Result<Vec<_>, ConfigError>>()?;
+    pub fn new(config: Config) -> Result<Self, ParamError> {
+        let (plants, slots) = plants(&config)?;
         let period = wall_period(&config);
         Ok(Core {
             slots,
+            plants,
             config,
             schedule: Schedule {
                 period,
@@ -271,7 +288,7 @@ impl Core {
         let Some(slot) = self.slots.get_mut(c.valve) else {
             return;
         };
-        let outcome = slot.valve.command(c.value);
+        let outcome = command(&mut self.plants[slot.plant], slot.sub, c.value);
         self.counts.commands += 1;
         slot.counts.commands += 1;
         if outcome != CommandOutcome::Rejected {
@@ -337,17 +354,12 @@ impl Core {
         changes: Vec<(String, ParameterValue)>,
         out: &mut Vec<Effect>,
     ) {
-        let pairs = config.valves.iter().zip(&self.config.valves);
-        for (i, (new, old)) in pairs.enumerate() {
-            if new.params == old.params {
-                continue;
-            }
-            if let Err(e) = self.slots[i].valve.update_params(new.params.clone()) {
-                // Back to the parameters in force (valid, so accepted) for those already set.
-                for (slot, old) in self.slots[..i].iter_mut().zip(&self.config.valves) {
-                    let _ = slot.valve.update_params(old.params.clone());
-                }
-                out.push(Effect::Notice(Notice::ParamsRejectedByModel(e)));
+        let before = self.plants.clone();
+        for plant in &mut self.plants {
+            if let Err(notice) = update(plant, &config, &self.config) {
+                // Back to the plants as they were (state and parameters).
+                self.plants = before;
+                out.push(Effect::Notice(notice));
                 return;
             }
         }
@@ -365,8 +377,13 @@ impl Core {
     /// tick 1 again (the simulated clock runs on). Returns the last tick before the reset.
     pub fn reset(&mut self, out: &mut Vec<Effect>) -> u64 {
         let after_tick = self.last_tick;
+        for plant in &mut self.plants {
+            match plant {
+                Plant::Valve(v, _) => v.reset(),
+                Plant::Joint { system, .. } => system.reset(),
+            }
+        }
         for slot in &mut self.slots {
-            slot.valve.reset();
             slot.since_command = 0;
             slot.armed = false;
             slot.tripped = false;
@@ -417,6 +434,27 @@ impl Core {
         self.slots[0].last.ok_or(Error::NoTickYet)
     }
 
+    /// Steps every plant one tick, leaving each valve's output in its slot.
+    fn step_plants(&mut self) {
+        for plant in &mut self.plants {
+            match plant {
+                Plant::Valve(v, valve) => self.slots[*valve].output = v.step(),
+                Plant::Joint {
+                    system,
+                    valves,
+                    joint,
+                    ..
+                } => {
+                    let o = system.step();
+                    for (sub, &valve) in valves.iter().enumerate() {
+                        self.slots[valve].output = o.valves[sub];
+                    }
+                    *joint = o.joint.unwrap_or_default();
+                }
+            }
+        }
+    }
+
     /// Advances every valve one tick (each watchdog first).
     fn tick(&mut self, wall: Time, out: &mut Vec<Effect>) {
         let rate_hz = self.config.rate_hz();
@@ -433,8 +471,16 @@ impl Core {
         let effective_tick = self.last_tick + 1;
         let (mut clamped, mut rejected) = (0, 0);
         let settings = self.config.valves.iter().map(|v| &v.settings);
+        for (slot, settings) in self.slots.iter_mut().zip(settings) {
+            slot.trip = slot.watchdog(settings, rate_hz);
+            if let Some(v) = slot.trip {
+                command(&mut self.plants[slot.plant], slot.sub, v);
+            }
+        }
+        self.step_plants();
+        let settings = self.config.valves.iter().map(|v| &v.settings);
         for (valve, (slot, settings)) in self.slots.iter_mut().zip(settings).enumerate() {
-            if let Some(v) = slot.watchdog(settings, rate_hz) {
+            if let Some(v) = slot.trip {
                 self.counts.watchdog_trips += 1;
                 let event = Event::WatchdogTrip {
                     effective_tick,
@@ -447,7 +493,7 @@ impl Core {
                     failsafe_voltage: v,
                 }));
             }
-            let output = slot.valve.step();
+            let output = slot.output;
             debug_assert_eq!(output.tick, effective_tick);
             slot.since_command = slot.since_command.saturating_add(1);
             clamped += output.clamped_commands;
@@ -462,9 +508,106 @@ impl Core {
                 event: Event::Tick(t),
             });
         }
+        let joints = self.plants.iter().filter_map(|p| match p {
+            Plant::Valve(..) => None,
+            Plant::Joint { joint, .. } => Some(joint),
+        });
+        for (joint, &state) in joints.enumerate() {
+            let event = Event::Joint(JointEvent {
+                joint,
+                tick: effective_tick,
+                stamp,
+                state,
+            });
+            out.push(Effect::Bank(event));
+        }
         self.last_tick = effective_tick;
         let c = &mut self.counts;
         (c.ticks, c.clamped, c.rejected, c.last_stamp) = (c.ticks + 1, clamped, rejected, stamp);
+    }
+}
+
+/// The plants of `config` (its actuated joints in order, then each valve in no joint) and
+/// the bank's slots.
+fn plants(config: &Config) -> Result<(Vec<Plant>, Vec<ValveSlot>), ParamError> {
+    let mut plants = Vec::new();
+    let mut of = vec![None; config.valves.len()];
+    for (index, j) in config.joints.iter().enumerate() {
+        if j.actuator == Actuator::Fixed {
+            continue;
+        }
+        let system = Actuated::new(&config.joint_params(j), j.actuator).map_err(|e| {
+            ParamError::Actuator {
+                joint: j.name.clone(),
+                source: e,
+            }
+        })?;
+        for (sub, &v) in j.valves.iter().enumerate() {
+            of[v] = Some((plants.len(), sub));
+        }
+        plants.push(Plant::Joint {
+            system: Box::new(system),
+            index,
+            valves: j.valves.clone(),
+            joint: JointState::default(),
+        });
+    }
+    let mut slots = Vec::new();
+    for (v, at) in config.valves.iter().zip(of) {
+        let (plant, sub) = match at {
+            Some(at) => at,
+            None => {
+                plants.push(Plant::Valve(Valve::new(v.params.clone())?, slots.len()));
+                (plants.len() - 1, 0)
+            }
+        };
+        slots.push(ValveSlot {
+            plant,
+            sub,
+            counts: ValveCounts::default(),
+            since_command: 0,
+            armed: false,
+            tripped: false,
+            last: None,
+            output: Output::default(),
+            trip: None,
+        });
+    }
+    Ok((plants, slots))
+}
+
+/// Hands setpoint `v` to valve `sub` of `plant`.
+fn command(plant: &mut Plant, sub: usize, v: f64) -> CommandOutcome {
+    match plant {
+        Plant::Valve(valve, _) => valve.command(v),
+        Plant::Joint { system, .. } => system.command(sub, v).expect("a valve of the joint"),
+    }
+}
+
+/// Puts `config`'s parameters in force on `plant` if they differ from `old`'s.
+fn update(plant: &mut Plant, config: &Config, old: &Config) -> Result<(), Notice> {
+    match plant {
+        Plant::Valve(v, i) => {
+            let new = &config.valves[*i].params;
+            if *new == old.valves[*i].params {
+                return Ok(());
+            }
+            v.update_params(new.clone())
+                .map_err(Notice::ParamsRejectedByModel)
+        }
+        Plant::Joint { system, index, .. } => {
+            let (new, was) = (&config.joints[*index], &old.joints[*index]);
+            let params = config.joint_params(new);
+            if new == was && params == old.joint_params(was) {
+                return Ok(());
+            }
+            system
+                .update(&params, new.actuator)
+                .map_err(|error| Notice::ParamsRejectedByActuator {
+                    joint: new.name.clone(),
+                    error,
+                })
+        }
     }
 }
 

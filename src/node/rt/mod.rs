@@ -48,7 +48,7 @@ use futures::StreamExt;
 use ros2_client::{ParameterValue, Subscription};
 use tokio::sync::oneshot;
 
-use crate::model::ConfigError;
+use super::params::ParamError;
 use crate::msgs::{Float64, Float64MultiArray, Time};
 
 pub use self::core::{
@@ -156,7 +156,7 @@ impl Loop {
         control: Receiver<Control>,
         notices: SyncSender<Notice>,
         stop: Arc<AtomicBool>,
-    ) -> Result<Self, ConfigError> {
+    ) -> Result<Self, ParamError> {
         let wait = config.node.clock_mode == ClockMode::Lockstep;
         Ok(Loop {
             core: Core::new(config)?,
@@ -323,6 +323,7 @@ impl Notice {
                 format!("real-time loop stalled: skipped {skipped_ticks} ticks to catch up with the clock"),
             ),
             Notice::ParamsRejectedByModel(e) => (LogLevel::Error, format!("model rejected new parameters: {e}")),
+            Notice::ParamsRejectedByActuator { joint, error } => (LogLevel::Error, format!("joint {joint}: actuator rejected new parameters: {error}")),
             Notice::Priority(Ok(p)) => (LogLevel::Info, format!("real-time loop thread: SCHED_FIFO priority {p}")),
             Notice::CpuLatency(Ok(us)) => (LogLevel::Info, format!("real-time loop: PM QoS CPU wake-up latency held at {us} us (cpu_dma_latency_us)")),
             Notice::CpuLatency(Err(e)) => (

@@ -1,0 +1,148 @@
+//! The actuators' ROS parameters: what each joint of the node is driven by
+//! ([`crate::model::actuator`]), declared once in [`ACTUATOR_PARAMS`].
+//!
+//! An actuator belongs to a joint (the name `joint_states` carries):
+//! - Single-valve mode: `actuator` (`fixed`, the default: today's fixed chambers, no joint;
+//!   `cylinder`) and the joint's name `joint` (default `cylinder`); the actuator's parameters
+//!   unprefixed (`bore`, `load_force`).
+//! - Terminal mode: `joints:=[elbow]` names the joints; each has `elbow.actuator`
+//!   (`cylinder` on one valve, `muscle_pair` on two), `elbow.valves:=[flexor, extensor]` (the
+//!   pair: flexor first, it pulls theta positive) and its parameters prefixed
+//!   (`elbow.pulley_radius`). Valves in no joint keep their fixed chambers.
+//!
+//! Only the load (`load_force`, `load_torque`) can change while running; the rest is read-only.
+//! Ranges are the model's ([`Actuator`]'s checks), applied once when the configuration is
+//! built: an error names the prefixed parameter, its value and the allowed range.
+
+use crate::model::actuator::{cylinder::Cylinder, joint::MusclePair};
+use crate::model::Actuator;
+
+/// The `actuator` values.
+pub const KINDS: &[&str] = &["fixed", "cylinder", "muscle_pair"];
+/// Default joint name of the single-valve mode.
+pub const DEFAULT_JOINT: &str = "cylinder";
+
+/// The actuator of kind `kind` with its preset (DSNU-25, two DMSP-20 on a 20 mm pulley).
+pub fn actuator_of(kind: &str) -> Option<Actuator> {
+    match kind {
+        "fixed" => Some(Actuator::Fixed),
+        "cylinder" => Some(Actuator::Cylinder(Cylinder::dsnu_25())),
+        "muscle_pair" => Some(Actuator::MusclePair(MusclePair::dmsp_20())),
+        _ => None,
+    }
+}
+
+/// One joint of the node: its name, the valves (bank indices) driving it and its actuator.
+#[derive(Debug, Clone, PartialEq)]
+pub struct JointConfig {
+    pub name: String,
+    pub valves: Vec<usize>,
+    pub actuator: Actuator,
+}
+
+/// One actuator parameter of one actuator kind.
+pub struct ActuatorParam {
+    /// The ROS name (prefixed by the joint's in terminal mode).
+    pub name: &'static str,
+    /// The model's name of the field, as [`crate::model::ActuatorError::OutOfRange`] says it.
+    pub model: &'static str,
+    pub runtime: bool,
+    /// Meaning and unit.
+    pub description: &'static str,
+    /// `None`: not a parameter of this actuator.
+    pub get: fn(&Actuator) -> Option<f64>,
+    pub set: fn(&mut Actuator, f64),
+}
+
+macro_rules! param {
+    ($kind:ident, $name:literal, $model:literal, $($field:ident).+, $runtime:expr, $desc:literal) => {
+        ActuatorParam {
+            name: $name,
+            model: $model,
+            runtime: $runtime,
+            description: $desc,
+            get: |a| match a {
+                Actuator::$kind(c) => Some(c.$($field).+),
+                _ => None,
+            },
+            set: |a, x| {
+                if let Actuator::$kind(c) = a {
+                    c.$($field).+ = x;
+                }
+            },
+        }
+    };
+}
+
+/// Every actuator parameter.
+#[rustfmt::skip]
+pub const ACTUATOR_PARAMS: &[ActuatorParam] = &[
+    param!(Cylinder, "bore", "bore", bore, false, "cylinder bore (piston diameter), m"),
+    param!(Cylinder, "rod_diameter", "rod", rod, false, "cylinder rod diameter, m"),
+    param!(Cylinder, "stroke", "stroke", stroke, false, "cylinder stroke; the joint position runs 0 (retracted) .. stroke, m"),
+    param!(Cylinder, "cylinder_dead_volume_a", "dead_volume_a", dead_volume_a, false, "dead volume of the piston side (chamber A, valve port A) at position 0, m^3"),
+    param!(Cylinder, "cylinder_dead_volume_b", "dead_volume_b", dead_volume_b, false, "dead volume of the rod side (chamber B, valve port B) at full stroke, m^3"),
+    param!(Cylinder, "piston_mass", "mass", mass, false, "moving mass: piston, rod and payload, kg"),
+    param!(Cylinder, "load_force", "load_force", load_force, true, "external force on the rod against extension (negative pulls it out), N"),
+    param!(Cylinder, "piston_coulomb_friction", "coulomb_friction", coulomb_friction, false, "cylinder seal Coulomb friction, N"),
+    param!(Cylinder, "piston_static_friction", "static_friction", static_friction, false, "cylinder breakaway friction (>= piston_coulomb_friction), N"),
+    param!(Cylinder, "piston_viscous_friction", "viscous_friction", viscous_friction, false, "cylinder viscous friction, N s/m"),
+    param!(MusclePair, "muscle_length", "muscle_length", muscle.length, false, "nominal (uncontracted) length of each muscle, m"),
+    param!(MusclePair, "pulley_radius", "pulley_radius", pulley_radius, false, "radius of the pulley the muscles pull on, m"),
+    param!(MusclePair, "pre_contraction", "pre_contraction", pre_contraction, false, "contraction of both muscles at joint position 0 (fraction of muscle_length)"),
+    param!(MusclePair, "joint_inertia", "inertia", inertia, false, "inertia of the joint and its link, kg m^2"),
+    param!(MusclePair, "joint_damping", "joint_damping", damping, false, "viscous damping of the joint, N m s/rad"),
+    param!(MusclePair, "gravity_mass", "gravity_mass", gravity_mass, false, "gravity load: mass on the link, kg (0 = none)"),
+    param!(MusclePair, "gravity_arm", "gravity_arm", gravity_arm, false, "gravity load: distance of gravity_mass from the axis, m"),
+    param!(MusclePair, "load_torque", "load_torque", load_torque, true, "external torque on the joint against positive position (the flexor's direction), N m"),
+];
+
+/// The parameters of `actuator`, in table order.
+pub fn params_of(actuator: &Actuator) -> impl Iterator<Item = &'static ActuatorParam> + '_ {
+    ACTUATOR_PARAMS
+        .iter()
+        .filter(|p| (p.get)(actuator).is_some())
+}
+
+/// The parameter `name` of `actuator`, if it has one.
+pub fn param(actuator: &Actuator, name: &str) -> Option<&'static ActuatorParam> {
+    params_of(actuator).find(|p| p.name == name)
+}
+
+/// The ROS name of the model field `model` of `actuator` (the field's own if no parameter
+/// sets it).
+pub fn ros_name(actuator: &Actuator, model: &str) -> Option<&'static str> {
+    params_of(actuator)
+        .find(|p| p.model == model)
+        .map(|p| p.name)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_parameter_reads_back_what_it_set_on_its_own_actuator_only() {
+        for p in ACTUATOR_PARAMS {
+            let owners: Vec<_> = KINDS
+                .iter()
+                .filter(|k| (p.get)(&actuator_of(k).unwrap()).is_some())
+                .collect();
+            assert_eq!(owners.len(), 1, "{}", p.name);
+            let mut a = actuator_of(owners[0]).unwrap();
+            (p.set)(&mut a, 0.123_456);
+            assert_eq!((p.get)(&a), Some(0.123_456), "{}", p.name);
+        }
+        assert_eq!(params_of(&Actuator::Fixed).count(), 0);
+    }
+
+    #[test]
+    fn each_model_field_maps_to_one_ros_name() {
+        let c = actuator_of("cylinder").unwrap();
+        assert_eq!(ros_name(&c, "rod"), Some("rod_diameter"));
+        assert_eq!(ros_name(&c, "mass"), Some("piston_mass"));
+        let j = actuator_of("muscle_pair").unwrap();
+        assert_eq!(ros_name(&j, "inertia"), Some("joint_inertia"));
+        assert_eq!(ros_name(&j, "rod"), None);
+    }
+}
