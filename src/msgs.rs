@@ -106,6 +106,17 @@ pub struct Float64MultiArray {
     pub data: Vec<f64>,
 }
 
+/// sensor_msgs/msg/JointState: `joint_states`, one entry per actuated joint (position m or
+/// rad, velocity m/s or rad/s, effort N or N m).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct JointState {
+    pub header: Header,
+    pub name: Vec<String>,
+    pub position: Vec<f64>,
+    pub velocity: Vec<f64>,
+    pub effort: Vec<f64>,
+}
+
 /// `.msg` texts, for `ros2msg` MCAP schemas. valve_sim_msgs come from `msg/`.
 pub mod definitions {
     pub const VALVE_STATE: &str = include_str!("../msg/ValveState.msg");
@@ -122,6 +133,8 @@ pub mod definitions {
     pub const FLOAT64_MULTI_ARRAY: &str = "MultiArrayLayout layout\nfloat64[] data\n";
     pub const MULTI_ARRAY_LAYOUT: &str = "MultiArrayDimension[] dim\nuint32 data_offset\n";
     pub const MULTI_ARRAY_DIMENSION: &str = "string label\nuint32 size\nuint32 stride\n";
+    // sensor_msgs/JointState (the upstream comments left out).
+    pub const JOINT_STATE: &str = "std_msgs/Header header\n\nstring[] name\nfloat64[] position\nfloat64[] velocity\nfloat64[] effort\n";
 }
 
 /// valve_sim_msgs/msg/ScheduleEvent (msg/ScheduleEvent.msg): one input event of the replay
@@ -223,6 +236,7 @@ impl_message!(
     MultiArrayDimension,
     MultiArrayLayout,
     Float64MultiArray,
+    JointState,
     Clock,
     KeyValue,
     DiagnosticStatus,
@@ -388,6 +402,7 @@ mod tests {
         t.trace_simple_type::<ScheduleEvent>().unwrap();
         t.trace_simple_type::<ValveStateArray>().unwrap();
         t.trace_simple_type::<Float64MultiArray>().unwrap();
+        t.trace_simple_type::<JointState>().unwrap();
         t.registry().unwrap()
     }
 
@@ -418,6 +433,7 @@ mod tests {
         assert_matches(&reg, "ScheduleEvent", definitions::SCHEDULE_EVENT);
         assert_matches(&reg, "ValveStateArray", definitions::VALVE_STATE_ARRAY);
         assert_matches(&reg, "Float64MultiArray", definitions::FLOAT64_MULTI_ARRAY);
+        assert_matches(&reg, "JointState", definitions::JOINT_STATE);
         assert_matches(&reg, "MultiArrayLayout", definitions::MULTI_ARRAY_LAYOUT);
         assert_matches(
             &reg,

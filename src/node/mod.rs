@@ -170,6 +170,8 @@ pub struct Topics {
     pub recorded: TopicNames,
     pub diagnostics: String,
     pub clock: String,
+    /// With actuated joints only.
+    pub joint_states: String,
 }
 
 /// The resolved topics of a terminal: each valve's under its name, and the terminal-wide ones.
@@ -223,6 +225,7 @@ impl Topics {
             },
             diagnostics: ros.resolve("/diagnostics"),
             clock: ros.resolve("/clock"),
+            joint_states: ros.resolve("joint_states"),
         }
     }
 }
@@ -351,6 +354,7 @@ pub(crate) fn topic_publishers(
             data_qos.clone(),
         )?,
         clock: topic_clock(node, topics, mode)?,
+        joint_states: None,
     })
 }
 
@@ -381,6 +385,7 @@ fn terminal_publishers(
         valves,
         states,
         clock: topic_clock(node, topics, mode)?,
+        joint_states: None,
     })
 }
 
@@ -442,10 +447,18 @@ impl Endpoints {
         node: &mut Node,
         topics: &Topics,
         terminal: Option<&TerminalTopics>,
-        mode: ClockMode,
+        (mode, joints): (ClockMode, Vec<String>),
     ) -> Result<Self, Error> {
         let wall = |depth| reliable_qos(depth, ClockMode::Wall);
-        let (outputs, commands, command_arrays) = match terminal {
+        let joint_states = match joints.is_empty() {
+            true => None,
+            false => {
+                let qos = reliable_qos(DATA_DEPTH, mode);
+                let p = publisher(node, &topics.joint_states, "sensor_msgs", "JointState", qos)?;
+                Some(publish::JointPublisher::new(p, joints))
+            }
+        };
+        let (mut outputs, commands, command_arrays) = match terminal {
             None => (
                 Outputs::Valve(Box::new(topic_publishers(node, topics, mode)?)),
                 vec![command_subscription(
@@ -468,6 +481,10 @@ impl Endpoints {
                 )?),
             ),
         };
+        match &mut outputs {
+            Outputs::Valve(p) => p.joint_states = joint_states,
+            Outputs::Terminal(p) => p.joint_states = joint_states,
+        }
         Ok(Endpoints {
             outputs,
             diagnostics: publisher(
@@ -771,7 +788,7 @@ impl Running {
             &mut node,
             &topics,
             terminal.as_ref(),
-            config.node.clock_mode,
+            (config.node.clock_mode, config.actuated_names()),
         )?;
 
         let stop = Arc::new(AtomicBool::new(false));
@@ -779,7 +796,8 @@ impl Running {
         let counters = diagnostics::ShellCounters::default();
         let (control_tx, control_rx) = std::sync::mpsc::sync_channel::<Control>(CONTROL_QUEUE);
         let (notice_tx, notice_rx) = std::sync::mpsc::sync_channel::<Notice>(64);
-        let (publish_sink, publish_rx) = Sink::bounded(PUBLISH_QUEUE * config.valves.len());
+        let (publish_sink, publish_rx) =
+            Sink::bounded(PUBLISH_QUEUE * (config.valves.len() + config.actuated().count()));
         let (record_sink, recorder_status, recorder) = start_recording(recording, &log)?;
         let sinks = Sinks {
             publish: Some(publish_sink.clone()),

@@ -1194,6 +1194,11 @@ impl Config {
             .filter(|j| j.actuator != crate::model::Actuator::Fixed)
     }
 
+    /// The names of the actuated joints (as on `joint_states`).
+    pub fn actuated_names(&self) -> Vec<String> {
+        self.actuated().map(|j| j.name.clone()).collect()
+    }
+
     /// The model parameters of joint `j`'s valves.
     pub fn joint_params(&self, j: &JointConfig) -> Vec<ValveParams> {
         j.valves

@@ -14,10 +14,10 @@ use std::time::Duration;
 use ros2_client::Publisher;
 
 use crate::msgs::{
-    Clock, Float64, FluidPressure, Header, TickMessages, ValveState, ValveStateArray,
+    Clock, Float64, FluidPressure, Header, JointState, TickMessages, ValveState, ValveStateArray,
 };
 
-use super::sink::{Event, Routed, SinkReceiver, TickEvent};
+use super::sink::{Event, JointEvent, Routed, SinkReceiver, TickEvent};
 
 pub struct TopicPublishers {
     pub spool_position: Publisher<Float64>,
@@ -26,6 +26,8 @@ pub struct TopicPublishers {
     pub state: Publisher<ValveState>,
     /// `sim` and `lockstep` only.
     pub clock: Option<Publisher<Clock>>,
+    /// With an actuator only.
+    pub joint_states: Option<JointPublisher>,
 }
 
 /// The publishers of a terminal.
@@ -35,11 +37,59 @@ pub struct TerminalPublishers {
     pub states: Publisher<ValveStateArray>,
     /// `sim` and `lockstep` only.
     pub clock: Option<Publisher<Clock>>,
+    /// With actuated joints only.
+    pub joint_states: Option<JointPublisher>,
 }
 
-/// An item of a publish sink that may be a tick of a valve of the bank.
+/// `joint_states`: every actuated joint at every tick, in the configuration's order.
+pub struct JointPublisher {
+    pub publisher: Publisher<JointState>,
+    /// The message being filled; its `name` are the joints'.
+    pub message: JointState,
+}
+
+impl JointPublisher {
+    /// On `joint_states` with one entry per name.
+    pub fn new(publisher: Publisher<JointState>, names: Vec<String>) -> Self {
+        let n = names.len();
+        JointPublisher {
+            publisher,
+            message: JointState {
+                header: Header::default(),
+                name: names,
+                position: vec![0.0; n],
+                velocity: vec![0.0; n],
+                effort: vec![0.0; n],
+            },
+        }
+    }
+
+    /// Takes joint `e`; publishes once the last joint of the tick is in.
+    fn take(&mut self, e: &JointEvent, frame_id: &str, count: &impl Fn(bool)) {
+        let m = &mut self.message;
+        let Some(position) = m.position.get_mut(e.joint) else {
+            return;
+        };
+        *position = e.state.position;
+        m.velocity[e.joint] = e.state.velocity;
+        m.effort[e.joint] = e.state.effort;
+        if e.joint + 1 == m.name.len() {
+            m.header = Header {
+                stamp: e.stamp,
+                frame_id: frame_id.to_string(),
+            };
+            count(self.publisher.publish(m.clone()).is_ok());
+        }
+    }
+}
+
+/// An item of a publish sink that may be a tick of a valve of the bank or of a joint.
 pub trait Item {
     fn into_tick(self) -> Option<(usize, TickEvent)>;
+    /// The joint's tick, if it is one.
+    fn joint(&self) -> Option<JointEvent> {
+        None
+    }
 }
 
 impl Item for Event {
@@ -59,18 +109,32 @@ impl Item for Routed {
             _ => None,
         }
     }
+
+    fn joint(&self) -> Option<JointEvent> {
+        match self.event {
+            Event::Joint(j) => Some(j),
+            _ => None,
+        }
+    }
 }
 
 /// Calls `each` with every tick taken from `rx` until `stop` is set and the queue is drained
-/// (or its sender is gone).
-fn drain<T: Item>(rx: SinkReceiver<T>, stop: &AtomicBool, mut each: impl FnMut(usize, TickEvent)) {
+/// (or its sender is gone); hands joint ticks to `joints`.
+fn drain<T: Item>(
+    rx: SinkReceiver<T>,
+    stop: &AtomicBool,
+    (mut joints, frame_id, count): (Option<JointPublisher>, &str, &impl Fn(bool)),
+    mut each: impl FnMut(usize, TickEvent),
+) {
     loop {
         let item = match rx.recv_timeout(Duration::from_millis(50)) {
             Ok(e) => e,
             Err(RecvTimeoutError::Timeout) if !stop.load(Relaxed) => continue,
             Err(_) => return,
         };
-        if let Some((valve, t)) = item.into_tick() {
+        if let (Some(j), Some(p)) = (item.joint(), joints.as_mut()) {
+            p.take(&j, frame_id, count);
+        } else if let Some((valve, t)) = item.into_tick() {
             each(valve, t);
         }
     }
@@ -100,13 +164,14 @@ impl TopicPublishers {
 /// gone).
 pub fn run<T: Item>(
     rx: SinkReceiver<T>,
-    pubs: TopicPublishers,
+    mut pubs: TopicPublishers,
     frame_id: String,
     failed: Arc<AtomicU64>,
     stop: Arc<AtomicBool>,
 ) {
     let count = counter(&failed);
-    drain(rx, &stop, |_, t| {
+    let joints = (pubs.joint_states.take(), frame_id.as_str(), &count);
+    drain(rx, &stop, joints, |_, t| {
         if let Some(clock) = &pubs.clock {
             count(clock.publish(Clock { clock: t.stamp }).is_ok());
         }
@@ -125,7 +190,7 @@ pub fn per_valve_due(every: u64, tick: u64) -> bool {
 /// stamp and `frame_id` (the node's name), as the recording has them.
 pub fn run_terminal(
     rx: SinkReceiver<Routed>,
-    pubs: TerminalPublishers,
+    mut pubs: TerminalPublishers,
     (frame_id, names): (String, Vec<String>),
     every: u64,
     failed: Arc<AtomicU64>,
@@ -137,7 +202,8 @@ pub fn run_terminal(
         names: names.clone(),
         states: vec![ValveState::default(); names.len()],
     };
-    drain(rx, &stop, |valve, t| {
+    let joints = (pubs.joint_states.take(), frame_id.as_str(), &count);
+    drain(rx, &stop, joints, |valve, t| {
         let Some(p) = pubs.valves.get(valve) else {
             return;
         };

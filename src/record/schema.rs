@@ -21,6 +21,7 @@ pub enum MsgType {
     ScheduleEvent,
     ValveStateArray,
     Float64MultiArray,
+    JointState,
 }
 
 /// Every type a recorded schema may depend on: `pkg/Type` as it appears after `MSG: `, and
@@ -96,6 +97,7 @@ impl MsgType {
             MsgType::ScheduleEvent => "valve_sim_msgs/msg/ScheduleEvent",
             MsgType::ValveStateArray => "valve_sim_msgs/msg/ValveStateArray",
             MsgType::Float64MultiArray => "std_msgs/msg/Float64MultiArray",
+            MsgType::JointState => "sensor_msgs/msg/JointState",
         }
     }
 
@@ -108,6 +110,7 @@ impl MsgType {
             MsgType::ScheduleEvent => definitions::SCHEDULE_EVENT,
             MsgType::ValveStateArray => definitions::VALVE_STATE_ARRAY,
             MsgType::Float64MultiArray => definitions::FLOAT64_MULTI_ARRAY,
+            MsgType::JointState => definitions::JOINT_STATE,
         }
     }
 
@@ -254,6 +257,12 @@ mod tests {
         ];
         let want = expected(definitions::FLOAT64_MULTI_ARRAY, &deps);
         assert_eq!(MsgType::Float64MultiArray.schema(), want);
+    }
+
+    #[test]
+    fn joint_state_schema_has_header_then_time() {
+        let want = expected(definitions::JOINT_STATE, &HEADER_AND_TIME);
+        assert_eq!(MsgType::JointState.schema(), want);
     }
 
     #[test]

@@ -172,6 +172,7 @@ fn valve_publisher(
         recorded: recorded.clone(),
         diagnostics: "/diagnostics".into(),
         clock: "/clock".into(),
+        joint_states: "/joint_states".into(),
     };
     let pubs = crate::node::topic_publishers(node, &topics, mode)?;
     let (tx, rx) = Sink::bounded(256);

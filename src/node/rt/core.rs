@@ -126,11 +126,12 @@ pub struct ValveCounts {
 /// What steps: a valve on its fixed chambers, or an actuated joint's valves and mechanism
 /// ([`Actuated`], one RK4 step for all of it).
 #[derive(Clone)]
+#[allow(clippy::large_enum_variant)] // A handful, made once: inline valves step without a hop.
 enum Plant {
     /// A valve in no joint and its bank index.
     Valve(Valve, usize),
     Joint {
-        system: Box<Actuated>,
+        system: Actuated,
         /// Index in [`Config::joints`].
         index: usize,
         /// The joint's bank indices, in the system's order.
@@ -546,7 +547,7 @@ fn plants(config: &Config) -> Result<(Vec<Plant>, Vec<ValveSlot>), ParamError> {
             of[v] = Some((plants.len(), sub));
         }
         plants.push(Plant::Joint {
-            system: Box::new(system),
+            system,
             index,
             valves: j.valves.clone(),
             joint: JointState::default(),

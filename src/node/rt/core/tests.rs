@@ -657,3 +657,147 @@ fn a_parameter_the_model_refuses_for_one_valve_changes_no_valve() {
     let first = ticks(&out)[0];
     assert_ne!(first.output.supply_pressure, 5e5, "valve a rolled back");
 }
+
+/// The joint ticks of `out`: (joint index, tick, state).
+fn joint_ticks(out: &[Effect]) -> Vec<(usize, u64, JointState)> {
+    out.iter()
+        .filter_map(|e| match e {
+            Effect::Bank(Event::Joint(j)) => Some((j.joint, j.tick, j.state)),
+            _ => None,
+        })
+        .collect()
+}
+
+/// The single valve (two chambers) on a DSNU-25 cylinder at 10 substeps (the cylinder
+/// needs 9 at 1 kHz with the default preset).
+fn cylinder_core(mode: ClockMode) -> Core {
+    use crate::node::ros_args::{Origin, ParamAssignment};
+    let cli = |name: &str, value| ParamAssignment {
+        name: name.into(),
+        value,
+        origin: Origin::CommandLine,
+    };
+    let a = [
+        cli("actuator", ParameterValue::String("cylinder".into())),
+        cli("substeps", ParameterValue::Integer(10)),
+        cli("chambers", ParameterValue::Integer(2)),
+    ];
+    let (mut config, _) = Config::from_assignments(&a).unwrap();
+    config.node.clock_mode = mode;
+    Core::new(config).unwrap()
+}
+
+#[test]
+fn an_actuated_slot_steps_the_model_s_actuated_system_bit_for_bit() {
+    let mut c = cylinder_core(ClockMode::Lockstep);
+    let mut reference = {
+        let j = &c.config().joints[0];
+        Actuated::new(&c.config().joint_params(j), j.actuator).unwrap()
+    };
+    let mut out = Vec::new();
+    c.begin_step(8.0, 30, Time::default(), &mut out).unwrap();
+    reference.command(0, 8.0);
+    for _ in 0..30 {
+        c.step_tick(&mut out);
+    }
+    let want: Vec<_> = (0..30).map(|_| reference.step()).collect();
+    let valve: Vec<Output> = ticks(&out).iter().map(|t| t.output).collect();
+    assert_eq!(valve, want.iter().map(|o| o.valves[0]).collect::<Vec<_>>());
+    let joints = joint_ticks(&out);
+    let states: Vec<JointState> = want.iter().map(|o| o.joint.unwrap()).collect();
+    assert_eq!(joints.iter().map(|j| j.2).collect::<Vec<_>>(), states);
+    assert_eq!(joints[29].0, 0);
+    assert_eq!(joints[29].1, 30);
+    // The piston moved out and the joint tick follows its valve's tick.
+    assert!(states[29].position > 0.0 && states[29].velocity > 0.0);
+    let last_two: Vec<bool> = out[out.len() - 2..]
+        .iter()
+        .map(|e| matches!(e, Effect::Bank(Event::Joint(_))))
+        .collect();
+    assert_eq!(last_two, [false, true]);
+}
+
+#[test]
+fn an_actuated_slot_takes_a_new_load_refuses_a_bad_one_and_resets() {
+    let mut c = cylinder_core(ClockMode::Wall);
+    let mut out = Vec::new();
+    c.command(command(8.0), &mut out);
+    run(&mut c, 20, &mut out);
+    let (mut heavy, mut light) = (c.config().clone(), c.config().clone());
+    let set = |config: &mut Config, load| {
+        if let Actuator::Cylinder(cyl) = &mut config.joints[0].actuator {
+            cyl.load_force = load;
+        }
+    };
+    set(&mut heavy, 250.0);
+    set(&mut light, 0.0);
+    let mut twin = cylinder_core(ClockMode::Wall);
+    twin.command(command(8.0), &mut Vec::new());
+    run(&mut twin, 20, &mut Vec::new());
+    c.configure(heavy, Vec::new(), &mut out);
+    twin.configure(light, Vec::new(), &mut Vec::new());
+    out.clear();
+    let mut twin_out = Vec::new();
+    run(&mut c, 20, &mut out);
+    run(&mut twin, 20, &mut twin_out);
+    let (a, b) = (joint_ticks(&out), joint_ticks(&twin_out));
+    // 250 N against the piston slows it: a lower speed after 20 ms.
+    assert!(a[19].2.velocity < b[19].2.velocity - 1e-3, "{a:?} vs {b:?}");
+    // An out-of-range load is refused by the actuator, nothing changes.
+    let mut bad = c.config().clone();
+    set(&mut bad, 1e9);
+    let before = c.config().clone();
+    out.clear();
+    c.configure(bad, Vec::new(), &mut out);
+    assert!(matches!(
+        out[..],
+        [Effect::Notice(Notice::ParamsRejectedByActuator { .. })]
+    ));
+    assert_eq!(c.config(), &before);
+    // Reset: the piston (out by millimetres) back at rest: the first tick is a fresh loop's
+    // (same load).
+    assert!(a[19].2.position > 1e-3);
+    c.reset(&mut out);
+    out.clear();
+    run(&mut c, 1, &mut out);
+    let mut fresh = Core::new(c.config().clone()).unwrap();
+    let mut fresh_out = Vec::new();
+    run(&mut fresh, 1, &mut fresh_out);
+    assert_eq!(joint_ticks(&out), joint_ticks(&fresh_out));
+}
+
+#[test]
+fn a_muscle_pair_spans_two_valves_of_a_terminal_and_moves_its_joint() {
+    let strings =
+        |v: &[&str]| ParameterValue::StringArray(v.iter().map(|s| s.to_string()).collect());
+    let mut c = terminal(
+        ClockMode::Lockstep,
+        &["flexor", "extensor", "spare"],
+        &[
+            ("joints", strings(&["elbow"])),
+            (
+                "elbow.actuator",
+                ParameterValue::String("muscle_pair".into()),
+            ),
+            ("elbow.valves", strings(&["flexor", "extensor"])),
+            ("flexor.chambers", ParameterValue::Integer(1)),
+            ("extensor.chambers", ParameterValue::Integer(1)),
+            ("substeps", ParameterValue::Integer(8)),
+        ],
+    );
+    let mut out = Vec::new();
+    let mut swing = |c: &mut Core, flexor: f64, extensor: f64| {
+        out.clear();
+        c.command_all(vec![flexor, extensor, 5.0], command(0.0), &mut out);
+        for _ in 0..300 {
+            c.step_tick(&mut out);
+        }
+        let j = joint_ticks(&out);
+        assert_eq!(j.len(), 300);
+        assert_eq!(ticks(&out).len(), 900);
+        j[299].2.position
+    };
+    let flexed = swing(&mut c, 10.0, 0.0);
+    let extended = swing(&mut c, 0.0, 10.0);
+    assert!(flexed > 0.05 && extended < -0.05, "{flexed} {extended}");
+}
