@@ -1,12 +1,14 @@
 """An antagonistic pneumatic muscle pair: ONE valve_sim node, <pair>/valve_sim, serving two
 valves, `flexor` and `extensor`, advanced in the same tick of one loop. Topics as before the
 terminal: <pair>/flexor/command_voltage, <pair>/extensor/chamber_pressure, ...; and the
-terminal's <pair>/states and <pair>/command_voltages.
+terminal's <pair>/states and <pair>/command_voltages. The two muscles (DMSP-20) drive one
+revolute joint, <joint> (default elbow), published on <pair>/joint_states (rad, rad/s, N m).
 
     ros2 launch launch_configs/muscle_pair.launch.py pair:=/arm/elbow preset:=mpye_5_1_8_lf
 
 The node loads the preset's params file (the preset of both valves), then params/muscle_pair.yaml
-(the valves list; each valve one chamber, watchdog 0.5 s).
+(the valves list; each valve one chamber, watchdog 0.5 s; 10 substeps), then the joint:
+`joints:=[<joint>]`, `<joint>.actuator:=muscle_pair`, `<joint>.valves:=[flexor,extensor]`.
 """
 
 import os
@@ -21,6 +23,7 @@ PAIR_PARAMS = "muscle_pair.yaml"
 
 
 def generate_launch_description():
+    joint = LaunchConfiguration("joint")
     node = ExecuteProcess(
         name="muscle_pair",
         cmd=[
@@ -34,6 +37,12 @@ def generate_launch_description():
             [PathJoinSubstitution([PARAMS_DIR, LaunchConfiguration("preset")]), ".yaml"],
             "--params-file",
             os.path.join(PARAMS_DIR, PAIR_PARAMS),
+            "-p",
+            ["joints:=[", joint, "]"],
+            "-p",
+            [joint, ".actuator:=muscle_pair"],
+            "-p",
+            [joint, ".valves:=[flexor,extensor]"],
         ],
         output="screen",
     )
@@ -41,7 +50,8 @@ def generate_launch_description():
         [
             DeclareLaunchArgument("valve_sim", default_value="valve_sim", description="valve_sim binary"),
             DeclareLaunchArgument("preset", default_value=DEFAULT_PRESET, description="preset of both valves"),
-            DeclareLaunchArgument("pair", default_value="/muscle_pair", description="namespace of the pair"),
+            DeclareLaunchArgument("pair", default_value="/", description="namespace of the pair"),
+            DeclareLaunchArgument("joint", default_value="elbow", description="joint name on joint_states"),
             node,
         ]
     )

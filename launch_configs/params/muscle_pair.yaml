@@ -3,9 +3,13 @@
 # loaded after the preset's file. Each valve feeds one muscle from its working port A (port B
 # plugged). A muscle is a volume that should not be held open without a live controller: each
 # valve's watchdog closes it (5 V, closed centre) after 0.5 s without a command.
+# muscle_pair.launch.* adds the joint the two muscles drive (`joints:=[elbow]`,
+# `elbow.actuator:=muscle_pair`, `elbow.valves:=[flexor,extensor]`: the flexor pulls the joint
+# positive); 10 RK4 substeps per 1 kHz tick keep the muscles' smallest volumes stable.
 /**:
   ros__parameters:
     valves: [flexor, extensor]
+    substeps: 10
     flexor:
       chambers: 1
       command_timeout: 0.5

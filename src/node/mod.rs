@@ -632,6 +632,33 @@ fn startup_message(
             t.states,
         ),
     };
+    let joints: Vec<String> = config
+        .actuated()
+        .map(|j| {
+            let valves: Vec<&str> = j
+                .valves
+                .iter()
+                .map(|&i| config.valves[i].name.as_str())
+                .collect();
+            match config.terminal() {
+                true => format!(
+                    "{} ({} on {})",
+                    j.name,
+                    j.actuator.name(),
+                    valves.join(", ")
+                ),
+                false => format!("{} ({})", j.name, j.actuator.name()),
+            }
+        })
+        .collect();
+    let io = match joints.is_empty() {
+        true => io,
+        false => format!(
+            "{io}; publishes {} (sensor_msgs/JointState: {}) every tick",
+            topics.joint_states,
+            joints.join(", "),
+        ),
+    };
     format!(
         "valve_sim started: preset {}, flow model {}, {} Hz, {} substeps, clock {}{clock}; \
          {io}, {}; services {}",

@@ -1,0 +1,48 @@
+"""One valve_sim node: one valve on a Festo DSNU-25 type double-acting cylinder. Topics
+/command_voltage (std_msgs/Float64, V) in; /state, ... and /joint_states
+(sensor_msgs/JointState: joint `cylinder`, position m, velocity m/s, effort N) out, with the
+default namespace.
+
+    ros2 launch launch_configs/cylinder.launch.py joint:=lift namespace:=/arm
+
+The node loads the preset's params file, then params/cylinder.yaml (actuator cylinder, both
+chambers, 10 substeps), then the joint's name.
+"""
+
+import os
+
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument, ExecuteProcess
+from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
+
+PARAMS_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "params")
+DEFAULT_PRESET = "mpye_5_1_8_hf"
+CYLINDER_PARAMS = "cylinder.yaml"
+
+
+def generate_launch_description():
+    node = ExecuteProcess(
+        name="cylinder",
+        cmd=[
+            LaunchConfiguration("valve_sim"),
+            "--ros-args",
+            "-r",
+            ["__ns:=", LaunchConfiguration("namespace")],
+            "--params-file",
+            [PathJoinSubstitution([PARAMS_DIR, LaunchConfiguration("preset")]), ".yaml"],
+            "--params-file",
+            os.path.join(PARAMS_DIR, CYLINDER_PARAMS),
+            "-p",
+            ["joint:=", LaunchConfiguration("joint")],
+        ],
+        output="screen",
+    )
+    return LaunchDescription(
+        [
+            DeclareLaunchArgument("valve_sim", default_value="valve_sim", description="valve_sim binary"),
+            DeclareLaunchArgument("preset", default_value=DEFAULT_PRESET, description="valve preset"),
+            DeclareLaunchArgument("namespace", default_value="/", description="node namespace"),
+            DeclareLaunchArgument("joint", default_value="cylinder", description="joint name on joint_states"),
+            node,
+        ]
+    )
