@@ -37,10 +37,36 @@ CASES = {
         ["namespace:=/launch_test", "preset:=mpye_5_m5"],
         [("valve_sim", "/launch_test", ["subscribes /launch_test/command_voltage"])],
     ),
-    # One node serving both valves (issue 9); the valves' topics are those of the two nodes before.
+    # One node serving both valves (issue 9); the valves' topics are those of the two nodes before;
+    # their muscles drive the joint (issue 10).
     "muscle_pair": (
         ["pair:=/arm/elbow", "preset:=mpye_5_1_8_lf"],
-        [("valve_sim", "/arm/elbow", ["valves flexor, extensor", "subscribes /arm/elbow/command_voltages"])],
+        [
+            (
+                "valve_sim",
+                "/arm/elbow",
+                [
+                    "valves flexor, extensor",
+                    "subscribes /arm/elbow/command_voltages",
+                    "publishes /arm/elbow/joint_states (sensor_msgs/JointState: elbow (muscle_pair on flexor, extensor))",
+                ],
+            )
+        ],
+    ),
+    # One valve on a DSNU-25 cylinder (issue 10), its joint renamed.
+    "cylinder": (
+        ["namespace:=/lift", "joint:=z_axis"],
+        [
+            (
+                "valve_sim",
+                "/lift",
+                [
+                    "10 substeps",
+                    "subscribes /lift/command_voltage",
+                    "publishes /lift/joint_states (sensor_msgs/JointState: z_axis (cylinder))",
+                ],
+            )
+        ],
     ),
     "terminal": (
         ["namespace:=/hand"],

@@ -1,0 +1,130 @@
+"""Actuators (issue 10) from a real rclpy peer against the real binary: a DSNU-25 cylinder
+under a PI position controller written here, and an antagonistic muscle pair, both on
+`joint_states` (sensor_msgs/JointState).
+
+Every number comes from lock-step runs: the controller (200 Hz) reads the joint after each
+`~/step` of 5 ticks and sets the next 5 ticks' command with it, so the closed loop is
+deterministic (the same run gives the same bits) and nothing depends on wall-clock luck."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from valve_sim_msgs.msg import ValveStateArray
+
+import pytest
+
+import harness
+import node_support as ns
+from test_terminal import DEEP, applied, step_until
+
+CYLINDER = ["-p", "actuator:=cylinder", "-p", "chambers:=2", "-p", "substeps:=10"]
+TARGET = 0.05  # m
+TOLERANCE = 1e-3  # m
+LOAD = 100.0  # N against extension, set at LOAD_AT
+LOAD_AT = 1200  # ticks (1 kHz)
+TICKS = 2500
+EVERY = 5  # ticks per control period
+
+
+class PositionPi:
+    """PI on the position error plus two standard additions of pneumatic servo practice: a
+    light velocity damping term and a smooth compensation of the valve's centre dead band
+    (the spool overlap); output around the 5 V centre, clamped to 0..10 V. Tuned on the model
+    (1 kHz, default valve, DSNU-25, 200 Hz control): settles within 1 mm in 0.38 s, holds
+    within 0.6 mm under +-100 N (without the dead-band term or with the integral alone it
+    hunts through the seals' stick-slip by more than 1 mm)."""
+
+    KP = 40.0  # V/m
+    KI = 10.0  # V/(m s)
+    KD = 0.5  # V/(m/s)
+    DEAD_BAND = 0.2  # V
+    SMOOTH = 0.05  # V
+
+    def __init__(self, target: float, dt: float) -> None:
+        self.target, self.dt, self.integral = target, dt, 0.0
+
+    def command(self, position: float, velocity: float) -> float:
+        e = self.target - position
+        self.integral += e * self.dt
+        c = self.KP * e + self.KI * self.integral - self.KD * velocity
+        return min(10.0, max(0.0, 5.0 + self.DEAD_BAND * math.tanh(c / self.SMOOTH) + c))
+
+
+def joint_states(ros: harness.RosPeer, p: Any, topic: str = "/joint_states") -> Any:
+    ros.wait_for_topic(topic, "sensor_msgs/msg/JointState", procs=[p])
+    col = ros.subscribe(topic, JointState, DEEP)
+    ros.wait_matched(col, procs=[p])
+    return col
+
+
+# 500 `~/step` calls, each waiting for its joint_states: minutes on a loaded machine.
+@pytest.mark.timeout(900)
+def test_a_pi_controller_drives_the_cylinder_to_50_mm_and_holds_it_under_a_step_load(valve_sim, ros):
+    p = ns.lockstep(valve_sim, ros, *CYLINDER)
+    col = joint_states(ros, p)
+    pi = PositionPi(TARGET, EVERY * 1e-3)
+    position, velocity = 0.0, 0.0
+    for k in range(0, TICKS, EVERY):
+        if k == LOAD_AT:
+            (r,) = ns.set_params(ros, {"load_force": LOAD})
+            assert r.successful, r.reason
+        ns.step(ros, pi.command(position, velocity), EVERY, procs=[p])
+        m = col.wait_for_count(k + EVERY, procs=[p])[k + EVERY - 1]
+        position, velocity = m.position[0], m.velocity[0]
+    trace = [(m, m.position[0]) for m in col.messages[:TICKS]]
+    # Names and units: one joint `cylinder`, position in m inside the 100 mm stroke, every tick.
+    first, last = trace[0][0], trace[-1][0]
+    assert list(first.name) == ["cylinder"] and len(first.position) == len(first.effort) == 1
+    assert all(0.0 <= x <= 0.1 for _, x in trace)
+    assert first.header.frame_id == "valve_sim" and last.header.stamp.sec == 2 and last.header.stamp.nanosec == 500_000_000
+    err = [abs(x - TARGET) for _, x in trace]
+    # Within 1 mm from 1 s of simulated time until the load, and again 0.5 s after it.
+    assert max(err[999:LOAD_AT]) < TOLERANCE, max(err[999:LOAD_AT])
+    assert max(err[LOAD_AT + 500 :]) < TOLERANCE, max(err[LOAD_AT + 500 :])
+    # The load moved it (it took the step) and the pressures' net force now carries it: the
+    # effort is in N, the 100 N load within the seals' friction (Coulomb 12 N, breakaway 18 N).
+    assert max(err[LOAD_AT : LOAD_AT + 500]) > 1e-5
+    assert abs(last.effort[0] - LOAD) < 20.0, last.effort[0]
+    assert abs(trace[LOAD_AT - 1][0].effort[0]) < 20.0
+    d = ns.describe(ros, ["load_force", "bore", "actuator", "joint"])
+    assert not d["load_force"].read_only and "N" in d["load_force"].description
+    assert d["bore"].read_only and d["actuator"].read_only
+    values = ns.get_params(ros, ["actuator", "joint", "bore", "load_force"])
+    assert values == {"actuator": "cylinder", "joint": "cylinder", "bore": 0.025, "load_force": LOAD}
+    (r,) = ns.set_params(ros, {"load_force": 1e9})
+    assert not r.successful and "load_force" in r.reason and "1000000000" in r.reason, r.reason
+
+
+def test_the_muscle_pair_moves_its_joint_both_ways_when_the_commands_swap(valve_sim, ros):
+    pair = [
+        "-p", "valves:=[flexor, extensor]", "-p", "flexor.chambers:=1", "-p", "extensor.chambers:=1",
+        "-p", "substeps:=10", "-p", "joints:=[elbow]", "-p", "elbow.actuator:=muscle_pair",
+        "-p", "elbow.valves:=[flexor, extensor]",
+    ]  # fmt: skip
+    p = ns.lockstep(valve_sim, ros, *pair)
+    joints = joint_states(ros, p)
+    states = ros.subscribe("/states", ValveStateArray, DEEP)
+    ros.wait_matched(states, procs=[p])
+    pub = ros.publisher("/command_voltages", Float64MultiArray)
+
+    def swing(flexor: float, extensor: float) -> JointState:
+        want = [flexor, extensor]
+        step_until(ros, states, lambda: pub.publish(Float64MultiArray(data=want)), lambda m: applied(m) == want, p)
+        n = len(joints)
+        ns.step(ros, math.nan, 500, procs=[p])
+        return joints.wait_for_count(n + 500, procs=[p])[-1]
+
+    flexed = swing(8.0, 2.0)
+    extended = swing(2.0, 8.0)
+    assert list(flexed.name) == ["elbow"]
+    # rad: a joint on a 20 mm pulley with 25 % contraction of a 200 mm muscle swings well under
+    # +-2.5 rad; the flexor pulls it positive, the extensor negative.
+    assert 0.1 < flexed.position[0] < 2.5, flexed.position
+    assert -2.5 < extended.position[0] < -0.1, extended.position
+    values = ns.get_params(ros, ["joints", "elbow.actuator", "elbow.valves", "elbow.pulley_radius"])
+    assert values["joints"] == ["elbow"] and values["elbow.valves"] == ["flexor", "extensor"]
+    assert values["elbow.actuator"] == "muscle_pair" and values["elbow.pulley_radius"] == 0.02
