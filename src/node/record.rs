@@ -105,6 +105,20 @@ impl Recording {
             extra.insert(key("command_timeout"), format!("{:?}", s.command_timeout));
             extra.insert(key("failsafe_voltage"), format!("{:?}", s.failsafe_voltage));
         }
+        for j in config.actuated() {
+            let key = |k: &str| format!("{}{}.{k}", crate::record::meta::JOINT_KEY, j.name);
+            let valves: Vec<&str> = j
+                .valves
+                .iter()
+                .map(|&i| config.valves[i].name.as_str())
+                .collect();
+            extra.insert(key("actuator"), j.actuator.name().to_string());
+            extra.insert(key("valves"), valves.join(","));
+            for p in super::joints::params_of(&j.actuator) {
+                let value = (p.get)(&j.actuator).unwrap_or(f64::NAN);
+                extra.insert(key(p.name), format!("{value:?}"));
+            }
+        }
         let valves = match &layout {
             None => vec![ValveRun {
                 name: String::new(),

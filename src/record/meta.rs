@@ -24,6 +24,10 @@ pub const FORMAT_VERSION: &str = "1";
 /// keys `valve.<name>.*` and the terminal-wide topics (docs/recording-format.md, "Valve terminals in a recording").
 pub const TERMINAL_FORMAT_VERSION: &str = "2";
 
+/// Prefix of the `extra` keys of an actuated joint: `joint.<name>.actuator`, `.valves`, and
+/// each actuator parameter (docs/actuators.md).
+pub const JOINT_KEY: &str = "joint.";
+
 /// One valve of a run: its name (empty for the single valve of a run without `valves`), its
 /// parameters and its topics.
 #[derive(Debug, Clone, PartialEq)]
@@ -283,6 +287,13 @@ impl RunInfo {
         Ok(())
     }
 
+    /// The actuated joints the run's metadata names (`extra.joint.<name>.actuator`), sorted.
+    pub fn actuated_joints(&self) -> Vec<&str> {
+        (self.extra.keys())
+            .filter_map(|k| k.strip_prefix(JOINT_KEY)?.strip_suffix(".actuator"))
+            .collect()
+    }
+
     /// The valves' names, in order.
     pub fn names(&self) -> Vec<&str> {
         self.valves.iter().map(|v| v.name.as_str()).collect()
@@ -411,6 +422,22 @@ mod tests {
             vec![("flexor".into(), flexor), ("extensor".into(), extensor)],
             BTreeMap::new(),
         )
+    }
+
+    #[test]
+    fn actuated_joints_are_named_by_their_actuator_keys() {
+        let mut run = info();
+        assert!(run.actuated_joints().is_empty());
+        for (k, v) in [
+            ("joint.z.actuator", "cylinder"),
+            ("joint.z.bore", "0.025"),
+            ("joint.elbow.actuator", "muscle_pair"),
+            ("z.actuator", "cylinder"),
+        ] {
+            run.extra.insert(k.into(), v.into());
+        }
+        let back = RunInfo::from_metadata(&run.to_metadata(0)).unwrap();
+        assert_eq!(back.actuated_joints(), ["elbow", "z"]);
     }
 
     #[test]

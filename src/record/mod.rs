@@ -102,6 +102,11 @@ pub enum Error {
     Foreign { path: String, reason: String },
     #[error("the recorded parameters do not build a model: {0}")]
     Model(ConfigError),
+    #[error(
+        "the recording's valves drive actuated joints ({0}): replay re-simulates valves on \
+         fixed chambers only, so it cannot check this recording (its topics read as usual)"
+    )]
+    Actuated(String),
     #[error("cannot decode a `{topic}` message (MCAP sequence {sequence}): {source}")]
     Decode {
         topic: String,

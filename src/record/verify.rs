@@ -259,6 +259,10 @@ impl State {
                     return Err(self.foreign(format!("it has two `{RUN_METADATA}` records")));
                 }
                 let info = RunInfo::from_metadata(&m.metadata)?;
+                let joints = info.actuated_joints();
+                if !joints.is_empty() {
+                    return Err(Error::Actuated(joints.join(", ")));
+                }
                 for (i, v) in info.valves.iter().enumerate() {
                     self.models.push(Model {
                         name: v.name.clone(),

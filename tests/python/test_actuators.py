@@ -128,3 +128,31 @@ def test_the_muscle_pair_moves_its_joint_both_ways_when_the_commands_swap(valve_
     values = ns.get_params(ros, ["joints", "elbow.actuator", "elbow.valves", "elbow.pulley_radius"])
     assert values["joints"] == ["elbow"] and values["elbow.valves"] == ["flexor", "extensor"]
     assert values["elbow.actuator"] == "muscle_pair" and values["elbow.pulley_radius"] == 0.02
+
+
+def test_an_actuated_recording_keeps_the_actuator_and_replay_refuses_to_check_it(valve_sim, ros, workdir):
+    """The run metadata holds each joint's actuator, valves and parameters (a load changed at
+    run time is in the recording's parameter changes); replay, which re-simulates fixed
+    chambers only, says so instead of reporting a divergence."""
+    import signal
+    import subprocess
+
+    p = ns.lockstep(valve_sim, ros, *CYLINDER, "-p", "record:=true", "-p", "joint:=z_axis")
+    ns.step(ros, 7.0, 20, procs=[p])
+    (r,) = ns.set_params(ros, {"load_force": 50.0})
+    assert r.successful, r.reason
+    ns.step(ros, 7.0, 20, procs=[p])
+    code, _ = p.stop(signal.SIGTERM, timeout=5.0)
+    assert code == 0, p.log()
+    (file,) = sorted((workdir / "recordings").glob("*.mcap"))
+
+    def replay(*args: str) -> subprocess.CompletedProcess:
+        cmd = [harness.valve_sim_bin(), "replay", *args, str(file)]
+        return subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+
+    info = replay("--info")
+    assert info.returncode == 0, info.stderr
+    for key in ["joint.z_axis.actuator", "cylinder", "joint.z_axis.bore", "0.025"]:
+        assert key in info.stdout, (key, info.stdout)
+    r = replay()
+    assert r.returncode == 2 and "actuated joints (z_axis)" in r.stderr, r.stdout + r.stderr
