@@ -7,11 +7,13 @@
 
 pub mod analyze;
 pub mod plot;
+pub mod plot_bode;
 pub mod plot_cylinder;
 pub mod profile;
 pub mod record;
 pub mod replay;
 pub mod simulate;
+pub mod small_signal;
 pub mod terminal;
 
 /// Writes `text` to standard output. A reader that closed the pipe (`| head`, `| grep -q`) has

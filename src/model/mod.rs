@@ -5,6 +5,7 @@
 //! assumptions and departures from the paper:
 //! - [`solenoid`]: eq. (1), the electromagnetic lag.
 //! - [`spool`]: eqs. (8)-(14), mass, stiffness, friction, gas-dynamic forces, end stops.
+//! - [`drive`]: eq. (8)'s drive: the paper's open loop or the MPYE's position loop.
 //! - [`orifice`]: eqs. (3)-(7), the three flow models of a metering edge, overlap, leakage.
 //! - [`chamber`]: mass and energy balance of the working chambers (fixed or moving volume,
 //!   wall heat).
@@ -13,7 +14,8 @@
 //!   in one RK4 step.
 //! - [`gas`]: air properties, the critical-flow constant, normal conditions.
 //! - [`valve`]: the assembled 5/3 valve and its RK4 integration; [`analysis`]: Table 1,
-//!   flow curves and catalogue figures; [`params`] / [`presets`]: the parameter registry;
+//!   flow curves and catalogue figures; [`linear`]: the model linearised at an operating
+//!   point (nalgebra): poles, spool mode, frequency response; [`params`] / [`presets`]: the parameter registry;
 //!   [`root`]: the bracketed root finder of the series flow model.
 //!
 //! Shells use:
@@ -33,7 +35,9 @@ pub const MODEL_VERSION: u32 = 2;
 pub mod actuator;
 pub mod analysis;
 pub mod chamber;
+pub mod drive;
 pub mod gas;
+pub mod linear;
 pub mod orifice;
 pub mod params;
 pub mod presets;
@@ -49,7 +53,7 @@ pub use gas::ThermoProcess;
 pub use orifice::FlowRegime;
 pub use params::{
     param_spec, param_specs, ConfigError, FlowForceModel, FlowModel, FrictionModel, ParamKind,
-    ParamSpec, ParamValue, PortShape, ValveParams,
+    ParamSpec, ParamValue, PortShape, SpoolDrive, ValveParams,
 };
 pub use presets::{catalogue, Catalogue, DEFAULT_PRESET, FESTO_FLOW_CHARACTERISTIC, PRESETS};
 pub use solenoid::CENTRE_VOLTAGE;

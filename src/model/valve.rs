@@ -12,7 +12,8 @@
 //! implicit method: the output is on a fixed tick, the work per tick must be bounded and
 //! allocation-free, and results must be bit-for-bit reproducible (replay); with the laminar
 //! region of the flow functions the system is not stiff at the preset step sizes, and the
-//! stability bound below is checked up front. The state is `[x, x', F_c, m_A, p_A, m_B, p_B]`.
+//! stability bound below is checked up front. The state is `[x, x', F_c, m_A, p_A, m_B, p_B, z]`
+//! with z the position loop's integral state ([`super::drive`]; 0 in open loop).
 //! End stops and sticking are applied between steps (see [`super::spool`]).
 //!
 //! # Stability
@@ -29,6 +30,7 @@
 //! and counted.
 
 use super::chamber::{Chamber, Geometry, Inflow};
+use super::drive::Drive;
 use super::gas::{RHO_NORMAL, R_AIR};
 pub use super::orifice::FlowRegime;
 use super::orifice::{EdgeFlow, Jet, Orifice};
@@ -53,7 +55,8 @@ pub struct Output {
     pub command_voltage: f64,
     /// Setpoint after clamping to [0, 10] V, V.
     pub applied_voltage: f64,
-    /// Solenoid control force F_c, N.
+    /// The solenoid's force on the spool, N: F_c (open loop, against the spring) or the
+    /// position loop's clamped drive force (see [`super::drive`]).
     pub control_force: f64,
     pub spool_position: f64,
     pub spool_velocity: f64,
@@ -85,10 +88,16 @@ const MA: usize = 3;
 const PA: usize = 4;
 const MB: usize = 5;
 const PB: usize = 6;
-pub(crate) const N: usize = 7;
+/// Index of the position loop's integral state in [`State`] (0 in open loop).
+const Z: usize = 7;
+pub(crate) const N: usize = 8;
+/// Index of the spool position in [`State`].
+pub(crate) const SPOOL_POSITION: usize = X;
 /// Index of the spool velocity in [`State`].
 pub(crate) const SPOOL_VELOCITY: usize = V;
-/// `[x, x', F_c, m_A, p_A, m_B, p_B]`.
+/// Index of the solenoid force lag state in [`State`].
+pub(crate) const SOLENOID_FORCE: usize = F;
+/// `[x, x', F_c, m_A, p_A, m_B, p_B, z]`.
 pub(crate) type State = [f64; N];
 /// Indices of chamber A's and B's `(m, p)` in [`State`].
 pub(crate) const CHAMBER_STATE: [(usize, usize); 2] = [(MA, PA), (MB, PB)];
@@ -120,6 +129,7 @@ pub(crate) fn rk4_step<const M: usize>(
 pub(crate) struct Model {
     orifice: Orifice,
     spool: Spool,
+    drive: Drive,
     solenoid: Solenoid,
     chambers: [Chamber; 2],
     two_chambers: bool,
@@ -138,7 +148,8 @@ struct Aux {
     edges: [EdgeFlow; 4],
     openings: [f64; 4],
     gas_dynamic_force: f64,
-    control_force: f64,
+    /// Setpoint force F_c (eq. 1).
+    setpoint_force: f64,
 }
 
 const NO_FLOW: EdgeFlow = EdgeFlow {
@@ -165,6 +176,7 @@ impl Model {
         Model {
             orifice: Orifice::new(p, p.flow_model),
             spool: Spool::new(p),
+            drive: Drive::new(p),
             solenoid: Solenoid {
                 k_em: p.k_em,
                 t_em: p.t_em,
@@ -229,7 +241,7 @@ impl Model {
             edges,
             openings: s,
             gas_dynamic_force: self.spool.gas_dynamic_force(y[X], y[V], &forces),
-            control_force: self.solenoid.force(u, y[F]),
+            setpoint_force: self.solenoid.force(u, y[F]),
         }
     }
 
@@ -240,10 +252,11 @@ impl Model {
         let (ts, te) = (self.supply_temperature, self.ambient_temperature);
         let mut d = [0.0; N];
         d[X] = y[V];
-        d[V] = self
-            .spool
-            .acceleration(y[X], y[V], a.control_force, a.gas_dynamic_force);
+        let f_c = a.setpoint_force;
+        let drive = self.drive.net_force(y[X], y[V], f_c, y[Z]);
+        d[V] = self.spool.acceleration(y[V], drive, a.gas_dynamic_force);
         d[F] = self.solenoid.force_rate(u, y[F]);
+        d[Z] = self.drive.integral_rate(y[X], y[V], f_c, y[Z]);
         let inflow = |g_supply: f64, g_exhaust: f64| {
             [
                 Inflow {
@@ -281,9 +294,10 @@ impl Model {
             let mut rest = *y;
             rest[V] = 0.0;
             let a = self.aux(&rest, u, geo);
-            let applied =
-                self.spool
-                    .applied_force(rest[X], 0.0, a.control_force, a.gas_dynamic_force);
+            let drive = self
+                .drive
+                .net_force(rest[X], 0.0, a.setpoint_force, rest[Z]);
+            let applied = self.spool.applied_force(drive, a.gas_dynamic_force);
             if self.spool.sticks(applied) {
                 y[V] = 0.0;
             }
@@ -293,17 +307,45 @@ impl Model {
     /// Initial state: spool centred at rest, force at the centre demand, chambers at exhaust
     /// pressure and ambient temperature.
     pub(crate) fn initial_state(&self, geo: &[Geometry; 2]) -> State {
+        self.state_at([self.exhaust_pressure; 2], geo)
+    }
+
+    /// Spool centred at rest, force at the centre demand, chambers A and B at `pressures` (Pa)
+    /// and ambient temperature.
+    pub(crate) fn state_at(&self, pressures: [f64; 2], geo: &[Geometry; 2]) -> State {
         let mut y = [0.0; N];
         y[F] = self.solenoid.demand(CENTRE_VOLTAGE);
         for (i, (m, p)) in CHAMBER_STATE.into_iter().enumerate() {
-            y[p] = self.exhaust_pressure;
-            y[m] = self.chambers[i].mass(
-                self.exhaust_pressure,
+            y[p] = pressures[i];
+            y[m] = self.chambers[i].mass(pressures[i], self.ambient_temperature, geo[i].volume);
+        }
+        y
+    }
+
+    /// A typical magnitude of each state variable (its unit), for relative perturbations:
+    /// x_max, x_max / T_m (the spool's velocity scale), the full-scale force k_em 5 V, the
+    /// chambers' mass and pressure at supply. A state without an entry here gets 1.
+    pub(crate) fn state_scale(&self, geo: &[Geometry; 2]) -> State {
+        let mut s = [1.0; N];
+        s[X] = self.spool.x_max;
+        s[V] = self.spool.x_max * (self.drive.stiffness / self.spool.mass).sqrt();
+        s[F] = self.solenoid.k_em * CENTRE_VOLTAGE;
+        // the loop's integral of the force error, N s (its time constant times the force scale)
+        s[Z] = s[F] * self.drive.integral_time.max(self.h);
+        for (i, (m, p)) in CHAMBER_STATE.into_iter().enumerate() {
+            s[p] = self.supply_pressure;
+            s[m] = self.chambers[i].mass(
+                self.supply_pressure,
                 self.ambient_temperature,
                 geo[i].volume,
             );
         }
-        y
+        s
+    }
+
+    /// Spool travel to either end stop, m.
+    pub(crate) fn x_max(&self) -> f64 {
+        self.spool.x_max
     }
 
     /// Step size of one RK4 step, s, and RK4 steps per output tick.
@@ -533,7 +575,7 @@ impl Valve {
             time_s: self.tick as f64 / m.rate_hz,
             command_voltage: self.command_voltage,
             applied_voltage: self.applied_voltage,
-            control_force: a.control_force,
+            control_force: m.drive.solenoid_force(y[X], y[V], a.setpoint_force, y[Z]),
             spool_position: y[X],
             spool_velocity: y[V],
             opening: y[X] / m.spool.x_max,
