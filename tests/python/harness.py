@@ -386,6 +386,7 @@ class RosPeer:
         # No signal handlers: pytest keeps ^C, and a test's SIGTERM to the node is not ours.
         rclpy.init(context=self.context, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
         self.node: Node = rclpy.create_node(name, context=self.context)
+        self._clients: dict[tuple[Any, str], Any] = {}
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._thread = threading.Thread(target=self._spin, name=f"rclpy-spin-{domain_id}", daemon=True)
@@ -505,10 +506,17 @@ class RosPeer:
         timeout: float = DEFAULT_TIMEOUT,
         procs: Iterable[ManagedProcess] = (),
     ) -> Any:
-        """Calls service `name` once (waiting for it to appear first); returns the response."""
-        client = self.node.create_client(srv_type, name)
-        try:
-            wait_until(client.service_is_ready, timeout, f"service {name}", interval=0.05, procs=procs)
-            return wait_future(client.call_async(request), timeout, f"the response of {name}")
-        finally:
-            self.node.destroy_client(client)
+        """Calls service `name` once (waiting for it to appear first); returns the response.
+
+        One client per (type, service) for the peer's life, as an rclpy node keeps its clients:
+        a client made for each call made about one call in five take 3 s against the node.
+        Its request writer is new each time; the client sees the service ready once it has
+        matched the service's endpoints, and writes the request at once, often before the
+        node's rustdds has matched that writer from discovery. rustdds drops DATA from an
+        unmatched writer, and Fast DDS resends it only at its writer's next periodic
+        HEARTBEAT (3 s by default). docs/upstream-rustdds-first-request.md has the capture."""
+        client = self._clients.get((srv_type, name))
+        if client is None:
+            client = self._clients[(srv_type, name)] = self.node.create_client(srv_type, name)
+        wait_until(client.service_is_ready, timeout, f"service {name}", interval=0.05, procs=procs)
+        return wait_future(client.call_async(request), timeout, f"the response of {name}")

@@ -15,7 +15,6 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from valve_sim_msgs.msg import ValveStateArray
 
-import pytest
 
 import harness
 import node_support as ns
@@ -61,9 +60,6 @@ def joint_states(ros: harness.RosPeer, p: Any, topic: str = "/joint_states") -> 
     return col
 
 
-# 400 `~/step` calls; some service replies take 3 s here (rustdds and Fast DDS, with or
-# without actuators): minutes.
-@pytest.mark.timeout(900)
 def test_a_pi_controller_drives_the_cylinder_to_50_mm_and_holds_it_under_a_step_load(valve_sim, ros):
     p = ns.lockstep(valve_sim, ros, *CYLINDER)
     col = joint_states(ros, p)

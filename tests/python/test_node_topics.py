@@ -341,6 +341,26 @@ def test_lockstep_serves_topics_and_clock_for_every_tick(valve_sim, ros):
     assert len(states) == 50, "lock-step must not advance by itself"
 
 
+def test_lockstep_step_replies_never_wait_for_a_heartbeat(valve_sim, ros):
+    """300 `~/step` calls in lock-step, as a controller makes them (`ns.step`, the harness's
+    one client per service): each reply takes milliseconds (0.7 s for 400 calls measured).
+    With a client made per call, about one call in five took 3 s: the request written before
+    the node's rustdds had matched the new writer was dropped and only resent at Fast DDS's
+    next periodic HEARTBEAT (docs/upstream-rustdds-first-request.md). The bound, 1 s, is far
+    from both. The first call may meet that race once; it is not timed."""
+    p = ns.lockstep(valve_sim, ros)
+    ns.step(ros, 5.0, 1, procs=[p])
+    slow = []
+    for k in range(300):
+        t0 = time.monotonic()
+        s = ns.step(ros, 5.0, 1, procs=[p])
+        took = time.monotonic() - t0
+        assert s.tick == k + 2
+        if took > 1.0:
+            slow.append((k, round(took, 3)))
+    assert not slow, f"~/step calls slower than 1 s (call, s): {slow}"
+
+
 def test_lockstep_runs_are_bit_identical(valve_sim, ros):
     a = ns.lockstep(valve_sim, ros, ns="/a")
     b = ns.lockstep(valve_sim, ros, ns="/b")
