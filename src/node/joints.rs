@@ -3,33 +3,58 @@
 //!
 //! An actuator belongs to a joint (the name `joint_states` carries):
 //! - Single-valve mode: `actuator` (`fixed`, the default: today's fixed chambers, no joint;
-//!   `cylinder`) and the joint's name `joint` (default `cylinder`); the actuator's parameters
-//!   unprefixed (`bore`, `load_force`).
+//!   `cylinder`; `muscle`) and the joint's name `joint` (default: the actuator's, `cylinder` or `muscle`); the actuator's
+//!   parameters unprefixed (`bore`, `load_force`).
 //! - Terminal mode: `joints:=[elbow]` names the joints; each has `elbow.actuator`
-//!   (`cylinder` on one valve, `muscle_pair` on two), `elbow.valves:=[flexor, extensor]` (the
+//!   (`cylinder` or `muscle` on one valve, `muscle_pair` on two), `elbow.valves:=[flexor, extensor]` (the
 //!   pair: flexor first, it pulls theta positive) and its parameters prefixed
 //!   (`elbow.pulley_radius`). Valves in no joint keep their fixed chambers.
+//!
+//! A single muscle's size is the string `muscle_preset` (`dmsp_10`, `dmsp_20`, `dmsp_40`:
+//! [`MUSCLE_PRESETS`]), taken when the configuration is built, before its other parameters.
 //!
 //! Only the load (`load_force`, `load_torque`) can change while running; the rest is read-only.
 //! Ranges are the model's ([`Actuator`]'s checks), applied once when the configuration is
 //! built: an error names the prefixed parameter, its value and the allowed range.
 
-use crate::model::actuator::{cylinder::Cylinder, joint::MusclePair};
+use crate::model::actuator::{cylinder::Cylinder, joint::MusclePair, muscle::MuscleLoad};
 use crate::model::Actuator;
 
 /// The `actuator` values.
-pub const KINDS: &[&str] = &["fixed", "cylinder", "muscle_pair"];
-/// Default joint name of the single-valve mode.
-pub const DEFAULT_JOINT: &str = "cylinder";
+pub const KINDS: &[&str] = &["fixed", "cylinder", "muscle", "muscle_pair"];
+/// The `muscle_preset` values: Festo DMSP sizes (`dmsp_<size>`, [`MuscleLoad::dmsp`]).
+pub const MUSCLE_PRESETS: &[&str] = &["dmsp_10", "dmsp_20", "dmsp_40"];
+/// The single muscle's default preset.
+pub const DEFAULT_MUSCLE_PRESET: &str = "dmsp_20";
 
-/// The actuator of kind `kind` with its preset (DSNU-25, two DMSP-20 on a 20 mm pulley).
+/// The actuator of kind `kind` with its preset (DSNU-25; a DMSP-20 lifting 5 kg against
+/// 200 N; two DMSP-20 on a 20 mm pulley).
 pub fn actuator_of(kind: &str) -> Option<Actuator> {
     match kind {
         "fixed" => Some(Actuator::Fixed),
         "cylinder" => Some(Actuator::Cylinder(Cylinder::dsnu_25())),
+        "muscle" => Some(Actuator::Muscle(MuscleLoad::dmsp_20())),
         "muscle_pair" => Some(Actuator::MusclePair(MusclePair::dmsp_20())),
         _ => None,
     }
+}
+
+/// The single muscle of preset `preset` (its other parameters at their defaults); `None` for
+/// an unknown preset.
+pub fn muscle_of(preset: &str) -> Option<Actuator> {
+    MUSCLE_PRESETS.iter().find(|p| **p == preset)?;
+    MuscleLoad::dmsp(preset.strip_prefix("dmsp_")?.parse().ok()?).map(Actuator::Muscle)
+}
+
+/// The preset of a single muscle (known by its radius, which only the preset sets).
+pub fn muscle_preset(actuator: &Actuator) -> Option<&'static str> {
+    let Actuator::Muscle(m) = actuator else {
+        return None;
+    };
+    MUSCLE_PRESETS.iter().copied().find(|p| {
+        muscle_of(p)
+            .is_some_and(|a| matches!(a, Actuator::Muscle(q) if q.muscle.radius == m.muscle.radius))
+    })
 }
 
 /// One joint of the node: its name, the valves (bank indices) driving it and its actuator.
@@ -87,6 +112,10 @@ pub const ACTUATOR_PARAMS: &[ActuatorParam] = &[
     param!(Cylinder, "piston_coulomb_friction", "coulomb_friction", coulomb_friction, false, "cylinder seal Coulomb friction, N"),
     param!(Cylinder, "piston_static_friction", "static_friction", static_friction, false, "cylinder breakaway friction (>= piston_coulomb_friction), N"),
     param!(Cylinder, "piston_viscous_friction", "viscous_friction", viscous_friction, false, "cylinder viscous friction, N s/m"),
+    param!(Muscle, "muscle_length", "muscle_length", muscle.length, false, "nominal (uncontracted) length of the muscle; the joint position is its contraction 0 .. 0.25 muscle_length, m"),
+    param!(Muscle, "load_mass", "mass", mass, false, "moving mass: the muscle's load, kg"),
+    param!(Muscle, "load_force", "load_force", load_force, true, "load force against contraction, the load's weight included (negative pushes it to contract), N"),
+    param!(Muscle, "muscle_damping", "damping", damping, false, "viscous damping of the muscle's motion, N s/m"),
     param!(MusclePair, "muscle_length", "muscle_length", muscle.length, false, "nominal (uncontracted) length of each muscle, m"),
     param!(MusclePair, "pulley_radius", "pulley_radius", pulley_radius, false, "radius of the pulley the muscles pull on, m"),
     param!(MusclePair, "pre_contraction", "pre_contraction", pre_contraction, false, "contraction of both muscles at joint position 0 (fraction of muscle_length)"),
@@ -137,10 +166,25 @@ mod tests {
     }
 
     #[test]
+    fn a_muscle_preset_sets_the_size_and_reads_back() {
+        for (&name, size) in MUSCLE_PRESETS.iter().zip([10, 20, 40]) {
+            let a = muscle_of(name).unwrap();
+            assert_eq!(muscle_preset(&a), Some(name));
+            assert_eq!(a, Actuator::Muscle(MuscleLoad::dmsp(size).unwrap()));
+        }
+        assert_eq!(actuator_of("muscle"), muscle_of(DEFAULT_MUSCLE_PRESET));
+        assert_eq!(muscle_of("dmsp_30"), None);
+        assert_eq!(muscle_preset(&actuator_of("muscle_pair").unwrap()), None);
+    }
+
+    #[test]
     fn each_model_field_maps_to_one_ros_name() {
         let c = actuator_of("cylinder").unwrap();
         assert_eq!(ros_name(&c, "rod"), Some("rod_diameter"));
         assert_eq!(ros_name(&c, "mass"), Some("piston_mass"));
+        let m = actuator_of("muscle").unwrap();
+        assert_eq!(ros_name(&m, "mass"), Some("load_mass"));
+        assert_eq!(ros_name(&m, "damping"), Some("muscle_damping"));
         let j = actuator_of("muscle_pair").unwrap();
         assert_eq!(ros_name(&j, "inertia"), Some("joint_inertia"));
         assert_eq!(ros_name(&j, "rod"), None);

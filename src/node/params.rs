@@ -8,11 +8,13 @@ use strum::{Display, EnumString, IntoStaticStr, VariantNames};
 use thiserror::Error;
 
 use crate::model::{
-    param_spec, param_specs, Actuated, ActuatorError, ConfigError, ParamKind, ParamSpec,
+    param_spec, param_specs, Actuated, Actuator, ActuatorError, ConfigError, ParamKind, ParamSpec,
     ParamValue, Valve, ValveParams, DEFAULT_PRESET, PRESETS,
 };
 
-use super::joints::{self, ActuatorParam, JointConfig, DEFAULT_JOINT, KINDS};
+use super::joints::{
+    self, ActuatorParam, JointConfig, DEFAULT_MUSCLE_PRESET, KINDS, MUSCLE_PRESETS,
+};
 
 use super::ros_args::{Origin, ParamAssignment};
 
@@ -102,6 +104,8 @@ pub struct Config {
 pub const VALVES: &str = "valves";
 /// The parameter naming the joints of a terminal.
 pub const JOINTS: &str = "joints";
+/// A single muscle's size (joint parameter, prefixed in a terminal).
+const MUSCLE_PRESET: &str = "muscle_preset";
 /// Model parameters that hold for the whole terminal (one loop): never prefixed.
 const TERMINAL_WIDE: [&str; 2] = ["rate_hz", "substeps"];
 /// Most valves one node serves.
@@ -622,6 +626,8 @@ enum Target {
     Kind(usize),
     /// A terminal joint's `valves`.
     JointValves(usize),
+    /// A single muscle's `muscle_preset`.
+    MusclePreset(usize),
     Actuator(usize, &'static ActuatorParam),
 }
 
@@ -686,25 +692,39 @@ fn joint_configs(
     assignments: &[ParamAssignment],
     config: &Config,
 ) -> Result<Vec<JointConfig>, ParamError> {
-    let kind = |name: &str, default: Option<&str>| -> Result<_, ParamError> {
-        let kind = string_of(assignments, name)?.or(default.map(str::to_string));
+    // The actuator `{prefix}actuator` names, a single muscle of its `{prefix}muscle_preset`.
+    let kind = |prefix: &str, default: Option<&str>| -> Result<_, ParamError> {
+        let name = format!("{prefix}actuator");
+        let kind = string_of(assignments, &name)?.or(default.map(str::to_string));
         let choices = if default.is_some() {
             KINDS
         } else {
             &KINDS[1..]
         };
-        kind.as_deref()
+        let actuator = kind
+            .as_deref()
             .filter(|k| choices.contains(k))
             .and_then(joints::actuator_of)
             .ok_or_else(|| ParamError::NotAChoice {
-                name: name.to_string(),
+                name,
                 value: kind.clone().unwrap_or_default(),
                 choices,
-            })
+            })?;
+        if !matches!(actuator, Actuator::Muscle(_)) {
+            return Ok(actuator);
+        }
+        let name = format!("{prefix}{MUSCLE_PRESET}");
+        let preset = string_of(assignments, &name)?.unwrap_or(DEFAULT_MUSCLE_PRESET.to_string());
+        joints::muscle_of(&preset).ok_or(ParamError::NotAChoice {
+            name,
+            value: preset,
+            choices: MUSCLE_PRESETS,
+        })
     };
     if !config.terminal() {
-        let name = string_of(assignments, "joint")?.unwrap_or(DEFAULT_JOINT.to_string());
-        let actuator = kind("actuator", Some("fixed"))?;
+        let actuator = kind("", Some("fixed"))?;
+        // The joint is named after its actuator unless `joint` says otherwise.
+        let name = string_of(assignments, "joint")?.unwrap_or(actuator.name().to_string());
         return Ok(vec![JointConfig {
             name,
             valves: vec![0],
@@ -723,7 +743,7 @@ fn joint_configs(
         if config.valves.iter().any(|v| &v.name == name) {
             return Err(bad("a joint has the name of a valve"));
         }
-        let actuator = kind(&format!("{name}.actuator"), None)?;
+        let actuator = kind(&format!("{name}."), None)?;
         let list = format!("{name}.valves");
         let mut valves = Vec::new();
         for v in name_list(assignments, &list)? {
@@ -754,7 +774,7 @@ fn joint_descriptor(name: &str, target: Target) -> Descriptor {
         Target::Joints => (
             ParameterType::StringArray,
             "the joints of a terminal (joint_states names): each has JOINT.actuator \
-             (cylinder | muscle_pair), JOINT.valves (its valves; a muscle pair's flexor first) \
+             (cylinder | muscle | muscle_pair), JOINT.valves (its valves; a muscle pair's flexor first) \
              and its parameters prefixed (JOINT.pulley_radius)"
                 .to_string(),
             false,
@@ -768,17 +788,27 @@ fn joint_descriptor(name: &str, target: Target) -> Descriptor {
             ParameterType::String,
             format!(
                 "what the valve(s) drive: fixed (fixed chambers volume_a/volume_b, no joint), \
-                 cylinder (DSNU-25 preset, port A piston side), muscle_pair (two DMSP-20 on a \
-                 pulley); one of: {}",
+                 cylinder (DSNU-25 preset, port A piston side), muscle (one DMSP muscle on port \
+                 A lifting a load, muscle_preset), muscle_pair (two DMSP-20 on a pulley); one \
+                 of: {}",
                 KINDS.join(", ")
             ),
             false,
         ),
         Target::JointValves(_) => (
             ParameterType::StringArray,
-            "the valves driving the joint: one for a cylinder, flexor then extensor for a \
-             muscle pair"
+            "the valves driving the joint: one for a cylinder or a muscle, flexor then \
+             extensor for a muscle pair"
                 .to_string(),
+            false,
+        ),
+        Target::MusclePreset(_) => (
+            ParameterType::String,
+            format!(
+                "size of the muscle (Festo DMSP-10/-20/-40: 630/1500/6000 N at 6 bar, 25 % \
+                 maximum contraction); one of: {}",
+                MUSCLE_PRESETS.join(", ")
+            ),
             false,
         ),
         Target::Actuator(_, p) => (ParameterType::Double, p.description.to_string(), p.runtime),
@@ -840,7 +870,8 @@ impl Config {
                     | Target::Joints
                     | Target::JointName
                     | Target::Kind(_)
-                    | Target::JointValves(_),
+                    | Target::JointValves(_)
+                    | Target::MusclePreset(_),
                 ) => continue,
                 Some(Target::Shell(_, p)) if p.name == "preset" => continue,
                 _ => {}
@@ -957,6 +988,8 @@ impl Config {
             "actuator" => Some(Target::Kind(j)),
             "joint" if !terminal => Some(Target::JointName),
             "valves" if terminal => Some(Target::JointValves(j)),
+            MUSCLE_PRESET => joints::muscle_preset(&self.joints.get(j)?.actuator)
+                .map(|_| Target::MusclePreset(j)),
             _ => joints::param(&self.joints.get(j)?.actuator, name).map(|p| Target::Actuator(j, p)),
         }
     }
@@ -970,7 +1003,8 @@ impl Config {
                 false => (String::new(), "joint"),
             };
             let params = joints::params_of(&j.actuator).map(|p| p.name);
-            let all = ["actuator", own].into_iter().chain(params);
+            let preset = joints::muscle_preset(&j.actuator).map(|_| MUSCLE_PRESET);
+            let all = ["actuator", own].into_iter().chain(preset).chain(params);
             names.extend(all.map(|n| format!("{prefix}{n}")));
         }
         if self.terminal() {
@@ -1040,6 +1074,9 @@ impl Config {
                     .map(|&i| self.valves[i].name.clone())
                     .collect(),
             ),
+            Target::MusclePreset(j) => {
+                ParameterValue::String(joints::muscle_preset(&self.joints[j].actuator)?.to_string())
+            }
             Target::Actuator(j, p) => ParameterValue::Double((p.get)(&self.joints[j].actuator)?),
         })
     }
@@ -1109,11 +1146,17 @@ impl Config {
             Target::Valves if Some(value) == self.get(name).as_ref() => {}
             Target::Valves => return Err(ParamError::ReadOnly(name.to_string())),
             // Taken by `joint_configs`, read-only.
-            Target::Joints | Target::JointName | Target::Kind(_) | Target::JointValves(_)
+            Target::Joints
+            | Target::JointName
+            | Target::Kind(_)
+            | Target::JointValves(_)
+            | Target::MusclePreset(_)
                 if Some(value) == self.get(name).as_ref() => {}
-            Target::Joints | Target::JointName | Target::Kind(_) | Target::JointValves(_) => {
-                return Err(ParamError::ReadOnly(name.to_string()))
-            }
+            Target::Joints
+            | Target::JointName
+            | Target::Kind(_)
+            | Target::JointValves(_)
+            | Target::MusclePreset(_) => return Err(ParamError::ReadOnly(name.to_string())),
             Target::Actuator(j, p) => (p.set)(&mut next.joints[j].actuator, as_f64(name, value)?),
             Target::Node(p) => p.kind.set(name, &mut next.node, value)?,
             Target::Default(p) => p.kind.set(name, &mut next.defaults, value)?,
@@ -1735,6 +1778,96 @@ mod tests {
         assert_eq!(ok.valves[1].params.supply_pressure, 6e5);
         assert_eq!(ok.valves[0].params, c.valves[0].params);
         assert_eq!(applied, [("extensor.supply_pressure".into(), double(6e5))]);
+    }
+
+    fn muscle(more: &[ParamAssignment]) -> Result<Config, ParamError> {
+        let mut a = vec![
+            cli("actuator", ParameterValue::String("muscle".into())),
+            cli("chambers", ParameterValue::Integer(1)),
+            cli("substeps", ParameterValue::Integer(10)),
+        ];
+        a.extend_from_slice(more);
+        Config::from_assignments(&a).map(|(c, _)| c)
+    }
+
+    #[test]
+    fn a_single_muscle_has_its_preset_length_and_load_and_refuses_bad_ones() {
+        let c = muscle(&[]).unwrap();
+        let text = |v: &str| ParameterValue::String(v.into());
+        for (name, value) in c.values() {
+            let d = c.describe(&name).unwrap();
+            assert_eq!(d.ptype, value.to_parameter_type(), "{name}");
+            assert_eq!(c.with(&name, &value, true).unwrap(), c, "{name}");
+        }
+        assert_eq!(c.get("actuator"), Some(text("muscle")));
+        assert_eq!(c.get("muscle_preset"), Some(text("dmsp_20")));
+        assert_eq!(c.get("muscle_length"), Some(double(0.2)));
+        assert_eq!(c.get("load_mass"), Some(double(5.0)));
+        assert_eq!(c.get("load_force"), Some(double(200.0)));
+        assert!(c.describe("muscle_preset").unwrap().read_only);
+        assert!(!c.describe("load_force").unwrap().read_only);
+        assert!(c.describe("load_torque").is_none() && c.describe("bore").is_none());
+        // The load changes while running; the preset and the length do not.
+        let (loaded, _) = c.with_all(&[("load_force".into(), double(50.0))]).unwrap();
+        assert_eq!(loaded.get("load_force"), Some(double(50.0)));
+        let e = c
+            .with("muscle_preset", &text("dmsp_40"), false)
+            .unwrap_err();
+        assert!(matches!(e, ParamError::ReadOnly(_)), "{e}");
+        // The preset sets the size (DMSP-40: r0 = 20 mm), the length applies on top.
+        let big = muscle(&[
+            cli("muscle_preset", text("dmsp_40")),
+            cli("muscle_length", double(0.5)),
+        ])
+        .unwrap();
+        let Actuator::Muscle(m) = big.joints[0].actuator else {
+            panic!("{:?}", big.joints[0].actuator)
+        };
+        assert_eq!((m.muscle.radius, m.muscle.length), (0.02, 0.5));
+        assert_eq!(big.get("muscle_preset"), Some(text("dmsp_40")));
+        let e = muscle(&[cli("muscle_preset", text("dmsp_30"))]).unwrap_err();
+        let msg = e.to_string();
+        assert!(
+            msg.contains("`muscle_preset` = `dmsp_30`")
+                && msg.contains("dmsp_10, dmsp_20, dmsp_40"),
+            "{msg}"
+        );
+        let e = muscle(&[cli("muscle_length", double(50.0))]).unwrap_err();
+        let msg = e.to_string();
+        assert!(
+            msg.contains("`muscle_length` = 50") && msg.contains("allowed [0.01, 10]"),
+            "{msg}"
+        );
+        let e = muscle(&[cli("load_mass", double(0.0))]).unwrap_err();
+        assert!(e.to_string().contains("`load_mass` = 0"), "{e}");
+        // On two chambers the muscle (port A only) is refused, naming what it needs.
+        let e = muscle(&[cli("chambers", ParameterValue::Integer(2))]).unwrap_err();
+        assert!(
+            e.to_string()
+                .contains("muscle actuator needs 1 valve(s) with `chambers` = 1"),
+            "{e}"
+        );
+        // In a terminal: prefixed by the joint.
+        let strings =
+            |v: &[&str]| ParameterValue::StringArray(v.iter().map(|s| s.to_string()).collect());
+        let t = terminal(
+            &["lift"],
+            &[
+                cli("joints", strings(&["arm"])),
+                cli("arm.actuator", text("muscle")),
+                cli("arm.valves", strings(&["lift"])),
+                cli("arm.muscle_preset", text("dmsp_10")),
+                cli("lift.chambers", ParameterValue::Integer(1)),
+                cli("substeps", ParameterValue::Integer(10)),
+            ],
+        )
+        .unwrap();
+        assert_eq!(t.get("arm.muscle_preset"), Some(text("dmsp_10")));
+        assert!(t.names().contains(&"arm.load_mass".to_string()));
+        let e = t
+            .with_all(&[("arm.load_force".into(), double(-2e6))])
+            .unwrap_err();
+        assert!(e.to_string().contains("`arm.load_force` = -2000000"), "{e}");
     }
 
     #[test]

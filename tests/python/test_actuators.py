@@ -153,3 +153,57 @@ def test_an_actuated_recording_keeps_the_actuator_and_replay_refuses_to_check_it
         assert key in info.stdout, (key, info.stdout)
     r = replay()
     assert r.returncode == 2 and "actuated joints (z_axis)" in r.stderr, r.stdout + r.stderr
+
+
+# One DMSP-20 of 200 mm on the valve's port A (chambers 1) lifting its load (5 kg, 200 N).
+MUSCLE = ["-p", "actuator:=muscle", "-p", "chambers:=1", "-p", "substeps:=10", "-p", "joint:=lift"]
+
+
+def muscle_contraction(load: float, gauge: float = 6e5) -> float:
+    """Static contraction z (m) of the DMSP-20 preset at `gauge` Pa holding `load` N: the
+    model's Tondu-Lopez force F = pi r0^2 dp [a (1 - k eps)^2 - b] (src/model/actuator/
+    muscle.rs), alpha0 and k fitted to 1500 N at eps = 0 and 6 bar, F = 0 at eps = 0.25:
+    tan^2 alpha0 = 2 / (1 + 1500 / (pi r0^2 6e5)), a = 3 / tan^2 alpha0, b = 1 / sin^2 alpha0,
+    k = (1 - sqrt(b / a)) / 0.25; F = load at eps = (1 - sqrt((b + load / (pi r0^2 dp)) / a)) / k.
+    With r0 = 10 mm: pi r0^2 6e5 = 188.5 N, a = 13.437, b = 5.479, k = 1.4458; 200 N at 6 bar:
+    eps = 0.2091, z = 41.82 mm; 400 N: z = 34.29 mm."""
+    r0, length, force, max_eps = 0.01, 0.2, 1500.0, 0.25
+    base = math.pi * r0 * r0 * 6e5
+    tan2 = 2.0 / (1.0 + force / base)
+    a, b = 3.0 / tan2, 1.0 / math.sin(math.atan(math.sqrt(tan2))) ** 2
+    k = (1.0 - math.sqrt(b / a)) / max_eps
+    area_dp = math.pi * r0 * r0 * gauge
+    return length * (1.0 - math.sqrt((b + load / area_dp) / a)) / k
+
+
+def test_a_single_muscle_contracts_when_pressurised_and_releases_when_vented(valve_sim, ros):
+    """10 V opens port A to the 6 bar (gauge) supply: the muscle fills and contracts until its
+    tension carries the load, at muscle_contraction(200 N) = 41.8 mm (of the 50 mm maximum).
+    A heavier load (400 N, set while running) holds it at 34.3 mm. 0 V vents it: at ambient
+    pressure it pulls nothing, and the load pushes it back onto its stop at z = 0 (the stop's
+    1e6 N/m gives -F_load / 1e6 = -0.4 mm). Effort is the tension in N: the load at rest,
+    0 vented."""
+    p = ns.lockstep(valve_sim, ros, *MUSCLE)
+    col = joint_states(ros, p)
+
+    def hold(volts: float, ticks: int) -> JointState:
+        n = len(col)
+        ns.step(ros, volts, ticks, procs=[p])
+        return col.wait_for_count(n + ticks, procs=[p])[-1]
+
+    held = hold(10.0, 1500)
+    assert list(held.name) == ["lift"]
+    assert abs(held.position[0] - muscle_contraction(200.0)) < 1e-3, held.position
+    assert abs(held.effort[0] - 200.0) < 5.0 and abs(held.velocity[0]) < 1e-2, held
+    (r,) = ns.set_params(ros, {"load_force": 400.0})
+    assert r.successful, r.reason
+    heavy = hold(10.0, 1500)
+    assert abs(heavy.position[0] - muscle_contraction(400.0)) < 1e-3, heavy.position
+    assert abs(heavy.effort[0] - 400.0) < 5.0, heavy.effort
+    vented = hold(0.0, 1500)
+    assert -1e-3 < vented.position[0] < 0.0, vented.position
+    assert abs(vented.effort[0]) < 1.0, vented.effort
+    values = ns.get_params(ros, ["actuator", "muscle_preset", "muscle_length", "load_mass", "load_force"])
+    assert values == {"actuator": "muscle", "muscle_preset": "dmsp_20", "muscle_length": 0.2, "load_mass": 5.0, "load_force": 400.0}
+    d = ns.describe(ros, ["muscle_preset", "load_force"])
+    assert d["muscle_preset"].read_only and not d["load_force"].read_only

@@ -175,14 +175,20 @@ pub struct MuscleLoad {
 impl MuscleLoad {
     /// A DMSP-20 of 200 mm moving 5 kg against a 200 N load (weight included).
     pub fn dmsp_20() -> Self {
-        MuscleLoad {
-            muscle: Muscle::dmsp(20, 0.2).expect("DMSP-20"),
+        Self::dmsp(20).expect("DMSP-20")
+    }
+
+    /// A DMSP-`size` (10, 20, 40; [`Muscle::dmsp`]) of 200 mm moving 5 kg against a 200 N
+    /// load (weight included).
+    pub fn dmsp(size: u32) -> Option<Self> {
+        Some(MuscleLoad {
+            muscle: Muscle::dmsp(size, 0.2)?,
             mass: 5.0,
             load_force: 200.0,
             damping: 50.0,
             stop_stiffness: 1.0e6,
             stop_damping: 0.3,
-        }
+        })
     }
 
     /// The stops at z = 0 and z = eps_max L0.
