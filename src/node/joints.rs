@@ -3,12 +3,13 @@
 //!
 //! An actuator belongs to a joint (the name `joint_states` carries):
 //! - Single-valve mode: `actuator` (`fixed`, the default: today's fixed chambers, no joint;
-//!   `cylinder`; `muscle`) and the joint's name `joint` (default: the actuator's, `cylinder` or `muscle`); the actuator's
-//!   parameters unprefixed (`bore`, `load_force`).
+//!   `cylinder`; `muscle`) and the joint's name `joint` (default: the actuator's, `cylinder`
+//!   or `muscle`); the actuator's parameters unprefixed (`bore`, `load_force`).
 //! - Terminal mode: `joints:=[elbow]` names the joints; each has `elbow.actuator`
-//!   (`cylinder` or `muscle` on one valve, `muscle_pair` on two), `elbow.valves:=[flexor, extensor]` (the
-//!   pair: flexor first, it pulls theta positive) and its parameters prefixed
-//!   (`elbow.pulley_radius`). Valves in no joint keep their fixed chambers.
+//!   (`cylinder` or `muscle` on one valve, `muscle_pair` on two),
+//!   `elbow.valves:=[flexor, extensor]` (the pair: flexor first, it pulls theta positive) and
+//!   its parameters prefixed (`elbow.pulley_radius`). Valves in no joint keep their fixed
+//!   chambers.
 //!
 //! A single muscle's size is the string `muscle_preset` (`dmsp_10`, `dmsp_20`, `dmsp_40`:
 //! [`MUSCLE_PRESETS`]), taken when the configuration is built, before its other parameters.

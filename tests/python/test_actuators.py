@@ -187,9 +187,13 @@ def test_a_single_muscle_contracts_when_pressurised_and_releases_when_vented(val
     col = joint_states(ros, p)
 
     def hold(volts: float, ticks: int) -> JointState:
-        n = len(col)
-        ns.step(ros, volts, ticks, procs=[p])
-        return col.wait_for_count(n + ticks, procs=[p])[-1]
+        # In steps of 250 ticks, each read before the next: a longer burst outruns the
+        # subscription's history (DEEP) and loses samples.
+        for _ in range(ticks // 250):
+            n = len(col)
+            ns.step(ros, volts, 250, procs=[p])
+            last = col.wait_for_count(n + 250, procs=[p])[-1]
+        return last
 
     held = hold(10.0, 1500)
     assert list(held.name) == ["lift"]
