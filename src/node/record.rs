@@ -105,6 +105,20 @@ impl Recording {
             extra.insert(key("command_timeout"), format!("{:?}", s.command_timeout));
             extra.insert(key("failsafe_voltage"), format!("{:?}", s.failsafe_voltage));
         }
+        for j in config.actuated() {
+            let key = |k: &str| format!("{}{}.{k}", crate::record::meta::JOINT_KEY, j.name);
+            let valves: Vec<&str> = j
+                .valves
+                .iter()
+                .map(|&i| config.valves[i].name.as_str())
+                .collect();
+            extra.insert(key("actuator"), j.actuator.name().to_string());
+            extra.insert(key("valves"), valves.join(","));
+            for p in super::joints::params_of(&j.actuator) {
+                let value = (p.get)(&j.actuator).unwrap_or(f64::NAN);
+                extra.insert(key(p.name), format!("{value:?}"));
+            }
+        }
         let valves = match &layout {
             None => vec![ValveRun {
                 name: String::new(),
@@ -290,6 +304,7 @@ impl<W: Write + Seek> Writer<W> {
     fn event(&mut self, valve: usize, e: Event) {
         match e {
             Event::Tick(t) => self.tick(valve, t.output, t.stamp.to_nanos()),
+            Event::Joint(_) => {}
             Event::Command(c) if c.array => {} // Recorded as its array.
             Event::Command(c) => self.recorder.valve_command(
                 valve,
