@@ -19,6 +19,7 @@
 //! recording ([`record`], on its own thread) attaches through [`attach_recorder`].
 
 pub mod diagnostics;
+pub mod dispose;
 pub mod log;
 pub mod params;
 pub mod publish;
@@ -109,6 +110,13 @@ pub enum Error {
     },
     #[error("the {0} thread stopped unexpectedly")]
     Stopped(&'static str),
+    /// The participant's dispose after shutdown ([`dispose`]) did not go out to `to`.
+    #[error("sending the participant's dispose to {to}: {source}")]
+    Dispose {
+        to: String,
+        #[source]
+        source: std::io::Error,
+    },
 }
 
 impl crate::ExitStatus for Error {
@@ -123,7 +131,8 @@ impl crate::ExitStatus for Error {
             | Error::Node { .. }
             | Error::Io { .. }
             | Error::Panicked { .. }
-            | Error::Stopped(_) => 1,
+            | Error::Stopped(_)
+            | Error::Dispose { .. } => 1,
         }
     }
 }
@@ -429,7 +438,7 @@ pub fn data_depth(terminal: bool) -> usize {
 
 /// Everything that runs, until a signal stops it.
 struct Running {
-    // Declared (and so dropped) in this order: tasks, then the node, then the context.
+    // Shut down in this order: tasks, then the node, then the context ([`Running::wait_for_signal`]).
     runtime: tokio::runtime::Runtime,
     stop: Arc<AtomicBool>,
     loop_thread: JoinHandle<()>,
@@ -438,7 +447,9 @@ struct Running {
     recorder: Option<record::RecordingThread>,
     log: Arc<Logger>,
     node: Node,
-    _context: Context,
+    context: Context,
+    /// Read at start: the participant's dispose goes out after `context` is gone.
+    participant: dispose::Participant,
 }
 
 /// What the node publishes on: one valve's topics, or a terminal's.
@@ -851,7 +862,8 @@ impl Running {
             recorder,
             log,
             node,
-            _context: context,
+            participant: dispose::Participant::of(&context),
+            context,
         })
     }
 
@@ -920,6 +932,11 @@ impl Running {
         self.runtime.shutdown_timeout(Duration::from_millis(200));
         drop(self.node);
         outcome = outcome.and(joined(NOTICE_THREAD, self.notice_thread));
+        // The participant's own disposes go out as it drops (rustdds joins its event loop).
+        drop(self.context);
+        for e in dispose::send(&self.participant) {
+            self.log.log(LogLevel::Warn, &e.to_string());
+        }
         outcome.map(|()| ExitCode::SUCCESS)
     }
 }
