@@ -89,16 +89,11 @@ NODE_TOPICS = [
 ]
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="issue 14 item 4, a rustdds bug (docs/upstream-rustdds-dispose.md): rustdds 0.15.1 does send "
-    "DATA(w[UD]), DATA(r[UD]) and DATA(p[UD]) on shutdown, but with a 28-byte serialized key and no "
-    "PID_KEY_HASH, which Fast DDS 3 ignores, so peers keep the endpoints until the 50 s lease runs out; "
-    "with a rustdds whose disposes carry PID_KEY_HASH this test passes (XPASS, tried)",
-)
 def test_no_ghost_topics_after_sigint(valve_sim, ros):
     # The node left `ros2 node list` at once, but its endpoints stayed for ~50 s as
-    # `_NODE_NAME_UNKNOWN_` (until the participant's lease ran out).
+    # `_NODE_NAME_UNKNOWN_` (until the participant's lease ran out): rustdds' disposes carry no
+    # key hash, which Fast DDS needs; the node sends one more participant dispose with it
+    # (src/node/dispose, docs/upstream-rustdds-dispose.md).
     p = ns.start(valve_sim, ros, "-p", "record:=false")
     _wait_until_running(ros, p)
     harness.wait_until(lambda: all(_endpoints(ros, t) for t in NODE_TOPICS), what="the node's endpoints", procs=[p])
