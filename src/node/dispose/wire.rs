@@ -152,7 +152,11 @@ mod tests {
         let m = participant_dispose(PREFIX);
         assert_eq!((le16(&m, 44), le16(&m, 46)), (0x0070, 16), "PID_KEY_HASH");
         assert_eq!(&m[48..60], &PREFIX);
-        assert_eq!(&m[60..64], &[0x00, 0x00, 0x01, 0xc1], "ENTITYID_PARTICIPANT");
+        assert_eq!(
+            &m[60..64],
+            &[0x00, 0x00, 0x01, 0xc1],
+            "ENTITYID_PARTICIPANT"
+        );
         assert_eq!((le16(&m, 64), le16(&m, 66)), (0x0071, 4), "PID_STATUS_INFO");
         assert_eq!(&m[68..72], &[0, 0, 0, 0x03], "disposed | unregistered");
         assert_eq!((le16(&m, 72), le16(&m, 74)), (0x0001, 0), "PID_SENTINEL");
