@@ -35,6 +35,7 @@ pub struct Participant {
 }
 
 impl Participant {
+    /// The participant of `context`.
     pub fn of(context: &Context) -> Self {
         let dp = context.domain_participant();
         let guid = dp.guid().to_bytes();
@@ -68,32 +69,34 @@ pub fn send(participant: &Participant) -> Vec<Error> {
         wire::SPDP_MULTICAST_GROUP,
         wire::spdp_multicast_port(participant.domain),
     );
-    let mut errors = Vec::new();
-    for interface in multicast {
-        if let Err(source) = send_multicast(&message, interface, group) {
-            errors.push(Error::Dispose {
-                to: format!("{group} on {interface}"),
-                source,
-            });
-        }
-    }
-    match UdpSocket::bind((Ipv4Addr::UNSPECIFIED, 0)) {
-        Ok(socket) => {
-            for to in participant.unicast(&local) {
-                if let Err(source) = socket.send_to(&message, to) {
-                    errors.push(Error::Dispose {
-                        to: to.to_string(),
-                        source,
-                    });
-                }
-            }
-        }
-        Err(source) => errors.push(Error::Dispose {
-            to: "the unicast socket".to_string(),
-            source,
-        }),
-    }
+    let mut errors: Vec<Error> = multicast
+        .into_iter()
+        .filter_map(|interface| {
+            let source = send_multicast(&message, interface, group).err()?;
+            let to = format!("{group} on {interface}");
+            Some(Error::Dispose { to, source })
+        })
+        .collect();
+    errors.extend(send_unicast(&message, &participant.unicast(&local)));
     errors
+}
+
+/// Sends `message` to each of `to` from one socket; the errors, one per destination.
+fn send_unicast(message: &[u8], to: &[SocketAddrV4]) -> Vec<Error> {
+    let socket = match UdpSocket::bind((Ipv4Addr::UNSPECIFIED, 0)) {
+        Ok(socket) => socket,
+        Err(source) => {
+            let to = "a UDP socket to send from".to_string();
+            return vec![Error::Dispose { to, source }];
+        }
+    };
+    to.iter()
+        .filter_map(|to| {
+            let source = socket.send_to(message, to).err()?;
+            let to = to.to_string();
+            Some(Error::Dispose { to, source })
+        })
+        .collect()
 }
 
 fn send_multicast(message: &[u8], interface: Ipv4Addr, group: SocketAddrV4) -> std::io::Result<()> {
@@ -140,23 +143,26 @@ mod tests {
     }
 
     #[test]
-    fn the_dispose_arrives_at_a_well_known_unicast_port_on_loopback() {
-        // A listener in the slot of participant 0 of domain 232 (the node's largest domain, so
-        // that no DDS participant of the machine's tests uses the port).
-        let listener = UdpSocket::bind((Ipv4Addr::LOCALHOST, wire::spdp_unicast_port(232, 0)))
-            .expect("port 65410 free");
+    fn unicast_sends_the_message_to_each_destination_and_names_those_that_fail() {
+        let listener = UdpSocket::bind((Ipv4Addr::LOCALHOST, 0)).unwrap();
         listener
             .set_read_timeout(Some(std::time::Duration::from_secs(5)))
             .unwrap();
-        let p = Participant {
-            prefix: [9; 12],
-            domain: 232,
-            id: 5,
+        let std::net::SocketAddr::V4(here) = listener.local_addr().unwrap() else {
+            unreachable!("bound to an IPv4 address")
         };
-        let errors = send(&p);
+        let message = wire::participant_dispose([9; 12]);
+        // Port 0 is no destination (EINVAL): an error naming it, and the next one still sent.
+        let nowhere = SocketAddrV4::new(Ipv4Addr::LOCALHOST, 0);
+        let errors = send_unicast(&message, &[nowhere, here]);
         let mut buf = [0; 128];
         let (n, _) = listener.recv_from(&mut buf).unwrap();
-        assert_eq!(&buf[..n], &wire::participant_dispose([9; 12])[..]);
-        assert!(errors.is_empty(), "{errors:?}");
+        assert_eq!(&buf[..n], &message[..]);
+        let texts: Vec<String> = errors.iter().map(ToString::to_string).collect();
+        assert_eq!(texts.len(), 1, "{texts:?}");
+        assert!(
+            texts[0].starts_with("sending the participant's dispose to 127.0.0.1:0: "),
+            "{texts:?}"
+        );
     }
 }
