@@ -40,7 +40,7 @@ profile_flag=()
 # The pytest files the Jazzy peer runs (the same files as the Kilted run, not copies): the
 # node's topics, lock-step and services (test_node_topics.py), its parameters, and the
 # interface package built with Jazzy's rosidl, between Jazzy peers and with the node.
-VS_JAZZY_TESTS=(tests/python/test_node_topics.py tests/python/test_node_params.py tests/python/test_msgs.py)
+VS_JAZZY_TESTS=(tests/python/test_node_topics.py tests/python/test_node_params.py tests/python/test_msgs.py tests/python/test_node_graph.py::test_no_ghost_topics_after_sigint)
 
 steps=()
 t_start=$SECONDS
