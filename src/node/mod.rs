@@ -248,6 +248,7 @@ pub fn attach_recorder(
     Ok(record::Recording::open(
         fqn,
         &topics.recorded,
+        &topics.joint_states,
         layout,
         config,
     )?)

@@ -18,11 +18,12 @@ use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use crate::model::Output;
+use crate::model::{Actuator, JointState, Output};
 use crate::record::schema::Qos;
+use crate::record::verify::Actuators;
 use crate::record::{
-    with_causes, CommandOrigin, CommandRecord, Error, RecordOptions, Recorder, RunInfo, TopicNames,
-    ValveRun,
+    with_causes, CommandOrigin, CommandRecord, Error, JointRun, Joints, RecordOptions, Recorder,
+    RunInfo, TopicNames, ValveRun,
 };
 
 use ros2_client::ros2::LogLevel;
@@ -51,6 +52,9 @@ pub struct Recording {
     rx: SinkReceiver<Routed>,
     recorder: Recorder,
     layout: Option<Layout>,
+    /// Each actuated joint's name and its first valve (whose schedule takes the joint's
+    /// parameter changes).
+    joints: Vec<(String, usize)>,
 }
 
 /// A terminal's recording: its valves' names and topics, and which ticks get the per-valve
@@ -72,6 +76,42 @@ struct TerminalState {
     outs: Vec<Output>,
 }
 
+/// The actuated joints of `config` for the run metadata, on topic `topic`.
+fn joints(config: &Config, topic: &str) -> Option<Joints> {
+    let joints: Vec<JointRun> = config
+        .actuated()
+        .map(|j| JointRun {
+            name: j.name.clone(),
+            actuator: j.actuator.name().to_string(),
+            valves: j.valves.clone(),
+            params: super::joints::params_of(&j.actuator)
+                .map(|p| (p.name.to_string(), (p.get)(&j.actuator).unwrap_or(f64::NAN)))
+                .collect(),
+        })
+        .collect();
+    (!joints.is_empty()).then(|| Joints {
+        topic: topic.to_string(),
+        joints,
+    })
+}
+
+/// The node's actuator table ([`super::joints`]), with which replay rebuilds a recorded joint.
+pub struct NodeActuators;
+
+impl Actuators for NodeActuators {
+    fn preset(&self, kind: &str) -> Option<Actuator> {
+        super::joints::actuator_of(kind)
+    }
+
+    fn set(&self, actuator: &mut Actuator, name: &str, value: f64) -> bool {
+        let Some(p) = super::joints::param(actuator, name) else {
+            return false;
+        };
+        (p.set)(actuator, value);
+        true
+    }
+}
+
 /// The running recording thread.
 pub struct RecordingThread {
     stop: Arc<AtomicBool>,
@@ -83,6 +123,7 @@ impl Recording {
     pub fn open(
         fqn: &str,
         topics: &TopicNames,
+        joint_states: &str,
         layout: Option<Layout>,
         config: &Config,
     ) -> Result<Self, Error> {
@@ -104,20 +145,6 @@ impl Recording {
             let s = &v.settings;
             extra.insert(key("command_timeout"), format!("{:?}", s.command_timeout));
             extra.insert(key("failsafe_voltage"), format!("{:?}", s.failsafe_voltage));
-        }
-        for j in config.actuated() {
-            let key = |k: &str| format!("{}{}.{k}", crate::record::meta::JOINT_KEY, j.name);
-            let valves: Vec<&str> = j
-                .valves
-                .iter()
-                .map(|&i| config.valves[i].name.as_str())
-                .collect();
-            extra.insert(key("actuator"), j.actuator.name().to_string());
-            extra.insert(key("valves"), valves.join(","));
-            for p in super::joints::params_of(&j.actuator) {
-                let value = (p.get)(&j.actuator).unwrap_or(f64::NAN);
-                extra.insert(key(p.name), format!("{value:?}"));
-            }
         }
         let valves = match &layout {
             None => vec![ValveRun {
@@ -146,6 +173,7 @@ impl Recording {
                 states: l.states.clone(),
                 command_voltages: l.command_voltages.clone(),
             }),
+            joints: joints(config, joint_states),
             extra,
         };
         let opts = RecordOptions {
@@ -162,12 +190,14 @@ impl Recording {
             message: format!("recording to {}", recorder.path().display()),
         }));
         let (sink, rx) = Sink::bounded(NODE_QUEUE);
+        let joints = config.actuated().map(|j| (j.name.clone(), j.valves[0]));
         Ok(Recording {
             sink,
             status,
             rx,
             recorder,
             layout,
+            joints: joints.collect(),
         })
     }
 
@@ -179,6 +209,7 @@ impl Recording {
             rx,
             recorder,
             layout,
+            joints,
         } = self;
         let stop = Arc::new(AtomicBool::new(false));
         let thread = {
@@ -187,6 +218,8 @@ impl Recording {
                 .name("valve_sim record".into())
                 .spawn(move || {
                     let mut w = Writer::new(recorder, status);
+                    w.joint_states = vec![JointState::default(); joints.len()];
+                    w.joints = joints;
                     w.terminal = layout.map(|l| TerminalState {
                         outs: vec![Output::default(); l.names.len()],
                         names: l.names,
@@ -222,6 +255,9 @@ struct Writer<W: Write + Seek> {
     reported: bool,
     /// Terminal mode.
     terminal: Option<TerminalState>,
+    /// The actuated joints' names and first valves, and the states of the tick being assembled.
+    joints: Vec<(String, usize)>,
+    joint_states: Vec<JointState>,
 }
 
 impl<W: Write + Seek> Writer<W> {
@@ -233,6 +269,8 @@ impl<W: Write + Seek> Writer<W> {
             last_stamp_ns: 0,
             reported: false,
             terminal: None,
+            joints: Vec::new(),
+            joint_states: Vec::new(),
         }
     }
 
@@ -304,7 +342,16 @@ impl<W: Write + Seek> Writer<W> {
     fn event(&mut self, valve: usize, e: Event) {
         match e {
             Event::Tick(t) => self.tick(valve, t.output, t.stamp.to_nanos()),
-            Event::Joint(_) => {}
+            Event::Joint(j) => {
+                let Some(slot) = self.joint_states.get_mut(j.joint) else {
+                    return;
+                };
+                *slot = j.state;
+                if j.joint + 1 == self.joint_states.len() {
+                    let step = self.step(j.tick);
+                    (self.recorder).joint_states(step, &self.joint_states, j.stamp.to_nanos());
+                }
+            }
             Event::Command(c) if c.array => {} // Recorded as its array.
             Event::Command(c) => self.recorder.valve_command(
                 valve,
@@ -371,9 +418,9 @@ impl<W: Write + Seek> Writer<W> {
         }
     }
 
-    /// A parameter change: a terminal's `valve.name` goes to that valve's schedule as `name`;
-    /// a terminal's node-wide parameters (`real_time_factor`) leave the model alone and are
-    /// not scheduled.
+    /// A parameter change: a terminal's `valve.name` goes to that valve's schedule as `name`,
+    /// a joint's `joint.name` to its first valve's; a terminal's node-wide parameters
+    /// (`real_time_factor`) leave the model alone and are not scheduled.
     fn parameter(&mut self, p: super::sink::ParamChangeEvent) {
         let Some(v) = super::params::to_model_value(&p.value) else {
             return;
@@ -387,7 +434,9 @@ impl<W: Write + Seek> Writer<W> {
         let Some((valve, name)) = p.name.split_once('.') else {
             return;
         };
-        if let Some(i) = t.names.iter().position(|n| n == valve) {
+        let joint = self.joints.iter().find(|(j, _)| j == valve);
+        let at = t.names.iter().position(|n| n == valve);
+        if let Some(i) = at.or(joint.map(|j| j.1)) {
             self.recorder
                 .valve_parameter(i, step, self.last_stamp_ns, name, &v);
         }

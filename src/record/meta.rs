@@ -24,9 +24,36 @@ pub const FORMAT_VERSION: &str = "1";
 /// keys `valve.<name>.*` and the terminal-wide topics (docs/recording-format.md, "Valve terminals in a recording").
 pub const TERMINAL_FORMAT_VERSION: &str = "2";
 
-/// Prefix of the `extra` keys of an actuated joint: `joint.<name>.actuator`, `.valves`, and
-/// each actuator parameter (docs/actuators.md).
+/// Version of a recording with actuated joints (docs/actuators.md): the layout of
+/// [`FORMAT_VERSION`] (one valve) or [`TERMINAL_FORMAT_VERSION`] (`valves` present) plus the
+/// joint list `joints`, their topic `topic.joint_states` and per joint `joint.<name>.actuator`,
+/// `.valves` and `.param.<parameter>`. Readers of versions 1 and 2 cannot re-simulate the
+/// joints, so they refuse it rather than report a false divergence.
+pub const JOINTS_FORMAT_VERSION: &str = "3";
+
+/// Prefix of the keys of an actuated joint: `joint.<name>.actuator`, `.valves`, and each
+/// actuator parameter `.param.<name>` (docs/actuators.md). Recordings of versions 1 and 2
+/// made before replay re-simulated joints hold them as `extra.joint.<name>.*`.
 pub const JOINT_KEY: &str = "joint.";
+
+/// One actuated joint of a run: its actuator kind (`cylinder`, `muscle_pair`, ...), the valves
+/// driving it (indices in [`RunInfo::valves`], in the actuator's order) and every actuator
+/// parameter by its ROS name (unprefixed), exact.
+#[derive(Debug, Clone, PartialEq)]
+pub struct JointRun {
+    pub name: String,
+    pub actuator: String,
+    pub valves: Vec<usize>,
+    pub params: Vec<(String, f64)>,
+}
+
+/// The actuated joints of a run and the topic of their `sensor_msgs/msg/JointState`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Joints {
+    pub topic: String,
+    /// In the order of the message's entries.
+    pub joints: Vec<JointRun>,
+}
 
 /// One valve of a run: its name (empty for the single valve of a run without `valves`), its
 /// parameters and its topics.
@@ -72,6 +99,8 @@ pub struct RunInfo {
     pub valves: Vec<ValveRun>,
     /// A valve terminal's terminal-wide topics (`None` for a single valve).
     pub terminal: Option<TerminalTopics>,
+    /// The actuated joints (`None`: every valve on its fixed chambers).
+    pub joints: Option<Joints>,
     /// Anything else worth keeping (real_time_factor, input profile, watchdog, ...).
     pub extra: BTreeMap<String, String>,
 }
@@ -202,6 +231,69 @@ fn get_valve(m: &BTreeMap<String, String>, prefix: &str, name: &str) -> Result<V
     })
 }
 
+/// Write the joints' keys; `names` are the run's valve names.
+fn put_joints(m: &mut BTreeMap<String, String>, j: &Joints, names: &[&str]) {
+    let list: Vec<&str> = j.joints.iter().map(|j| j.name.as_str()).collect();
+    m.insert("joints".into(), list.join(","));
+    m.insert("topic.joint_states".into(), j.topic.clone());
+    for joint in &j.joints {
+        let mut put = |k: &str, val: String| {
+            m.insert(format!("{JOINT_KEY}{}.{k}", joint.name), val);
+        };
+        put("actuator", joint.actuator.clone());
+        let valves: Vec<&str> = joint.valves.iter().map(|&v| names[v]).collect();
+        put("valves", valves.join(","));
+        for (name, value) in &joint.params {
+            put(&format!("param.{name}"), format!("{value:?}"));
+        }
+    }
+}
+
+/// Read the joints' keys of a run of `valves`.
+fn get_joints(m: &BTreeMap<String, String>, valves: &[ValveRun]) -> Result<Joints, Error> {
+    let get = |k: &str| m.get(k).cloned().ok_or(Error::MetaMissing(k.to_string()));
+    let mut joints = Vec::new();
+    for name in get("joints")?.split(',') {
+        let prefix = format!("{JOINT_KEY}{name}.");
+        let key = |k: &str| get(&format!("{prefix}{k}"));
+        let bad = |reason: String| Error::Joint {
+            joint: name.to_string(),
+            reason,
+        };
+        let valve_list = key("valves")?;
+        let indices = valve_list
+            .split(',')
+            .map(|v| {
+                let at = valves.iter().position(|w| w.name == v);
+                at.ok_or_else(|| {
+                    bad(format!(
+                        "`{v}` in `{prefix}valves` is not a valve of the run"
+                    ))
+                })
+            })
+            .collect::<Result<_, _>>()?;
+        let param_prefix = format!("{prefix}param.");
+        let params = m
+            .iter()
+            .filter_map(|(k, v)| Some((k.strip_prefix(param_prefix.as_str())?, v)))
+            .map(|(k, v)| match v.parse::<f64>() {
+                Ok(x) => Ok((k.to_string(), x)),
+                Err(_) => Err(bad(format!("`{param_prefix}{k}` = `{v}` is not a float"))),
+            })
+            .collect::<Result<_, _>>()?;
+        joints.push(JointRun {
+            name: name.to_string(),
+            actuator: key("actuator")?,
+            valves: indices,
+            params,
+        });
+    }
+    Ok(Joints {
+        topic: get("topic.joint_states")?,
+        joints,
+    })
+}
+
 impl RunInfo {
     /// A run of `valve_sim simulate`: no node, so the default node name, namespace and topic
     /// names, and the simulated clock. `extra` holds the run's inputs (profile, duration).
@@ -226,6 +318,7 @@ impl RunInfo {
             clock_mode: "simulate".into(),
             valves,
             terminal,
+            joints: None,
             extra,
         }
     }
@@ -262,7 +355,7 @@ impl RunInfo {
     pub fn validate(&self) -> Result<(), Error> {
         if !self.is_terminal() {
             return match self.valves.as_slice() {
-                [v] if v.name.is_empty() => Ok(()),
+                [v] if v.name.is_empty() => self.validate_joints(),
                 _ => Err(Error::ValveName {
                     name: self.names().join(","),
                     reason: "a run without a terminal has one unnamed valve",
@@ -284,14 +377,48 @@ impl RunInfo {
                 });
             }
         }
-        Ok(())
+        self.validate_joints()
     }
 
-    /// The actuated joints the run's metadata names (`extra.joint.<name>.actuator`), sorted.
-    pub fn actuated_joints(&self) -> Vec<&str> {
+    /// The joints a recording of version 1 or 2 names in `extra.joint.<name>.actuator`
+    /// (before replay re-simulated joints), sorted: such a run cannot be re-simulated.
+    pub fn legacy_joints(&self) -> Vec<&str> {
         (self.extra.keys())
             .filter_map(|k| k.strip_prefix(JOINT_KEY)?.strip_suffix(".actuator"))
             .collect()
+    }
+
+    /// The actuated joints (none without).
+    pub fn joint_list(&self) -> &[JointRun] {
+        self.joints.as_ref().map_or(&[], |j| j.joints.as_slice())
+    }
+
+    /// Check the joints: each named by a ROS name token, no name twice, each valve index in
+    /// range and in at most one joint.
+    fn validate_joints(&self) -> Result<(), Error> {
+        let joints = self.joint_list();
+        for (i, j) in joints.iter().enumerate() {
+            check_valve_name(&j.name)?;
+            let bad = |reason| Error::Joint {
+                joint: j.name.clone(),
+                reason,
+            };
+            if joints[..i].iter().any(|k| k.name == j.name) {
+                return Err(bad("each joint name appears once".into()));
+            }
+            for &v in &j.valves {
+                if v >= self.valves.len() {
+                    return Err(bad(format!("valve index {v} is not a valve of the run")));
+                }
+                if joints[..i].iter().any(|k| k.valves.contains(&v)) {
+                    return Err(bad(format!(
+                        "valve `{}` drives two joints",
+                        self.valves[v].name
+                    )));
+                }
+            }
+        }
+        Ok(())
     }
 
     /// The valves' names, in order.
@@ -305,9 +432,10 @@ impl RunInfo {
         let mut put = |k: &str, v: String| {
             m.insert(k.to_string(), v);
         };
-        let version = match self.terminal {
-            None => FORMAT_VERSION,
-            Some(_) => TERMINAL_FORMAT_VERSION,
+        let version = match (&self.joints, &self.terminal) {
+            (Some(_), _) => JOINTS_FORMAT_VERSION,
+            (None, None) => FORMAT_VERSION,
+            (None, Some(_)) => TERMINAL_FORMAT_VERSION,
         };
         put("format_version", version.into());
         put("program", "valve_sim".into());
@@ -336,6 +464,9 @@ impl RunInfo {
                 }
             }
         }
+        if let Some(j) = &self.joints {
+            put_joints(&mut m, j, &self.names());
+        }
         m
     }
 
@@ -343,9 +474,13 @@ impl RunInfo {
     pub fn from_metadata(m: &BTreeMap<String, String>) -> Result<Self, Error> {
         let get = |k: &str| m.get(k).cloned().ok_or(Error::MetaMissing(k.to_string()));
         let version = get("format_version")?;
+        let terminal_keys = version == TERMINAL_FORMAT_VERSION
+            || (version == JOINTS_FORMAT_VERSION && m.contains_key("valves"));
         let (valves, terminal) = match version.as_str() {
-            FORMAT_VERSION => (vec![get_valve(m, "", "")?], None),
-            TERMINAL_FORMAT_VERSION => {
+            FORMAT_VERSION | JOINTS_FORMAT_VERSION if !terminal_keys => {
+                (vec![get_valve(m, "", "")?], None)
+            }
+            TERMINAL_FORMAT_VERSION | JOINTS_FORMAT_VERSION => {
                 let valves = get("valves")?
                     .split(',')
                     .map(|name| get_valve(m, &format!("valve.{name}."), name))
@@ -362,6 +497,10 @@ impl RunInfo {
             .iter()
             .filter_map(|(k, v)| k.strip_prefix("extra.").map(|k| (k.to_string(), v.clone())))
             .collect();
+        let joints = match version == JOINTS_FORMAT_VERSION {
+            true => Some(get_joints(m, &valves)?),
+            false => None,
+        };
         let info = RunInfo {
             source: get("source")?,
             node_name: get("node_name")?,
@@ -369,6 +508,7 @@ impl RunInfo {
             clock_mode: get("clock_mode")?,
             valves,
             terminal,
+            joints,
             extra,
         };
         info.validate()?;
@@ -408,6 +548,7 @@ mod tests {
                 topics: TopicNames::for_node("/ns", "v"),
             }],
             terminal: None,
+            joints: None,
             extra: BTreeMap::from([("real_time_factor".into(), "2.0".into())]),
         }
     }
@@ -425,9 +566,9 @@ mod tests {
     }
 
     #[test]
-    fn actuated_joints_are_named_by_their_actuator_keys() {
+    fn joints_of_a_version_2_run_are_named_by_their_extra_actuator_keys() {
         let mut run = info();
-        assert!(run.actuated_joints().is_empty());
+        assert!(run.legacy_joints().is_empty());
         for (k, v) in [
             ("joint.z.actuator", "cylinder"),
             ("joint.z.bore", "0.025"),
@@ -437,7 +578,59 @@ mod tests {
             run.extra.insert(k.into(), v.into());
         }
         let back = RunInfo::from_metadata(&run.to_metadata(0)).unwrap();
-        assert_eq!(back.actuated_joints(), ["elbow", "z"]);
+        assert_eq!(back.legacy_joints(), ["elbow", "z"]);
+        assert!(back.joints.is_none());
+    }
+
+    fn joint(name: &str, actuator: &str, valves: Vec<usize>) -> JointRun {
+        JointRun {
+            name: name.into(),
+            actuator: actuator.into(),
+            valves,
+            params: vec![("load_force".into(), 0.1 + 0.2), ("bore".into(), 0.025)],
+        }
+    }
+
+    #[test]
+    fn joints_round_trip_exactly_with_version_3_single_and_terminal() {
+        let mut single = info();
+        single.joints = Some(Joints {
+            topic: "/ns/joint_states".into(),
+            joints: vec![joint("z", "cylinder", vec![0])],
+        });
+        let m = single.to_metadata(0);
+        assert_eq!(m["format_version"], JOINTS_FORMAT_VERSION);
+        assert_eq!(m["joint.z.valves"], "");
+        assert_eq!(m["joint.z.param.load_force"], "0.30000000000000004");
+        assert_eq!(RunInfo::from_metadata(&m).unwrap(), single);
+        let mut t = terminal();
+        t.joints = Some(Joints {
+            topic: "/joint_states".into(),
+            joints: vec![joint("elbow", "muscle_pair", vec![1, 0])],
+        });
+        let m = t.to_metadata(0);
+        assert_eq!(m["joints"], "elbow");
+        assert_eq!(m["joint.elbow.valves"], "extensor,flexor");
+        assert_eq!(RunInfo::from_metadata(&m).unwrap(), t);
+    }
+
+    #[test]
+    fn a_joint_on_a_missing_or_shared_valve_is_refused_naming_it() {
+        let mut t = terminal();
+        let shared = vec![
+            joint("a", "cylinder", vec![0]),
+            joint("b", "cylinder", vec![0]),
+        ];
+        t.joints = Some(Joints {
+            topic: "/joint_states".into(),
+            joints: shared,
+        });
+        let e = t.validate().unwrap_err().to_string();
+        assert!(e.contains("`b`") && e.contains("flexor"), "{e}");
+        let mut m = t.to_metadata(0);
+        m.insert("joint.b.valves".into(), "wrist".into());
+        let e = RunInfo::from_metadata(&m).unwrap_err().to_string();
+        assert!(e.contains("wrist") && e.contains("joint `b`"), "{e}");
     }
 
     #[test]

@@ -26,7 +26,7 @@ pub mod schema;
 pub mod topics;
 pub mod verify;
 
-pub use meta::{RunInfo, TerminalTopics, ValveRun};
+pub use meta::{JointRun, Joints, RunInfo, TerminalTopics, ValveRun};
 pub use recorder::{CommandRecord, Compression, RecordOptions, Recorder, RecorderStats};
 pub use topics::{CommandOrigin, Role, ScheduleEvent, TerminalRole, TopicNames};
 
@@ -88,6 +88,8 @@ pub enum Error {
     MetaVersion(String),
     #[error("valve name `{name}` is invalid: {reason}")]
     ValveName { name: String, reason: &'static str },
+    #[error("joint `{joint}` of the recording: {reason}")]
+    Joint { joint: String, reason: String },
     #[error("recorded parameters are invalid: {0}")]
     Params(#[from] ConfigError),
 
@@ -103,10 +105,17 @@ pub enum Error {
     #[error("the recorded parameters do not build a model: {0}")]
     Model(ConfigError),
     #[error(
-        "the recording's valves drive actuated joints ({0}): replay re-simulates valves on \
-         fixed chambers only, so it cannot check this recording (its topics read as usual)"
+        "the recording's valves drive actuated joints ({0}) but it predates format version \
+         {v}, which records them for replay: it cannot be re-simulated (its topics read as \
+         usual)",
+        v = meta::JOINTS_FORMAT_VERSION
     )]
     Actuated(String),
+    #[error("joint `{joint}`: the recorded actuator does not build: {source}")]
+    Actuator {
+        joint: String,
+        source: crate::model::ActuatorError,
+    },
     #[error("cannot decode a `{topic}` message (MCAP sequence {sequence}): {source}")]
     Decode {
         topic: String,

@@ -13,6 +13,10 @@
 //! `states`. Without a terminal the file is exactly a single valve's recording, and the
 //! per-valve methods take valve index 0.
 //!
+//! A run with actuated joints ([`RunInfo::joints`]) also records `joint_states`
+//! (`sensor_msgs/msg/JointState`, every joint every tick, [`Recorder::joint_states`]), which
+//! replay checks like the valves' outputs.
+//!
 //! Crash safety: the shell calls [`Recorder::poll`] regularly; at least every `flush_interval`
 //! (<= 1 s) it closes the current chunk, flushes and (by default) `fdatasync`s, so a SIGKILL or
 //! power loss loses at most that much, and the rest reads in the mcap linear reader.
@@ -34,9 +38,9 @@ use strum::{Display, EnumString, IntoStaticStr, VariantNames};
 use mcap::records::{MessageHeader, Metadata};
 use serde::Serialize;
 
-use crate::model::{Output, ParamValue};
+use crate::model::{self, Output, ParamValue};
 use crate::msgs::{
-    Float64, Float64MultiArray, Header, TickMessages, Time, ValveState, ValveStateArray,
+    Float64, Float64MultiArray, Header, JointState, TickMessages, Time, ValveState, ValveStateArray,
 };
 
 use super::meta::{value_text, RunInfo, FINAL_METADATA, RUN_METADATA};
@@ -248,6 +252,8 @@ pub struct Recorder<W: Write + Seek = SyncedFile> {
     schedule_seq: Vec<u32>,
     /// The `states` message, reused tick after tick.
     states: ValveStateArray,
+    /// The `joint_states` channel and message, reused (a run with actuated joints only).
+    joints: Option<(u16, JointState)>,
     /// The `command_voltages` message, reused.
     voltages: Float64MultiArray,
     voltages_seq: u32,
@@ -295,6 +301,23 @@ impl Recorder {
             let _ = std::fs::remove_file(&path);
         }
         res
+    }
+}
+
+/// The `joint_states` message of `info`'s joints (at rest), as the node publishes it: one
+/// entry per joint, its header's frame id the node's name.
+pub fn joint_message(info: &RunInfo) -> JointState {
+    let names: Vec<String> = info.joint_list().iter().map(|j| j.name.clone()).collect();
+    let n = names.len();
+    JointState {
+        header: Header {
+            stamp: Time::default(),
+            frame_id: info.node_name.clone(),
+        },
+        name: names,
+        position: vec![0.0; n],
+        velocity: vec![0.0; n],
+        effort: vec![0.0; n],
     }
 }
 
@@ -381,6 +404,14 @@ impl<W: Write + Seek> Recorder<W> {
             .map_err(werr)?;
         info.validate()?;
         let (channels, terminal) = add_channels(&mut writer, opts, info).map_err(werr)?;
+        let joints = match &info.joints {
+            Some(j) => {
+                let ty = super::schema::MsgType::JointState;
+                let id = add_channel(&mut writer, ty, &j.topic, opts.output_qos).map_err(werr)?;
+                Some((id, joint_message(info)))
+            }
+            None => None,
+        };
         writer
             .write_metadata(&Metadata {
                 name: RUN_METADATA.to_string(),
@@ -415,6 +446,7 @@ impl<W: Write + Seek> Recorder<W> {
             command_seq: vec![0; n],
             schedule_seq: vec![0; n],
             states,
+            joints,
             voltages: Float64MultiArray::default(),
             voltages_seq: 0,
             param_changes: Vec::new(),
@@ -481,6 +513,23 @@ impl<W: Write + Seek> Recorder<W> {
         self.write((id, step as u32, stamp_ns, stamp_ns), &msg);
         self.states = msg;
         self.ticks_written += 1;
+    }
+
+    /// Record `joint_states` at one tick: `states[i]` is joint `i`'s (every joint, in the
+    /// order of [`RunInfo::joints`]), stamped like the valves' outputs. No allocation.
+    pub fn joint_states(&mut self, step: u64, states: &[model::JointState], stamp_ns: i64) {
+        let Some((id, mut msg)) = self.joints.take() else {
+            return;
+        };
+        assert_eq!(states.len(), msg.name.len(), "one state per joint");
+        msg.header.stamp = Time::from_nanos(stamp_ns);
+        for (i, s) in states.iter().enumerate() {
+            (msg.position[i], msg.velocity[i], msg.effort[i]) = (s.position, s.velocity, s.effort);
+        }
+        if self.writer.is_some() {
+            self.write((id, step as u32, stamp_ns, stamp_ns), &msg);
+        }
+        self.joints = Some((id, msg));
     }
 
     /// Record a command to the single valve (see [`Self::valve_command`]).

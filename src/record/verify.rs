@@ -4,6 +4,13 @@
 //! A valve terminal's recording re-simulates every valve, each from its own schedule, and
 //! checks `states` (every valve) and whatever per-valve outputs were recorded; a divergence
 //! names the valve.
+//!
+//! An actuated joint ([`RunInfo::joints`]) re-simulates its valves and mechanism together
+//! ([`Actuated`], as the node steps them), its actuator rebuilt from the recorded kind and
+//! parameters by the node's table ([`Actuators`], handed in by the shell: the record layer
+//! knows no ROS parameter names). Its valves' schedule entries are applied in file order (the
+//! order the node took them), a runtime actuator parameter (`load_force`) from the joint's
+//! first valve's schedule; `joint_states` is compared bit for bit like the valves' outputs.
 
 use std::collections::{BTreeMap, VecDeque};
 use std::path::Path;
@@ -12,14 +19,16 @@ use mcap::records::{MessageHeader, Record};
 use serde::de::DeserializeOwned;
 use serde::Serialize;
 
-use crate::model::{param_specs, Output, Valve, ValveParams};
+use crate::model::{
+    param_specs, Actuated, Actuator, JointState, Output, ParamValue, Valve, ValveParams,
+};
 use crate::msgs::{
-    Float64, FluidPressure, Header, TickMessages, Time, ValveState, ValveStateArray,
+    self, Float64, FluidPressure, Header, TickMessages, Time, ValveState, ValveStateArray,
 };
 
 use super::meta::{RunInfo, FINAL_METADATA, RUN_METADATA};
 use super::reader::{scan, Reader};
-use super::schema::{MESSAGE_ENCODING, PROFILE};
+use super::schema::{MsgType, MESSAGE_ENCODING, PROFILE};
 use super::topics::{Role, ScheduleEvent, TerminalRole};
 use super::{cdr, Error};
 
@@ -90,13 +99,44 @@ pub enum Outcome {
     Diverged(Box<Divergence>, Report),
 }
 
-/// Replay `path`. A truncated file (not finalized) is an error unless `allow_truncated`, in
+/// How replay builds a recorded joint's actuator: the node's actuator table
+/// (`node::record::NodeActuators`).
+pub trait Actuators {
+    /// The actuator of kind `kind` at its preset; `None`: no such kind.
+    fn preset(&self, kind: &str) -> Option<Actuator>;
+    /// Sets parameter `name` (its ROS name, unprefixed) of `actuator`; `false`: it has none.
+    fn set(&self, actuator: &mut Actuator, name: &str, value: f64) -> bool;
+}
+
+/// No actuator table: a recording with joints is refused, naming them.
+pub struct NoActuators;
+
+impl Actuators for NoActuators {
+    fn preset(&self, _: &str) -> Option<Actuator> {
+        None
+    }
+
+    fn set(&self, _: &mut Actuator, _: &str, _: f64) -> bool {
+        false
+    }
+}
+
+/// [`verify_with`] without an actuator table: for recordings without actuated joints.
+pub fn verify(path: &Path, allow_truncated: bool) -> Result<Outcome, Error> {
+    verify_with(path, allow_truncated, &NoActuators)
+}
+
+/// Replay `path`, rebuilding its joints' actuators with `actuators`. A truncated file (not finalized) is an error unless `allow_truncated`, in
 /// which case its readable part is checked. Damage (a CRC that does not match, a record that
 /// does not parse) is an error, found before any re-simulation, never a divergence.
-pub fn verify(path: &Path, allow_truncated: bool) -> Result<Outcome, Error> {
+pub fn verify_with(
+    path: &Path,
+    allow_truncated: bool,
+    actuators: &dyn Actuators,
+) -> Result<Outcome, Error> {
     let limit = step_limit(path, allow_truncated)?;
     let mut r = Reader::open(path)?;
-    let mut st = State::new(path, limit);
+    let mut st = State::new(path, limit, actuators);
     loop {
         st.offset = r.offset();
         let rec = match r.next_record() {
@@ -137,19 +177,40 @@ fn step_limit(path: &Path, allow_truncated: bool) -> Result<u64, Error> {
     Ok(written.saturating_add(dropped.min(written)))
 }
 
-/// One valve's re-simulation.
+/// One valve of the re-simulation.
 struct Model {
     /// The valve's name (empty for a single valve).
     name: String,
-    valve: Valve,
     params: ValveParams,
-    /// Its schedule entries not applied yet.
-    pending: VecDeque<ScheduleEvent>,
-    steps: u64,
-    last: Option<Output>,
+    /// The plant it is part of (index in [`State::plants`]) and its index there.
+    plant: usize,
+    sub: usize,
     /// Whether its resets are counted (a terminal's reset is in every valve's schedule: the
     /// first valve's count).
     counts_resets: bool,
+}
+
+/// What steps, as in the node: a valve on its fixed chambers or an actuated joint.
+enum Sim {
+    Valve(Valve),
+    Joint {
+        name: String,
+        system: Actuated,
+        /// The valves (indices in [`State::models`]), in the system's order.
+        valves: Vec<usize>,
+        /// The joint's state after the last step.
+        state: JointState,
+    },
+}
+
+/// One plant's re-simulation.
+struct Plant {
+    sim: Sim,
+    /// Its valves' schedule entries not applied yet, in file order: (valve, entry).
+    pending: VecDeque<(usize, ScheduleEvent)>,
+    steps: u64,
+    /// Its valves' outputs of the last step, in the plant's order (none before the first).
+    last: Option<[Output; 2]>,
 }
 
 /// What a recorded channel is to replay.
@@ -158,10 +219,12 @@ enum Channel {
     /// A channel of valve `.0` (index in [`RunInfo::valves`]).
     Valve(usize, Role),
     Terminal(TerminalRole),
+    JointStates,
 }
 
-struct State {
+struct State<'a> {
     path: String,
+    actuators: &'a dyn Actuators,
     profile: Option<String>,
     /// schema id -> schema name.
     schemas: BTreeMap<u16, String>,
@@ -170,6 +233,8 @@ struct State {
     roles: BTreeMap<u16, Channel>,
     /// Per valve; empty until the `valve_sim` metadata record.
     models: Vec<Model>,
+    /// The joints first (in [`RunInfo::joints`] order), then each valve in no joint.
+    plants: Vec<Plant>,
     last_step: u64,
     /// Steps the file can justify (see [`step_limit`]).
     limit: u64,
@@ -214,15 +279,17 @@ fn first_difference(
     }
 }
 
-impl State {
-    fn new(path: &Path, limit: u64) -> Self {
+impl<'a> State<'a> {
+    fn new(path: &Path, limit: u64, actuators: &'a dyn Actuators) -> Self {
         State {
             path: path.display().to_string(),
+            actuators,
             profile: None,
             schemas: BTreeMap::new(),
             channels: BTreeMap::new(),
             roles: BTreeMap::new(),
             models: Vec::new(),
+            plants: Vec::new(),
             last_step: 0,
             limit,
             offset: 0,
@@ -259,21 +326,11 @@ impl State {
                     return Err(self.foreign(format!("it has two `{RUN_METADATA}` records")));
                 }
                 let info = RunInfo::from_metadata(&m.metadata)?;
-                let joints = info.actuated_joints();
-                if !joints.is_empty() {
-                    return Err(Error::Actuated(joints.join(", ")));
+                let legacy = info.legacy_joints();
+                if !legacy.is_empty() {
+                    return Err(Error::Actuated(legacy.join(", ")));
                 }
-                for (i, v) in info.valves.iter().enumerate() {
-                    self.models.push(Model {
-                        name: v.name.clone(),
-                        valve: Valve::new(v.params.clone()).map_err(Error::Model)?,
-                        params: v.params.clone(),
-                        pending: VecDeque::new(),
-                        steps: 0,
-                        last: None,
-                        counts_resets: i == 0,
-                    });
-                }
+                self.build(&info)?;
                 self.report.info = Some(info);
                 self.map_roles();
             }
@@ -294,6 +351,67 @@ impl State {
             _ => {}
         }
         Ok(None)
+    }
+
+    /// The models and plants of `info`: each joint's actuator from its kind's preset and the
+    /// recorded parameters, as the node builds it.
+    fn build(&mut self, info: &RunInfo) -> Result<(), Error> {
+        let mut of = vec![None; info.valves.len()];
+        for j in info.joint_list() {
+            let bad = |reason: String| Error::Joint {
+                joint: j.name.clone(),
+                reason,
+            };
+            let Some(mut actuator) = self.actuators.preset(&j.actuator) else {
+                let names = info.joint_list().iter().map(|j| j.name.as_str());
+                return match self.actuators.preset("cylinder") {
+                    None => Err(Error::Actuated(names.collect::<Vec<_>>().join(", "))),
+                    Some(_) => Err(bad(format!("unknown actuator `{}`", j.actuator))),
+                };
+            };
+            for (name, value) in &j.params {
+                if !self.actuators.set(&mut actuator, name, *value) {
+                    let kind = &j.actuator;
+                    return Err(bad(format!("a {kind} has no parameter `{name}`")));
+                }
+            }
+            let params: Vec<ValveParams> = j
+                .valves
+                .iter()
+                .map(|&v| info.valves[v].params.clone())
+                .collect();
+            let system = Actuated::new(&params, actuator).map_err(|source| Error::Actuator {
+                joint: j.name.clone(),
+                source,
+            })?;
+            for (sub, &v) in j.valves.iter().enumerate() {
+                of[v] = Some((self.plants.len(), sub));
+            }
+            self.plants.push(Plant::new(Sim::Joint {
+                name: j.name.clone(),
+                system,
+                valves: j.valves.clone(),
+                state: JointState::default(),
+            }));
+        }
+        for (i, (v, at)) in info.valves.iter().zip(of).enumerate() {
+            let (plant, sub) = match at {
+                Some(at) => at,
+                None => {
+                    let valve = Valve::new(v.params.clone()).map_err(Error::Model)?;
+                    self.plants.push(Plant::new(Sim::Valve(valve)));
+                    (self.plants.len() - 1, 0)
+                }
+            };
+            self.models.push(Model {
+                name: v.name.clone(),
+                params: v.params.clone(),
+                plant,
+                sub,
+                counts_resets: i == 0,
+            });
+        }
+        Ok(())
     }
 
     /// Channels whose topic and type match a role of the run.
@@ -318,6 +436,10 @@ impl State {
                     self.roles.insert(*id, Channel::Terminal(role));
                 }
             }
+            let joints = info.joints.as_ref().map(|j| j.topic.as_str());
+            if joints == Some(topic.as_str()) && MsgType::JointState.name() == schema {
+                self.roles.insert(*id, Channel::JointStates);
+            }
         }
     }
 
@@ -340,7 +462,7 @@ impl State {
         let step = match channel {
             Channel::Valve(v, Role::Schedule) => {
                 let ev: ScheduleEvent = decode(&topic, header.sequence, data)?;
-                self.models[v].pending.push_back(ev);
+                self.plants[self.models[v].plant].pending.push_back((v, ev));
                 return Ok(None);
             }
             Channel::Valve(_, Role::Command) | Channel::Terminal(TerminalRole::CommandVoltages) => {
@@ -353,19 +475,66 @@ impl State {
         let at = (topic.as_str(), header.log_time, step);
         match channel {
             Channel::Valve(v, role) => {
-                let out = self.models[v].advance(step, &mut self.report)?;
+                let (p, sub) = (self.models[v].plant, self.models[v].sub);
+                let out = self.advance(p, step)?[sub];
                 let d = compare(role, at, &out, data)?;
                 Ok(d.map(|d| self.models[v].named(d)))
             }
             Channel::Terminal(_) => {
-                let outs = self
-                    .models
-                    .iter_mut()
-                    .map(|m| m.advance(step, &mut self.report))
-                    .collect::<Result<Vec<_>, _>>()?;
+                let outs = (0..self.models.len())
+                    .map(|v| {
+                        let (p, sub) = (self.models[v].plant, self.models[v].sub);
+                        Ok(self.advance(p, step)?[sub])
+                    })
+                    .collect::<Result<Vec<_>, Error>>()?;
                 compare_states(&self.models, at, &outs, data)
             }
+            Channel::JointStates => {
+                let mut states = Vec::new();
+                for p in 0..self.plants.len() {
+                    self.advance(p, step)?;
+                    if let Sim::Joint { state, .. } = &self.plants[p].sim {
+                        states.push(*state);
+                    }
+                }
+                let info = self.report.info.as_ref().expect("metadata read");
+                compare_joints(info, at, &states, data)
+            }
         }
+    }
+
+    /// Run plant `p` until its output of `step` is known and return its valves' outputs,
+    /// applying its pending schedule entries at their steps.
+    fn advance(&mut self, p: usize, step: u64) -> Result<[Output; 2], Error> {
+        let plant = &mut self.plants[p];
+        if plant.steps > step + 1 {
+            return Err(Error::Schedule(format!(
+                "an output of step {step} comes after outputs of step {}",
+                plant.steps - 1
+            )));
+        }
+        while plant.steps <= step {
+            while let Some((v, ev)) = plant.pending.pop_front() {
+                if ev.step > plant.steps {
+                    plant.pending.push_front((v, ev));
+                    break;
+                }
+                if ev.step < plant.steps {
+                    return Err(Error::Schedule(format!(
+                        "an event for step {} is recorded after the output of step {}",
+                        ev.step,
+                        plant.steps - 1
+                    )));
+                }
+                let models = &mut self.models;
+                apply(plant, models, (v, &ev), self.actuators, &mut self.report)?;
+            }
+            plant.step();
+            self.report.steps = self.report.steps.max(plant.steps);
+        }
+        plant
+            .last
+            .ok_or_else(|| Error::Schedule(format!("no output of step {step}")))
     }
 
     /// The model step of an output message (its MCAP sequence, unwrapped), checked against
@@ -394,75 +563,133 @@ fn unwrap_step(last_step: &mut u64, seq: u32) -> u64 {
     s
 }
 
-impl Model {
-    /// Run the model until its output of `step` is known and return it, applying the pending
-    /// schedule entries at their steps.
-    fn advance(&mut self, step: u64, report: &mut Report) -> Result<Output, Error> {
-        if self.steps > step + 1 {
-            return Err(Error::Schedule(format!(
-                "an output of step {step} comes after outputs of step {}",
-                self.steps - 1
-            )));
+impl Plant {
+    fn new(sim: Sim) -> Self {
+        Plant {
+            sim,
+            pending: VecDeque::new(),
+            steps: 0,
+            last: None,
         }
-        while self.steps <= step {
-            while let Some(ev) = self.pending.pop_front() {
-                if ev.step > self.steps {
-                    self.pending.push_front(ev);
-                    break;
-                }
-                if ev.step < self.steps {
-                    return Err(Error::Schedule(format!(
-                        "an event for step {} is recorded after the output of step {}",
-                        ev.step,
-                        self.steps - 1
-                    )));
-                }
-                self.apply(&ev, report)?;
-            }
-            let out = self.valve.step();
-            self.last = Some(out);
-            self.steps += 1;
-            report.steps = report.steps.max(self.steps);
-        }
-        self.last
-            .ok_or_else(|| Error::Schedule(format!("no output of step {step}")))
     }
 
-    /// Apply one schedule entry before the next step.
-    fn apply(&mut self, ev: &ScheduleEvent, report: &mut Report) -> Result<(), Error> {
-        match ev.kind {
-            ScheduleEvent::KIND_COMMAND => {
-                self.valve.command(ev.command_voltage);
-                report.commands_applied += 1;
+    /// One step of the plant, as the node's loop steps it.
+    fn step(&mut self) {
+        let outs = match &mut self.sim {
+            Sim::Valve(v) => [v.step(), Output::default()],
+            Sim::Joint { system, state, .. } => {
+                let o = system.step();
+                *state = o.joint.unwrap_or_default();
+                o.valves
             }
-            ScheduleEvent::KIND_PARAMETER => {
-                let v = ev.parameter_value().ok_or_else(|| {
-                    Error::Schedule(format!(
-                        "parameter `{}` has unknown type {}",
-                        ev.parameter_name, ev.parameter_type
-                    ))
+        };
+        self.last = Some(outs);
+        self.steps += 1;
+    }
+
+    fn command(&mut self, sub: usize, v: f64) {
+        match &mut self.sim {
+            Sim::Valve(valve) => {
+                valve.command(v);
+            }
+            Sim::Joint { system, .. } => {
+                system.command(sub, v);
+            }
+        }
+    }
+
+    fn reset(&mut self) {
+        match &mut self.sim {
+            Sim::Valve(v) => v.reset(),
+            Sim::Joint { system, .. } => system.reset(),
+        }
+    }
+}
+
+/// Apply schedule entry `ev` of valve `v` to its plant before the plant's next step.
+fn apply(
+    plant: &mut Plant,
+    models: &mut [Model],
+    (v, ev): (usize, &ScheduleEvent),
+    actuators: &dyn Actuators,
+    report: &mut Report,
+) -> Result<(), Error> {
+    match ev.kind {
+        ScheduleEvent::KIND_COMMAND => {
+            plant.command(models[v].sub, ev.command_voltage);
+            report.commands_applied += 1;
+        }
+        ScheduleEvent::KIND_PARAMETER => {
+            let value = ev.parameter_value().ok_or_else(|| {
+                Error::Schedule(format!(
+                    "parameter `{}` has unknown type {}",
+                    ev.parameter_name, ev.parameter_type
+                ))
+            })?;
+            set_parameter(plant, models, v, (&ev.parameter_name, value), actuators)?;
+            report.parameter_changes += 1;
+        }
+        ScheduleEvent::KIND_RESET => {
+            // A joint's valves each carry the bank's reset, one after the other: resetting
+            // twice is resetting once.
+            plant.reset();
+            report.resets += u64::from(models[v].counts_resets);
+        }
+        k => return Err(Error::Schedule(format!("unknown event kind {k}"))),
+    }
+    Ok(())
+}
+
+/// A recorded parameter change on valve `v` of `plant`: a model parameter of the valve, or,
+/// on a joint, a parameter of its actuator; anything else (node settings: watchdog,
+/// recording) leaves the model alone, its effects (watchdog trips) are in the schedule. A
+/// joint is updated, as in the node, only if its valves' parameters or its actuator changed.
+fn set_parameter(
+    plant: &mut Plant,
+    models: &mut [Model],
+    v: usize,
+    (name, value): (&str, ParamValue),
+    actuators: &dyn Actuators,
+) -> Result<(), Error> {
+    let model_param = param_specs().iter().any(|s| s.name == name);
+    let was = models[v].params.clone();
+    if model_param {
+        models[v].params.set(name, &value).map_err(Error::Model)?;
+    }
+    match &mut plant.sim {
+        Sim::Valve(valve) if model_param => {
+            valve
+                .update_params(models[v].params.clone())
+                .map_err(Error::Model)?;
+        }
+        Sim::Valve(_) => {}
+        Sim::Joint {
+            name: joint,
+            system,
+            valves,
+            ..
+        } => {
+            let mut actuator = *system.actuator();
+            if let (false, ParamValue::F64(x)) = (model_param, &value) {
+                actuators.set(&mut actuator, name, *x);
+            }
+            if models[v].params == was && actuator == *system.actuator() {
+                return Ok(());
+            }
+            let params: Vec<ValveParams> =
+                valves.iter().map(|&i| models[i].params.clone()).collect();
+            system
+                .update(&params, actuator)
+                .map_err(|source| Error::Actuator {
+                    joint: joint.clone(),
+                    source,
                 })?;
-                // Node settings (watchdog, recording) are not model parameters: their effects
-                // (watchdog trips) are in the schedule themselves.
-                if param_specs().iter().any(|s| s.name == ev.parameter_name) {
-                    self.params
-                        .set(&ev.parameter_name, &v)
-                        .map_err(Error::Model)?;
-                    self.valve
-                        .update_params(self.params.clone())
-                        .map_err(Error::Model)?;
-                }
-                report.parameter_changes += 1;
-            }
-            ScheduleEvent::KIND_RESET => {
-                self.valve.reset();
-                report.resets += u64::from(self.counts_resets);
-            }
-            k => return Err(Error::Schedule(format!("unknown event kind {k}"))),
         }
-        Ok(())
     }
+    Ok(())
+}
 
+impl Model {
     /// `d` with this valve's name (none for a single valve).
     fn named(&self, d: Divergence) -> Divergence {
         Divergence {
@@ -532,6 +759,58 @@ fn compare_states(
     };
     let what = first_difference("", &to_json(r), &to_json(o)).unwrap_or_else(bit_pattern);
     Ok(Some(diverged(Some(&models[i]), what)))
+}
+
+/// Compare a recorded `joint_states` with the one recomputed from `states` (one per joint, in
+/// [`RunInfo::joints`] order), header kept: the divergence names the joint and the field.
+fn compare_joints(
+    info: &RunInfo,
+    (topic, log_time, step): At,
+    states: &[JointState],
+    data: &[u8],
+) -> Result<Option<Divergence>, Error> {
+    let rec: msgs::JointState = decode(topic, step as u32, data)?;
+    let mut ours = super::recorder::joint_message(info);
+    ours.header = rec.header.clone();
+    for (i, s) in states.iter().enumerate() {
+        (ours.position[i], ours.velocity[i], ours.effort[i]) = (s.position, s.velocity, s.effort);
+    }
+    if cdr::encode(&ours) == data {
+        return Ok(None);
+    }
+    let fields = |m: &msgs::JointState, i: usize| {
+        let at = |v: &[f64]| v.get(i).map_or("none".to_string(), |x| format!("{x:?}"));
+        [
+            ("position", at(&m.position)),
+            ("velocity", at(&m.velocity)),
+            ("effort", at(&m.effort)),
+        ]
+    };
+    let first = (0..ours.name.len()).find_map(|i| {
+        let (r, o) = (fields(&rec, i), fields(&ours, i));
+        let (f, a, b) = r
+            .into_iter()
+            .zip(o)
+            .find(|(a, b)| a.1 != b.1)
+            .map(|(a, b)| (a.0, a.1, b.1))?;
+        Some((format!("joint `{}` {f}", ours.name[i]), a, b))
+    });
+    let (field, recorded, recomputed) = first.unwrap_or_else(|| {
+        let (a, b) = (
+            to_json(&(&rec.name, &rec.position)),
+            to_json(&(&ours.name, &ours.position)),
+        );
+        ("(name, position)".into(), a.to_string(), b.to_string())
+    });
+    Ok(Some(Divergence {
+        valve: None,
+        topic: topic.to_string(),
+        log_time_ns: log_time,
+        step,
+        field,
+        recorded,
+        recomputed,
+    }))
 }
 
 /// What a divergence of identical JSON values is.

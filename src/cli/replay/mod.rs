@@ -9,7 +9,8 @@ use std::io::Write as _;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use crate::record::verify::{verify, Divergence, Outcome, Report};
+use crate::node::record::NodeActuators;
+use crate::record::verify::{verify_with, Divergence, Outcome, Report};
 use crate::record::Error as RecordError;
 
 /// Arguments of `valve_sim replay`.
@@ -83,7 +84,7 @@ pub fn run(args: Args) -> Result<ExitCode, Error> {
         publish::publish(&args.file, args.rate, args.repeat)?;
         return Ok(ExitCode::SUCCESS);
     }
-    match verify(&args.file, args.allow_truncated)? {
+    match verify_with(&args.file, args.allow_truncated, &NodeActuators)? {
         Outcome::Identical(r) => {
             let _ = writeln!(std::io::stdout().lock(), "{}", identical(&r));
             Ok(ExitCode::SUCCESS)
