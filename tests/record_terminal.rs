@@ -35,6 +35,7 @@ fn terminal_info() -> RunInfo {
             })
             .collect(),
         terminal: Some(TerminalTopics::for_node("/arm")),
+        joints: None,
         extra: BTreeMap::new(),
     }
 }

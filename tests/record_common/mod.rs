@@ -34,6 +34,7 @@ pub fn info(clock_mode: &str) -> RunInfo {
             topics: TopicNames::for_node("/left", "valve"),
         }],
         terminal: None,
+        joints: None,
         extra: BTreeMap::new(),
     }
 }
@@ -47,6 +48,30 @@ pub fn options(dir: &Path, compression: Compression) -> RecordOptions {
         flush_interval: Duration::from_millis(100),
         sync: false,
         ..RecordOptions::default()
+    }
+}
+
+/// The clock of a node-like run of `steps` ticks: `tick(recorder, step, now)` takes the step's
+/// inputs, steps the model and records its outputs; `now` is the step's start (ns), its outputs
+/// are stamped `now + PERIOD_NS`.
+pub fn drive_with<T>(
+    h: &mut Recorder,
+    steps: u64,
+    mut tick: impl FnMut(&mut Recorder, u64, i64) -> T,
+) -> Vec<T> {
+    (0..steps)
+        .map(|step| tick(h, step, (step as i64 + 1000) * PERIOD_NS))
+        .collect()
+}
+
+/// A topic command of `voltage` at `step`, received at `now`.
+pub fn topic_command(step: u64, now: i64, voltage: f64) -> CommandRecord {
+    CommandRecord {
+        step,
+        receive_time_ns: now + 17,
+        source_time_ns: now - 1000,
+        voltage,
+        origin: CommandOrigin::Topic,
     }
 }
 
@@ -64,19 +89,10 @@ pub fn drive(h: &mut Recorder, steps: u64) -> Vec<Output> {
         (121, 2.5),
         (300, 6.0),
     ];
-    let mut outs = Vec::new();
-    for step in 0..steps {
-        let now = (step as i64 + 1000) * PERIOD_NS;
-        for &(s, v) in commands.iter().filter(|c| c.0 == step) {
+    drive_with(h, steps, |h, step, now| {
+        for &(_, v) in commands.iter().filter(|c| c.0 == step) {
             valve.command(v);
-            h.command(&CommandRecord {
-                step,
-                receive_time_ns: now + 17,
-                source_time_ns: now - 1000,
-                voltage: v,
-                origin: CommandOrigin::Topic,
-            });
-            assert_eq!(s, step);
+            h.command(&topic_command(step, now, v));
         }
         if step == 150 {
             let v = ParamValue::F64(5.5e5);
@@ -90,9 +106,8 @@ pub fn drive(h: &mut Recorder, steps: u64) -> Vec<Output> {
         }
         let out = valve.step();
         h.tick(step, &out, now + PERIOD_NS);
-        outs.push(out);
-    }
-    outs
+        out
+    })
 }
 
 pub fn record(dir: &Path, compression: Compression, steps: u64) -> (PathBuf, Vec<Output>) {
