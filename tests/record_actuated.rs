@@ -156,6 +156,27 @@ fn an_actuated_cylinder_run_with_a_load_change_replays_bit_for_bit() {
         }
     });
     assert_eq!(seen, 600);
+    // The command line: `replay` says identical, `replay --info` lists the joint.
+    let run = |args: &[&str]| {
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_valve_sim"))
+            .arg("replay")
+            .args(args)
+            .arg(&path)
+            .output()
+            .unwrap();
+        let text = String::from_utf8_lossy(&o.stdout).into_owned();
+        (o.status.code(), text + &String::from_utf8_lossy(&o.stderr))
+    };
+    let (code, out) = run(&[]);
+    assert_eq!(code, Some(0), "{out}");
+    assert!(out.contains("identical") && out.contains("600 steps"), "{out}");
+    let (code, out) = run(&["--info"]);
+    assert_eq!(code, Some(0), "{out}");
+    assert!(out.contains("joints:    on `/left/joint_states`"), "{out}");
+    assert!(out.contains("  cylinder  cylinder on the valve"), "{out}");
+    assert!(out.contains("    load_force = 0.0 N"), "{out}");
+    assert!(out.contains("    bore = 0.025 m"), "{out}");
+    assert!(!out.contains("WARNING"), "{out}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

@@ -152,8 +152,45 @@ fn run(o: &mut String, m: &BTreeMap<String, String>) {
     for (k, v) in with("extra.") {
         outln!(o, "  ({k} = {v})");
     }
-    if let Err(e) = RunInfo::from_metadata(m) {
+    let info = RunInfo::from_metadata(m);
+    if let Ok(info) = &info {
+        joints(o, info);
+    }
+    if let Err(e) = info {
         outln!(o, "  WARNING: cannot be replayed: {e}");
+    }
+}
+
+/// The actuated joints: one line per joint (name, actuator, valves), then its parameters with
+/// their units (from the node's table, docs/actuators.md).
+fn joints(o: &mut String, info: &RunInfo) {
+    let Some(j) = &info.joints else {
+        return;
+    };
+    outln!(o, "joints:    on `{}`", j.topic);
+    for joint in &j.joints {
+        let valves: Vec<&str> = (joint.valves.iter())
+            .map(|&v| match info.valves[v].name.as_str() {
+                "" => "the valve",
+                name => name,
+            })
+            .collect();
+        outln!(
+            o,
+            "  {}  {} on {}",
+            joint.name,
+            joint.actuator,
+            valves.join(", ")
+        );
+        let actuator = crate::node::joints::actuator_of(&joint.actuator);
+        for (name, value) in &joint.params {
+            let unit = actuator
+                .as_ref()
+                .and_then(|a| crate::node::joints::param(a, name))
+                .and_then(|p| p.description.rsplit_once(", "))
+                .map_or("", |(_, unit)| unit);
+            outln!(o, "    {name} = {value:?} {unit}");
+        }
     }
 }
 
