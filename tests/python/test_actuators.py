@@ -100,13 +100,15 @@ def test_a_pi_controller_drives_the_cylinder_to_50_mm_and_holds_it_under_a_step_
     assert not r.successful and "load_force" in r.reason and "1000000000" in r.reason, r.reason
 
 
+PAIR = [
+    "-p", "valves:=[flexor, extensor]", "-p", "flexor.chambers:=1", "-p", "extensor.chambers:=1",
+    "-p", "substeps:=10", "-p", "joints:=[elbow]", "-p", "elbow.actuator:=muscle_pair",
+    "-p", "elbow.valves:=[flexor, extensor]",
+]  # fmt: skip
+
+
 def test_the_muscle_pair_moves_its_joint_both_ways_when_the_commands_swap(valve_sim, ros):
-    pair = [
-        "-p", "valves:=[flexor, extensor]", "-p", "flexor.chambers:=1", "-p", "extensor.chambers:=1",
-        "-p", "substeps:=10", "-p", "joints:=[elbow]", "-p", "elbow.actuator:=muscle_pair",
-        "-p", "elbow.valves:=[flexor, extensor]",
-    ]  # fmt: skip
-    p = ns.lockstep(valve_sim, ros, *pair)
+    p = ns.lockstep(valve_sim, ros, *PAIR)
     joints = joint_states(ros, p)
     states = ros.subscribe("/states", ValveStateArray, DEEP)
     ros.wait_matched(states, procs=[p])
@@ -131,29 +133,69 @@ def test_the_muscle_pair_moves_its_joint_both_ways_when_the_commands_swap(valve_
     assert values["elbow.actuator"] == "muscle_pair" and values["elbow.pulley_radius"] == 0.02
 
 
-def test_an_actuated_recording_keeps_the_actuator_and_replay_refuses_to_check_it(valve_sim, ros, workdir):
-    """The run metadata holds each joint's actuator, valves and parameters (a load changed at
-    run time is in the recording's parameter changes); replay, which re-simulates fixed
-    chambers only, says so instead of reporting a divergence."""
+def test_an_actuated_recording_has_joint_states_and_replays_bit_for_bit(valve_sim, ros, workdir):
+    """A lock-step cylinder run with a load changed at run time: the recording's
+    `joint_states` decodes with the schemas in the file alone (mcap-ros2-support, rosbags) and
+    equals, bit for bit, what rclpy received on /joint_states; `valve_sim replay` re-simulates
+    it identically (exit 0) and `--info` lists the joint."""
     import signal
-    import subprocess
+
+    from rosbags.highlevel import AnyReader
+    from test_mcap_record import bits, decode_all, replay
 
     p = ns.lockstep(valve_sim, ros, *CYLINDER, "-p", "record:=true", "-p", "joint:=z_axis")
-    ns.step(ros, 7.0, 20, procs=[p])
-    (r,) = ns.set_params(ros, {"load_force": 50.0})
+    joints = joint_states(ros, p)
+    ns.step(ros, 8.0, 40, procs=[p])
+    (r,) = ns.set_params(ros, {"load_force": 150.0})
     assert r.successful, r.reason
-    ns.step(ros, 7.0, 20, procs=[p])
+    ns.step(ros, 8.0, 40, procs=[p])
+    ns.step(ros, 2.0, 40, procs=[p])
+    received = joints.wait_for_count(120, procs=[p])
     code, _ = p.stop(signal.SIGTERM, timeout=5.0)
     assert code == 0, p.log()
     (file,) = sorted((workdir / "recordings").glob("*.mcap"))
 
-    def replay(*args: str) -> subprocess.CompletedProcess:
-        cmd = [harness.valve_sim_bin(), "replay", *args, str(file)]
-        return subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    got = [(seq, m) for t, schema, _l, _p, seq, m in decode_all(file) if t == "/joint_states"]
+    assert len(got) == 120 and {m.name[0] for _s, m in got} == {"z_axis"}
+    live = {(m.header.stamp.sec, m.header.stamp.nanosec): m for m in received}
+    for seq, m in got:
+        stamp = (m.header.stamp.sec, m.header.stamp.nanosec)
+        assert stamp == divmod((seq + 1) * 1_000_000, 1_000_000_000)  # lock-step: tick / 1 kHz
+        want = live[stamp]
+        fields = lambda j: [bits(x) for x in (j.position[0], j.velocity[0], j.effort[0])]  # noqa: E731
+        assert fields(m) == fields(want), seq
+    assert max(m.position[0] for _s, m in got) > 0.01  # the piston moved
+    with AnyReader([file]) as reader:
+        (conn,) = [c for c in reader.connections if c.topic == "/joint_states"]
+        assert conn.msgtype == "sensor_msgs/msg/JointState"
+        msgs = [reader.deserialize(raw, conn.msgtype) for _c, _t, raw in reader.messages([conn])]
+    assert len(msgs) == 120 and list(msgs[-1].name) == ["z_axis"]
+    assert bits(msgs[-1].effort[0]) == bits(received[-1].effort[0])
 
-    info = replay("--info")
+    info = replay("--info", file)
     assert info.returncode == 0, info.stderr
-    for key in ["joint.z_axis.actuator", "cylinder", "joint.z_axis.bore", "0.025"]:
-        assert key in info.stdout, (key, info.stdout)
-    r = replay()
-    assert r.returncode == 2 and "actuated joints (z_axis)" in r.stderr, r.stdout + r.stderr
+    for text in ["joints:    on `/joint_states`", "z_axis  cylinder on the valve", "bore = 0.025 m"]:
+        assert text in info.stdout, (text, info.stdout)
+    r = replay(file)
+    assert r.returncode == 0 and "identical" in r.stdout, r.stdout + r.stderr
+    assert "120 steps" in r.stdout and "1 parameter changes" in r.stdout, r.stdout
+
+
+def test_a_muscle_pair_recording_with_a_runtime_load_torque_replays_bit_for_bit(valve_sim, ros, workdir):
+    """A terminal's joint parameter (`elbow.load_torque`) changed at run time is in the
+    recording (on the flexor's schedule) and replay re-simulates the pair identically."""
+    import signal
+
+    from test_mcap_record import replay
+
+    p = ns.lockstep(valve_sim, ros, *PAIR, "-p", "record:=true")
+    ns.step(ros, 8.0, 30, procs=[p])
+    (r,) = ns.set_params(ros, {"elbow.load_torque": 1.5})
+    assert r.successful, r.reason
+    ns.step(ros, 2.0, 30, procs=[p])
+    code, _ = p.stop(signal.SIGTERM, timeout=5.0)
+    assert code == 0, p.log()
+    (file,) = sorted((workdir / "recordings").glob("*.mcap"))
+    r = replay(file)
+    assert r.returncode == 0 and "identical" in r.stdout, r.stdout + r.stderr
+    assert "60 steps" in r.stdout and "1 parameter changes" in r.stdout, r.stdout
