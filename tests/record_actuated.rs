@@ -169,7 +169,10 @@ fn an_actuated_cylinder_run_with_a_load_change_replays_bit_for_bit() {
     };
     let (code, out) = run(&[]);
     assert_eq!(code, Some(0), "{out}");
-    assert!(out.contains("identical") && out.contains("600 steps"), "{out}");
+    assert!(
+        out.contains("identical") && out.contains("600 steps"),
+        "{out}"
+    );
     let (code, out) = run(&["--info"]);
     assert_eq!(code, Some(0), "{out}");
     assert!(out.contains("joints:    on `/left/joint_states`"), "{out}");

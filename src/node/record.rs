@@ -543,6 +543,120 @@ mod tests {
         assert_eq!(s.level, Level::Error, "{}", s.message);
     }
 
+    /// A terminal's joint: `elbow.load_torque` goes to the schedule of the joint's first valve
+    /// (`flexor`, not `wrist` before it) as `load_torque`; the joint's tick is one
+    /// `joint_states` message.
+    #[test]
+    fn a_terminal_joint_parameter_goes_to_its_first_valve_and_its_ticks_to_joint_states() {
+        use crate::model::{ParamValue, ValveParams};
+        use crate::node::sink::{JointEvent, ParamChangeEvent};
+        use crate::record::reader::Reader;
+        use crate::record::ScheduleEvent;
+        use mcap::records::Record;
+
+        let dir = std::env::temp_dir().join(format!("valve_sim_writer_{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let p = ValveParams::preset("mpye_5_1_8_hf").unwrap();
+        let names = ["wrist", "flexor", "extensor"];
+        let mut info = RunInfo::simulate_terminal(
+            names.iter().map(|n| (n.to_string(), p.clone())).collect(),
+            BTreeMap::new(),
+        );
+        info.joints = Some(Joints {
+            topic: "/joint_states".into(),
+            joints: vec![JointRun {
+                name: "elbow".into(),
+                actuator: "muscle_pair".into(),
+                valves: vec![1, 2],
+                params: Vec::new(),
+            }],
+        });
+        let opts = RecordOptions {
+            dir: dir.clone(),
+            file_name: Some("j.mcap".into()),
+            sync: false,
+            ..RecordOptions::default()
+        };
+        let mut w = Writer::new(Recorder::create(&opts, &info).unwrap(), status());
+        w.terminal = Some(TerminalState {
+            names: names.map(String::from).to_vec(),
+            every: 0,
+            outs: vec![Output::default(); 3],
+        });
+        (w.joints, w.joint_states) = (vec![("elbow".into(), 1)], vec![JointState::default()]);
+        let (sink, rx) = Sink::bounded(64);
+        let stamp = Time::from_nanos(1_000_000);
+        let change = ParamChangeEvent {
+            effective_tick: 1,
+            name: "elbow.load_torque".into(),
+            value: ros2_client::ParameterValue::Double(1.5),
+        };
+        let mut events = vec![(None, Event::ParamChange(change))];
+        for valve in 0..3 {
+            let output = Output {
+                tick: 1,
+                ..Output::default()
+            };
+            let tick = Event::Tick(crate::node::sink::TickEvent { output, stamp });
+            events.push((Some(valve), tick));
+        }
+        let state = JointState {
+            position: 0.25,
+            ..JointState::default()
+        };
+        let joint = JointEvent {
+            joint: 0,
+            tick: 1,
+            stamp,
+            state,
+        };
+        events.push((None, Event::Joint(joint)));
+        for (valve, event) in events {
+            sink.offer(Routed { valve, event });
+        }
+        w.run(&rx, &sink, &AtomicBool::new(true), &mut |_, m| {
+            panic!("{m}")
+        });
+        let mut r = Reader::open(&dir.join("j.mcap")).unwrap();
+        let (mut topics, mut got) = (BTreeMap::new(), Vec::new());
+        while let Some(rec) = r.next_record().unwrap() {
+            match rec {
+                Record::Channel(c) => {
+                    topics.insert(c.id, c.topic);
+                }
+                Record::Message { header, data } => {
+                    got.push((topics[&header.channel_id].clone(), data.into_owned()))
+                }
+                _ => {}
+            }
+        }
+        let of = |t: &str| {
+            got.iter()
+                .filter(|(topic, _)| topic == t)
+                .collect::<Vec<_>>()
+        };
+        let (schedule, wrist) = (
+            of("/valve_sim/flexor/replay_schedule"),
+            of("/valve_sim/wrist/replay_schedule"),
+        );
+        assert_eq!((schedule.len(), wrist.len()), (1, 0), "{got:?}");
+        let ev: ScheduleEvent = crate::record::cdr::decode(&schedule[0].1).unwrap();
+        assert_eq!(ev.parameter_name, "load_torque");
+        assert_eq!(
+            (ev.step, ev.parameter_value()),
+            (0, Some(ParamValue::F64(1.5)))
+        );
+        let js = of("/joint_states");
+        assert_eq!(js.len(), 1);
+        let m: crate::msgs::JointState = crate::record::cdr::decode(&js[0].1).unwrap();
+        assert_eq!(
+            (m.name, m.position),
+            (vec!["elbow".to_string()], vec![0.25])
+        );
+        assert_eq!(m.header.stamp, stamp);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
     #[test]
     fn a_healthy_recording_logs_nothing_and_ends_finalized() {
         let status = status();

@@ -108,22 +108,10 @@ pub trait Actuators {
     fn set(&self, actuator: &mut Actuator, name: &str, value: f64) -> bool;
 }
 
-/// No actuator table: a recording with joints is refused, naming them.
-pub struct NoActuators;
-
-impl Actuators for NoActuators {
-    fn preset(&self, _: &str) -> Option<Actuator> {
-        None
-    }
-
-    fn set(&self, _: &mut Actuator, _: &str, _: f64) -> bool {
-        false
-    }
-}
-
-/// [`verify_with`] without an actuator table: for recordings without actuated joints.
+/// [`verify_with`] without an actuator table: a recording with actuated joints is refused,
+/// naming them ([`Error::Actuated`]).
 pub fn verify(path: &Path, allow_truncated: bool) -> Result<Outcome, Error> {
-    verify_with(path, allow_truncated, &NoActuators)
+    run(path, allow_truncated, None)
 }
 
 /// Replay `path`, rebuilding its joints' actuators with `actuators`. A truncated file (not finalized) is an error unless `allow_truncated`, in
@@ -133,6 +121,14 @@ pub fn verify_with(
     path: &Path,
     allow_truncated: bool,
     actuators: &dyn Actuators,
+) -> Result<Outcome, Error> {
+    run(path, allow_truncated, Some(actuators))
+}
+
+fn run(
+    path: &Path,
+    allow_truncated: bool,
+    actuators: Option<&dyn Actuators>,
 ) -> Result<Outcome, Error> {
     let limit = step_limit(path, allow_truncated)?;
     let mut r = Reader::open(path)?;
@@ -224,7 +220,8 @@ enum Channel {
 
 struct State<'a> {
     path: String,
-    actuators: &'a dyn Actuators,
+    /// The actuator table; `None`: joints are refused.
+    actuators: Option<&'a dyn Actuators>,
     profile: Option<String>,
     /// schema id -> schema name.
     schemas: BTreeMap<u16, String>,
@@ -280,7 +277,7 @@ fn first_difference(
 }
 
 impl<'a> State<'a> {
-    fn new(path: &Path, limit: u64, actuators: &'a dyn Actuators) -> Self {
+    fn new(path: &Path, limit: u64, actuators: Option<&'a dyn Actuators>) -> Self {
         State {
             path: path.display().to_string(),
             actuators,
@@ -357,20 +354,21 @@ impl<'a> State<'a> {
     /// recorded parameters, as the node builds it.
     fn build(&mut self, info: &RunInfo) -> Result<(), Error> {
         let mut of = vec![None; info.valves.len()];
-        for j in info.joint_list() {
+        let joints = info.joint_list();
+        for j in joints {
+            let Some(table) = self.actuators else {
+                let names: Vec<&str> = joints.iter().map(|j| j.name.as_str()).collect();
+                return Err(Error::Actuated(names.join(", ")));
+            };
             let bad = |reason: String| Error::Joint {
                 joint: j.name.clone(),
                 reason,
             };
-            let Some(mut actuator) = self.actuators.preset(&j.actuator) else {
-                let names = info.joint_list().iter().map(|j| j.name.as_str());
-                return match self.actuators.preset("cylinder") {
-                    None => Err(Error::Actuated(names.collect::<Vec<_>>().join(", "))),
-                    Some(_) => Err(bad(format!("unknown actuator `{}`", j.actuator))),
-                };
+            let Some(mut actuator) = table.preset(&j.actuator) else {
+                return Err(bad(format!("unknown actuator `{}`", j.actuator)));
             };
             for (name, value) in &j.params {
-                if !self.actuators.set(&mut actuator, name, *value) {
+                if !table.set(&mut actuator, name, *value) {
                     let kind = &j.actuator;
                     return Err(bad(format!("a {kind} has no parameter `{name}`")));
                 }
@@ -611,7 +609,7 @@ fn apply(
     plant: &mut Plant,
     models: &mut [Model],
     (v, ev): (usize, &ScheduleEvent),
-    actuators: &dyn Actuators,
+    actuators: Option<&dyn Actuators>,
     report: &mut Report,
 ) -> Result<(), Error> {
     match ev.kind {
@@ -649,7 +647,7 @@ fn set_parameter(
     models: &mut [Model],
     v: usize,
     (name, value): (&str, ParamValue),
-    actuators: &dyn Actuators,
+    actuators: Option<&dyn Actuators>,
 ) -> Result<(), Error> {
     let model_param = param_specs().iter().any(|s| s.name == name);
     let was = models[v].params.clone();
@@ -670,8 +668,8 @@ fn set_parameter(
             ..
         } => {
             let mut actuator = *system.actuator();
-            if let (false, ParamValue::F64(x)) = (model_param, &value) {
-                actuators.set(&mut actuator, name, *x);
+            if let (false, ParamValue::F64(x), Some(t)) = (model_param, &value, actuators) {
+                t.set(&mut actuator, name, *x);
             }
             if models[v].params == was && actuator == *system.actuator() {
                 return Ok(());

@@ -133,11 +133,12 @@ def test_the_muscle_pair_moves_its_joint_both_ways_when_the_commands_swap(valve_
     assert values["elbow.actuator"] == "muscle_pair" and values["elbow.pulley_radius"] == 0.02
 
 
-def test_an_actuated_recording_has_joint_states_and_replays_bit_for_bit(valve_sim, ros, workdir):
+def test_an_actuated_recording_has_joint_states_and_replays_bit_for_bit(valve_sim, ros, procs, workdir):
     """A lock-step cylinder run with a load changed at run time: the recording's
     `joint_states` decodes with the schemas in the file alone (mcap-ros2-support, rosbags) and
     equals, bit for bit, what rclpy received on /joint_states; `valve_sim replay` re-simulates
-    it identically (exit 0) and `--info` lists the joint."""
+    it identically (exit 0), `--info` lists the joint and `--publish` republishes
+    `joint_states` as recorded."""
     import signal
 
     from rosbags.highlevel import AnyReader
@@ -179,6 +180,18 @@ def test_an_actuated_recording_has_joint_states_and_replays_bit_for_bit(valve_si
     r = replay(file)
     assert r.returncode == 0 and "identical" in r.stdout, r.stdout + r.stderr
     assert "120 steps" in r.stdout and "1 parameter changes" in r.stdout, r.stdout
+
+    replayed = ros.subscribe("/joint_states", JointState, DEEP)
+    player = procs.start([harness.valve_sim_bin(), "replay", "--publish", "--loop", str(file)])
+    ros.wait_matched(replayed, procs=[player])
+    replayed.wait_for_count(50, timeout=30, procs=[player])
+    code, _took = player.stop(signal.SIGINT)
+    assert code == 0, player.log()
+    recorded = {(m.header.stamp.sec, m.header.stamp.nanosec): m for _s, m in got}
+    for r in replayed.received:
+        m = r.msg
+        assert list(m.name) == ["z_axis"] and m.header.frame_id == "valve_sim"
+        assert fields(m) == fields(recorded[(m.header.stamp.sec, m.header.stamp.nanosec)])
 
 
 def test_a_muscle_pair_recording_with_a_runtime_load_torque_replays_bit_for_bit(valve_sim, ros, workdir):

@@ -12,6 +12,9 @@
 //! A valve terminal's recording is played from its `states`: each tick republishes `states`
 //! as recorded and, through one publishing thread per valve, every valve's own topics
 //! (`/clock` once, with the first valve's).
+//!
+//! A recording with actuated joints republishes `joint_states` too: each recorded message goes
+//! out, through the node's joint publisher, right after the tick of the same stamp.
 
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -27,9 +30,11 @@ use ros2_client::{
 use serde::de::DeserializeOwned;
 use tokio::runtime::Runtime;
 
-use crate::msgs::{ValveState, ValveStateArray};
+use crate::model;
+use crate::msgs::{JointState, ValveState, ValveStateArray};
 use crate::node::params::ClockMode;
-use crate::node::sink::{Event, Sink, TickEvent};
+use crate::node::publish::JointPublisher;
+use crate::node::sink::{Event, JointEvent, Sink, TickEvent};
 use crate::node::Topics;
 use crate::record::meta::{RunInfo, RUN_METADATA};
 use crate::record::reader::Reader;
@@ -131,11 +136,14 @@ pub fn publish(path: &Path, rate: f64, repeat: bool) -> Result<(), Error> {
         }
     }
     let (info, states) = read_ticks::<ValveState>(path, |i| &i.valve().topics.state)?;
+    let joints = recorded_joints(path, &info)?;
     let (runtime, stop) = runtime_with_signals()?;
     let mut node = ros_node()?;
     let mode = clock_mode(&info);
     let frame = states[0].1.header.frame_id.clone();
-    let (tx, publisher) = valve_publisher(&mut node, &info.valve().topics, mode, frame, &stop)?;
+    let joint_pub = joint_publisher(&mut node, &info)?;
+    let topics = &info.valve().topics;
+    let (tx, publisher) = valve_publisher(&mut node, topics, mode, (frame, joint_pub), &stop)?;
     eprintln!(
         "valve_sim replay: publishing {} ticks of {} on {}, ... at {rate}x{}",
         states.len(),
@@ -143,7 +151,10 @@ pub fn publish(path: &Path, rate: f64, repeat: bool) -> Result<(), Error> {
         info.valve().topics.state,
         if repeat { ", looping" } else { "" }
     );
-    play(&states, rate, repeat, &stop, |s| deliver(&tx, s));
+    play(&states, rate, repeat, &stop, |s| {
+        deliver(&tx, s);
+        deliver_joints(&tx, &joints, s.header.stamp.to_nanos());
+    });
     stop.store(true, Ordering::Release);
     drop(tx);
     let _ = publisher.join();
@@ -165,7 +176,7 @@ fn valve_publisher(
     node: &mut Node,
     recorded: &crate::record::TopicNames,
     mode: ClockMode,
-    frame: String,
+    (frame, joints): (String, Option<JointPublisher>),
     stop: &Arc<AtomicBool>,
 ) -> Result<(Sink, std::thread::JoinHandle<()>), Error> {
     let topics = Topics {
@@ -174,7 +185,8 @@ fn valve_publisher(
         clock: "/clock".into(),
         joint_states: "/joint_states".into(),
     };
-    let pubs = crate::node::topic_publishers(node, &topics, mode, crate::node::DATA_DEPTH)?;
+    let mut pubs = crate::node::topic_publishers(node, &topics, mode, crate::node::DATA_DEPTH)?;
+    pubs.joint_states = joints;
     let (tx, rx) = Sink::bounded(256);
     let failed = Arc::new(AtomicU64::new(0));
     let stop = stop.clone();
@@ -192,6 +204,56 @@ fn deliver(tx: &Sink, s: &ValveState) {
     }));
 }
 
+/// The recorded `joint_states` messages by stamp (ns); none without joints.
+fn recorded_joints(
+    path: &Path,
+    info: &RunInfo,
+) -> Result<std::collections::BTreeMap<i64, JointState>, Error> {
+    if info.joints.is_none() {
+        return Ok(Default::default());
+    }
+    fn topic(i: &RunInfo) -> &str {
+        i.joints.as_ref().map_or("", |j| j.topic.as_str())
+    }
+    let (_, msgs) = read_ticks::<JointState>(path, topic)?;
+    Ok(msgs
+        .into_iter()
+        .map(|(_, m)| (m.header.stamp.to_nanos(), m))
+        .collect())
+}
+
+/// The node's `joint_states` publisher for `info`'s joints, on the recorded topic.
+fn joint_publisher(node: &mut Node, info: &RunInfo) -> Result<Option<JointPublisher>, Error> {
+    let Some(j) = &info.joints else {
+        return Ok(None);
+    };
+    let ty = ("sensor_msgs", "JointState");
+    let p = data_publisher(node, &j.topic, ty, crate::node::DATA_DEPTH)?;
+    let names = info.joint_list().iter().map(|j| j.name.clone()).collect();
+    Ok(Some(JointPublisher::new(p, names)))
+}
+
+/// Hand the recorded joint states of stamp `stamp_ns` (if any) to a publishing thread, after
+/// its tick.
+fn deliver_joints(tx: &Sink, joints: &std::collections::BTreeMap<i64, JointState>, stamp_ns: i64) {
+    let Some(m) = joints.get(&stamp_ns) else {
+        return;
+    };
+    for joint in 0..m.name.len() {
+        let at = |v: &[f64]| v.get(joint).copied().unwrap_or(f64::NAN);
+        tx.deliver(Event::Joint(JointEvent {
+            joint,
+            tick: 0,
+            stamp: m.header.stamp,
+            state: model::JointState {
+                position: at(&m.position),
+                velocity: at(&m.velocity),
+                effort: at(&m.effort),
+            },
+        }));
+    }
+}
+
 /// Republish a valve terminal's recording: `states` as recorded, each valve's topics through
 /// its own publishing thread.
 fn publish_terminal(path: &Path, rate: f64, repeat: bool) -> Result<(), Error> {
@@ -199,9 +261,12 @@ fn publish_terminal(path: &Path, rate: f64, repeat: bool) -> Result<(), Error> {
         i.terminal.as_ref().map_or("", |t| t.states.as_str())
     }
     let (info, arrays) = read_ticks::<ValveStateArray>(path, states_topic)?;
+    let joints = recorded_joints(path, &info)?;
     let (runtime, stop) = runtime_with_signals()?;
     let mut node = ros_node()?;
     let mut valves = Vec::new();
+    // `/clock` and `joint_states` with the first valve's topics.
+    let mut joint_pub = joint_publisher(&mut node, &info)?;
     for (i, v) in info.valves.iter().enumerate() {
         let mode = if i == 0 {
             clock_mode(&info)
@@ -209,9 +274,12 @@ fn publish_terminal(path: &Path, rate: f64, repeat: bool) -> Result<(), Error> {
             ClockMode::Wall
         };
         let frame = arrays[0].1.header.frame_id.clone();
-        valves.push(valve_publisher(&mut node, &v.topics, mode, frame, &stop)?);
+        let with = (frame, joint_pub.take());
+        valves.push(valve_publisher(&mut node, &v.topics, mode, with, &stop)?);
     }
-    let states = states_publisher(&mut node, states_topic(&info))?;
+    let ty = ("valve_sim_msgs", "ValveStateArray");
+    let depth = crate::node::TERMINAL_DATA_DEPTH;
+    let states = data_publisher(&mut node, states_topic(&info), ty, depth)?;
     eprintln!(
         "valve_sim replay: publishing {} ticks of {} ({} valves) on {}, ... at {rate}x{}",
         arrays.len(),
@@ -225,6 +293,7 @@ fn publish_terminal(path: &Path, rate: f64, repeat: bool) -> Result<(), Error> {
         for ((tx, _), s) in valves.iter().zip(&a.states) {
             deliver(tx, s);
         }
+        deliver_joints(&valves[0].0, &joints, a.header.stamp.to_nanos());
     });
     stop.store(true, Ordering::Release);
     for (tx, thread) in valves {
@@ -235,21 +304,21 @@ fn publish_terminal(path: &Path, rate: f64, repeat: bool) -> Result<(), Error> {
     Ok(())
 }
 
-/// The `states` publisher, with the QoS of the node's terminal topics.
-fn states_publisher(node: &mut Node, topic: &str) -> Result<Publisher<ValveStateArray>, Error> {
+/// A publisher of `(package, type)` on `topic` with the QoS of the node's data topics
+/// (reliable, keep last `depth`).
+fn data_publisher<M: serde::Serialize>(
+    node: &mut Node,
+    topic: &str,
+    (package, ty): (&str, &str),
+    depth: usize,
+) -> Result<Publisher<M>, Error> {
     let qos = QosProfile::publisher_default()
         .reliability(Reliability::Reliable {
             when_full: WhenFull::Fail,
         })
-        .history(History::KeepLast {
-            depth: crate::node::TERMINAL_DATA_DEPTH,
-        });
+        .history(History::KeepLast { depth });
     let name = Name::parse(topic)?;
-    let t = node.create_topic(
-        &name,
-        MessageTypeName::new("valve_sim_msgs", "ValveStateArray"),
-        &qos,
-    )?;
+    let t = node.create_topic(&name, MessageTypeName::new(package, ty), &qos)?;
     Ok(node.create_publisher(&t, Some(qos))?)
 }
 
