@@ -183,40 +183,17 @@ fn an_actuated_cylinder_run_with_a_load_change_replays_bit_for_bit() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// `path` copied to `dst` with key `key` of the run metadata record set to `value`.
-fn with_metadata(path: &Path, dst: &Path, key: &str, value: &str) {
-    let mut r = valve_sim::record::reader::Reader::open(path).unwrap();
-    let mut w = mcap::WriteOptions::new()
-        .profile("ros2")
-        .create(std::io::BufWriter::new(std::fs::File::create(dst).unwrap()))
-        .unwrap();
-    let (mut schemas, mut channels) = (BTreeMap::new(), BTreeMap::new());
-    while let Some(rec) = r.next_record().unwrap() {
-        use mcap::records::Record;
-        match rec {
-            Record::Schema { header, data } => {
-                let id = w.add_schema(&header.name, &header.encoding, &data).unwrap();
-                schemas.insert(header.id, id);
+/// `path` copied to `dst` with the parameter change `name` of the schedules set to `value`.
+fn with_load(path: &Path, dst: &Path, name: &str, value: f64) {
+    rewrite(path, dst, |topic, _, data| {
+        if topic.ends_with("replay_schedule") {
+            let mut ev: ScheduleEvent = body(data);
+            if ev.parameter_name == name {
+                ev.double_value = value;
+                *data = encode(&ev);
             }
-            Record::Channel(c) => {
-                let s = schemas[&c.schema_id];
-                let id = (w.add_channel(s, &c.topic, &c.message_encoding, &c.metadata)).unwrap();
-                channels.insert(c.id, id);
-            }
-            Record::Metadata(mut m) => {
-                if m.name == "valve_sim" {
-                    m.metadata.insert(key.into(), value.into());
-                }
-                w.write_metadata(&m).unwrap();
-            }
-            Record::Message { mut header, data } => {
-                header.channel_id = channels[&header.channel_id];
-                w.write_to_known_channel(&header, &data).unwrap();
-            }
-            _ => {}
         }
-    }
-    w.finish().unwrap();
+    });
 }
 
 #[test]
@@ -242,15 +219,7 @@ fn a_tampered_actuator_parameter_or_load_is_a_divergence_or_a_clear_error() {
     // A different load in the schedule: diverges from step 200 on, on the joint or a valve
     // output, whichever is written first.
     let load = dir.join("load.mcap");
-    rewrite(&path, &load, |topic, _, data| {
-        if topic.ends_with("replay_schedule") {
-            let mut ev: ScheduleEvent = body(data);
-            if ev.parameter_name == "load_force" {
-                ev.double_value = 140.0;
-                *data = encode(&ev);
-            }
-        }
-    });
+    with_load(&path, &load, "load_force", 140.0);
     let Outcome::Diverged(d, _) = verify_with(&load, false, &NodeActuators).unwrap() else {
         panic!("a different load replayed identically");
     };
@@ -355,15 +324,7 @@ fn an_actuated_muscle_pair_of_a_terminal_replays_bit_for_bit() {
     assert_eq!(m.unwrap().joint_list()[0].valves, [1, 2]);
     // The load torque is what the replay applies: another one diverges from step 200 on.
     let load = dir.join("load.mcap");
-    rewrite(&path, &load, |topic, _, data| {
-        if topic.ends_with("flexor/replay_schedule") {
-            let mut ev: ScheduleEvent = body(data);
-            if ev.parameter_name == "load_torque" {
-                ev.double_value = 1.5;
-                *data = encode(&ev);
-            }
-        }
-    });
+    with_load(&path, &load, "load_torque", 1.5);
     let Outcome::Diverged(d, _) = verify_with(&load, false, &NodeActuators).unwrap() else {
         panic!("a different load torque replayed identically");
     };

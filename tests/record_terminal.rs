@@ -11,10 +11,7 @@ use valve_sim::msgs::{Float64MultiArray, ValveStateArray};
 use valve_sim::record::cdr::encode;
 use valve_sim::record::reader::scan;
 use valve_sim::record::verify::{verify, Outcome};
-use valve_sim::record::{
-    CommandOrigin, CommandRecord, Compression, Recorder, RunInfo, TerminalTopics, TopicNames,
-    ValveRun,
-};
+use valve_sim::record::{Compression, Recorder, RunInfo, TerminalTopics, TopicNames, ValveRun};
 
 const NAMES: [&str; 3] = ["flexor", "extensor", "wrist"];
 const PRESETS: [&str; 3] = ["mpye_5_1_8_hf", "mpye_5_1_4", "mpye_5_m5"];
@@ -40,16 +37,6 @@ fn terminal_info() -> RunInfo {
     }
 }
 
-fn command(step: u64, now: i64, voltage: f64) -> CommandRecord {
-    CommandRecord {
-        step,
-        receive_time_ns: now + 17,
-        source_time_ns: now - 1000,
-        voltage,
-        origin: CommandOrigin::Topic,
-    }
-}
-
 /// Drive three valves the way a terminal node does: commands on two valves' own topics,
 /// `command_voltages` (with a NaN and, once, the wrong length), a parameter change on one
 /// valve, a reset of all; per-valve plain topics every 10th tick, `states` every tick.
@@ -67,19 +54,19 @@ fn drive(rec: &mut Recorder, steps: u64) -> Vec<Vec<Output>> {
         match step {
             0 => {
                 valves[0].command(7.5);
-                rec.valve_command(0, &command(step, now, 7.5));
+                rec.valve_command(0, &topic_command(step, now, 7.5));
             }
             10 => {
                 valves[1].command(3.0);
-                rec.valve_command(1, &command(step, now, 3.0));
+                rec.valve_command(1, &topic_command(step, now, 3.0));
             }
             50 => {
                 let data = [6.0, f64::NAN, 8.0];
                 valves[0].command(6.0);
                 valves[2].command(8.0);
-                rec.command_voltages(&command(step, now, 0.0), &data);
+                rec.command_voltages(&topic_command(step, now, 0.0), &data);
             }
-            60 => rec.command_voltages(&command(step, now, 0.0), &[1.0]),
+            60 => rec.command_voltages(&topic_command(step, now, 0.0), &[1.0]),
             150 => {
                 let v = ParamValue::F64(5.5e5);
                 let mut p = info.valves[1].params.clone();

@@ -793,14 +793,22 @@ fn compare_joints(
             .map(|(a, b)| (a.0, a.1, b.1))?;
         Some((format!("joint `{}` {f}", ours.name[i]), a, b))
     });
-    let (field, recorded, recomputed) = first.unwrap_or_else(|| {
+    let what = first.unwrap_or_else(|| {
         let (a, b) = (
             to_json(&(&rec.name, &rec.position)),
             to_json(&(&ours.name, &ours.position)),
         );
         ("(name, position)".into(), a.to_string(), b.to_string())
     });
-    Ok(Some(Divergence {
+    Ok(Some(diverged((topic, log_time, step), what)))
+}
+
+/// The divergence at `at` of (field, recorded, recomputed), of no valve in particular.
+fn diverged(
+    (topic, log_time, step): At,
+    (field, recorded, recomputed): (String, String, String),
+) -> Divergence {
+    Divergence {
         valve: None,
         topic: topic.to_string(),
         log_time_ns: log_time,
@@ -808,7 +816,7 @@ fn compare_joints(
         field,
         recorded,
         recomputed,
-    }))
+    }
 }
 
 /// What a divergence of identical JSON values is.
@@ -843,16 +851,8 @@ fn compare(
     let Some(recomputed) = recomputed else {
         return Ok(None); // identical bytes
     };
-    let (field, a, b) = first_difference("", &recorded, &recomputed).unwrap_or_else(bit_pattern);
-    Ok(Some(Divergence {
-        valve: None,
-        topic: topic.to_string(),
-        log_time_ns: log_time,
-        step,
-        field,
-        recorded: a,
-        recomputed: b,
-    }))
+    let what = first_difference("", &recorded, &recomputed).unwrap_or_else(bit_pattern);
+    Ok(Some(diverged((topic, log_time, step), what)))
 }
 
 fn to_json<T: Serialize>(v: &T) -> serde_json::Value {

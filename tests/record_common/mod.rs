@@ -135,6 +135,27 @@ pub fn rewrite(src: &Path, dst: &Path, mut edit: impl FnMut(&str, u32, &mut Vec<
 pub fn rewrite_messages(
     src: &Path,
     dst: &Path,
+    edit: impl FnMut(&str, &mut MessageHeader, &mut Vec<u8>),
+) {
+    rewrite_records(src, dst, |_| {}, edit);
+}
+
+/// Copy `src` to `dst` with key `key` of the `valve_sim` metadata record set to `value`.
+pub fn with_metadata(src: &Path, dst: &Path, key: &str, value: &str) {
+    let meta = |m: &mut mcap::records::Metadata| {
+        if m.name == "valve_sim" {
+            m.metadata.insert(key.into(), value.into());
+        }
+    };
+    rewrite_records(src, dst, meta, |_, _, _| {});
+}
+
+/// Copy `src` to `dst` record by record, letting `meta` change the metadata records and `edit`
+/// a message's header and bytes.
+pub fn rewrite_records(
+    src: &Path,
+    dst: &Path,
+    mut meta: impl FnMut(&mut mcap::records::Metadata),
     mut edit: impl FnMut(&str, &mut MessageHeader, &mut Vec<u8>),
 ) {
     let mut r = Reader::open(src).unwrap();
@@ -163,7 +184,10 @@ pub fn rewrite_messages(
                 channels.insert(c.id, id);
                 topics.insert(c.id, c.topic);
             }
-            Record::Metadata(m) => w.write_metadata(&m).unwrap(),
+            Record::Metadata(mut m) => {
+                meta(&mut m);
+                w.write_metadata(&m).unwrap()
+            }
             Record::Message { header, data } => {
                 let mut data = data.into_owned();
                 let mut h = header;
