@@ -100,6 +100,14 @@ impl Item for Event {
             _ => None,
         }
     }
+
+    /// A single valve's joint (`replay --publish` hands them on).
+    fn joint(&self) -> Option<JointEvent> {
+        match self {
+            Event::Joint(j) => Some(*j),
+            _ => None,
+        }
+    }
 }
 
 impl Item for Routed {
