@@ -114,7 +114,7 @@ pub enum Error {
     #[error("joint `{joint}`: the recorded actuator does not build: {source}")]
     Actuator {
         joint: String,
-        source: crate::model::ActuatorError,
+        source: Box<crate::model::ActuatorError>,
     },
     #[error("cannot decode a `{topic}` message (MCAP sequence {sequence}): {source}")]
     Decode {

@@ -187,6 +187,7 @@ struct Model {
 }
 
 /// What steps, as in the node: a valve on its fixed chambers or an actuated joint.
+#[allow(clippy::large_enum_variant)] // A handful, made once, as the node's plants.
 enum Sim {
     Valve(Valve),
     Joint {
@@ -378,9 +379,9 @@ impl<'a> State<'a> {
                 .iter()
                 .map(|&v| info.valves[v].params.clone())
                 .collect();
-            let system = Actuated::new(&params, actuator).map_err(|source| Error::Actuator {
+            let system = Actuated::new(&params, actuator).map_err(|e| Error::Actuator {
                 joint: j.name.clone(),
-                source,
+                source: Box::new(e),
             })?;
             for (sub, &v) in j.valves.iter().enumerate() {
                 of[v] = Some((self.plants.len(), sub));
@@ -678,9 +679,9 @@ fn set_parameter(
                 valves.iter().map(|&i| models[i].params.clone()).collect();
             system
                 .update(&params, actuator)
-                .map_err(|source| Error::Actuator {
+                .map_err(|e| Error::Actuator {
                     joint: joint.clone(),
-                    source,
+                    source: Box::new(e),
                 })?;
         }
     }
