@@ -587,7 +587,8 @@ mod tests {
             name: name.into(),
             actuator: actuator.into(),
             valves,
-            params: vec![("load_force".into(), 0.1 + 0.2), ("bore".into(), 0.025)],
+            // By name, as a metadata record (a key map) gives them back.
+            params: vec![("bore".into(), 0.025), ("load_force".into(), 0.1 + 0.2)],
         }
     }
 
