@@ -51,7 +51,7 @@ fn a_single_valve_recording_is_byte_for_byte_the_format_before_terminals() {
     let mut rec =
         Recorder::with_writer(file.clone(), "pin.mcap".into(), &opts, &info("wall"), 0).unwrap();
     // Commands on the topic and from the watchdog, a parameter change, a reset, 300 ticks.
-    drive_with(
+    drive_commands(
         &mut rec,
         300,
         &[

@@ -34,6 +34,7 @@ pub fn info(clock_mode: &str) -> RunInfo {
             topics: TopicNames::for_node("/left", "valve"),
         }],
         terminal: None,
+        joints: None,
         extra: BTreeMap::new(),
     }
 }
@@ -50,6 +51,35 @@ pub fn options(dir: &Path, compression: Compression) -> RecordOptions {
     }
 }
 
+/// The clock of a node-like run of `steps` ticks: `tick(recorder, step, now)` takes the step's
+/// inputs, steps the model and records its outputs; `now` is the step's start (ns), its outputs
+/// are stamped `now + PERIOD_NS`.
+pub fn drive_with<W: std::io::Write + std::io::Seek, T>(
+    h: &mut Recorder<W>,
+    steps: u64,
+    mut tick: impl FnMut(&mut Recorder<W>, u64, i64) -> T,
+) -> Vec<T> {
+    (0..steps)
+        .map(|step| tick(h, step, (step as i64 + 1000) * PERIOD_NS))
+        .collect()
+}
+
+/// A command of `voltage` from `origin` at `step`, received at `now`.
+pub fn command_at(step: u64, now: i64, voltage: f64, origin: CommandOrigin) -> CommandRecord {
+    CommandRecord {
+        step,
+        receive_time_ns: now + 17,
+        source_time_ns: now - 1000,
+        voltage,
+        origin,
+    }
+}
+
+/// A topic command of `voltage` at `step`, received at `now`.
+pub fn topic_command(step: u64, now: i64, voltage: f64) -> CommandRecord {
+    command_at(step, now, voltage, CommandOrigin::Topic)
+}
+
 /// Drive the model the way the node does (commands, a parameter change, a reset), record it,
 /// and return the outputs it produced live.
 pub fn drive(h: &mut Recorder, steps: u64) -> Vec<Output> {
@@ -63,30 +93,22 @@ pub fn drive(h: &mut Recorder, steps: u64) -> Vec<Output> {
         (121, 2.5, t),
         (300, 6.0, t),
     ];
-    drive_with(h, steps, &commands)
+    drive_commands(h, steps, &commands)
 }
 
 /// [`drive`] with its own `(step, voltage, origin)` commands, into any writer: the default
 /// preset, the commands at their steps, `supply_pressure` 5.5e5 at step 150, a reset at 250.
-pub fn drive_with<W: std::io::Write + std::io::Seek>(
+pub fn drive_commands<W: std::io::Write + std::io::Seek>(
     h: &mut Recorder<W>,
     steps: u64,
     commands: &[(u64, f64, CommandOrigin)],
 ) -> Vec<Output> {
     let mut params = ValveParams::preset("mpye_5_1_8_hf").unwrap();
     let mut valve = Valve::new(params.clone()).unwrap();
-    let mut outs = Vec::new();
-    for step in 0..steps {
-        let now = (step as i64 + 1000) * PERIOD_NS;
+    drive_with(h, steps, |h, step, now| {
         for &(_, voltage, origin) in commands.iter().filter(|c| c.0 == step) {
             valve.command(voltage);
-            h.command(&CommandRecord {
-                step,
-                receive_time_ns: now + 17,
-                source_time_ns: now - 1000,
-                voltage,
-                origin,
-            });
+            h.command(&command_at(step, now, voltage, origin));
         }
         if step == 150 {
             let v = ParamValue::F64(5.5e5);
@@ -100,9 +122,8 @@ pub fn drive_with<W: std::io::Write + std::io::Seek>(
         }
         let out = valve.step();
         h.tick(step, &out, now + PERIOD_NS);
-        outs.push(out);
-    }
-    outs
+        out
+    })
 }
 
 pub fn record(dir: &Path, compression: Compression, steps: u64) -> (PathBuf, Vec<Output>) {
@@ -130,6 +151,27 @@ pub fn rewrite(src: &Path, dst: &Path, mut edit: impl FnMut(&str, u32, &mut Vec<
 pub fn rewrite_messages(
     src: &Path,
     dst: &Path,
+    edit: impl FnMut(&str, &mut MessageHeader, &mut Vec<u8>),
+) {
+    rewrite_records(src, dst, |_| {}, edit);
+}
+
+/// Copy `src` to `dst` with key `key` of the `valve_sim` metadata record set to `value`.
+pub fn with_metadata(src: &Path, dst: &Path, key: &str, value: &str) {
+    let meta = |m: &mut mcap::records::Metadata| {
+        if m.name == "valve_sim" {
+            m.metadata.insert(key.into(), value.into());
+        }
+    };
+    rewrite_records(src, dst, meta, |_, _, _| {});
+}
+
+/// Copy `src` to `dst` record by record, letting `meta` change the metadata records and `edit`
+/// a message's header and bytes.
+pub fn rewrite_records(
+    src: &Path,
+    dst: &Path,
+    mut meta: impl FnMut(&mut mcap::records::Metadata),
     mut edit: impl FnMut(&str, &mut MessageHeader, &mut Vec<u8>),
 ) {
     let mut r = Reader::open(src).unwrap();
@@ -158,7 +200,10 @@ pub fn rewrite_messages(
                 channels.insert(c.id, id);
                 topics.insert(c.id, c.topic);
             }
-            Record::Metadata(m) => w.write_metadata(&m).unwrap(),
+            Record::Metadata(mut m) => {
+                meta(&mut m);
+                w.write_metadata(&m).unwrap()
+            }
             Record::Message { header, data } => {
                 let mut data = data.into_owned();
                 let mut h = header;
