@@ -710,14 +710,8 @@ fn compare_states(
     data: &[u8],
 ) -> Result<Option<Divergence>, Error> {
     let rec: ValveStateArray = decode(topic, step as u32, data)?;
-    let diverged = |valve: Option<&Model>, (field, recorded, recomputed)| Divergence {
-        valve: valve.map(|m| m.name.clone()),
-        topic: topic.to_string(),
-        log_time_ns: log_time,
-        step,
-        field,
-        recorded,
-        recomputed,
+    let diverged = |valve: Option<&Model>, what| {
+        diverged(valve.map(|m| m.name.clone()), (topic, log_time, step), what)
     };
     let names: Vec<String> = models.iter().map(|m| m.name.clone()).collect();
     if rec.names != names || rec.states.len() != outs.len() {
@@ -801,16 +795,18 @@ fn compare_joints(
         );
         ("(name, position)".into(), a.to_string(), b.to_string())
     });
-    Ok(Some(diverged((topic, log_time, step), what)))
+    Ok(Some(diverged(None, (topic, log_time, step), what)))
 }
 
-/// The divergence at `at` of (field, recorded, recomputed), of no valve in particular.
+/// The divergence at `at` of (field, recorded, recomputed), of `valve` (None: of no valve in
+/// particular).
 fn diverged(
+    valve: Option<String>,
     (topic, log_time, step): At,
     (field, recorded, recomputed): (String, String, String),
 ) -> Divergence {
     Divergence {
-        valve: None,
+        valve,
         topic: topic.to_string(),
         log_time_ns: log_time,
         step,
@@ -853,7 +849,7 @@ fn compare(
         return Ok(None); // identical bytes
     };
     let what = first_difference("", &recorded, &recomputed).unwrap_or_else(bit_pattern);
-    Ok(Some(diverged((topic, log_time, step), what)))
+    Ok(Some(diverged(None, (topic, log_time, step), what)))
 }
 
 fn to_json<T: Serialize>(v: &T) -> serde_json::Value {
