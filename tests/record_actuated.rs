@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 use record_common::*;
 use valve_sim::model::{Actuated, Actuator, JointState, Output, ParamValue, ValveParams};
 use valve_sim::msgs::JointState as JointStateMsg;
-use valve_sim::node::joints::{actuator_of, params_of};
+use valve_sim::node::joints::{actuator_of, muscle_of, muscle_preset, params_of};
 use valve_sim::node::record::NodeActuators;
 use valve_sim::record::cdr::encode;
 use valve_sim::record::reader::scan;
@@ -30,6 +30,7 @@ fn joint(name: &str, kind: &str, valves: Vec<usize>) -> (JointRun, Actuator) {
     let run = JointRun {
         name: name.into(),
         actuator: kind.into(),
+        preset: muscle_preset(&actuator).map(str::to_string),
         valves,
         params,
     };
@@ -367,5 +368,46 @@ fn recordings_of_format_1_and_2_keep_replaying() {
     with_metadata(&path, &old, "extra.joint.elbow.actuator", "muscle_pair");
     let e = verify_with(&old, false, &NodeActuators).unwrap_err();
     assert!(matches!(&e, Error::Actuated(j) if j == "elbow"), "{e}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// A single DMSP-40 (not the kind's default DMSP-20) lifting its load at 10 V: no float
+/// parameter sets its size, so the run records it as `joint.lift.preset` and replay rebuilds
+/// that muscle; the same file claiming a DMSP-20 diverges.
+#[test]
+fn a_single_muscle_of_a_non_default_size_replays_bit_for_bit() {
+    let dir = tmpdir("actuated_muscle");
+    let actuator = muscle_of("dmsp_40").unwrap();
+    let (mut run, _) = joint("lift", "muscle", vec![0]);
+    run.params = params_of(&actuator)
+        .map(|p| (p.name.to_string(), (p.get)(&actuator).unwrap()))
+        .collect();
+    run.preset = muscle_preset(&actuator).map(str::to_string);
+    assert_eq!(run.preset.as_deref(), Some("dmsp_40"));
+    let mut info = info("lockstep");
+    info.valves[0].params = valve_params(1);
+    info.joints = Some(Joints {
+        topic: "/left/joint_states".into(),
+        joints: vec![run],
+    });
+    let params = vec![info.valves[0].params.clone()];
+    let mut system = Actuated::new(&params, actuator).unwrap();
+    let (path, live) = record(&dir, &info, 400, |rec, step, now| {
+        if step == 0 {
+            system.command(0, 10.0);
+            rec.command(&topic_command(step, now, 10.0));
+        }
+        let o = system.step();
+        let joint = o.joint.unwrap();
+        rec.tick(step, &o.valves[0], now + PERIOD_NS);
+        rec.joint_states(step, &[joint], now + PERIOD_NS);
+        joint
+    });
+    assert!(live[399].position > 1e-3, "it contracts: {:?}", live[399]);
+    assert_eq!(identical(&path).steps, 400);
+    let other = dir.join("dmsp_20.mcap");
+    with_metadata(&path, &other, "joint.lift.preset", "dmsp_20");
+    let outcome = verify_with(&other, false, &NodeActuators).unwrap();
+    assert!(matches!(outcome, Outcome::Diverged(..)), "{outcome:?}");
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -83,6 +83,7 @@ fn joints(config: &Config, topic: &str) -> Option<Joints> {
         .map(|j| JointRun {
             name: j.name.clone(),
             actuator: j.actuator.name().to_string(),
+            preset: super::joints::muscle_preset(&j.actuator).map(str::to_string),
             valves: j.valves.clone(),
             params: super::joints::params_of(&j.actuator)
                 .map(|p| (p.name.to_string(), (p.get)(&j.actuator).unwrap_or(f64::NAN)))
@@ -99,8 +100,12 @@ fn joints(config: &Config, topic: &str) -> Option<Joints> {
 pub struct NodeActuators;
 
 impl Actuators for NodeActuators {
-    fn preset(&self, kind: &str) -> Option<Actuator> {
-        super::joints::actuator_of(kind)
+    fn preset(&self, kind: &str, preset: Option<&str>) -> Option<Actuator> {
+        match preset {
+            None => super::joints::actuator_of(kind),
+            Some(p) if kind == "muscle" => super::joints::muscle_of(p),
+            Some(_) => None,
+        }
     }
 
     fn set(&self, actuator: &mut Actuator, name: &str, value: f64) -> bool {
@@ -567,6 +572,7 @@ mod tests {
             joints: vec![JointRun {
                 name: "elbow".into(),
                 actuator: "muscle_pair".into(),
+                preset: None,
                 valves: vec![1, 2],
                 params: Vec::new(),
             }],

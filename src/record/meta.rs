@@ -43,6 +43,9 @@ pub const JOINT_KEY: &str = "joint.";
 pub struct JointRun {
     pub name: String,
     pub actuator: String,
+    /// The actuator's preset where its kind has several sizes that no float parameter sets (a
+    /// single muscle's `muscle_preset`): `joint.<name>.preset`.
+    pub preset: Option<String>,
     pub valves: Vec<usize>,
     pub params: Vec<(String, f64)>,
 }
@@ -241,6 +244,9 @@ fn put_joints(m: &mut BTreeMap<String, String>, j: &Joints, names: &[&str]) {
             m.insert(format!("{JOINT_KEY}{}.{k}", joint.name), val);
         };
         put("actuator", joint.actuator.clone());
+        if let Some(preset) = &joint.preset {
+            put("preset", preset.clone());
+        }
         let valves: Vec<&str> = joint.valves.iter().map(|&v| names[v]).collect();
         put("valves", valves.join(","));
         for (name, value) in &joint.params {
@@ -284,6 +290,7 @@ fn get_joints(m: &BTreeMap<String, String>, valves: &[ValveRun]) -> Result<Joint
         joints.push(JointRun {
             name: name.to_string(),
             actuator: key("actuator")?,
+            preset: key("preset").ok(),
             valves: indices,
             params,
         });
@@ -586,6 +593,7 @@ mod tests {
         JointRun {
             name: name.into(),
             actuator: actuator.into(),
+            preset: (actuator == "muscle").then(|| "dmsp_40".into()),
             valves,
             // By name, as a metadata record (a key map) gives them back.
             params: vec![("bore".into(), 0.025), ("load_force".into(), 0.1 + 0.2)],
@@ -603,6 +611,12 @@ mod tests {
         assert_eq!(m["format_version"], JOINTS_FORMAT_VERSION);
         assert_eq!(m["joint.z.valves"], "");
         assert_eq!(m["joint.z.param.load_force"], "0.30000000000000004");
+        assert!(!m.contains_key("joint.z.preset"));
+        assert_eq!(RunInfo::from_metadata(&m).unwrap(), single);
+        // A single muscle's size (no float parameter sets it) comes back too.
+        single.joints.as_mut().unwrap().joints = vec![joint("lift", "muscle", vec![0])];
+        let m = single.to_metadata(0);
+        assert_eq!(m["joint.lift.preset"], "dmsp_40");
         assert_eq!(RunInfo::from_metadata(&m).unwrap(), single);
         let mut t = terminal();
         t.joints = Some(Joints {

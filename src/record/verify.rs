@@ -102,8 +102,9 @@ pub enum Outcome {
 /// How replay builds a recorded joint's actuator: the node's actuator table
 /// (`node::record::NodeActuators`).
 pub trait Actuators {
-    /// The actuator of kind `kind` at its preset; `None`: no such kind.
-    fn preset(&self, kind: &str) -> Option<Actuator>;
+    /// The actuator of kind `kind` at its preset (`preset`, or the kind's default); `None`: no
+    /// such kind or preset.
+    fn preset(&self, kind: &str, preset: Option<&str>) -> Option<Actuator>;
     /// Sets parameter `name` (its ROS name, unprefixed) of `actuator`; `false`: it has none.
     fn set(&self, actuator: &mut Actuator, name: &str, value: f64) -> bool;
 }
@@ -365,8 +366,10 @@ impl<'a> State<'a> {
                 joint: j.name.clone(),
                 reason,
             };
-            let Some(mut actuator) = table.preset(&j.actuator) else {
-                return Err(bad(format!("unknown actuator `{}`", j.actuator)));
+            let Some(mut actuator) = table.preset(&j.actuator, j.preset.as_deref()) else {
+                let preset = j.preset.as_deref().map(|p| format!(" of preset `{p}`"));
+                let (kind, preset) = (&j.actuator, preset.unwrap_or_default());
+                return Err(bad(format!("unknown actuator `{kind}`{preset}")));
             };
             for (name, value) in &j.params {
                 if !table.set(&mut actuator, name, *value) {
