@@ -278,6 +278,24 @@ fn regime(r: f64, critical: f64, r_lam: f64) -> FlowRegime {
     }
 }
 
+/// The terms of an edge's flow that depend on the upstream temperature alone
+/// ([`Orifice::at_temperature`]); a side whose temperature does not change (the supply, the
+/// exhaust, an isothermal chamber) keeps them from step to step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Thermal {
+    /// The temperature theta, K.
+    pub temperature: f64,
+    /// sqrt(theta).
+    sqrt_t: f64,
+    /// Series: `C b / sqrt(theta)`, and throttle 2's coefficient `C b mu2 x_2 / sqrt(theta)`.
+    throttle: f64,
+    throttle2: f64,
+    /// Series: the channel coefficient ([`Orifice::channel_coefficient`]).
+    channel: f64,
+    /// ISO 6358: sqrt(T_0 / theta).
+    iso: f64,
+}
+
 /// Flow through one edge at one instant.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EdgeFlow {
@@ -362,13 +380,38 @@ impl Orifice {
 
     /// Flow coefficient mu1 of the metering throttle at effective opening `x` (series model).
     pub fn mu1(&self, x: f64) -> f64 {
+        // A constant mu1 (the MPYE presets) is mu1_closed + 0 * frac: the same bits without
+        // the division (for every finite opening).
+        if self.mu1_open == self.mu1_closed {
+            return self.mu1_closed;
+        }
         let frac = (x / self.port.full_opening).clamp(0.0, 1.0);
         self.mu1_closed + (self.mu1_open - self.mu1_closed) * frac
+    }
+
+    /// The terms of the flow at upstream temperature `t` (K) that depend on it alone.
+    pub fn at_temperature(&self, t: f64) -> Thermal {
+        let sqrt_t = t.sqrt();
+        let throttle = CRITICAL_FLOW_CONSTANT * self.width / sqrt_t;
+        Thermal {
+            temperature: t,
+            sqrt_t,
+            throttle,
+            throttle2: throttle * self.mu2 * self.throttle2_opening,
+            channel: self.channel_coefficient(t),
+            iso: (T_ANR / t).sqrt(),
+        }
     }
 
     /// Mass flow through the edge at effective opening `x_eff` (m) between side a (p_a, t_a)
     /// and side b (p_b, t_b).
     pub fn flow(&self, x_eff: f64, p_a: f64, t_a: f64, p_b: f64, t_b: f64) -> EdgeFlow {
+        self.flow_at(x_eff, p_a, &self.at_temperature(t_a), p_b, &self.at_temperature(t_b))
+    }
+
+    /// [`Orifice::flow`] with the temperature terms of each side ([`Orifice::at_temperature`])
+    /// given: the same bits, without their square roots and divisions.
+    pub fn flow_at(&self, x_eff: f64, p_a: f64, t_a: &Thermal, p_b: f64, t_b: &Thermal) -> EdgeFlow {
         let (pu, tu, pd, sign) = if p_a >= p_b {
             (p_a, t_a, p_b, 1.0)
         } else {
@@ -383,18 +426,19 @@ impl Orifice {
             mass_flow: sign * g,
             regime,
             upstream_pressure: pu,
-            upstream_temperature: tu,
+            upstream_temperature: tu.temperature,
             jet,
         }
     }
 
-    /// Forward flow pu -> pd (pu >= pd) magnitude. `metering_first`: the flow meets the metering
-    /// throttle before the channel (matters only for `series`).
+    /// Forward flow pu -> pd (pu >= pd) magnitude, upstream temperature terms `tu`.
+    /// `metering_first`: the flow meets the metering throttle before the channel (matters only
+    /// for `series`).
     fn forward(
         &self,
         x: f64,
         pu: f64,
-        tu: f64,
+        tu: &Thermal,
         pd: f64,
         metering_first: bool,
     ) -> (f64, FlowRegime, Jet) {
@@ -406,7 +450,7 @@ impl Orifice {
         };
         match self.model {
             FlowModel::Simple => {
-                let k = CRITICAL_FLOW_CONSTANT * self.mu * self.width * x / tu.sqrt();
+                let k = CRITICAL_FLOW_CONSTANT * self.mu * self.width * x / tu.sqrt_t;
                 (
                     k * pu * flow_function_simple(r, self.laminar_ratio),
                     regime(r, SIMPLE_CRITICAL_RATIO, self.laminar_ratio),
@@ -415,7 +459,7 @@ impl Orifice {
             }
             FlowModel::Iso6358 => {
                 let scale = x / self.port.full_opening;
-                let k = self.sonic_conductance * scale * RHO_ANR * (T_ANR / tu).sqrt();
+                let k = self.sonic_conductance * scale * RHO_ANR * tu.iso;
                 let f = flow_function_iso(
                     r,
                     self.critical_ratio,
@@ -432,16 +476,14 @@ impl Orifice {
                 )
             }
             FlowModel::Series => {
-                let c = CRITICAL_FLOW_CONSTANT * self.width / tu.sqrt();
                 let mu1 = self.mu1(x);
-                let k_meter = c * mu1 * x;
-                let k_full = c * self.mu2 * self.throttle2_opening;
+                let k_meter = tu.throttle * mu1 * x;
                 let (k1, k2) = if metering_first {
-                    (k_meter, k_full)
+                    (k_meter, tu.throttle2)
                 } else {
-                    (k_full, k_meter)
+                    (tu.throttle2, k_meter)
                 };
-                let s = self.series_solve(k1, k2, pu, pd, tu);
+                let s = self.series_solve_with(k1, k2, pu, pd, tu.channel);
                 let choked = s.p1 / pu <= SIMPLE_CRITICAL_RATIO
                     || (s.p2 > 0.0 && pd / s.p2 <= SIMPLE_CRITICAL_RATIO);
                 let regime = if choked {
@@ -536,11 +578,16 @@ impl Orifice {
     /// closed-form guess; stops at |G2 - G1| <= [`SERIES_RESIDUAL_TOLERANCE`] G1 or where the
     /// next step would be below [`series_p1_tolerance`].
     pub fn series_solve(&self, k1: f64, k2: f64, pu: f64, pd: f64, t: f64) -> SeriesSolution {
+        self.series_solve_with(k1, k2, pu, pd, self.channel_coefficient(t))
+    }
+
+    /// [`Orifice::series_solve`] with the channel coefficient `c` at the upstream temperature
+    /// given ([`Orifice::channel_coefficient`]).
+    fn series_solve_with(&self, k1: f64, k2: f64, pu: f64, pd: f64, c: f64) -> SeriesSolution {
         if k1 <= 0.0 || pu <= pd {
             return SeriesSolution::no_flow(pu);
         }
         // channel (eq. 6): p2 = p1 - c G^2 / p1
-        let c = self.channel_coefficient(t);
         let mut at_root = (0.0, 0.0, 0.0, 0.0);
         let residual = |p1: f64| {
             let (g1, _, dg1) = self.throttle(k1, pu, p1);

@@ -33,7 +33,7 @@ use super::chamber::{Chamber, Geometry, Inflow};
 use super::drive::Drive;
 use super::gas::{RHO_NORMAL, R_AIR};
 pub use super::orifice::FlowRegime;
-use super::orifice::{EdgeFlow, Jet, Orifice};
+use super::orifice::{EdgeFlow, Jet, Orifice, Thermal};
 use super::params::{ConfigError, ValveParams};
 use super::solenoid::{Solenoid, CENTRE_VOLTAGE, VOLTAGE_RANGE};
 use super::spool::{EdgeForce, Spool};
@@ -149,6 +149,10 @@ pub(crate) struct Model {
     exhaust_pressure: f64,
     supply_temperature: f64,
     ambient_temperature: f64,
+    /// The flow's temperature terms of the supply and of the exhaust (at ambient temperature),
+    /// computed once ([`Orifice::at_temperature`]).
+    supply_thermal: Thermal,
+    exhaust_thermal: Thermal,
     h: f64,
     substeps: u32,
     rate_hz: f64,
@@ -207,8 +211,9 @@ impl Model {
             heat_transfer: p.heat_transfer,
         };
         let chambers = [chamber(false), chamber(true)];
+        let orifice = Orifice::new(p, p.flow_model);
         Model {
-            orifice: Orifice::new(p, p.flow_model),
+            orifice,
             spool: Spool::new(p),
             drive: Drive::new(p),
             solenoid: Solenoid {
@@ -222,6 +227,8 @@ impl Model {
             exhaust_pressure: p.exhaust_pressure,
             supply_temperature: p.supply_temperature,
             ambient_temperature: p.ambient_temperature,
+            supply_thermal: orifice.at_temperature(p.supply_temperature),
+            exhaust_thermal: orifice.at_temperature(p.ambient_temperature),
             h: p.step_size(),
             substeps: p.substeps as u32,
             rate_hz: p.rate_hz,
@@ -249,6 +256,16 @@ impl Model {
         })
     }
 
+    /// The flow's temperature terms of a chamber at temperature `t`: the exhaust's when `t`
+    /// has their bits (an isothermal chamber is at ambient temperature), else computed.
+    fn chamber_thermal(&self, t: f64) -> Thermal {
+        if t.to_bits() == self.exhaust_thermal.temperature.to_bits() {
+            self.exhaust_thermal
+        } else {
+            self.orifice.at_temperature(t)
+        }
+    }
+
     /// Flows and forces at state y with applied voltage u.
     fn aux(&self, y: &State, u: f64, geo: &[Geometry; 2]) -> Aux {
         let s = self.openings(y[X]);
@@ -257,18 +274,21 @@ impl Model {
         let side = [port.uncovered(s[0]), port.uncovered(s[1])];
         let uncovered = EDGE_SIDE.map(|i| side[i]);
         let xe = uncovered.map(|u| port.effective_uncovered(u));
-        let (ps, ts) = (self.supply_pressure, self.supply_temperature);
-        let (pe, te) = (self.exhaust_pressure, self.ambient_temperature);
+        let (ps, ts) = (self.supply_pressure, &self.supply_thermal);
+        let (pe, te) = (self.exhaust_pressure, &self.exhaust_thermal);
         let [ta, tb] = self.temperatures(y, geo);
+        let ta = self.chamber_thermal(ta);
+        let o = &self.orifice;
         let mut edges = [
-            self.orifice.flow(xe[0], ps, ts, y[PA], ta),
-            self.orifice.flow(xe[1], y[PA], ta, pe, te),
+            o.flow_at(xe[0], ps, ts, y[PA], &ta),
+            o.flow_at(xe[1], y[PA], &ta, pe, te),
             NO_FLOW,
             NO_FLOW,
         ];
         if self.two_chambers {
-            edges[2] = self.orifice.flow(xe[2], ps, ts, y[PB], tb);
-            edges[3] = self.orifice.flow(xe[3], y[PB], tb, pe, te);
+            let tb = self.chamber_thermal(tb);
+            edges[2] = o.flow_at(xe[2], ps, ts, y[PB], &tb);
+            edges[3] = o.flow_at(xe[3], y[PB], &tb, pe, te);
         }
         let mut forces = [EdgeForce::default(); 4];
         for i in 0..4 {
