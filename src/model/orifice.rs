@@ -340,9 +340,11 @@ pub struct Orifice {
     pub laminar_ratio: f64,
     /// Constants of the series solve, from the parameters (the same bits as computing them
     /// per call): [`flow_function_simple`] at the laminar ratio, `2 sqrt(r_l (1 - r_l))`, and
-    /// the channel loss `xi_ch R` over `2 A_ch^2` (see [`Orifice::channel_coefficient`]).
+    /// the channel loss `xi_ch R` over `2 A_ch^2` (see [`Orifice::channel_coefficient`]), and
+    /// the laminar slope `-2 sqrt(r_l (1 - r_l)) / (1 - r_l)` of the flow function.
     laminar_flow: f64,
     laminar_ellipse: f64,
+    laminar_slope: f64,
     channel_loss_r: f64,
     channel_area_2: f64,
 }
@@ -350,6 +352,7 @@ pub struct Orifice {
 impl Orifice {
     pub fn new(p: &ValveParams, model: FlowModel) -> Self {
         let port = Port::new(p);
+        let laminar_ellipse = 2.0 * (p.laminar_ratio * (1.0 - p.laminar_ratio)).max(0.0).sqrt();
         Orifice {
             model,
             width: p.port_width,
@@ -366,7 +369,8 @@ impl Orifice {
             iso_exponent: p.iso_exponent,
             laminar_ratio: p.laminar_ratio,
             laminar_flow: flow_function_simple(p.laminar_ratio, p.laminar_ratio),
-            laminar_ellipse: 2.0 * (p.laminar_ratio * (1.0 - p.laminar_ratio)).max(0.0).sqrt(),
+            laminar_ellipse,
+            laminar_slope: -laminar_ellipse / (1.0 - p.laminar_ratio),
             channel_loss_r: p.channel_loss * R_AIR,
             channel_area_2: 2.0 * p.channel_area * p.channel_area,
         }
@@ -511,14 +515,29 @@ impl Orifice {
     pub(super) fn throttle(&self, k: f64, p_up: f64, p_down: f64) -> (f64, f64, f64) {
         if p_up >= p_down {
             let r = p_down / p_up;
-            let (f, df) = simple_with_slope(r, self.laminar_ratio, self.laminar_ellipse);
+            let (f, df) = self.simple_with_slope(r);
             (k * p_up * f, k * (f - r * df), k * df)
         } else if p_up <= 0.0 {
             (-k * p_down, 0.0, -k)
         } else {
             let r = p_up / p_down;
-            let (f, df) = simple_with_slope(r, self.laminar_ratio, self.laminar_ellipse);
+            let (f, df) = self.simple_with_slope(r);
             (-k * p_down * f, -k * df, -k * (f - r * df))
+        }
+    }
+
+    /// The paper's flow function (4) as [`flow_function_simple`] (the same bits), and its
+    /// derivative df/dr: 0 when choked, (1 - 2r) / sqrt(r (1 - r)) on the ellipse, the laminar
+    /// slope -f(r_l) / (1 - r_l) above the laminar ratio r_l (f(r_l) = 2 sqrt(r_l (1 - r_l))).
+    fn simple_with_slope(&self, r: f64) -> (f64, f64) {
+        let (r_lam, f_l) = (self.laminar_ratio, self.laminar_ellipse);
+        if r <= SIMPLE_CRITICAL_RATIO {
+            (1.0, 0.0)
+        } else if r < r_lam {
+            let s = (r * (1.0 - r)).max(0.0).sqrt();
+            (2.0 * s, (1.0 - 2.0 * r) / s)
+        } else {
+            (f_l * (1.0 - r) / (1.0 - r_lam), self.laminar_slope)
         }
     }
 
@@ -658,20 +677,6 @@ pub const SERIES_P1_TOLERANCE: f64 = 1e-12;
 /// The p1 tolerance in Pa for a drop from pu to pd (see [`SERIES_P1_TOLERANCE`]).
 pub fn series_p1_tolerance(pu: f64, pd: f64) -> f64 {
     SERIES_P1_TOLERANCE * (pu - pd) + 4.0 * f64::EPSILON * pu
-}
-
-/// The paper's flow function (4) as [`flow_function_simple`] (the same bits), and its
-/// derivative df/dr: 0 when choked, (1 - 2r) / sqrt(r (1 - r)) on the ellipse, the laminar
-/// slope -f(r_l) / (1 - r_l) above `r_lam` (`f_l`: f(r_l) = 2 sqrt(r_l (1 - r_l))).
-fn simple_with_slope(r: f64, r_lam: f64, f_l: f64) -> (f64, f64) {
-    if r <= SIMPLE_CRITICAL_RATIO {
-        (1.0, 0.0)
-    } else if r < r_lam {
-        let s = (r * (1.0 - r)).max(0.0).sqrt();
-        (2.0 * s, (1.0 - 2.0 * r) / s)
-    } else {
-        (f_l * (1.0 - r) / (1.0 - r_lam), -f_l / (1.0 - r_lam))
-    }
 }
 
 /// Result of the series solve.

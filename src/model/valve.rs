@@ -270,10 +270,12 @@ impl Model {
     fn aux(&self, y: &State, u: f64, geo: &[Geometry; 2]) -> Aux {
         let s = self.openings(y[X]);
         let port = &self.orifice.port;
-        // Edges 0 and 3 have one opening, edges 1 and 2 the other: each port area once.
+        // Edges 0 and 3 have one opening, edges 1 and 2 the other: each port area and effective
+        // opening once.
         let side = [port.uncovered(s[0]), port.uncovered(s[1])];
+        let side_xe = side.map(|u| port.effective_uncovered(u));
         let uncovered = EDGE_SIDE.map(|i| side[i]);
-        let xe = uncovered.map(|u| port.effective_uncovered(u));
+        let xe = EDGE_SIDE.map(|i| side_xe[i]);
         let (ps, ts) = (self.supply_pressure, &self.supply_thermal);
         let (pe, te) = (self.exhaust_pressure, &self.exhaust_thermal);
         let [ta, tb] = self.temperatures(y, geo);
