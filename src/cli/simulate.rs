@@ -251,11 +251,63 @@ pub const CSV_HEADER: [&str; 23] = [
     "rejected_commands",
 ];
 
+/// Float columns of a CSV row.
+const FLOAT_COLUMNS: usize = 18;
+
+/// The shortest round-trip text of the last value formatted in each float column: a value with
+/// the same bits as the column's last one, or as the column before it in the same row, reuses
+/// that text instead of formatting it again (the text is a function of the bits, so the bytes
+/// are the same; the supply and exhaust pressures, an idle port's flow and the applied voltage,
+/// equal to the command, repeat).
+struct FloatColumns {
+    floats: ryu::Buffer,
+    bits: [u64; FLOAT_COLUMNS],
+    len: [u8; FLOAT_COLUMNS],
+    text: [[u8; 24]; FLOAT_COLUMNS],
+}
+
+impl FloatColumns {
+    fn new() -> Self {
+        let mut c = FloatColumns {
+            floats: ryu::Buffer::new(),
+            bits: [0; FLOAT_COLUMNS],
+            len: [0; FLOAT_COLUMNS],
+            text: [[0; 24]; FLOAT_COLUMNS],
+        };
+        for col in 0..FLOAT_COLUMNS {
+            c.store(col, 0.0);
+        }
+        c
+    }
+
+    /// Formats `v` into column `col`'s text.
+    fn store(&mut self, col: usize, v: f64) {
+        let t = self.floats.format(v).as_bytes();
+        self.text[col][..t.len()].copy_from_slice(t);
+        self.len[col] = t.len() as u8;
+        self.bits[col] = v.to_bits();
+    }
+
+    /// The text of `v` in column `col`.
+    fn text(&mut self, col: usize, v: f64) -> &[u8] {
+        let bits = v.to_bits();
+        if bits != self.bits[col] {
+            if col > 0 && bits == self.bits[col - 1] {
+                (self.bits[col], self.len[col]) = (bits, self.len[col - 1]);
+                self.text[col] = self.text[col - 1];
+            } else {
+                self.store(col, v);
+            }
+        }
+        &self.text[col][..self.len[col] as usize]
+    }
+}
+
 /// Writes one CSV row per tick: every [`Output`] field, floats in shortest round-trip form
 /// (so the CSV holds the exact `f64` values), with no allocation per row.
 pub struct CsvSink<W: Write> {
     w: W,
-    floats: ryu::Buffer,
+    floats: FloatColumns,
     ints: itoa::Buffer,
     /// A terminal's valve names (empty: no `valve` column) and the valve of the next row.
     names: Vec<String>,
@@ -278,15 +330,16 @@ impl<W: Write> CsvSink<W> {
         w.write_all(b"\n")?;
         Ok(CsvSink {
             w,
-            floats: ryu::Buffer::new(),
+            floats: FloatColumns::new(),
             ints: itoa::Buffer::new(),
             names,
             next: 0,
         })
     }
 
-    fn f(&mut self, v: f64) -> io::Result<()> {
-        self.w.write_all(self.floats.format(v).as_bytes())?;
+    /// Writes float column `col` (of [`FLOAT_COLUMNS`]) and a comma.
+    fn f(&mut self, col: usize, v: f64) -> io::Result<()> {
+        self.w.write_all(self.floats.text(col, v))?;
         self.w.write_all(b",")
     }
 
@@ -333,7 +386,7 @@ impl<W: Write> TickSink for CsvSink<W> {
         }
         self.u(tick)?;
         self.w.write_all(b",")?;
-        for v in [
+        for (col, v) in [
             time_s,
             command_voltage,
             applied_voltage,
@@ -352,12 +405,14 @@ impl<W: Write> TickSink for CsvSink<W> {
             pressure_b,
             supply_pressure,
             exhaust_pressure,
-        ]) {
-            self.f(v)?;
+        ])
+        .enumerate()
+        {
+            self.f(col, v)?;
         }
         self.u(flow_regime as u64)?;
         self.w.write_all(b",")?;
-        self.f(gas_dynamic_force)?;
+        self.f(FLOAT_COLUMNS - 1, gas_dynamic_force)?;
         self.u(clamped_commands)?;
         self.w.write_all(b",")?;
         self.u(rejected_commands)?;
@@ -580,4 +635,50 @@ pub fn run(args: Args) -> Result<ExitCode, Error> {
         started.elapsed().as_secs_f64()
     );
     Ok(ExitCode::SUCCESS)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn reused_float_text_is_the_text_of_formatting_each_value() {
+        // Rows that repeat a column's value, repeat the previous column's value, and change
+        // between values that compare equal with different bits (0 and -0) or are NaN: every
+        // text must be what ryu gives for the value itself.
+        let values = [
+            0.0,
+            -0.0,
+            -0.0,
+            0.0,
+            1.5,
+            1.5,
+            f64::NAN,
+            f64::NAN,
+            0.1 + 0.2,
+            0.3,
+            f64::INFINITY,
+            -7.25e-9,
+        ];
+        let mut columns = FloatColumns::new();
+        let mut fresh = ryu::Buffer::new();
+        let n = values.len();
+        for row in 0..2 * n {
+            for col in 0..FLOAT_COLUMNS {
+                // columns 0-1, 4-5, ... hold the same value (the previous column's); the row
+                // after holds the next value of the list (which repeats some)
+                let v = if col % 4 < 2 {
+                    values[(row + col / 2) % n]
+                } else {
+                    values[(row + col) % n]
+                };
+                let text = columns.text(col, v).to_vec();
+                assert_eq!(
+                    text,
+                    fresh.format(v).as_bytes(),
+                    "row {row} col {col}: {v:e}"
+                );
+            }
+        }
+    }
 }

@@ -410,12 +410,25 @@ impl Orifice {
     /// Mass flow through the edge at effective opening `x_eff` (m) between side a (p_a, t_a)
     /// and side b (p_b, t_b).
     pub fn flow(&self, x_eff: f64, p_a: f64, t_a: f64, p_b: f64, t_b: f64) -> EdgeFlow {
-        self.flow_at(x_eff, p_a, &self.at_temperature(t_a), p_b, &self.at_temperature(t_b))
+        self.flow_at(
+            x_eff,
+            p_a,
+            &self.at_temperature(t_a),
+            p_b,
+            &self.at_temperature(t_b),
+        )
     }
 
     /// [`Orifice::flow`] with the temperature terms of each side ([`Orifice::at_temperature`])
     /// given: the same bits, without their square roots and divisions.
-    pub fn flow_at(&self, x_eff: f64, p_a: f64, t_a: &Thermal, p_b: f64, t_b: &Thermal) -> EdgeFlow {
+    pub fn flow_at(
+        &self,
+        x_eff: f64,
+        p_a: f64,
+        t_a: &Thermal,
+        p_b: f64,
+        t_b: &Thermal,
+    ) -> EdgeFlow {
         let (pu, tu, pd, sign) = if p_a >= p_b {
             (p_a, t_a, p_b, 1.0)
         } else {
