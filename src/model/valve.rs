@@ -755,4 +755,49 @@ mod tests {
         }
         assert!(reused >= 396, "reused on {reused} of 400 ticks");
     }
+
+    /// The edge flows take a chamber's temperature terms from the exhaust's when its
+    /// temperature has their bits (an isothermal chamber) and compute them otherwise; the
+    /// supply's and the exhaust's are computed once: every flow must have the bits of
+    /// `Orifice::flow`, which computes them from the temperatures afresh.
+    #[test]
+    fn the_flows_temperature_terms_are_those_of_each_sides_temperature() {
+        use super::super::gas::ThermoProcess;
+        let mut p = ValveParams::preset(super::super::DEFAULT_PRESET).expect("preset");
+        p.chambers = 2;
+        p.supply_temperature = p.ambient_temperature + 20.0;
+        for process in [ThermoProcess::Isothermal, ThermoProcess::Adiabatic] {
+            p.thermo_process = process;
+            let m = Model::new(&p);
+            let geo = m.fixed_geometry();
+            let mut y = m.state_at([3.0e5, 5.5e5], &geo);
+            // adiabatic: chamber A warmer, B colder than ambient
+            (y[MA], y[MB]) = (0.9 * y[MA], 1.1 * y[MB]);
+            let [ta, tb] = m.temperatures(&y, &geo);
+            assert_eq!(ta == p.ambient_temperature, process == ThermoProcess::Isothermal);
+            let (ps, ts, pe, te) = (
+                p.supply_pressure,
+                p.supply_temperature,
+                p.exhaust_pressure,
+                p.ambient_temperature,
+            );
+            for f in [-0.8, -0.1, -0.02, 0.0, 0.02, 0.1, 0.8] {
+                y[X] = f * m.x_max();
+                let a = m.aux(&y, 5.0, &geo);
+                let xe = a.openings.map(|s| m.orifice.port.effective(s));
+                let o = &m.orifice;
+                let fresh = [
+                    o.flow(xe[0], ps, ts, y[PA], ta),
+                    o.flow(xe[1], y[PA], ta, pe, te),
+                    o.flow(xe[2], ps, ts, y[PB], tb),
+                    o.flow(xe[3], y[PB], tb, pe, te),
+                ];
+                for (i, (e, want)) in a.edges.iter().zip(&fresh).enumerate() {
+                    let what = format!("{process:?} x {f} x_max edge {i}");
+                    assert_eq!(e.mass_flow.to_bits(), want.mass_flow.to_bits(), "{what}");
+                    assert_eq!(e, want, "{what}");
+                }
+            }
+        }
+    }
 }
