@@ -774,7 +774,10 @@ mod tests {
             // adiabatic: chamber A warmer, B colder than ambient
             (y[MA], y[MB]) = (0.9 * y[MA], 1.1 * y[MB]);
             let [ta, tb] = m.temperatures(&y, &geo);
-            assert_eq!(ta == p.ambient_temperature, process == ThermoProcess::Isothermal);
+            assert_eq!(
+                ta == p.ambient_temperature,
+                process == ThermoProcess::Isothermal
+            );
             let (ps, ts, pe, te) = (
                 p.supply_pressure,
                 p.supply_temperature,
