@@ -46,6 +46,14 @@ DEFAULT_QOS = QoSProfile(
 )
 #: Sensor data: best effort, keep-last 5.
 SENSOR_QOS = qos_profile_sensor_data
+#: Bursts of ticks (one `~/step` of many, or a 1 kHz stream read by a Python callback that lags
+#: for a moment) must all be kept: a reader keeping the last 10 loses some.
+DEEP = QoSProfile(
+    depth=1000,
+    history=HistoryPolicy.KEEP_LAST,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
 
 DEFAULT_TIMEOUT = 20.0  # s; discovery between Fast DDS and rustdds takes up to a few seconds
 

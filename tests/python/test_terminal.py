@@ -11,7 +11,6 @@ from typing import Any
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import ParameterType
 from rcl_interfaces.srv import ListParameters
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64, Float64MultiArray
 from valve_sim_msgs.msg import ValveStateArray
 
@@ -19,13 +18,7 @@ import harness
 import node_support as ns
 
 VALVES = ["a", "b", "c", "d"]
-# Bursts of ticks from one `~/step` must all be kept: a reader keeping the last 10 loses some.
-DEEP = QoSProfile(
-    depth=1000,
-    history=HistoryPolicy.KEEP_LAST,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
-)
+DEEP = harness.DEEP
 VALVES_ARG = f"valves:=[{', '.join(VALVES)}]"
 
 

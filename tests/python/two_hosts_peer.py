@@ -45,13 +45,14 @@ def discovery(ros: harness.RosPeer) -> dict[str, Any]:
 
 def topic_rates(ros: harness.RosPeer, window_s: float) -> dict[str, Any]:
     """Messages per second on each data topic, counted by DDS source timestamps within a window
-    (the node's rate as sent; every loss on the way shows). One topic at a time: the Python
-    peer, not the node, is the bottleneck at 1 kHz."""
+    (the node's rate as sent). One topic at a time, each through a reader keeping 1000 samples:
+    the Python peer, not the node, is the bottleneck at 1 kHz, and a reader keeping 10 drops
+    what arrives while its callback lags (a 936 msg/s "rate" of a node that missed no tick)."""
     rates = {}
     for topic in ("spool_position", "mass_flow", "chamber_pressure", "state"):
         stamps: list[int] = []
         sub = ros.node.create_subscription(
-            TOPICS[topic], f"/{topic}", lambda _m, info: stamps.append(info["source_timestamp"]), harness.DEFAULT_QOS
+            TOPICS[topic], f"/{topic}", lambda _m, info: stamps.append(info["source_timestamp"]), harness.DEEP
         )
         harness.wait_until(lambda: stamps, what=f"a message on /{topic}")
         t0 = stamps[0]
