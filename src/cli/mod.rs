@@ -5,6 +5,7 @@
 //! valve terminal (`--valves`, `--terminal`); `replay --publish` republishes
 //! through the node's publishers (`node::topic_publishers`).
 
+pub mod actuated;
 pub mod analyze;
 pub mod plot;
 pub mod plot_bode;

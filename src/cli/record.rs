@@ -13,9 +13,9 @@ use clap::builder::TypedValueParser;
 use strum::VariantNames;
 
 use crate::cli::simulate::{ProfileCommand, TickSink};
-use crate::model::{Output, ValveParams};
+use crate::model::{JointState, Output, ValveParams};
 use crate::record::{
-    with_causes, CommandOrigin, CommandRecord, Compression, Error, RecordOptions, Recorder,
+    with_causes, CommandOrigin, CommandRecord, Compression, Error, Joints, RecordOptions, Recorder,
     RecorderStats, RunInfo,
 };
 
@@ -73,6 +73,8 @@ pub struct McapSink {
     tx: Option<SyncSender<Vec<TickRecord>>>,
     writer: Option<JoinHandle<Result<RecorderStats, Error>>>,
     step: u64,
+    /// An actuated run's joint state for the next tick (`None`: no joint).
+    joint: Option<JointState>,
 }
 
 /// One tick as the writer thread records it.
@@ -80,6 +82,7 @@ struct TickRecord {
     command: Option<CommandRecord>,
     step: u64,
     out: Output,
+    joint: Option<JointState>,
 }
 
 /// Ticks per batch: one queue operation (and at most one wake-up of the writer) per batch.
@@ -93,20 +96,24 @@ fn nanos(t_s: f64) -> i64 {
 
 impl McapSink {
     /// Create the recording and start its writer thread (errors here come before the run:
-    /// exit 2).
+    /// exit 2). `joint`: the actuated joint the valve drives (its `joint_states` recorded, the
+    /// run metadata's format 3), given to each tick by [`TickSink::joint`].
     pub fn start(
         opts: &RecordOptions,
         params: &ValveParams,
         input: &str,
         duration_s: f64,
+        joint: Option<Joints>,
     ) -> Result<Self, Error> {
-        let info = RunInfo::simulate(
+        let mut info = RunInfo::simulate(
             params.clone(),
             BTreeMap::from([
                 ("input".to_string(), input.to_string()),
                 ("duration_s".to_string(), format!("{duration_s:?}")),
             ]),
         );
+        let joint_state = joint.as_ref().map(|_| JointState::default());
+        info.joints = joint;
         let recorder = Recorder::create(opts, &info)?;
         let path = recorder.path().to_path_buf();
         let (tx, rx) = std::sync::mpsc::sync_channel(QUEUE);
@@ -122,6 +129,7 @@ impl McapSink {
             tx: Some(tx),
             writer: Some(writer),
             step: 0,
+            joint: joint_state,
         })
     }
 
@@ -141,7 +149,11 @@ fn write(mut rec: Recorder, rx: Receiver<Vec<TickRecord>>) -> Result<RecorderSta
             if let Some(c) = &t.command {
                 rec.command(c);
             }
-            rec.tick(t.step, &t.out, nanos(t.out.time_s));
+            let stamp = nanos(t.out.time_s);
+            rec.tick(t.step, &t.out, stamp);
+            if let Some(j) = &t.joint {
+                rec.joint_states(t.step, std::slice::from_ref(j), stamp);
+            }
         }
         rec.poll(Instant::now());
     }
@@ -224,6 +236,7 @@ impl TickSink for McapSink {
             command,
             step: self.step,
             out: *out,
+            joint: self.joint,
         });
         self.step += 1;
         if self.batch.len() == BATCH {
@@ -248,5 +261,11 @@ impl TickSink for McapSink {
             .map_err(|e| io::Error::other(with_causes(&e)))?;
         report(&stats);
         Ok(())
+    }
+
+    fn joint(&mut self, state: &JointState) {
+        if let Some(j) = &mut self.joint {
+            *j = *state;
+        }
     }
 }

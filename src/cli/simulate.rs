@@ -17,8 +17,8 @@ use strum::VariantNames;
 
 use crate::cli::profile::{Profile, ProfileError};
 use crate::model::{
-    check_stability, CommandOutcome, ConfigError, FlowModel, Output, Valve, ValveParams,
-    DEFAULT_PRESET, PRESETS,
+    check_stability, CommandOutcome, ConfigError, FlowModel, JointState, Output, Valve,
+    ValveParams, DEFAULT_PRESET, PRESETS,
 };
 
 /// Upper bound on the number of output ticks of one run (1e9 ticks is a CSV of ~300 GB).
@@ -85,6 +85,17 @@ pub struct Args {
     #[arg(long, value_name = "FILE.yaml",
           conflicts_with_all = ["input", "preset", "set", "flow_model"])]
     pub terminal: Option<PathBuf>,
+    /// The valve drives an actuator, as the node's `actuator` parameter: `cylinder` (a Festo
+    /// DSNU-25 on ports A and B, needs `--set chambers=2`) or `muscle` (a DMSP-20 on port A,
+    /// `chambers=1`). Its parameters go through `--set` by their node names (`bore`,
+    /// `load_force`, `muscle_preset`, ...). The CSV gains the joint's position, velocity and
+    /// effort; the recording its `joint_states`.
+    #[arg(long, value_name = "KIND", conflicts_with_all = ["valves", "terminal"],
+          value_parser = clap::builder::PossibleValuesParser::new(crate::cli::actuated::KINDS))]
+    pub actuator: Option<String>,
+    /// The joint's name on `joint_states` (default: the actuator's, `cylinder` or `muscle`).
+    #[arg(long, value_name = "NAME", requires = "actuator")]
+    pub joint: Option<String>,
     /// Simulated time, s (rounded to the nearest output tick).
     #[arg(long, value_name = "T")]
     pub duration: f64,
@@ -118,6 +129,8 @@ pub enum Error {
     Record(#[from] crate::record::Error),
     #[error(transparent)]
     Terminal(#[from] crate::cli::terminal::Error),
+    #[error(transparent)]
+    Actuator(#[from] crate::cli::actuated::Error),
 }
 
 impl crate::ExitStatus for Error {
@@ -149,6 +162,9 @@ pub trait TickSink {
     fn tick(&mut self, command: Option<&ProfileCommand>, out: &Output) -> io::Result<()>;
     /// The run is over (all ticks delivered): flush and finalize.
     fn finish(&mut self) -> io::Result<()>;
+    /// An actuated run: the joint's state at the end of the next tick's step, given just before
+    /// that [`Self::tick`]. Sinks without joint columns ignore it.
+    fn joint(&mut self, _state: &JointState) {}
 }
 
 impl<A: TickSink, B: TickSink> TickSink for (A, B) {
@@ -160,6 +176,10 @@ impl<A: TickSink, B: TickSink> TickSink for (A, B) {
         self.0.finish()?;
         self.1.finish()
     }
+    fn joint(&mut self, state: &JointState) {
+        self.0.joint(state);
+        self.1.joint(state);
+    }
 }
 
 /// An optional sink (`None` ignores the stream).
@@ -169,6 +189,11 @@ impl<S: TickSink> TickSink for Option<S> {
     }
     fn finish(&mut self) -> io::Result<()> {
         self.as_mut().map_or(Ok(()), |s| s.finish())
+    }
+    fn joint(&mut self, state: &JointState) {
+        if let Some(s) = self {
+            s.joint(state);
+        }
     }
 }
 
@@ -209,7 +234,18 @@ impl<'a> ProfileDriver<'a> {
 
     /// Before the step of tick `i`: sample the profile and send a changed value.
     pub fn before_step(&mut self, valve: &mut Valve, i: u64) -> Option<ProfileCommand> {
-        let time_s = i as f64 / valve.params().rate_hz;
+        let rate_hz = valve.params().rate_hz;
+        self.before_step_with(rate_hz, i, |v| valve.command(v))
+    }
+
+    /// As [`Self::before_step`], for a valve at `rate_hz` that `send` hands a setpoint to.
+    pub fn before_step_with(
+        &mut self,
+        rate_hz: f64,
+        i: u64,
+        send: impl FnOnce(f64) -> CommandOutcome,
+    ) -> Option<ProfileCommand> {
+        let time_s = i as f64 / rate_hz;
         let voltage = self.profile.voltage_at(time_s);
         (self.last_sent != Some(voltage.to_bits())).then(|| {
             self.last_sent = Some(voltage.to_bits());
@@ -217,7 +253,7 @@ impl<'a> ProfileDriver<'a> {
                 effective_tick: i + 1,
                 time_s,
                 voltage,
-                outcome: valve.command(voltage),
+                outcome: send(voltage),
             }
         })
     }
@@ -251,8 +287,19 @@ pub const CSV_HEADER: [&str; 23] = [
     "rejected_commands",
 ];
 
-/// Float columns of a CSV row.
-const FLOAT_COLUMNS: usize = 18;
+/// The columns an actuated run (`--actuator`) appends: the joint's state (a cylinder's or a
+/// muscle's: position m, velocity m/s, effort N; see `sensor_msgs/JointState` in
+/// docs/actuators.md).
+pub const CSV_JOINT_HEADER: [&str; 3] = [
+    "joint_position_m",
+    "joint_velocity_m_per_s",
+    "joint_effort_n",
+];
+
+/// Float columns of a CSV row (without the joint's).
+const VALVE_FLOAT_COLUMNS: usize = 18;
+/// Float columns of a CSV row with the joint's.
+const FLOAT_COLUMNS: usize = VALVE_FLOAT_COLUMNS + CSV_JOINT_HEADER.len();
 
 /// The shortest round-trip text of the last value formatted in each float column: a value with
 /// the same bits as the column's last one, or as the column before it in the same row, reuses
@@ -312,6 +359,8 @@ pub struct CsvSink<W: Write> {
     /// A terminal's valve names (empty: no `valve` column) and the valve of the next row.
     names: Vec<String>,
     next: usize,
+    /// An actuated run's joint columns: the state for the next row (`None`: no such columns).
+    joint: Option<JointState>,
 }
 
 impl<W: Write> CsvSink<W> {
@@ -322,11 +371,24 @@ impl<W: Write> CsvSink<W> {
 
     /// As [`Self::new`], for a valve terminal: a leading `valve` column; the ticks come valve
     /// by valve, in the order of `names` (ROS name tokens: no quoting needed).
-    pub fn with_valve_column(mut w: W, names: Vec<String>) -> io::Result<Self> {
+    pub fn with_valve_column(w: W, names: Vec<String>) -> io::Result<Self> {
+        Self::with_columns(w, names, None)
+    }
+
+    /// As [`Self::new`], for an actuated valve: [`CSV_JOINT_HEADER`] after the valve's columns.
+    pub fn with_joint_columns(w: W) -> io::Result<Self> {
+        Self::with_columns(w, Vec::new(), Some(JointState::default()))
+    }
+
+    fn with_columns(mut w: W, names: Vec<String>, joint: Option<JointState>) -> io::Result<Self> {
         if !names.is_empty() {
             w.write_all(b"valve,")?;
         }
         w.write_all(CSV_HEADER.join(",").as_bytes())?;
+        if joint.is_some() {
+            w.write_all(b",")?;
+            w.write_all(CSV_JOINT_HEADER.join(",").as_bytes())?;
+        }
         w.write_all(b"\n")?;
         Ok(CsvSink {
             w,
@@ -334,6 +396,7 @@ impl<W: Write> CsvSink<W> {
             ints: itoa::Buffer::new(),
             names,
             next: 0,
+            joint,
         })
     }
 
@@ -412,15 +475,28 @@ impl<W: Write> TickSink for CsvSink<W> {
         }
         self.u(flow_regime as u64)?;
         self.w.write_all(b",")?;
-        self.f(FLOAT_COLUMNS - 1, gas_dynamic_force)?;
+        self.f(VALVE_FLOAT_COLUMNS - 1, gas_dynamic_force)?;
         self.u(clamped_commands)?;
         self.w.write_all(b",")?;
         self.u(rejected_commands)?;
+        if let Some(j) = self.joint {
+            for (col, v) in [j.position, j.velocity, j.effort].into_iter().enumerate() {
+                self.w.write_all(b",")?;
+                self.w
+                    .write_all(self.floats.text(VALVE_FLOAT_COLUMNS + col, v))?;
+            }
+        }
         self.w.write_all(b"\n")
     }
 
     fn finish(&mut self) -> io::Result<()> {
         self.w.flush()
+    }
+
+    fn joint(&mut self, state: &JointState) {
+        if let Some(j) = &mut self.joint {
+            *j = *state;
+        }
     }
 }
 
@@ -443,6 +519,9 @@ impl<S: TickSink> TickSink for Named<S> {
     }
     fn finish(&mut self) -> io::Result<()> {
         self.sink.finish().map_err(|e| named(&self.name, e))
+    }
+    fn joint(&mut self, state: &JointState) {
+        self.sink.joint(state);
     }
 }
 
@@ -487,6 +566,9 @@ impl<S: TickSink> TickSink for UntilClosed<S> {
         }
         let r = self.sink.finish();
         self.unless_closed(r)
+    }
+    fn joint(&mut self, state: &JointState) {
+        self.sink.joint(state);
     }
 }
 
@@ -609,6 +691,9 @@ pub fn run(args: Args) -> Result<ExitCode, Error> {
     if args.valves.is_some() || args.terminal.is_some() {
         return crate::cli::terminal::run(args);
     }
+    if args.actuator.is_some() {
+        return crate::cli::actuated::run(args);
+    }
     // Validate everything before creating the output file.
     let params = args.valve.params()?;
     let input = args.input.clone().unwrap_or_default();
@@ -622,6 +707,7 @@ pub fn run(args: Args) -> Result<ExitCode, Error> {
             valve.params(),
             &input,
             args.duration,
+            None,
         )?),
         None => None,
     };
@@ -629,12 +715,17 @@ pub fn run(args: Args) -> Result<ExitCode, Error> {
     let started = Instant::now();
     let mut sinks = ((csv, ProgressSink::new(ticks)), mcap);
     run_ticks(&mut valve, &profile, ticks, &mut sinks).map_err(Error::Write)?;
+    report_run(ticks, valve.params().rate_hz, started, &target);
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The line a finished run prints: ticks, simulated and wall time, where the CSV went.
+pub fn report_run(ticks: u64, rate_hz: f64, started: Instant, target: &impl fmt::Display) {
     eprintln!(
         "valve_sim simulate: {ticks} ticks ({:.6} s simulated) in {:.3} s wall -> {target}",
-        ticks as f64 / valve.params().rate_hz,
+        ticks as f64 / rate_hz,
         started.elapsed().as_secs_f64()
     );
-    Ok(ExitCode::SUCCESS)
 }
 
 #[cfg(test)]

@@ -28,6 +28,7 @@ use crate::record::{
 
 use ros2_client::ros2::LogLevel;
 
+use super::joints::JointConfig;
 use super::log::Logger;
 use super::params::Config;
 use super::sink::{Event, Level, RecorderStatus, Routed, SharedRecorderStatus, Sink, SinkReceiver};
@@ -78,8 +79,17 @@ struct TerminalState {
 
 /// The actuated joints of `config` for the run metadata, on topic `topic`.
 fn joints(config: &Config, topic: &str) -> Option<Joints> {
-    let joints: Vec<JointRun> = config
-        .actuated()
+    joint_runs(config.actuated(), topic)
+}
+
+/// The run metadata of actuated joints (`None` for none), on topic `topic`: each joint's
+/// actuator by the node's names ([`super::joints`]), as replay rebuilds it ([`NodeActuators`]).
+pub fn joint_runs<'a>(
+    joints: impl IntoIterator<Item = &'a JointConfig>,
+    topic: &str,
+) -> Option<Joints> {
+    let joints: Vec<JointRun> = joints
+        .into_iter()
         .map(|j| JointRun {
             name: j.name.clone(),
             actuator: j.actuator.name().to_string(),

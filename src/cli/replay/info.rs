@@ -161,8 +161,8 @@ fn run(o: &mut String, m: &BTreeMap<String, String>) {
     }
 }
 
-/// The actuated joints: one line per joint (name, actuator, valves), then its parameters with
-/// their units (from the node's table, docs/actuators.md).
+/// The actuated joints: one line per joint (name, actuator and its preset if recorded, valves),
+/// then its parameters with their units (from the node's table, docs/actuators.md).
 fn joints(o: &mut String, info: &RunInfo) {
     let Some(j) = &info.joints else {
         return;
@@ -175,9 +175,13 @@ fn joints(o: &mut String, info: &RunInfo) {
                 name => name,
             })
             .collect();
+        let preset = joint
+            .preset
+            .as_ref()
+            .map_or(String::new(), |p| format!(" {p}"));
         outln!(
             o,
-            "  {}  {} on {}",
+            "  {}  {}{preset} on {}",
             joint.name,
             joint.actuator,
             valves.join(", ")

@@ -1,0 +1,175 @@
+//! `valve_sim simulate --actuator cylinder|muscle`: the valve driving an actuator, headless.
+//!
+//! The valve and the mechanism are stepped together ([`Actuated`], one RK4 step for all of
+//! it), exactly as the node steps an actuated valve, so a recording of this run replays bit for
+//! bit like a node's (`valve_sim replay`: format 3, the joint's `joint_states`). The actuator
+//! is the node's ([`crate::node::joints`]): its kind's preset (a Festo DSNU-25, a DMSP-20
+//! lifting 200 N), `muscle_preset` for another muscle size, then its parameters by their node
+//! names through `--set`, the valve taking every other `--set`. Each CSV row gains the joint's
+//! position, velocity and effort ([`crate::cli::simulate::CSV_JOINT_HEADER`]).
+
+use std::process::ExitCode;
+use std::time::Instant;
+
+use crate::cli::profile::Profile;
+use crate::cli::record::McapSink;
+use crate::cli::simulate::{
+    self, open_csv, report_run, tick_count, Args, CsvSink, ProfileDriver, ProgressSink, TickSink,
+    ValveArgs,
+};
+use crate::model::{Actuated, Actuator, ActuatorError};
+use crate::node::joints::{self, JointConfig, MUSCLE_PRESETS};
+use crate::node::record::joint_runs;
+use crate::record::meta::check_valve_name;
+
+/// The `--actuator` values: the actuators one valve drives.
+pub const KINDS: &[&str] = &["cylinder", "muscle"];
+/// The `--set` name of a single muscle's size.
+const MUSCLE_PRESET: &str = "muscle_preset";
+/// The topic of the recorded `sensor_msgs/msg/JointState`, as a node `valve_sim` in `/` has it.
+const JOINT_STATES: &str = "/joint_states";
+
+/// An invalid actuator (exit 2).
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    #[error("--set `{arg}`: `{name}` takes a number, got `{value}`")]
+    NotANumber {
+        arg: String,
+        name: String,
+        value: String,
+    },
+    #[error("--set `{arg}`: `{value}` is not a muscle preset: allowed {}", MUSCLE_PRESETS.join(", "))]
+    MusclePreset { arg: String, value: String },
+    #[error(
+        "--set: actuator parameter `{name}` = {value} is out of range: allowed [{min:e}, {max:e}]"
+    )]
+    OutOfRange {
+        name: &'static str,
+        value: f64,
+        min: f64,
+        max: f64,
+    },
+    #[error("--actuator {actuator}: {source}")]
+    Actuator {
+        actuator: &'static str,
+        source: ActuatorError,
+    },
+    #[error("--joint `{0}` is invalid: a joint name is a ROS name token ([A-Za-z_][A-Za-z0-9_]*)")]
+    Joint(String),
+}
+
+/// `name=value` of a `--set` argument, trimmed (`None`: no `=`, the valve's parser says so).
+fn name_value(arg: &str) -> Option<(&str, &str)> {
+    arg.split_once('=').map(|(n, v)| (n.trim(), v.trim()))
+}
+
+/// The actuator `kind` with the `--set` arguments that name its parameters applied (the
+/// muscle's preset first), and the valve's arguments without them.
+fn actuator(kind: &str, valve: &ValveArgs) -> Result<(Actuator, ValveArgs), Error> {
+    let mut actuator = joints::actuator_of(kind).expect("a kind of KINDS");
+    let is_muscle = matches!(actuator, Actuator::Muscle(_));
+    let (mine, theirs): (Vec<&String>, Vec<&String>) = valve.set.iter().partition(|a| {
+        name_value(a).is_some_and(|(name, _)| {
+            (is_muscle && name == MUSCLE_PRESET) || joints::param(&actuator, name).is_some()
+        })
+    });
+    for arg in mine
+        .iter()
+        .filter(|a| name_value(a).unwrap().0 == MUSCLE_PRESET)
+    {
+        let value = name_value(arg).unwrap().1;
+        actuator = joints::muscle_of(value).ok_or_else(|| Error::MusclePreset {
+            arg: arg.to_string(),
+            value: value.to_string(),
+        })?;
+    }
+    for arg in mine {
+        let (name, value) = name_value(arg).unwrap();
+        let Some(p) = joints::param(&actuator, name) else {
+            continue; // the muscle's preset, applied above
+        };
+        let x = value.parse::<f64>().map_err(|_| Error::NotANumber {
+            arg: arg.to_string(),
+            name: name.to_string(),
+            value: value.to_string(),
+        })?;
+        (p.set)(&mut actuator, x);
+    }
+    let valve = ValveArgs {
+        set: theirs.into_iter().cloned().collect(),
+        ..valve.clone()
+    };
+    Ok((actuator, valve))
+}
+
+/// The model's error about `actuator`, naming a parameter as `--set` takes it.
+fn in_actuator(actuator: &Actuator, e: ActuatorError) -> Error {
+    match e {
+        ActuatorError::OutOfRange {
+            name,
+            value,
+            min,
+            max,
+        } => Error::OutOfRange {
+            name: joints::ros_name(actuator, name).unwrap_or(name),
+            value,
+            min,
+            max,
+        },
+        source => Error::Actuator {
+            actuator: actuator.name(),
+            source,
+        },
+    }
+}
+
+/// `simulate --actuator`.
+pub fn run(args: Args) -> Result<ExitCode, simulate::Error> {
+    let kind = args
+        .actuator
+        .as_deref()
+        .expect("dispatched with --actuator");
+    let (actuator, valve) = actuator(kind, &args.valve)?;
+    let params = valve.params()?;
+    let name = args.joint.clone().unwrap_or_else(|| kind.to_string());
+    check_valve_name(&name).map_err(|_| Error::Joint(name.clone()))?;
+    let mut system = Actuated::new(std::slice::from_ref(&params), actuator)
+        .map_err(|e| in_actuator(&actuator, e))?;
+    let input = args.input.clone().unwrap_or_default();
+    let profile: Profile = input.parse()?;
+    let ticks = tick_count(args.duration, params.rate_hz)?;
+    let joint = JointConfig {
+        name,
+        valves: vec![0],
+        actuator,
+    };
+    // The recording starts first, so a recording that cannot start leaves no CSV behind.
+    let mcap = match args.record.options() {
+        Some(o) => Some(McapSink::start(
+            &o,
+            &params,
+            &input,
+            args.duration,
+            joint_runs([&joint], JOINT_STATES),
+        )?),
+        None => None,
+    };
+    let (csv, target) = open_csv(&args.out, CsvSink::with_joint_columns)?;
+    let started = Instant::now();
+    let mut sinks = ((csv, ProgressSink::new(ticks)), mcap);
+    let mut driver = ProfileDriver::new(&profile);
+    let write = simulate::Error::Write;
+    for i in 0..ticks {
+        let command = driver.before_step_with(params.rate_hz, i, |v| {
+            system.command(0, v).expect("the system's one valve")
+        });
+        let out = system.step();
+        sinks.joint(&out.joint.unwrap_or_default());
+        sinks
+            .tick(command.as_ref(), &out.valves[0])
+            .map_err(write)?;
+    }
+    sinks.finish().map_err(write)?;
+    report_run(ticks, params.rate_hz, started, &target);
+    Ok(ExitCode::SUCCESS)
+}

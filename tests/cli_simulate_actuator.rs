@@ -1,0 +1,273 @@
+//! `valve_sim simulate --actuator`: the valve moving a cylinder or a muscle headless. The CSV's
+//! joint columns are the node's model stepped alone, bit for bit; the pressures' force balance
+//! holds on every row; the recording replays; bad input exits 2 naming the field.
+
+use std::f64::consts::PI;
+use std::path::Path;
+use std::process::{Command, Output};
+
+use valve_sim::cli::simulate::{CSV_HEADER, CSV_JOINT_HEADER};
+use valve_sim::model::actuator::cylinder::Cylinder;
+use valve_sim::model::actuator::muscle::MuscleLoad;
+use valve_sim::model::{Actuated, Actuator, ParamValue, ValveParams, DEFAULT_PRESET};
+
+const BIN: &str = env!("CARGO_BIN_EXE_valve_sim");
+
+fn run(args: &[&str]) -> Output {
+    Command::new(BIN)
+        .args(args)
+        .output()
+        .expect("run valve_sim")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// The CSV's header and rows (every field as f64; the text is exact: shortest round trip).
+fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let header = lines.next().unwrap().split(',').map(String::from).collect();
+    let rows = lines
+        .map(|l| l.split(',').map(|f| f.parse().unwrap()).collect())
+        .collect();
+    (header, rows)
+}
+
+fn col(header: &[String], name: &str) -> usize {
+    header.iter().position(|h| h == name).unwrap()
+}
+
+/// The default valve with `chambers` and 10 substeps (what the actuators need at 1 kHz).
+fn valve_params(chambers: i64) -> ValveParams {
+    let mut p = ValveParams::preset(DEFAULT_PRESET).unwrap();
+    p.set("chambers", &ParamValue::I64(chambers)).unwrap();
+    p.set("substeps", &ParamValue::I64(10)).unwrap();
+    p
+}
+
+/// `system` driven as `simulate` drives it with `step:to=8,at=0.01` (5 V from tick 0, 8 V
+/// from tick 10): the joint's (position, velocity, effort) per tick.
+fn reference(mut system: Actuated, ticks: usize) -> Vec<[f64; 3]> {
+    (0..ticks)
+        .map(|i| {
+            match i {
+                0 => system.command(0, 5.0),
+                10 => system.command(0, 8.0),
+                _ => None,
+            };
+            let j = system.step().joint.unwrap();
+            [j.position, j.velocity, j.effort]
+        })
+        .collect()
+}
+
+/// The joint columns of `rows`, as the bits of (position, velocity, effort).
+fn joint_columns(header: &[String], rows: &[Vec<f64>]) -> Vec<[u64; 3]> {
+    let at = CSV_JOINT_HEADER.map(|name| col(header, name));
+    rows.iter().map(|r| at.map(|c| r[c].to_bits())).collect()
+}
+
+fn bits(states: &[[f64; 3]]) -> Vec<[u64; 3]> {
+    states.iter().map(|s| s.map(f64::to_bits)).collect()
+}
+
+#[test]
+fn a_cylinder_run_writes_the_joint_balances_its_forces_and_replays_bit_for_bit() {
+    let dir = tempfile::tempdir().unwrap();
+    let (csv, mcap) = (dir.path().join("c.csv"), dir.path().join("c.mcap"));
+    let o = run(&[
+        "simulate",
+        "--actuator",
+        "cylinder",
+        "--set",
+        "chambers=2",
+        "--set",
+        "substeps=10",
+        "--set",
+        "load_force=100",
+        "--input",
+        "step:to=8,at=0.01",
+        "--duration",
+        "0.4",
+        "--out",
+        csv.to_str().unwrap(),
+        "--mcap",
+        mcap.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let (header, rows) = read_csv(&csv);
+    let mut expected: Vec<&str> = CSV_HEADER.to_vec();
+    expected.extend(CSV_JOINT_HEADER);
+    assert_eq!(header, expected);
+    assert_eq!(rows.len(), 400);
+
+    // The node's model, stepped alone: the same bits.
+    let cylinder = Cylinder {
+        load_force: 100.0,
+        ..Cylinder::dsnu_25()
+    };
+    let system = Actuated::new(&[valve_params(2)], Actuator::Cylinder(cylinder)).unwrap();
+    assert_eq!(joint_columns(&header, &rows), bits(&reference(system, 400)));
+
+    // Every row: the effort is the pressures' net force on the piston, from the CSV's own
+    // pressures and the DSNU-25's areas (bore 25 mm, rod 10 mm), ambient on the rod's face.
+    let (pa, pb, eff) = (
+        col(&header, "pressure_a_pa"),
+        col(&header, "pressure_b_pa"),
+        col(&header, "joint_effort_n"),
+    );
+    let (bore, rod) = (0.025_f64, 0.010_f64);
+    let (area_a, area_rod) = (PI / 4.0 * bore * bore, PI / 4.0 * rod * rod);
+    for r in &rows {
+        let force = r[pa] * area_a - r[pb] * (area_a - area_rod) - 101_325.0 * area_rod;
+        assert!(
+            (r[eff] - force).abs() <= 1e-9 * force.abs().max(1.0),
+            "{r:?}"
+        );
+    }
+    // It extends onto its stop at the 100 mm stroke and, at 6 bar against 100 N, stays there.
+    // The stops are stiff contacts: the load presses the piston 17 um into the one at 0, the
+    // impact at full speed 0.24 mm into the one at the stroke.
+    let y = col(&header, "joint_position_m");
+    assert!(rows[0][y].abs() < 1e-4, "{}", rows[0][y]);
+    assert!(rows.iter().all(|r| (-1e-4..=0.1 + 1e-3).contains(&r[y])));
+    let last = rows.last().unwrap();
+    assert!((last[y] - 0.1).abs() < 1e-4, "{}", last[y]);
+    assert!((last[eff] - 294.5).abs() < 0.5, "{}", last[eff]);
+
+    let o = run(&["replay", mcap.to_str().unwrap()]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(o.status.code(), Some(0), "{out}{}", stderr(&o));
+    assert!(
+        out.contains("identical") && out.contains("400 steps"),
+        "{out}"
+    );
+    let o = run(&["replay", "--info", mcap.to_str().unwrap()]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    for needle in [
+        "/joint_states",
+        "sensor_msgs/msg/JointState",
+        "load_force = 100.0",
+    ] {
+        assert!(out.contains(needle), "{needle}: {out}");
+    }
+}
+
+#[test]
+fn a_muscle_of_another_size_lifts_its_load_and_replays_bit_for_bit() {
+    let dir = tempfile::tempdir().unwrap();
+    let (csv, mcap) = (dir.path().join("m.csv"), dir.path().join("m.mcap"));
+    let o = run(&[
+        "simulate",
+        "--actuator",
+        "muscle",
+        "--joint",
+        "lift",
+        "--set",
+        "load_force=800",
+        "--set",
+        "muscle_preset=dmsp_40",
+        "--set",
+        "substeps=10",
+        "--input",
+        "step:to=8,at=0.01",
+        "--duration",
+        "2.5",
+        "--out",
+        csv.to_str().unwrap(),
+        "--mcap",
+        mcap.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let (header, rows) = read_csv(&csv);
+    // The preset was applied before the load (the order on the command line does not matter).
+    let muscle = MuscleLoad {
+        load_force: 800.0,
+        ..MuscleLoad::dmsp(40).unwrap()
+    };
+    let system = Actuated::new(&[valve_params(1)], Actuator::Muscle(muscle)).unwrap();
+    assert_eq!(
+        joint_columns(&header, &rows),
+        bits(&reference(system, 2500))
+    );
+    // Filled, it has contracted off both stops and, its oscillation damped out (5 kg on
+    // 50 N s/m), comes to rest where its tension carries the load.
+    let last = rows.last().unwrap();
+    let [z, v, f] = CSV_JOINT_HEADER.map(|name| last[col(&header, name)]);
+    assert!(z > 0.01 && z < 0.25 * muscle.muscle.length - 1e-3, "{z}");
+    assert!(v.abs() < 1e-4, "{v}");
+    assert!((f - 800.0).abs() < 1.0, "{f}");
+
+    let o = run(&["replay", mcap.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let o = run(&["replay", "--info", mcap.to_str().unwrap()]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains("  lift  muscle dmsp_40 on the valve"), "{out}");
+}
+
+#[test]
+fn bad_actuator_input_exits_2_naming_the_field() {
+    let base = [
+        "simulate",
+        "--no-record",
+        "--input",
+        "step:to=8",
+        "--duration",
+        "0.1",
+        "--out",
+        "/dev/null",
+    ];
+    for (args, needles) in [
+        (
+            &["--actuator", "cylinder"][..],
+            &["--actuator cylinder", "`chambers` = 2"][..],
+        ),
+        (
+            &["--actuator", "cylinder", "--set", "chambers=2"],
+            &["--actuator cylinder", "substeps >= 9"],
+        ),
+        (
+            &[
+                "--actuator",
+                "cylinder",
+                "--set",
+                "chambers=2",
+                "--set",
+                "substeps=10",
+                "--set",
+                "rod_diameter=5",
+            ],
+            &["`rod_diameter` = 5", "allowed ["],
+        ),
+        (
+            &["--actuator", "cylinder", "--set", "bore=wide"],
+            &["`bore=wide`", "takes a number"],
+        ),
+        (
+            &["--actuator", "muscle", "--set", "muscle_preset=dmsp_30"],
+            &["`dmsp_30`", "dmsp_10, dmsp_20, dmsp_40"],
+        ),
+        (
+            &["--actuator", "cylinder", "--set", "muscle_preset=dmsp_10"],
+            &["unknown parameter `muscle_preset`"],
+        ),
+        (
+            &["--actuator", "muscle", "--joint", "9a"],
+            &["--joint `9a`"],
+        ),
+        (
+            &["--actuator", "valve"],
+            &["--actuator", "cylinder, muscle"],
+        ),
+        (&["--joint", "lift"], &["--actuator"]),
+    ] {
+        let o = run(&[&base[..], args].concat());
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        for n in needles {
+            assert!(err.contains(n), "{args:?}: `{n}` not in {err}");
+        }
+    }
+}
