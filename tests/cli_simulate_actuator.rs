@@ -35,6 +35,23 @@ fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
     (header, rows)
 }
 
+/// `simulate --input step:to=8,at=0.01` with `args`, recorded: the CSV's header and rows, and
+/// the recording's path (in `dir`).
+fn simulate_recorded(
+    dir: &Path,
+    args: &[&str],
+    duration: &str,
+) -> (Vec<String>, Vec<Vec<f64>>, String) {
+    let (csv, mcap) = (dir.join("run.csv"), dir.join("run.mcap"));
+    let (csv_arg, mcap_arg) = (csv.to_str().unwrap(), mcap.to_str().unwrap());
+    let common = ["--input", "step:to=8,at=0.01", "--duration", duration];
+    let files = ["--out", csv_arg, "--mcap", mcap_arg];
+    let o = run(&[&["simulate"][..], args, &common, &files].concat());
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let (header, rows) = read_csv(&csv);
+    (header, rows, mcap_arg.to_string())
+}
+
 fn col(header: &[String], name: &str) -> usize {
     header.iter().position(|h| h == name).unwrap()
 }
@@ -76,28 +93,17 @@ fn bits(states: &[[f64; 3]]) -> Vec<[u64; 3]> {
 #[test]
 fn a_cylinder_run_writes_the_joint_balances_its_forces_and_replays_bit_for_bit() {
     let dir = tempfile::tempdir().unwrap();
-    let (csv, mcap) = (dir.path().join("c.csv"), dir.path().join("c.mcap"));
-    let o = run(&[
-        "simulate",
+    let cylinder = [
         "--actuator",
         "cylinder",
         "--set",
         "chambers=2",
         "--set",
         "substeps=10",
-        "--set",
-        "load_force=100",
-        "--input",
-        "step:to=8,at=0.01",
-        "--duration",
-        "0.4",
-        "--out",
-        csv.to_str().unwrap(),
-        "--mcap",
-        mcap.to_str().unwrap(),
-    ]);
-    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-    let (header, rows) = read_csv(&csv);
+    ];
+    let load = ["--set", "load_force=100"];
+    let (header, rows, mcap) =
+        simulate_recorded(dir.path(), &[&cylinder[..], &load].concat(), "0.4");
     let mut expected: Vec<&str> = CSV_HEADER.to_vec();
     expected.extend(CSV_JOINT_HEADER);
     assert_eq!(header, expected);
@@ -137,14 +143,14 @@ fn a_cylinder_run_writes_the_joint_balances_its_forces_and_replays_bit_for_bit()
     assert!((last[y] - 0.1).abs() < 1e-4, "{}", last[y]);
     assert!((last[eff] - 294.5).abs() < 0.5, "{}", last[eff]);
 
-    let o = run(&["replay", mcap.to_str().unwrap()]);
+    let o = run(&["replay", &mcap]);
     let out = String::from_utf8_lossy(&o.stdout);
     assert_eq!(o.status.code(), Some(0), "{out}{}", stderr(&o));
     assert!(
         out.contains("identical") && out.contains("400 steps"),
         "{out}"
     );
-    let o = run(&["replay", "--info", mcap.to_str().unwrap()]);
+    let o = run(&["replay", "--info", &mcap]);
     let out = String::from_utf8_lossy(&o.stdout);
     for needle in [
         "/joint_states",
@@ -158,30 +164,16 @@ fn a_cylinder_run_writes_the_joint_balances_its_forces_and_replays_bit_for_bit()
 #[test]
 fn a_muscle_of_another_size_lifts_its_load_and_replays_bit_for_bit() {
     let dir = tempfile::tempdir().unwrap();
-    let (csv, mcap) = (dir.path().join("m.csv"), dir.path().join("m.mcap"));
-    let o = run(&[
-        "simulate",
+    let muscle = [
         "--actuator",
         "muscle",
         "--joint",
         "lift",
         "--set",
         "load_force=800",
-        "--set",
-        "muscle_preset=dmsp_40",
-        "--set",
-        "substeps=10",
-        "--input",
-        "step:to=8,at=0.01",
-        "--duration",
-        "2.5",
-        "--out",
-        csv.to_str().unwrap(),
-        "--mcap",
-        mcap.to_str().unwrap(),
-    ]);
-    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-    let (header, rows) = read_csv(&csv);
+    ];
+    let size = ["--set", "muscle_preset=dmsp_40", "--set", "substeps=10"];
+    let (header, rows, mcap) = simulate_recorded(dir.path(), &[&muscle[..], &size].concat(), "2.5");
     // The preset was applied before the load (the order on the command line does not matter).
     let muscle = MuscleLoad {
         load_force: 800.0,
@@ -200,9 +192,9 @@ fn a_muscle_of_another_size_lifts_its_load_and_replays_bit_for_bit() {
     assert!(v.abs() < 1e-4, "{v}");
     assert!((f - 800.0).abs() < 1.0, "{f}");
 
-    let o = run(&["replay", mcap.to_str().unwrap()]);
+    let o = run(&["replay", &mcap]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-    let o = run(&["replay", "--info", mcap.to_str().unwrap()]);
+    let o = run(&["replay", "--info", &mcap]);
     let out = String::from_utf8_lossy(&o.stdout);
     assert!(out.contains("  lift  muscle dmsp_40 on the valve"), "{out}");
 }
@@ -239,7 +231,7 @@ fn bad_actuator_input_exits_2_naming_the_field() {
                 "--set",
                 "rod_diameter=5",
             ],
-            &["`rod_diameter` = 5", "allowed ["],
+            &["actuator parameter `rod_diameter` = 5", "allowed ["],
         ),
         (
             &["--actuator", "cylinder", "--set", "bore=wide"],

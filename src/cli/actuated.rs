@@ -40,15 +40,6 @@ pub enum Error {
     },
     #[error("--set `{arg}`: `{value}` is not a muscle preset: allowed {}", MUSCLE_PRESETS.join(", "))]
     MusclePreset { arg: String, value: String },
-    #[error(
-        "--set: actuator parameter `{name}` = {value} is out of range: allowed [{min:e}, {max:e}]"
-    )]
-    OutOfRange {
-        name: &'static str,
-        value: f64,
-        min: f64,
-        max: f64,
-    },
     #[error("--actuator {actuator}: {source}")]
     Actuator {
         actuator: &'static str,
@@ -103,23 +94,13 @@ fn actuator(kind: &str, valve: &ValveArgs) -> Result<(Actuator, ValveArgs), Erro
 }
 
 /// The model's error about `actuator`, naming a parameter as `--set` takes it.
-fn in_actuator(actuator: &Actuator, e: ActuatorError) -> Error {
-    match e {
-        ActuatorError::OutOfRange {
-            name,
-            value,
-            min,
-            max,
-        } => Error::OutOfRange {
-            name: joints::ros_name(actuator, name).unwrap_or(name),
-            value,
-            min,
-            max,
-        },
-        source => Error::Actuator {
-            actuator: actuator.name(),
-            source,
-        },
+fn in_actuator(actuator: &Actuator, mut e: ActuatorError) -> Error {
+    if let ActuatorError::OutOfRange { name, .. } = &mut e {
+        *name = joints::ros_name(actuator, name).unwrap_or(name);
+    }
+    Error::Actuator {
+        actuator: actuator.name(),
+        source: e,
     }
 }
 
