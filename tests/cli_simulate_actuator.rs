@@ -35,18 +35,19 @@ fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
     (header, rows)
 }
 
-/// `simulate --input step:to=8,at=0.01` with `args`, recorded: the CSV's header and rows, and
-/// the recording's path (in `dir`).
+/// `simulate --input step:to=8,at=0.01` with `args` (split at spaces), recorded: the CSV's
+/// header and rows, and the recording's path (in `dir`).
 fn simulate_recorded(
     dir: &Path,
-    args: &[&str],
+    args: &str,
     duration: &str,
 ) -> (Vec<String>, Vec<Vec<f64>>, String) {
     let (csv, mcap) = (dir.join("run.csv"), dir.join("run.mcap"));
     let (csv_arg, mcap_arg) = (csv.to_str().unwrap(), mcap.to_str().unwrap());
     let common = ["--input", "step:to=8,at=0.01", "--duration", duration];
     let files = ["--out", csv_arg, "--mcap", mcap_arg];
-    let o = run(&[&["simulate"][..], args, &common, &files].concat());
+    let args: Vec<&str> = args.split(' ').collect();
+    let o = run(&[&["simulate"][..], &args, &common, &files].concat());
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let (header, rows) = read_csv(&csv);
     (header, rows, mcap_arg.to_string())
@@ -93,17 +94,8 @@ fn bits(states: &[[f64; 3]]) -> Vec<[u64; 3]> {
 #[test]
 fn a_cylinder_run_writes_the_joint_balances_its_forces_and_replays_bit_for_bit() {
     let dir = tempfile::tempdir().unwrap();
-    let cylinder = [
-        "--actuator",
-        "cylinder",
-        "--set",
-        "chambers=2",
-        "--set",
-        "substeps=10",
-    ];
-    let load = ["--set", "load_force=100"];
-    let (header, rows, mcap) =
-        simulate_recorded(dir.path(), &[&cylinder[..], &load].concat(), "0.4");
+    let args = "--actuator cylinder --set chambers=2 --set substeps=10 --set load_force=100";
+    let (header, rows, mcap) = simulate_recorded(dir.path(), args, "0.4");
     let mut expected: Vec<&str> = CSV_HEADER.to_vec();
     expected.extend(CSV_JOINT_HEADER);
     assert_eq!(header, expected);
@@ -164,16 +156,9 @@ fn a_cylinder_run_writes_the_joint_balances_its_forces_and_replays_bit_for_bit()
 #[test]
 fn a_muscle_of_another_size_lifts_its_load_and_replays_bit_for_bit() {
     let dir = tempfile::tempdir().unwrap();
-    let muscle = [
-        "--actuator",
-        "muscle",
-        "--joint",
-        "lift",
-        "--set",
-        "load_force=800",
-    ];
-    let size = ["--set", "muscle_preset=dmsp_40", "--set", "substeps=10"];
-    let (header, rows, mcap) = simulate_recorded(dir.path(), &[&muscle[..], &size].concat(), "2.5");
+    let args = "--actuator muscle --joint lift --set load_force=800 --set muscle_preset=dmsp_40 \
+                --set substeps=10";
+    let (header, rows, mcap) = simulate_recorded(dir.path(), args, "2.5");
     // The preset was applied before the load (the order on the command line does not matter).
     let muscle = MuscleLoad {
         load_force: 800.0,
