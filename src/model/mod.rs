@@ -11,7 +11,8 @@
 //!   wall heat).
 //! - [`actuator`]: what the valve drives: fixed chambers (default), a cylinder, a fluidic
 //!   muscle, a muscle pair on a joint; [`actuator::Actuated`] integrates valve(s) and actuator
-//!   in one RK4 step.
+//!   in one RK4 step; [`plant`]: a bank's plants (a valve, or a joint's valves and mechanism)
+//!   as the node, `simulate` and replay build and step them.
 //! - [`gas`]: air properties, the critical-flow constant, normal conditions.
 //! - [`valve`]: the assembled 5/3 valve and its RK4 integration; [`analysis`]: Table 1,
 //!   flow curves and catalogue figures; [`linear`]: the model linearised at an operating
@@ -40,6 +41,7 @@ pub mod gas;
 pub mod linear;
 pub mod orifice;
 pub mod params;
+pub mod plant;
 pub mod presets;
 pub mod root;
 #[cfg(test)]
@@ -55,6 +57,7 @@ pub use params::{
     param_spec, param_specs, ConfigError, FlowForceModel, FlowModel, FrictionModel, ParamKind,
     ParamSpec, ParamValue, PortShape, SpoolDrive, ValveParams,
 };
+pub use plant::{plants, BankError, Plant, Seat};
 pub use presets::{catalogue, Catalogue, DEFAULT_PRESET, FESTO_FLOW_CHARACTERISTIC, PRESETS};
 pub use solenoid::CENTRE_VOLTAGE;
 pub use valve::{check_stability, CommandOutcome, Output, Valve};

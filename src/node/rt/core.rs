@@ -16,10 +16,12 @@ use std::time::Duration;
 use ros2_client::ParameterValue;
 
 use crate::model::{
-    Actuated, Actuator, ActuatorError, CommandOutcome, ConfigError, JointState, Output, Valve,
+    self, Actuator, ActuatorError, BankError, CommandOutcome, ConfigError, JointState, Output,
+    ValveParams,
 };
 use crate::msgs::Time;
 
+use super::super::joints::JointConfig;
 use super::super::params::{ClockMode, Config, ParamError, ValveSettings};
 use super::super::sink::{CommandEvent, Event, JointEvent, ParamChangeEvent, TickEvent};
 use super::Error;
@@ -123,22 +125,15 @@ pub struct ValveCounts {
     pub trips: u64,
 }
 
-/// What steps: a valve on its fixed chambers, or an actuated joint's valves and mechanism
-/// ([`Actuated`], one RK4 step for all of it).
+/// What steps ([`model::Plant`]: a valve on its fixed chambers, or an actuated joint's valves
+/// and mechanism) and which of the bank's valves and joints it carries.
 #[derive(Clone)]
-#[allow(clippy::large_enum_variant)] // A handful, made once: inline valves step without a hop.
-enum Plant {
-    /// A valve in no joint and its bank index.
-    Valve(Valve, usize),
-    Joint {
-        system: Actuated,
-        /// Index in [`Config::joints`].
-        index: usize,
-        /// The joint's bank indices, in the system's order.
-        valves: Vec<usize>,
-        /// The state after the last step.
-        joint: JointState,
-    },
+struct Plant {
+    system: model::Plant,
+    /// Its valves' bank indices, in the system's order.
+    valves: Vec<usize>,
+    /// A joint's index in [`Config::joints`] and its state after the last step.
+    joint: Option<(usize, JointState)>,
 }
 
 /// One valve of the bank and its watchdog.
@@ -289,7 +284,7 @@ impl Core {
         let Some(slot) = self.slots.get_mut(c.valve) else {
             return;
         };
-        let outcome = command(&mut self.plants[slot.plant], slot.sub, c.value);
+        let outcome = self.plants[slot.plant].system.command(slot.sub, c.value);
         self.counts.commands += 1;
         slot.counts.commands += 1;
         if outcome != CommandOutcome::Rejected {
@@ -379,10 +374,7 @@ impl Core {
     pub fn reset(&mut self, out: &mut Vec<Effect>) -> u64 {
         let after_tick = self.last_tick;
         for plant in &mut self.plants {
-            match plant {
-                Plant::Valve(v, _) => v.reset(),
-                Plant::Joint { system, .. } => system.reset(),
-            }
+            plant.system.reset();
         }
         for slot in &mut self.slots {
             slot.since_command = 0;
@@ -438,20 +430,12 @@ impl Core {
     /// Steps every plant one tick, leaving each valve's output in its slot.
     fn step_plants(&mut self) {
         for plant in &mut self.plants {
-            match plant {
-                Plant::Valve(v, valve) => self.slots[*valve].output = v.step(),
-                Plant::Joint {
-                    system,
-                    valves,
-                    joint,
-                    ..
-                } => {
-                    let o = system.step();
-                    for (sub, &valve) in valves.iter().enumerate() {
-                        self.slots[valve].output = o.valves[sub];
-                    }
-                    *joint = o.joint.unwrap_or_default();
-                }
+            let (outs, joint) = plant.system.step();
+            for (&valve, out) in plant.valves.iter().zip(outs) {
+                self.slots[valve].output = out;
+            }
+            if let (Some((_, state)), Some(now)) = (&mut plant.joint, joint) {
+                *state = now;
             }
         }
     }
@@ -475,7 +459,7 @@ impl Core {
         for (slot, settings) in self.slots.iter_mut().zip(settings) {
             slot.trip = slot.watchdog(settings, rate_hz);
             if let Some(v) = slot.trip {
-                command(&mut self.plants[slot.plant], slot.sub, v);
+                self.plants[slot.plant].system.command(slot.sub, v);
             }
         }
         self.step_plants();
@@ -509,11 +493,11 @@ impl Core {
                 event: Event::Tick(t),
             });
         }
-        let joints = self.plants.iter().filter_map(|p| match p {
-            Plant::Valve(..) => None,
-            Plant::Joint { joint, .. } => Some(joint),
-        });
-        for (joint, &state) in joints.enumerate() {
+        let joints = self
+            .plants
+            .iter()
+            .filter_map(|p| p.joint.map(|(_, state)| state));
+        for (joint, state) in joints.enumerate() {
             let event = Event::Joint(JointEvent {
                 joint,
                 tick: effective_tick,
@@ -528,43 +512,45 @@ impl Core {
     }
 }
 
-/// The plants of `config` (its actuated joints in order, then each valve in no joint) and
-/// the bank's slots.
+/// The plants of `config` (its actuated joints in order, then each valve in no joint,
+/// [`model::plants`]) and the bank's slots.
 fn plants(config: &Config) -> Result<(Vec<Plant>, Vec<ValveSlot>), ParamError> {
-    let mut plants = Vec::new();
-    let mut of = vec![None; config.valves.len()];
-    for (index, j) in config.joints.iter().enumerate() {
-        if j.actuator == Actuator::Fixed {
-            continue;
-        }
-        let system = Actuated::new(&config.joint_params(j), j.actuator).map_err(|e| {
-            ParamError::Actuator {
-                joint: j.name.clone(),
-                source: e,
-            }
-        })?;
-        for (sub, &v) in j.valves.iter().enumerate() {
-            of[v] = Some((plants.len(), sub));
-        }
-        plants.push(Plant::Joint {
+    let joints: Vec<(usize, &JointConfig)> = (config.joints.iter().enumerate())
+        .filter(|(_, j)| j.actuator != Actuator::Fixed)
+        .collect();
+    let params: Vec<ValveParams> = config.valves.iter().map(|v| v.params.clone()).collect();
+    let of = joints
+        .iter()
+        .map(|(_, j)| (j.valves.as_slice(), j.actuator));
+    let (systems, seats) = model::plants(&params, of).map_err(|e| match e {
+        BankError::Valve { source, .. } => ParamError::from(source),
+        BankError::Joint { joint, source } => ParamError::Actuator {
+            joint: joints[joint].1.name.clone(),
+            source,
+        },
+    })?;
+    let mut plants: Vec<Plant> = systems
+        .into_iter()
+        .map(|system| Plant {
             system,
-            index,
-            valves: j.valves.clone(),
-            joint: JointState::default(),
-        });
+            valves: Vec::new(),
+            joint: None,
+        })
+        .collect();
+    for (p, (index, j)) in joints.iter().enumerate() {
+        (plants[p].joint, plants[p].valves) =
+            (Some((*index, JointState::default())), j.valves.clone());
     }
-    let mut slots = Vec::new();
-    for (v, at) in config.valves.iter().zip(of) {
-        let (plant, sub) = match at {
-            Some(at) => at,
-            None => {
-                plants.push(Plant::Valve(Valve::new(v.params.clone())?, slots.len()));
-                (plants.len() - 1, 0)
-            }
-        };
-        slots.push(ValveSlot {
-            plant,
-            sub,
+    for (valve, seat) in seats.iter().enumerate() {
+        if plants[seat.plant].joint.is_none() {
+            plants[seat.plant].valves = vec![valve];
+        }
+    }
+    let slots = seats
+        .into_iter()
+        .map(|seat| ValveSlot {
+            plant: seat.plant,
+            sub: seat.sub,
             counts: ValveCounts::default(),
             since_command: 0,
             armed: false,
@@ -572,32 +558,25 @@ fn plants(config: &Config) -> Result<(Vec<Plant>, Vec<ValveSlot>), ParamError> {
             last: None,
             output: Output::default(),
             trip: None,
-        });
-    }
+        })
+        .collect();
     Ok((plants, slots))
-}
-
-/// Hands setpoint `v` to valve `sub` of `plant`.
-fn command(plant: &mut Plant, sub: usize, v: f64) -> CommandOutcome {
-    match plant {
-        Plant::Valve(valve, _) => valve.command(v),
-        Plant::Joint { system, .. } => system.command(sub, v).expect("a valve of the joint"),
-    }
 }
 
 /// Puts `config`'s parameters in force on `plant` if they differ from `old`'s.
 fn update(plant: &mut Plant, config: &Config, old: &Config) -> Result<(), Notice> {
-    match plant {
-        Plant::Valve(v, i) => {
-            let new = &config.valves[*i].params;
-            if *new == old.valves[*i].params {
+    match (&mut plant.system, plant.joint) {
+        (model::Plant::Valve(v), _) => {
+            let i = plant.valves[0];
+            let new = &config.valves[i].params;
+            if *new == old.valves[i].params {
                 return Ok(());
             }
             v.update_params(new.clone())
                 .map_err(Notice::ParamsRejectedByModel)
         }
-        Plant::Joint { system, index, .. } => {
-            let (new, was) = (&config.joints[*index], &old.joints[*index]);
+        (model::Plant::Joint(system), Some((index, _))) => {
+            let (new, was) = (&config.joints[index], &old.joints[index]);
             let params = config.joint_params(new);
             if new == was && params == old.joint_params(was) {
                 return Ok(());
@@ -609,6 +588,7 @@ fn update(plant: &mut Plant, config: &Config, old: &Config) -> Result<(), Notice
                     error,
                 })
         }
+        (model::Plant::Joint(_), None) => unreachable!("a joint's plant carries its joint"),
     }
 }
 

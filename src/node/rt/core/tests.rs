@@ -5,7 +5,7 @@ use std::time::Duration;
 use ros2_client::ParameterValue;
 
 use super::*;
-use crate::model::CommandOutcome;
+use crate::model::{Actuated, CommandOutcome, Valve};
 
 /// The default configuration (the default preset runs at 1 kHz) in `mode`, edited.
 fn config(mode: ClockMode, edit: impl FnOnce(&mut Config)) -> Config {
@@ -768,11 +768,25 @@ fn an_actuated_slot_takes_a_new_load_refuses_a_bad_one_and_resets() {
 
 #[test]
 fn a_muscle_pair_spans_two_valves_of_a_terminal_and_moves_its_joint() {
+    muscle_pair_swings(&["flexor", "extensor", "spare"]);
+}
+
+/// The pair's valves are its flexor and extensor, wherever they stand in `valves` (regression:
+/// a joint's outputs assigned to its valves in bank order, not in the actuator's).
+#[test]
+fn a_muscle_pair_drives_its_valves_in_its_own_order_not_the_banks() {
+    muscle_pair_swings(&["extensor", "spare", "flexor"]);
+}
+
+/// A terminal of `valves` (flexor, extensor and spare in some order) with joint `elbow` on
+/// flexor and extensor: the joint flexes when the flexor fills, extends when the extensor does,
+/// and each valve's ticks are its own.
+fn muscle_pair_swings(valves: &[&str]) {
     let strings =
         |v: &[&str]| ParameterValue::StringArray(v.iter().map(|s| s.to_string()).collect());
     let mut c = terminal(
         ClockMode::Lockstep,
-        &["flexor", "extensor", "spare"],
+        valves,
         &[
             ("joints", strings(&["elbow"])),
             (
@@ -785,16 +799,39 @@ fn a_muscle_pair_spans_two_valves_of_a_terminal_and_moves_its_joint() {
             ("substeps", ParameterValue::Integer(8)),
         ],
     );
+    let at = |name: &str| valves.iter().position(|v| *v == name).unwrap();
     let mut out = Vec::new();
     let mut swing = |c: &mut Core, flexor: f64, extensor: f64| {
         out.clear();
-        c.command_all(vec![flexor, extensor, 5.0], command(0.0), &mut out);
+        let mut array = vec![5.0; 3];
+        (array[at("flexor")], array[at("extensor")]) = (flexor, extensor);
+        c.command_all(array, command(0.0), &mut out);
         for _ in 0..300 {
             c.step_tick(&mut out);
         }
         let j = joint_ticks(&out);
         assert_eq!(j.len(), 300);
         assert_eq!(ticks(&out).len(), 900);
+        // The filled muscle's valve shows the supply pressure in its chamber, the other's not.
+        let pressure = |name: &str| {
+            let last = out.iter().rev().find_map(|e| match e {
+                Effect::Valve {
+                    valve,
+                    event: Event::Tick(t),
+                } if *valve == at(name) => Some(t.output.pressure_a),
+                _ => None,
+            });
+            last.unwrap()
+        };
+        let (filled, vented) = if flexor > extensor {
+            ("flexor", "extensor")
+        } else {
+            ("extensor", "flexor")
+        };
+        assert!(
+            pressure(filled) > 5e5 && pressure(vented) < 2e5,
+            "{valves:?}"
+        );
         j[299].2.position
     };
     let flexed = swing(&mut c, 10.0, 0.0);
