@@ -20,7 +20,7 @@ use serde::de::DeserializeOwned;
 use serde::Serialize;
 
 use crate::model::{
-    param_specs, Actuated, Actuator, JointState, Output, ParamValue, Valve, ValveParams,
+    self, param_specs, Actuator, BankError, JointState, Output, ParamValue, Seat, ValveParams,
 };
 use crate::msgs::{
     self, Float64, FluidPressure, Header, TickMessages, Time, ValveState, ValveStateArray,
@@ -187,23 +187,20 @@ struct Model {
     counts_resets: bool,
 }
 
-/// What steps, as in the node: a valve on its fixed chambers or an actuated joint.
-#[allow(clippy::large_enum_variant)] // A handful, made once, as the node's plants.
-enum Sim {
-    Valve(Valve),
-    Joint {
-        name: String,
-        system: Actuated,
-        /// The valves (indices in [`State::models`]), in the system's order.
-        valves: Vec<usize>,
-        /// The joint's state after the last step.
-        state: JointState,
-    },
+/// An actuated joint of the re-simulation.
+struct Joint {
+    name: String,
+    /// The valves (indices in [`State::models`]), in the system's order.
+    valves: Vec<usize>,
+    /// The joint's state after the last step.
+    state: JointState,
 }
 
-/// One plant's re-simulation.
+/// One plant's re-simulation: what steps, built as the node builds it ([`model::plants`]).
 struct Plant {
-    sim: Sim,
+    system: model::Plant,
+    /// The joint it is (`None`: a valve on its fixed chambers).
+    joint: Option<Joint>,
     /// Its valves' schedule entries not applied yet, in file order: (valve, entry).
     pending: VecDeque<(usize, ScheduleEvent)>,
     steps: u64,
@@ -355,8 +352,8 @@ impl<'a> State<'a> {
     /// The models and plants of `info`: each joint's actuator from its kind's preset and the
     /// recorded parameters, as the node builds it.
     fn build(&mut self, info: &RunInfo) -> Result<(), Error> {
-        let mut of = vec![None; info.valves.len()];
         let joints = info.joint_list();
+        let mut actuators = Vec::with_capacity(joints.len());
         for j in joints {
             let Some(table) = self.actuators else {
                 let names: Vec<&str> = joints.iter().map(|j| j.name.as_str()).collect();
@@ -377,34 +374,27 @@ impl<'a> State<'a> {
                     return Err(bad(format!("a {kind} has no parameter `{name}`")));
                 }
             }
-            let params: Vec<ValveParams> = j
-                .valves
-                .iter()
-                .map(|&v| info.valves[v].params.clone())
-                .collect();
-            let system = Actuated::new(&params, actuator).map_err(|e| Error::Actuator {
-                joint: j.name.clone(),
-                source: Box::new(e),
-            })?;
-            for (sub, &v) in j.valves.iter().enumerate() {
-                of[v] = Some((self.plants.len(), sub));
-            }
-            self.plants.push(Plant::new(Sim::Joint {
+            actuators.push(actuator);
+        }
+        let params: Vec<ValveParams> = info.valves.iter().map(|v| v.params.clone()).collect();
+        let of = (joints.iter().zip(&actuators)).map(|(j, &a)| (j.valves.as_slice(), a));
+        let (systems, seats) = model::plants(&params, of).map_err(|e| match e {
+            BankError::Valve { source, .. } => Error::Model(source),
+            BankError::Joint { joint, source } => Error::Actuator {
+                joint: joints[joint].name.clone(),
+                source: Box::new(source),
+            },
+        })?;
+        for (p, system) in systems.into_iter().enumerate() {
+            let joint = joints.get(p).map(|j| Joint {
                 name: j.name.clone(),
-                system,
                 valves: j.valves.clone(),
                 state: JointState::default(),
-            }));
+            });
+            self.plants.push(Plant::new(system, joint));
         }
-        for (i, (v, at)) in info.valves.iter().zip(of).enumerate() {
-            let (plant, sub) = match at {
-                Some(at) => at,
-                None => {
-                    let valve = Valve::new(v.params.clone()).map_err(Error::Model)?;
-                    self.plants.push(Plant::new(Sim::Valve(valve)));
-                    (self.plants.len() - 1, 0)
-                }
-            };
+        for (i, (v, seat)) in info.valves.iter().zip(seats).enumerate() {
+            let Seat { plant, sub } = seat;
             self.models.push(Model {
                 name: v.name.clone(),
                 params: v.params.clone(),
@@ -495,8 +485,8 @@ impl<'a> State<'a> {
                 let mut states = Vec::new();
                 for p in 0..self.plants.len() {
                     self.advance(p, step)?;
-                    if let Sim::Joint { state, .. } = &self.plants[p].sim {
-                        states.push(*state);
+                    if let Some(j) = &self.plants[p].joint {
+                        states.push(j.state);
                     }
                 }
                 let info = self.report.info.as_ref().expect("metadata read");
@@ -566,9 +556,10 @@ fn unwrap_step(last_step: &mut u64, seq: u32) -> u64 {
 }
 
 impl Plant {
-    fn new(sim: Sim) -> Self {
+    fn new(system: model::Plant, joint: Option<Joint>) -> Self {
         Plant {
-            sim,
+            system,
+            joint,
             pending: VecDeque::new(),
             steps: 0,
             last: None,
@@ -577,34 +568,12 @@ impl Plant {
 
     /// One step of the plant, as the node's loop steps it.
     fn step(&mut self) {
-        let outs = match &mut self.sim {
-            Sim::Valve(v) => [v.step(), Output::default()],
-            Sim::Joint { system, state, .. } => {
-                let o = system.step();
-                *state = o.joint.unwrap_or_default();
-                o.valves
-            }
-        };
+        let (outs, state) = self.system.step();
+        if let (Some(j), Some(state)) = (&mut self.joint, state) {
+            j.state = state;
+        }
         self.last = Some(outs);
         self.steps += 1;
-    }
-
-    fn command(&mut self, sub: usize, v: f64) {
-        match &mut self.sim {
-            Sim::Valve(valve) => {
-                valve.command(v);
-            }
-            Sim::Joint { system, .. } => {
-                system.command(sub, v);
-            }
-        }
-    }
-
-    fn reset(&mut self) {
-        match &mut self.sim {
-            Sim::Valve(v) => v.reset(),
-            Sim::Joint { system, .. } => system.reset(),
-        }
     }
 }
 
@@ -618,7 +587,7 @@ fn apply(
 ) -> Result<(), Error> {
     match ev.kind {
         ScheduleEvent::KIND_COMMAND => {
-            plant.command(models[v].sub, ev.command_voltage);
+            plant.system.command(models[v].sub, ev.command_voltage);
             report.commands_applied += 1;
         }
         ScheduleEvent::KIND_PARAMETER => {
@@ -634,7 +603,7 @@ fn apply(
         ScheduleEvent::KIND_RESET => {
             // A joint's valves each carry the bank's reset, one after the other: resetting
             // twice is resetting once.
-            plant.reset();
+            plant.system.reset();
             report.resets += u64::from(models[v].counts_resets);
         }
         k => return Err(Error::Schedule(format!("unknown event kind {k}"))),
@@ -658,19 +627,22 @@ fn set_parameter(
     if model_param {
         models[v].params.set(name, &value).map_err(Error::Model)?;
     }
-    match &mut plant.sim {
-        Sim::Valve(valve) if model_param => {
+    match (&mut plant.system, &plant.joint) {
+        (model::Plant::Valve(valve), _) if model_param => {
             valve
                 .update_params(models[v].params.clone())
                 .map_err(Error::Model)?;
         }
-        Sim::Valve(_) => {}
-        Sim::Joint {
-            name: joint,
-            system,
-            valves,
-            ..
-        } => {
+        (model::Plant::Valve(_), _) => {}
+        (model::Plant::Joint(_), None) => unreachable!("a joint's plant carries its joint"),
+        (
+            model::Plant::Joint(system),
+            Some(Joint {
+                name: joint,
+                valves,
+                ..
+            }),
+        ) => {
             let mut actuator = *system.actuator();
             if let (false, ParamValue::F64(x), Some(t)) = (model_param, &value, actuators) {
                 t.set(&mut actuator, name, *x);
