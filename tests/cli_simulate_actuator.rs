@@ -24,19 +24,24 @@ fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
-/// The CSV's header and rows (every field as f64; the text is exact: shortest round trip).
+/// The CSV's header and rows (every field as f64, exact: the text is the shortest round trip;
+/// a terminal's valve names and empty fields read as NaN).
 fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
     let text = std::fs::read_to_string(path).unwrap();
     let mut lines = text.lines();
     let header = lines.next().unwrap().split(',').map(String::from).collect();
     let rows = lines
-        .map(|l| l.split(',').map(|f| f.parse().unwrap()).collect())
+        .map(|l| {
+            l.split(',')
+                .map(|f| f.parse().unwrap_or(f64::NAN))
+                .collect()
+        })
         .collect();
     (header, rows)
 }
 
-/// `simulate --input step:to=8,at=0.01` with `args` (split at spaces), recorded: the CSV's
-/// header and rows, and the recording's path (in `dir`).
+/// `simulate` with `args` (split at spaces) for `duration`, recorded: the CSV's header and
+/// rows, and the recording's path (in `dir`).
 fn simulate_recorded(
     dir: &Path,
     args: &str,
@@ -44,10 +49,9 @@ fn simulate_recorded(
 ) -> (Vec<String>, Vec<Vec<f64>>, String) {
     let (csv, mcap) = (dir.join("run.csv"), dir.join("run.mcap"));
     let (csv_arg, mcap_arg) = (csv.to_str().unwrap(), mcap.to_str().unwrap());
-    let common = ["--input", "step:to=8,at=0.01", "--duration", duration];
-    let files = ["--out", csv_arg, "--mcap", mcap_arg];
+    let files = ["--duration", duration, "--out", csv_arg, "--mcap", mcap_arg];
     let args: Vec<&str> = args.split(' ').collect();
-    let o = run(&[&["simulate"][..], &args, &common, &files].concat());
+    let o = run(&[&["simulate"][..], &args, &files].concat());
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let (header, rows) = read_csv(&csv);
     (header, rows, mcap_arg.to_string())
@@ -94,7 +98,8 @@ fn bits(states: &[[f64; 3]]) -> Vec<[u64; 3]> {
 #[test]
 fn a_cylinder_run_writes_the_joint_balances_its_forces_and_replays_bit_for_bit() {
     let dir = tempfile::tempdir().unwrap();
-    let args = "--actuator cylinder --set chambers=2 --set substeps=10 --set load_force=100";
+    let args = "--actuator cylinder --set chambers=2 --set substeps=10 --set load_force=100 \
+                --input step:to=8,at=0.01";
     let (header, rows, mcap) = simulate_recorded(dir.path(), args, "0.4");
     let mut expected: Vec<&str> = CSV_HEADER.to_vec();
     expected.extend(CSV_JOINT_HEADER);
@@ -157,7 +162,7 @@ fn a_cylinder_run_writes_the_joint_balances_its_forces_and_replays_bit_for_bit()
 fn a_muscle_of_another_size_lifts_its_load_and_replays_bit_for_bit() {
     let dir = tempfile::tempdir().unwrap();
     let args = "--actuator muscle --joint lift --set load_force=800 --set muscle_preset=dmsp_40 \
-                --set substeps=10";
+                --set substeps=10 --input step:to=8,at=0.01";
     let (header, rows, mcap) = simulate_recorded(dir.path(), args, "2.5");
     // The preset was applied before the load (the order on the command line does not matter).
     let muscle = MuscleLoad {
@@ -247,4 +252,71 @@ fn bad_actuator_input_exits_2_naming_the_field() {
             assert!(err.contains(n), "{args:?}: `{n}` not in {err}");
         }
     }
+}
+
+#[test]
+fn a_terminal_with_a_muscle_pair_steps_it_as_the_node_does_and_replays_bit_for_bit() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("arm.yaml");
+    // The pair's valves stand in the bank after a spare valve, the extensor before the flexor.
+    std::fs::write(
+        &file,
+        "valves:\n\
+         - {name: spare, input: 'step:to=7,at=0.01'}\n\
+         - {name: extensor, input: 'step:to=2,at=0.01', params: {substeps: 10}}\n\
+         - {name: flexor, input: 'step:to=8,at=0.01', params: {substeps: 10}}\n\
+         joints:\n\
+         - {name: elbow, actuator: muscle_pair, valves: [flexor, extensor]}\n",
+    )
+    .unwrap();
+    let args = format!("--terminal {}", file.display());
+    let (header, rows, mcap) = simulate_recorded(dir.path(), &args, "0.5");
+    assert_eq!(header[0], "valve");
+    assert_eq!(&header[header.len() - 3..], CSV_JOINT_HEADER);
+    assert_eq!(rows.len(), 3 * 500);
+    // The spare valve's rows have empty joint fields (read as NaN here); the pair's two valves
+    // carry the joint, the node's model stepped alone.
+    let text = std::fs::read_to_string(dir.path().join("run.csv")).unwrap();
+    let spare: Vec<&str> = text.lines().skip(1).step_by(3).collect();
+    assert!(spare
+        .iter()
+        .all(|l| l.starts_with("spare,") && l.ends_with(",,,")));
+    let pair = valve_sim::model::actuator::joint::MusclePair::dmsp_20();
+    let params = [valve_params(1), valve_params(1)];
+    let mut system = Actuated::new(&params, Actuator::MusclePair(pair)).unwrap();
+    let at = CSV_JOINT_HEADER.map(|name| col(&header, name));
+    for (i, tick) in rows.chunks(3).enumerate() {
+        // The profiles' commands: 5 V at tick 0, the steps at tick 10 (flexor, extensor).
+        let setpoints = match i {
+            0 => Some((5.0, 5.0)),
+            10 => Some((8.0, 2.0)),
+            _ => None,
+        };
+        if let Some((flexor, extensor)) = setpoints {
+            system.command(0, flexor);
+            system.command(1, extensor);
+        }
+        let j = system.step().joint.unwrap();
+        let expected = [j.position, j.velocity, j.effort].map(f64::to_bits);
+        for valve in [1, 2] {
+            assert_eq!(at.map(|c| tick[valve][c].to_bits()), expected, "tick {i}");
+        }
+    }
+    // Flexor filled, extensor vented: the joint turns positive.
+    let last = &rows[rows.len() - 1];
+    assert!(last[at[0]] > 0.05, "{}", last[at[0]]);
+
+    let o = run(&["replay", &mcap]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(o.status.code(), Some(0), "{out}{}", stderr(&o));
+    assert!(
+        out.contains("identical") && out.contains("500 steps"),
+        "{out}"
+    );
+    let o = run(&["replay", "--info", &mcap]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        out.contains("elbow  muscle_pair on flexor, extensor"),
+        "{out}"
+    );
 }

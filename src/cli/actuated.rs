@@ -18,14 +18,12 @@ use crate::cli::simulate::{
     ValveArgs,
 };
 use crate::model::{Actuated, Actuator, ActuatorError};
-use crate::node::joints::{self, JointConfig, MUSCLE_PRESETS};
+use crate::node::joints::{self, BuildError, JointConfig, MUSCLE_PRESET_PARAM};
 use crate::node::record::joint_runs;
 use crate::record::meta::check_valve_name;
 
 /// The `--actuator` values: the actuators one valve drives.
 pub const KINDS: &[&str] = &["cylinder", "muscle"];
-/// The `--set` name of a single muscle's size.
-const MUSCLE_PRESET: &str = "muscle_preset";
 /// The topic of the recorded `sensor_msgs/msg/JointState`, as a node `valve_sim` in `/` has it.
 const JOINT_STATES: &str = "/joint_states";
 
@@ -38,8 +36,8 @@ pub enum Error {
         name: String,
         value: String,
     },
-    #[error("--set `{arg}`: `{value}` is not a muscle preset: allowed {}", MUSCLE_PRESETS.join(", "))]
-    MusclePreset { arg: String, value: String },
+    #[error("--set `{arg}`: {source}")]
+    Set { arg: String, source: BuildError },
     #[error("--actuator {actuator}: {source}")]
     Actuator {
         actuator: &'static str,
@@ -57,51 +55,38 @@ fn name_value(arg: &str) -> Option<(&str, &str)> {
 /// The actuator `kind` with the `--set` arguments that name its parameters applied (the
 /// muscle's preset first), and the valve's arguments without them.
 fn actuator(kind: &str, valve: &ValveArgs) -> Result<(Actuator, ValveArgs), Error> {
-    let mut actuator = joints::actuator_of(kind).expect("a kind of KINDS");
-    let is_muscle = matches!(actuator, Actuator::Muscle(_));
+    let probe = joints::actuator_of(kind).expect("a kind of KINDS");
+    let is_muscle = matches!(probe, Actuator::Muscle(_));
     let (mine, theirs): (Vec<&String>, Vec<&String>) = valve.set.iter().partition(|a| {
         name_value(a).is_some_and(|(name, _)| {
-            (is_muscle && name == MUSCLE_PRESET) || joints::param(&actuator, name).is_some()
+            (is_muscle && name == MUSCLE_PRESET_PARAM) || joints::param(&probe, name).is_some()
         })
     });
-    for arg in mine
-        .iter()
-        .filter(|a| name_value(a).unwrap().0 == MUSCLE_PRESET)
-    {
-        let value = name_value(arg).unwrap().1;
-        actuator = joints::muscle_of(value).ok_or_else(|| Error::MusclePreset {
-            arg: arg.to_string(),
-            value: value.to_string(),
-        })?;
-    }
-    for arg in mine {
-        let (name, value) = name_value(arg).unwrap();
-        let Some(p) = joints::param(&actuator, name) else {
-            continue; // the muscle's preset, applied above
-        };
+    let mut preset = None;
+    let mut numbers = Vec::new();
+    for arg in &mine {
+        let (name, value) = name_value(arg).expect("partitioned by name");
+        if name == MUSCLE_PRESET_PARAM {
+            preset = Some((*arg, value));
+            continue;
+        }
         let x = value.parse::<f64>().map_err(|_| Error::NotANumber {
             arg: arg.to_string(),
             name: name.to_string(),
             value: value.to_string(),
         })?;
-        (p.set)(&mut actuator, x);
+        numbers.push((name, x));
     }
+    let actuator =
+        joints::build(kind, preset.map(|(_, p)| p), numbers).map_err(|source| Error::Set {
+            arg: preset.map_or_else(String::new, |(arg, _)| arg.clone()),
+            source,
+        })?;
     let valve = ValveArgs {
         set: theirs.into_iter().cloned().collect(),
         ..valve.clone()
     };
     Ok((actuator, valve))
-}
-
-/// The model's error about `actuator`, naming a parameter as `--set` takes it.
-fn in_actuator(actuator: &Actuator, mut e: ActuatorError) -> Error {
-    if let ActuatorError::OutOfRange { name, .. } = &mut e {
-        *name = joints::ros_name(actuator, name).unwrap_or(name);
-    }
-    Error::Actuator {
-        actuator: actuator.name(),
-        source: e,
-    }
 }
 
 /// `simulate --actuator`.
@@ -114,8 +99,11 @@ pub fn run(args: Args) -> Result<ExitCode, simulate::Error> {
     let params = valve.params()?;
     let name = args.joint.clone().unwrap_or_else(|| kind.to_string());
     check_valve_name(&name).map_err(|_| Error::Joint(name.clone()))?;
-    let mut system = Actuated::new(std::slice::from_ref(&params), actuator)
-        .map_err(|e| in_actuator(&actuator, e))?;
+    let mut system =
+        Actuated::new(std::slice::from_ref(&params), actuator).map_err(|e| Error::Actuator {
+            actuator: actuator.name(),
+            source: joints::named(&actuator, e),
+        })?;
     let input = args.input.clone().unwrap_or_default();
     let profile: Profile = input.parse()?;
     let ticks = tick_count(args.duration, params.rate_hz)?;
@@ -145,7 +133,7 @@ pub fn run(args: Args) -> Result<ExitCode, simulate::Error> {
             system.command(0, v).expect("the system's one valve")
         });
         let out = system.step();
-        sinks.joint(&out.joint.unwrap_or_default());
+        sinks.joint(out.joint.as_ref());
         sinks
             .tick(command.as_ref(), &out.valves[0])
             .map_err(write)?;

@@ -206,13 +206,17 @@ impl TerminalRecording {
         self.rec.valve_command(valve, &command_record(c));
     }
 
-    /// Tick `step`: every valve's output, in order.
-    pub fn tick(&mut self, step: u64, outs: &[Output]) {
+    /// Tick `step`: every valve's output, in order, and every actuated joint's state (none
+    /// for a terminal without joints).
+    pub fn tick(&mut self, step: u64, outs: &[Output], joints: &[JointState]) {
         let stamp = nanos(outs.first().map_or(0.0, |o| o.time_s));
         for (valve, out) in outs.iter().enumerate() {
             self.rec.valve_tick(valve, step, out, stamp);
         }
         self.rec.states(step, outs, stamp);
+        if !joints.is_empty() {
+            self.rec.joint_states(step, joints, stamp);
+        }
         if step.is_multiple_of(Self::POLL_EVERY) {
             self.rec.poll(Instant::now());
         }
@@ -263,8 +267,8 @@ impl TickSink for McapSink {
         Ok(())
     }
 
-    fn joint(&mut self, state: &JointState) {
-        if let Some(j) = &mut self.joint {
+    fn joint(&mut self, state: Option<&JointState>) {
+        if let (Some(j), Some(state)) = (&mut self.joint, state) {
             *j = *state;
         }
     }

@@ -162,9 +162,10 @@ pub trait TickSink {
     fn tick(&mut self, command: Option<&ProfileCommand>, out: &Output) -> io::Result<()>;
     /// The run is over (all ticks delivered): flush and finalize.
     fn finish(&mut self) -> io::Result<()>;
-    /// An actuated run: the joint's state at the end of the next tick's step, given just before
-    /// that [`Self::tick`]. Sinks without joint columns ignore it.
-    fn joint(&mut self, _state: &JointState) {}
+    /// An actuated run: the state at the end of the next tick's step of the joint the next
+    /// [`Self::tick`]'s valve drives (`None`: it drives none), given just before that tick.
+    /// Sinks without joint columns ignore it.
+    fn joint(&mut self, _state: Option<&JointState>) {}
 }
 
 impl<A: TickSink, B: TickSink> TickSink for (A, B) {
@@ -176,7 +177,7 @@ impl<A: TickSink, B: TickSink> TickSink for (A, B) {
         self.0.finish()?;
         self.1.finish()
     }
-    fn joint(&mut self, state: &JointState) {
+    fn joint(&mut self, state: Option<&JointState>) {
         self.0.joint(state);
         self.1.joint(state);
     }
@@ -190,7 +191,7 @@ impl<S: TickSink> TickSink for Option<S> {
     fn finish(&mut self) -> io::Result<()> {
         self.as_mut().map_or(Ok(()), |s| s.finish())
     }
-    fn joint(&mut self, state: &JointState) {
+    fn joint(&mut self, state: Option<&JointState>) {
         if let Some(s) = self {
             s.joint(state);
         }
@@ -359,33 +360,36 @@ pub struct CsvSink<W: Write> {
     /// A terminal's valve names (empty: no `valve` column) and the valve of the next row.
     names: Vec<String>,
     next: usize,
-    /// An actuated run's joint columns: the state for the next row (`None`: no such columns).
-    joint: Option<JointState>,
+    /// An actuated run's joint columns (`None`: no such columns): the state for the next row
+    /// (`None`: its valve drives no joint, the fields stay empty).
+    joint: Option<Option<JointState>>,
 }
 
 impl<W: Write> CsvSink<W> {
     /// Wraps `w` (give it a buffered writer) and writes the header line.
     pub fn new(w: W) -> io::Result<Self> {
-        Self::with_valve_column(w, Vec::new())
+        Self::with_columns(w, Vec::new(), false)
     }
 
     /// As [`Self::new`], for a valve terminal: a leading `valve` column; the ticks come valve
-    /// by valve, in the order of `names` (ROS name tokens: no quoting needed).
-    pub fn with_valve_column(w: W, names: Vec<String>) -> io::Result<Self> {
-        Self::with_columns(w, names, None)
+    /// by valve, in the order of `names` (ROS name tokens: no quoting needed). `joints`: the
+    /// terminal has actuated joints, each row ends with [`CSV_JOINT_HEADER`] (its valve's
+    /// joint's state, empty for a valve in no joint).
+    pub fn with_valve_column(w: W, names: Vec<String>, joints: bool) -> io::Result<Self> {
+        Self::with_columns(w, names, joints)
     }
 
     /// As [`Self::new`], for an actuated valve: [`CSV_JOINT_HEADER`] after the valve's columns.
     pub fn with_joint_columns(w: W) -> io::Result<Self> {
-        Self::with_columns(w, Vec::new(), Some(JointState::default()))
+        Self::with_columns(w, Vec::new(), true)
     }
 
-    fn with_columns(mut w: W, names: Vec<String>, joint: Option<JointState>) -> io::Result<Self> {
+    fn with_columns(mut w: W, names: Vec<String>, joints: bool) -> io::Result<Self> {
         if !names.is_empty() {
             w.write_all(b"valve,")?;
         }
         w.write_all(CSV_HEADER.join(",").as_bytes())?;
-        if joint.is_some() {
+        if joints {
             w.write_all(b",")?;
             w.write_all(CSV_JOINT_HEADER.join(",").as_bytes())?;
         }
@@ -396,7 +400,7 @@ impl<W: Write> CsvSink<W> {
             ints: itoa::Buffer::new(),
             names,
             next: 0,
-            joint,
+            joint: joints.then_some(None),
         })
     }
 
@@ -479,12 +483,16 @@ impl<W: Write> TickSink for CsvSink<W> {
         self.u(clamped_commands)?;
         self.w.write_all(b",")?;
         self.u(rejected_commands)?;
-        if let Some(j) = self.joint {
-            for (col, v) in [j.position, j.velocity, j.effort].into_iter().enumerate() {
-                self.w.write_all(b",")?;
-                self.w
-                    .write_all(self.floats.text(VALVE_FLOAT_COLUMNS + col, v))?;
+        match self.joint {
+            Some(Some(j)) => {
+                for (col, v) in [j.position, j.velocity, j.effort].into_iter().enumerate() {
+                    self.w.write_all(b",")?;
+                    self.w
+                        .write_all(self.floats.text(VALVE_FLOAT_COLUMNS + col, v))?;
+                }
             }
+            Some(None) => self.w.write_all(b",,,")?,
+            None => {}
         }
         self.w.write_all(b"\n")
     }
@@ -493,9 +501,9 @@ impl<W: Write> TickSink for CsvSink<W> {
         self.w.flush()
     }
 
-    fn joint(&mut self, state: &JointState) {
+    fn joint(&mut self, state: Option<&JointState>) {
         if let Some(j) = &mut self.joint {
-            *j = *state;
+            *j = state.copied();
         }
     }
 }
@@ -520,7 +528,7 @@ impl<S: TickSink> TickSink for Named<S> {
     fn finish(&mut self) -> io::Result<()> {
         self.sink.finish().map_err(|e| named(&self.name, e))
     }
-    fn joint(&mut self, state: &JointState) {
+    fn joint(&mut self, state: Option<&JointState>) {
         self.sink.joint(state);
     }
 }
@@ -567,7 +575,7 @@ impl<S: TickSink> TickSink for UntilClosed<S> {
         let r = self.sink.finish();
         self.unless_closed(r)
     }
-    fn joint(&mut self, state: &JointState) {
+    fn joint(&mut self, state: Option<&JointState>) {
         self.sink.joint(state);
     }
 }

@@ -19,7 +19,7 @@
 //! built: an error names the prefixed parameter, its value and the allowed range.
 
 use crate::model::actuator::{cylinder::Cylinder, joint::MusclePair, muscle::MuscleLoad};
-use crate::model::Actuator;
+use crate::model::{Actuator, ActuatorError};
 
 /// The `actuator` values.
 pub const KINDS: &[&str] = &["fixed", "cylinder", "muscle", "muscle_pair"];
@@ -27,6 +27,8 @@ pub const KINDS: &[&str] = &["fixed", "cylinder", "muscle", "muscle_pair"];
 pub const MUSCLE_PRESETS: &[&str] = &["dmsp_10", "dmsp_20", "dmsp_40"];
 /// The single muscle's default preset.
 pub const DEFAULT_MUSCLE_PRESET: &str = "dmsp_20";
+/// The name of the parameter that selects a single muscle's preset.
+pub const MUSCLE_PRESET_PARAM: &str = "muscle_preset";
 
 /// The actuator of kind `kind` with its preset (DSNU-25; a DMSP-20 lifting 5 kg against
 /// 200 N; two DMSP-20 on a 20 mm pulley).
@@ -56,6 +58,55 @@ pub fn muscle_preset(actuator: &Actuator) -> Option<&'static str> {
         muscle_of(p)
             .is_some_and(|a| matches!(a, Actuator::Muscle(q) if q.muscle.radius == m.muscle.radius))
     })
+}
+
+/// Why [`build`] refused an actuator.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum BuildError {
+    #[error("`{0}` is not an actuator: allowed cylinder, muscle, muscle_pair")]
+    Kind(String),
+    #[error("`{0}` is not a muscle preset: allowed {allowed}", allowed = MUSCLE_PRESETS.join(", "))]
+    Preset(String),
+    #[error("a {kind} has no parameter `{name}`")]
+    NoParam { kind: &'static str, name: String },
+}
+
+/// The actuator of kind `kind` (not `fixed`), a single muscle of size `preset` (default
+/// [`DEFAULT_MUSCLE_PRESET`]; other kinds take none), with `params` set by their node names,
+/// in order. Ranges are checked where the actuator meets its valves ([`Actuated::new`]).
+///
+/// [`Actuated::new`]: crate::model::Actuated::new
+pub fn build<'a>(
+    kind: &str,
+    preset: Option<&str>,
+    params: impl IntoIterator<Item = (&'a str, f64)>,
+) -> Result<Actuator, BuildError> {
+    let mut actuator = (actuator_of(kind))
+        .filter(|a| *a != Actuator::Fixed)
+        .ok_or_else(|| BuildError::Kind(kind.into()))?;
+    if let Some(p) = preset {
+        if !matches!(actuator, Actuator::Muscle(_)) {
+            let (kind, name) = (actuator.name(), MUSCLE_PRESET_PARAM.into());
+            return Err(BuildError::NoParam { kind, name });
+        }
+        actuator = muscle_of(p).ok_or_else(|| BuildError::Preset(p.into()))?;
+    }
+    for (name, value) in params {
+        let p = param(&actuator, name).ok_or_else(|| BuildError::NoParam {
+            kind: actuator.name(),
+            name: name.into(),
+        })?;
+        (p.set)(&mut actuator, value);
+    }
+    Ok(actuator)
+}
+
+/// `e` about `actuator`, a parameter out of range named by its node name ([`ros_name`]).
+pub fn named(actuator: &Actuator, mut e: ActuatorError) -> ActuatorError {
+    if let ActuatorError::OutOfRange { name, .. } = &mut e {
+        *name = ros_name(actuator, name).unwrap_or(name);
+    }
+    e
 }
 
 /// One joint of the node: its name, the valves (bank indices) driving it and its actuator.

@@ -105,7 +105,7 @@ pub const VALVES: &str = "valves";
 /// The parameter naming the joints of a terminal.
 pub const JOINTS: &str = "joints";
 /// A single muscle's size (joint parameter, prefixed in a terminal).
-const MUSCLE_PRESET: &str = "muscle_preset";
+const MUSCLE_PRESET: &str = joints::MUSCLE_PRESET_PARAM;
 /// Model parameters that hold for the whole terminal (one loop): never prefixed.
 const TERMINAL_WIDE: [&str; 2] = ["rate_hz", "substeps"];
 /// Most valves one node serves.
