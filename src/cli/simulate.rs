@@ -81,7 +81,8 @@ pub struct Args {
     #[arg(long, value_name = "N|NAMES", conflicts_with = "terminal")]
     pub valves: Option<String>,
     /// Simulate the valve terminal this YAML file describes (each valve's name, preset,
-    /// flow_model, params and input; see README.md, "A valve terminal headless").
+    /// flow_model, params and input; actuated joints on them; see README.md, "A valve
+    /// terminal headless").
     #[arg(long, value_name = "FILE.yaml",
           conflicts_with_all = ["input", "preset", "set", "flow_model"])]
     pub terminal: Option<PathBuf>,
