@@ -6,7 +6,7 @@
 //! names the valve.
 //!
 //! An actuated joint ([`RunInfo::joints`]) re-simulates its valves and mechanism together
-//! ([`Actuated`], as the node steps them), its actuator rebuilt from the recorded kind and
+//! ([`Actuated`](crate::model::Actuated), as the node steps them), its actuator rebuilt from the recorded kind and
 //! parameters by the node's table ([`Actuators`], handed in by the shell: the record layer
 //! knows no ROS parameter names). Its valves' schedule entries are applied in file order (the
 //! order the node took them), a runtime actuator parameter (`load_force`) from the joint's
