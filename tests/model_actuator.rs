@@ -432,3 +432,36 @@ fn a_muscle_lifts_its_load_to_the_force_balance() {
     );
     assert!((j.effort - tension).abs() < 1e-9);
 }
+
+/// The same muscle against a return spring (100 N at its nominal length, 5 N/mm): it settles
+/// where its tension equals the spring's force at that contraction, F_load + k z (292 N at
+/// 38.3 mm), short of where the constant 100 N alone would let it go (45.8 mm).
+#[test]
+fn a_muscle_against_a_spring_rests_where_its_tension_equals_the_springs_force() {
+    let p = valve(1, &[]);
+    let rest = |m: MuscleLoad| {
+        let mut sys = Actuated::new(std::slice::from_ref(&p), Actuator::Muscle(m)).unwrap();
+        *run(&mut sys, &[10.0], 3000).last().unwrap()
+    };
+    let constant = MuscleLoad {
+        load_force: 100.0,
+        ..MuscleLoad::dmsp_20()
+    };
+    let spring = MuscleLoad {
+        load_stiffness: 5000.0,
+        ..constant
+    };
+    let (free, held) = (rest(constant).joint.unwrap(), rest(spring));
+    let j = held.joint.unwrap();
+    assert!(j.velocity.abs() < 1e-6, "{j:?}");
+    let tension = spring
+        .muscle
+        .force(held.valves[0].pressure_a, j.position / 0.2);
+    let load = 100.0 + 5000.0 * j.position;
+    assert!((tension - load).abs() < 1e-3, "{tension} N vs {load} N");
+    assert!(
+        load > 250.0 && j.position < free.position - 0.005,
+        "{j:?} {free:?}"
+    );
+    assert!((spring.load(j.position) - load).abs() < 1e-12);
+}

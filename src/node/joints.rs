@@ -167,6 +167,7 @@ pub const ACTUATOR_PARAMS: &[ActuatorParam] = &[
     param!(Muscle, "muscle_length", "muscle_length", muscle.length, false, "nominal (uncontracted) length of the muscle; the joint position is its contraction 0 .. 0.25 muscle_length, m"),
     param!(Muscle, "load_mass", "mass", mass, false, "moving mass: the muscle's load, kg"),
     param!(Muscle, "load_force", "load_force", load_force, true, "load force against contraction, the load's weight included (negative pushes it to contract), N"),
+    param!(Muscle, "load_stiffness", "load_stiffness", load_stiffness, false, "stiffness of a spring on the load: the load force grows by load_stiffness times the contraction (a return spring), N/m"),
     param!(Muscle, "muscle_damping", "damping", damping, false, "viscous damping of the muscle's motion, N s/m"),
     param!(MusclePair, "muscle_length", "muscle_length", muscle.length, false, "nominal (uncontracted) length of each muscle, m"),
     param!(MusclePair, "pulley_radius", "pulley_radius", pulley_radius, false, "radius of the pulley the muscles pull on, m"),

@@ -158,6 +158,7 @@ impl Actuator {
                 check(&[
                     ("mass", m.mass, 1e-4, 1e4),
                     ("load_force", m.load_force, -1e6, 1e6),
+                    ("load_stiffness", m.load_stiffness, 0.0, 1e6),
                     ("damping", m.damping, 0.0, 1e6),
                     ("stop_stiffness", m.stop_stiffness, 1e3, 1e10),
                     ("stop_damping", m.stop_damping, 0.0, 100.0),

@@ -37,7 +37,12 @@
 //!   tubing (default 10 cm^3).
 //! - The single muscle (`MuscleLoad`) moves a mass M against a load force F_load (the weight
 //!   of a hanging load included):
-//!   `M z'' = F(p, z / L0) - F_load - c z' + F_stop`, z = L0 eps in [0, eps_max L0].
+//!   `M z'' = F(p, z / L0) - (F_load + k_load z) - c z' + F_stop`, z = L0 eps in
+//!   [0, eps_max L0]. `k_load` (default 0) is a spring on the load: a return spring preloaded
+//!   with `F_load` at the nominal length, whose force grows as the muscle contracts (the usual
+//!   way a single-acting muscle is brought back). Its mode, sqrt(k_load / M), is bounded by
+//!   the range (k_load <= 1e6 N/m, the end stops' stiffness), so the stops' stability check
+//!   covers it.
 
 use super::contact::Stop;
 use crate::model::chamber::Geometry;
@@ -162,8 +167,10 @@ pub struct MuscleLoad {
     pub muscle: Muscle,
     /// Moving mass, kg.
     pub mass: f64,
-    /// Load force against contraction (weight included), N.
+    /// Load force against contraction (weight included) at z = 0, N.
     pub load_force: f64,
+    /// Stiffness of a spring on the load: the load force grows by `load_stiffness * z`, N/m.
+    pub load_stiffness: f64,
     /// Viscous damping, N s/m.
     pub damping: f64,
     /// Stop stiffness (at eps = 0 and eps_max), N/m.
@@ -185,6 +192,7 @@ impl MuscleLoad {
             muscle: Muscle::dmsp(size, 0.2)?,
             mass: 5.0,
             load_force: 200.0,
+            load_stiffness: 0.0,
             damping: 50.0,
             stop_stiffness: 1.0e6,
             stop_damping: 0.3,
@@ -201,9 +209,14 @@ impl MuscleLoad {
         }
     }
 
+    /// The load against contraction at contraction length z, N.
+    pub fn load(&self, z: f64) -> f64 {
+        self.load_force + self.load_stiffness * z
+    }
+
     /// z'' at contraction length z, rate zd and muscle pressure p.
     pub fn acceleration(&self, z: f64, zd: f64, p: f64) -> f64 {
-        let f = self.muscle.force(p, z / self.muscle.length) - self.load_force - self.damping * zd
+        let f = self.muscle.force(p, z / self.muscle.length) - self.load(z) - self.damping * zd
             + self.stop().force(z, zd);
         f / self.mass
     }
