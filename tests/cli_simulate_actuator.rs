@@ -57,6 +57,22 @@ fn simulate_recorded(
     (header, rows, mcap_arg.to_string())
 }
 
+/// `valve_sim replay` of `mcap`: identical, `steps` steps re-simulated; then what
+/// `replay --info` prints of it.
+fn replays_identically(mcap: &str, steps: u64) -> String {
+    let o = run(&["replay", mcap]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(o.status.code(), Some(0), "{out}{}", stderr(&o));
+    let expected = format!("{steps} steps");
+    assert!(
+        out.contains("identical") && out.contains(&expected),
+        "{out}"
+    );
+    let o = run(&["replay", "--info", mcap]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
 fn col(header: &[String], name: &str) -> usize {
     header.iter().position(|h| h == name).unwrap()
 }
@@ -140,15 +156,7 @@ fn a_cylinder_run_writes_the_joint_balances_its_forces_and_replays_bit_for_bit()
     assert!((last[y] - 0.1).abs() < 1e-4, "{}", last[y]);
     assert!((last[eff] - 294.5).abs() < 0.5, "{}", last[eff]);
 
-    let o = run(&["replay", &mcap]);
-    let out = String::from_utf8_lossy(&o.stdout);
-    assert_eq!(o.status.code(), Some(0), "{out}{}", stderr(&o));
-    assert!(
-        out.contains("identical") && out.contains("400 steps"),
-        "{out}"
-    );
-    let o = run(&["replay", "--info", &mcap]);
-    let out = String::from_utf8_lossy(&o.stdout);
+    let out = replays_identically(&mcap, 400);
     for needle in [
         "/joint_states",
         "sensor_msgs/msg/JointState",
@@ -182,10 +190,7 @@ fn a_muscle_of_another_size_lifts_its_load_and_replays_bit_for_bit() {
     assert!(v.abs() < 1e-4, "{v}");
     assert!((f - 800.0).abs() < 1.0, "{f}");
 
-    let o = run(&["replay", &mcap]);
-    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-    let o = run(&["replay", "--info", &mcap]);
-    let out = String::from_utf8_lossy(&o.stdout);
+    let out = replays_identically(&mcap, 2500);
     assert!(out.contains("  lift  muscle dmsp_40 on the valve"), "{out}");
 }
 
@@ -306,15 +311,7 @@ fn a_terminal_with_a_muscle_pair_steps_it_as_the_node_does_and_replays_bit_for_b
     let last = &rows[rows.len() - 1];
     assert!(last[at[0]] > 0.05, "{}", last[at[0]]);
 
-    let o = run(&["replay", &mcap]);
-    let out = String::from_utf8_lossy(&o.stdout);
-    assert_eq!(o.status.code(), Some(0), "{out}{}", stderr(&o));
-    assert!(
-        out.contains("identical") && out.contains("500 steps"),
-        "{out}"
-    );
-    let o = run(&["replay", "--info", &mcap]);
-    let out = String::from_utf8_lossy(&o.stdout);
+    let out = replays_identically(&mcap, 500);
     assert!(
         out.contains("elbow  muscle_pair on flexor, extensor"),
         "{out}"
