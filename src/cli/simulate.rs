@@ -369,23 +369,19 @@ pub struct CsvSink<W: Write> {
 impl<W: Write> CsvSink<W> {
     /// Wraps `w` (give it a buffered writer) and writes the header line.
     pub fn new(w: W) -> io::Result<Self> {
-        Self::with_columns(w, Vec::new(), false)
+        Self::with_valve_column(w, Vec::new(), false)
+    }
+
+    /// As [`Self::new`], for an actuated valve: [`CSV_JOINT_HEADER`] after the valve's columns.
+    pub fn with_joint_columns(w: W) -> io::Result<Self> {
+        Self::with_valve_column(w, Vec::new(), true)
     }
 
     /// As [`Self::new`], for a valve terminal: a leading `valve` column; the ticks come valve
     /// by valve, in the order of `names` (ROS name tokens: no quoting needed). `joints`: the
     /// terminal has actuated joints, each row ends with [`CSV_JOINT_HEADER`] (its valve's
     /// joint's state, empty for a valve in no joint).
-    pub fn with_valve_column(w: W, names: Vec<String>, joints: bool) -> io::Result<Self> {
-        Self::with_columns(w, names, joints)
-    }
-
-    /// As [`Self::new`], for an actuated valve: [`CSV_JOINT_HEADER`] after the valve's columns.
-    pub fn with_joint_columns(w: W) -> io::Result<Self> {
-        Self::with_columns(w, Vec::new(), true)
-    }
-
-    fn with_columns(mut w: W, names: Vec<String>, joints: bool) -> io::Result<Self> {
+    pub fn with_valve_column(mut w: W, names: Vec<String>, joints: bool) -> io::Result<Self> {
         if !names.is_empty() {
             w.write_all(b"valve,")?;
         }

@@ -1256,17 +1256,14 @@ impl Config {
             true => format!("{}.", j.name),
             false => String::new(),
         };
-        match e {
+        match joints::named(&j.actuator, e) {
             ActuatorError::OutOfRange {
                 name,
                 value,
                 min,
                 max,
             } => ParamError::OutOfRange {
-                name: format!(
-                    "{prefix}{}",
-                    joints::ros_name(&j.actuator, name).unwrap_or(name)
-                ),
+                name: format!("{prefix}{name}"),
                 value,
                 min,
                 max,

@@ -529,18 +529,19 @@ fn plants(config: &Config) -> Result<(Vec<Plant>, Vec<ValveSlot>), ParamError> {
             source,
         },
     })?;
-    let mut plants: Vec<Plant> = systems
-        .into_iter()
-        .map(|system| Plant {
+    // The joints' plants come first, each with its valves in the actuator's order; every
+    // other plant is the one valve seated in it.
+    let mut plants: Vec<Plant> = (systems.into_iter().enumerate())
+        .map(|(p, system)| Plant {
             system,
-            valves: Vec::new(),
-            joint: None,
+            valves: joints
+                .get(p)
+                .map_or_else(Vec::new, |(_, j)| j.valves.clone()),
+            joint: joints
+                .get(p)
+                .map(|(index, _)| (*index, JointState::default())),
         })
         .collect();
-    for (p, (index, j)) in joints.iter().enumerate() {
-        (plants[p].joint, plants[p].valves) =
-            (Some((*index, JointState::default())), j.valves.clone());
-    }
     for (valve, seat) in seats.iter().enumerate() {
         if plants[seat.plant].joint.is_none() {
             plants[seat.plant].valves = vec![valve];
