@@ -508,3 +508,50 @@ def test_replay_publish_republishes_a_terminal_states_and_each_valve(procs, ros,
         assert not same(want.states[1], r.msg.states[1], fields)
     for r in b_states.received:
         assert not same(recorded[r.msg.tick].states[1], r.msg, fields)
+
+
+def test_simulate_joints_recording_reads_in_mcap_and_rosbags_as_the_csv_has_them(workdir):
+    """`simulate --terminal` with a muscle pair: `joint_states` (sensor_msgs/msg/JointState)
+    decodes with the schema in the file (mcap-ros2-support) and in rosbags, one entry `elbow`
+    per tick, with the bits of the CSV's joint columns on the pair's valves' rows."""
+    from rosbags.highlevel import AnyReader
+
+    (workdir / "arm.yaml").write_text(
+        "valves:\n"
+        "  - {name: flexor, input: 'step:to=8,at=0.01', params: {chambers: 1, substeps: 10}}\n"
+        "  - {name: extensor, input: 'step:to=2,at=0.01', params: {chambers: 1, substeps: 10}}\n"
+        "joints:\n"
+        "  - {name: elbow, actuator: muscle_pair, valves: [flexor, extensor]}\n"
+    )
+    sim = subprocess.run(
+        [harness.valve_sim_bin(), "simulate", "--terminal", "arm.yaml", "--duration", "0.3",
+         "--out", "arm.csv", "--mcap", "arm.mcap"],
+        cwd=workdir, capture_output=True, text=True, timeout=120,
+    )
+    assert sim.returncode == 0, sim.stderr
+    path = workdir / "arm.mcap"
+    lines = (workdir / "arm.csv").read_text().splitlines()
+    header = lines[0].split(",")
+    at = [header.index(c) for c in ("joint_position_m", "joint_velocity_m_per_s", "joint_effort_n")]
+    flexor_rows = [row.split(",") for row in lines[1::2]]
+    csv = [tuple(float(r[i]) for i in at) for r in flexor_rows]
+    assert len(csv) == 300
+
+    joints = [(seq, m) for t, s, _l, _p, seq, m in decode_all(path) if t == "/joint_states"]
+    assert {s for t, s, *_ in decode_all(path) if t == "/joint_states"} == {"sensor_msgs/msg/JointState"}
+    assert len(joints) == 300
+    for seq, m in joints:
+        assert list(m.name) == ["elbow"] and m.header.frame_id == "valve_sim"
+        got = (m.position[0], m.velocity[0], m.effort[0])
+        assert [bits(x) for x in got] == [bits(x) for x in csv[seq]], seq
+    assert csv[-1][0] > 0.05  # flexor filled: the joint turned positive
+
+    with AnyReader([path]) as reader:
+        conns = [c for c in reader.connections if c.topic == "/joint_states"]
+        assert [c.msgtype for c in conns] == ["sensor_msgs/msg/JointState"]
+        last = None
+        for conn, _t, data in reader.messages(connections=conns):
+            last = reader.deserialize(data, conn.msgtype)
+    assert bits(last.position[0]) == bits(csv[-1][0])
+    r = replay(path)
+    assert r.returncode == 0 and "identical" in r.stdout, r.stdout + r.stderr
