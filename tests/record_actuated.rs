@@ -1,4 +1,4 @@
-//! Recordings of actuated runs (issue 10): a cylinder on the single valve with a runtime load
+//! Recordings of actuated runs: a cylinder on the single valve with a runtime load
 //! change, a muscle pair over two valves of a terminal with a runtime load torque and a valve
 //! parameter change; both re-simulate bit for bit, `joint_states` included. A tampered actuator
 //! parameter or load is a divergence; recordings of formats 1 and 2 keep replaying.
@@ -11,11 +11,10 @@ use std::path::{Path, PathBuf};
 use record_common::*;
 use valve_sim::model::{Actuated, Actuator, JointState, Output, ParamValue, ValveParams};
 use valve_sim::msgs::JointState as JointStateMsg;
-use valve_sim::node::joints::{actuator_of, muscle_of, muscle_preset, params_of};
-use valve_sim::node::record::NodeActuators;
+use valve_sim::model::actuator::table::{actuator_of, muscle_of, muscle_preset, params_of};
 use valve_sim::record::cdr::encode;
 use valve_sim::record::reader::scan;
-use valve_sim::record::verify::{verify, verify_with, Outcome, Report};
+use valve_sim::record::verify::{verify, Outcome, Report};
 use valve_sim::record::{
     Compression, Error, JointRun, Joints, Recorder, RunInfo, ScheduleEvent, TerminalTopics,
     TopicNames, ValveRun,
@@ -105,7 +104,7 @@ fn record_cylinder(dir: &Path) -> (PathBuf, Vec<JointState>) {
 }
 
 fn identical(path: &Path) -> Report {
-    match verify_with(path, false, &NodeActuators).unwrap() {
+    match verify(path, false).unwrap() {
         Outcome::Identical(r) => r,
         Outcome::Diverged(d, _) => panic!("{d}"),
     }
@@ -204,14 +203,14 @@ fn a_tampered_actuator_parameter_or_load_is_a_divergence_or_a_clear_error() {
     // A heavier piston: the run no longer reproduces.
     let heavy = dir.join("heavy.mcap");
     with_metadata(&path, &heavy, "joint.cylinder.param.piston_mass", "1.5");
-    let Outcome::Diverged(d, _) = verify_with(&heavy, false, &NodeActuators).unwrap() else {
+    let Outcome::Diverged(d, _) = verify(&heavy, false).unwrap() else {
         panic!("a heavier piston replayed identically");
     };
     assert!(d.step < 200, "{d}");
     // A bore out of range: the actuator does not build, named.
     let bad = dir.join("bad.mcap");
     with_metadata(&path, &bad, "joint.cylinder.param.bore", "5.0");
-    let e = verify_with(&bad, false, &NodeActuators).unwrap_err();
+    let e = verify(&bad, false).unwrap_err();
     assert!(
         matches!(&e, Error::Actuator { joint, .. } if joint == "cylinder"),
         "{e}"
@@ -221,7 +220,7 @@ fn a_tampered_actuator_parameter_or_load_is_a_divergence_or_a_clear_error() {
     // output, whichever is written first.
     let load = dir.join("load.mcap");
     with_load(&path, &load, "load_force", 140.0);
-    let Outcome::Diverged(d, _) = verify_with(&load, false, &NodeActuators).unwrap() else {
+    let Outcome::Diverged(d, _) = verify(&load, false).unwrap() else {
         panic!("a different load replayed identically");
     };
     assert!(d.step >= 200, "{d}");
@@ -234,14 +233,11 @@ fn a_tampered_actuator_parameter_or_load_is_a_divergence_or_a_clear_error() {
             *data = encode(&m);
         }
     });
-    let Outcome::Diverged(d, _) = verify_with(&moved, false, &NodeActuators).unwrap() else {
+    let Outcome::Diverged(d, _) = verify(&moved, false).unwrap() else {
         panic!("a tampered joint state replayed identically");
     };
     assert_eq!((d.step, d.topic.as_str()), (300, "/left/joint_states"));
     assert_eq!(d.field, "joint `cylinder` velocity", "{d}");
-    // Without the node's actuator table the recording is refused, naming the joint.
-    let e = verify(&path, false).unwrap_err();
-    assert!(matches!(&e, Error::Actuated(j) if j == "cylinder"), "{e}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -326,7 +322,7 @@ fn an_actuated_muscle_pair_of_a_terminal_replays_bit_for_bit() {
     // The load torque is what the replay applies: another one diverges from step 200 on.
     let load = dir.join("load.mcap");
     with_load(&path, &load, "load_torque", 1.5);
-    let Outcome::Diverged(d, _) = verify_with(&load, false, &NodeActuators).unwrap() else {
+    let Outcome::Diverged(d, _) = verify(&load, false).unwrap() else {
         panic!("a different load torque replayed identically");
     };
     assert!(d.step >= 200 && d.valve.as_deref() != Some("wrist"), "{d}");
@@ -366,7 +362,7 @@ fn recordings_of_format_1_and_2_keep_replaying() {
     // naming them, instead of replayed as if on fixed chambers.
     let old = dir.join("old.mcap");
     with_metadata(&path, &old, "extra.joint.elbow.actuator", "muscle_pair");
-    let e = verify_with(&old, false, &NodeActuators).unwrap_err();
+    let e = verify(&old, false).unwrap_err();
     assert!(matches!(&e, Error::Actuated(j) if j == "elbow"), "{e}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
@@ -407,7 +403,7 @@ fn a_single_muscle_of_a_non_default_size_replays_bit_for_bit() {
     assert_eq!(identical(&path).steps, 400);
     let other = dir.join("dmsp_20.mcap");
     with_metadata(&path, &other, "joint.lift.preset", "dmsp_20");
-    let outcome = verify_with(&other, false, &NodeActuators).unwrap();
+    let outcome = verify(&other, false).unwrap();
     assert!(matches!(outcome, Outcome::Diverged(..)), "{outcome:?}");
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -3,7 +3,7 @@
 //! The valve and the mechanism are stepped together ([`Actuated`], one RK4 step for all of
 //! it), exactly as the node steps an actuated valve, so a recording of this run replays bit for
 //! bit like a node's (`valve_sim replay`: format 3, the joint's `joint_states`). The actuator
-//! is the node's ([`crate::node::joints`]): its kind's preset (a Festo DSNU-25, a DMSP-20
+//! is the model's ([`crate::model::actuator::table`], named as the node names it): its kind's preset (a Festo DSNU-25, a DMSP-20
 //! lifting 200 N), `muscle_preset` for another muscle size, then its parameters by their node
 //! names through `--set`, the valve taking every other `--set`. Each CSV row gains the joint's
 //! position, velocity and effort ([`crate::cli::simulate::CSV_JOINT_HEADER`]).
@@ -17,10 +17,9 @@ use crate::cli::simulate::{
     self, open_csv, report_run, tick_count, Args, CsvSink, ProfileDriver, ProgressSink, TickSink,
     ValveArgs,
 };
-use crate::model::{Actuated, Actuator, ActuatorError};
-use crate::node::joints::{self, BuildError, JointConfig, MUSCLE_PRESET_PARAM};
-use crate::node::record::joint_runs;
-use crate::record::meta::check_valve_name;
+use crate::model::actuator::table::{self, BuildError, MUSCLE_PRESET_PARAM};
+use crate::model::{Actuator, ActuatorError, Bank, BankSpec, JointDraft, SpecError, ValveSpec};
+use crate::record::meta::joint_runs;
 
 /// The `--actuator` values: the actuators one valve drives.
 pub const KINDS: &[&str] = &["cylinder", "muscle"];
@@ -55,11 +54,11 @@ fn name_value(arg: &str) -> Option<(&str, &str)> {
 /// The actuator `kind` with the `--set` arguments that name its parameters applied (the
 /// muscle's preset first), and the valve's arguments without them.
 fn actuator(kind: &str, valve: &ValveArgs) -> Result<(Actuator, ValveArgs), Error> {
-    let probe = joints::actuator_of(kind).expect("a kind of KINDS");
+    let probe = table::actuator_of(kind).expect("a kind of KINDS");
     let is_muscle = matches!(probe, Actuator::Muscle(_));
     let (mine, theirs): (Vec<&String>, Vec<&String>) = valve.set.iter().partition(|a| {
         name_value(a).is_some_and(|(name, _)| {
-            (is_muscle && name == MUSCLE_PRESET_PARAM) || joints::param(&probe, name).is_some()
+            (is_muscle && name == MUSCLE_PRESET_PARAM) || table::param(&probe, name).is_some()
         })
     });
     let mut preset = None;
@@ -78,7 +77,7 @@ fn actuator(kind: &str, valve: &ValveArgs) -> Result<(Actuator, ValveArgs), Erro
         numbers.push((name, x));
     }
     let actuator =
-        joints::build(kind, preset.map(|(_, p)| p), numbers).map_err(|source| Error::Set {
+        table::build(kind, preset.map(|(_, p)| p), numbers).map_err(|source| Error::Set {
             arg: preset.map_or_else(String::new, |(arg, _)| arg.clone()),
             source,
         })?;
@@ -98,20 +97,29 @@ pub fn run(args: Args) -> Result<ExitCode, simulate::Error> {
     let (actuator, valve) = actuator(kind, &args.valve)?;
     let params = valve.params()?;
     let name = args.joint.clone().unwrap_or_else(|| kind.to_string());
-    check_valve_name(&name).map_err(|_| Error::Joint(name.clone()))?;
-    let mut system =
-        Actuated::new(std::slice::from_ref(&params), actuator).map_err(|e| Error::Actuator {
+    let valve = ValveSpec {
+        name: String::new(),
+        params: params.clone(),
+    };
+    let joint = JointDraft {
+        name,
+        valves: vec![String::new()],
+        actuator,
+    };
+    let spec = BankSpec::new(vec![valve], vec![joint]).map_err(|e| match e {
+        SpecError::Actuator { source, .. } => Error::Actuator {
             actuator: actuator.name(),
-            source: joints::named(&actuator, e),
-        })?;
+            source,
+        },
+        SpecError::JointName { name, .. } | SpecError::JointTaken { name, .. } => {
+            Error::Joint(name)
+        }
+        e => unreachable!("one valve and its joint break no other rule: {e}"),
+    })?;
+    let mut bank = Bank::new(&spec);
     let input = args.input.clone().unwrap_or_default();
     let profile: Profile = input.parse()?;
     let ticks = tick_count(args.duration, params.rate_hz)?;
-    let joint = JointConfig {
-        name,
-        valves: vec![0],
-        actuator,
-    };
     // The recording starts first, so a recording that cannot start leaves no CSV behind.
     let mcap = match args.record.options() {
         Some(o) => Some(McapSink::start(
@@ -119,7 +127,7 @@ pub fn run(args: Args) -> Result<ExitCode, simulate::Error> {
             &params,
             &input,
             args.duration,
-            joint_runs([&joint], JOINT_STATES),
+            joint_runs(spec.joints(), JOINT_STATES),
         )?),
         None => None,
     };
@@ -129,13 +137,11 @@ pub fn run(args: Args) -> Result<ExitCode, simulate::Error> {
     let mut driver = ProfileDriver::new(&profile);
     let write = simulate::Error::Write;
     for i in 0..ticks {
-        let command = driver.before_step_with(params.rate_hz, i, |v| {
-            system.command(0, v).expect("the system's one valve")
-        });
-        let out = system.step();
-        sinks.joint(out.joint.as_ref());
+        let command = driver.before_step_with(params.rate_hz, i, |v| bank.command(0, v));
+        bank.step(&mut ());
+        sinks.joint(bank.joint_states().first());
         sinks
-            .tick(command.as_ref(), &out.valves[0])
+            .tick(command.as_ref(), &bank.outputs()[0])
             .map_err(write)?;
     }
     sinks.finish().map_err(write)?;

@@ -15,8 +15,8 @@
 //! ```
 //!
 //! and, optionally, actuated joints, each driven by one valve (a cylinder, a muscle) or two (a
-//! muscle pair: flexor first), stepped with their valves as the node steps them
-//! ([`crate::model::plants`]):
+//! muscle pair: flexor first), stepped with their valves as the node steps them (one
+//! [`Bank`]):
 //!
 //! ```yaml
 //! joints:
@@ -26,8 +26,9 @@
 //!     params: {load_torque: 0.5}    # the node's names (docs/actuators.md); muscle_preset
 //! ```
 //!
-//! It is validated once, before anything runs; errors name the field (`valves[1].input`,
-//! `joints[0].params.bore`), the value and what is allowed.
+//! It is validated once, before anything runs, by the rules every bank obeys
+//! ([`BankSpec::new`]); errors name the field (`valves[1].input`, `joints[0].params.bore`), the
+//! value and what is allowed.
 
 use std::collections::BTreeMap;
 use std::io;
@@ -44,20 +45,17 @@ use crate::cli::record::TerminalRecording;
 use crate::cli::simulate::{
     self, open_csv, tick_count, Args, CsvSink, ProfileDriver, ProgressSink, TickSink,
 };
+use crate::model::actuator::table::{self, BuildError, MUSCLE_PRESET_PARAM};
+use crate::model::spec::{check_valve_names, MAX_VALVES};
 use crate::model::{
-    self, check_stability, Actuated, ActuatorError, BankError, ConfigError, FlowModel, JointState,
-    Output, ValveParams, DEFAULT_PRESET,
+    ActuatorError, Bank, BankSpec, ConfigError, FlowModel, JointDraft, SpecError, ValveParams,
+    ValveSpec, DEFAULT_PRESET,
 };
-use crate::node::joints::{self, BuildError, JointConfig, MUSCLE_PRESET_PARAM};
-use crate::node::record::joint_runs;
-use crate::record::meta::check_valve_name;
+use crate::record::meta::joint_runs;
 use crate::record::RunInfo;
 
 /// The topic of the recorded joints, as a node `valve_sim` in `/` has it.
 const JOINT_STATES: &str = "/joint_states";
-
-/// Most valves of one terminal run.
-pub const MAX_VALVES: usize = 256;
 
 /// Errors in a terminal's description (`--valves` or `--terminal`).
 #[derive(Debug, thiserror::Error)]
@@ -88,28 +86,18 @@ pub enum Error {
     },
 }
 
-/// A terminal run, validated: its valves, and its actuated joints (bank indices of their
-/// valves).
+/// A terminal run, validated: its bank, and each valve's input profile (as written, and
+/// parsed), in bank order.
 #[derive(Debug, Clone)]
 pub struct Terminal {
-    pub valves: Vec<TerminalValve>,
-    pub joints: Vec<JointConfig>,
-}
-
-/// One valve of a terminal run, validated.
-#[derive(Debug, Clone)]
-pub struct TerminalValve {
-    pub name: String,
-    pub params: ValveParams,
-    /// The input profile as written, and parsed.
-    pub input: String,
-    pub profile: Profile,
+    pub bank: BankSpec,
+    pub inputs: Vec<(String, Profile)>,
 }
 
 /// A valve as the description file gives it.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
-struct ValveSpec {
+struct ValveEntry {
     name: String,
     preset: Option<String>,
     flow_model: Option<String>,
@@ -121,7 +109,7 @@ struct ValveSpec {
 /// A joint as the description file gives it.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
-struct JointSpec {
+struct JointEntry {
     name: String,
     actuator: String,
     valves: Vec<String>,
@@ -131,10 +119,10 @@ struct JointSpec {
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
-struct FileSpec {
-    valves: Vec<ValveSpec>,
+struct FileEntries {
+    valves: Vec<ValveEntry>,
     #[serde(default)]
-    joints: Vec<JointSpec>,
+    joints: Vec<JointEntry>,
 }
 
 fn field(field: impl Into<String>, value: impl Into<String>, allowed: impl Into<String>) -> Error {
@@ -147,31 +135,55 @@ fn field(field: impl Into<String>, value: impl Into<String>, allowed: impl Into<
 
 /// The names of `--valves`: `N` gives `v0`..`v{N-1}`, else a comma-separated list.
 pub fn parse_valves(spec: &str) -> Result<Vec<String>, Error> {
-    let count = format!("1 to {MAX_VALVES} valves");
-    if let Ok(n) = spec.trim().parse::<usize>() {
-        if !(1..=MAX_VALVES).contains(&n) {
-            return Err(field("--valves", spec, count));
-        }
-        return Ok((0..n).map(|i| format!("v{i}")).collect());
+    let names: Vec<String> = match spec.trim().parse::<usize>() {
+        Ok(n) => (0..n).map(|i| format!("v{i}")).collect(),
+        Err(_) => spec.split(',').map(|s| s.trim().to_string()).collect(),
+    };
+    if names.len() == 1 && names[0].is_empty() {
+        return Err(field("--valves", "``", NAMES));
     }
-    let names: Vec<String> = spec.split(',').map(|s| s.trim().to_string()).collect();
-    check_names(&names, |_| "--valves".to_string())?;
+    check_valve_names(&names).map_err(|e| spec_error(e, &|_| "--valves".into()))?;
     Ok(names)
 }
 
-/// Names are ROS name tokens, each once, at most [`MAX_VALVES`]; `what(i)` names the field.
-fn check_names(names: &[String], what: impl Fn(usize) -> String) -> Result<(), Error> {
-    if names.is_empty() || names.len() > MAX_VALVES {
-        let allowed = format!("1 to {MAX_VALVES} valves");
-        return Err(field(what(0), names.len().to_string(), allowed));
-    }
-    for (i, name) in names.iter().enumerate() {
-        let allowed = "a ROS name token ([A-Za-z_][A-Za-z0-9_]*), each name once";
-        if check_valve_name(name).is_err() || names[..i].contains(name) {
-            return Err(field(what(i), format!("`{name}`"), allowed));
+/// What a valve's name may be.
+const NAMES: &str = "a ROS name token ([A-Za-z_][A-Za-z0-9_]*), each name once";
+
+/// `e` said as the file's fields, valve `i`'s name being field `valve(i)`.
+fn spec_error(e: SpecError, valve: &dyn Fn(usize) -> String) -> Error {
+    let joint = |j: usize, f: &str| format!("joints[{j}].{f}");
+    let count = format!("1 to {MAX_VALVES} valves");
+    let token = "a ROS name token ([A-Za-z_][A-Za-z0-9_]*), not a valve's or another joint's";
+    match e {
+        SpecError::ValveCount { count: n } => field(valve(0), n.to_string(), count),
+        SpecError::ValveName { valve: i, name } | SpecError::ValveTwice { valve: i, name } => {
+            field(valve(i), format!("`{name}`"), NAMES)
         }
+        SpecError::Rate {
+            valve: i,
+            rate,
+            first,
+        } => field(
+            format!("valves[{i}].params.rate_hz"),
+            format!("{rate:?}"),
+            format!("{first:?} Hz, valves[0]'s: one loop runs the terminal"),
+        ),
+        SpecError::JointName { joint: j, name } | SpecError::JointTaken { joint: j, name } => {
+            field(joint(j, "name"), format!("`{name}`"), token)
+        }
+        SpecError::UnknownValve { joint: j, name } | SpecError::SharedValve { joint: j, name } => {
+            let allowed = "names of `valves`, each driving one joint at most";
+            field(joint(j, "valves"), format!("`{name}`"), allowed)
+        }
+        SpecError::Actuator { joint: j, source } => Error::Joint {
+            field: format!("joints[{j}]"),
+            source,
+        },
+        SpecError::Valve { valve: i, source } => Error::Param {
+            field: format!("valves[{i}]"),
+            source,
+        },
     }
-    Ok(())
 }
 
 /// The valves of `--valves`: each with the valve options and `--input`.
@@ -180,85 +192,48 @@ fn from_args(args: &Args, spec: &str) -> Result<Terminal, simulate::Error> {
     let params = args.valve.params()?;
     let input = args.input.clone().unwrap_or_default();
     let profile: Profile = input.parse()?;
-    let valves = names
-        .into_iter()
-        .map(|name| TerminalValve {
+    let inputs = vec![(input, profile); names.len()];
+    let valves = (names.into_iter())
+        .map(|name| ValveSpec {
             name,
             params: params.clone(),
-            input: input.clone(),
-            profile: profile.clone(),
         })
         .collect();
-    Ok(Terminal {
-        valves,
-        joints: Vec::new(),
-    })
+    let bank = BankSpec::new(valves, Vec::new())
+        .map_err(|e| spec_error(e, &|_| "--valves".into()))?;
+    Ok(Terminal { bank, inputs })
 }
 
 /// The valves and joints of a description file (YAML text `text`, from `path`).
 pub fn parse_file(path: &Path, text: &str) -> Result<Terminal, Error> {
-    let spec: FileSpec = serde_yaml_ng::from_str(text).map_err(|source| Error::Yaml {
+    let file: FileEntries = serde_yaml_ng::from_str(text).map_err(|source| Error::Yaml {
         path: path.to_path_buf(),
         source,
     })?;
-    let names: Vec<String> = spec.valves.iter().map(|v| v.name.clone()).collect();
-    check_names(&names, |i| format!("valves[{i}].name"))?;
-    let valves = spec
-        .valves
-        .into_iter()
-        .enumerate()
-        .map(|(i, v)| valve_from_spec(i, v))
+    let names: Vec<String> = file.valves.iter().map(|v| v.name.clone()).collect();
+    let valve_field = |i: usize| format!("valves[{i}].name");
+    if names.len() == 1 && names[0].is_empty() {
+        return Err(field(valve_field(0), "``", NAMES));
+    }
+    check_valve_names(&names).map_err(|e| spec_error(e, &valve_field))?;
+    let mut valves = Vec::with_capacity(names.len());
+    let mut inputs = Vec::with_capacity(names.len());
+    for (i, v) in file.valves.into_iter().enumerate() {
+        let (valve, input) = valve_from_entry(i, v)?;
+        valves.push(valve);
+        inputs.push(input);
+    }
+    let joints = (file.joints.into_iter().enumerate())
+        .map(|(i, j)| joint_from_entry(i, j))
         .collect::<Result<Vec<_>, _>>()?;
-    let rate = valves[0].params.rate_hz;
-    if let Some((i, v)) = valves
-        .iter()
-        .enumerate()
-        .find(|(_, v)| v.params.rate_hz != rate)
-    {
-        let allowed = format!("{rate:?} Hz, valves[0]'s: one loop runs the terminal");
-        return Err(field(
-            format!("valves[{i}].params.rate_hz"),
-            format!("{:?}", v.params.rate_hz),
-            allowed,
-        ));
-    }
-    let mut used = vec![false; valves.len()];
-    let mut joints: Vec<JointConfig> = Vec::new();
-    for (i, j) in spec.joints.into_iter().enumerate() {
-        let joint = joint_from_spec(i, j, &valves, &joints, &mut used)?;
-        joints.push(joint);
-    }
-    Ok(Terminal { valves, joints })
+    let bank = BankSpec::new(valves, joints).map_err(|e| spec_error(e, &valve_field))?;
+    Ok(Terminal { bank, inputs })
 }
 
-/// Joint `i` of the file, checked against the terminal's `valves` (`used`: the valves that
-/// drive a joint already) and the joints before it, and with its valves as the node checks it.
-fn joint_from_spec(
-    i: usize,
-    j: JointSpec,
-    valves: &[TerminalValve],
-    before: &[JointConfig],
-    used: &mut [bool],
-) -> Result<JointConfig, Error> {
+/// Joint `i` of the file: its actuator by the node's names ([`table::build`]); its valves and
+/// name are checked with the bank.
+fn joint_from_entry(i: usize, j: JointEntry) -> Result<JointDraft, Error> {
     let at = |f: &str| format!("joints[{i}].{f}");
-    let token = "a ROS name token ([A-Za-z_][A-Za-z0-9_]*), not a valve's or another joint's";
-    if check_valve_name(&j.name).is_err()
-        || valves.iter().any(|v| v.name == j.name)
-        || before.iter().any(|b| b.name == j.name)
-    {
-        return Err(field(at("name"), format!("`{}`", j.name), token));
-    }
-    let mut of = Vec::new();
-    for name in &j.valves {
-        let k = valves.iter().position(|v| &v.name == name);
-        match k {
-            Some(k) if !std::mem::replace(&mut used[k], true) => of.push(k),
-            _ => {
-                let allowed = "names of `valves`, each driving one joint at most";
-                return Err(field(at("valves"), format!("`{name}`"), allowed));
-            }
-        }
-    }
     let mut preset = None;
     let mut numbers = Vec::new();
     for (name, value) in &j.params {
@@ -277,7 +252,7 @@ fn joint_from_spec(
             }
         }
     }
-    let actuator = joints::build(&j.actuator, preset, numbers).map_err(|source| {
+    let actuator = table::build(&j.actuator, preset, numbers).map_err(|source| {
         let f = match &source {
             BuildError::Kind(_) => at("actuator"),
             BuildError::Preset(_) => at(&format!("params.{MUSCLE_PRESET_PARAM}")),
@@ -285,14 +260,9 @@ fn joint_from_spec(
         };
         Error::Actuator { field: f, source }
     })?;
-    let params: Vec<ValveParams> = of.iter().map(|&k| valves[k].params.clone()).collect();
-    Actuated::new(&params, actuator).map_err(|e| Error::Joint {
-        field: format!("joints[{i}]"),
-        source: joints::named(&actuator, e),
-    })?;
-    Ok(JointConfig {
+    Ok(JointDraft {
         name: j.name,
-        valves: of,
+        valves: j.valves,
         actuator,
     })
 }
@@ -306,7 +276,8 @@ fn scalar_text(v: &serde_yaml_ng::Value) -> Option<String> {
     }
 }
 
-fn valve_from_spec(i: usize, v: ValveSpec) -> Result<TerminalValve, Error> {
+/// Valve `i` of the file and its input; its stability is checked with the bank.
+fn valve_from_entry(i: usize, v: ValveEntry) -> Result<(ValveSpec, (String, Profile)), Error> {
     let at = |f: &str| format!("valves[{i}].{f}");
     let preset = v.preset.as_deref().unwrap_or(DEFAULT_PRESET);
     let mut params = ValveParams::preset(preset).map_err(|source| Error::Param {
@@ -325,20 +296,15 @@ fn valve_from_spec(i: usize, v: ValveSpec) -> Result<TerminalValve, Error> {
             .set_str(name, &text)
             .map_err(|source| Error::Param { field: f, source })?;
     }
-    check_stability(&params).map_err(|source| Error::Param {
-        field: format!("valves[{i}]"),
-        source,
-    })?;
     let profile = v.input.parse().map_err(|source| Error::Profile {
         field: at("input"),
         source,
     })?;
-    Ok(TerminalValve {
+    let valve = ValveSpec {
         name: v.name,
         params,
-        input: v.input,
-        profile,
-    })
+    };
+    Ok((valve, (v.input, profile)))
 }
 
 /// Read and validate `--terminal FILE`.
@@ -353,13 +319,14 @@ pub fn load(path: &Path) -> Result<Terminal, Error> {
 /// The run metadata of a terminal run: each valve's input is an `extra.input.<name>`; the
 /// joints, if any, on [`JOINT_STATES`].
 fn run_info(t: &Terminal, duration_s: f64) -> RunInfo {
-    let mut extra: BTreeMap<String, String> = (t.valves.iter())
-        .map(|v| (format!("input.{}", v.name), v.input.clone()))
+    let valves = t.bank.valves();
+    let mut extra: BTreeMap<String, String> = (valves.iter().zip(&t.inputs))
+        .map(|(v, (input, _))| (format!("input.{}", v.name), input.clone()))
         .collect();
     extra.insert("duration_s".into(), format!("{duration_s:?}"));
-    let list = t.valves.iter().map(|v| (v.name.clone(), v.params.clone()));
+    let list = valves.iter().map(|v| (v.name.clone(), v.params.clone()));
     let mut info = RunInfo::simulate_terminal(list.collect(), extra);
-    info.joints = joint_runs(&t.joints, JOINT_STATES);
+    info.joints = joint_runs(t.bank.joints(), JOINT_STATES);
     info
 }
 
@@ -370,19 +337,10 @@ pub fn run(args: Args) -> Result<ExitCode, simulate::Error> {
         (None, Some(spec)) => from_args(&args, spec)?,
         (None, None) => unreachable!("simulate::run dispatches terminals only"),
     };
-    let (valves, n) = (&terminal.valves, terminal.valves.len());
-    let rate_hz = valves[0].params.rate_hz;
+    let n = terminal.inputs.len();
+    let rate_hz = terminal.bank.rate_hz();
     let ticks = tick_count(args.duration, rate_hz)?;
-    let params: Vec<ValveParams> = valves.iter().map(|v| v.params.clone()).collect();
-    let of = (terminal.joints.iter()).map(|j| (j.valves.as_slice(), j.actuator));
-    let (mut plants, seats) = model::plants(&params, of).map_err(|e| match e {
-        BankError::Valve { source, .. } => simulate::Error::Config(source),
-        BankError::Joint { joint, source } => Error::Joint {
-            field: format!("joints[{joint}]"),
-            source,
-        }
-        .into(),
-    })?;
+    let mut bank = Bank::new(&terminal.bank);
     // The recording starts first, so a recording that cannot start leaves no CSV behind.
     let mut rec = match args.record.options() {
         Some(o) => Some(TerminalRecording::start(
@@ -391,45 +349,33 @@ pub fn run(args: Args) -> Result<ExitCode, simulate::Error> {
         )?),
         None => None,
     };
-    let names = valves.iter().map(|v| v.name.clone()).collect();
-    let joint_columns = !terminal.joints.is_empty();
+    let names = terminal.bank.valves().iter().map(|v| v.name.clone()).collect();
+    let joint_columns = !terminal.bank.joints().is_empty();
     let (csv, target) = open_csv(&args.out, |w| {
         CsvSink::with_valve_column(w, names, joint_columns)
     })?;
     let mut sinks = (csv, ProgressSink::new(ticks * n as u64));
     let started = Instant::now();
-    let mut drivers: Vec<ProfileDriver> = valves
-        .iter()
-        .map(|v| ProfileDriver::new(&v.profile))
+    let mut drivers: Vec<ProfileDriver> = (terminal.inputs.iter())
+        .map(|(_, profile)| ProfileDriver::new(profile))
         .collect();
     let mut commands = vec![None; n];
-    let mut outs = vec![Output::default(); n];
-    let mut steps = vec![([Output::default(); 2], None); plants.len()];
-    let mut states = vec![JointState::default(); terminal.joints.len()];
     let write = simulate::Error::Write;
     for i in 0..ticks {
         for (k, driver) in drivers.iter_mut().enumerate() {
-            let seat = seats[k];
-            let plant = &mut plants[seat.plant];
-            commands[k] = driver.before_step_with(rate_hz, i, |v| plant.command(seat.sub, v));
+            commands[k] = driver.before_step_with(rate_hz, i, |v| bank.command(k, v));
             if let (Some(rec), Some(c)) = (&mut rec, &commands[k]) {
                 rec.command(k, c);
             }
         }
-        for (step, plant) in steps.iter_mut().zip(&mut plants) {
-            *step = plant.step();
-        }
-        for (state, step) in states.iter_mut().zip(&steps) {
-            *state = step.1.unwrap_or_default();
-        }
-        for (k, seat) in seats.iter().enumerate() {
-            let (plant_outs, joint) = &steps[seat.plant];
-            outs[k] = plant_outs[seat.sub];
-            sinks.joint(joint.as_ref());
-            sinks.tick(commands[k].as_ref(), &outs[k]).map_err(write)?;
+        bank.step(&mut ());
+        let (outs, states) = (bank.outputs(), bank.joint_states());
+        for (k, out) in outs.iter().enumerate() {
+            sinks.joint(bank.joint_of(k).map(|j| &states[j]));
+            sinks.tick(commands[k].as_ref(), out).map_err(write)?;
         }
         if let Some(rec) = &mut rec {
-            rec.tick(i, &outs, &states);
+            rec.tick(i, outs, states);
         }
     }
     sinks.finish().map_err(write)?;
@@ -458,8 +404,8 @@ mod tests {
         }
     }
 
-    fn parse(text: &str) -> Result<Vec<TerminalValve>, Error> {
-        parse_file(Path::new("t.yaml"), text).map(|t| t.valves)
+    fn parse(text: &str) -> Result<Terminal, Error> {
+        parse_file(Path::new("t.yaml"), text)
     }
 
     /// Two one-chamber valves and a spare, and `joints` (YAML).
@@ -481,8 +427,8 @@ mod tests {
              params: {load_torque: 0.5, pulley_radius: 0.03}}\n",
         )
         .unwrap();
-        assert_eq!(t.joints.len(), 1);
-        let j = &t.joints[0];
+        assert_eq!(t.bank.joints().len(), 1);
+        let j = &t.bank.joints()[0];
         assert_eq!(
             (j.name.as_str(), j.valves.as_slice()),
             ("elbow", &[2, 1][..])
@@ -496,7 +442,7 @@ mod tests {
         )
         .unwrap();
         assert_eq!(
-            joints::muscle_preset(&muscle.joints[0].actuator),
+            table::muscle_preset(&muscle.bank.joints()[0].actuator),
             Some("dmsp_40")
         );
     }
@@ -526,13 +472,14 @@ mod tests {
 
     #[test]
     fn a_description_file_gives_each_valve_its_own_settings() {
-        let v = parse(
+        let t = parse(
             "valves:\n\
              - {name: flexor, input: 'step:to=7'}\n\
              - name: extensor\n  preset: mpye_5_1_4\n  flow_model: series\n  \
                params: {supply_pressure: 5.5e5, substeps: 4}\n  input: 'sine:amplitude=1,freq=5'\n",
         )
         .unwrap();
+        let v = t.bank.valves();
         assert_eq!(v.len(), 2);
         assert_eq!(v[0].params, ValveParams::preset(DEFAULT_PRESET).unwrap());
         assert_eq!(v[1].params.preset, "mpye_5_1_4");
@@ -541,7 +488,7 @@ mod tests {
             (v[1].params.supply_pressure, v[1].params.substeps),
             (5.5e5, 4)
         );
-        assert_eq!(v[1].input, "sine:amplitude=1,freq=5");
+        assert_eq!(t.inputs[1].0, "sine:amplitude=1,freq=5");
     }
 
     #[test]

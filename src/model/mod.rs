@@ -11,8 +11,9 @@
 //!   wall heat).
 //! - [`actuator`]: what the valve drives: fixed chambers (default), a cylinder, a fluidic
 //!   muscle, a muscle pair on a joint; [`actuator::Actuated`] integrates valve(s) and actuator
-//!   in one RK4 step; [`plant`]: a bank's plants (a valve, or a joint's valves and mechanism)
-//!   as the node, `simulate` and replay build and step them.
+//!   in one RK4 step; [`actuator::table`]: the actuators and their parameters by name.
+//! - [`spec`]: a bank's description (valves, joints), validated once by one set of rules;
+//!   [`bank`]: the bank of plants that the node, `simulate` and replay all step.
 //! - [`gas`]: air properties, the critical-flow constant, normal conditions.
 //! - [`valve`]: the assembled 5/3 valve and its RK4 integration; [`analysis`]: Table 1,
 //!   flow curves and catalogue figures; [`linear`]: the model linearised at an operating
@@ -40,13 +41,14 @@ pub mod drive;
 pub mod gas;
 pub mod linear;
 pub mod orifice;
+pub mod bank;
 pub mod params;
-pub mod plant;
 pub mod presets;
 pub mod root;
 #[cfg(test)]
 mod series_reference;
 pub mod solenoid;
+pub mod spec;
 pub mod spool;
 pub mod valve;
 
@@ -57,7 +59,8 @@ pub use params::{
     param_spec, param_specs, ConfigError, FlowForceModel, FlowModel, FrictionModel, ParamKind,
     ParamSpec, ParamValue, PortShape, SpoolDrive, ValveParams,
 };
-pub use plant::{plants, BankError, Plant, Seat};
+pub use bank::{Bank, BankError, Change, Events};
 pub use presets::{catalogue, Catalogue, DEFAULT_PRESET, FESTO_FLOW_CHARACTERISTIC, PRESETS};
 pub use solenoid::CENTRE_VOLTAGE;
+pub use spec::{BankSpec, JointDraft, JointSpec, SpecError, ValveSpec, MAX_VALVES};
 pub use valve::{check_stability, CommandOutcome, Output, Valve};

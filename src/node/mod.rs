@@ -20,7 +20,6 @@
 
 pub mod diagnostics;
 pub mod dispose;
-pub mod joints;
 pub mod log;
 pub mod params;
 pub mod publish;

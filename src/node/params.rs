@@ -7,13 +7,14 @@ use ros2_client::{parameters::ParameterType, ros2::LogLevel, ParameterValue};
 use strum::{Display, EnumString, IntoStaticStr, VariantNames};
 use thiserror::Error;
 
-use crate::model::{
-    param_spec, param_specs, Actuated, Actuator, ActuatorError, ConfigError, ParamKind, ParamSpec,
-    ParamValue, Valve, ValveParams, DEFAULT_PRESET, PRESETS,
+use crate::model::actuator::table::{
+    self as joints, ActuatorParam, DEFAULT_MUSCLE_PRESET, KINDS, MUSCLE_PRESETS,
 };
-
-use super::joints::{
-    self, ActuatorParam, JointConfig, DEFAULT_MUSCLE_PRESET, KINDS, MUSCLE_PRESETS,
+use crate::model::spec::{is_name_token, resolve_joints};
+use crate::model::{
+    param_spec, param_specs, Actuator, ActuatorError, BankSpec, ConfigError, JointDraft,
+    JointSpec, ParamKind, ParamSpec, ParamValue, SpecError, ValveParams, ValveSpec,
+    DEFAULT_PRESET, PRESETS,
 };
 
 use super::ros_args::{Origin, ParamAssignment};
@@ -95,9 +96,9 @@ pub struct Config {
     pub defaults: ValveSettings,
     /// At least one.
     pub valves: Vec<ValveConfig>,
-    /// The joints and their actuators ([`super::joints`]); single-valve mode: exactly one,
-    /// whose actuator may be `fixed` (then there is no joint).
-    pub joints: Vec<JointConfig>,
+    /// The joints and their actuators ([`crate::model::actuator::table`]); single-valve mode:
+    /// exactly one, whose actuator may be `fixed` (then there is no joint).
+    pub joints: Vec<JointSpec>,
 }
 
 /// The parameter naming the valves of a terminal.
@@ -108,8 +109,7 @@ pub const JOINTS: &str = "joints";
 const MUSCLE_PRESET: &str = joints::MUSCLE_PRESET_PARAM;
 /// Model parameters that hold for the whole terminal (one loop): never prefixed.
 const TERMINAL_WIDE: [&str; 2] = ["rate_hz", "substeps"];
-/// Most valves one node serves.
-pub const MAX_VALVES: usize = 256;
+pub use crate::model::MAX_VALVES;
 
 /// A rejected parameter value or assignment.
 #[derive(Debug, Clone, PartialEq, Error)]
@@ -649,17 +649,10 @@ fn name_list(assignments: &[ParamAssignment], list: &str) -> Result<Vec<String>,
         ParameterValue::BooleanArray(v) if v.is_empty() => Vec::new(),
         _ => return Err(bad("not a list of strings")),
     };
-    let valid = |n: &String| {
-        let mut chars = n.chars();
-        chars
-            .next()
-            .is_some_and(|c| c.is_ascii_alphabetic() || c == '_')
-            && chars.all(|c| c.is_ascii_alphanumeric() || c == '_')
-    };
     if names.len() > MAX_VALVES {
         return Err(bad("too many valves"));
     }
-    if !names.iter().all(valid) {
+    if !names.iter().all(|n| is_name_token(n)) {
         return Err(bad("a name is not a valid ROS name token"));
     }
     let mut sorted = names.clone();
@@ -687,11 +680,12 @@ fn string_of(assignments: &[ParamAssignment], name: &str) -> Result<Option<Strin
     }
 }
 
-/// The joints of the configuration's valves (see [`super::joints`]), actuators at their presets.
+/// The joints of the configuration's valves (see [`crate::model::actuator::table`]), actuators
+/// at their presets, their valves by the bank's rules ([`resolve_joints`]).
 fn joint_configs(
     assignments: &[ParamAssignment],
     config: &Config,
-) -> Result<Vec<JointConfig>, ParamError> {
+) -> Result<Vec<JointSpec>, ParamError> {
     // The actuator `{prefix}actuator` names, a single muscle of its `{prefix}muscle_preset`.
     let kind = |prefix: &str, default: Option<&str>| -> Result<_, ParamError> {
         let name = format!("{prefix}actuator");
@@ -725,47 +719,46 @@ fn joint_configs(
         let actuator = kind("", Some("fixed"))?;
         // The joint is named after its actuator unless `joint` says otherwise.
         let name = string_of(assignments, "joint")?.unwrap_or(actuator.name().to_string());
-        return Ok(vec![JointConfig {
+        return Ok(vec![JointSpec {
             name,
             valves: vec![0],
             actuator,
         }]);
     }
     let names = name_list(assignments, JOINTS)?;
-    let bad = |why| ParamError::BadList {
-        name: JOINTS.to_string(),
-        value: ParameterValue::StringArray(names.clone()),
-        why,
-    };
-    let mut used = vec![false; config.valves.len()];
-    let mut out = Vec::new();
+    let mut lists = Vec::with_capacity(names.len());
+    let mut actuators = Vec::with_capacity(names.len());
     for name in &names {
-        if config.valves.iter().any(|v| &v.name == name) {
-            return Err(bad("a joint has the name of a valve"));
-        }
-        let actuator = kind(&format!("{name}."), None)?;
-        let list = format!("{name}.valves");
-        let mut valves = Vec::new();
-        for v in name_list(assignments, &list)? {
-            let bad = |why| ParamError::BadList {
-                name: list.clone(),
-                value: ParameterValue::String(v.clone()),
-                why,
-            };
-            let i = (config.valves.iter().position(|c| c.name == v))
-                .ok_or_else(|| bad("names a valve not in `valves`"))?;
-            if std::mem::replace(&mut used[i], true) {
-                return Err(bad("a valve drives two joints"));
+        actuators.push(kind(&format!("{name}."), None)?);
+        lists.push(name_list(assignments, &format!("{name}.valves"))?);
+    }
+    let valves: Vec<&str> = config.valves.iter().map(|v| v.name.as_str()).collect();
+    let drafts = names.iter().map(String::as_str).zip(lists.iter().map(Vec::as_slice));
+    let indices = resolve_joints(&valves, drafts).map_err(|e| {
+        let why = e.rule();
+        match e {
+            SpecError::UnknownValve { joint, name } | SpecError::SharedValve { joint, name } => {
+                ParamError::BadList {
+                    name: format!("{}.valves", names[joint]),
+                    value: ParameterValue::String(name),
+                    why,
+                }
             }
-            valves.push(i);
+            _ => ParamError::BadList {
+                name: JOINTS.to_string(),
+                value: ParameterValue::StringArray(names.clone()),
+                why,
+            },
         }
-        out.push(JointConfig {
+    })?;
+    let joints = names.iter().zip(actuators).zip(indices);
+    Ok(joints
+        .map(|((name, actuator), valves)| JointSpec {
             name: name.clone(),
             valves,
             actuator,
-        });
-    }
-    Ok(out)
+        })
+        .collect())
 }
 
 /// The descriptor of a joint parameter.
@@ -1218,20 +1211,40 @@ impl Config {
 
     /// The model rejects parameter sets it cannot integrate stably; check before applying.
     pub fn check_integrable(&self) -> Result<(), ParamError> {
-        for v in &self.valves {
-            Valve::new(v.params.clone()).map_err(|e| match self.terminal() {
-                true => in_valve(e, &v.name),
-                false => e,
-            })?;
-        }
-        for j in self.actuated() {
-            Actuated::new(&self.joint_params(j), j.actuator).map_err(|e| self.in_joint(j, e))?;
-        }
-        Ok(())
+        self.bank_spec().map(drop)
+    }
+
+    /// The bank this configuration runs: its valves and actuated joints, checked by the rules
+    /// of every bank ([`BankSpec::new`]); errors name the (prefixed) parameters.
+    pub fn bank_spec(&self) -> Result<BankSpec, ParamError> {
+        let valves = (self.valves.iter())
+            .map(|v| ValveSpec {
+                name: v.name.clone(),
+                params: v.params.clone(),
+            })
+            .collect();
+        let joints = (self.actuated())
+            .map(|j| JointDraft {
+                name: j.name.clone(),
+                valves: j.valves.iter().map(|&v| self.valves[v].name.clone()).collect(),
+                actuator: j.actuator,
+            })
+            .collect();
+        BankSpec::new(valves, joints).map_err(|e| match e {
+            SpecError::Valve { valve, source } => match self.terminal() {
+                true => in_valve(source, &self.valves[valve].name).into(),
+                false => source.into(),
+            },
+            SpecError::Actuator { joint, source } => {
+                let j = self.actuated().nth(joint).expect("a joint of the bank");
+                self.in_joint(j, source)
+            }
+            e => unreachable!("the parameters' own checks hold every other rule: {e}"),
+        })
     }
 
     /// The joints with an actuator (not `fixed`).
-    pub fn actuated(&self) -> impl Iterator<Item = &JointConfig> {
+    pub fn actuated(&self) -> impl Iterator<Item = &JointSpec> {
         self.joints
             .iter()
             .filter(|j| j.actuator != crate::model::Actuator::Fixed)
@@ -1243,20 +1256,20 @@ impl Config {
     }
 
     /// The model parameters of joint `j`'s valves.
-    pub fn joint_params(&self, j: &JointConfig) -> Vec<ValveParams> {
+    pub fn joint_params(&self, j: &JointSpec) -> Vec<ValveParams> {
         j.valves
             .iter()
             .map(|&i| self.valves[i].params.clone())
             .collect()
     }
 
-    /// The actuator's error about joint `j`, naming its (prefixed) parameters.
-    fn in_joint(&self, j: &JointConfig, e: ActuatorError) -> ParamError {
+    /// `e` (named by the table's names) about joint `j`, naming its (prefixed) parameters.
+    fn in_joint(&self, j: &JointSpec, e: ActuatorError) -> ParamError {
         let prefix = match self.terminal() {
             true => format!("{}.", j.name),
             false => String::new(),
         };
-        match joints::named(&j.actuator, e) {
+        match e {
             ActuatorError::OutOfRange {
                 name,
                 value,

@@ -18,17 +18,16 @@ use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use crate::model::{Actuator, JointState, Output};
+use crate::model::{JointState, Output};
+use crate::record::meta::joint_runs;
 use crate::record::schema::Qos;
-use crate::record::verify::Actuators;
 use crate::record::{
-    with_causes, CommandOrigin, CommandRecord, Error, JointRun, Joints, RecordOptions, Recorder,
+    with_causes, CommandOrigin, CommandRecord, Error, Joints, RecordOptions, Recorder,
     RunInfo, TopicNames, ValveRun,
 };
 
 use ros2_client::ros2::LogLevel;
 
-use super::joints::JointConfig;
 use super::log::Logger;
 use super::params::Config;
 use super::sink::{Event, Level, RecorderStatus, Routed, SharedRecorderStatus, Sink, SinkReceiver};
@@ -80,51 +79,6 @@ struct TerminalState {
 /// The actuated joints of `config` for the run metadata, on topic `topic`.
 fn joints(config: &Config, topic: &str) -> Option<Joints> {
     joint_runs(config.actuated(), topic)
-}
-
-/// The run metadata of actuated joints (`None` for none), on topic `topic`: each joint's
-/// actuator by the node's names ([`super::joints`]), as replay rebuilds it ([`NodeActuators`]).
-pub fn joint_runs<'a>(
-    joints: impl IntoIterator<Item = &'a JointConfig>,
-    topic: &str,
-) -> Option<Joints> {
-    let joints: Vec<JointRun> = joints
-        .into_iter()
-        .map(|j| JointRun {
-            name: j.name.clone(),
-            actuator: j.actuator.name().to_string(),
-            preset: super::joints::muscle_preset(&j.actuator).map(str::to_string),
-            valves: j.valves.clone(),
-            params: super::joints::params_of(&j.actuator)
-                .map(|p| (p.name.to_string(), (p.get)(&j.actuator).unwrap_or(f64::NAN)))
-                .collect(),
-        })
-        .collect();
-    (!joints.is_empty()).then(|| Joints {
-        topic: topic.to_string(),
-        joints,
-    })
-}
-
-/// The node's actuator table ([`super::joints`]), with which replay rebuilds a recorded joint.
-pub struct NodeActuators;
-
-impl Actuators for NodeActuators {
-    fn preset(&self, kind: &str, preset: Option<&str>) -> Option<Actuator> {
-        match preset {
-            None => super::joints::actuator_of(kind),
-            Some(p) if kind == "muscle" => super::joints::muscle_of(p),
-            Some(_) => None,
-        }
-    }
-
-    fn set(&self, actuator: &mut Actuator, name: &str, value: f64) -> bool {
-        let Some(p) = super::joints::param(actuator, name) else {
-            return false;
-        };
-        (p.set)(actuator, value);
-        true
-    }
 }
 
 /// The running recording thread.
@@ -579,7 +533,7 @@ mod tests {
         );
         info.joints = Some(Joints {
             topic: "/joint_states".into(),
-            joints: vec![JointRun {
+            joints: vec![crate::record::JointRun {
                 name: "elbow".into(),
                 actuator: "muscle_pair".into(),
                 preset: None,

@@ -8,7 +8,9 @@
 use std::collections::BTreeMap;
 
 use crate::model::params::ParamKind;
-use crate::model::{param_specs, ConfigError, ParamValue, ValveParams};
+use crate::model::actuator::table;
+use crate::model::spec::is_name_token;
+use crate::model::{param_specs, ConfigError, JointSpec, ParamValue, ValveParams};
 
 use super::topics::{Role, TopicNames};
 use super::Error;
@@ -168,26 +170,41 @@ pub fn rebuild_params(
     Ok(p)
 }
 
+/// The run metadata of actuated `joints` (`None` for none), on topic `topic`: each joint's
+/// actuator by its kind, preset and parameters as the model's table names them
+/// ([`crate::model::actuator::table`]), from which replay rebuilds it.
+pub fn joint_runs<'a>(
+    joints: impl IntoIterator<Item = &'a JointSpec>,
+    topic: &str,
+) -> Option<Joints> {
+    let joints: Vec<JointRun> = joints
+        .into_iter()
+        .map(|j| JointRun {
+            name: j.name.clone(),
+            actuator: j.actuator.name().to_string(),
+            preset: table::muscle_preset(&j.actuator).map(str::to_string),
+            valves: j.valves.clone(),
+            params: table::params_of(&j.actuator)
+                .map(|p| (p.name.to_string(), (p.get)(&j.actuator).unwrap_or(f64::NAN)))
+                .collect(),
+        })
+        .collect();
+    (!joints.is_empty()).then(|| Joints {
+        topic: topic.to_string(),
+        joints,
+    })
+}
+
 /// Check a valve name of a terminal: a ROS name token (`[A-Za-z_][A-Za-z0-9_]*`), since it
 /// prefixes the valve's parameters and topics.
 pub fn check_valve_name(name: &str) -> Result<(), Error> {
-    let bad = |reason| {
-        Err(Error::ValveName {
-            name: name.to_string(),
-            reason,
-        })
-    };
-    let mut chars = name.chars();
-    match chars.next() {
-        None => bad("a valve name must not be empty"),
-        Some(c) if !(c.is_ascii_alphabetic() || c == '_') => {
-            bad("a valve name starts with a letter or `_`")
-        }
-        _ if !chars.all(|c| c.is_ascii_alphanumeric() || c == '_') => {
-            bad("a valve name has only letters, digits and `_`")
-        }
-        _ => Ok(()),
+    if is_name_token(name) {
+        return Ok(());
     }
+    Err(Error::ValveName {
+        name: name.to_string(),
+        reason: "a name is a ROS name token ([A-Za-z_][A-Za-z0-9_]*)",
+    })
 }
 
 /// Write one valve's keys under `prefix` (empty for a single valve).

@@ -111,6 +111,8 @@ pub enum Error {
         v = meta::JOINTS_FORMAT_VERSION
     )]
     Actuated(String),
+    #[error("the recorded valves and joints are not a bank: {0}")]
+    Spec(crate::model::SpecError),
     #[error("joint `{joint}`: the recorded actuator does not build: {source}")]
     Actuator {
         joint: String,

@@ -5,12 +5,17 @@
 //! checks `states` (every valve) and whatever per-valve outputs were recorded; a divergence
 //! names the valve.
 //!
-//! An actuated joint ([`RunInfo::joints`]) re-simulates its valves and mechanism together
-//! ([`Actuated`](crate::model::Actuated), as the node steps them), its actuator rebuilt from the recorded kind and
-//! parameters by the node's table ([`Actuators`], handed in by the shell: the record layer
-//! knows no ROS parameter names). Its valves' schedule entries are applied in file order (the
-//! order the node took them), a runtime actuator parameter (`load_force`) from the joint's
-//! first valve's schedule; `joint_states` is compared bit for bit like the valves' outputs.
+//! The re-simulation is a [`Bank`], the type the node and `simulate` step: built from the
+//! recorded valves and joints (each joint's actuator from its recorded kind, preset and
+//! parameters by the model's [`table`]), fed the schedule entries of every valve in file order
+//! (the order the shell took them; a runtime actuator parameter such as `load_force` comes in
+//! the schedule of the joint's first valve), and stepped once per recorded step. The outputs
+//! of a step are compared once every input of that step is read: a shell records a step's
+//! inputs before any output of the next step, not always before the step's own outputs (a
+//! watchdog trips while the terminal's earlier valves are already out). `joint_states` is
+//! compared bit for bit like the valves' outputs.
+//!
+//! [`table`]: crate::model::actuator::table
 
 use std::collections::{BTreeMap, VecDeque};
 use std::path::Path;
@@ -19,8 +24,9 @@ use mcap::records::{MessageHeader, Record};
 use serde::de::DeserializeOwned;
 use serde::Serialize;
 
+use crate::model::actuator::table;
 use crate::model::{
-    self, param_specs, Actuator, BankError, JointState, Output, ParamValue, Seat, ValveParams,
+    Bank, BankError, BankSpec, Change, JointDraft, JointState, Output, SpecError, ValveSpec,
 };
 use crate::msgs::{
     self, Float64, FluidPressure, Header, TickMessages, Time, ValveState, ValveStateArray,
@@ -99,41 +105,17 @@ pub enum Outcome {
     Diverged(Box<Divergence>, Report),
 }
 
-/// How replay builds a recorded joint's actuator: the node's actuator table
-/// (`node::record::NodeActuators`).
-pub trait Actuators {
-    /// The actuator of kind `kind` at its preset (`preset`, or the kind's default); `None`: no
-    /// such kind or preset.
-    fn preset(&self, kind: &str, preset: Option<&str>) -> Option<Actuator>;
-    /// Sets parameter `name` (its ROS name, unprefixed) of `actuator`; `false`: it has none.
-    fn set(&self, actuator: &mut Actuator, name: &str, value: f64) -> bool;
-}
-
-/// [`verify_with`] without an actuator table: a recording with actuated joints is refused,
-/// naming them ([`Error::Actuated`]).
-pub fn verify(path: &Path, allow_truncated: bool) -> Result<Outcome, Error> {
-    run(path, allow_truncated, None)
-}
-
-/// Replay `path`, rebuilding its joints' actuators with `actuators`. A truncated file (not finalized) is an error unless `allow_truncated`, in
+/// Replay `path`. A truncated file (not finalized) is an error unless `allow_truncated`, in
 /// which case its readable part is checked. Damage (a CRC that does not match, a record that
 /// does not parse) is an error, found before any re-simulation, never a divergence.
-pub fn verify_with(
-    path: &Path,
-    allow_truncated: bool,
-    actuators: &dyn Actuators,
-) -> Result<Outcome, Error> {
-    run(path, allow_truncated, Some(actuators))
+pub fn verify(path: &Path, allow_truncated: bool) -> Result<Outcome, Error> {
+    run(path, allow_truncated)
 }
 
-fn run(
-    path: &Path,
-    allow_truncated: bool,
-    actuators: Option<&dyn Actuators>,
-) -> Result<Outcome, Error> {
+fn run(path: &Path, allow_truncated: bool) -> Result<Outcome, Error> {
     let limit = step_limit(path, allow_truncated)?;
     let mut r = Reader::open(path)?;
-    let mut st = State::new(path, limit, actuators);
+    let mut st = State::new(path, limit);
     loop {
         st.offset = r.offset();
         let rec = match r.next_record() {
@@ -149,8 +131,11 @@ fn run(
             return Ok(Outcome::Diverged(Box::new(d), st.report));
         }
     }
-    if st.models.is_empty() {
+    if st.bank.is_none() {
         return Err(st.foreign(format!("it has no `{RUN_METADATA}` metadata record")));
+    }
+    if let Some(d) = st.flush()? {
+        return Ok(Outcome::Diverged(Box::new(d), st.report));
     }
     Ok(Outcome::Identical(st.report))
 }
@@ -174,39 +159,9 @@ fn step_limit(path: &Path, allow_truncated: bool) -> Result<u64, Error> {
     Ok(written.saturating_add(dropped.min(written)))
 }
 
-/// One valve of the re-simulation.
-struct Model {
-    /// The valve's name (empty for a single valve).
-    name: String,
-    params: ValveParams,
-    /// The plant it is part of (index in [`State::plants`]) and its index there.
-    plant: usize,
-    sub: usize,
-    /// Whether its resets are counted (a terminal's reset is in every valve's schedule: the
-    /// first valve's count).
-    counts_resets: bool,
-}
-
-/// An actuated joint of the re-simulation.
-struct Joint {
-    name: String,
-    /// The valves (indices in [`State::models`]), in the system's order.
-    valves: Vec<usize>,
-    /// The joint's state after the last step.
-    state: JointState,
-}
-
-/// One plant's re-simulation: what steps, built as the node builds it ([`model::plants`]).
-struct Plant {
-    system: model::Plant,
-    /// The joint it is (`None`: a valve on its fixed chambers).
-    joint: Option<Joint>,
-    /// Its valves' schedule entries not applied yet, in file order: (valve, entry).
-    pending: VecDeque<(usize, ScheduleEvent)>,
-    steps: u64,
-    /// Its valves' outputs of the last step, in the plant's order (none before the first).
-    last: Option<[Output; 2]>,
-}
+/// A recorded output waiting for every input of its step: (channel, topic, log time, step,
+/// data).
+type Deferred = (Channel, String, u64, u64, Vec<u8>);
 
 /// What a recorded channel is to replay.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -217,20 +172,24 @@ enum Channel {
     JointStates,
 }
 
-struct State<'a> {
+struct State {
     path: String,
-    /// The actuator table; `None`: joints are refused.
-    actuators: Option<&'a dyn Actuators>,
     profile: Option<String>,
     /// schema id -> schema name.
     schemas: BTreeMap<u16, String>,
     /// channel id -> (topic, schema name, message encoding).
     channels: BTreeMap<u16, (String, String, String)>,
     roles: BTreeMap<u16, Channel>,
-    /// Per valve; empty until the `valve_sim` metadata record.
-    models: Vec<Model>,
-    /// The joints first (in [`RunInfo::joints`] order), then each valve in no joint.
-    plants: Vec<Plant>,
+    /// The valves' names, in bank order; empty until the `valve_sim` metadata record.
+    names: Vec<String>,
+    /// The re-simulation, from the `valve_sim` metadata record on.
+    bank: Option<Bank>,
+    /// Every valve's schedule entries not applied yet, in file order: (valve, entry).
+    pending: VecDeque<(usize, ScheduleEvent)>,
+    /// Steps done (the next step's index).
+    steps: u64,
+    /// The outputs of the last step seen, not compared yet.
+    deferred: Vec<Deferred>,
     last_step: u64,
     /// Steps the file can justify (see [`step_limit`]).
     limit: u64,
@@ -275,17 +234,19 @@ fn first_difference(
     }
 }
 
-impl<'a> State<'a> {
-    fn new(path: &Path, limit: u64, actuators: Option<&'a dyn Actuators>) -> Self {
+impl State {
+    fn new(path: &Path, limit: u64) -> Self {
         State {
             path: path.display().to_string(),
-            actuators,
             profile: None,
             schemas: BTreeMap::new(),
             channels: BTreeMap::new(),
             roles: BTreeMap::new(),
-            models: Vec::new(),
-            plants: Vec::new(),
+            names: Vec::new(),
+            bank: None,
+            pending: VecDeque::new(),
+            steps: 0,
+            deferred: Vec::new(),
             last_step: 0,
             limit,
             offset: 0,
@@ -318,7 +279,7 @@ impl<'a> State<'a> {
                 self.map_roles();
             }
             Record::Metadata(m) if m.name == RUN_METADATA => {
-                if !self.models.is_empty() {
+                if self.bank.is_some() {
                     return Err(self.foreign(format!("it has two `{RUN_METADATA}` records")));
                 }
                 let info = RunInfo::from_metadata(&m.metadata)?;
@@ -349,60 +310,41 @@ impl<'a> State<'a> {
         Ok(None)
     }
 
-    /// The models and plants of `info`: each joint's actuator from its kind's preset and the
-    /// recorded parameters, as the node builds it.
+    /// The bank of `info`: each joint's actuator from its kind's preset and the recorded
+    /// parameters ([`table::build`]), checked as every bank is ([`BankSpec::new`]).
     fn build(&mut self, info: &RunInfo) -> Result<(), Error> {
-        let joints = info.joint_list();
-        let mut actuators = Vec::with_capacity(joints.len());
-        for j in joints {
-            let Some(table) = self.actuators else {
-                let names: Vec<&str> = joints.iter().map(|j| j.name.as_str()).collect();
-                return Err(Error::Actuated(names.join(", ")));
-            };
-            let bad = |reason: String| Error::Joint {
-                joint: j.name.clone(),
-                reason,
-            };
-            let Some(mut actuator) = table.preset(&j.actuator, j.preset.as_deref()) else {
-                let preset = j.preset.as_deref().map(|p| format!(" of preset `{p}`"));
-                let (kind, preset) = (&j.actuator, preset.unwrap_or_default());
-                return Err(bad(format!("unknown actuator `{kind}`{preset}")));
-            };
-            for (name, value) in &j.params {
-                if !table.set(&mut actuator, name, *value) {
-                    let kind = &j.actuator;
-                    return Err(bad(format!("a {kind} has no parameter `{name}`")));
+        let mut joints = Vec::new();
+        for j in info.joint_list() {
+            let params = j.params.iter().map(|(n, x)| (n.as_str(), *x));
+            let actuator = table::build(&j.actuator, j.preset.as_deref(), params).map_err(|e| {
+                Error::Joint {
+                    joint: j.name.clone(),
+                    reason: e.to_string(),
                 }
-            }
-            actuators.push(actuator);
-        }
-        let params: Vec<ValveParams> = info.valves.iter().map(|v| v.params.clone()).collect();
-        let of = (joints.iter().zip(&actuators)).map(|(j, &a)| (j.valves.as_slice(), a));
-        let (systems, seats) = model::plants(&params, of).map_err(|e| match e {
-            BankError::Valve { source, .. } => Error::Model(source),
-            BankError::Joint { joint, source } => Error::Actuator {
-                joint: joints[joint].name.clone(),
-                source: Box::new(source),
-            },
-        })?;
-        for (p, system) in systems.into_iter().enumerate() {
-            let joint = joints.get(p).map(|j| Joint {
+            })?;
+            let valves = j.valves.iter().map(|&v| info.valves[v].name.clone());
+            joints.push(JointDraft {
                 name: j.name.clone(),
-                valves: j.valves.clone(),
-                state: JointState::default(),
+                valves: valves.collect(),
+                actuator,
             });
-            self.plants.push(Plant::new(system, joint));
         }
-        for (i, (v, seat)) in info.valves.iter().zip(seats).enumerate() {
-            let Seat { plant, sub } = seat;
-            self.models.push(Model {
+        let valves = (info.valves.iter())
+            .map(|v| ValveSpec {
                 name: v.name.clone(),
                 params: v.params.clone(),
-                plant,
-                sub,
-                counts_resets: i == 0,
-            });
-        }
+            })
+            .collect();
+        let spec = BankSpec::new(valves, joints).map_err(|e| match e {
+            SpecError::Valve { source, .. } => Error::Model(source),
+            SpecError::Actuator { joint, source } => Error::Actuator {
+                joint: info.joint_list()[joint].name.clone(),
+                source: Box::new(source),
+            },
+            e => Error::Spec(e),
+        })?;
+        self.names = info.valves.iter().map(|v| v.name.clone()).collect();
+        self.bank = Some(Bank::new(&spec));
         Ok(())
     }
 
@@ -435,13 +377,14 @@ impl<'a> State<'a> {
         }
     }
 
-    /// A recorded message: schedule entries are queued, outputs re-simulated and compared.
+    /// A recorded message: schedule entries are queued, outputs deferred until every input
+    /// of their step is read ([`State::flush`]).
     fn message(
         &mut self,
         header: &MessageHeader,
         data: &[u8],
     ) -> Result<Option<Divergence>, Error> {
-        if self.models.is_empty() {
+        if self.bank.is_none() {
             return Err(foreign(
                 &self.path,
                 format!("a message comes before any `{RUN_METADATA}` metadata record"),
@@ -451,82 +394,91 @@ impl<'a> State<'a> {
             return Ok(None); // a channel replay does not check
         };
         let topic = self.channels[&header.channel_id].0.clone();
-        let step = match channel {
+        match channel {
             Channel::Valve(v, Role::Schedule) => {
                 let ev: ScheduleEvent = decode(&topic, header.sequence, data)?;
-                self.plants[self.models[v].plant].pending.push_back((v, ev));
+                self.pending.push_back((v, ev));
                 return Ok(None);
             }
             Channel::Valve(_, Role::Command) | Channel::Terminal(TerminalRole::CommandVoltages) => {
                 self.report.commands += 1;
                 return Ok(None);
             }
-            _ => self.output_step(header.sequence)?,
-        };
-        self.report.messages_checked += 1;
-        let at = (topic.as_str(), header.log_time, step);
-        match channel {
-            Channel::Valve(v, role) => {
-                let (p, sub) = (self.models[v].plant, self.models[v].sub);
-                let out = self.advance(p, step)?[sub];
-                let d = compare(role, at, &out, data)?;
-                Ok(d.map(|d| self.models[v].named(d)))
-            }
-            Channel::Terminal(_) => {
-                let outs = (0..self.models.len())
-                    .map(|v| {
-                        let (p, sub) = (self.models[v].plant, self.models[v].sub);
-                        Ok(self.advance(p, step)?[sub])
-                    })
-                    .collect::<Result<Vec<_>, Error>>()?;
-                compare_states(&self.models, at, &outs, data)
-            }
-            Channel::JointStates => {
-                let mut states = Vec::new();
-                for p in 0..self.plants.len() {
-                    self.advance(p, step)?;
-                    if let Some(j) = &self.plants[p].joint {
-                        states.push(j.state);
-                    }
-                }
-                let info = self.report.info.as_ref().expect("metadata read");
-                compare_joints(info, at, &states, data)
-            }
+            _ => {}
         }
+        let step = self.output_step(header.sequence)?;
+        let mut found = None;
+        if self.deferred.first().is_some_and(|d| d.3 != step) {
+            found = self.flush()?;
+        }
+        self.report.messages_checked += 1;
+        let d = (channel, topic, header.log_time, step, data.to_vec());
+        self.deferred.push(d);
+        Ok(found)
     }
 
-    /// Run plant `p` until its output of `step` is known and return its valves' outputs,
-    /// applying its pending schedule entries at their steps.
-    fn advance(&mut self, p: usize, step: u64) -> Result<[Output; 2], Error> {
-        let plant = &mut self.plants[p];
-        if plant.steps > step + 1 {
+    /// Re-simulates the deferred outputs' step and compares them, in file order.
+    fn flush(&mut self) -> Result<Option<Divergence>, Error> {
+        let Some(step) = self.deferred.first().map(|d| d.3) else {
+            return Ok(None);
+        };
+        self.advance(step)?;
+        let deferred = std::mem::take(&mut self.deferred);
+        let bank = self.bank.as_ref().expect("outputs come after the metadata");
+        let outs = bank.outputs();
+        for (channel, topic, log_time, step, data) in &deferred {
+            let at = (topic.as_str(), *log_time, *step);
+            let d = match *channel {
+                Channel::Valve(v, role) => {
+                    let named = |d: Divergence| Divergence {
+                        valve: (!self.names[v].is_empty()).then(|| self.names[v].clone()),
+                        ..d
+                    };
+                    compare(role, at, &outs[v], data)?.map(named)
+                }
+                Channel::Terminal(_) => compare_states(&self.names, at, outs, data)?,
+                Channel::JointStates => {
+                    let info = self.report.info.as_ref().expect("metadata read");
+                    compare_joints(info, at, bank.joint_states(), data)?
+                }
+            };
+            if d.is_some() {
+                return Ok(d);
+            }
+        }
+        Ok(None)
+    }
+
+    /// Runs the bank until its output of `step` is known, applying the schedule entries of
+    /// each step before it.
+    fn advance(&mut self, step: u64) -> Result<(), Error> {
+        if self.steps > step + 1 {
             return Err(Error::Schedule(format!(
                 "an output of step {step} comes after outputs of step {}",
-                plant.steps - 1
+                self.steps - 1
             )));
         }
-        while plant.steps <= step {
-            while let Some((v, ev)) = plant.pending.pop_front() {
-                if ev.step > plant.steps {
-                    plant.pending.push_front((v, ev));
+        let bank = self.bank.as_mut().expect("outputs come after the metadata");
+        while self.steps <= step {
+            while let Some((v, ev)) = self.pending.pop_front() {
+                if ev.step > self.steps {
+                    self.pending.push_front((v, ev));
                     break;
                 }
-                if ev.step < plant.steps {
+                if ev.step < self.steps {
                     return Err(Error::Schedule(format!(
                         "an event for step {} is recorded after the output of step {}",
                         ev.step,
-                        plant.steps - 1
+                        self.steps - 1
                     )));
                 }
-                let models = &mut self.models;
-                apply(plant, models, (v, &ev), self.actuators, &mut self.report)?;
+                apply(bank, (v, &ev), &mut self.pending, &mut self.report)?;
             }
-            plant.step();
-            self.report.steps = self.report.steps.max(plant.steps);
+            bank.step(&mut ());
+            self.steps += 1;
+            self.report.steps = self.steps;
         }
-        plant
-            .last
-            .ok_or_else(|| Error::Schedule(format!("no output of step {step}")))
+        Ok(())
     }
 
     /// The model step of an output message (its MCAP sequence, unwrapped), checked against
@@ -555,122 +507,63 @@ fn unwrap_step(last_step: &mut u64, seq: u32) -> u64 {
     s
 }
 
-impl Plant {
-    fn new(system: model::Plant, joint: Option<Joint>) -> Self {
-        Plant {
-            system,
-            joint,
-            pending: VecDeque::new(),
-            steps: 0,
-            last: None,
-        }
-    }
-
-    /// One step of the plant, as the node's loop steps it.
-    fn step(&mut self) {
-        let (outs, state) = self.system.step();
-        if let (Some(j), Some(state)) = (&mut self.joint, state) {
-            j.state = state;
-        }
-        self.last = Some(outs);
-        self.steps += 1;
-    }
-}
-
-/// Apply schedule entry `ev` of valve `v` to its plant before the plant's next step.
+/// Applies schedule entry `ev` of valve `v` before the bank's next step; a parameter change
+/// takes the parameter changes of the same step that follow it in `pending` along (the shell
+/// applied them as one set).
 fn apply(
-    plant: &mut Plant,
-    models: &mut [Model],
+    bank: &mut Bank,
     (v, ev): (usize, &ScheduleEvent),
-    actuators: Option<&dyn Actuators>,
+    pending: &mut VecDeque<(usize, ScheduleEvent)>,
     report: &mut Report,
 ) -> Result<(), Error> {
     match ev.kind {
         ScheduleEvent::KIND_COMMAND => {
-            plant.system.command(models[v].sub, ev.command_voltage);
+            bank.command(v, ev.command_voltage);
             report.commands_applied += 1;
         }
         ScheduleEvent::KIND_PARAMETER => {
-            let value = ev.parameter_value().ok_or_else(|| {
-                Error::Schedule(format!(
-                    "parameter `{}` has unknown type {}",
-                    ev.parameter_name, ev.parameter_type
-                ))
+            let mut set = vec![(v, ev.clone())];
+            while let Some((w, next)) = pending.front() {
+                if next.kind != ScheduleEvent::KIND_PARAMETER || next.step != ev.step {
+                    break;
+                }
+                set.push((*w, next.clone()));
+                pending.pop_front();
+            }
+            let values = (set.iter())
+                .map(|(_, e)| {
+                    e.parameter_value().ok_or_else(|| {
+                        Error::Schedule(format!(
+                            "parameter `{}` has unknown type {}",
+                            e.parameter_name, e.parameter_type
+                        ))
+                    })
+                })
+                .collect::<Result<Vec<_>, _>>()?;
+            let changes = set.iter().zip(&values).map(|((valve, e), value)| Change {
+                valve: *valve,
+                name: &e.parameter_name,
+                value,
+            });
+            bank.set_params(changes).map_err(|e| match e {
+                BankError::Valve { source, .. } => Error::Model(source),
+                BankError::Joint { joint, source } => Error::Actuator {
+                    joint,
+                    source: Box::new(source),
+                },
+                e @ BankError::NoValve { .. } => Error::Schedule(e.to_string()),
             })?;
-            set_parameter(plant, models, v, (&ev.parameter_name, value), actuators)?;
-            report.parameter_changes += 1;
+            report.parameter_changes += set.len() as u64;
         }
         ScheduleEvent::KIND_RESET => {
-            // A joint's valves each carry the bank's reset, one after the other: resetting
-            // twice is resetting once.
-            plant.system.reset();
-            report.resets += u64::from(models[v].counts_resets);
+            // The bank's reset is in every valve's schedule, one after the other: resetting
+            // twice is resetting once; the first valve's counts.
+            bank.reset();
+            report.resets += u64::from(v == 0);
         }
         k => return Err(Error::Schedule(format!("unknown event kind {k}"))),
     }
     Ok(())
-}
-
-/// A recorded parameter change on valve `v` of `plant`: a model parameter of the valve, or,
-/// on a joint, a parameter of its actuator; anything else (node settings: watchdog,
-/// recording) leaves the model alone, its effects (watchdog trips) are in the schedule. A
-/// joint is updated, as in the node, only if its valves' parameters or its actuator changed.
-fn set_parameter(
-    plant: &mut Plant,
-    models: &mut [Model],
-    v: usize,
-    (name, value): (&str, ParamValue),
-    actuators: Option<&dyn Actuators>,
-) -> Result<(), Error> {
-    let model_param = param_specs().iter().any(|s| s.name == name);
-    let was = models[v].params.clone();
-    if model_param {
-        models[v].params.set(name, &value).map_err(Error::Model)?;
-    }
-    match (&mut plant.system, &plant.joint) {
-        (model::Plant::Valve(valve), _) if model_param => {
-            valve
-                .update_params(models[v].params.clone())
-                .map_err(Error::Model)?;
-        }
-        (model::Plant::Valve(_), _) => {}
-        (model::Plant::Joint(_), None) => unreachable!("a joint's plant carries its joint"),
-        (
-            model::Plant::Joint(system),
-            Some(Joint {
-                name: joint,
-                valves,
-                ..
-            }),
-        ) => {
-            let mut actuator = *system.actuator();
-            if let (false, ParamValue::F64(x), Some(t)) = (model_param, &value, actuators) {
-                t.set(&mut actuator, name, *x);
-            }
-            if models[v].params == was && actuator == *system.actuator() {
-                return Ok(());
-            }
-            let params: Vec<ValveParams> =
-                valves.iter().map(|&i| models[i].params.clone()).collect();
-            system
-                .update(&params, actuator)
-                .map_err(|e| Error::Actuator {
-                    joint: joint.clone(),
-                    source: Box::new(e),
-                })?;
-        }
-    }
-    Ok(())
-}
-
-impl Model {
-    /// `d` with this valve's name (none for a single valve).
-    fn named(&self, d: Divergence) -> Divergence {
-        Divergence {
-            valve: (!self.name.is_empty()).then(|| self.name.clone()),
-            ..d
-        }
-    }
 }
 
 /// Where a recorded output is: (topic, log time, model step).
@@ -679,16 +572,13 @@ type At<'a> = (&'a str, u64, u64);
 /// Compare a terminal's recorded `states` with the ones recomputed from `outs` (one per
 /// valve, in order): the divergence names the first valve that differs.
 fn compare_states(
-    models: &[Model],
+    names: &[String],
     (topic, log_time, step): At,
     outs: &[Output],
     data: &[u8],
 ) -> Result<Option<Divergence>, Error> {
     let rec: ValveStateArray = decode(topic, step as u32, data)?;
-    let diverged = |valve: Option<&Model>, what| {
-        diverged(valve.map(|m| m.name.clone()), (topic, log_time, step), what)
-    };
-    let names: Vec<String> = models.iter().map(|m| m.name.clone()).collect();
+    let diverged = |valve: Option<&String>, what| diverged(valve.cloned(), (topic, log_time, step), what);
     if rec.names != names || rec.states.len() != outs.len() {
         let (a, b) = (
             to_json(&(&rec.names, rec.states.len())),
@@ -703,7 +593,7 @@ fn compare_states(
     }
     let ours = ValveStateArray {
         header: rec.header.clone(),
-        names,
+        names: names.to_vec(),
         states: rec
             .states
             .iter()
@@ -726,7 +616,7 @@ fn compare_states(
         return Ok(Some(diverged(None, what)));
     };
     let what = first_difference("", &to_json(r), &to_json(o)).unwrap_or_else(bit_pattern);
-    Ok(Some(diverged(Some(&models[i]), what)))
+    Ok(Some(diverged(Some(&names[i]), what)))
 }
 
 /// Compare a recorded `joint_states` with the one recomputed from `states` (one per joint, in

@@ -186,11 +186,11 @@ fn joints(o: &mut String, info: &RunInfo) {
             joint.actuator,
             valves.join(", ")
         );
-        let actuator = crate::node::joints::actuator_of(&joint.actuator);
+        let actuator = crate::model::actuator::table::actuator_of(&joint.actuator);
         for (name, value) in &joint.params {
             let unit = actuator
                 .as_ref()
-                .and_then(|a| crate::node::joints::param(a, name))
+                .and_then(|a| crate::model::actuator::table::param(a, name))
                 .and_then(|p| p.description.rsplit_once(", "))
                 .map_or("", |(_, unit)| unit);
             outln!(o, "    {name} = {value:?} {unit}");

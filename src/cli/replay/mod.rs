@@ -9,8 +9,7 @@ use std::io::Write as _;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use crate::node::record::NodeActuators;
-use crate::record::verify::{verify_with, Divergence, Outcome, Report};
+use crate::record::verify::{verify, Divergence, Outcome, Report};
 use crate::record::Error as RecordError;
 
 /// Arguments of `valve_sim replay`.
@@ -84,7 +83,7 @@ pub fn run(args: Args) -> Result<ExitCode, Error> {
         publish::publish(&args.file, args.rate, args.repeat)?;
         return Ok(ExitCode::SUCCESS);
     }
-    match verify_with(&args.file, args.allow_truncated, &NodeActuators)? {
+    match verify(&args.file, args.allow_truncated)? {
         Outcome::Identical(r) => {
             let _ = writeln!(std::io::stdout().lock(), "{}", identical(&r));
             Ok(ExitCode::SUCCESS)

@@ -28,6 +28,7 @@ pub mod contact;
 pub mod cylinder;
 pub mod joint;
 pub mod muscle;
+pub mod table;
 
 use thiserror::Error;
 

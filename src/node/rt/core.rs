@@ -15,13 +15,15 @@ use std::time::Duration;
 
 use ros2_client::ParameterValue;
 
+use crate::model::actuator::table;
+use crate::model::{param_specs, ParamValue};
+
 use crate::model::{
-    self, Actuator, ActuatorError, BankError, CommandOutcome, ConfigError, JointState, Output,
-    ValveParams,
+    ActuatorError, Bank, BankError, Change, CommandOutcome, ConfigError, Events, JointState,
+    Output,
 };
 use crate::msgs::Time;
 
-use super::super::joints::JointConfig;
 use super::super::params::{ClockMode, Config, ParamError, ValveSettings};
 use super::super::sink::{CommandEvent, Event, JointEvent, ParamChangeEvent, TickEvent};
 use super::Error;
@@ -125,22 +127,9 @@ pub struct ValveCounts {
     pub trips: u64,
 }
 
-/// What steps ([`model::Plant`]: a valve on its fixed chambers, or an actuated joint's valves
-/// and mechanism) and which of the bank's valves and joints it carries.
-#[derive(Clone)]
-struct Plant {
-    system: model::Plant,
-    /// Its valves' bank indices, in the system's order.
-    valves: Vec<usize>,
-    /// A joint's index in [`Config::joints`] and its state after the last step.
-    joint: Option<(usize, JointState)>,
-}
-
 /// One valve of the bank and its watchdog.
+#[derive(Default)]
 struct ValveSlot {
-    /// The plant the valve is part of ([`Core::plants`]) and its index there.
-    plant: usize,
-    sub: usize,
     counts: ValveCounts,
     /// Ticks since the last accepted command.
     since_command: u64,
@@ -149,8 +138,7 @@ struct ValveSlot {
     tripped: bool,
     /// The last tick, for `~/step` with 0 ticks.
     last: Option<TickEvent>,
-    /// The output of the tick being run, and the fail-safe voltage its watchdog applied.
-    output: Output,
+    /// The fail-safe voltage its watchdog applied in the tick being run.
     trip: Option<f64>,
 }
 
@@ -184,7 +172,7 @@ struct Schedule {
 /// The loop's state machine.
 pub struct Core {
     slots: Vec<ValveSlot>,
-    plants: Vec<Plant>,
+    bank: Bank,
     config: Config,
     schedule: Schedule,
     /// `tick` of the bank's last output (0 after start and reset; the valves step together).
@@ -198,11 +186,12 @@ impl Core {
     /// The bank of `config.valves`, each configured by its own parameters; time 0 is the
     /// start of the deadline series.
     pub fn new(config: Config) -> Result<Self, ParamError> {
-        let (plants, slots) = plants(&config)?;
+        let bank = Bank::new(&config.bank_spec()?);
+        let slots = (0..bank.len()).map(|_| ValveSlot::default()).collect();
         let period = wall_period(&config);
         Ok(Core {
             slots,
-            plants,
+            bank,
             config,
             schedule: Schedule {
                 period,
@@ -284,7 +273,7 @@ impl Core {
         let Some(slot) = self.slots.get_mut(c.valve) else {
             return;
         };
-        let outcome = self.plants[slot.plant].system.command(slot.sub, c.value);
+        let outcome = self.bank.command(c.valve, c.value);
         self.counts.commands += 1;
         slot.counts.commands += 1;
         if outcome != CommandOutcome::Rejected {
@@ -343,21 +332,31 @@ impl Core {
     }
 
     /// Puts a validated new configuration in force from the next tick, announcing each of
-    /// `changes`; if the model refuses any valve's parameters nothing changes.
+    /// `changes`: what differs in its plants goes to the bank ([`Bank::set_params`]); if the
+    /// bank refuses it nothing changes.
     pub fn configure(
         &mut self,
         config: Config,
         changes: Vec<(String, ParameterValue)>,
         out: &mut Vec<Effect>,
     ) {
-        let before = self.plants.clone();
-        for plant in &mut self.plants {
-            if let Err(notice) = update(plant, &config, &self.config) {
-                // Back to the plants as they were (state and parameters).
-                self.plants = before;
-                out.push(Effect::Notice(notice));
-                return;
-            }
+        let plant = plant_changes(&self.config, &config);
+        let routed = plant.iter().map(|(valve, name, value)| Change {
+            valve: *valve,
+            name,
+            value,
+        });
+        if let Err(e) = self.bank.set_params(routed) {
+            let notice = match e {
+                BankError::Valve { source, .. } => Notice::ParamsRejectedByModel(source),
+                BankError::Joint { joint, source } => Notice::ParamsRejectedByActuator {
+                    joint,
+                    error: source,
+                },
+                BankError::NoValve { .. } => unreachable!("a valve of the configuration"),
+            };
+            out.push(Effect::Notice(notice));
+            return;
         }
         self.config = config;
         for (name, value) in changes {
@@ -373,9 +372,7 @@ impl Core {
     /// tick 1 again (the simulated clock runs on). Returns the last tick before the reset.
     pub fn reset(&mut self, out: &mut Vec<Effect>) -> u64 {
         let after_tick = self.last_tick;
-        for plant in &mut self.plants {
-            plant.system.reset();
-        }
+        self.bank.reset();
         for slot in &mut self.slots {
             slot.since_command = 0;
             slot.armed = false;
@@ -427,19 +424,6 @@ impl Core {
         self.slots[0].last.ok_or(Error::NoTickYet)
     }
 
-    /// Steps every plant one tick, leaving each valve's output in its slot.
-    fn step_plants(&mut self) {
-        for plant in &mut self.plants {
-            let (outs, joint) = plant.system.step();
-            for (&valve, out) in plant.valves.iter().zip(outs) {
-                self.slots[valve].output = out;
-            }
-            if let (Some((_, state)), Some(now)) = (&mut plant.joint, joint) {
-                *state = now;
-            }
-        }
-    }
-
     /// Advances every valve one tick (each watchdog first).
     fn tick(&mut self, wall: Time, out: &mut Vec<Effect>) {
         let rate_hz = self.config.rate_hz();
@@ -454,143 +438,116 @@ impl Core {
         };
         // The valves step together: this is tick `last_tick + 1` of each.
         let effective_tick = self.last_tick + 1;
-        let (mut clamped, mut rejected) = (0, 0);
-        let settings = self.config.valves.iter().map(|v| &v.settings);
-        for (slot, settings) in self.slots.iter_mut().zip(settings) {
-            slot.trip = slot.watchdog(settings, rate_hz);
-            if let Some(v) = slot.trip {
-                self.plants[slot.plant].system.command(slot.sub, v);
-            }
-        }
-        self.step_plants();
         let settings = self.config.valves.iter().map(|v| &v.settings);
         for (valve, (slot, settings)) in self.slots.iter_mut().zip(settings).enumerate() {
+            slot.trip = slot.watchdog(settings, rate_hz);
             if let Some(v) = slot.trip {
-                self.counts.watchdog_trips += 1;
-                let event = Event::WatchdogTrip {
-                    effective_tick,
-                    failsafe_voltage: v,
-                };
-                out.push(Effect::Valve { valve, event });
-                out.push(Effect::Notice(Notice::WatchdogTripped {
-                    valve,
-                    timeout_s: settings.command_timeout,
-                    failsafe_voltage: v,
-                }));
+                self.bank.command(valve, v);
             }
-            let output = slot.output;
-            debug_assert_eq!(output.tick, effective_tick);
-            slot.since_command = slot.since_command.saturating_add(1);
-            clamped += output.clamped_commands;
-            rejected += output.rejected_commands;
-            if !output_is_finite(&output) {
-                self.counts.non_finite_outputs += 1;
-            }
-            let t = TickEvent { output, stamp };
-            slot.last = Some(t);
-            out.push(Effect::Valve {
-                valve,
-                event: Event::Tick(t),
-            });
         }
-        let joints = self
-            .plants
-            .iter()
-            .filter_map(|p| p.joint.map(|(_, state)| state));
-        for (joint, state) in joints.enumerate() {
-            let event = Event::Joint(JointEvent {
-                joint,
-                tick: effective_tick,
-                stamp,
-                state,
-            });
-            out.push(Effect::Bank(event));
-        }
+        let mut tick = TickEffects {
+            slots: &mut self.slots,
+            config: &self.config,
+            counts: &mut self.counts,
+            out,
+            effective_tick,
+            stamp,
+            clamped: 0,
+            rejected: 0,
+        };
+        self.bank.step(&mut tick);
+        let (clamped, rejected) = (tick.clamped, tick.rejected);
         self.last_tick = effective_tick;
         let c = &mut self.counts;
         (c.ticks, c.clamped, c.rejected, c.last_stamp) = (c.ticks + 1, clamped, rejected, stamp);
     }
 }
 
-/// The plants of `config` (its actuated joints in order, then each valve in no joint,
-/// [`model::plants`]) and the bank's slots.
-fn plants(config: &Config) -> Result<(Vec<Plant>, Vec<ValveSlot>), ParamError> {
-    let joints: Vec<(usize, &JointConfig)> = (config.joints.iter().enumerate())
-        .filter(|(_, j)| j.actuator != Actuator::Fixed)
-        .collect();
-    let params: Vec<ValveParams> = config.valves.iter().map(|v| v.params.clone()).collect();
-    let of = joints
-        .iter()
-        .map(|(_, j)| (j.valves.as_slice(), j.actuator));
-    let (systems, seats) = model::plants(&params, of).map_err(|e| match e {
-        BankError::Valve { source, .. } => ParamError::from(source),
-        BankError::Joint { joint, source } => ParamError::Actuator {
-            joint: joints[joint].1.name.clone(),
-            source,
-        },
-    })?;
-    // The joints' plants come first, each with its valves in the actuator's order; every
-    // other plant is the one valve seated in it.
-    let mut plants: Vec<Plant> = (systems.into_iter().enumerate())
-        .map(|(p, system)| Plant {
-            system,
-            valves: joints
-                .get(p)
-                .map_or_else(Vec::new, |(_, j)| j.valves.clone()),
-            joint: joints
-                .get(p)
-                .map(|(index, _)| (*index, JointState::default())),
-        })
-        .collect();
-    for (valve, seat) in seats.iter().enumerate() {
-        if plants[seat.plant].joint.is_none() {
-            plants[seat.plant].valves = vec![valve];
-        }
-    }
-    let slots = seats
-        .into_iter()
-        .map(|seat| ValveSlot {
-            plant: seat.plant,
-            sub: seat.sub,
-            counts: ValveCounts::default(),
-            since_command: 0,
-            armed: false,
-            tripped: false,
-            last: None,
-            output: Output::default(),
-            trip: None,
-        })
-        .collect();
-    Ok((plants, slots))
+/// What one tick hands the sinks, as the bank steps: each valve's watchdog trip and output,
+/// then each joint's state.
+struct TickEffects<'a> {
+    slots: &'a mut [ValveSlot],
+    config: &'a Config,
+    counts: &'a mut LoopCounts,
+    out: &'a mut Vec<Effect>,
+    effective_tick: u64,
+    stamp: Time,
+    clamped: u64,
+    rejected: u64,
 }
 
-/// Puts `config`'s parameters in force on `plant` if they differ from `old`'s.
-fn update(plant: &mut Plant, config: &Config, old: &Config) -> Result<(), Notice> {
-    match (&mut plant.system, plant.joint) {
-        (model::Plant::Valve(v), _) => {
-            let i = plant.valves[0];
-            let new = &config.valves[i].params;
-            if *new == old.valves[i].params {
-                return Ok(());
-            }
-            v.update_params(new.clone())
-                .map_err(Notice::ParamsRejectedByModel)
+impl Events for TickEffects<'_> {
+    fn valve(&mut self, valve: usize, output: &Output) {
+        let slot = &mut self.slots[valve];
+        if let Some(v) = slot.trip {
+            self.counts.watchdog_trips += 1;
+            let event = Event::WatchdogTrip {
+                effective_tick: self.effective_tick,
+                failsafe_voltage: v,
+            };
+            self.out.push(Effect::Valve { valve, event });
+            self.out.push(Effect::Notice(Notice::WatchdogTripped {
+                valve,
+                timeout_s: self.config.valves[valve].settings.command_timeout,
+                failsafe_voltage: v,
+            }));
         }
-        (model::Plant::Joint(system), Some((index, _))) => {
-            let (new, was) = (&config.joints[index], &old.joints[index]);
-            let params = config.joint_params(new);
-            if new == was && params == old.joint_params(was) {
-                return Ok(());
-            }
-            system
-                .update(&params, new.actuator)
-                .map_err(|error| Notice::ParamsRejectedByActuator {
-                    joint: new.name.clone(),
-                    error,
-                })
+        debug_assert_eq!(output.tick, self.effective_tick);
+        slot.since_command = slot.since_command.saturating_add(1);
+        self.clamped += output.clamped_commands;
+        self.rejected += output.rejected_commands;
+        if !output_is_finite(output) {
+            self.counts.non_finite_outputs += 1;
         }
-        (model::Plant::Joint(_), None) => unreachable!("a joint's plant carries its joint"),
+        let t = TickEvent {
+            output: *output,
+            stamp: self.stamp,
+        };
+        slot.last = Some(t);
+        self.out.push(Effect::Valve {
+            valve,
+            event: Event::Tick(t),
+        });
     }
+
+    fn joint(&mut self, joint: usize, state: &JointState) {
+        let event = Event::Joint(JointEvent {
+            joint,
+            tick: self.effective_tick,
+            stamp: self.stamp,
+            state: *state,
+        });
+        self.out.push(Effect::Bank(event));
+    }
+}
+
+/// What differs between the plants of `old` and `new`, as the bank's changes (valve, name,
+/// value): each model parameter of a valve, each actuator parameter of a joint (to its first
+/// valve, [`Change`]). Values compare by their bits.
+fn plant_changes(old: &Config, new: &Config) -> Vec<(usize, &'static str, ParamValue)> {
+    let same = |a: &ParamValue, b: &ParamValue| match (a, b) {
+        (ParamValue::F64(x), ParamValue::F64(y)) => x.to_bits() == y.to_bits(),
+        _ => a == b,
+    };
+    let mut out = Vec::new();
+    for (valve, (a, b)) in old.valves.iter().zip(&new.valves).enumerate() {
+        for spec in param_specs() {
+            if let (Ok(x), Ok(y)) = (a.params.get(spec.name), b.params.get(spec.name)) {
+                if !same(&x, &y) {
+                    out.push((valve, spec.name, y));
+                }
+            }
+        }
+    }
+    for (a, b) in old.actuated().zip(new.actuated()) {
+        for p in table::params_of(&b.actuator) {
+            let (x, y) = ((p.get)(&a.actuator), (p.get)(&b.actuator));
+            if let Some(y) = y.filter(|y| x.map(f64::to_bits) != Some(y.to_bits())) {
+                out.push((b.valves[0], p.name, ParamValue::F64(y)));
+            }
+        }
+    }
+    out
 }
 
 /// Wall time between ticks in the configured mode; `None` when the loop does not wait.

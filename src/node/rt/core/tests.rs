@@ -5,7 +5,7 @@ use std::time::Duration;
 use ros2_client::ParameterValue;
 
 use super::*;
-use crate::model::{Actuated, CommandOutcome, Valve};
+use crate::model::{Actuated, Actuator, CommandOutcome, Valve};
 
 /// The default configuration (the default preset runs at 1 kHz) in `mode`, edited.
 fn config(mode: ClockMode, edit: impl FnOnce(&mut Config)) -> Config {

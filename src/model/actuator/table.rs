@@ -1,7 +1,8 @@
-//! The actuators' ROS parameters: what each joint of the node is driven by
-//! ([`crate::model::actuator`]), declared once in [`ACTUATOR_PARAMS`].
+//! The actuators by name: each kind and preset, and every actuator parameter with the name the
+//! node, `simulate --terminal` and a recording give it, declared once in [`ACTUATOR_PARAMS`].
 //!
-//! An actuator belongs to a joint (the name `joint_states` carries):
+//! An actuator belongs to a joint (the name `joint_states` carries). The node's parameters
+//! (the `--terminal` file takes the same names):
 //! - Single-valve mode: `actuator` (`fixed`, the default: today's fixed chambers, no joint;
 //!   `cylinder`; `muscle`) and the joint's name `joint` (default: the actuator's, `cylinder`
 //!   or `muscle`); the actuator's parameters unprefixed (`bore`, `load_force`).
@@ -18,8 +19,10 @@
 //! Ranges are the model's ([`Actuator`]'s checks), applied once when the configuration is
 //! built: an error names the prefixed parameter, its value and the allowed range.
 
-use crate::model::actuator::{cylinder::Cylinder, joint::MusclePair, muscle::MuscleLoad};
-use crate::model::{Actuator, ActuatorError};
+use super::cylinder::Cylinder;
+use super::joint::MusclePair;
+use super::muscle::MuscleLoad;
+use super::{Actuator, ActuatorError};
 
 /// The `actuator` values.
 pub const KINDS: &[&str] = &["fixed", "cylinder", "muscle", "muscle_pair"];
@@ -75,7 +78,7 @@ pub enum BuildError {
 /// [`DEFAULT_MUSCLE_PRESET`]; other kinds take none), with `params` set by their node names,
 /// in order. Ranges are checked where the actuator meets its valves ([`Actuated::new`]).
 ///
-/// [`Actuated::new`]: crate::model::Actuated::new
+/// [`Actuated::new`]: super::Actuated::new
 pub fn build<'a>(
     kind: &str,
     preset: Option<&str>,
@@ -109,19 +112,11 @@ pub fn named(actuator: &Actuator, mut e: ActuatorError) -> ActuatorError {
     e
 }
 
-/// One joint of the node: its name, the valves (bank indices) driving it and its actuator.
-#[derive(Debug, Clone, PartialEq)]
-pub struct JointConfig {
-    pub name: String,
-    pub valves: Vec<usize>,
-    pub actuator: Actuator,
-}
-
 /// One actuator parameter of one actuator kind.
 pub struct ActuatorParam {
     /// The ROS name (prefixed by the joint's in terminal mode).
     pub name: &'static str,
-    /// The model's name of the field, as [`crate::model::ActuatorError::OutOfRange`] says it.
+    /// The model's name of the field, as [`ActuatorError::OutOfRange`] says it.
     pub model: &'static str,
     pub runtime: bool,
     /// Meaning and unit.

@@ -1,0 +1,290 @@
+//! The bank of plants, stepped in one place: the node's loop, `valve_sim simulate` and
+//! `valve_sim replay` each own a [`Bank`] and nothing else steps a valve or a joint, so a
+//! recording re-simulates with the very code that made it.
+//!
+//! A bank is built from a validated [`BankSpec`]: one plant per actuated joint, in the joints'
+//! order (its valves and mechanism in one RK4 step, [`Actuated`]), then one plant per valve in
+//! no joint, on its fixed chambers ([`Valve`]). The plants do not interact, so their order
+//! changes no bit. Its inputs are setpoints ([`Bank::command`]), parameter changes
+//! ([`Bank::set_params`]) and resets ([`Bank::reset`]), each taking effect at the next
+//! [`Bank::step`]; a step advances every plant one output tick and then hands each valve's
+//! output, in bank order, and each joint's state, in joint order, to the caller's [`Events`].
+//!
+//! Pure and allocation-free per step, like the rest of the model (a parameter change builds
+//! the changed valves' new models; it is an event, not a step).
+
+use thiserror::Error;
+
+use super::actuator::{table, Actuated, Actuator, ActuatorError, JointState};
+use super::params::{param_spec, ConfigError, ParamValue, ValveParams};
+use super::spec::{BankSpec, JointSpec};
+use super::valve::{check_stability, CommandOutcome, Output, Valve};
+
+/// One thing the bank steps.
+#[allow(clippy::large_enum_variant)] // A handful, made once: inline valves step without a hop.
+#[derive(Clone)]
+enum Plant {
+    /// A valve in no joint, on its fixed chambers.
+    Valve(Valve),
+    /// A joint's valves and mechanism.
+    Joint(Actuated),
+}
+
+/// Where a valve steps: its plant (index in the plants) and its index among that plant's
+/// valves.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Seat {
+    plant: usize,
+    sub: usize,
+}
+
+/// What a step hands out, in this order: every valve's output (bank order), then every
+/// joint's state (joint order). Both default to doing nothing.
+pub trait Events {
+    fn valve(&mut self, _valve: usize, _output: &Output) {}
+    fn joint(&mut self, _joint: usize, _state: &JointState) {}
+}
+
+/// Ignores every event (the outputs stay readable through [`Bank::outputs`]).
+impl Events for () {}
+
+/// A parameter change the bank refused; nothing of the set it came in changed.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum BankError {
+    #[error("valve {valve}: {source}")]
+    Valve { valve: usize, source: ConfigError },
+    #[error("joint `{joint}`: {source}")]
+    Joint {
+        joint: String,
+        source: ActuatorError,
+    },
+    #[error("no valve {valve} in a bank of {valves}")]
+    NoValve { valve: usize, valves: usize },
+}
+
+/// One parameter change: parameter `name` of valve `valve` (bank index): a model parameter of
+/// the valve ([`crate::model::param_specs`]) or, for a valve that drives a joint, a parameter of
+/// the joint's actuator by its [`table`] name. Any other name (a shell's setting: a watchdog,
+/// the recording) is not the plant's and leaves the bank alone.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Change<'a> {
+    pub valve: usize,
+    pub name: &'a str,
+    pub value: &'a ParamValue,
+}
+
+/// The bank of valves and actuated joints (module docs).
+#[derive(Clone)]
+pub struct Bank {
+    /// Each valve's parameters in force.
+    params: Vec<ValveParams>,
+    joints: Vec<JointSpec>,
+    /// Per valve: the joint it drives.
+    joint_of: Vec<Option<usize>>,
+    /// The joints' plants first (plant `j` is joint `j`), then each valve in no joint.
+    plants: Vec<Plant>,
+    /// Per plant: the joint it is, or the valve in no joint it is.
+    owners: Vec<usize>,
+    seats: Vec<Seat>,
+    /// Per valve: its output of the last step (default before the first).
+    outputs: Vec<Output>,
+    /// Per joint: its state at the end of the last step (at rest before the first).
+    states: Vec<JointState>,
+}
+
+impl Bank {
+    /// The bank of `spec`, at rest.
+    pub fn new(spec: &BankSpec) -> Self {
+        let valves = spec.valves();
+        let mut plants = Vec::with_capacity(valves.len());
+        let mut seats = vec![None; valves.len()];
+        let mut joint_of = vec![None; valves.len()];
+        let mut owners: Vec<usize> = (0..spec.joints().len()).collect();
+        for (joint, j) in spec.joints().iter().enumerate() {
+            let params: Vec<ValveParams> =
+                j.valves.iter().map(|&v| valves[v].params.clone()).collect();
+            let system = Actuated::new(&params, j.actuator).expect("checked by BankSpec::new");
+            for (sub, &v) in j.valves.iter().enumerate() {
+                let plant = plants.len();
+                seats[v] = Some(Seat { plant, sub });
+                joint_of[v] = Some(joint);
+            }
+            plants.push(Plant::Joint(system));
+        }
+        let seats = (valves.iter().zip(seats).enumerate())
+            .map(|(valve, (v, seat))| {
+                seat.unwrap_or_else(|| {
+                    owners.push(valve);
+                    let valve = Valve::new(v.params.clone()).expect("checked by BankSpec::new");
+                    plants.push(Plant::Valve(valve));
+                    Seat {
+                        plant: plants.len() - 1,
+                        sub: 0,
+                    }
+                })
+            })
+            .collect();
+        Bank {
+            params: valves.iter().map(|v| v.params.clone()).collect(),
+            joints: spec.joints().to_vec(),
+            joint_of,
+            plants,
+            owners,
+            seats,
+            outputs: vec![Output::default(); valves.len()],
+            states: vec![JointState::default(); spec.joints().len()],
+        }
+    }
+
+    /// How many valves.
+    pub fn len(&self) -> usize {
+        self.seats.len()
+    }
+
+    /// Whether the bank has no valve (never: a spec has one at least).
+    pub fn is_empty(&self) -> bool {
+        self.seats.is_empty()
+    }
+
+    /// Hands setpoint `v`, V, to valve `valve`, effective from the next step.
+    ///
+    /// # Panics
+    /// If the bank has no valve `valve` (shells take valve indices from the spec).
+    pub fn command(&mut self, valve: usize, v: f64) -> CommandOutcome {
+        let seat = self.seats[valve];
+        match &mut self.plants[seat.plant] {
+            Plant::Valve(valve) => valve.command(v),
+            Plant::Joint(system) => system.command(seat.sub, v).expect("a valve of the joint"),
+        }
+    }
+
+    /// Puts `changes` in force from the next step, all or nothing: every changed valve and
+    /// joint is checked with its new parameters before any changes. A valve or joint whose
+    /// parameters come out as they were is left untouched.
+    pub fn set_params<'a>(
+        &mut self,
+        changes: impl IntoIterator<Item = Change<'a>>,
+    ) -> Result<(), BankError> {
+        let mut params: Vec<Option<ValveParams>> = vec![None; self.params.len()];
+        let mut actuators: Vec<Option<Actuator>> = vec![None; self.joints.len()];
+        for c in changes {
+            let Some(own) = self.params.get(c.valve) else {
+                let valves = self.params.len();
+                return Err(BankError::NoValve {
+                    valve: c.valve,
+                    valves,
+                });
+            };
+            if param_spec(c.name).is_ok() {
+                let p = params[c.valve].get_or_insert_with(|| own.clone());
+                p.set(c.name, c.value).map_err(|source| BankError::Valve {
+                    valve: c.valve,
+                    source,
+                })?;
+            } else if let Some(joint) = self.joint_of[c.valve] {
+                let a = actuators[joint].get_or_insert(self.joints[joint].actuator);
+                if let (Some(p), ParamValue::F64(x)) = (table::param(a, c.name), c.value) {
+                    (p.set)(a, *x);
+                }
+            }
+        }
+        let changed = |v: usize| params[v].as_ref().is_some_and(|p| *p != self.params[v]);
+        // Check everything before changing anything.
+        for (valve, p) in params.iter().enumerate() {
+            if let (Some(p), None, true) = (p, self.joint_of[valve], changed(valve)) {
+                check_stability(p).map_err(|source| BankError::Valve { valve, source })?;
+            }
+        }
+        let mut joints = Vec::new();
+        for (joint, j) in self.joints.iter().enumerate() {
+            let actuator = actuators[joint].unwrap_or(j.actuator);
+            if actuator == j.actuator && !j.valves.iter().any(|&v| changed(v)) {
+                continue;
+            }
+            let valve_params: Vec<ValveParams> = (j.valves.iter())
+                .map(|&v| params[v].clone().unwrap_or_else(|| self.params[v].clone()))
+                .collect();
+            Actuated::new(&valve_params, actuator).map_err(|e| BankError::Joint {
+                joint: j.name.clone(),
+                source: table::named(&actuator, e),
+            })?;
+            joints.push((joint, valve_params, actuator));
+        }
+        for (joint, valve_params, actuator) in joints {
+            let Plant::Joint(system) = &mut self.plants[joint] else {
+                unreachable!("joint j is plant j");
+            };
+            system.update(&valve_params, actuator).expect("checked above");
+            self.joints[joint].actuator = actuator;
+        }
+        for (valve, p) in params.into_iter().enumerate() {
+            let Some(p) = p.filter(|p| *p != self.params[valve]) else {
+                continue;
+            };
+            if let Plant::Valve(v) = &mut self.plants[self.seats[valve].plant] {
+                v.update_params(p.clone()).expect("checked above");
+            }
+            self.params[valve] = p;
+        }
+        Ok(())
+    }
+
+    /// Back to rest: every valve and joint at its initial state; the next step is tick 1
+    /// again (parameters and setpoints as they are: see [`Valve::reset`]).
+    pub fn reset(&mut self) {
+        for plant in &mut self.plants {
+            match plant {
+                Plant::Valve(v) => v.reset(),
+                Plant::Joint(system) => system.reset(),
+            }
+        }
+    }
+
+    /// One output tick of every plant; then `events` gets every valve's output and every
+    /// joint's state (module docs).
+    pub fn step(&mut self, events: &mut impl Events) {
+        for (plant, &owner) in self.plants.iter_mut().zip(&self.owners) {
+            match plant {
+                Plant::Valve(v) => self.outputs[owner] = v.step(),
+                Plant::Joint(system) => {
+                    let o = system.step();
+                    for (&v, out) in self.joints[owner].valves.iter().zip(o.valves) {
+                        self.outputs[v] = out;
+                    }
+                    self.states[owner] = o.joint.unwrap_or_default();
+                }
+            }
+        }
+        for (valve, out) in self.outputs.iter().enumerate() {
+            events.valve(valve, out);
+        }
+        for (joint, state) in self.states.iter().enumerate() {
+            events.joint(joint, state);
+        }
+    }
+
+    /// Each valve's output of the last step, in bank order.
+    pub fn outputs(&self) -> &[Output] {
+        &self.outputs
+    }
+
+    /// Each joint's state at the end of the last step, in joint order.
+    pub fn joint_states(&self) -> &[JointState] {
+        &self.states
+    }
+
+    /// The joint valve `valve` drives, if any.
+    pub fn joint_of(&self, valve: usize) -> Option<usize> {
+        self.joint_of[valve]
+    }
+
+    /// Each valve's parameters in force, in bank order.
+    pub fn params(&self) -> &[ValveParams] {
+        &self.params
+    }
+
+    /// The actuated joints with their actuators in force.
+    pub fn joints(&self) -> &[JointSpec] {
+        &self.joints
+    }
+}
