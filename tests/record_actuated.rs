@@ -9,9 +9,9 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use record_common::*;
+use valve_sim::model::actuator::table::{actuator_of, muscle_of, muscle_preset, params_of};
 use valve_sim::model::{Actuated, Actuator, JointState, Output, ParamValue, ValveParams};
 use valve_sim::msgs::JointState as JointStateMsg;
-use valve_sim::model::actuator::table::{actuator_of, muscle_of, muscle_preset, params_of};
 use valve_sim::record::cdr::encode;
 use valve_sim::record::reader::scan;
 use valve_sim::record::verify::{verify, Outcome, Report};

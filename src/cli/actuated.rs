@@ -1,6 +1,8 @@
-//! `valve_sim simulate --actuator cylinder|muscle`: the valve driving an actuator, headless.
+//! `valve_sim simulate` of one valve, headless: on its fixed chambers, or with
+//! `--actuator cylinder|muscle` driving an actuator.
 //!
-//! The valve and the mechanism are stepped together ([`Actuated`], one RK4 step for all of
+//! The valve, and the mechanism it drives, are stepped by a [`Bank`] of one valve (as the
+//! node steps them). With an actuator, the valve and the mechanism are stepped together ([`Actuated`], one RK4 step for all of
 //! it), exactly as the node steps an actuated valve, so a recording of this run replays bit for
 //! bit like a node's (`valve_sim replay`: format 3, the joint's `joint_states`). The actuator
 //! is the model's ([`crate::model::actuator::table`], named as the node names it): its kind's preset (a Festo DSNU-25, a DMSP-20
@@ -39,7 +41,7 @@ pub enum Error {
     Set { arg: String, source: BuildError },
     #[error("--actuator {actuator}: {source}")]
     Actuator {
-        actuator: &'static str,
+        actuator: String,
         source: ActuatorError,
     },
     #[error("--joint `{0}` is invalid: a joint name is a ROS name token ([A-Za-z_][A-Za-z0-9_]*)")]
@@ -88,32 +90,35 @@ fn actuator(kind: &str, valve: &ValveArgs) -> Result<(Actuator, ValveArgs), Erro
     Ok((actuator, valve))
 }
 
-/// `simulate --actuator`.
+/// `simulate` of one valve: on its fixed chambers, or driving `--actuator`.
 pub fn run(args: Args) -> Result<ExitCode, simulate::Error> {
-    let kind = args
-        .actuator
-        .as_deref()
-        .expect("dispatched with --actuator");
-    let (actuator, valve) = actuator(kind, &args.valve)?;
-    let params = valve.params()?;
-    let name = args.joint.clone().unwrap_or_else(|| kind.to_string());
+    let (joint, params) = match args.actuator.as_deref() {
+        None => (None, args.valve.params()?),
+        Some(kind) => {
+            let (actuator, valve) = actuator(kind, &args.valve)?;
+            let name = args.joint.clone().unwrap_or_else(|| kind.to_string());
+            let joint = JointDraft {
+                name,
+                valves: vec![String::new()],
+                actuator,
+            };
+            (Some(joint), valve.params()?)
+        }
+    };
     let valve = ValveSpec {
         name: String::new(),
         params: params.clone(),
     };
-    let joint = JointDraft {
-        name,
-        valves: vec![String::new()],
-        actuator,
-    };
-    let spec = BankSpec::new(vec![valve], vec![joint]).map_err(|e| match e {
+    let spec = BankSpec::new(vec![valve], joint.into_iter().collect()).map_err(|e| match e {
         SpecError::Actuator { source, .. } => Error::Actuator {
-            actuator: actuator.name(),
+            actuator: args.actuator.clone().unwrap_or_default(),
             source,
-        },
-        SpecError::JointName { name, .. } | SpecError::JointTaken { name, .. } => {
-            Error::Joint(name)
         }
+        .into(),
+        SpecError::JointName { name, .. } | SpecError::JointTaken { name, .. } => {
+            Error::Joint(name).into()
+        }
+        SpecError::Valve { source, .. } => simulate::Error::Config(source),
         e => unreachable!("one valve and its joint break no other rule: {e}"),
     })?;
     let mut bank = Bank::new(&spec);
@@ -131,7 +136,10 @@ pub fn run(args: Args) -> Result<ExitCode, simulate::Error> {
         )?),
         None => None,
     };
-    let (csv, target) = open_csv(&args.out, CsvSink::with_joint_columns)?;
+    let joint_columns = !spec.joints().is_empty();
+    let (csv, target) = open_csv(&args.out, |w| {
+        CsvSink::with_valve_column(w, Vec::new(), joint_columns)
+    })?;
     let started = Instant::now();
     let mut sinks = ((csv, ProgressSink::new(ticks)), mcap);
     let mut driver = ProfileDriver::new(&profile);

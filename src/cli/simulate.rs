@@ -372,11 +372,6 @@ impl<W: Write> CsvSink<W> {
         Self::with_valve_column(w, Vec::new(), false)
     }
 
-    /// As [`Self::new`], for an actuated valve: [`CSV_JOINT_HEADER`] after the valve's columns.
-    pub fn with_joint_columns(w: W) -> io::Result<Self> {
-        Self::with_valve_column(w, Vec::new(), true)
-    }
-
     /// As [`Self::new`], for a valve terminal: a leading `valve` column; the ticks come valve
     /// by valve, in the order of `names` (ROS name tokens: no quoting needed). `joints`: the
     /// terminal has actuated joints, each row ends with [`CSV_JOINT_HEADER`] (its valve's
@@ -696,32 +691,7 @@ pub fn run(args: Args) -> Result<ExitCode, Error> {
     if args.valves.is_some() || args.terminal.is_some() {
         return crate::cli::terminal::run(args);
     }
-    if args.actuator.is_some() {
-        return crate::cli::actuated::run(args);
-    }
-    // Validate everything before creating the output file.
-    let params = args.valve.params()?;
-    let input = args.input.clone().unwrap_or_default();
-    let profile: Profile = input.parse()?;
-    let ticks = tick_count(args.duration, params.rate_hz)?;
-    let mut valve = Valve::new(params)?;
-    // The recording starts first, so a recording that cannot start leaves no CSV behind.
-    let mcap = match args.record.options() {
-        Some(o) => Some(crate::cli::record::McapSink::start(
-            &o,
-            valve.params(),
-            &input,
-            args.duration,
-            None,
-        )?),
-        None => None,
-    };
-    let (csv, target) = open_csv(&args.out, CsvSink::new)?;
-    let started = Instant::now();
-    let mut sinks = ((csv, ProgressSink::new(ticks)), mcap);
-    run_ticks(&mut valve, &profile, ticks, &mut sinks).map_err(Error::Write)?;
-    report_run(ticks, valve.params().rate_hz, started, &target);
-    Ok(ExitCode::SUCCESS)
+    crate::cli::actuated::run(args)
 }
 
 /// The line a finished run prints: ticks, simulated and wall time, where the CSV went.

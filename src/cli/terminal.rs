@@ -199,8 +199,8 @@ fn from_args(args: &Args, spec: &str) -> Result<Terminal, simulate::Error> {
             params: params.clone(),
         })
         .collect();
-    let bank = BankSpec::new(valves, Vec::new())
-        .map_err(|e| spec_error(e, &|_| "--valves".into()))?;
+    let bank =
+        BankSpec::new(valves, Vec::new()).map_err(|e| spec_error(e, &|_| "--valves".into()))?;
     Ok(Terminal { bank, inputs })
 }
 
@@ -349,7 +349,12 @@ pub fn run(args: Args) -> Result<ExitCode, simulate::Error> {
         )?),
         None => None,
     };
-    let names = terminal.bank.valves().iter().map(|v| v.name.clone()).collect();
+    let names = terminal
+        .bank
+        .valves()
+        .iter()
+        .map(|v| v.name.clone())
+        .collect();
     let joint_columns = !terminal.bank.joints().is_empty();
     let (csv, target) = open_csv(&args.out, |w| {
         CsvSink::with_valve_column(w, names, joint_columns)

@@ -214,7 +214,9 @@ impl Bank {
             let Plant::Joint(system) = &mut self.plants[joint] else {
                 unreachable!("joint j is plant j");
             };
-            system.update(&valve_params, actuator).expect("checked above");
+            system
+                .update(&valve_params, actuator)
+                .expect("checked above");
             self.joints[joint].actuator = actuator;
         }
         for (valve, p) in params.into_iter().enumerate() {

@@ -36,12 +36,12 @@ pub const MODEL_VERSION: u32 = 2;
 
 pub mod actuator;
 pub mod analysis;
+pub mod bank;
 pub mod chamber;
 pub mod drive;
 pub mod gas;
 pub mod linear;
 pub mod orifice;
-pub mod bank;
 pub mod params;
 pub mod presets;
 pub mod root;
@@ -53,13 +53,13 @@ pub mod spool;
 pub mod valve;
 
 pub use actuator::{Actuated, ActuatedOutput, Actuator, ActuatorError, JointState};
+pub use bank::{Bank, BankError, Change, Events};
 pub use gas::ThermoProcess;
 pub use orifice::FlowRegime;
 pub use params::{
     param_spec, param_specs, ConfigError, FlowForceModel, FlowModel, FrictionModel, ParamKind,
     ParamSpec, ParamValue, PortShape, SpoolDrive, ValveParams,
 };
-pub use bank::{Bank, BankError, Change, Events};
 pub use presets::{catalogue, Catalogue, DEFAULT_PRESET, FESTO_FLOW_CHARACTERISTIC, PRESETS};
 pub use solenoid::CENTRE_VOLTAGE;
 pub use spec::{BankSpec, JointDraft, JointSpec, SpecError, ValveSpec, MAX_VALVES};

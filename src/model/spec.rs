@@ -108,7 +108,9 @@ impl SpecError {
                 "a name is not a valid ROS name token"
             }
             SpecError::ValveTwice { .. } => "a name appears twice",
-            SpecError::Rate { .. } => "one loop runs the bank: every valve's rate_hz is the first's",
+            SpecError::Rate { .. } => {
+                "one loop runs the bank: every valve's rate_hz is the first's"
+            }
             SpecError::JointTaken { .. } => "a joint has the name of a valve or of another joint",
             SpecError::UnknownValve { .. } => "names a valve not in `valves`",
             SpecError::SharedValve { .. } => "a valve drives two joints",
@@ -168,12 +170,18 @@ pub fn resolve_joints<'a, S: AsRef<str>>(
         names.push(name);
         let mut indices = Vec::with_capacity(of.len());
         for v in of {
-            let name = v.clone();
-            let i = (valves.iter().position(|n| n.as_ref() == v))
-                .ok_or_else(|| SpecError::UnknownValve { joint, name })?;
+            let name = || v.clone();
+            let Some(i) = valves.iter().position(|n| n.as_ref() == v) else {
+                return Err(SpecError::UnknownValve {
+                    joint,
+                    name: name(),
+                });
+            };
             if std::mem::replace(&mut used[i], true) {
-                let name = v.clone();
-                return Err(SpecError::SharedValve { joint, name });
+                return Err(SpecError::SharedValve {
+                    joint,
+                    name: name(),
+                });
             }
             indices.push(i);
         }
@@ -188,12 +196,15 @@ impl BankSpec {
         let names: Vec<&str> = valves.iter().map(|v| v.name.as_str()).collect();
         check_valve_names(&names)?;
         let first = valves[0].params.rate_hz;
-        if let Some((valve, v)) = (valves.iter().enumerate()).find(|(_, v)| v.params.rate_hz != first)
+        if let Some((valve, v)) =
+            (valves.iter().enumerate()).find(|(_, v)| v.params.rate_hz != first)
         {
             let rate = v.params.rate_hz;
             return Err(SpecError::Rate { valve, rate, first });
         }
-        let drafts = joints.iter().map(|j| (j.name.as_str(), j.valves.as_slice()));
+        let drafts = joints
+            .iter()
+            .map(|j| (j.name.as_str(), j.valves.as_slice()));
         let indices = resolve_joints(&names, drafts)?;
         let joints: Vec<JointSpec> = (joints.into_iter().zip(indices))
             .map(|(j, valves)| JointSpec {
@@ -294,18 +305,23 @@ mod tests {
             Err(SpecError::SharedValve { joint: 1, ref name }) if name == "flexor"
         ));
         assert!(matches!(
-            bank(vec![pair("a", &["flexor", "extensor"]), pair("a", &["spare"])]),
+            bank(vec![
+                pair("a", &["flexor", "extensor"]),
+                pair("a", &["spare"])
+            ]),
             Err(SpecError::JointTaken { joint: 1, .. })
         ));
         assert!(matches!(
             bank(vec![pair("a", &["flexor"])]),
             Err(SpecError::Actuator { joint: 0, .. })
         ));
-        let named = |names: &[&str]| {
-            BankSpec::new(names.iter().map(|n| valve(n, 1)).collect(), Vec::new())
-        };
+        let named =
+            |names: &[&str]| BankSpec::new(names.iter().map(|n| valve(n, 1)).collect(), Vec::new());
         assert!(named(&[""]).is_ok(), "a single valve may be unnamed");
-        assert!(matches!(named(&[]), Err(SpecError::ValveCount { count: 0 })));
+        assert!(matches!(
+            named(&[]),
+            Err(SpecError::ValveCount { count: 0 })
+        ));
         assert!(matches!(
             named(&["a", ""]),
             Err(SpecError::ValveName { valve: 1, .. })

@@ -12,9 +12,8 @@ use crate::model::actuator::table::{
 };
 use crate::model::spec::{is_name_token, resolve_joints};
 use crate::model::{
-    param_spec, param_specs, Actuator, ActuatorError, BankSpec, ConfigError, JointDraft,
-    JointSpec, ParamKind, ParamSpec, ParamValue, SpecError, ValveParams, ValveSpec,
-    DEFAULT_PRESET, PRESETS,
+    param_spec, param_specs, Actuator, ActuatorError, BankSpec, ConfigError, JointDraft, JointSpec,
+    ParamKind, ParamSpec, ParamValue, SpecError, ValveParams, ValveSpec, DEFAULT_PRESET, PRESETS,
 };
 
 use super::ros_args::{Origin, ParamAssignment};
@@ -733,7 +732,10 @@ fn joint_configs(
         lists.push(name_list(assignments, &format!("{name}.valves"))?);
     }
     let valves: Vec<&str> = config.valves.iter().map(|v| v.name.as_str()).collect();
-    let drafts = names.iter().map(String::as_str).zip(lists.iter().map(Vec::as_slice));
+    let drafts = names
+        .iter()
+        .map(String::as_str)
+        .zip(lists.iter().map(Vec::as_slice));
     let indices = resolve_joints(&valves, drafts).map_err(|e| {
         let why = e.rule();
         match e {
@@ -1226,7 +1228,11 @@ impl Config {
         let joints = (self.actuated())
             .map(|j| JointDraft {
                 name: j.name.clone(),
-                valves: j.valves.iter().map(|&v| self.valves[v].name.clone()).collect(),
+                valves: j
+                    .valves
+                    .iter()
+                    .map(|&v| self.valves[v].name.clone())
+                    .collect(),
                 actuator: j.actuator,
             })
             .collect();

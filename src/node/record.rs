@@ -22,8 +22,8 @@ use crate::model::{JointState, Output};
 use crate::record::meta::joint_runs;
 use crate::record::schema::Qos;
 use crate::record::{
-    with_causes, CommandOrigin, CommandRecord, Error, Joints, RecordOptions, Recorder,
-    RunInfo, TopicNames, ValveRun,
+    with_causes, CommandOrigin, CommandRecord, Error, Joints, RecordOptions, Recorder, RunInfo,
+    TopicNames, ValveRun,
 };
 
 use ros2_client::ros2::LogLevel;

@@ -7,8 +7,8 @@
 
 use std::collections::BTreeMap;
 
-use crate::model::params::ParamKind;
 use crate::model::actuator::table;
+use crate::model::params::ParamKind;
 use crate::model::spec::is_name_token;
 use crate::model::{param_specs, ConfigError, JointSpec, ParamValue, ValveParams};
 

@@ -578,7 +578,8 @@ fn compare_states(
     data: &[u8],
 ) -> Result<Option<Divergence>, Error> {
     let rec: ValveStateArray = decode(topic, step as u32, data)?;
-    let diverged = |valve: Option<&String>, what| diverged(valve.cloned(), (topic, log_time, step), what);
+    let diverged =
+        |valve: Option<&String>, what| diverged(valve.cloned(), (topic, log_time, step), what);
     if rec.names != names || rec.states.len() != outs.len() {
         let (a, b) = (
             to_json(&(&rec.names, rec.states.len())),

@@ -19,8 +19,7 @@ use crate::model::actuator::table;
 use crate::model::{param_specs, ParamValue};
 
 use crate::model::{
-    ActuatorError, Bank, BankError, Change, CommandOutcome, ConfigError, Events, JointState,
-    Output,
+    ActuatorError, Bank, BankError, Change, CommandOutcome, ConfigError, Events, JointState, Output,
 };
 use crate::msgs::Time;
 
