@@ -1,6 +1,6 @@
 """An antagonistic pneumatic muscle pair: ONE valve_sim node, <pair>/valve_sim, serving two
-valves, `flexor` and `extensor`, advanced in the same tick of one loop. Topics as before the
-terminal: <pair>/flexor/command_voltage, <pair>/extensor/chamber_pressure, ...; and the
+valves, `flexor` and `extensor`, advanced in the same tick of one loop. Each valve's topics:
+<pair>/flexor/command_voltage, <pair>/extensor/chamber_pressure, ...; and the
 terminal's <pair>/states and <pair>/command_voltages. The two muscles (DMSP-20) drive one
 revolute joint, <joint> (default elbow), published on <pair>/joint_states (rad, rad/s, N m).
 
