@@ -17,7 +17,7 @@ use valve_sim::record::cdr::encode;
 use valve_sim::record::reader::scan;
 use valve_sim::record::verify::{verify, verify_with, Outcome, Report};
 use valve_sim::record::{
-    Compression, Error, JointRun, Joints, Recorder, RunInfo, ScheduleEvent, TerminalTopics,
+    Compression, Error, JointRun, Joints, Recorder, RunInfo, ScheduleEvent, TerminalTopicNames,
     TopicNames, ValveRun,
 };
 
@@ -259,7 +259,7 @@ fn an_actuated_muscle_pair_of_a_terminal_replays_bit_for_bit() {
                 topics: TopicNames::for_valve("/arm", "terminal", n),
             })
             .collect(),
-        terminal: Some(TerminalTopics::for_node("/arm")),
+        terminal: Some(TerminalTopicNames::for_node("/arm")),
         joints: Some(Joints {
             topic: "/arm/joint_states".into(),
             joints: vec![j],

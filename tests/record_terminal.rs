@@ -11,7 +11,7 @@ use valve_sim::msgs::{Float64MultiArray, ValveStateArray};
 use valve_sim::record::cdr::encode;
 use valve_sim::record::reader::scan;
 use valve_sim::record::verify::{verify, Outcome};
-use valve_sim::record::{Compression, Recorder, RunInfo, TerminalTopics, TopicNames, ValveRun};
+use valve_sim::record::{Compression, Recorder, RunInfo, TerminalTopicNames, TopicNames, ValveRun};
 
 const NAMES: [&str; 3] = ["flexor", "extensor", "wrist"];
 const PRESETS: [&str; 3] = ["mpye_5_1_8_hf", "mpye_5_1_4", "mpye_5_m5"];
@@ -31,7 +31,7 @@ fn terminal_info() -> RunInfo {
                 topics: TopicNames::for_valve("/arm", "terminal", n),
             })
             .collect(),
-        terminal: Some(TerminalTopics::for_node("/arm")),
+        terminal: Some(TerminalTopicNames::for_node("/arm")),
         joints: None,
         extra: BTreeMap::new(),
     }

@@ -10,7 +10,7 @@ use std::collections::BTreeMap;
 use crate::model::params::ParamKind;
 use crate::model::{param_specs, ConfigError, ParamValue, ValveParams};
 
-use super::topics::{Role, TopicNames};
+use super::topics::{Role, TerminalTopicNames, TopicNames};
 use super::Error;
 
 /// Name of the metadata record written at the start of a recording.
@@ -67,26 +67,6 @@ pub struct ValveRun {
     pub topics: TopicNames,
 }
 
-/// The terminal-wide topics of a valve terminal's run.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct TerminalTopics {
-    /// `valve_sim_msgs/msg/ValveStateArray`, every valve every tick.
-    pub states: String,
-    /// `std_msgs/msg/Float64MultiArray`, one setpoint per valve.
-    pub command_voltages: String,
-}
-
-impl TerminalTopics {
-    /// Names for a node in namespace `ns` (`/` or `/a/b`) without remapping.
-    pub fn for_node(ns: &str) -> Self {
-        let base = ns.trim_end_matches('/');
-        TerminalTopics {
-            states: format!("{base}/states"),
-            command_voltages: format!("{base}/command_voltages"),
-        }
-    }
-}
-
 /// What produced a recording.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RunInfo {
@@ -101,7 +81,7 @@ pub struct RunInfo {
     /// valve's recording, byte for byte the format of [`FORMAT_VERSION`].
     pub valves: Vec<ValveRun>,
     /// A valve terminal's terminal-wide topics (`None` for a single valve).
-    pub terminal: Option<TerminalTopics>,
+    pub terminal: Option<TerminalTopicNames>,
     /// The actuated joints (`None`: every valve on its fixed chambers).
     pub joints: Option<Joints>,
     /// Anything else worth keeping (real_time_factor, input profile, watchdog, ...).
@@ -315,7 +295,7 @@ impl RunInfo {
 
     fn simulated(
         valves: Vec<ValveRun>,
-        terminal: Option<TerminalTopics>,
+        terminal: Option<TerminalTopicNames>,
         extra: BTreeMap<String, String>,
     ) -> Self {
         RunInfo {
@@ -344,7 +324,7 @@ impl RunInfo {
                 params,
             })
             .collect();
-        Self::simulated(valves, Some(TerminalTopics::for_node("/")), extra)
+        Self::simulated(valves, Some(TerminalTopicNames::for_node("/")), extra)
     }
 
     /// The single valve of a run without `valves` (or a terminal's first valve).
@@ -492,7 +472,7 @@ impl RunInfo {
                     .split(',')
                     .map(|name| get_valve(m, &format!("valve.{name}."), name))
                     .collect::<Result<_, _>>()?;
-                let terminal = TerminalTopics {
+                let terminal = TerminalTopicNames {
                     states: get("topic.states")?,
                     command_voltages: get("topic.command_voltages")?,
                 };

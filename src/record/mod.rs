@@ -7,7 +7,8 @@
 //! - [`reader`]: streaming reader of recordings (complete or truncated).
 //! - [`verify`]: bit-exact re-simulation of a recording.
 //! - [`schema`]: `ros2msg` schemas and `offered_qos_profiles`.
-//! - [`topics`]: the channels of a run and the replay schedule.
+//! - [`topics`]: the channels of a run, their topic names, commands and the replay schedule: the
+//!   vocabulary the other modules share (it uses none of them but [`schema`]).
 //! - [`meta`]: the `valve_sim` metadata records.
 //! - [`cdr`]: the CDR framing of every recorded message.
 
@@ -26,9 +27,16 @@ pub mod schema;
 pub mod topics;
 pub mod verify;
 
-pub use meta::{JointRun, Joints, RunInfo, TerminalTopics, ValveRun};
-pub use recorder::{CommandRecord, Compression, RecordOptions, Recorder, RecorderStats};
-pub use topics::{CommandOrigin, Role, ScheduleEvent, TerminalRole, TopicNames};
+pub use meta::{JointRun, Joints, RunInfo, ValveRun};
+pub use recorder::{Compression, RecordOptions, Recorder, RecorderStats};
+pub use topics::{
+    CommandOrigin, CommandRecord, Role, ScheduleEvent, TerminalRole, TerminalTopicNames, TopicNames,
+};
+
+/// [`TerminalTopicNames`] by the name `node::record` still spells; remove it once that module
+/// names [`TerminalTopicNames`] (the node's own `node::TerminalTopics` is another type).
+#[doc(hidden)]
+pub type TerminalTopics = TerminalTopicNames;
 
 /// Everything that can go wrong in the record layer: recording, reading, replaying.
 #[derive(Debug, thiserror::Error)]

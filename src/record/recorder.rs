@@ -45,7 +45,7 @@ use crate::msgs::{
 
 use super::meta::{value_text, RunInfo, FINAL_METADATA, RUN_METADATA};
 use super::schema::{Qos, MESSAGE_ENCODING, PROFILE, SCHEMA_ENCODING};
-use super::topics::{CommandOrigin, Role, ScheduleEvent, TerminalRole};
+use super::topics::{CommandOrigin, CommandRecord, Role, ScheduleEvent, TerminalRole};
 use super::{cdr, Error};
 
 /// Chunk compression.
@@ -153,20 +153,6 @@ impl RecordOptions {
             now.format("%Y%m%dT%H%M%S%.3fZ")
         )
     }
-}
-
-/// A command as the node (or `simulate`) applied it.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct CommandRecord {
-    /// Steps completed before it took effect (see msg/ScheduleEvent.msg).
-    pub step: u64,
-    /// When it was received, ns (node clock).
-    pub receive_time_ns: i64,
-    /// The sender's source timestamp, ns; 0 if unknown.
-    pub source_time_ns: i64,
-    /// The setpoint exactly as received, V.
-    pub voltage: f64,
-    pub origin: CommandOrigin,
 }
 
 /// What a recorder has written so far.

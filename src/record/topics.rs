@@ -1,10 +1,11 @@
-//! What the recorder writes: the channels of a run (by role) and the replay schedule entries.
-//! Per tick it writes [`crate::msgs::TickMessages`], the same messages the node publishes.
+//! What the recorder writes, the vocabulary the record layer's other modules share: the channels
+//! of a run (by role) and their topic names, the commands as applied and the replay schedule
+//! entries. Per tick it writes [`crate::msgs::TickMessages`], the same messages the node
+//! publishes. It uses no other module of the layer but [`super::schema`] (each role's message
+//! type).
 
 use crate::model::ParamValue;
 pub use crate::msgs::ScheduleEvent;
-
-use super::recorder::CommandRecord;
 
 /// The role of a recorded channel. Its topic name is whatever the run used (remapped,
 /// namespaced); the `valve_sim` metadata record maps roles to topics.
@@ -78,7 +79,7 @@ impl TerminalRole {
     }
 
     /// The role's topic in a run.
-    pub fn topic(self, t: &super::meta::TerminalTopics) -> &str {
+    pub fn topic(self, t: &TerminalTopicNames) -> &str {
         match self {
             TerminalRole::States => &t.states,
             TerminalRole::CommandVoltages => &t.command_voltages,
@@ -138,6 +139,27 @@ impl TopicNames {
 impl Default for TopicNames {
     fn default() -> Self {
         TopicNames::for_node("/", "valve_sim")
+    }
+}
+
+/// Topic names of the terminal-wide channels of a valve terminal's run ([`TerminalRole`]),
+/// after remapping and namespacing; each valve's own are its [`TopicNames`].
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct TerminalTopicNames {
+    /// `valve_sim_msgs/msg/ValveStateArray`, every valve every tick.
+    pub states: String,
+    /// `std_msgs/msg/Float64MultiArray`, one setpoint per valve.
+    pub command_voltages: String,
+}
+
+impl TerminalTopicNames {
+    /// Names for a node in namespace `ns` (`/` or `/a/b`) without remapping.
+    pub fn for_node(ns: &str) -> Self {
+        let base = ns.trim_end_matches('/');
+        TerminalTopicNames {
+            states: format!("{base}/states"),
+            command_voltages: format!("{base}/command_voltages"),
+        }
     }
 }
 
@@ -209,6 +231,20 @@ impl ScheduleEvent {
             _ => None,
         }
     }
+}
+
+/// A command as the node (or `simulate`) applied it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CommandRecord {
+    /// Steps completed before it took effect (see msg/ScheduleEvent.msg).
+    pub step: u64,
+    /// When it was received, ns (node clock).
+    pub receive_time_ns: i64,
+    /// The sender's source timestamp, ns; 0 if unknown.
+    pub source_time_ns: i64,
+    /// The setpoint exactly as received, V.
+    pub voltage: f64,
+    pub origin: CommandOrigin,
 }
 
 /// Where a command came from (`ScheduleEvent::origin`).
