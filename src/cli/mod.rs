@@ -8,8 +8,6 @@
 pub mod actuated;
 pub mod analyze;
 pub mod plot;
-pub mod plot_bode;
-pub mod plot_cylinder;
 pub mod profile;
 pub mod record;
 pub mod replay;

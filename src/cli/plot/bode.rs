@@ -12,12 +12,14 @@
 
 use plotters::prelude::*;
 
-use crate::cli::plot::{canvas, render, Area, Error, ImageArgs, PlotError, BLUE_, GREEN_, RED_};
 use crate::cli::simulate::{self, ValveArgs};
 use crate::cli::small_signal::PointArgs;
 use crate::model::analysis;
 use crate::model::catalogue;
 use crate::model::linear::{linearise, Linear, OUTPUTS, OUT_MASS_FLOW, OUT_POSITION, REFERENCE_HZ};
+
+use super::canvas::{canvas, render, Area, ImageArgs, PlotError, BLUE_, GREEN_, RED_};
+use super::Error;
 
 /// Arguments of `valve_sim plot bode`.
 #[derive(Debug, clap::Args)]
@@ -43,7 +45,7 @@ const POINTS: usize = 400;
 type Mark = (String, RGBColor, u32, f64);
 
 /// Linearises, computes the curves and the marks, and draws them into `--out`.
-pub fn bode(a: &BodeArgs) -> Result<(), Error> {
+pub(super) fn bode(a: &BodeArgs) -> Result<(), Error> {
     let p = a.valve.params()?;
     let (f0, f1) = (a.min_freq, a.max_freq);
     if !(f0.is_finite() && f1.is_finite() && f0 > 0.0 && f1 > f0) {
@@ -77,7 +79,9 @@ pub fn bode(a: &BodeArgs) -> Result<(), Error> {
         p.preset,
         p.flow_model
     );
-    render(&a.image, |img| draw(img, &title, (f0, f1), &curves, &marks))
+    Ok(render(&a.image, |img| {
+        draw(img, &title, (f0, f1), &curves, &marks)
+    })?)
 }
 
 /// Per output: (Hz, dB re 2 Hz) and (Hz, unwrapped phase in degrees).

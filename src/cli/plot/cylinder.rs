@@ -3,13 +3,15 @@
 //! pneumatic force against the load, one panel each over a shared time axis
 //! ([`crate::model::actuator::cylinder`]).
 
-use crate::cli::plot::{
-    render, time_panels, Error, ImageArgs, PlotError, Series, BLUE_, GREEN_, ORANGE_, RED_,
-};
 use crate::cli::profile::Profile;
 use crate::cli::simulate::{self, tick_count, ValveArgs};
 use crate::model::actuator::cylinder::Cylinder;
 use crate::model::{Actuated, ActuatedOutput, Actuator};
+
+use super::canvas::{
+    render, time_panels, ImageArgs, PlotError, Series, BLUE_, GREEN_, ORANGE_, RED_,
+};
+use super::Error;
 
 /// Arguments of `valve_sim plot cylinder`.
 #[derive(Debug, clap::Args)]
@@ -34,7 +36,7 @@ pub struct CylinderArgs {
 }
 
 /// Runs the cylinder and draws it into `--out`.
-pub fn cylinder(a: &CylinderArgs) -> Result<(), Error> {
+pub(super) fn cylinder(a: &CylinderArgs) -> Result<(), Error> {
     let mut params = a.valve.params()?;
     params.chambers = 2;
     params
@@ -57,7 +59,7 @@ pub fn cylinder(a: &CylinderArgs) -> Result<(), Error> {
             sys.step()
         })
         .collect();
-    render(&a.image, |img| draw(img, &title, &rows, a.load))
+    Ok(render(&a.image, |img| draw(img, &title, &rows, a.load))?)
 }
 
 fn draw(img: &ImageArgs, title: &str, rows: &[ActuatedOutput], load: f64) -> Result<(), PlotError> {
