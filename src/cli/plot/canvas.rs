@@ -1,5 +1,5 @@
 //! The drawing toolkit the plots share: the output file and its size ([`ImageArgs`]), writing
-//! a PNG ([`render`]), a titled white canvas, panels of lines with axes and a legend, panels
+//! a PNG (`render`), a titled white canvas, panels of lines with axes and a legend, panels
 //! stacked over a shared time axis, and the colours. It knows no plot and no model.
 
 use std::fs::OpenOptions;
