@@ -219,7 +219,11 @@ fn use_tree(t: &[Token], k: &mut usize) -> Vec<(Vec<String>, Option<String>)> {
                 *k += 1;
                 return all;
             }
-            _ => return vec![(prefix, None)], // `*`, `::<T>`, or the end of the path
+            Some(Token::Punct('*')) => {
+                *k += 1;
+                return vec![(prefix, None)]; // a glob names the module itself
+            }
+            _ => return vec![(prefix, None)], // `::<T>`, or the end of the path
         }
     }
 }
@@ -600,7 +604,7 @@ mod scanner {
     fn a_group_import_names_each_member() {
         let c = krate(&[
             ("src/a/mod.rs", "mod x; mod y; mod z;"),
-            ("src/a/x.rs", "use super::{y::Y, z::{self, Z as W}};"),
+            ("src/a/x.rs", "use super::{y::*, z::{self, Z as W}};"),
             ("src/a/y.rs", "pub struct Y;"),
             ("src/a/z.rs", "use super::x::X;"),
         ]);
