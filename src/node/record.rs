@@ -138,7 +138,7 @@ impl Recording {
             namespace,
             clock_mode: node.clock_mode.to_string(),
             valves,
-            terminal: layout.as_ref().map(|l| crate::record::TerminalTopics {
+            terminal: layout.as_ref().map(|l| crate::record::TerminalTopicNames {
                 states: l.states.clone(),
                 command_voltages: l.command_voltages.clone(),
             }),

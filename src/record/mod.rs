@@ -33,11 +33,6 @@ pub use topics::{
     CommandOrigin, CommandRecord, Role, ScheduleEvent, TerminalRole, TerminalTopicNames, TopicNames,
 };
 
-/// [`TerminalTopicNames`] by the name `node::record` still spells; remove it once that module
-/// names [`TerminalTopicNames`] (the node's own `node::TerminalTopics` is another type).
-#[doc(hidden)]
-pub type TerminalTopics = TerminalTopicNames;
-
 /// Everything that can go wrong in the record layer: recording, reading, replaying.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
