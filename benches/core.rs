@@ -25,7 +25,8 @@ fn terminal(n: usize) -> Core {
     };
     let (mut config, _) = Config::from_assignments(&[assignment]).expect("a terminal");
     config.node.clock_mode = ClockMode::Lockstep;
-    let mut core = Core::new(config).expect("a core");
+    let spec = config.bank_spec().expect("a bank");
+    let mut core = Core::new(&spec, config.settings());
     let command = Command {
         valve: 0,
         value: f64::NAN,

@@ -37,8 +37,6 @@ const KNOWN_CIRCLES: &[(&str, &[&str])] = &[
     // `simulate` dispatches to `actuated` and `terminal` and records through `record`; they take
     // `Args`, `CsvSink`, `ProfileDriver`, `TickSink`, `ProfileCommand` from `simulate`.
     ("src/cli", &["actuated", "record", "simulate", "terminal"]),
-    // `log` takes `now_stamp` from `rt`; `rt` logs its notices through `log`.
-    ("src/node", &["log", "rt"]),
 ];
 
 /// A module's path from the crate root (`["node", "rt", "core"]`; the root is `[]`).

@@ -1,11 +1,19 @@
 //! Node logging: one line on stderr and one `/rosout` message per event, filtered by
-//! `--log-level`. Never called from the real-time loop (which sends notices instead).
+//! `--log-level`. Never called from the real-time loop, which sends notices instead; their
+//! lines are here too ([`log_notices`]).
+
+use std::sync::mpsc::RecvTimeoutError;
+use std::time::Duration;
 
 use ros2_client::{ros2::LogLevel, rosout::RosoutRaw, NodeLoggingHandle};
 
+use super::rt::{LoopNotice, Notice};
+use super::sink::SinkReceiver;
+
 pub struct Logger {
     rosout: Option<NodeLoggingHandle>,
-    stdout: bool,
+    /// Whether lines go to the console (stderr) too.
+    console: bool,
     level: LogLevel,
     /// The logger name as rcl makes it (`arm.valve_sim`), on stderr and in `/rosout`.
     name: String,
@@ -14,13 +22,13 @@ pub struct Logger {
 impl Logger {
     pub fn new(
         rosout: Option<NodeLoggingHandle>,
-        stdout: bool,
+        console: bool,
         level: LogLevel,
         name: &str,
     ) -> Self {
         Logger {
             rosout,
-            stdout,
+            console,
             level,
             name: name.to_string(),
         }
@@ -31,7 +39,7 @@ impl Logger {
             return;
         }
         let t = super::rt::now_stamp();
-        if self.stdout {
+        if self.console {
             let tag = match level {
                 LogLevel::Debug => "DEBUG",
                 LogLevel::Info => "INFO",
@@ -52,6 +60,72 @@ impl Logger {
     }
 }
 
+impl LoopNotice {
+    /// The rosout line of this notice; `valves` are the terminal's names (empty: one valve).
+    pub fn log_line(&self, valves: &[String]) -> (LogLevel, String) {
+        let of = |i: &usize| {
+            valves
+                .get(*i)
+                .map_or(String::new(), |n| format!(" of valve {n}"))
+        };
+        let notice = match self {
+            LoopNotice::Core(notice) => notice,
+            LoopNotice::Priority(Ok(p)) => return (LogLevel::Info, format!("real-time loop thread: SCHED_FIFO priority {p}")),
+            LoopNotice::CpuLatency(Ok(us)) => return (LogLevel::Info, format!("real-time loop: PM QoS CPU wake-up latency held at {us} us (cpu_dma_latency_us)")),
+            LoopNotice::CpuLatency(Err(e)) => return (
+                LogLevel::Warn,
+                format!("real-time loop: no PM QoS CPU-latency request ({e}); the loop spins before each deadline instead (the default -p cpu_dma_latency_us:=-1 asks for none)"),
+            ),
+            LoopNotice::Priority(Err(e)) => return (
+                LogLevel::Warn,
+                format!("real-time loop thread keeps the normal scheduler ({e}; SCHED_FIFO needs CAP_SYS_NICE or an rtprio limit); timer slack 1 ns, expect more jitter"),
+            ),
+            LoopNotice::TimerSlack(e) => return (
+                LogLevel::Warn,
+                format!("real-time loop thread keeps its timer slack ({e}); expect more jitter"),
+            ),
+        };
+        match notice {
+            Notice::WatchdogTripped {
+                valve,
+                timeout_s,
+                failsafe_voltage,
+            } => (
+                LogLevel::Warn,
+                format!("watchdog{}: no command for {timeout_s} s, fail-safe setpoint {failsafe_voltage} V applied", of(valve)),
+            ),
+            Notice::WatchdogRecovered { valve, voltage } => (
+                LogLevel::Info,
+                format!("watchdog{}: command {voltage} V received, fail-safe released", of(valve)),
+            ),
+            Notice::Resynchronised { skipped_ticks } => (
+                LogLevel::Error,
+                format!("real-time loop stalled: skipped {skipped_ticks} ticks to catch up with the clock"),
+            ),
+            Notice::ParamsRejectedByModel(e) => (LogLevel::Error, format!("model rejected new parameters: {e}")),
+            Notice::ParamsRejectedByActuator { joint, error } => (LogLevel::Error, format!("joint {joint}: actuator rejected new parameters: {error}")),
+        }
+    }
+}
+
+/// Logs the loop's notices until the loop is gone (runs on its own thread, parked between
+/// notices); `valves` are the terminal's names (empty: one valve).
+pub fn log_notices(rx: SinkReceiver<LoopNotice>, log: &Logger, valves: &[String]) {
+    loop {
+        match rx.recv_timeout(NOTICE_POLL) {
+            Ok(n) => {
+                let (severity, msg) = n.log_line(valves);
+                log.log(severity, &msg);
+            }
+            Err(RecvTimeoutError::Timeout) => {}
+            Err(RecvTimeoutError::Disconnected) => return,
+        }
+    }
+}
+
+/// How long the notice thread sleeps when nothing wakes it (a notice wakes it at once).
+const NOTICE_POLL: Duration = Duration::from_secs(1);
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -67,5 +141,25 @@ mod tests {
             LogLevel::Fatal,
         ];
         assert!(order.windows(2).all(|w| w[0] < w[1]));
+    }
+
+    #[test]
+    fn notices_keep_their_rosout_lines() {
+        let (s, line) = LoopNotice::Core(Notice::Resynchronised { skipped_ticks: 7 }).log_line(&[]);
+        assert_eq!(s, LogLevel::Error);
+        assert_eq!(
+            line,
+            "real-time loop stalled: skipped 7 ticks to catch up with the clock"
+        );
+        let refused =
+            super::super::rt::Error::Priority(std::io::Error::from_raw_os_error(libc::EPERM));
+        let (s, line) = LoopNotice::Priority(Err(refused)).log_line(&[]);
+        assert_eq!(s, LogLevel::Warn);
+        assert!(
+            line.starts_with(
+                "real-time loop thread keeps the normal scheduler (SCHED_FIFO refused: "
+            ),
+            "{line}"
+        );
     }
 }

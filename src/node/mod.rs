@@ -53,8 +53,8 @@ use crate::record::TopicNames;
 use log::Logger;
 use params::{ClockMode, Config, ParamError};
 use ros_args::{RosArgs, RosArgsError};
-use rt::{Control, LoopStats, Notice};
-use sink::{Sink, Sinks};
+use rt::{Control, LoopNotice, LoopStats};
+use sink::{Sink, SinkReceiver, Sinks};
 
 /// Arguments of `valve_sim run`: everything after it, `--ros-args ...` included, is parsed by
 /// the node itself (ros2-client does not parse ROS arguments).
@@ -169,6 +169,8 @@ const THREAD_CHECK: Duration = Duration::from_millis(200);
 const LOOP_THREAD: &str = "real-time loop";
 const PUBLISH_THREAD: &str = "publish";
 const NOTICE_THREAD: &str = "notices";
+/// Notices the loop may have queued before the notice thread logs them (more are dropped).
+const NOTICE_QUEUE: usize = 64;
 
 /// The fully resolved (namespaced, remapped) names of everything the node offers.
 #[derive(Debug, Clone, PartialEq)]
@@ -739,12 +741,12 @@ fn start_recording(
 
 /// The thread that logs the loop's notices (naming the valves of a terminal).
 fn spawn_notices(
-    rx: std::sync::mpsc::Receiver<Notice>,
+    rx: SinkReceiver<LoopNotice>,
     log: &Arc<Logger>,
     valves: Vec<String>,
 ) -> Result<JoinHandle<()>, Error> {
     let log = log.clone();
-    spawn(NOTICE_THREAD, move || rt::log_notices(rx, &log, &valves))
+    spawn(NOTICE_THREAD, move || log::log_notices(rx, &log, &valves))
 }
 
 /// Wildcard params-file entries this node does not have, at DEBUG.
@@ -857,7 +859,7 @@ impl Running {
         let stats = Arc::new(LoopStats::new(config.valves.len()));
         let counters = diagnostics::ShellCounters::default();
         let (control_tx, control_rx) = std::sync::mpsc::sync_channel::<Control>(CONTROL_QUEUE);
-        let (notice_tx, notice_rx) = std::sync::mpsc::sync_channel::<Notice>(64);
+        let (notice_tx, notice_rx) = Sink::bounded(NOTICE_QUEUE);
         let (publish_sink, publish_rx) =
             Sink::bounded(PUBLISH_QUEUE * (config.valves.len() + config.actuated().count()));
         let (record_sink, recorder_status, recorder) = start_recording(recording, &log)?;
@@ -866,15 +868,18 @@ impl Running {
             record: record_sink.clone(),
         };
 
-        let rt_loop = rt::Loop::new(
-            config.clone(),
+        let os = rt::OsRequests {
+            cpu_dma_latency_us: config.node.cpu_dma_latency_us,
+        };
+        let wiring = rt::Wiring {
             sinks,
-            stats.clone(),
-            control_rx,
-            notice_tx,
-            stop.clone(),
-        )
-        .map_err(Error::Loop)?;
+            stats: stats.clone(),
+            control: control_rx,
+            notices: notice_tx,
+            stop: stop.clone(),
+        };
+        let spec = config.bank_spec().map_err(Error::Loop)?;
+        let rt_loop = rt::Loop::new(&spec, config.settings(), os, wiring);
         let publish_thread = spawn_publisher(
             ends.outputs,
             publish_rx,

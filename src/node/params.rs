@@ -4,7 +4,7 @@
 //! with a [`ParamError`] naming the parameter, the value and what is allowed, and nothing changes.
 
 use ros2_client::{parameters::ParameterType, ros2::LogLevel, ParameterValue};
-use strum::{Display, EnumString, IntoStaticStr, VariantNames};
+use strum::VariantNames;
 use thiserror::Error;
 
 use crate::model::actuator::table::{
@@ -17,21 +17,8 @@ use crate::model::{
 };
 
 use super::ros_args::{Origin, ParamAssignment};
-
-/// How the node's time advances.
-#[derive(
-    Debug, Clone, Copy, Default, PartialEq, Eq, EnumString, IntoStaticStr, VariantNames, Display,
-)]
-#[strum(serialize_all = "snake_case")]
-pub enum ClockMode {
-    /// Real-time loop on the system clock; stamps are system time.
-    #[default]
-    Wall,
-    /// The node is the time source: publishes `/clock`, runs at `real_time_factor`.
-    Sim,
-    /// Advances only when a client calls `~/step`; deterministic.
-    Lockstep,
-}
+pub use super::rt::core::ClockMode;
+use super::rt::core::{Settings, Update, Watchdog};
 
 /// Largest `cpu_dma_latency_us`: one second (the kernel's own default is 2000 s, "no limit").
 pub const MAX_CPU_DMA_LATENCY_US: i64 = 1_000_000;
@@ -1211,6 +1198,34 @@ impl Config {
         lines
     }
 
+    /// The loop's settings: clock and each valve's watchdog.
+    pub fn settings(&self) -> Settings {
+        let watchdogs = (self.valves.iter())
+            .map(|v| Watchdog {
+                timeout_s: v.settings.command_timeout,
+                failsafe_voltage: v.settings.failsafe_voltage,
+            })
+            .collect();
+        Settings {
+            clock_mode: self.node.clock_mode,
+            real_time_factor: self.node.real_time_factor,
+            watchdogs,
+        }
+    }
+
+    /// The running loop's update from `old` to this configuration, which `changes` (as
+    /// [`Config::with_all`] applied them) produced.
+    pub fn update_from(&self, old: &Config, changes: &[(String, ParameterValue)]) -> Update {
+        let announce = changes
+            .iter()
+            .filter_map(|(name, value)| Some((name.clone(), to_model_value(value)?)));
+        Update {
+            settings: self.settings(),
+            plant: plant_changes(old, self),
+            announce: announce.collect(),
+        }
+    }
+
     /// The model rejects parameter sets it cannot integrate stably; check before applying.
     pub fn check_integrable(&self) -> Result<(), ParamError> {
         self.bank_spec().map(drop)
@@ -1294,6 +1309,35 @@ impl Config {
             },
         }
     }
+}
+
+/// What differs between the plants of `old` and `new`, as the bank's changes (valve, name,
+/// value): each model parameter of a valve, each actuator parameter of a joint (to its first
+/// valve, [`crate::model::Change`]). Values compare by their bits.
+fn plant_changes(old: &Config, new: &Config) -> Vec<(usize, &'static str, ParamValue)> {
+    let same = |a: &ParamValue, b: &ParamValue| match (a, b) {
+        (ParamValue::F64(x), ParamValue::F64(y)) => x.to_bits() == y.to_bits(),
+        _ => a == b,
+    };
+    let mut out = Vec::new();
+    for (valve, (a, b)) in old.valves.iter().zip(&new.valves).enumerate() {
+        for spec in param_specs() {
+            if let (Ok(x), Ok(y)) = (a.params.get(spec.name), b.params.get(spec.name)) {
+                if !same(&x, &y) {
+                    out.push((valve, spec.name, y));
+                }
+            }
+        }
+    }
+    for (a, b) in old.actuated().zip(new.actuated()) {
+        for p in joints::params_of(&b.actuator) {
+            let (x, y) = ((p.get)(&a.actuator), (p.get)(&b.actuator));
+            if let Some(y) = y.filter(|y| x.map(f64::to_bits) != Some(y.to_bits())) {
+                out.push((b.valves[0], p.name, ParamValue::F64(y)));
+            }
+        }
+    }
+    out
 }
 
 fn with_mutability(description: String, runtime: bool) -> String {

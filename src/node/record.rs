@@ -391,9 +391,7 @@ impl<W: Write + Seek> Writer<W> {
     /// a joint's `joint.name` to its first valve's; a terminal's node-wide parameters
     /// (`real_time_factor`) leave the model alone and are not scheduled.
     fn parameter(&mut self, p: super::sink::ParamChangeEvent) {
-        let Some(v) = super::params::to_model_value(&p.value) else {
-            return;
-        };
+        let v = p.value;
         let step = self.step(p.effective_tick);
         let Some(t) = &self.terminal else {
             return self
@@ -559,7 +557,7 @@ mod tests {
         let change = ParamChangeEvent {
             effective_tick: 1,
             name: "elbow.load_torque".into(),
-            value: ros2_client::ParameterValue::Double(1.5),
+            value: ParamValue::F64(1.5),
         };
         let mut events = vec![(None, Event::ParamChange(change))];
         for valve in 0..3 {

@@ -19,7 +19,7 @@ use crate::msgs::{Header, StepRequest, StepResponse, TriggerRequest, TriggerResp
 
 use super::log::Logger;
 use super::params::{show_value, ClockMode, Config, Descriptor, ParamError};
-use super::rt::{now_stamp, Control, Error as StepError};
+use super::rt::{now_stamp, Control, StepError};
 use super::sink::TickEvent;
 use super::Error;
 
@@ -185,11 +185,9 @@ impl ParamState {
     pub fn set(&self, changes: Vec<(String, ParameterValue)>) -> Result<(), Refusal> {
         let mut c = self.config.lock().unwrap_or_else(|e| e.into_inner());
         let (next, changes) = c.with_all(&changes)?;
+        let update = next.update_from(&c, &changes);
         self.control
-            .try_send(Control::Config {
-                config: Box::new(next.clone()),
-                changes: changes.clone(),
-            })
+            .try_send(Control::Config(Box::new(update)))
             .map_err(|_| Refusal::Busy)?;
         *c = next;
         drop(c);

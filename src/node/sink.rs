@@ -29,9 +29,8 @@ use std::thread::Thread;
 use std::time::{Duration, Instant};
 
 use crossbeam_queue::ArrayQueue;
-use ros2_client::ParameterValue;
 
-use crate::model::{CommandOutcome, JointState, Output};
+use crate::model::{CommandOutcome, JointState, Output, ParamValue};
 use crate::msgs::Time;
 
 /// One output tick of the model.
@@ -80,7 +79,7 @@ pub struct ParamChangeEvent {
     /// The output tick at which the new value takes effect.
     pub effective_tick: u64,
     pub name: String,
-    pub value: ParameterValue,
+    pub value: ParamValue,
 }
 
 /// What the real-time loop produces.
@@ -390,7 +389,7 @@ mod tests {
         let change = Event::ParamChange(ParamChangeEvent {
             effective_tick: 3,
             name: "supply_pressure".into(),
-            value: ParameterValue::Double(6e5),
+            value: ParamValue::F64(6e5),
         });
         sinks.emit(Some(1), tick(1), false);
         sinks.emit(None, change.clone(), true);

@@ -1,5 +1,7 @@
 //! The loop's decisions, without I/O: a state machine over a bank of valves that is handed the
 //! time and the inputs and returns what to emit (in the style of quinn-proto's `Connection`).
+//! It is configured by its own types (the validated [`BankSpec`] and its [`Settings`]) and
+//! knows no ROS: the shell turns its parameters into them.
 //!
 //! The driver ([`super::Loop`]) asks [`Core::poll_timeout`] for the next deadline, waits for
 //! it, hands over the inputs that arrived ([`Core::command`], [`Core::configure`],
@@ -13,19 +15,15 @@
 
 use std::time::Duration;
 
-use ros2_client::ParameterValue;
-
-use crate::model::actuator::table;
-use crate::model::{param_specs, ParamValue};
+use strum::{Display, EnumString, IntoStaticStr, VariantNames};
 
 use crate::model::{
-    ActuatorError, Bank, BankError, Change, CommandOutcome, ConfigError, Events, JointState, Output,
+    ActuatorError, Bank, BankError, BankSpec, Change, CommandOutcome, ConfigError, Events,
+    JointState, Output, ParamValue,
 };
 use crate::msgs::Time;
 
-use super::super::params::{ClockMode, Config, ParamError, ValveSettings};
 use super::super::sink::{CommandEvent, Event, JointEvent, ParamChangeEvent, TickEvent};
-use super::Error;
 
 /// A stall longer than this is not caught up: the loop skips ahead and counts missed ticks.
 pub const RESYNC_AFTER: Duration = Duration::from_millis(100);
@@ -40,6 +38,64 @@ pub struct Now {
     /// System time: the stamp of a `wall` tick (the other modes stamp simulated time and
     /// ignore it).
     pub wall: Time,
+}
+
+/// How the loop's time advances.
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, Eq, EnumString, IntoStaticStr, VariantNames, Display,
+)]
+#[strum(serialize_all = "snake_case")]
+pub enum ClockMode {
+    /// Real-time loop on the system clock; stamps are system time.
+    #[default]
+    Wall,
+    /// The node is the time source: publishes `/clock`, runs at `real_time_factor`.
+    Sim,
+    /// Advances only when a client calls `~/step`; deterministic.
+    Lockstep,
+}
+
+/// A valve's watchdog.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Watchdog {
+    /// Seconds (simulated) without a command before the fail-safe setpoint; 0 = off.
+    pub timeout_s: f64,
+    /// The fail-safe setpoint, V.
+    pub failsafe_voltage: f64,
+}
+
+/// The loop's own settings (the bank's are its [`BankSpec`]).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Settings {
+    pub clock_mode: ClockMode,
+    /// `sim`: simulated seconds per wall second; 0 = as fast as possible.
+    pub real_time_factor: f64,
+    /// One per valve, in bank order.
+    pub watchdogs: Vec<Watchdog>,
+}
+
+/// A validated change of the running loop, effective from the next tick.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Update {
+    pub settings: Settings,
+    /// The plants' parameters that change ([`Change`]: valve, name, value).
+    pub plant: Vec<(usize, &'static str, ParamValue)>,
+    /// The parameters as the shell names them, announced once in force.
+    pub announce: Vec<(String, ParamValue)>,
+}
+
+/// Why a `~/step` request was refused.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum StepError {
+    #[error(
+        "~/step works only with clock_mode lockstep (this node runs `{mode}`); start it with \
+         -p clock_mode:=lockstep"
+    )]
+    NeedsLockstep { mode: ClockMode },
+    #[error("ticks = {ticks} is more than {MAX_STEP_TICKS} per call")]
+    TooManyTicks { ticks: u32 },
+    #[error("no tick has run yet: ask for at least one tick")]
+    NoTickYet,
 }
 
 /// A setpoint for one valve of the bank.
@@ -76,12 +132,6 @@ pub enum Notice {
         joint: String,
         error: ActuatorError,
     },
-    /// Whether the loop thread got a real-time scheduling class.
-    Priority(Result<i32, Error>),
-    /// The loop thread's timer slack could not be lowered.
-    TimerSlack(Error),
-    /// Whether the PM QoS CPU-latency request (µs) is held.
-    CpuLatency(Result<u32, Error>),
 }
 
 /// What the core asks its driver to do, in the order it happened.
@@ -143,8 +193,8 @@ struct ValveSlot {
 
 impl ValveSlot {
     /// Trips the watchdog if it is due; returns the fail-safe voltage to apply.
-    fn watchdog(&mut self, settings: &ValveSettings, rate_hz: f64) -> Option<f64> {
-        let timeout = settings.command_timeout;
+    fn watchdog(&mut self, w: &Watchdog, rate_hz: f64) -> Option<f64> {
+        let timeout = w.timeout_s;
         if timeout <= 0.0 || !self.armed || self.tripped {
             return None;
         }
@@ -154,7 +204,7 @@ impl ValveSlot {
         }
         self.tripped = true;
         self.counts.trips += 1;
-        Some(settings.failsafe_voltage)
+        Some(w.failsafe_voltage)
     }
 }
 
@@ -172,7 +222,8 @@ struct Schedule {
 pub struct Core {
     slots: Vec<ValveSlot>,
     bank: Bank,
-    config: Config,
+    settings: Settings,
+    rate_hz: f64,
     schedule: Schedule,
     /// `tick` of the bank's last output (0 after start and reset; the valves step together).
     last_tick: u64,
@@ -182,16 +233,26 @@ pub struct Core {
 }
 
 impl Core {
-    /// The bank of `config.valves`, each configured by its own parameters; time 0 is the
+    /// The loop over the bank of `spec` with `settings` (a watchdog per valve); time 0 is the
     /// start of the deadline series.
-    pub fn new(config: Config) -> Result<Self, ParamError> {
-        let bank = Bank::new(&config.bank_spec()?);
+    ///
+    /// # Panics
+    /// If `settings` has not one watchdog per valve.
+    pub fn new(spec: &BankSpec, settings: Settings) -> Self {
+        let bank = Bank::new(spec);
+        assert_eq!(
+            settings.watchdogs.len(),
+            bank.len(),
+            "one watchdog per valve"
+        );
         let slots = (0..bank.len()).map(|_| ValveSlot::default()).collect();
-        let period = wall_period(&config);
-        Ok(Core {
+        let rate_hz = spec.rate_hz();
+        let period = wall_period(&settings, rate_hz);
+        Core {
             slots,
             bank,
-            config,
+            settings,
+            rate_hz,
             schedule: Schedule {
                 period,
                 next: period.unwrap_or_default(),
@@ -199,12 +260,22 @@ impl Core {
             last_tick: 0,
             clock_ticks: 0,
             counts: LoopCounts::default(),
-        })
+        }
     }
 
-    /// The configuration in force.
-    pub fn config(&self) -> &Config {
-        &self.config
+    /// The settings in force.
+    pub fn settings(&self) -> &Settings {
+        &self.settings
+    }
+
+    /// The bank, with its parameters in force.
+    pub fn bank(&self) -> &Bank {
+        &self.bank
+    }
+
+    /// The tick rate, Hz.
+    pub fn rate_hz(&self) -> f64 {
+        self.rate_hz
     }
 
     /// Each valve's totals, in bank order.
@@ -250,7 +321,7 @@ impl Core {
             late
         });
         self.tick(now.wall, out);
-        let period = wall_period(&self.config);
+        let period = wall_period(&self.settings, self.rate_hz);
         if period != self.schedule.period {
             // real_time_factor changed: restart the deadline series from now.
             self.schedule = Schedule {
@@ -330,35 +401,29 @@ impl Core {
         }
     }
 
-    /// Puts a validated new configuration in force from the next tick, announcing each of
-    /// `changes`: what differs in its plants goes to the bank ([`Bank::set_params`]); if the
-    /// bank refuses it nothing changes.
-    pub fn configure(
-        &mut self,
-        config: Config,
-        changes: Vec<(String, ParameterValue)>,
-        out: &mut Vec<Effect>,
-    ) {
-        let plant = plant_changes(&self.config, &config);
-        let routed = plant.iter().map(|(valve, name, value)| Change {
+    /// Puts a validated update in force from the next tick, announcing each of its changes;
+    /// if the bank refuses its plants' changes ([`Bank::set_params`]) nothing changes.
+    pub fn configure(&mut self, update: Update, out: &mut Vec<Effect>) {
+        let plant = update.plant.iter().map(|(valve, name, value)| Change {
             valve: *valve,
             name,
             value,
         });
-        if let Err(e) = self.bank.set_params(routed) {
+        if let Err(e) = self.bank.set_params(plant) {
             let notice = match e {
                 BankError::Valve { source, .. } => Notice::ParamsRejectedByModel(source),
                 BankError::Joint { joint, source } => Notice::ParamsRejectedByActuator {
                     joint,
                     error: source,
                 },
-                BankError::NoValve { .. } => unreachable!("a valve of the configuration"),
+                BankError::NoValve { .. } => unreachable!("a valve of the bank"),
             };
             out.push(Effect::Notice(notice));
             return;
         }
-        self.config = config;
-        for (name, value) in changes {
+        assert_eq!(update.settings.watchdogs.len(), self.slots.len());
+        self.settings = update.settings;
+        for (name, value) in update.announce {
             out.push(Effect::Bank(Event::ParamChange(ParamChangeEvent {
                 effective_tick: self.last_tick + 1,
                 name,
@@ -391,13 +456,13 @@ impl Core {
         ticks: u32,
         receive_time: Time,
         out: &mut Vec<Effect>,
-    ) -> Result<u32, Error> {
-        let mode = self.config.node.clock_mode;
+    ) -> Result<u32, StepError> {
+        let mode = self.settings.clock_mode;
         if mode != ClockMode::Lockstep {
-            return Err(Error::StepNeedsLockstep { mode });
+            return Err(StepError::NeedsLockstep { mode });
         }
         if ticks > MAX_STEP_TICKS {
-            return Err(Error::TooManyTicks { ticks });
+            return Err(StepError::TooManyTicks { ticks });
         }
         if !command.is_nan() {
             for valve in 0..self.slots.len() {
@@ -419,15 +484,15 @@ impl Core {
     }
 
     /// The first valve's last tick: the reply to `~/step`.
-    pub fn last_step(&self) -> Result<TickEvent, Error> {
-        self.slots[0].last.ok_or(Error::NoTickYet)
+    pub fn last_step(&self) -> Result<TickEvent, StepError> {
+        self.slots[0].last.ok_or(StepError::NoTickYet)
     }
 
     /// Advances every valve one tick (each watchdog first).
     fn tick(&mut self, wall: Time, out: &mut Vec<Effect>) {
-        let rate_hz = self.config.rate_hz();
+        let rate_hz = self.rate_hz;
         self.clock_ticks += 1;
-        let stamp = match self.config.node.clock_mode {
+        let stamp = match self.settings.clock_mode {
             // `wall`: the system time at which the tick starts (the sample's acquisition time).
             ClockMode::Wall => wall,
             // `sim` and `lockstep`: simulated time since start.
@@ -437,16 +502,16 @@ impl Core {
         };
         // The valves step together: this is tick `last_tick + 1` of each.
         let effective_tick = self.last_tick + 1;
-        let settings = self.config.valves.iter().map(|v| &v.settings);
-        for (valve, (slot, settings)) in self.slots.iter_mut().zip(settings).enumerate() {
-            slot.trip = slot.watchdog(settings, rate_hz);
+        let watchdogs = &self.settings.watchdogs;
+        for (valve, (slot, w)) in self.slots.iter_mut().zip(watchdogs).enumerate() {
+            slot.trip = slot.watchdog(w, rate_hz);
             if let Some(v) = slot.trip {
                 self.bank.command(valve, v);
             }
         }
         let mut tick = TickEffects {
             slots: &mut self.slots,
-            config: &self.config,
+            watchdogs,
             counts: &mut self.counts,
             out,
             effective_tick,
@@ -466,7 +531,7 @@ impl Core {
 /// then each joint's state.
 struct TickEffects<'a> {
     slots: &'a mut [ValveSlot],
-    config: &'a Config,
+    watchdogs: &'a [Watchdog],
     counts: &'a mut LoopCounts,
     out: &'a mut Vec<Effect>,
     effective_tick: u64,
@@ -487,7 +552,7 @@ impl Events for TickEffects<'_> {
             self.out.push(Effect::Valve { valve, event });
             self.out.push(Effect::Notice(Notice::WatchdogTripped {
                 valve,
-                timeout_s: self.config.valves[valve].settings.command_timeout,
+                timeout_s: self.watchdogs[valve].timeout_s,
                 failsafe_voltage: v,
             }));
         }
@@ -520,43 +585,13 @@ impl Events for TickEffects<'_> {
     }
 }
 
-/// What differs between the plants of `old` and `new`, as the bank's changes (valve, name,
-/// value): each model parameter of a valve, each actuator parameter of a joint (to its first
-/// valve, [`Change`]). Values compare by their bits.
-fn plant_changes(old: &Config, new: &Config) -> Vec<(usize, &'static str, ParamValue)> {
-    let same = |a: &ParamValue, b: &ParamValue| match (a, b) {
-        (ParamValue::F64(x), ParamValue::F64(y)) => x.to_bits() == y.to_bits(),
-        _ => a == b,
-    };
-    let mut out = Vec::new();
-    for (valve, (a, b)) in old.valves.iter().zip(&new.valves).enumerate() {
-        for spec in param_specs() {
-            if let (Ok(x), Ok(y)) = (a.params.get(spec.name), b.params.get(spec.name)) {
-                if !same(&x, &y) {
-                    out.push((valve, spec.name, y));
-                }
-            }
-        }
-    }
-    for (a, b) in old.actuated().zip(new.actuated()) {
-        for p in table::params_of(&b.actuator) {
-            let (x, y) = ((p.get)(&a.actuator), (p.get)(&b.actuator));
-            if let Some(y) = y.filter(|y| x.map(f64::to_bits) != Some(y.to_bits())) {
-                out.push((b.valves[0], p.name, ParamValue::F64(y)));
-            }
-        }
-    }
-    out
-}
-
 /// Wall time between ticks in the configured mode; `None` when the loop does not wait.
-fn wall_period(config: &Config) -> Option<Duration> {
-    let period = Duration::from_secs_f64(1.0 / config.rate_hz());
-    let node = &config.node;
-    match node.clock_mode {
+fn wall_period(settings: &Settings, rate_hz: f64) -> Option<Duration> {
+    let period = Duration::from_secs_f64(1.0 / rate_hz);
+    match settings.clock_mode {
         ClockMode::Lockstep => None,
-        ClockMode::Sim if node.real_time_factor == 0.0 => None,
-        ClockMode::Sim => Some(period.div_f64(node.real_time_factor)),
+        ClockMode::Sim if settings.real_time_factor == 0.0 => None,
+        ClockMode::Sim => Some(period.div_f64(settings.real_time_factor)),
         ClockMode::Wall => Some(period),
     }
 }
@@ -585,4 +620,4 @@ fn output_is_finite(o: &Output) -> bool {
 }
 
 #[cfg(test)]
-mod tests;
+pub(crate) mod tests;

@@ -1,13 +1,15 @@
-//! The real-time loop: a dedicated thread that owns a bank of [`Valve`](crate::model::Valve)s
-//! (one today) and advances it one output tick at a time.
+//! The real-time loop: a dedicated thread that owns the bank of valves and joints
+//! ([`Bank`](crate::model::Bank), up to [`MAX_VALVES`](crate::model::MAX_VALVES) valves) and
+//! advances it one output tick at a time.
 //!
 //! - [`core`]: the decisions, without I/O. It is handed the time and the inputs and returns what
 //!   to emit ([`Effect`]s); the tests drive it with simulated time.
 //! - [`margin`]: how early to wake before a deadline, learned from the sleeps' lateness (pure).
 //! - [`os`]: SCHED_FIFO, timer slack, the PM QoS request, the clocks and the deadline wait.
 //! - [`stats`]: the counters and the lateness histogram shared with `/diagnostics`.
-//! - this module: the thread ([`Loop`]) that reads the clocks, drains the [`Control`] queue,
-//!   calls the core and hands its effects to the sinks, the atomics and the notice queue.
+//! - this module: the driver, the thread ([`Loop`]) that reads the clocks, asks the OS for its
+//!   scheduling, drains the [`Control`] queue, calls the core and hands its effects to the
+//!   sinks, the atomics and the notice queue.
 //!
 //! Clock modes:
 //! - `wall`: sleeps to absolute deadlines (`start + n·period`) on a SCHED_FIFO thread, because
@@ -30,7 +32,8 @@
 //!
 //! It never blocks on anything but its own deadline: inputs arrive through one bounded
 //! [`Control`] queue that it drains without waiting at each tick; results leave through
-//! [`Sinks::emit`] (`try_send`), log notices through a bounded queue, counters through atomics.
+//! [`Sinks::emit`] and notices through a [`Sink`] of their own (lock-free queues: a full one
+//! drops and counts, [`Sink::offer`]), counters through atomics.
 
 pub mod core;
 pub mod margin;
@@ -45,36 +48,25 @@ use std::sync::{
 use std::time::{Duration, Instant};
 
 use futures::StreamExt;
-use ros2_client::{ParameterValue, Subscription};
+use ros2_client::Subscription;
 use tokio::sync::oneshot;
 
-use super::params::ParamError;
+use crate::model::BankSpec;
 use crate::msgs::{Float64, Float64MultiArray, Time};
 
 pub use self::core::{
-    Command, Core, Effect, LoopCounts, Notice, Now, ValveCounts, MAX_STEP_TICKS, RESYNC_AFTER,
+    ClockMode, Command, Core, Effect, LoopCounts, Notice, Now, Settings, StepError, Update,
+    ValveCounts, MAX_STEP_TICKS, RESYNC_AFTER,
 };
-use ros2_client::ros2::LogLevel;
 
-use super::log::Logger;
-use super::params::{ClockMode, Config};
-use super::sink::{Sinks, TickEvent};
+use super::sink::{Sink, Sinks, TickEvent};
 use margin::SpinMargin;
 pub use os::now_stamp;
 pub use stats::{LoopStats, Window};
 
-/// Errors of the loop: what `~/step` replies, and why an OS request was refused.
+/// Why the OS refused one of the driver's requests.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
-    #[error(
-        "~/step works only with clock_mode lockstep (this node runs `{mode}`); start it with \
-         -p clock_mode:=lockstep"
-    )]
-    StepNeedsLockstep { mode: ClockMode },
-    #[error("ticks = {ticks} is more than {MAX_STEP_TICKS} per call")]
-    TooManyTicks { ticks: u32 },
-    #[error("no tick has run yet: ask for at least one tick")]
-    NoTickYet,
     #[error("SCHED_FIFO refused: {0}")]
     Priority(std::io::Error),
     #[error("PR_SET_TIMERSLACK refused: {0}")]
@@ -95,33 +87,42 @@ pub enum Control {
     Command(Command),
     /// `command_voltages`: one setpoint per valve (NaN keeps one); `command.valve` unused.
     CommandAll { values: Vec<f64>, command: Command },
-    /// A validated new configuration and the changes that produced it.
-    Config {
-        config: Box<Config>,
-        changes: Vec<(String, ParameterValue)>,
-    },
+    /// A validated update of the settings and plants.
+    Config(Box<Update>),
     /// Return the model to its initial state; replies with the last tick before the reset.
     Reset(oneshot::Sender<u64>),
     /// `lockstep`: apply `command` (NaN = keep the setpoint) and advance `ticks` ticks.
     Step {
         command: f64,
         ticks: u32,
-        reply: oneshot::Sender<Result<TickEvent, Error>>,
+        reply: oneshot::Sender<Result<TickEvent, StepError>>,
     },
+}
+
+/// What the loop has to say: the core's notices, and the driver's about the OS.
+#[derive(Debug)]
+pub enum LoopNotice {
+    Core(Notice),
+    /// Whether the loop thread got a real-time scheduling class.
+    Priority(Result<i32, Error>),
+    /// The loop thread's timer slack could not be lowered.
+    TimerSlack(Error),
+    /// Whether the PM QoS CPU-latency request (µs) is held.
+    CpuLatency(Result<u32, Error>),
 }
 
 /// Where the loop's effects go.
 struct Outlets {
     sinks: Sinks,
-    notices: SyncSender<Notice>,
+    notices: Sink<LoopNotice>,
     stats: Arc<LoopStats>,
     /// `lockstep`: wait for room in the sinks instead of dropping (no deadline to keep).
     wait: bool,
 }
 
 impl Outlets {
-    fn notify(&self, n: Notice) {
-        let _ = self.notices.try_send(n);
+    fn notify(&self, n: LoopNotice) {
+        self.notices.offer(n);
     }
 
     /// Publishes the core's totals, then hands over (and clears) `effects` in order.
@@ -132,7 +133,7 @@ impl Outlets {
             match e {
                 Effect::Valve { valve, event } => self.sinks.emit(Some(valve), event, self.wait),
                 Effect::Bank(event) => self.sinks.emit(None, event, self.wait),
-                Effect::Notice(n) => self.notify(n),
+                Effect::Notice(n) => self.notify(LoopNotice::Core(n)),
             }
         }
     }
@@ -140,6 +141,7 @@ impl Outlets {
 
 /// Everything the loop thread owns.
 pub struct Loop {
+    os: OsRequests,
     core: Core,
     outlets: Outlets,
     control: Receiver<Control>,
@@ -148,18 +150,37 @@ pub struct Loop {
     effects: Vec<Effect>,
 }
 
+/// What the driver asks of the OS, besides the core's settings.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct OsRequests {
+    /// The PM QoS CPU wake-up latency to hold while the timed loop runs, µs; `None`: leave
+    /// the system's setting alone.
+    pub cpu_dma_latency_us: Option<u32>,
+}
+
+/// Where the loop's inputs come from and its outputs go.
+pub struct Wiring {
+    pub sinks: Sinks,
+    pub stats: Arc<LoopStats>,
+    pub control: Receiver<Control>,
+    pub notices: Sink<LoopNotice>,
+    pub stop: Arc<AtomicBool>,
+}
+
 impl Loop {
-    pub fn new(
-        config: Config,
-        sinks: Sinks,
-        stats: Arc<LoopStats>,
-        control: Receiver<Control>,
-        notices: SyncSender<Notice>,
-        stop: Arc<AtomicBool>,
-    ) -> Result<Self, ParamError> {
-        let wait = config.node.clock_mode == ClockMode::Lockstep;
-        Ok(Loop {
-            core: Core::new(config)?,
+    /// The loop over the bank of `spec` with `settings`, asking the OS for `os`.
+    pub fn new(spec: &BankSpec, settings: Settings, os: OsRequests, wiring: Wiring) -> Self {
+        let Wiring {
+            sinks,
+            stats,
+            control,
+            notices,
+            stop,
+        } = wiring;
+        let wait = settings.clock_mode == ClockMode::Lockstep;
+        Loop {
+            os,
+            core: Core::new(spec, settings),
             outlets: Outlets {
                 sinks,
                 notices,
@@ -169,30 +190,30 @@ impl Loop {
             control,
             stop,
             effects: Vec::with_capacity(64),
-        })
+        }
     }
 
     /// Runs until the stop flag is set.
     pub fn run(mut self) {
-        match self.core.config().node.clock_mode {
+        match self.core.settings().clock_mode {
             ClockMode::Lockstep => self.run_lockstep(),
             ClockMode::Wall | ClockMode::Sim => self.run_timed(),
         }
     }
 
     fn run_timed(&mut self) {
-        let wall = self.core.config().node.clock_mode == ClockMode::Wall;
+        let wall = self.core.settings().clock_mode == ClockMode::Wall;
         if wall {
             let priority = os::set_realtime_priority();
             let p = *priority.as_ref().unwrap_or(&0);
             self.outlets.stats.rt_priority.store(p, Relaxed);
-            self.outlets.notify(Notice::Priority(priority));
+            self.outlets.notify(LoopNotice::Priority(priority));
         }
         if let Err(e) = os::set_timer_slack() {
-            self.outlets.notify(Notice::TimerSlack(e));
+            self.outlets.notify(LoopNotice::TimerSlack(e));
         }
         // Held until the loop returns; only a loop that sleeps needs fast wake-ups.
-        let latency = match self.core.config().node.cpu_dma_latency_us {
+        let latency = match self.os.cpu_dma_latency_us {
             Some(us) if self.core.poll_timeout().is_some() => self.hold_cpu_latency(us),
             _ => None,
         };
@@ -230,11 +251,11 @@ impl Loop {
         match os::CpuLatencyRequest::hold(us) {
             Ok(request) => {
                 self.outlets.stats.cpu_latency_us.store(us.into(), Relaxed);
-                self.outlets.notify(Notice::CpuLatency(Ok(us)));
+                self.outlets.notify(LoopNotice::CpuLatency(Ok(us)));
                 Some(request)
             }
             Err(e) => {
-                self.outlets.notify(Notice::CpuLatency(Err(e)));
+                self.outlets.notify(LoopNotice::CpuLatency(Err(e)));
                 None
             }
         }
@@ -264,7 +285,7 @@ impl Loop {
         match c {
             Control::Command(c) => self.core.command(c, out),
             Control::CommandAll { values, command } => self.core.command_all(values, command, out),
-            Control::Config { config, changes } => self.core.configure(*config, changes, out),
+            Control::Config(update) => self.core.configure(*update, out),
             Control::Reset(reply) => {
                 let after_tick = self.core.reset(out);
                 self.outlets.flush(&self.core, out);
@@ -282,7 +303,7 @@ impl Loop {
     }
 
     /// `~/step`: each tick's effects leave before the next tick runs.
-    fn step(&mut self, command: f64, ticks: u32) -> Result<TickEvent, Error> {
+    fn step(&mut self, command: f64, ticks: u32) -> Result<TickEvent, StepError> {
         let result = self
             .core
             .begin_step(command, ticks, now_stamp(), &mut self.effects);
@@ -294,60 +315,6 @@ impl Loop {
             self.outlets.flush(&self.core, &mut self.effects);
         }
         self.core.last_step()
-    }
-}
-
-impl Notice {
-    /// The rosout line of this notice; `valves` are the terminal's names (empty: one valve).
-    pub fn log_line(&self, valves: &[String]) -> (LogLevel, String) {
-        let of = |i: &usize| {
-            valves
-                .get(*i)
-                .map_or(String::new(), |n| format!(" of valve {n}"))
-        };
-        match self {
-            Notice::WatchdogTripped {
-                valve,
-                timeout_s,
-                failsafe_voltage,
-            } => (
-                LogLevel::Warn,
-                format!("watchdog{}: no command for {timeout_s} s, fail-safe setpoint {failsafe_voltage} V applied", of(valve)),
-            ),
-            Notice::WatchdogRecovered { valve, voltage } => (
-                LogLevel::Info,
-                format!("watchdog{}: command {voltage} V received, fail-safe released", of(valve)),
-            ),
-            Notice::Resynchronised { skipped_ticks } => (
-                LogLevel::Error,
-                format!("real-time loop stalled: skipped {skipped_ticks} ticks to catch up with the clock"),
-            ),
-            Notice::ParamsRejectedByModel(e) => (LogLevel::Error, format!("model rejected new parameters: {e}")),
-            Notice::ParamsRejectedByActuator { joint, error } => (LogLevel::Error, format!("joint {joint}: actuator rejected new parameters: {error}")),
-            Notice::Priority(Ok(p)) => (LogLevel::Info, format!("real-time loop thread: SCHED_FIFO priority {p}")),
-            Notice::CpuLatency(Ok(us)) => (LogLevel::Info, format!("real-time loop: PM QoS CPU wake-up latency held at {us} us (cpu_dma_latency_us)")),
-            Notice::CpuLatency(Err(e)) => (
-                LogLevel::Warn,
-                format!("real-time loop: no PM QoS CPU-latency request ({e}); the loop spins before each deadline instead (the default -p cpu_dma_latency_us:=-1 asks for none)"),
-            ),
-            Notice::Priority(Err(e)) => (
-                LogLevel::Warn,
-                format!("real-time loop thread keeps the normal scheduler ({e}; SCHED_FIFO needs CAP_SYS_NICE or an rtprio limit); timer slack 1 ns, expect more jitter"),
-            ),
-            Notice::TimerSlack(e) => (
-                LogLevel::Warn,
-                format!("real-time loop thread keeps its timer slack ({e}); expect more jitter"),
-            ),
-        }
-    }
-}
-
-/// Logs the loop's notices until the loop is gone (runs on its own thread); `valves` are the
-/// terminal's names (empty: one valve).
-pub fn log_notices(rx: Receiver<Notice>, log: &Logger, valves: &[String]) {
-    for n in rx {
-        let (severity, msg) = n.log_line(valves);
-        log.log(severity, &msg);
     }
 }
 

@@ -2,30 +2,33 @@
 
 use std::sync::{atomic::Ordering::Relaxed, Arc};
 
+use super::core::tests::{bank, core_of};
 use super::*;
 use crate::model::CommandOutcome;
 use crate::node::sink::{CommandEvent, Event, Routed, Sink, SinkReceiver};
 
+/// One valve at the default preset in lock-step, its watchdog at 10 ms.
 fn lockstep_loop() -> (Loop, Arc<LoopStats>, SinkReceiver<Routed>) {
-    let (mut config, _) = Config::from_assignments(&[]).unwrap();
-    config.node.clock_mode = ClockMode::Lockstep;
-    config.valves[0].settings.command_timeout = 0.01;
+    let spec = bank(&[""], |_, _| {}, Vec::new());
+    let mut settings = core_of(&spec, ClockMode::Lockstep, |_| {})
+        .settings()
+        .clone();
+    settings.watchdogs[0].timeout_s = 0.01;
     let (sink, rx) = Sink::bounded(100_000);
     let (_ctl_tx, ctl_rx) = std::sync::mpsc::sync_channel(1);
-    let (ntx, _nrx) = std::sync::mpsc::sync_channel(16);
+    let (ntx, _nrx) = Sink::bounded(16);
     let stats = Arc::new(LoopStats::default());
-    let l = Loop::new(
-        config,
-        Sinks {
+    let wiring = Wiring {
+        sinks: Sinks {
             publish: None,
             record: Some(sink),
         },
-        stats.clone(),
-        ctl_rx,
-        ntx,
-        Arc::default(),
-    )
-    .unwrap();
+        stats: stats.clone(),
+        control: ctl_rx,
+        notices: ntx,
+        stop: Arc::default(),
+    };
+    let l = Loop::new(&spec, settings, OsRequests::default(), wiring);
     (l, stats, rx)
 }
 
@@ -39,9 +42,23 @@ fn lockstep_is_deterministic() {
         }
         states
     };
-    let a = run();
-    let b = run();
-    assert_eq!(format!("{a:?}"), format!("{b:?}"));
+    let bits = |states: &[crate::model::Output]| -> Vec<Vec<u64>> {
+        let of = |o: &crate::model::Output| {
+            [
+                o.spool_position,
+                o.spool_velocity,
+                o.mass_flow,
+                o.pressure_a,
+                o.pressure_b,
+            ]
+            .map(f64::to_bits)
+            .to_vec()
+        };
+        states.iter().map(of).collect()
+    };
+    let (a, b) = (run(), run());
+    assert_eq!(bits(&a), bits(&b));
+    assert_eq!(a, b);
     assert_eq!(a[0].tick, 30);
     assert_eq!(a[4].tick, 80);
 }
@@ -51,7 +68,7 @@ fn events_carry_effective_ticks_and_watchdog_trips() {
     let (mut l, stats, rx) = lockstep_loop();
     l.step(7.5, 3).unwrap();
     // 0.01 s at the preset's rate, then the watchdog applies the fail-safe.
-    let limit = (0.01 * l.core.config().rate_hz()).round() as u32;
+    let limit = (0.01 * l.core.rate_hz()).round() as u32;
     l.step(f64::NAN, limit + 2).unwrap();
     assert!(stats.watchdog_tripped.load(Relaxed));
     assert_eq!(stats.watchdog_trips.load(Relaxed), 1);
@@ -94,26 +111,7 @@ fn step_needs_lockstep_and_bounds_ticks() {
     let (mut l, _, _rx) = lockstep_loop();
     let e = l.step(5.0, MAX_STEP_TICKS + 1).unwrap_err();
     assert!(e.to_string().contains("ticks"), "{e}");
-    let (mut config, _) = Config::from_assignments(&[]).unwrap();
-    config.node.clock_mode = ClockMode::Wall;
-    l.core = Core::new(config).unwrap();
+    l.core = core_of(&bank(&[""], |_, _| {}, Vec::new()), ClockMode::Wall, |_| {});
     let e = l.step(5.0, 1).unwrap_err();
     assert!(e.to_string().contains("lockstep"), "{e}");
-}
-
-#[test]
-fn notices_keep_their_rosout_lines() {
-    let (s, line) = Notice::Resynchronised { skipped_ticks: 7 }.log_line(&[]);
-    assert_eq!(s, LogLevel::Error);
-    assert_eq!(
-        line,
-        "real-time loop stalled: skipped 7 ticks to catch up with the clock"
-    );
-    let refused = Error::Priority(std::io::Error::from_raw_os_error(libc::EPERM));
-    let (s, line) = Notice::Priority(Err(refused)).log_line(&[]);
-    assert_eq!(s, LogLevel::Warn);
-    assert!(
-        line.starts_with("real-time loop thread keeps the normal scheduler (SCHED_FIFO refused: "),
-        "{line}"
-    );
 }

@@ -2,21 +2,70 @@
 
 use std::time::Duration;
 
-use ros2_client::ParameterValue;
-
 use super::*;
-use crate::model::{Actuated, Actuator, CommandOutcome, Valve};
+use crate::model::actuator::table;
+use crate::model::{
+    Actuated, CommandOutcome, JointDraft, Valve, ValveParams, ValveSpec, DEFAULT_PRESET,
+};
 
-/// The default configuration (the default preset runs at 1 kHz) in `mode`, edited.
-fn config(mode: ClockMode, edit: impl FnOnce(&mut Config)) -> Config {
-    let (mut c, _) = Config::from_assignments(&[]).unwrap();
-    c.node.clock_mode = mode;
-    edit(&mut c);
-    c
+/// The default preset's parameters (it runs at 1 kHz).
+fn default_params() -> ValveParams {
+    ValveParams::preset(DEFAULT_PRESET).unwrap()
 }
 
-fn core(mode: ClockMode, edit: impl FnOnce(&mut Config)) -> Core {
-    Core::new(config(mode, edit)).unwrap()
+/// The bank of valves `names` (one unnamed valve for `[""]`), each at the default preset
+/// edited by `edit(index, params)`, driving `joints`.
+pub(crate) fn bank(
+    names: &[&str],
+    edit: impl Fn(usize, &mut ValveParams),
+    joints: Vec<JointDraft>,
+) -> BankSpec {
+    let valves = (names.iter().enumerate())
+        .map(|(i, name)| {
+            let mut params = default_params();
+            edit(i, &mut params);
+            ValveSpec {
+                name: name.to_string(),
+                params,
+            }
+        })
+        .collect();
+    BankSpec::new(valves, joints).unwrap()
+}
+
+/// The node's defaults for a bank of `valves` in `mode`: real time, no watchdog, fail-safe
+/// 5 V.
+fn settings(mode: ClockMode, valves: usize) -> Settings {
+    let watchdog = Watchdog {
+        timeout_s: 0.0,
+        failsafe_voltage: 5.0,
+    };
+    Settings {
+        clock_mode: mode,
+        real_time_factor: 1.0,
+        watchdogs: vec![watchdog; valves],
+    }
+}
+
+/// The loop over `spec` in `mode`, its settings edited.
+pub(crate) fn core_of(spec: &BankSpec, mode: ClockMode, edit: impl FnOnce(&mut Settings)) -> Core {
+    let mut s = settings(mode, spec.valves().len());
+    edit(&mut s);
+    Core::new(spec, s)
+}
+
+/// One valve at the default preset in `mode`, its settings edited.
+fn core(mode: ClockMode, edit: impl FnOnce(&mut Settings)) -> Core {
+    core_of(&bank(&[""], |_, _| {}, Vec::new()), mode, edit)
+}
+
+/// An update of `c` that changes only the plants.
+fn plant_update(c: &Core, plant: Vec<(usize, &'static str, ParamValue)>) -> Update {
+    Update {
+        settings: c.settings().clone(),
+        plant,
+        announce: Vec::new(),
+    }
 }
 
 const P: Duration = Duration::from_millis(1);
@@ -50,9 +99,7 @@ fn on_time(c: &mut Core, out: &mut Vec<Effect>) -> Option<Duration> {
 
 /// A loop with watchdog `command_timeout` that has received the setpoint 7.5 V.
 fn commanded(mode: ClockMode, command_timeout: f64) -> (Core, Vec<Effect>) {
-    let mut c = core(mode, |c| {
-        c.valves[0].settings.command_timeout = command_timeout
-    });
+    let mut c = core(mode, |s| s.watchdogs[0].timeout_s = command_timeout);
     let mut out = Vec::new();
     c.command(command(7.5), &mut out);
     (c, out)
@@ -60,9 +107,13 @@ fn commanded(mode: ClockMode, command_timeout: f64) -> (Core, Vec<Effect>) {
 
 /// Changes `real_time_factor` (no parameter-change events).
 fn set_factor(c: &mut Core, factor: f64, out: &mut Vec<Effect>) {
-    let mut new = c.config().clone();
-    new.node.real_time_factor = factor;
-    c.configure(new, vec![], out);
+    let mut settings = c.settings().clone();
+    settings.real_time_factor = factor;
+    let update = Update {
+        settings,
+        ..Update::default()
+    };
+    c.configure(update, out);
 }
 
 /// Runs `n` ticks, each at its deadline.
@@ -191,7 +242,7 @@ fn a_stall_of_resync_after_or_less_is_caught_up_tick_by_tick() {
 #[test]
 fn resynchronising_waits_for_at_least_ten_periods() {
     // sim at real_time_factor 0.05: 20 ms of wall time per tick, so ten periods are 200 ms.
-    let mut c = core(ClockMode::Sim, |c| c.node.real_time_factor = 0.05);
+    let mut c = core(ClockMode::Sim, |s| s.real_time_factor = 0.05);
     let mut out = Vec::new();
     let period = c.poll_timeout().unwrap();
     assert_eq!(period, Duration::from_millis(20));
@@ -216,9 +267,9 @@ fn wall_ticks_are_stamped_with_the_system_time_they_start_at() {
 
 #[test]
 fn wall_watchdog_trips_after_command_timeout_of_simulated_time_and_recovers() {
-    let mut c = core(ClockMode::Wall, |c| {
-        c.valves[0].settings.command_timeout = 0.05;
-        c.valves[0].settings.failsafe_voltage = 2.0;
+    let mut c = core(ClockMode::Wall, |s| {
+        s.watchdogs[0].timeout_s = 0.05;
+        s.watchdogs[0].failsafe_voltage = 2.0;
     });
     let mut out = Vec::new();
     // Not armed before the first command.
@@ -302,14 +353,13 @@ fn a_command_and_a_parameter_change_before_one_tick_take_effect_at_it_in_queue_o
         let before = ticks(&out)[2].output;
         assert_ne!(before.supply_pressure, 5e5);
         out.clear();
-        let mut new = c.config().clone();
-        new.valves[0].params.supply_pressure = 5e5;
-        let changes = vec![("supply_pressure".into(), ParameterValue::Double(5e5))];
+        let mut new = plant_update(&c, vec![(0, "supply_pressure", ParamValue::F64(5e5))]);
+        new.announce = vec![("supply_pressure".into(), ParamValue::F64(5e5))];
         if command_first {
             c.command(command(7.5), &mut out);
-            c.configure(new, changes, &mut out);
+            c.configure(new, &mut out);
         } else {
-            c.configure(new, changes, &mut out);
+            c.configure(new, &mut out);
             c.command(command(7.5), &mut out);
         }
         on_time(&mut c, &mut out);
@@ -322,7 +372,7 @@ fn a_command_and_a_parameter_change_before_one_tick_take_effect_at_it_in_queue_o
         let after = ticks(&out)[0].output;
         assert_eq!(after.supply_pressure, 5e5);
         assert_eq!(after.command_voltage, 7.5);
-        assert_eq!(c.config().valves[0].params.supply_pressure, 5e5);
+        assert_eq!(c.bank().params()[0].supply_pressure, 5e5);
     }
 }
 
@@ -330,25 +380,24 @@ fn a_command_and_a_parameter_change_before_one_tick_take_effect_at_it_in_queue_o
 fn parameters_the_model_rejects_change_nothing() {
     let mut c = core(ClockMode::Wall, |_| {});
     let mut out = Vec::new();
-    let mut bad = c.config().clone();
-    bad.valves[0].params.substeps = 1;
-    bad.valves[0].params.rate_hz = 1.0;
-    let expected = Valve::new(bad.valves[0].params.clone()).unwrap_err();
-    let changes = vec![("substeps".into(), ParameterValue::Integer(1))];
-    c.configure(bad, changes, &mut out);
+    let mut bad = default_params();
+    (bad.substeps, bad.rate_hz) = (1, 1.0);
+    let expected = Valve::new(bad).unwrap_err();
+    let changes = vec![
+        (0, "substeps", ParamValue::I64(1)),
+        (0, "rate_hz", ParamValue::F64(1.0)),
+    ];
+    c.configure(plant_update(&c, changes), &mut out);
     assert!(matches!(
         &out[..],
         [Effect::Notice(Notice::ParamsRejectedByModel(e))] if *e == expected
     ));
-    assert_eq!(
-        c.config().substeps(),
-        config(ClockMode::Wall, |_| {}).substeps()
-    );
+    assert_eq!(c.bank().params()[0].substeps, default_params().substeps);
 }
 
 #[test]
 fn sim_runs_at_real_time_factor_with_simulated_stamps() {
-    let mut c = core(ClockMode::Sim, |c| c.node.real_time_factor = 2.0);
+    let mut c = core(ClockMode::Sim, |s| s.real_time_factor = 2.0);
     let mut out = Vec::new();
     assert_eq!(c.poll_timeout(), Some(P / 2));
     for _ in 0..4 {
@@ -363,7 +412,7 @@ fn sim_runs_at_real_time_factor_with_simulated_stamps() {
 
 #[test]
 fn a_changed_real_time_factor_restarts_the_deadline_series() {
-    let mut c = core(ClockMode::Sim, |c| c.node.real_time_factor = 1.0);
+    let mut c = core(ClockMode::Sim, |s| s.real_time_factor = 1.0);
     let mut out = Vec::new();
     on_time(&mut c, &mut out);
     set_factor(&mut c, 4.0, &mut out);
@@ -422,7 +471,12 @@ fn reset_restarts_ticks_at_one_disarms_the_watchdog_and_keeps_the_clock() {
     ));
 }
 
-fn step(c: &mut Core, command: f64, ticks: u32, out: &mut Vec<Effect>) -> Result<TickEvent, Error> {
+fn step(
+    c: &mut Core,
+    command: f64,
+    ticks: u32,
+    out: &mut Vec<Effect>,
+) -> Result<TickEvent, StepError> {
     for _ in 0..c.begin_step(command, ticks, Time::default(), out)? {
         c.step_tick(out);
     }
@@ -436,7 +490,7 @@ fn lockstep_advances_only_through_step_with_simulated_stamps() {
     assert_eq!(c.poll_timeout(), None);
     assert!(matches!(
         step(&mut c, f64::NAN, 0, &mut out),
-        Err(Error::NoTickYet)
+        Err(StepError::NoTickYet)
     ));
     let t = step(&mut c, 7.5, 30, &mut out).unwrap();
     assert_eq!(t.output.tick, 30);
@@ -444,41 +498,28 @@ fn lockstep_advances_only_through_step_with_simulated_stamps() {
     assert_eq!(step(&mut c, f64::NAN, 0, &mut out).unwrap(), t);
     assert!(matches!(
         step(&mut c, 5.0, MAX_STEP_TICKS + 1, &mut out),
-        Err(Error::TooManyTicks { ticks }) if ticks == MAX_STEP_TICKS + 1
+        Err(StepError::TooManyTicks { ticks }) if ticks == MAX_STEP_TICKS + 1
     ));
     assert_eq!(c.counts().ticks, 30, "a refused step runs nothing");
     let mut w = core(ClockMode::Wall, |_| {});
     assert!(matches!(
         step(&mut w, 5.0, 1, &mut out),
-        Err(Error::StepNeedsLockstep {
+        Err(StepError::NeedsLockstep {
             mode: ClockMode::Wall
         })
     ));
 }
 
-/// A terminal of `names` in `mode` from start-up assignments `-p name:=value`.
-fn terminal(mode: ClockMode, names: &[&str], set: &[(&str, ParameterValue)]) -> Core {
-    use crate::node::ros_args::{Origin, ParamAssignment};
-    let cli = |name: &str, value| ParamAssignment {
-        name: name.into(),
-        value,
-        origin: Origin::CommandLine,
-    };
-    let valves = ParameterValue::StringArray(names.iter().map(|n| n.to_string()).collect());
-    let mut a = vec![cli("valves", valves)];
-    a.extend(set.iter().map(|(n, v)| cli(n, v.clone())));
-    let (mut config, _) = Config::from_assignments(&a).unwrap();
-    config.node.clock_mode = mode;
-    Core::new(config).unwrap()
+/// A terminal of valves `names` at the default preset in `mode`.
+fn terminal(mode: ClockMode, names: &[&str], edit: impl FnOnce(&mut Settings)) -> Core {
+    core_of(&bank(names, |_, _| {}, Vec::new()), mode, edit)
 }
 
 #[test]
 fn each_valve_of_a_bank_ticks_together_and_has_its_own_watchdog() {
-    let mut c = terminal(
-        ClockMode::Wall,
-        &["a", "b"],
-        &[("command_timeout", ParameterValue::Double(0.005))],
-    );
+    let mut c = terminal(ClockMode::Wall, &["a", "b"], |s| {
+        s.watchdogs.iter_mut().for_each(|w| w.timeout_s = 0.005)
+    });
     let mut out = Vec::new();
     c.command(
         Command {
@@ -533,21 +574,24 @@ fn applied(out: &[Effect]) -> Vec<f64> {
 
 #[test]
 fn a_terminal_s_valves_have_their_own_parameters_watchdogs_and_commands() {
-    let d = ParameterValue::Double;
-    let mut c = terminal(
-        ClockMode::Sim,
-        &["flexor", "extensor", "wrist"],
-        &[
-            ("flexor.supply_pressure", d(5e5)),
-            ("extensor.command_timeout", d(0.01)),
-            ("extensor.failsafe_voltage", d(3.0)),
-        ],
+    let names = ["flexor", "extensor", "wrist"];
+    let spec = bank(
+        &names,
+        |i, p| {
+            if i == 0 {
+                p.supply_pressure = 5e5;
+            }
+        },
+        Vec::new(),
     );
-    let pressures: Vec<f64> = c
-        .config()
-        .valves
-        .iter()
-        .map(|v| v.params.supply_pressure)
+    let mut c = core_of(&spec, ClockMode::Sim, |s| {
+        s.watchdogs[1] = Watchdog {
+            timeout_s: 0.01,
+            failsafe_voltage: 3.0,
+        }
+    });
+    let pressures: Vec<f64> = (c.bank().params().iter())
+        .map(|p| p.supply_pressure)
         .collect();
     assert_eq!(pressures[0], 5e5);
     assert!(pressures[1] != 5e5 && pressures[1] == pressures[2]);
@@ -585,7 +629,7 @@ fn at_time(ms: u64) -> Now {
 
 #[test]
 fn command_voltages_set_every_valve_at_once_nan_keeps_one_and_a_wrong_length_is_refused() {
-    let mut c = terminal(ClockMode::Sim, &["a", "b", "c"], &[]);
+    let mut c = terminal(ClockMode::Sim, &["a", "b", "c"], |_| {});
     let mut out = Vec::new();
     c.command_all(vec![6.0, 7.0, 8.0], command(f64::NAN), &mut out);
     c.handle_timeout(at_time(0), &mut out);
@@ -614,7 +658,7 @@ fn command_voltages_set_every_valve_at_once_nan_keeps_one_and_a_wrong_length_is_
 
 #[test]
 fn a_terminal_step_drives_every_valve_and_answers_with_the_first_and_reset_resets_all() {
-    let mut c = terminal(ClockMode::Lockstep, &["a", "b"], &[]);
+    let mut c = terminal(ClockMode::Lockstep, &["a", "b"], |_| {});
     let mut out = Vec::new();
     c.command(
         Command {
@@ -640,18 +684,19 @@ fn a_terminal_step_drives_every_valve_and_answers_with_the_first_and_reset_reset
 
 #[test]
 fn a_parameter_the_model_refuses_for_one_valve_changes_no_valve() {
-    let mut c = terminal(ClockMode::Sim, &["a", "b"], &[]);
+    let mut c = terminal(ClockMode::Sim, &["a", "b"], |_| {});
     let mut out = Vec::new();
-    let mut next = c.config().clone();
-    next.valves[0].params.supply_pressure = 5e5;
-    next.valves[1].params.substeps = 1;
-    next.valves[1].params.rate_hz = 1.0;
-    c.configure(next, vec![], &mut out);
+    let changes = vec![
+        (0, "supply_pressure", ParamValue::F64(5e5)),
+        (1, "substeps", ParamValue::I64(1)),
+        (1, "rate_hz", ParamValue::F64(1.0)),
+    ];
+    c.configure(plant_update(&c, changes), &mut out);
     assert!(matches!(
         &out[..],
         [Effect::Notice(Notice::ParamsRejectedByModel(_))]
     ));
-    assert_ne!(c.config().valves[0].params.supply_pressure, 5e5);
+    assert_ne!(c.bank().params()[0].supply_pressure, 5e5);
     out.clear();
     c.handle_timeout(at_time(0), &mut out);
     let first = ticks(&out)[0];
@@ -671,28 +716,25 @@ fn joint_ticks(out: &[Effect]) -> Vec<(usize, u64, JointState)> {
 /// The single valve (two chambers) on a DSNU-25 cylinder at 10 substeps (the cylinder
 /// needs 9 at 1 kHz with the default preset).
 fn cylinder_core(mode: ClockMode) -> Core {
-    use crate::node::ros_args::{Origin, ParamAssignment};
-    let cli = |name: &str, value| ParamAssignment {
-        name: name.into(),
-        value,
-        origin: Origin::CommandLine,
+    let cylinder = JointDraft {
+        name: "cylinder".into(),
+        valves: vec![String::new()],
+        actuator: table::actuator_of("cylinder").unwrap(),
     };
-    let a = [
-        cli("actuator", ParameterValue::String("cylinder".into())),
-        cli("substeps", ParameterValue::Integer(10)),
-        cli("chambers", ParameterValue::Integer(2)),
-    ];
-    let (mut config, _) = Config::from_assignments(&a).unwrap();
-    config.node.clock_mode = mode;
-    Core::new(config).unwrap()
+    let spec = bank(
+        &[""],
+        |_, p| (p.substeps, p.chambers) = (10, 2),
+        vec![cylinder],
+    );
+    core_of(&spec, mode, |_| {})
 }
 
 #[test]
 fn an_actuated_slot_steps_the_model_s_actuated_system_bit_for_bit() {
     let mut c = cylinder_core(ClockMode::Lockstep);
     let mut reference = {
-        let j = &c.config().joints[0];
-        Actuated::new(&c.config().joint_params(j), j.actuator).unwrap()
+        let j = &c.bank().joints()[0];
+        Actuated::new(c.bank().params(), j.actuator).unwrap()
     };
     let mut out = Vec::new();
     c.begin_step(8.0, 30, Time::default(), &mut out).unwrap();
@@ -723,19 +765,13 @@ fn an_actuated_slot_takes_a_new_load_refuses_a_bad_one_and_resets() {
     let mut out = Vec::new();
     c.command(command(8.0), &mut out);
     run(&mut c, 20, &mut out);
-    let (mut heavy, mut light) = (c.config().clone(), c.config().clone());
-    let set = |config: &mut Config, load| {
-        if let Actuator::Cylinder(cyl) = &mut config.joints[0].actuator {
-            cyl.load_force = load;
-        }
-    };
-    set(&mut heavy, 250.0);
-    set(&mut light, 0.0);
+    let load = |c: &Core, x: f64| plant_update(c, vec![(0, "load_force", ParamValue::F64(x))]);
+    let (heavy, light) = (load(&c, 250.0), load(&c, 0.0));
     let mut twin = cylinder_core(ClockMode::Wall);
     twin.command(command(8.0), &mut Vec::new());
     run(&mut twin, 20, &mut Vec::new());
-    c.configure(heavy, Vec::new(), &mut out);
-    twin.configure(light, Vec::new(), &mut Vec::new());
+    c.configure(heavy, &mut out);
+    twin.configure(light, &mut Vec::new());
     out.clear();
     let mut twin_out = Vec::new();
     run(&mut c, 20, &mut out);
@@ -744,23 +780,33 @@ fn an_actuated_slot_takes_a_new_load_refuses_a_bad_one_and_resets() {
     // 250 N against the piston slows it: a lower speed after 20 ms.
     assert!(a[19].2.velocity < b[19].2.velocity - 1e-3, "{a:?} vs {b:?}");
     // An out-of-range load is refused by the actuator, nothing changes.
-    let mut bad = c.config().clone();
-    set(&mut bad, 1e9);
-    let before = c.config().clone();
+    let before = c.bank().joints().to_vec();
     out.clear();
-    c.configure(bad, Vec::new(), &mut out);
+    c.configure(load(&c, 1e9), &mut out);
     assert!(matches!(
         out[..],
         [Effect::Notice(Notice::ParamsRejectedByActuator { .. })]
     ));
-    assert_eq!(c.config(), &before);
+    assert_eq!(c.bank().joints(), &before[..]);
     // Reset: the piston (out by millimetres) back at rest: the first tick is a fresh loop's
     // (same load).
     assert!(a[19].2.position > 1e-3);
     c.reset(&mut out);
     out.clear();
     run(&mut c, 1, &mut out);
-    let mut fresh = Core::new(c.config().clone()).unwrap();
+    let spec = BankSpec::new(
+        vec![ValveSpec {
+            name: String::new(),
+            params: c.bank().params()[0].clone(),
+        }],
+        vec![JointDraft {
+            name: "cylinder".into(),
+            valves: vec![String::new()],
+            actuator: c.bank().joints()[0].actuator,
+        }],
+    )
+    .unwrap();
+    let mut fresh = core_of(&spec, ClockMode::Wall, |_| {});
     let mut fresh_out = Vec::new();
     run(&mut fresh, 1, &mut fresh_out);
     assert_eq!(joint_ticks(&out), joint_ticks(&fresh_out));
@@ -782,23 +828,24 @@ fn a_muscle_pair_drives_its_valves_in_its_own_order_not_the_banks() {
 /// flexor and extensor: the joint flexes when the flexor fills, extends when the extensor does,
 /// and each valve's ticks are its own.
 fn muscle_pair_swings(valves: &[&str]) {
-    let strings =
-        |v: &[&str]| ParameterValue::StringArray(v.iter().map(|s| s.to_string()).collect());
-    let mut c = terminal(
-        ClockMode::Lockstep,
+    let elbow = JointDraft {
+        name: "elbow".into(),
+        valves: vec!["flexor".into(), "extensor".into()],
+        actuator: table::actuator_of("muscle_pair").unwrap(),
+    };
+    let named = |n: &str| valves.iter().position(|v| *v == n).unwrap();
+    let one_chamber = [named("flexor"), named("extensor")];
+    let spec = bank(
         valves,
-        &[
-            ("joints", strings(&["elbow"])),
-            (
-                "elbow.actuator",
-                ParameterValue::String("muscle_pair".into()),
-            ),
-            ("elbow.valves", strings(&["flexor", "extensor"])),
-            ("flexor.chambers", ParameterValue::Integer(1)),
-            ("extensor.chambers", ParameterValue::Integer(1)),
-            ("substeps", ParameterValue::Integer(8)),
-        ],
+        |i, p| {
+            p.substeps = 8;
+            if one_chamber.contains(&i) {
+                p.chambers = 1;
+            }
+        },
+        vec![elbow],
     );
+    let mut c = core_of(&spec, ClockMode::Lockstep, |_| {});
     let at = |name: &str| valves.iter().position(|v| *v == name).unwrap();
     let mut out = Vec::new();
     let mut swing = |c: &mut Core, flexor: f64, extensor: f64| {
