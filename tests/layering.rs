@@ -34,9 +34,6 @@ const ALLOWED: &[(&str, &[&str])] = &[
 /// cut: the test fails when a listed circle no longer exists as listed (the list only shrinks) and
 /// when a circle not listed appears.
 const KNOWN_CIRCLES: &[(&str, &[&str])] = &[
-    // `simulate` dispatches to `actuated` and `terminal` and records through `record`; they take
-    // `Args`, `CsvSink`, `ProfileDriver`, `TickSink`, `ProfileCommand` from `simulate`.
-    ("src/cli", &["actuated", "record", "simulate", "terminal"]),
     // `log` takes `now_stamp` from `rt`; `rt` logs its notices through `log`.
     ("src/node", &["log", "rt"]),
 ];

@@ -11,8 +11,8 @@ use std::path::Path;
 const SHELLS: &[&str] = &[
     "src/node/rt/core.rs",
     "src/record/verify.rs",
-    "src/cli/terminal.rs",
-    "src/cli/actuated.rs",
+    "src/cli/simulate/terminal.rs",
+    "src/cli/simulate/single.rs",
 ];
 
 /// What only `model::bank` (and `model::spec`, which checks a bank) may do with a plant.

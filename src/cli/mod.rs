@@ -1,19 +1,16 @@
 //! Command-line shells around the model: `simulate`, `analyze`, `plot`, `replay`.
 //! Each subcommand has its own module with a clap `Args` struct, a `run(args)` entry point
 //! and a `thiserror` error type that says which exit code it maps to ([`crate::ExitStatus`]).
-//! [`record`] is `simulate`'s recording (flags and sink); [`terminal`] is `simulate` of a
-//! valve terminal (`--valves`, `--terminal`); `replay --publish` republishes
-//! through the node's publishers (`node::topic_publishers`).
+//! [`simulate`] holds its runs as children (one valve, a valve terminal) with the pieces they
+//! share; `replay --publish` republishes through the node's publishers
+//! (`node::topic_publishers`).
 
-pub mod actuated;
 pub mod analyze;
 pub mod plot;
 pub mod profile;
-pub mod record;
 pub mod replay;
 pub mod simulate;
 pub mod small_signal;
-pub mod terminal;
 
 /// Writes `text` to standard output. A reader that closed the pipe (`| head`, `| grep -q`) has
 /// what it wanted: that ends the output quietly (`Ok`, so exit code 0, as `simulate --out -`

@@ -41,7 +41,7 @@ use serde::Deserialize;
 use strum::VariantNames;
 
 use crate::cli::profile::{Profile, ProfileError};
-use crate::cli::record::TerminalRecording;
+use crate::cli::simulate::recording::TerminalRecording;
 use crate::cli::simulate::{
     self, open_csv, tick_count, Args, CsvSink, ProfileDriver, ProgressSink, TickSink,
 };

@@ -14,7 +14,7 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use crate::cli::profile::Profile;
-use crate::cli::record::McapSink;
+use crate::cli::simulate::recording::McapSink;
 use crate::cli::simulate::{
     self, open_csv, report_run, tick_count, Args, CsvSink, ProfileDriver, ProgressSink, TickSink,
     ValveArgs,

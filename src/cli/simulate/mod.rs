@@ -21,6 +21,10 @@ use crate::model::{
     ValveParams, DEFAULT_PRESET, PRESETS,
 };
 
+pub mod recording;
+pub mod single;
+pub mod terminal;
+
 /// Upper bound on the number of output ticks of one run (1e9 ticks is a CSV of ~300 GB).
 pub const MAX_TICKS: u64 = 1_000_000_000;
 
@@ -92,7 +96,7 @@ pub struct Args {
     /// `load_force`, `muscle_preset`, ...). The CSV gains the joint's position, velocity and
     /// effort; the recording its `joint_states`.
     #[arg(long, value_name = "KIND", conflicts_with_all = ["valves", "terminal"],
-          value_parser = clap::builder::PossibleValuesParser::new(crate::cli::actuated::KINDS))]
+          value_parser = clap::builder::PossibleValuesParser::new(single::KINDS))]
     pub actuator: Option<String>,
     /// The joint's name on `joint_states` (default: the actuator's, `cylinder` or `muscle`).
     #[arg(long, value_name = "NAME", requires = "actuator")]
@@ -104,7 +108,7 @@ pub struct Args {
     #[arg(long, value_name = "FILE.csv")]
     pub out: PathBuf,
     #[command(flatten)]
-    pub record: crate::cli::record::RecordArgs,
+    pub record: recording::RecordArgs,
 }
 
 /// Errors of `valve_sim simulate` (and of the valve arguments shared with `plot`).
@@ -129,9 +133,9 @@ pub enum Error {
     #[error(transparent)]
     Record(#[from] crate::record::Error),
     #[error(transparent)]
-    Terminal(#[from] crate::cli::terminal::Error),
+    Terminal(#[from] terminal::Error),
     #[error(transparent)]
-    Actuator(#[from] crate::cli::actuated::Error),
+    Actuator(#[from] single::Error),
 }
 
 impl crate::ExitStatus for Error {
@@ -689,9 +693,9 @@ impl fmt::Display for OutPath<'_> {
 
 pub fn run(args: Args) -> Result<ExitCode, Error> {
     if args.valves.is_some() || args.terminal.is_some() {
-        return crate::cli::terminal::run(args);
+        return terminal::run(args);
     }
-    crate::cli::actuated::run(args)
+    single::run(args)
 }
 
 /// The line a finished run prints: ticks, simulated and wall time, where the CSV went.
