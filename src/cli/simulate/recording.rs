@@ -12,7 +12,7 @@ use std::time::Instant;
 use clap::builder::TypedValueParser;
 use strum::VariantNames;
 
-use crate::cli::simulate::{ProfileCommand, TickSink};
+use super::ticks::{ProfileCommand, TickSink};
 use crate::model::{JointState, Output, ValveParams};
 use crate::record::{
     with_causes, CommandOrigin, CommandRecord, Compression, Error, Joints, RecordOptions, Recorder,

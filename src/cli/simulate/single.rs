@@ -1,24 +1,25 @@
 //! `valve_sim simulate` of one valve, headless: on its fixed chambers, or with
 //! `--actuator cylinder|muscle` driving an actuator.
 //!
-//! The valve, and the mechanism it drives, are stepped by a [`Bank`] of one valve (as the
-//! node steps them). With an actuator, the valve and the mechanism are stepped together ([`Actuated`], one RK4 step for all of
-//! it), exactly as the node steps an actuated valve, so a recording of this run replays bit for
-//! bit like a node's (`valve_sim replay`: format 3, the joint's `joint_states`). The actuator
-//! is the model's ([`crate::model::actuator::table`], named as the node names it): its kind's preset (a Festo DSNU-25, a DMSP-20
-//! lifting 200 N), `muscle_preset` for another muscle size, then its parameters by their node
-//! names through `--set`, the valve taking every other `--set`. Each CSV row gains the joint's
-//! position, velocity and effort ([`crate::cli::simulate::CSV_JOINT_HEADER`]).
+//! The valve, and the mechanism it drives, are stepped by a [`Bank`] of one valve, as the node
+//! steps them: with an actuator, valve and mechanism take one RK4 step together
+//! ([`crate::model::Actuated`]), so a recording of this run replays bit for bit like a node's
+//! (`valve_sim replay`: format 3, the joint's `joint_states`). The actuator is the model's
+//! ([`crate::model::actuator::table`], named as the node names it): its kind's preset (a Festo
+//! DSNU-25, a DMSP-20 lifting 200 N), `muscle_preset` for another muscle size, then its
+//! parameters by their node names through `--set`, the valve taking every other `--set`. Each
+//! CSV row gains the joint's position, velocity and effort ([`super::csv::CSV_JOINT_HEADER`]).
 
+use std::fmt;
 use std::process::ExitCode;
 use std::time::Instant;
 
+use super::csv::{open_csv, CsvSink};
+use super::recording::McapSink;
+use super::ticks::{tick_count, ProfileDriver, ProgressSink, TickSink};
+use super::valve_args::ValveArgs;
 use crate::cli::profile::Profile;
-use crate::cli::simulate::recording::McapSink;
-use crate::cli::simulate::{
-    self, open_csv, report_run, tick_count, Args, CsvSink, ProfileDriver, ProgressSink, TickSink,
-    ValveArgs,
-};
+use crate::cli::simulate::{self, Args};
 use crate::model::actuator::table::{self, BuildError, MUSCLE_PRESET_PARAM};
 use crate::model::{Actuator, ActuatorError, Bank, BankSpec, JointDraft, SpecError, ValveSpec};
 use crate::record::meta::joint_runs;
@@ -155,4 +156,13 @@ pub fn run(args: Args) -> Result<ExitCode, simulate::Error> {
     sinks.finish().map_err(write)?;
     report_run(ticks, params.rate_hz, started, &target);
     Ok(ExitCode::SUCCESS)
+}
+
+/// The line a finished run prints: ticks, simulated and wall time, where the CSV went.
+fn report_run(ticks: u64, rate_hz: f64, started: Instant, target: &impl fmt::Display) {
+    eprintln!(
+        "valve_sim simulate: {ticks} ticks ({:.6} s simulated) in {:.3} s wall -> {target}",
+        ticks as f64 / rate_hz,
+        started.elapsed().as_secs_f64()
+    );
 }

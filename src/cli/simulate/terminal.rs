@@ -40,11 +40,11 @@ use std::time::Instant;
 use serde::Deserialize;
 use strum::VariantNames;
 
+use super::csv::{open_csv, CsvSink};
+use super::recording::TerminalRecording;
+use super::ticks::{tick_count, ProfileDriver, ProgressSink, TickSink};
 use crate::cli::profile::{Profile, ProfileError};
-use crate::cli::simulate::recording::TerminalRecording;
-use crate::cli::simulate::{
-    self, open_csv, tick_count, Args, CsvSink, ProfileDriver, ProgressSink, TickSink,
-};
+use crate::cli::simulate::{self, Args};
 use crate::model::actuator::table::{self, BuildError, MUSCLE_PRESET_PARAM};
 use crate::model::spec::{check_valve_names, MAX_VALVES};
 use crate::model::{

@@ -1,0 +1,414 @@
+//! The CSV output of `simulate` (`--out`): [`CsvSink`] writes one row per tick, floats in
+//! shortest round-trip form through a per-column cache of their texts; [`open_csv`] opens the
+//! file or standard output, its errors naming it ([`Named`]) and a closed pipe ending it
+//! quietly ([`UntilClosed`]).
+
+use std::fmt;
+use std::fs::File;
+use std::io::{self, BufWriter, Write};
+use std::path::PathBuf;
+
+use super::ticks::{ProfileCommand, TickSink};
+use super::Error;
+use crate::model::{JointState, Output};
+
+/// CSV column names with units, in the order [`CsvSink`] writes them. Names follow
+/// `msg/ValveState.msg`; counts, codes and the normalized opening are dimensionless.
+pub const CSV_HEADER: [&str; 23] = [
+    "tick",
+    "time_s",
+    "command_voltage_v",
+    "applied_voltage_v",
+    "control_force_n",
+    "spool_position_m",
+    "spool_velocity_m_per_s",
+    "normalized_opening",
+    "mass_flow_supply_to_a_kg_per_s",
+    "mass_flow_a_to_exhaust_kg_per_s",
+    "mass_flow_supply_to_b_kg_per_s",
+    "mass_flow_b_to_exhaust_kg_per_s",
+    "mass_flow_kg_per_s",
+    "volume_flow_m3_per_s",
+    "standard_volume_flow_m3_per_s",
+    "pressure_a_pa",
+    "pressure_b_pa",
+    "supply_pressure_pa",
+    "exhaust_pressure_pa",
+    "flow_regime",
+    "gas_dynamic_force_n",
+    "clamped_commands",
+    "rejected_commands",
+];
+
+/// The columns an actuated run (`--actuator`) appends: the joint's state (a cylinder's or a
+/// muscle's: position m, velocity m/s, effort N; see `sensor_msgs/JointState` in
+/// docs/actuators.md).
+pub const CSV_JOINT_HEADER: [&str; 3] = [
+    "joint_position_m",
+    "joint_velocity_m_per_s",
+    "joint_effort_n",
+];
+
+/// Float columns of a CSV row (without the joint's).
+const VALVE_FLOAT_COLUMNS: usize = 18;
+/// Float columns of a CSV row with the joint's.
+const FLOAT_COLUMNS: usize = VALVE_FLOAT_COLUMNS + CSV_JOINT_HEADER.len();
+
+/// The shortest round-trip text of the last value formatted in each float column: a value with
+/// the same bits as the column's last one, or as the column before it in the same row, reuses
+/// that text instead of formatting it again (the text is a function of the bits, so the bytes
+/// are the same; the supply and exhaust pressures, an idle port's flow and the applied voltage,
+/// equal to the command, repeat).
+struct FloatColumns {
+    floats: ryu::Buffer,
+    bits: [u64; FLOAT_COLUMNS],
+    len: [u8; FLOAT_COLUMNS],
+    text: [[u8; 24]; FLOAT_COLUMNS],
+}
+
+impl FloatColumns {
+    fn new() -> Self {
+        let mut c = FloatColumns {
+            floats: ryu::Buffer::new(),
+            bits: [0; FLOAT_COLUMNS],
+            len: [0; FLOAT_COLUMNS],
+            text: [[0; 24]; FLOAT_COLUMNS],
+        };
+        for col in 0..FLOAT_COLUMNS {
+            c.store(col, 0.0);
+        }
+        c
+    }
+
+    /// Formats `v` into column `col`'s text.
+    fn store(&mut self, col: usize, v: f64) {
+        let t = self.floats.format(v).as_bytes();
+        self.text[col][..t.len()].copy_from_slice(t);
+        self.len[col] = t.len() as u8;
+        self.bits[col] = v.to_bits();
+    }
+
+    /// The text of `v` in column `col`.
+    fn text(&mut self, col: usize, v: f64) -> &[u8] {
+        let bits = v.to_bits();
+        if bits != self.bits[col] {
+            if col > 0 && bits == self.bits[col - 1] {
+                (self.bits[col], self.len[col]) = (bits, self.len[col - 1]);
+                self.text[col] = self.text[col - 1];
+            } else {
+                self.store(col, v);
+            }
+        }
+        &self.text[col][..self.len[col] as usize]
+    }
+}
+
+/// Writes one CSV row per tick: every [`Output`] field, floats in shortest round-trip form
+/// (so the CSV holds the exact `f64` values), with no allocation per row.
+pub struct CsvSink<W: Write> {
+    w: W,
+    floats: FloatColumns,
+    ints: itoa::Buffer,
+    /// A terminal's valve names (empty: no `valve` column) and the valve of the next row.
+    names: Vec<String>,
+    next: usize,
+    /// An actuated run's joint columns (`None`: no such columns): the state for the next row
+    /// (`None`: its valve drives no joint, the fields stay empty).
+    joint: Option<Option<JointState>>,
+}
+
+impl<W: Write> CsvSink<W> {
+    /// Wraps `w` (give it a buffered writer) and writes the header line.
+    pub fn new(w: W) -> io::Result<Self> {
+        Self::with_valve_column(w, Vec::new(), false)
+    }
+
+    /// As [`Self::new`], for a valve terminal: a leading `valve` column; the ticks come valve
+    /// by valve, in the order of `names` (ROS name tokens: no quoting needed). `joints`: the
+    /// terminal has actuated joints, each row ends with [`CSV_JOINT_HEADER`] (its valve's
+    /// joint's state, empty for a valve in no joint).
+    pub fn with_valve_column(mut w: W, names: Vec<String>, joints: bool) -> io::Result<Self> {
+        if !names.is_empty() {
+            w.write_all(b"valve,")?;
+        }
+        w.write_all(CSV_HEADER.join(",").as_bytes())?;
+        if joints {
+            w.write_all(b",")?;
+            w.write_all(CSV_JOINT_HEADER.join(",").as_bytes())?;
+        }
+        w.write_all(b"\n")?;
+        Ok(CsvSink {
+            w,
+            floats: FloatColumns::new(),
+            ints: itoa::Buffer::new(),
+            names,
+            next: 0,
+            joint: joints.then_some(None),
+        })
+    }
+
+    /// Writes float column `col` (of [`FLOAT_COLUMNS`]) and a comma.
+    fn f(&mut self, col: usize, v: f64) -> io::Result<()> {
+        self.w.write_all(self.floats.text(col, v))?;
+        self.w.write_all(b",")
+    }
+
+    fn u(&mut self, v: u64) -> io::Result<()> {
+        self.w.write_all(self.ints.format(v).as_bytes())
+    }
+
+    /// The underlying writer.
+    pub fn into_inner(self) -> W {
+        self.w
+    }
+}
+
+impl<W: Write> TickSink for CsvSink<W> {
+    fn tick(&mut self, _command: Option<&ProfileCommand>, out: &Output) -> io::Result<()> {
+        // Exhaustive destructuring: a new Output field fails to compile here until it has a
+        // column (and a CSV_HEADER entry, checked by the column-count test).
+        let Output {
+            tick,
+            time_s,
+            command_voltage,
+            applied_voltage,
+            control_force,
+            spool_position,
+            spool_velocity,
+            opening,
+            edge_mass_flow,
+            mass_flow,
+            volume_flow,
+            standard_volume_flow,
+            pressure_a,
+            pressure_b,
+            supply_pressure,
+            exhaust_pressure,
+            flow_regime,
+            gas_dynamic_force,
+            clamped_commands,
+            rejected_commands,
+        } = *out;
+        if let Some(name) = self.names.get(self.next) {
+            self.w.write_all(name.as_bytes())?;
+            self.w.write_all(b",")?;
+            self.next = (self.next + 1) % self.names.len();
+        }
+        self.u(tick)?;
+        self.w.write_all(b",")?;
+        for (col, v) in [
+            time_s,
+            command_voltage,
+            applied_voltage,
+            control_force,
+            spool_position,
+            spool_velocity,
+            opening,
+        ]
+        .into_iter()
+        .chain(edge_mass_flow)
+        .chain([
+            mass_flow,
+            volume_flow,
+            standard_volume_flow,
+            pressure_a,
+            pressure_b,
+            supply_pressure,
+            exhaust_pressure,
+        ])
+        .enumerate()
+        {
+            self.f(col, v)?;
+        }
+        self.u(flow_regime as u64)?;
+        self.w.write_all(b",")?;
+        self.f(VALVE_FLOAT_COLUMNS - 1, gas_dynamic_force)?;
+        self.u(clamped_commands)?;
+        self.w.write_all(b",")?;
+        self.u(rejected_commands)?;
+        match self.joint {
+            Some(Some(j)) => {
+                for (col, v) in [j.position, j.velocity, j.effort].into_iter().enumerate() {
+                    self.w.write_all(b",")?;
+                    self.w
+                        .write_all(self.floats.text(VALVE_FLOAT_COLUMNS + col, v))?;
+                }
+            }
+            Some(None) => self.w.write_all(b",,,")?,
+            None => {}
+        }
+        self.w.write_all(b"\n")
+    }
+
+    fn finish(&mut self) -> io::Result<()> {
+        self.w.flush()
+    }
+
+    fn joint(&mut self, state: Option<&JointState>) {
+        if let Some(j) = &mut self.joint {
+            *j = state.copied();
+        }
+    }
+}
+
+/// A sink whose I/O errors name what failed (e.g. `--out `run.csv``).
+pub struct Named<S> {
+    pub name: String,
+    pub sink: S,
+}
+
+/// `e`, prefixed with what failed.
+fn named(name: &str, e: io::Error) -> io::Error {
+    io::Error::new(e.kind(), format!("{name}: {e}"))
+}
+
+impl<S: TickSink> TickSink for Named<S> {
+    fn tick(&mut self, command: Option<&ProfileCommand>, out: &Output) -> io::Result<()> {
+        self.sink
+            .tick(command, out)
+            .map_err(|e| named(&self.name, e))
+    }
+    fn finish(&mut self) -> io::Result<()> {
+        self.sink.finish().map_err(|e| named(&self.name, e))
+    }
+    fn joint(&mut self, state: Option<&JointState>) {
+        self.sink.joint(state);
+    }
+}
+
+/// A sink that a closed pipe ends quietly: once its reader is gone (`--out - | head`), the
+/// reader has what it wanted, so the rest of the run (and its recording) goes on without it and
+/// the exit code stays 0. Other errors pass through.
+pub struct UntilClosed<S> {
+    sink: S,
+    closed: bool,
+}
+
+impl<S: TickSink> UntilClosed<S> {
+    pub fn new(sink: S) -> Self {
+        UntilClosed {
+            sink,
+            closed: false,
+        }
+    }
+
+    fn unless_closed(&mut self, r: io::Result<()>) -> io::Result<()> {
+        match r {
+            Err(e) if e.kind() == io::ErrorKind::BrokenPipe => {
+                self.closed = true;
+                Ok(())
+            }
+            r => r,
+        }
+    }
+}
+
+impl<S: TickSink> TickSink for UntilClosed<S> {
+    fn tick(&mut self, command: Option<&ProfileCommand>, out: &Output) -> io::Result<()> {
+        if self.closed {
+            return Ok(());
+        }
+        let r = self.sink.tick(command, out);
+        self.unless_closed(r)
+    }
+    fn finish(&mut self) -> io::Result<()> {
+        if self.closed {
+            return Ok(());
+        }
+        let r = self.sink.finish();
+        self.unless_closed(r)
+    }
+    fn joint(&mut self, state: Option<&JointState>) {
+        self.sink.joint(state);
+    }
+}
+
+/// The CSV writer of `--out`.
+pub type CsvFile = CsvSink<BufWriter<Box<dyn Write>>>;
+
+/// The CSV output of `--out` (`header` writes its header line), and its name for messages.
+pub fn open_csv(
+    out: &PathBuf,
+    header: impl FnOnce(BufWriter<Box<dyn Write>>) -> io::Result<CsvFile>,
+) -> Result<(UntilClosed<Named<CsvFile>>, String), Error> {
+    let target = if out.as_os_str() == "-" {
+        OutPath::Stdout
+    } else {
+        OutPath::File(out)
+    };
+    let writer: Box<dyn Write> = match target {
+        OutPath::Stdout => Box::new(io::stdout().lock()),
+        OutPath::File(path) => Box::new(File::create(path).map_err(|source| Error::Create {
+            path: path.clone(),
+            source,
+        })?),
+    };
+    let name = format!("--out `{target}`");
+    let csv = header(BufWriter::with_capacity(1 << 16, writer))
+        .map_err(|e| Error::Write(named(&name, e)))?;
+    Ok((
+        UntilClosed::new(Named { name, sink: csv }),
+        target.to_string(),
+    ))
+}
+
+/// Where the CSV goes.
+enum OutPath<'a> {
+    Stdout,
+    File(&'a PathBuf),
+}
+
+impl fmt::Display for OutPath<'_> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            OutPath::Stdout => f.write_str("standard output"),
+            OutPath::File(p) => write!(f, "{}", p.display()),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn reused_float_text_is_the_text_of_formatting_each_value() {
+        // Rows that repeat a column's value, repeat the previous column's value, and change
+        // between values that compare equal with different bits (0 and -0) or are NaN: every
+        // text must be what ryu gives for the value itself.
+        let values = [
+            0.0,
+            -0.0,
+            -0.0,
+            0.0,
+            1.5,
+            1.5,
+            f64::NAN,
+            f64::NAN,
+            0.1 + 0.2,
+            0.3,
+            f64::INFINITY,
+            -7.25e-9,
+        ];
+        let mut columns = FloatColumns::new();
+        let mut fresh = ryu::Buffer::new();
+        let n = values.len();
+        for row in 0..2 * n {
+            for col in 0..FLOAT_COLUMNS {
+                // columns 0-1, 4-5, ... hold the same value (the previous column's); the row
+                // after holds the next value of the list (which repeats some)
+                let v = if col % 4 < 2 {
+                    values[(row + col / 2) % n]
+                } else {
+                    values[(row + col) % n]
+                };
+                let text = columns.text(col, v).to_vec();
+                assert_eq!(
+                    text,
+                    fresh.format(v).as_bytes(),
+                    "row {row} col {col}: {v:e}"
+                );
+            }
+        }
+    }
+}
