@@ -70,7 +70,7 @@ pub struct Args {
     pub record: recording::RecordArgs,
 }
 
-/// Errors of `valve_sim simulate` (and of the valve arguments shared with `plot`).
+/// Errors of `valve_sim simulate` (and of the valve arguments shared with `analyze` and `plot`).
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
     #[error("--preset/--flow-model: {0}")]
