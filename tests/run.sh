@@ -11,9 +11,13 @@
 #   tests/run.sh --quick --jazzy    the same, then the Jazzy steps too
 #   tests/run.sh --jazzy-only ...   only the Jazzy steps (venv, build, pytest-jazzy ARGS)
 #   tests/run.sh --debug ...        test a debug build (faster to build, slower to run)
+#   tests/run.sh --strict ...       any skipped pytest case fails the run too
 #   tests/run.sh ... -k lockstep    any other argument goes to pytest (both peers)
 #
-# Exits non-zero if any step fails; pytest collecting no test counts as a failure.
+# Exits non-zero if any step fails; pytest collecting no test counts as a failure. The summary
+# at the end counts the skipped pytest cases of each peer, grouped by the reason pytest gives
+# (e.g. the 24 launch-file cases without VALVE_SIM_LAUNCH_GIT, the tests that need root);
+# --strict turns any such skip into a failure.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export CARGO_TERM_COLOR=${CARGO_TERM_COLOR:-never}
@@ -21,6 +25,7 @@ export CARGO_TERM_COLOR=${CARGO_TERM_COLOR:-never}
 quick=0
 jazzy=auto
 kilted=1
+strict=0
 pytest_args=()
 for arg in "$@"; do
     case $arg in
@@ -28,6 +33,7 @@ for arg in "$@"; do
     --jazzy) jazzy=1 ;;
     --jazzy-only) jazzy=1 kilted=0 quick=1 ;;
     --debug) export VALVE_SIM_PROFILE=debug ;;
+    --strict) strict=1 ;;
     *) pytest_args+=("$arg") ;;
     esac
 done
@@ -46,6 +52,8 @@ steps=()
 t_start=$SECONDS
 failed=0
 pytest_lines=()
+skip_lines=()
+skipped=0
 
 # step NAME CMD...: runs CMD (errexit on, in a subshell), records its status and duration in
 # `steps` and its exit code in `rc`. Never call it in a condition: that would turn errexit off.
@@ -94,7 +102,30 @@ run_pytest() {
 
 # The last summary line of a pytest step's log (a step runs in a subshell: read it afterwards).
 pytest_summary() {
-    grep -E '^=+ .*(passed|failed|error|no tests ran).* =+$' "$VALVE_SIM_CACHE/$1-last.log" 2>/dev/null | tail -n 1 || true
+    grep -E '^=+ .*(passed|failed|error|skipped|no tests ran).* =+$' "$VALVE_SIM_CACHE/$1-last.log" 2>/dev/null | tail -n 1 || true
+}
+
+# pytest_skips NAME: adds the skipped cases of pytest step NAME to `skipped` and one line per
+# reason to `skip_lines` ("N  reason", most first), read from its log: the total from the last
+# summary line, the reasons from the short summary (`SKIPPED [N] file:line: reason`, which
+# pytest.ini's -ra prints, one line per place and reason).
+pytest_skips() {
+    local log=$VALVE_SIM_CACHE/$1-last.log total listed=0 n reason
+    total=$(pytest_summary "$1" | grep -oE '[0-9]+ skipped' | grep -oE '[0-9]+' || true)
+    total=${total:-0}
+    [ "$total" -gt 0 ] || return 0
+    skipped=$((skipped + total))
+    skip_lines+=("$1: $total skipped")
+    while IFS=$'\t' read -r n reason; do
+        [ -n "$n" ] || continue
+        listed=$((listed + n))
+        skip_lines+=("$(printf '  %4d  %s' "$n" "$reason")")
+    done < <(sed -e 's/\x1b\[[0-9;]*m//g' "$log" |
+        sed -nE 's/^SKIPPED \[([0-9]+)\] [^ ]+:[0-9]+: (.*)$/\1\t\2/p' |
+        awk -F'\t' '{ n[$2] += $1 } END { for (r in n) printf "%d\t%s\n", n[r], r }' | sort -t$'\t' -k1,1nr)
+    if [ "$listed" -lt "$total" ]; then
+        skip_lines+=("$(printf '  %4d  %s' $((total - listed)) "(no reason in the log: run with pytest's -rs)")")
+    fi
 }
 
 env_ok=0
@@ -137,6 +168,7 @@ if [ $kilted = 1 ]; then
     if [ $env_ok = 1 ] && [ $bin_ok = 1 ]; then
         step pytest run_pytest pytest VS_ENV "$VALVE_SIM_VENV" tests/python
         pytest_lines+=("$(pytest_summary pytest)")
+        pytest_skips pytest
     else
         skip pytest "no environment or no binary"
         failed=1
@@ -149,6 +181,7 @@ if [ $jazzy = 1 ]; then
     if [ $rc = 0 ] && [ $jazzy_env_ok = 1 ]; then
         step pytest-jazzy run_pytest pytest-jazzy VS_ENV_JAZZY "$VALVE_SIM_JAZZY_VENV" "${VS_JAZZY_TESTS[@]}"
         pytest_lines+=("$(pytest_summary pytest-jazzy)")
+        pytest_skips pytest-jazzy
     else
         skip pytest-jazzy "no Jazzy environment or no Jazzy binary"
         failed=1
@@ -157,8 +190,19 @@ else
     skip pytest-jazzy "--quick without --jazzy"
 fi
 
+if [ $strict = 1 ] && [ $skipped -gt 0 ]; then
+    failed=1
+fi
+
 printf '\n==== summary (%ss in all)\n' $((SECONDS - t_start))
 printf '  %s\n' "${steps[@]}"
+if [ $skipped -gt 0 ]; then
+    printf '\n  SKIPPED: %d pytest case(s) did not run%s; by reason:\n' $skipped \
+        "$([ $strict = 1 ] && echo ' (--strict: that fails the run)')"
+    printf '    %s\n' "${skip_lines[@]}"
+    [ $strict = 1 ] || echo "  (a skip is not a pass: tests/run.sh --strict fails on any; docs/testing.md says how to run them)"
+    echo
+fi
 if [ $failed = 0 ]; then
     echo "tests/run.sh: every step passed"
 else

@@ -259,12 +259,13 @@ vs_setup_msgs() {
 }
 
 # ros2/launch is not on PyPI, but it is pure Python and runs on the rclpy wheels. For the tests
-# that run the launch files with the `launch` of Humble, Jazzy and newer, a git repository of
-# ros2/launch may be named by VALVE_SIM_LAUNCH_GIT (a clone or a bare mirror; by default the one
-# this workplace's `fetch` leaves under /work/.mirror, if present). Each of VS_LAUNCH_BRANCHES is
+# that run the launch files with the `launch` of Humble, Jazzy and newer, VALVE_SIM_LAUNCH_GIT
+# names a git repository of https://github.com/ros2/launch (a clone or a bare mirror with the
+# branches humble, jazzy and rolling); there is no default. Each of VS_LAUNCH_BRANCHES is
 # installed (launch, launch_xml, launch_yaml and osrf_pycommon, no other dependency) into
 # $VALVE_SIM_CACHE/launch-<branch>-<commit>. Without a repository the launch-file tests skip
-# and say why. Sets VALVE_SIM_LAUNCH_PREFIXES ("branch=prefix ...") for the tests.
+# and say why (tests/run.sh counts them in its summary; --strict fails on them). Sets
+# VALVE_SIM_LAUNCH_PREFIXES ("branch=prefix ...") for the tests.
 VS_LAUNCH_BRANCHES="humble jazzy rolling"
 VS_OSRF_PYCOMMON=osrf-pycommon==2.0.2
 
@@ -284,9 +285,17 @@ vs_build_launch_locked() {
 
 # Step 4 (optional, never fails the run): the `launch` packages of each branch.
 vs_setup_launch() {
-    local git=${VALVE_SIM_LAUNCH_GIT:-/work/.mirror/ros2+launch/repo} branch commit dir prefixes=""
+    local git=${VALVE_SIM_LAUNCH_GIT:-} branch commit dir prefixes=""
+    if [ -z "$git" ]; then
+        vs_log "launch: VALVE_SIM_LAUNCH_GIT is not set (a clone of github.com/ros2/launch): the launch-file tests skip"
+        VS_ENV+=("VALVE_SIM_LAUNCH_PREFIXES=")
+        return 0
+    fi
+    # A clone's .git or a bare repository: either works as --git-dir.
+    [ -d "$git/.git" ] && git=$git/.git
     if ! git --git-dir="$git" rev-parse --verify -q HEAD >/dev/null 2>&1; then
-        vs_log "launch: no ros2/launch repository at $git (VALVE_SIM_LAUNCH_GIT): the launch-file tests skip"
+        vs_log "launch: VALVE_SIM_LAUNCH_GIT=$git is not a git repository: the launch-file tests skip"
+        VS_ENV+=("VALVE_SIM_LAUNCH_PREFIXES=")
         return 0
     fi
     for branch in $VS_LAUNCH_BRANCHES; do

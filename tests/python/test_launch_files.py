@@ -81,7 +81,7 @@ CASES = {
 def test_launch_file_starts_every_node_and_stops_cleanly(branch, case, fmt, procs, ros):
     prefix = _prefixes().get(branch)
     if prefix is None:
-        pytest.skip(f"no `launch` of branch {branch} installed (see VALVE_SIM_LAUNCH_GIT in tests/setup_env.sh)")
+        pytest.skip(f"no `launch` of branch {branch} installed: set VALVE_SIM_LAUNCH_GIT to a clone of ros2/launch (docs/testing.md)")
     args, nodes = CASES[case]
     env = {
         "PYTHONPATH": f"{prefix}:{os.environ.get('PYTHONPATH', '')}",
