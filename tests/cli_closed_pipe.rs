@@ -1,6 +1,6 @@
 //! Every subcommand with a standard output whose reader is already gone (`| head` that has
-//! exited): a clean exit 0, no panic (issue 14: `valve_sim analyze | (sleep 0.05)` panicked
-//! with "Broken pipe" and exit code 101). Also the first word that is no subcommand.
+//! exited): a clean exit 0, no panic (not "Broken pipe" and exit code 101, as from
+//! `valve_sim analyze | (sleep 0.05)`). Also the first word that is no subcommand.
 
 use std::path::Path;
 use std::process::{Command, Output, Stdio};

@@ -126,7 +126,7 @@ fn refused(args: &[&str], out: &Path) -> String {
     stderr
 }
 
-/// The error used to be plotters' Debug form, `ImageError(IoError(Os { code: 2, .. }))`.
+/// The error is a sentence, not plotters' Debug form (`ImageError(IoError(Os { code: 2, .. }))`).
 #[test]
 fn plot_into_a_missing_directory_says_cannot_write_and_why_not_a_debug_dump() {
     let dir = tempfile::tempdir().unwrap();

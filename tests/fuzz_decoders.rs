@@ -1,4 +1,4 @@
-//! Fuzzing every decoder that takes outside bytes (issue 12), in-process: a fixed-seed budget
+//! Fuzzing every decoder that takes outside bytes, in-process: a fixed-seed budget
 //! of damaged inputs per decoder (a few seconds), every kept regression input under
 //! `tests/fuzz/regressions/`, the bugs the campaign found, and the long campaign itself
 //! (`#[ignore]`d; `tests/fuzz/campaign.sh` runs it and prints its figures).

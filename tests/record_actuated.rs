@@ -1,4 +1,4 @@
-//! Recordings of actuated runs (issue 10): a cylinder on the single valve with a runtime load
+//! Recordings of actuated runs: a cylinder on the single valve with a runtime load
 //! change, a muscle pair over two valves of a terminal with a runtime load torque and a valve
 //! parameter change; both re-simulate bit for bit, `joint_states` included. A tampered actuator
 //! parameter or load is a divergence; recordings of formats 1 and 2 keep replaying.

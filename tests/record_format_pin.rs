@@ -1,5 +1,5 @@
-//! A single valve's recording is byte for byte the format it had before valve terminals
-//! (issue 9): a fixed run, recorded uncompressed into memory, hashes to the value the recorder
+//! A single valve's recording is byte for byte the format it had before valve terminals: a
+//! fixed run, recorded uncompressed into memory, hashes to the value the recorder
 //! of commit 6abd050 produced. Everything up to the final metadata record is pinned (that
 //! record holds the wall-clock end time). Re-pin only on a deliberate format change, a new
 //! `MODEL_VERSION` or crate version (both are in the run metadata): the message says how.

@@ -12,8 +12,8 @@ rclpy client on a private ROS domain, and reports:
 - command-to-state latency: the client publishes a new `command_voltage` every
   `--command-interval` s and times the first `state` whose command_voltage equals it.
 
-Goals (issue 3): p99 jitter <= 100 us, no missed ticks, CPU <= 5 % of a core, median latency
-<= 2 ms; recording adds at most 10 % CPU (issue 4). `--record both` measures with
+Goals: p99 jitter <= 100 us, no missed ticks, CPU <= 5 % of a core, median latency
+<= 2 ms; recording adds at most 10 % CPU. `--record both` measures with
 `record:=false` and then `record:=true` and prints the comparison.
 
 Run it through tests/bench/run.sh (same environment as the tests):

@@ -1,4 +1,4 @@
-"""Benchmark of the valve terminal (issue 9; not a test): one node serving N valves against N
+"""Benchmark of the valve terminal (not a test): one node serving N valves against N
 single-valve processes side by side.
 
 For each N of `--valves` (default 1, 10, 40) it runs one node with `valves:=[v00, ...]` at
@@ -20,7 +20,7 @@ Then the marginal cost per valve (CPU and step time between the smallest and the
 With `--singles K` (default 40) it also runs K single-valve processes side by side (today's way:
 each its own participant and threads, nobody subscribed) and reports their summed CPU and RSS.
 
-Goals (issue 9): 40 valves, 0 missed ticks over 60 s, p99 jitter <= 100 us, CPU <= 35 % of a
+Goals: 40 valves, 0 missed ticks over 60 s, p99 jitter <= 100 us, CPU <= 35 % of a
 core, RSS <= 64 MiB. Run through tests/bench/terminal.sh (same environment as the tests):
     tests/bench/terminal.sh --duration 60
     tests/bench/terminal.sh --duration 3 --valves 1,4 --singles 4      # a smoke run

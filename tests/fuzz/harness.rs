@@ -18,7 +18,7 @@ use valve_sim::record::reader::{scan, Reader};
 use valve_sim::record::verify::{verify, Outcome};
 use valve_sim::record::{cdr, Error};
 
-/// A case that runs longer than this is a hang (issue 12's limit).
+/// A case that runs longer than this is a hang.
 pub const LIMIT: Duration = Duration::from_secs(10);
 
 /// One kind of damage; positions are taken modulo the input length.

@@ -238,6 +238,13 @@ class ManagedProcess:
                 self.popen.wait()
         return self.popen.returncode, time.monotonic() - t0
 
+    def stop_cleanly(self, sig: int = signal.SIGINT, within: float = 2.0) -> None:
+        """Sends `sig` and asserts that the process exits with code 0 less than `within` s
+        later (SIGKILLed after 5 s, which fails too)."""
+        code, took = self.stop(sig, timeout=5.0)
+        assert code == 0, f"exit {code} after {signal.Signals(sig).name}\n{self.log()}"
+        assert took < within, f"shutdown took {took:.2f} s after {signal.Signals(sig).name} (limit {within} s)"
+
     def cpu_seconds(self) -> float:
         """utime + stime of the (running) process so far, from /proc/<pid>/stat."""
         return cpu_seconds(self.pid)
@@ -259,6 +266,33 @@ def valve_sim_bin() -> str:
     if not os.access(path, os.X_OK):
         raise RuntimeError(f"VALVE_SIM_BIN={path} is not an executable file (not built?)")
     return path
+
+
+def run_valve_sim(*args: Any, cwd: Path | None = None, timeout: float = 120.0) -> subprocess.CompletedProcess:
+    """Runs `valve_sim ARGS` (a command that ends by itself: `simulate`, `replay`, ...) with its
+    output captured as text; returns it whatever the exit code."""
+    cmd = [valve_sim_bin(), *map(str, args)]
+    return subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, timeout=timeout)
+
+
+def replay(*args: Any) -> subprocess.CompletedProcess:
+    """`valve_sim replay ARGS` (the recording's path among them)."""
+    return run_valve_sim("replay", *args)
+
+
+def simulate(workdir: Path, *args: Any) -> subprocess.CompletedProcess:
+    """`valve_sim simulate ARGS` run in `workdir`; asserts that it succeeded."""
+    r = run_valve_sim("simulate", *args, cwd=workdir)
+    assert r.returncode == 0, r.stdout + r.stderr
+    return r
+
+
+def recording(workdir: Path) -> Path:
+    """The one MCAP recording under `workdir/recordings` (where the node and `simulate` record
+    by default when started in `workdir`); fails unless there is exactly one."""
+    files = sorted((Path(workdir) / "recordings").glob("*.mcap"))
+    assert len(files) == 1, f"expected one recording, found {files}"
+    return files[0]
 
 
 class ProcessGroup:

@@ -1,5 +1,7 @@
-"""Helpers of the node tests (test_node_*.py): starting the node and waiting until it is
-discovered, parameter-service calls, lock-step stepping, decoding /diagnostics."""
+"""Helpers of the tests of the node and its recordings: starting the node and waiting until it
+is discovered, parameter-service calls, lock-step stepping (one valve or a terminal), decoding
+/diagnostics, and reading MCAP recordings with the third-party readers (`mcap` with
+`mcap-ros2-support`, imported where used: the Jazzy peer's venv has no MCAP readers)."""
 
 from __future__ import annotations
 
@@ -111,13 +113,18 @@ def set_atomically(ros: harness.RosPeer, values: dict[str, Any], node: str = "/v
     return ros.call(SetParametersAtomically, f"{node}/set_parameters_atomically", req).result
 
 
+def float_bits(x: float) -> bytes:
+    """The IEEE 754 bits of a float (NaN payloads and the sign of zero included)."""
+    return struct.pack("<d", x)
+
+
 def bits(state: ValveState) -> tuple:
     """Every field of a state, floats as their IEEE 754 bits, for bit-exact comparisons.
     (Not `serialize_message`: Fast CDR leaves its alignment padding uninitialised, so two
     serializations of equal messages can differ.)"""
     stamp = (state.header.stamp.sec, state.header.stamp.nanosec, state.header.frame_id)
     values = tuple(getattr(state, f) for f in STATE_FIELDS)
-    return stamp + tuple(struct.pack("<d", v) if isinstance(v, float) else v for v in values)
+    return stamp + tuple(float_bits(v) if isinstance(v, float) else v for v in values)
 
 
 def finite(state: ValveState) -> bool:
@@ -136,13 +143,61 @@ def diag_status(array: DiagnosticArray, part: str) -> tuple[int, str, dict[str, 
 def recorded_schedule(workdir: Any) -> list[Any]:
     """The replay schedule (valve_sim_msgs/msg/ScheduleEvent) of the one recording in
     `workdir/recordings`, in file order, decoded with the schema stored in the file."""
-    from pathlib import Path
+    return [d for topic, *_rest, d in decode_all(harness.recording(workdir)) if topic.endswith("/replay_schedule")]
 
+
+def decode_all(path: Any) -> list[tuple]:
+    """Every message of a finalized MCAP file in file order, decoded with the schemas stored in
+    it: [(topic, schema name, log_time, publish_time, sequence, decoded)]."""
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
 
-    files = sorted((Path(workdir) / "recordings").glob("*.mcap"))
-    assert len(files) == 1, f"expected one recording, found {files}"
-    with open(files[0], "rb") as f:
+    out = []
+    with open(path, "rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
-        return [d for _s, ch, _m, d in reader.iter_decoded_messages(log_time_order=False) if ch.topic.endswith("/replay_schedule")]
+        for schema, channel, message, decoded in reader.iter_decoded_messages(log_time_order=False):
+            out.append((channel.topic, schema.name, message.log_time, message.publish_time, message.sequence, decoded))
+    return out
+
+
+def decode_readable_part(path: Any) -> tuple[list[tuple], Exception | None]:
+    """What the linear reader gets out of an MCAP file that may be truncated:
+    ([(topic, message, decoded)], the error that ended the reading or None)."""
+    from mcap.exceptions import McapError
+    from mcap.reader import NonSeekingReader
+    from mcap_ros2.decoder import DecoderFactory
+
+    got, error = [], None
+    with open(path, "rb") as f:
+        try:
+            reader = NonSeekingReader(f, decoder_factories=[DecoderFactory()])
+            for _schema, channel, message, decoded in reader.iter_decoded_messages(log_time_order=False):
+                got.append((channel.topic, message, decoded))
+        except (McapError, EOFError, ValueError) as e:
+            error = e
+    return got, error
+
+
+# --------------------------------------------------------------------------- a valve terminal
+
+
+def applied(states: Any) -> list[float]:
+    """The applied voltage of each valve of a ValveStateArray."""
+    return [s.applied_voltage for s in states.states]
+
+
+def step_until(ros: harness.RosPeer, col: Any, publish: Any, done: Any, proc: Any) -> Any:
+    """Publishes (`publish()`), advances one lock-step tick, until the last message on `col`
+    (a ValveStateArray collector) satisfies `done`; returns it. Commands on topics are taken at
+    the next `~/step`; the first samples after a publisher appears can be lost while the node's
+    reader matches it, hence the repetition."""
+
+    def once() -> Any:
+        publish()
+        n = len(col)
+        step(ros, math.nan, 1, procs=[proc])
+        col.wait_for_count(n + 1, procs=[proc])
+        s = col.messages[-1]
+        return s if done(s) else None
+
+    return harness.wait_until(once, what="the commanded setpoints applied", interval=0.05, procs=[proc])

@@ -1,4 +1,4 @@
-"""Actuators (issue 10) from a real rclpy peer against the real binary: a DSNU-25 cylinder
+"""Actuators from a real rclpy peer against the real binary: a DSNU-25 cylinder
 under a PI position controller written here, and an antagonistic muscle pair, both on
 `joint_states` (sensor_msgs/JointState).
 
@@ -18,7 +18,6 @@ from valve_sim_msgs.msg import ValveStateArray
 
 import harness
 import node_support as ns
-from test_terminal import DEEP, applied, step_until
 
 CYLINDER = ["-p", "actuator:=cylinder", "-p", "chambers:=2", "-p", "substeps:=10"]
 TARGET = 0.05  # m
@@ -55,7 +54,7 @@ class PositionPi:
 
 def joint_states(ros: harness.RosPeer, p: Any, topic: str = "/joint_states") -> Any:
     ros.wait_for_topic(topic, "sensor_msgs/msg/JointState", procs=[p])
-    col = ros.subscribe(topic, JointState, DEEP)
+    col = ros.subscribe(topic, JointState, harness.DEEP)
     ros.wait_matched(col, procs=[p])
     return col
 
@@ -106,13 +105,13 @@ PAIR = [
 def test_the_muscle_pair_moves_its_joint_both_ways_when_the_commands_swap(valve_sim, ros):
     p = ns.lockstep(valve_sim, ros, *PAIR)
     joints = joint_states(ros, p)
-    states = ros.subscribe("/states", ValveStateArray, DEEP)
+    states = ros.subscribe("/states", ValveStateArray, harness.DEEP)
     ros.wait_matched(states, procs=[p])
     pub = ros.publisher("/command_voltages", Float64MultiArray)
 
     def swing(flexor: float, extensor: float) -> JointState:
         want = [flexor, extensor]
-        step_until(ros, states, lambda: pub.publish(Float64MultiArray(data=want)), lambda m: applied(m) == want, p)
+        ns.step_until(ros, states, lambda: pub.publish(Float64MultiArray(data=want)), lambda m: ns.applied(m) == want, p)
         n = len(joints)
         ns.step(ros, math.nan, 500, procs=[p])
         return joints.wait_for_count(n + 500, procs=[p])[-1]
@@ -138,7 +137,6 @@ def test_an_actuated_recording_has_joint_states_and_replays_bit_for_bit(valve_si
     import signal
 
     from rosbags.highlevel import AnyReader
-    from test_mcap_record import bits, decode_all, replay
 
     p = ns.lockstep(valve_sim, ros, *CYLINDER, "-p", "record:=true", "-p", "joint:=z_axis")
     joints = joint_states(ros, p)
@@ -148,18 +146,17 @@ def test_an_actuated_recording_has_joint_states_and_replays_bit_for_bit(valve_si
     ns.step(ros, 8.0, 40, procs=[p])
     ns.step(ros, 2.0, 40, procs=[p])
     received = joints.wait_for_count(120, procs=[p])
-    code, _ = p.stop(signal.SIGTERM, timeout=5.0)
-    assert code == 0, p.log()
-    (file,) = sorted((workdir / "recordings").glob("*.mcap"))
+    p.stop_cleanly(signal.SIGTERM)
+    file = harness.recording(workdir)
 
-    got = [(seq, m) for t, schema, _l, _p, seq, m in decode_all(file) if t == "/joint_states"]
+    got = [(seq, m) for t, schema, _l, _p, seq, m in ns.decode_all(file) if t == "/joint_states"]
     assert len(got) == 120 and {m.name[0] for _s, m in got} == {"z_axis"}
     live = {(m.header.stamp.sec, m.header.stamp.nanosec): m for m in received}
     for seq, m in got:
         stamp = (m.header.stamp.sec, m.header.stamp.nanosec)
         assert stamp == divmod((seq + 1) * 1_000_000, 1_000_000_000)  # lock-step: tick / 1 kHz
         want = live[stamp]
-        fields = lambda j: [bits(x) for x in (j.position[0], j.velocity[0], j.effort[0])]  # noqa: E731
+        fields = lambda j: [ns.float_bits(x) for x in (j.position[0], j.velocity[0], j.effort[0])]  # noqa: E731
         assert fields(m) == fields(want), seq
     assert max(m.position[0] for _s, m in got) > 0.01  # the piston moved
     with AnyReader([file]) as reader:
@@ -167,17 +164,17 @@ def test_an_actuated_recording_has_joint_states_and_replays_bit_for_bit(valve_si
         assert conn.msgtype == "sensor_msgs/msg/JointState"
         msgs = [reader.deserialize(raw, conn.msgtype) for _c, _t, raw in reader.messages([conn])]
     assert len(msgs) == 120 and list(msgs[-1].name) == ["z_axis"]
-    assert bits(msgs[-1].effort[0]) == bits(received[-1].effort[0])
+    assert ns.float_bits(msgs[-1].effort[0]) == ns.float_bits(received[-1].effort[0])
 
-    info = replay("--info", file)
+    info = harness.replay("--info", file)
     assert info.returncode == 0, info.stderr
     for text in ["joints:    on `/joint_states`", "z_axis  cylinder on the valve", "bore = 0.025 m"]:
         assert text in info.stdout, (text, info.stdout)
-    r = replay(file)
+    r = harness.replay(file)
     assert r.returncode == 0 and "identical" in r.stdout, r.stdout + r.stderr
     assert "120 steps" in r.stdout and "1 parameter changes" in r.stdout, r.stdout
 
-    replayed = ros.subscribe("/joint_states", JointState, DEEP)
+    replayed = ros.subscribe("/joint_states", JointState, harness.DEEP)
     player = procs.start([harness.valve_sim_bin(), "replay", "--publish", "--loop", str(file)])
     ros.wait_matched(replayed, procs=[player])
     replayed.wait_for_count(50, timeout=30, procs=[player])
@@ -195,17 +192,15 @@ def test_a_muscle_pair_recording_with_a_runtime_load_torque_replays_bit_for_bit(
     recording (on the flexor's schedule) and replay re-simulates the pair identically."""
     import signal
 
-    from test_mcap_record import replay
 
     p = ns.lockstep(valve_sim, ros, *PAIR, "-p", "record:=true")
     ns.step(ros, 8.0, 30, procs=[p])
     (r,) = ns.set_params(ros, {"elbow.load_torque": 1.5})
     assert r.successful, r.reason
     ns.step(ros, 2.0, 30, procs=[p])
-    code, _ = p.stop(signal.SIGTERM, timeout=5.0)
-    assert code == 0, p.log()
-    (file,) = sorted((workdir / "recordings").glob("*.mcap"))
-    r = replay(file)
+    p.stop_cleanly(signal.SIGTERM)
+    file = harness.recording(workdir)
+    r = harness.replay(file)
     assert r.returncode == 0 and "identical" in r.stdout, r.stdout + r.stderr
     assert "60 steps" in r.stdout and "1 parameter changes" in r.stdout, r.stdout
 
@@ -243,7 +238,7 @@ def test_a_single_muscle_contracts_when_pressurised_and_releases_when_vented(val
 
     def hold(volts: float, ticks: int) -> JointState:
         # In steps of 250 ticks, each read before the next: a longer burst outruns the
-        # subscription's history (DEEP) and loses samples.
+        # subscription's history (harness.DEEP) and loses samples.
         for _ in range(ticks // 250):
             n = len(col)
             ns.step(ros, volts, 250, procs=[p])

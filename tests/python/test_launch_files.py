@@ -37,8 +37,8 @@ CASES = {
         ["namespace:=/launch_test", "preset:=mpye_5_m5"],
         [("valve_sim", "/launch_test", ["subscribes /launch_test/command_voltage"])],
     ),
-    # One node serving both valves (issue 9); the valves' topics are those of the two nodes before;
-    # their muscles drive the joint (issue 10).
+    # One node serving both valves (a terminal); each valve has the topics a node of its own
+    # would have; their muscles drive the joint.
     "muscle_pair": (
         ["pair:=/arm/elbow", "preset:=mpye_5_1_8_lf"],
         [
@@ -53,7 +53,7 @@ CASES = {
             )
         ],
     ),
-    # One valve on a DSNU-25 cylinder (issue 10), its joint renamed.
+    # One valve on a DSNU-25 cylinder, its joint renamed.
     "cylinder": (
         ["namespace:=/lift", "joint:=z_axis"],
         [

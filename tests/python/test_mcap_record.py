@@ -9,15 +9,11 @@ from __future__ import annotations
 
 import math
 import signal
-import struct
-import subprocess
 import time
 from pathlib import Path
 
 import pytest
-from mcap.exceptions import McapError
-from mcap.reader import NonSeekingReader, make_reader
-from mcap_ros2.decoder import DecoderFactory
+from mcap.reader import make_reader
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 from sensor_msgs.msg import FluidPressure
@@ -25,54 +21,10 @@ from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
 import harness
-
-
-
-def state_type():
-    from valve_sim_msgs.msg import ValveState
-
-    return ValveState
-
-
-def step_type():
-    from valve_sim_msgs.srv import Step
-
-    return Step
-
-
-def recording(workdir: Path) -> Path:
-    files = sorted((workdir / "recordings").glob("*valve_sim_*.mcap"))
-    assert len(files) == 1, f"expected one recording, found {files}"
-    return files[0]
-
-
-def replay(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([harness.valve_sim_bin(), "replay", *map(str, args)], capture_output=True, text=True, timeout=120)
-
-
-def decode_all(path: Path):
-    """Every message of a finalized file, decoded with the schemas stored in it:
-    [(topic, schema name, log_time, publish_time, sequence, decoded)]."""
-    out = []
-    with open(path, "rb") as f:
-        reader = make_reader(f, decoder_factories=[DecoderFactory()])
-        for schema, channel, message, decoded in reader.iter_decoded_messages(log_time_order=False):
-            out.append((channel.topic, schema.name, message.log_time, message.publish_time, message.sequence, decoded))
-    return out
-
-
-def decode_readable_part(path: Path):
-    """What the linear reader gets out of a file that may be truncated: (messages, error)."""
-    got, error = [], None
-    with open(path, "rb") as f:
-        try:
-            for schema, channel, message, decoded in NonSeekingReader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages(
-                log_time_order=False
-            ):
-                got.append((channel.topic, message, decoded))
-        except (McapError, EOFError, ValueError) as e:
-            error = e
-    return got, error
+import node_support as ns
+from harness import recording, replay, simulate
+from node_support import ValveState, decode_all, decode_readable_part
+from node_support import float_bits as bits
 
 
 def same(a, b, fields) -> list[str]:
@@ -134,18 +86,7 @@ def dedup(values: list[float]) -> list[float]:
     return out
 
 
-def bits(x: float) -> bytes:
-    return struct.pack("<d", x)
-
-
-def stop(proc, sig=signal.SIGINT):
-    code, took = proc.stop(sig, timeout=5.0)
-    assert code == 0, f"exit {code} after {sig!r}\n{proc.log()}"
-    assert took < 2.0, f"shutdown took {took:.2f} s"
-
-
 def test_node_recording_decodes_with_its_own_schemas_and_equals_what_rclpy_received(valve_sim, ros, workdir):
-    ValveState = state_type()
     node = valve_sim()
     ros.wait_for_topic("/state", "valve_sim_msgs/msg/ValveState", procs=[node])
     states = ros.subscribe("/state", ValveState, harness.DEFAULT_QOS)
@@ -155,7 +96,7 @@ def test_node_recording_decodes_with_its_own_schemas_and_equals_what_rclpy_recei
         ros.wait_matched(col, procs=[node])
     sent = send(ros, node, states, [7.5, 2.5, float("nan"), 12.0])
     states.wait_for_count(500, procs=[node])
-    stop(node)
+    node.stop_cleanly()
 
     msgs = decode_all(recording(workdir))
     by_topic: dict[str, list] = {}
@@ -217,10 +158,10 @@ def test_rosbags_opens_the_recording_as_rosbag2_mcap_and_reads_every_topic(valve
 
     node = valve_sim()
     ros.wait_for_topic("/state", procs=[node])
-    states = ros.subscribe("/state", state_type())
+    states = ros.subscribe("/state", ValveState)
     sent = send(ros, node, states, [6.5])
     time.sleep(0.5)
-    stop(node, signal.SIGTERM)
+    node.stop_cleanly(signal.SIGTERM)
     path = recording(workdir)
 
     with Reader(path) as bag:
@@ -261,7 +202,7 @@ def test_record_then_replay_is_bit_exact(valve_sim, ros, workdir, mode):
         args += ["-p", "real_time_factor:=3.0"]
     node = valve_sim(*args)
     if mode == "lockstep":
-        Step = step_type()
+        Step = ns.Step
         for v, n in [(7.5, 150), (float("nan"), 50), (-3.0, 100), (2.5, 200)]:
             resp = ros.call(Step, "/valve_sim/step", Step.Request(command_voltage=v, ticks=n), procs=[node])
             assert resp.success, resp.message
@@ -271,13 +212,13 @@ def test_record_then_replay_is_bit_exact(valve_sim, ros, workdir, mode):
         ros.call(Step, "/valve_sim/step", Step.Request(command_voltage=6.0, ticks=80), procs=[node])
     else:
         ros.wait_for_topic("/state", procs=[node])
-        states = ros.subscribe("/state", state_type())
+        states = ros.subscribe("/state", ValveState)
         send(ros, node, states, [7.5, 1e9, 2.5])
         set_param(ros, node, "supply_pressure", 5.5e5)
         send(ros, node, states, [8.0])
         assert ros.call(Trigger, "/valve_sim/reset", Trigger.Request(), procs=[node]).success
         send(ros, node, states, [6.0])
-    stop(node, signal.SIGTERM)
+    node.stop_cleanly(signal.SIGTERM)
     path = recording(workdir)
     r = replay(path)
     assert r.returncode == 0, r.stdout + r.stderr
@@ -289,11 +230,7 @@ def test_record_then_replay_is_bit_exact(valve_sim, ros, workdir, mode):
 
 
 def test_simulate_record_then_replay_is_bit_exact(workdir):
-    sim = subprocess.run(
-        [harness.valve_sim_bin(), "simulate", "--input", "sine:amplitude=4,freq=7", "--duration", "3", "--out", "out.csv"],
-        cwd=workdir, capture_output=True, text=True, timeout=120,
-    )
-    assert sim.returncode == 0, sim.stderr
+    simulate(workdir, "--input", "sine:amplitude=4,freq=7", "--duration", "3", "--out", "out.csv")
     r = replay(recording(workdir))
     assert r.returncode == 0 and "3000 steps" in r.stdout, r.stdout + r.stderr
 
@@ -327,7 +264,6 @@ def test_sigterm_mid_run_gives_an_indexed_complete_file(valve_sim, ros, workdir,
 
 
 def test_sigkill_mid_run_loses_at_most_about_a_second(valve_sim, ros, workdir):
-    ValveState = state_type()
     node = valve_sim()
     states = ros.subscribe("/state", ValveState, harness.DEFAULT_QOS)
     ros.wait_matched(states, procs=[node])
@@ -360,17 +296,12 @@ def test_unwritable_record_dir_is_one_line_and_exit_2_and_record_false_writes_no
     node = procs.valve_sim("--ros-args", "-p", "record:=false")
     time.sleep(2.0)
     node.check_running()
-    stop(node)
+    node.stop_cleanly()
     assert not (workdir / "recordings").exists()
 
 
 def test_replay_publish_republishes_the_recorded_states_at_the_recorded_rate(procs, ros, workdir):
-    ValveState = state_type()
-    sim = subprocess.run(
-        [harness.valve_sim_bin(), "simulate", "--input", "step:to=7.5,at=0.1", "--duration", "2", "--out", "out.csv"],
-        cwd=workdir, capture_output=True, text=True, timeout=120,
-    )
-    assert sim.returncode == 0, sim.stderr
+    simulate(workdir, "--input", "step:to=7.5,at=0.1", "--duration", "2", "--out", "out.csv")
     path = recording(workdir)
     recorded = {m[5].tick: m[5] for m in decode_all(path) if m[0] == "/state"}
     assert len(recorded) == 2000
@@ -401,7 +332,6 @@ def test_a_write_failure_while_running_reports_error_and_the_node_keeps_publishi
     the file is readable up to the failure."""
     from diagnostic_msgs.msg import DiagnosticArray
 
-    ValveState = state_type()
     # `trap "" XFSZ`: an ignored signal stays ignored across exec, so the write fails (EFBIG)
     # instead of the kernel killing the process. `ulimit -f` counts KiB.
     cmd = ["bash", "-c", f'trap "" XFSZ; ulimit -f 200; exec "{harness.valve_sim_bin()}"']
@@ -420,7 +350,7 @@ def test_a_write_failure_while_running_reports_error_and_the_node_keeps_publishi
     ros.wait_matched(states, procs=[node])
     first = states.wait_for(procs=[node]).tick
     states.wait_for(lambda s: s.tick > first + 500, procs=[node])  # still simulating
-    stop(node, signal.SIGTERM)
+    node.stop_cleanly(signal.SIGTERM)
 
     got, error = decode_readable_part(recording(workdir))
     assert error is not None
@@ -430,12 +360,7 @@ def test_a_write_failure_while_running_reports_error_and_the_node_keeps_publishi
 
 def simulate_terminal(workdir: Path, valves: str, profile: str, duration: str) -> Path:
     """`valve_sim simulate --valves VALVES` recorded to terminal.mcap in workdir."""
-    sim = subprocess.run(
-        [harness.valve_sim_bin(), "simulate", "--valves", valves, "--input", profile,
-         "--duration", duration, "--out", "out.csv", "--mcap", "terminal.mcap"],
-        cwd=workdir, capture_output=True, text=True, timeout=120,
-    )
-    assert sim.returncode == 0, sim.stderr
+    simulate(workdir, "--valves", valves, "--input", profile, "--duration", duration, "--out", "out.csv", "--mcap", "terminal.mcap")
     return workdir / "terminal.mcap"
 
 
@@ -486,7 +411,6 @@ def test_replay_publish_republishes_a_terminal_states_and_each_valve(procs, ros,
     valve's own `state` topic with that valve's values."""
     from valve_sim_msgs.msg import ValveStateArray
 
-    ValveState = state_type()
     path = simulate_terminal(workdir, "a,b", "step:to=7.5,at=0.1", "1")
     recorded = {m[5].states[0].tick: m[5] for m in decode_all(path) if m[0] == "/states"}
     assert len(recorded) == 1000
@@ -523,12 +447,7 @@ def test_simulate_joints_recording_reads_in_mcap_and_rosbags_as_the_csv_has_them
         "joints:\n"
         "  - {name: elbow, actuator: muscle_pair, valves: [flexor, extensor]}\n"
     )
-    sim = subprocess.run(
-        [harness.valve_sim_bin(), "simulate", "--terminal", "arm.yaml", "--duration", "0.3",
-         "--out", "arm.csv", "--mcap", "arm.mcap"],
-        cwd=workdir, capture_output=True, text=True, timeout=120,
-    )
-    assert sim.returncode == 0, sim.stderr
+    simulate(workdir, "--terminal", "arm.yaml", "--duration", "0.3", "--out", "arm.csv", "--mcap", "arm.mcap")
     path = workdir / "arm.mcap"
     lines = (workdir / "arm.csv").read_text().splitlines()
     header = lines[0].split(",")

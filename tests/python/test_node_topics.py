@@ -35,7 +35,7 @@ def test_discovery_names_namespace_topic_types_and_services(valve_sim, ros):
     harness.wait_until(lambda: "/valve_sim/reset" in dict(ros.node.get_service_names_and_types()), what="~/reset")
     services = dict(ros.node.get_service_names_and_types())
     assert services["/valve_sim/reset"] == ["std_srvs/srv/Trigger"]
-    assert "/valve_sim/step" not in services  # lockstep only (test_newcomer_issue14.py)
+    assert "/valve_sim/step" not in services  # lockstep only (test_newcomer.py)
     assert services["/valve_sim/set_parameters"] == ["rcl_interfaces/srv/SetParameters"]
 
 

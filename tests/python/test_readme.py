@@ -1,4 +1,4 @@
-"""The README's commands, run as written (issue 14, item 9), so the README cannot rot.
+"""The README's commands, run as written, so the README cannot rot.
 
 A fenced block right after a `<!-- readme-test[: KIND] -->` comment is run here:
 - no KIND: a `sh` block, run with bash (errexit, pipefail) in an empty directory, with the binary

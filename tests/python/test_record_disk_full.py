@@ -1,5 +1,5 @@
-"""Regression: a full disk while recording was shown only in /diagnostics; the console and
-/rosout said nothing. The node records to a 1 MiB tmpfs (mounted here: needs root; skipped
+"""A full disk while recording is logged once at ERROR on the console and on /rosout (not only
+in /diagnostics), and the node keeps simulating. The node records to a 1 MiB tmpfs (mounted here: needs root; skipped
 where mounting is refused), almost filled beforehand so that the disk is full within seconds.
 """
 
@@ -14,7 +14,7 @@ from typing import Iterator
 import pytest
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from test_mcap_record import decode_readable_part, state_type, stop
+import node_support as ns
 
 #: Room left on the tmpfs for the recording: its start (schemas, metadata) fits, a few seconds
 #: of a 1 kHz run do not.
@@ -47,10 +47,9 @@ def tiny_disk(tmp_path: Path) -> Iterator[Path]:
 def test_a_full_disk_is_logged_once_at_error_on_stderr_and_rosout(procs, ros, tiny_disk):
     from rcl_interfaces.msg import Log
 
-    ValveState = state_type()
     rosout = ros.subscribe("/rosout", Log, ROSOUT_QOS)
     node = procs.valve_sim("--ros-args", "-p", f"record_dir:={tiny_disk}")
-    states = ros.subscribe("/state", ValveState)
+    states = ros.subscribe("/state", ns.ValveState)
     ros.wait_matched(states, procs=[node])
 
     def full_disk(m) -> bool:
@@ -62,7 +61,7 @@ def test_a_full_disk_is_logged_once_at_error_on_stderr_and_rosout(procs, ros, ti
     first = states.wait_for(procs=[node]).tick
     states.wait_for(lambda s: s.tick > first + 500, procs=[node])
     time.sleep(1.5)  # a second status period and flush interval: the error must not repeat
-    stop(node, signal.SIGTERM)
+    node.stop_cleanly(signal.SIGTERM)
 
     assert sum(1 for r in rosout.messages if full_disk(r)) == 1, [r.msg for r in rosout.messages]
     console = [line for line in node.stderr().splitlines() if "write failed" in line]
@@ -70,7 +69,7 @@ def test_a_full_disk_is_logged_once_at_error_on_stderr_and_rosout(procs, ros, ti
 
     files = sorted(tiny_disk.glob("valve_sim_*.mcap"))
     assert len(files) == 1, files
-    got, error = decode_readable_part(files[0])
+    got, error = ns.decode_readable_part(files[0])
     assert error is not None
     ticks = [d.tick for t, _m, d in got if t == "/state"]
     assert len(ticks) > 100 and ticks == list(range(1, len(ticks) + 1))

@@ -1,4 +1,4 @@
-"""A valve terminal (issue 9): one node serving four valves, seen by a real rclpy peer.
+"""A valve terminal: one node serving four valves, seen by a real rclpy peer.
 
 Numbers come from lock-step runs (each `~/step` advances the whole terminal; `states` is
 published for every tick without dropping), so nothing here depends on wall-clock luck."""
@@ -27,28 +27,8 @@ def terminal(valve_sim: Any, ros: harness.RosPeer, *args: str) -> Any:
     return ns.lockstep(valve_sim, ros, "-p", VALVES_ARG, *args)
 
 
-def applied(states: ValveStateArray) -> list[float]:
-    return [s.applied_voltage for s in states.states]
-
-
 def latest(col: Any) -> ValveStateArray:
     return col.messages[-1]
-
-
-def step_until(ros: harness.RosPeer, col: Any, publish: Any, done: Any, proc: Any) -> ValveStateArray:
-    """Publishes (`publish()`), advances one tick, until the last `states` satisfies `done`.
-    Commands on topics are taken at the next `~/step`; the first samples after a publisher
-    appears can be lost while the node's reader matches it, hence the repetition."""
-
-    def once() -> Any:
-        publish()
-        n = len(col)
-        ns.step(ros, math.nan, 1, procs=[proc])
-        col.wait_for_count(n + 1, procs=[proc])
-        s = latest(col)
-        return s if done(s) else None
-
-    return harness.wait_until(once, what="the commanded setpoints applied", interval=0.05, procs=[proc])
 
 
 def test_terminal_topics_and_each_valve_answers_only_its_own_command(valve_sim, ros):
@@ -68,11 +48,11 @@ def test_terminal_topics_and_each_valve_answers_only_its_own_command(valve_sim, 
     assert s.header.frame_id == "valve_sim" and first.tick == 1
     # One valve's command moves that valve only.
     pub = ros.publisher("/b/command_voltage", Float64)
-    s = step_until(ros, col, lambda: pub.publish(Float64(data=7.5)), lambda m: applied(m)[1] == 7.5, p)
-    assert applied(s) == [5.0, 7.5, 5.0, 5.0]
+    s = ns.step_until(ros, col, lambda: pub.publish(Float64(data=7.5)), lambda m: ns.applied(m)[1] == 7.5, p)
+    assert ns.applied(s) == [5.0, 7.5, 5.0, 5.0]
     pub_d = ros.publisher("/d/command_voltage", Float64)
-    s = step_until(ros, col, lambda: pub_d.publish(Float64(data=2.5)), lambda m: applied(m)[3] == 2.5, p)
-    assert applied(s) == [5.0, 7.5, 5.0, 2.5]
+    s = ns.step_until(ros, col, lambda: pub_d.publish(Float64(data=2.5)), lambda m: ns.applied(m)[3] == 2.5, p)
+    assert ns.applied(s) == [5.0, 7.5, 5.0, 2.5]
     # The valves' own topics carry their own state (every tick in lock-step at the default
     # per_valve_rate_hz 10: every 100th tick).
     b = ros.subscribe("/b/state", ns.ValveState, DEEP)
@@ -88,10 +68,10 @@ def test_command_voltages_drive_all_nan_keeps_one_and_wrong_lengths_are_rejected
     ros.wait_matched(col, procs=[p])
     pub = ros.publisher("/command_voltages", Float64MultiArray)
     target = [6.0, 7.0, 8.0, 9.0]
-    s = step_until(ros, col, lambda: pub.publish(Float64MultiArray(data=target)), lambda m: applied(m) == target, p)
+    s = ns.step_until(ros, col, lambda: pub.publish(Float64MultiArray(data=target)), lambda m: ns.applied(m) == target, p)
     keep = [1.0, math.nan, 2.0, 3.0]
-    s = step_until(ros, col, lambda: pub.publish(Float64MultiArray(data=keep)), lambda m: applied(m)[0] == 1.0, p)
-    assert applied(s) == [1.0, 7.0, 2.0, 3.0]
+    s = ns.step_until(ros, col, lambda: pub.publish(Float64MultiArray(data=keep)), lambda m: ns.applied(m)[0] == 1.0, p)
+    assert ns.applied(s) == [1.0, 7.0, 2.0, 3.0]
     diag = ros.subscribe("/diagnostics", DiagnosticArray)
     for _ in range(3):
         pub.publish(Float64MultiArray(data=[4.0, 4.0]))
@@ -107,7 +87,7 @@ def test_command_voltages_drive_all_nan_keeps_one_and_wrong_lengths_are_rejected
     assert int(values["arrays"]) >= 2
     ns.step(ros, math.nan, 1, procs=[p])
     col.wait_for(lambda m: True, start=len(col) - 1, procs=[p])
-    assert applied(latest(col)) == [1.0, 7.0, 2.0, 3.0], "a wrong-length array changes nothing"
+    assert ns.applied(latest(col)) == [1.0, 7.0, 2.0, 3.0], "a wrong-length array changes nothing"
 
 
 def test_per_valve_parameters_through_the_parameter_services(valve_sim, ros):
@@ -151,7 +131,7 @@ def test_reset_and_lockstep_step_drive_the_whole_terminal(valve_sim, ros):
     first = ns.step(ros, 7.5, 10, procs=[p])
     got = col.wait_for_count(10, procs=[p])
     assert [m.states[0].tick for m in got] == list(range(1, 11))
-    assert applied(got[-1]) == [7.5] * 4, "a step's setpoint goes to every valve"
+    assert ns.applied(got[-1]) == [7.5] * 4, "a step's setpoint goes to every valve"
     assert ns.bits(first) == ns.bits(got[-1].states[0]), "the reply is the first valve's state"
     from std_srvs.srv import Trigger
 
@@ -159,7 +139,7 @@ def test_reset_and_lockstep_step_drive_the_whole_terminal(valve_sim, ros):
     assert r.success, r.message
     after = ns.step(ros, math.nan, 1, procs=[p])
     s = col.wait_for(lambda m: m.states[0].tick == 1, start=10, procs=[p])
-    assert after.tick == 1 and applied(s) == [5.0] * 4, "every valve back to its initial state"
+    assert after.tick == 1 and ns.applied(s) == [5.0] * 4, "every valve back to its initial state"
 
 
 def test_each_valve_has_its_own_watchdog(valve_sim, ros):
@@ -170,7 +150,7 @@ def test_each_valve_has_its_own_watchdog(valve_sim, ros):
     ns.step(ros, 7.5, 1, procs=[p])  # arms every watchdog: a step's setpoint is a command
     ns.step(ros, math.nan, 20, procs=[p])
     got = col.wait_for_count(21, procs=[p])
-    by_tick = {m.states[0].tick: applied(m) for m in got}
+    by_tick = {m.states[0].tick: ns.applied(m) for m in got}
     # The command took effect at tick 1; after 10 ticks without one the watchdog applies the
     # fail-safe at tick 11 (the core's rule, src/node/rt/core/tests.rs).
     assert by_tick[10] == [7.5] * 4
@@ -196,7 +176,6 @@ def test_a_terminal_run_records_and_replays_bit_for_bit(valve_sim, ros, workdir)
     trip), a parameter change on one valve and a reset: `valve_sim replay` re-simulates the
     whole terminal and reproduces every recorded output bit for bit."""
     import signal
-    import subprocess
 
     from std_srvs.srv import Trigger
 
@@ -205,9 +184,9 @@ def test_a_terminal_run_records_and_replays_bit_for_bit(valve_sim, ros, workdir)
     ros.wait_matched(col, procs=[p])
     arrays = ros.publisher("/command_voltages", Float64MultiArray)
     target = [6.0, 7.0, 8.0, 9.0]
-    step_until(ros, col, lambda: arrays.publish(Float64MultiArray(data=target)), lambda m: applied(m) == target, p)
+    ns.step_until(ros, col, lambda: arrays.publish(Float64MultiArray(data=target)), lambda m: ns.applied(m) == target, p)
     b = ros.publisher("/b/command_voltage", Float64)
-    step_until(ros, col, lambda: b.publish(Float64(data=2.5)), lambda m: applied(m)[1] == 2.5, p)
+    ns.step_until(ros, col, lambda: b.publish(Float64(data=2.5)), lambda m: ns.applied(m)[1] == 2.5, p)
     arrays.publish(Float64MultiArray(data=[1.0]))
     ns.step(ros, math.nan, 50, procs=[p])  # c's watchdog trips
     (r,) = ns.set_params(ros, {"d.supply_pressure": 5.5e5})
@@ -215,20 +194,13 @@ def test_a_terminal_run_records_and_replays_bit_for_bit(valve_sim, ros, workdir)
     ns.step(ros, 8.0, 30, procs=[p])
     assert ros.call(Trigger, "/valve_sim/reset", Trigger.Request(), procs=[p]).success
     ns.step(ros, math.nan, 20, procs=[p])
-    code, _ = p.stop(signal.SIGTERM, timeout=5.0)
-    assert code == 0, p.log()
-    files = sorted((workdir / "recordings").glob("*.mcap"))
-    assert len(files) == 1, files
-
-    def replay(*args: str) -> subprocess.CompletedProcess:
-        cmd = [harness.valve_sim_bin(), "replay", *args, str(files[0])]
-        return subprocess.run(cmd, capture_output=True, text=True, timeout=120)
-
-    r = replay()
+    p.stop_cleanly(signal.SIGTERM)
+    path = harness.recording(workdir)
+    r = harness.replay(path)
     assert r.returncode == 0 and "identical" in r.stdout, r.stdout + r.stderr
     assert "terminal of 4 valves" in r.stdout and "1 resets" in r.stdout, r.stdout
     assert "1 parameter changes" in r.stdout, r.stdout
-    info = replay("--info")
+    info = harness.replay("--info", path)
     assert info.returncode == 0, info.stderr
     for topic in ["/states", "/command_voltages", "/b/command_voltage", "/d/state"]:
         assert topic in info.stdout, (topic, info.stdout)

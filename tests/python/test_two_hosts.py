@@ -168,7 +168,7 @@ def test_reset_service_across_hosts(peer_report):
 
 @pytest.mark.xfail(
     strict=True,
-    reason="known failure (issue 11, point 1): with default Fast DDS settings the reply to "
+    reason="known failure: with default Fast DDS settings the reply to "
     "get_parameters for every parameter (larger than one datagram: rustdds sends it as DATA_FRAGs) "
     "never reaches the Fast DDS client, so `ros2 param dump` times out across hosts. Strict: the "
     "day it passes, this fails and the mark goes.",

@@ -1,12 +1,10 @@
-"""What a newcomer hit (issue 14): an integer for a float parameter broke bit-exact replay,
-`use_sim_time` was refused, `~/step` was offered outside lock-step, `--log-level debug` printed
-nothing."""
+"""What a first-time user does: sets a float parameter to an integer (replay stays bit-exact),
+sets `use_sim_time` (accepted), looks for `~/step` (offered in lock-step only), and asks for
+`--log-level debug` (the node's debug lines are printed)."""
 
 from __future__ import annotations
 
 import signal
-import subprocess
-from pathlib import Path
 
 import pytest
 
@@ -14,12 +12,6 @@ import harness
 import node_support as ns
 
 START_LINE = "valve_sim started:"
-
-
-def _recording(workdir: Path) -> Path:
-    files = sorted((workdir / "recordings").glob("*.mcap"))
-    assert len(files) == 1, f"expected one recording, found {files}"
-    return files[0]
 
 
 def _started_line(proc) -> str:
@@ -33,8 +25,8 @@ def _started_line(proc) -> str:
 
 @pytest.mark.parametrize("mode", ["lockstep", "wall"])
 def test_integer_set_on_a_float_parameter_replays_identically(valve_sim, ros, workdir, mode):
-    # `ros2 param set /valve_sim supply_pressure 800000` sends an integer; the recording used to
-    # hold that integer, and replay refused it as "out of range".
+    # `ros2 param set /valve_sim supply_pressure 800000` sends an integer: the node takes it as
+    # the float 8e5, and replay (which re-applies the recorded change) must accept it too.
     proc = valve_sim("--ros-args", "-p", f"clock_mode:={mode}")
     ros.wait_for_node("valve_sim", procs=[proc])
     if mode == "lockstep":
@@ -48,9 +40,8 @@ def test_integer_set_on_a_float_parameter_replays_identically(valve_sim, ros, wo
         states = ros.subscribe("/state", ns.ValveState)
         state = states.wait_for(lambda s: s.supply_pressure == 8e5, procs=[proc])
     assert state.supply_pressure == 8e5
-    code, _ = proc.stop(signal.SIGTERM, timeout=5.0)
-    assert code == 0, proc.log()
-    r = subprocess.run([harness.valve_sim_bin(), "replay", str(_recording(workdir))], capture_output=True, text=True, timeout=120)
+    proc.stop_cleanly(signal.SIGTERM)
+    r = harness.replay(harness.recording(workdir))
     assert r.returncode == 0, r.stdout + r.stderr
     assert "identical" in r.stdout and "1 parameter changes" in r.stdout, r.stdout
 
