@@ -160,7 +160,7 @@ def test_rosbags_opens_the_recording_as_rosbag2_mcap_and_reads_every_topic(valve
     ros.wait_for_topic("/state", procs=[node])
     states = ros.subscribe("/state", ValveState)
     sent = send(ros, node, states, [6.5])
-    time.sleep(0.5)
+    states.wait_for(lambda s: s.tick > 600, procs=[node])  # the file holds every tick up to it
     node.stop_cleanly(signal.SIGTERM)
     path = recording(workdir)
 
@@ -238,13 +238,22 @@ def test_simulate_record_then_replay_is_bit_exact(workdir):
 @pytest.mark.parametrize("signals", [["SIGTERM"], ["SIGINT", "SIGTERM"]], ids=["sigterm", "sigint-then-sigterm"])
 def test_sigterm_mid_run_gives_an_indexed_complete_file(valve_sim, ros, workdir, signals):
     node = valve_sim()
-    ros.wait_for_topic("/state", procs=[node])
-    time.sleep(1.5)
-    # The second case is ros2 launch's escalation, with the SIGTERM arriving mid-shutdown.
+    states = ros.subscribe("/state", ValveState)
+    ros.wait_matched(states, procs=[node])
+    # 1.5 s of the node's own simulated time: every topic has more than a thousand messages.
+    states.wait_for(lambda s: s.tick >= 1500, procs=[node])
+    # The second case is ros2 launch's escalation, with the SIGTERM arriving mid-shutdown (once
+    # the node has said it is shutting down after the SIGINT).
     t0 = time.monotonic()
     for name in signals:
         node.send_signal(getattr(signal, name))
-        time.sleep(0.05)
+        if len(signals) > 1:
+            harness.wait_until(
+                lambda name=name: f"{name}: shutting down" in node.stderr() or not node.running(),
+                timeout=5,
+                what=f"`{name}: shutting down` on stderr",
+                interval=0.002,
+            )
     assert node.wait(5) == 0, node.log()
     assert time.monotonic() - t0 < 2.0
     path = recording(workdir)
@@ -286,7 +295,9 @@ def test_sigkill_mid_run_loses_at_most_about_a_second(valve_sim, ros, workdir):
     assert r.returncode == 0 and "not finalized" in r.stdout, r.stdout + r.stderr
 
 
-def test_unwritable_record_dir_is_one_line_and_exit_2_and_record_false_writes_nothing(procs, workdir):
+def test_unwritable_record_dir_is_one_line_and_exit_2_and_record_false_writes_nothing(procs, ros, workdir):
+    from diagnostic_msgs.msg import DiagnosticArray
+
     (workdir / "blocker").write_text("")
     node = procs.valve_sim("--ros-args", "-p", f"record_dir:={workdir / 'blocker' / 'sub'}")
     assert node.wait(20) == 2, node.log()
@@ -294,8 +305,14 @@ def test_unwritable_record_dir_is_one_line_and_exit_2_and_record_false_writes_no
     assert len(err) == 1 and "cannot record to" in err[0], err
 
     node = procs.valve_sim("--ros-args", "-p", "record:=false")
-    time.sleep(2.0)
-    node.check_running()
+    diags = ros.subscribe("/diagnostics", DiagnosticArray)
+    ros.wait_matched(diags, procs=[node])
+    # Two of the node's once-a-second reports: it has run for a second past its start-up
+    # (where a recording would be opened), reporting that it does not record.
+    reports = diags.wait_for_count(2, procs=[node])
+    _level, _msg, rec = ns.diag_status(reports[-1], "recording")
+    assert rec["record"] == "false", rec
+    assert int(ns.diag_status(reports[-1], "real-time loop")[2]["ticks"]) > 0
     node.stop_cleanly()
     assert not (workdir / "recordings").exists()
 

@@ -64,22 +64,38 @@ def test_use_sim_time_is_accepted_on_the_command_line_and_from_a_wildcard_params
     assert "use_sim_time" in ns.list_params(ros, node="/valve_b")
 
 
+#: The services of the node in every clock mode: ~/reset and the parameter services.
+EVERY_MODE = {"/valve_sim/reset"} | {
+    f"/valve_sim/{name}"
+    for name in (
+        "describe_parameters",
+        "get_parameter_types",
+        "get_parameters",
+        "list_parameters",
+        "set_parameters",
+        "set_parameters_atomically",
+    )
+}
+
+
 @pytest.mark.parametrize("mode", ["wall", "sim", "lockstep"])
 def test_step_service_is_offered_only_in_lockstep(valve_sim, ros, mode):
     proc = ns.start(valve_sim, ros, "-p", "record:=false", "-p", f"clock_mode:={mode}")
+    step = {"/valve_sim/step"} if mode == "lockstep" else set()
+    # What the node says it serves (the start-up line ends with its services).
     line = _started_line(proc)
+    assert set(line.split("; services ")[-1].split(", ")) == {"/valve_sim/reset"} | step, line
 
-    def services() -> list[str] | None:
-        names = [n for n, _ in ros.node.get_service_names_and_types_by_node("valve_sim", "/")]
-        return names if "/valve_sim/reset" in names else None
+    # What the graph shows: discovery has no order, so the node's whole set of services is
+    # waited for, and then it must be exactly that set.
+    want = EVERY_MODE | step
 
-    names = harness.wait_until(services, what="the ~/reset service", procs=[proc])
-    if mode == "lockstep":
-        names = harness.wait_until(lambda: (s := services()) and "/valve_sim/step" in s and s, what="~/step", procs=[proc])
-        assert "/valve_sim/step" in line.split("services")[-1], line
-    else:
-        assert "/valve_sim/step" not in names, names
-        assert "/valve_sim/step" not in line, line
+    def services() -> set[str] | None:
+        names = {n for n, _ in ros.node.get_service_names_and_types_by_node("valve_sim", "/")}
+        return names if names >= want else None
+
+    names = harness.wait_until(services, what=lambda: f"the services {sorted(want)}", procs=[proc])
+    assert names == want, sorted(names)
 
 
 def test_log_level_debug_prints_the_nodes_debug_lines(valve_sim, ros):

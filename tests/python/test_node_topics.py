@@ -7,6 +7,7 @@ import os
 import struct
 import time
 from pathlib import Path
+from typing import Any
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
@@ -145,8 +146,11 @@ def test_state_decodes_and_agrees_with_the_other_topics(valve_sim, ros):
     ros.wait_matched(pub, procs=[p])
     for c in cols.values():
         ros.wait_matched(c, procs=[p])
-    ns.command(pub, cols["state"], 8.0, procs=[p])
-    time.sleep(0.3)  # collect a stretch of ticks while the spool and pressure move
+    applied = ns.command(pub, cols["state"], 8.0, procs=[p])
+    # A stretch of 300 ticks while the spool and pressure move, on every topic.
+    cols["state"].wait_for(lambda s: s.tick >= applied.tick + 300, procs=[p])
+    for c in cols.values():
+        c.wait_for_count(300, procs=[p])
     states = cols["state"].messages
     assert all(isinstance(s, ValveState) and ns.finite(s) for s in states)
     ticks = [s.tick for s in states]
@@ -172,15 +176,17 @@ def test_state_decodes_and_agrees_with_the_other_topics(valve_sim, ros):
     assert any(s.spool_position > 0 for s in states) and states[-1].pressure_a > states[0].pressure_a
 
 
-def _settled(ros, p, states, volts, pub, seconds=1.0):
+def _settled(ros, p, states, volts, pub, ticks=1000):
     """Publishes `volts` (20 Hz, like `ros2 topic pub -r 20`) until the node applies it, keeps
-    it for `seconds`, returns the states of that stretch."""
+    it for `ticks` more of the node's ticks, returns the states of that stretch."""
     start = len(states)
-    ns.command(pub, states, volts, procs=[p], start=start)
-    t_end = time.monotonic() + seconds
-    while time.monotonic() < t_end:
+    first = ns.command(pub, states, volts, procs=[p], start=start)
+
+    def held() -> bool:
         pub.publish(Float64(data=volts))
-        time.sleep(0.05)
+        return states.messages[-1].tick >= first.tick + ticks
+
+    harness.wait_until(held, what=f"{ticks} ticks at {volts} V", interval=0.05, procs=[p])
     return [s for s in states.messages[start:] if s.applied_voltage == volts]
 
 
@@ -228,7 +234,7 @@ def test_bad_commands_never_produce_non_finite_output_and_are_counted(valve_sim,
         states.wait_for(lambda s, i=i: s.rejected_commands + s.clamped_commands >= i + 1, procs=[p])
     last = states.wait_for(lambda s: s.rejected_commands == 3 and s.clamped_commands == 2, procs=[p])
     assert last.applied_voltage == 10.0  # 1e9 V clamped to 10 V; NaN and inf held the setpoint
-    time.sleep(0.2)
+    states.wait_for(lambda s: s.tick >= last.tick + 200, procs=[p])  # 200 ticks after the last
     assert all(ns.finite(s) for s in states.messages)
     d = diags.wait_for(lambda a: ns.diag_status(a, "commands")[2].get("rejected") == "3", procs=[p])
     level, _, values = ns.diag_status(d, "commands")
@@ -238,22 +244,50 @@ def test_bad_commands_never_produce_non_finite_output_and_are_counted(valve_sim,
     assert loop["non_finite_outputs"] == "0"
 
 
-def test_wrong_type_publisher_does_not_disturb_the_node(valve_sim, ros, make_ros_peer):
+def test_samples_of_another_type_are_counted_as_undecodable_and_change_nothing(valve_sim, ros, make_ros_peer):
+    """A publisher of another type on command_voltage: DDS does not match a writer whose type
+    name differs with the node's reader, and samples of another type written under the
+    Float64 type name (here an Int32, 4 bytes where a Float64 has 8) reach the node, which
+    counts them as `undecodable` in /diagnostics and applies nothing."""
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import Int32
+
     p = ns.start(valve_sim, ros, "-p", "record:=false")
     states = ros.subscribe("/state", ValveState)
+    diags = ros.subscribe("/diagnostics", DiagnosticArray)
     wrong = make_ros_peer("wrong_type").publisher("/command_voltage", String)
-    states.wait_for_count(1, procs=[p])
-    t_end = time.monotonic() + 2.0
-    while time.monotonic() < t_end:
+    ros.wait_matched(diags, procs=[p])
+    # The graph has both: the node's Float64 reader and the String writer.
+    harness.wait_until(
+        lambda: set(ros.topics().get("/command_voltage", [])) == {"std_msgs/msg/Float64", "std_msgs/msg/String"},
+        what="/command_voltage with both types in the graph",
+        procs=[p],
+    )
+    disguised = ros.publisher("/command_voltage", Float64)
+    ros.wait_matched(disguised, procs=[p])
+    raw = serialize_message(Int32(data=7))
+
+    def counted() -> Any:
         wrong.publish(String(data="7.5"))
-        time.sleep(0.05)
-    after = states.messages[-1]
+        disguised.publish(raw)
+        return next((a for a in diags.messages if int(ns.diag_status(a, "commands")[2]["undecodable"]) > 0), None)
+
+    report = harness.wait_until(counted, what="`undecodable` above 0 in /diagnostics", interval=0.05, procs=[p])
+    level, message, values = ns.diag_status(report, "commands")
+    assert level == 1 and "undecodable" in message, (level, message)
+    assert values["received"] == values["rejected"] == values["clamped"] == "0", values
+    after = states.wait_for(lambda s: _stamp_ns(s) >= _stamp_ns(report), procs=[p])
     assert after.command_voltage == 5.0 and after.rejected_commands == 0 and after.clamped_commands == 0
+    assert wrong.get_subscription_count() == 0, "a String writer matched the node's Float64 reader"
     right = ros.publisher("/command_voltage", Float64)
     ros.wait_matched(right, procs=[p])
     ns.command(right, states, 6.5, procs=[p])
     n = len(states)
     states.wait_for_count(n + 100, procs=[p])  # still ticking
+
+
+def _stamp_ns(msg: Any) -> int:
+    return msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
 
 
 def test_watchdog_trips_and_recovers_in_wall_mode(valve_sim, ros, workdir):
@@ -326,8 +360,10 @@ def test_lockstep_serves_topics_and_clock_for_every_tick(valve_sim, ros):
     deep = harness.QoSProfile(depth=1000)  # a burst of ticks arrives within a millisecond
     states = ros.subscribe("/state", ValveState, deep)
     clock = ros.subscribe("/clock", Clock, deep)
+    diags = ros.subscribe("/diagnostics", DiagnosticArray)
     ros.wait_matched(states, procs=[p])
     ros.wait_matched(clock, procs=[p])
+    ros.wait_matched(diags, procs=[p])
     last = ns.step(ros, 7.0, 50, procs=[p])
     assert last.tick == 50 and last.applied_voltage == 7.0
     got = states.wait_for_count(50, procs=[p])
@@ -337,8 +373,14 @@ def test_lockstep_serves_topics_and_clock_for_every_tick(valve_sim, ros):
     assert [(c.clock.sec, c.clock.nanosec) for c in clocks] == [(s.header.stamp.sec, s.header.stamp.nanosec) for s in got]
     rate = ns.get_params(ros, ["rate_hz"])["rate_hz"]
     assert last.header.stamp.sec * 1e9 + last.header.stamp.nanosec == pytest.approx(50 / rate * 1e9)
-    time.sleep(0.5)
-    assert len(states) == 50, "lock-step must not advance by itself"
+    # Lock-step must not advance by itself: the node's own once-a-second report shows a whole
+    # second without a tick after the 50, and no state beyond them arrived.
+    def idle(a) -> bool:
+        loop = ns.diag_status(a, "real-time loop")[2]
+        return loop["ticks"] == "50" and loop["ticks_last_second"] == "0"
+
+    diags.wait_for(idle, timeout=10, what="a /diagnostics second without a tick after tick 50", procs=[p])
+    assert [s.tick for s in states.messages] == list(range(1, 51)), "lock-step must not advance by itself"
 
 
 def test_lockstep_step_replies_never_wait_for_a_heartbeat(valve_sim, ros):
@@ -378,15 +420,22 @@ def test_sim_clock_mode_publishes_clock_and_stamps_in_sim_time(valve_sim, ros):
     p = ns.start(valve_sim, ros, "-p", "record:=false", "-p", "clock_mode:=sim", "-p", "real_time_factor:=0.5")
     clock = ros.subscribe("/clock", Clock)
     states = ros.subscribe("/state", ValveState)
+    diags = ros.subscribe("/diagnostics", DiagnosticArray)
     ros.wait_matched(clock, procs=[p])
-    first = clock.wait_for_count(1, procs=[p])[0]
-    t0 = time.monotonic()
-    time.sleep(2.0)
-    last = clock.messages[-1]
-    sim = (last.clock.sec + last.clock.nanosec * 1e-9) - (first.clock.sec + first.clock.nanosec * 1e-9)
-    wall = time.monotonic() - t0
-    assert sim == pytest.approx(0.5 * wall, rel=0.15), (sim, wall)
+    ros.wait_matched(diags, procs=[p])
+    rate = ns.get_params(ros, ["rate_hz"])["rate_hz"]
+    # The node's own once-a-second reports (on its wall clock): at real_time_factor 0.5 the
+    # loop runs 0.5 * rate_hz ticks in each second, and the reports' stamps are simulated time,
+    # ticks / rate_hz. The first report may cover a partial second: it is not counted.
+    reports = diags.wait_for_count(4, procs=[p])[1:4]
+    loop = [ns.diag_status(a, "real-time loop")[2] for a in reports]
+    ticks = [int(v["ticks"]) for v in loop]
+    per_second = (ticks[-1] - ticks[0]) / (len(ticks) - 1)
+    assert per_second == pytest.approx(0.5 * rate, rel=0.1), (ticks, [v["ticks_last_second"] for v in loop])
+    for a, n in zip(reports, ticks):
+        stamp = a.header.stamp.sec + a.header.stamp.nanosec * 1e-9
+        assert stamp == pytest.approx(n / rate, abs=5 / rate), (stamp, n)
     s = states.wait_for_count(1, procs=[p])[-1]
     assert s.header.stamp.sec < 1000  # simulated time since start, not the epoch
-    ticks = [c.clock.sec * 10**9 + c.clock.nanosec for c in clock.messages]
-    assert ticks == sorted(ticks)
+    stamps = [c.clock.sec * 10**9 + c.clock.nanosec for c in clock.wait_for_count(100, procs=[p])]
+    assert stamps == sorted(stamps)

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import signal
 import subprocess
-import time
 from pathlib import Path
 from typing import Iterator
 
@@ -45,22 +44,32 @@ def tiny_disk(tmp_path: Path) -> Iterator[Path]:
 
 
 def test_a_full_disk_is_logged_once_at_error_on_stderr_and_rosout(procs, ros, tiny_disk):
+    from diagnostic_msgs.msg import DiagnosticArray
     from rcl_interfaces.msg import Log
 
     rosout = ros.subscribe("/rosout", Log, ROSOUT_QOS)
     node = procs.valve_sim("--ros-args", "-p", f"record_dir:={tiny_disk}")
     states = ros.subscribe("/state", ns.ValveState)
+    diags = ros.subscribe("/diagnostics", DiagnosticArray)
     ros.wait_matched(states, procs=[node])
+    ros.wait_matched(diags, procs=[node])
 
     def full_disk(m) -> bool:
         return m.level == Log.ERROR and "recording" in m.msg and "write failed" in m.msg
+
+    def recording_error(a) -> bool:
+        return ns.diag_status(a, "recording")[0] == 2
 
     err = rosout.wait_for(full_disk, timeout=60, procs=[node])
     assert "No space left on device" in err.msg, err.msg
     # Still simulating after the failure.
     first = states.wait_for(procs=[node]).tick
     states.wait_for(lambda s: s.tick > first + 500, procs=[node])
-    time.sleep(1.5)  # a second status period and flush interval: the error must not repeat
+    # The error must not repeat: two more of the node's status periods that still report it,
+    # and 1.5 s of ticks (three flush intervals of the recorder), pass after the first.
+    diags.wait_for(recording_error, procs=[node])
+    diags.wait_for(recording_error, start=len(diags) + 1, procs=[node])
+    states.wait_for(lambda s: s.tick > first + 1500, procs=[node])
     node.stop_cleanly(signal.SIGTERM)
 
     assert sum(1 for r in rosout.messages if full_disk(r)) == 1, [r.msg for r in rosout.messages]
