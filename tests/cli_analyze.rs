@@ -1,13 +1,11 @@
 //! `valve_sim analyze` as a user runs it: JSON keys and values, text output, bad input.
 
-use std::process::Command;
+mod common;
 
-fn analyze(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_valve_sim"))
-        .arg("analyze")
-        .args(args)
-        .output()
-        .expect("run valve_sim")
+use std::process::Output;
+
+fn analyze(args: &[&str]) -> Output {
+    common::run(&[&["analyze"][..], args].concat())
 }
 
 #[test]

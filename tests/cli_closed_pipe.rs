@@ -2,12 +2,12 @@
 //! exited): a clean exit 0, no panic (not "Broken pipe" and exit code 101, as from
 //! `valve_sim analyze | (sleep 0.05)`). Also the first word that is no subcommand.
 
-use std::path::Path;
-use std::process::{Command, Output, Stdio};
+mod common;
 
-fn valve_sim() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_valve_sim"))
-}
+use std::path::Path;
+use std::process::{Output, Stdio};
+
+use common::valve_sim;
 
 /// Runs `valve_sim args` with a stdout pipe whose read end is closed before it starts, so its
 /// first write fails with EPIPE (deterministic: no reader ever exists).

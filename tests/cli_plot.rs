@@ -1,9 +1,10 @@
 //! `valve_sim plot`: the PNGs decode, have the requested size and show the plotted series.
 
-use std::path::Path;
-use std::process::Command;
+mod common;
 
-const BIN: &str = env!("CARGO_BIN_EXE_valve_sim");
+use std::path::Path;
+
+use common::valve_sim;
 
 /// Decodes a PNG into (width, height, RGB(A) pixels as RGB triples).
 fn decode(path: &Path) -> (u32, u32, Vec<[u8; 3]>) {
@@ -32,7 +33,7 @@ fn count(px: &[[u8; 3]], rgb: [u8; 3]) -> usize {
 fn plot(kind: &str, (width, height): (u32, u32)) -> (u32, u32, Vec<[u8; 3]>) {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("plot.png");
-    let r = Command::new(BIN)
+    let r = valve_sim()
         .args(["plot", kind, "--width", &width.to_string()])
         .args(["--height", &height.to_string(), "--out"])
         .arg(&out)
@@ -114,7 +115,7 @@ fn bad_plot_arguments_exit_2() {
 
 /// Runs `valve_sim ARGS --out OUT`, expects exit code 2 and no file; returns stderr.
 fn refused(args: &[&str], out: &Path) -> String {
-    let r = Command::new(BIN)
+    let r = valve_sim()
         .args(args)
         .arg("--out")
         .arg(out)
@@ -132,7 +133,7 @@ fn plot_into_a_missing_directory_says_cannot_write_and_why_not_a_debug_dump() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("missing").join("x.png");
     for kind in ["step", "flow"] {
-        let r = Command::new(BIN)
+        let r = valve_sim()
             .args(["plot", kind, "--out"])
             .arg(&out)
             .output()

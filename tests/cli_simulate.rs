@@ -1,23 +1,19 @@
 //! `valve_sim simulate`: CSV shape and exactness, command events seen by sinks, exit codes and
 //! messages of bad input, and the default substeps' accuracy against a 10x finer step.
 
+mod common;
+
 use std::io;
-use std::process::Command;
 
 use valve_sim::cli::profile::Profile;
 use valve_sim::cli::simulate::{run_ticks, CsvSink, ProfileCommand, TickSink, CSV_HEADER};
 use valve_sim::model::{CommandOutcome, FlowModel, Output, ParamValue, Valve, ValveParams};
 
-const BIN: &str = env!("CARGO_BIN_EXE_valve_sim");
 use valve_sim::model::DEFAULT_PRESET;
 
 /// Runs `valve_sim simulate` without its default MCAP recording (tested with the recorder).
 fn simulate(args: &[&str]) -> std::process::Output {
-    Command::new(BIN)
-        .args(["simulate", "--no-record"])
-        .args(args)
-        .output()
-        .expect("run valve_sim")
+    common::run(&[&["simulate", "--no-record"][..], args].concat())
 }
 
 /// Records the stream as the sinks see it.

@@ -2,27 +2,17 @@
 //! joint columns are the node's model stepped alone, bit for bit; the pressures' force balance
 //! holds on every row; the recording replays; bad input exits 2 naming the field.
 
+mod common;
+
 use std::f64::consts::PI;
 use std::path::Path;
-use std::process::{Command, Output};
 
 use valve_sim::cli::simulate::{CSV_HEADER, CSV_JOINT_HEADER};
 use valve_sim::model::actuator::cylinder::Cylinder;
 use valve_sim::model::actuator::muscle::MuscleLoad;
 use valve_sim::model::{Actuated, Actuator, ParamValue, ValveParams, DEFAULT_PRESET};
 
-const BIN: &str = env!("CARGO_BIN_EXE_valve_sim");
-
-fn run(args: &[&str]) -> Output {
-    Command::new(BIN)
-        .args(args)
-        .output()
-        .expect("run valve_sim")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
+use common::{run, stderr};
 
 /// The CSV's header and rows (every field as f64, exact: the text is the shortest round trip;
 /// a terminal's valve names and empty fields read as NaN).

@@ -10,7 +10,7 @@ mod record_common;
 use std::path::{Path, PathBuf};
 
 use harness::{campaign, peak_rss_kib, regressions, Decoder};
-use record_common::{record, rewrite_messages, tmpdir};
+use record_common::{record, rewrite_messages};
 use valve_sim::msgs::{Float64, StepRequest, TriggerRequest};
 use valve_sim::record::verify::{verify, Outcome};
 use valve_sim::record::{cdr, Compression, Error};
@@ -76,14 +76,11 @@ fn decoders(dir: &Path) -> Vec<Decoder> {
     ]
 }
 
-fn scratch(name: &str) -> PathBuf {
-    tmpdir(&format!("fuzz_{name}"))
-}
-
 #[test]
 fn fuzz_budget_every_decoder_ends_in_time_without_panic() {
-    let dir = scratch("budget");
-    for dec in decoders(&dir) {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    for dec in decoders(dir) {
         let cases = if dec.name == "mcap" { 150 } else { 500 };
         let t = campaign(&dec, cases, 12, &dir.join("cases"));
         assert!(
@@ -97,8 +94,9 @@ fn fuzz_budget_every_decoder_ends_in_time_without_panic() {
 
 #[test]
 fn fuzz_regressions_every_kept_input_ends_in_time_without_panic() {
-    let dir = scratch("regressions");
-    for dec in decoders(&dir) {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    for dec in decoders(dir) {
         let failed = regressions(&dec, &dir.join("cases"));
         assert!(failed.is_empty(), "{}: {failed:?}", dec.name);
     }
@@ -115,8 +113,9 @@ fn verify_bounded(path: PathBuf, allow_truncated: bool) -> Option<Result<Outcome
 
 #[test]
 fn replay_of_a_step_beyond_the_file_is_corruption_not_an_endless_re_simulation() {
-    let dir = scratch("step_beyond");
-    let (clean, _) = record(&dir, Compression::Zstd, 400);
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let (clean, _) = record(dir, Compression::Zstd, 400);
     let bad = dir.join("bad.mcap");
     // A valid file (fresh CRCs) whose one `state` message claims a step 2^31 ahead.
     rewrite_messages(&clean, &bad, |topic, h, _| {
@@ -138,8 +137,9 @@ fn replay_of_a_step_beyond_the_file_is_corruption_not_an_endless_re_simulation()
 
 #[test]
 fn replay_of_a_damaged_chunk_is_corruption_naming_the_chunk_not_a_divergence() {
-    let dir = scratch("bad_chunk");
-    let (clean, _) = record(&dir, Compression::None, 400);
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let (clean, _) = record(dir, Compression::None, 400);
     let mut b = std::fs::read(&clean).unwrap();
     // The first chunk (opcode 6) with messages; flip the last byte (the last field) of a
     // message in its middle, so that the messages before it are read and compared first.
@@ -195,11 +195,12 @@ fn fuzz_campaign() {
         .ok()
         .and_then(|v| v.parse().ok())
         .unwrap_or(1);
-    let dir = scratch("campaign");
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
     let keep = Path::new(env!("CARGO_MANIFEST_DIR")).join("target/fuzz-failures");
     println!("decoder       cases  failures  total s  worst ms  peak RSS MiB");
     let mut failures = 0;
-    for dec in decoders(&dir) {
+    for dec in decoders(dir) {
         let t = campaign(&dec, cases, seed, &dir.join("cases"));
         for (k, (why, input)) in t.failures.iter().enumerate() {
             let d = keep.join(dec.name);

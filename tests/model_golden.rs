@@ -8,9 +8,12 @@
 //! Regenerate after bumping `valve_sim::model::MODEL_VERSION`:
 //! `VALVE_SIM_BLESS=1 cargo test --release --test model_golden`.
 
+mod common;
+
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
+use common::Fnv1a;
 use valve_sim::model::{
     FlowModel, Output, Valve, ValveParams, DEFAULT_PRESET, MODEL_VERSION, PRESETS,
 };
@@ -32,19 +35,12 @@ fn setpoint(i: u64) -> Option<f64> {
     }
 }
 
-/// FNV-1a, 64 bit, over little-endian words.
-struct Fnv1a(u64);
+/// Hashes every field of an output (floats as their bits) as little-endian words.
+trait HashOutput {
+    fn output(&mut self, o: &Output);
+}
 
-impl Fnv1a {
-    fn new() -> Self {
-        Fnv1a(0xcbf2_9ce4_8422_2325)
-    }
-    fn word(&mut self, w: u64) {
-        for b in w.to_le_bytes() {
-            self.0 ^= u64::from(b);
-            self.0 = self.0.wrapping_mul(0x0000_0100_0000_01b3);
-        }
-    }
+impl HashOutput for Fnv1a {
     fn output(&mut self, o: &Output) {
         // Exhaustive destructuring: a new output field must be added to the hash.
         let Output {
@@ -103,14 +99,14 @@ impl Fnv1a {
 /// The hash of the fixed setpoint history with parameters `p`.
 fn hash_run(p: ValveParams) -> u64 {
     let mut valve = Valve::new(p).expect("a stable parameter set");
-    let mut h = Fnv1a::new();
+    let mut h = Fnv1a::default();
     for i in 0..TICKS {
         if let Some(u) = setpoint(i) {
             valve.command(u);
         }
         h.output(&valve.step());
     }
-    h.0
+    h.finish()
 }
 
 /// Settings beyond the presets' own (isothermal, Karnopp or no friction), on the default preset.

@@ -3,6 +3,7 @@
 //! parameter change; both re-simulate bit for bit, `joint_states` included. A tampered actuator
 //! parameter or load is a divergence; recordings of formats 1 and 2 keep replaying.
 
+mod common;
 mod record_common;
 
 use std::collections::BTreeMap;
@@ -113,8 +114,9 @@ fn identical(path: &Path) -> Report {
 
 #[test]
 fn an_actuated_cylinder_run_with_a_load_change_replays_bit_for_bit() {
-    let dir = tmpdir("actuated_cylinder");
-    let (path, live) = record_cylinder(&dir);
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let (path, live) = record_cylinder(dir);
     // The run does something: the piston extends, and the load slows it.
     // The run does something: the piston extends onto its end stop at 8 V (stroke 0.1 m,
     // the stiff contact compressed by the net force), the 150 N load against extension
@@ -159,7 +161,7 @@ fn an_actuated_cylinder_run_with_a_load_change_replays_bit_for_bit() {
     assert_eq!(seen, 600);
     // The command line: `replay` says identical, `replay --info` lists the joint.
     let run = |args: &[&str]| {
-        let o = std::process::Command::new(env!("CARGO_BIN_EXE_valve_sim"))
+        let o = common::valve_sim()
             .arg("replay")
             .args(args)
             .arg(&path)
@@ -181,7 +183,6 @@ fn an_actuated_cylinder_run_with_a_load_change_replays_bit_for_bit() {
     assert!(out.contains("    load_force = 0.0 N"), "{out}");
     assert!(out.contains("    bore = 0.025 m"), "{out}");
     assert!(!out.contains("WARNING"), "{out}");
-    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 /// `path` copied to `dst` with the parameter change `name` of the schedules set to `value`.
@@ -199,8 +200,9 @@ fn with_load(path: &Path, dst: &Path, name: &str, value: f64) {
 
 #[test]
 fn a_tampered_actuator_parameter_or_load_is_a_divergence_or_a_clear_error() {
-    let dir = tmpdir("actuated_tamper");
-    let (path, _) = record_cylinder(&dir);
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let (path, _) = record_cylinder(dir);
     // A heavier piston: the run no longer reproduces.
     let heavy = dir.join("heavy.mcap");
     with_metadata(&path, &heavy, "joint.cylinder.param.piston_mass", "1.5");
@@ -242,12 +244,12 @@ fn a_tampered_actuator_parameter_or_load_is_a_divergence_or_a_clear_error() {
     // Without the node's actuator table the recording is refused, naming the joint.
     let e = verify(&path, false).unwrap_err();
     assert!(matches!(&e, Error::Actuated(j) if j == "cylinder"), "{e}");
-    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[test]
 fn an_actuated_muscle_pair_of_a_terminal_replays_bit_for_bit() {
-    let dir = tmpdir("actuated_pair");
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
     let names = ["wrist", "flexor", "extensor"];
     let (j, mut actuator) = joint("elbow", "muscle_pair", vec![1, 2]);
     let mut info = RunInfo {
@@ -271,7 +273,7 @@ fn an_actuated_muscle_pair_of_a_terminal_replays_bit_for_bit() {
     let mut wrist = valve_sim::model::Valve::new(info.valves[0].params.clone()).unwrap();
     let mut params = vec![info.valves[1].params.clone(), info.valves[2].params.clone()];
     let mut system = Actuated::new(&params, actuator).unwrap();
-    let (path, live) = record(&dir, &info, 800, |rec, step, now| {
+    let (path, live) = record(dir, &info, 800, |rec, step, now| {
         let swap = step >= 400;
         if step == 0 || step == 400 {
             let (f, e) = if swap { (2.0, 8.0) } else { (8.0, 2.0) };
@@ -330,14 +332,14 @@ fn an_actuated_muscle_pair_of_a_terminal_replays_bit_for_bit() {
         panic!("a different load torque replayed identically");
     };
     assert!(d.step >= 200 && d.valve.as_deref() != Some("wrist"), "{d}");
-    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[test]
 fn recordings_of_format_1_and_2_keep_replaying() {
-    let dir = tmpdir("actuated_formats");
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
     // Format 1: a single valve on fixed chambers (byte for byte pinned in record_format_pin).
-    let (path, _) = record_common::record(&dir, Compression::Zstd, 400);
+    let (path, _) = record_common::record(dir, Compression::Zstd, 400);
     let meta = scan(&path).unwrap().metadata("valve_sim").unwrap().clone();
     assert_eq!(meta["format_version"], "1");
     assert!(!meta.contains_key("joints"));
@@ -368,7 +370,6 @@ fn recordings_of_format_1_and_2_keep_replaying() {
     with_metadata(&path, &old, "extra.joint.elbow.actuator", "muscle_pair");
     let e = verify_with(&old, false, &NodeActuators).unwrap_err();
     assert!(matches!(&e, Error::Actuated(j) if j == "elbow"), "{e}");
-    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 /// A single DMSP-40 (not the kind's default DMSP-20) lifting its load at 10 V: no float
@@ -376,7 +377,8 @@ fn recordings_of_format_1_and_2_keep_replaying() {
 /// that muscle; the same file claiming a DMSP-20 diverges.
 #[test]
 fn a_single_muscle_of_a_non_default_size_replays_bit_for_bit() {
-    let dir = tmpdir("actuated_muscle");
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
     let actuator = muscle_of("dmsp_40").unwrap();
     let (mut run, _) = joint("lift", "muscle", vec![0]);
     run.params = params_of(&actuator)
@@ -392,7 +394,7 @@ fn a_single_muscle_of_a_non_default_size_replays_bit_for_bit() {
     });
     let params = vec![info.valves[0].params.clone()];
     let mut system = Actuated::new(&params, actuator).unwrap();
-    let (path, live) = record(&dir, &info, 400, |rec, step, now| {
+    let (path, live) = record(dir, &info, 400, |rec, step, now| {
         if step == 0 {
             system.command(0, 10.0);
             rec.command(&topic_command(step, now, 10.0));
@@ -409,5 +411,4 @@ fn a_single_muscle_of_a_non_default_size_replays_bit_for_bit() {
     with_metadata(&path, &other, "joint.lift.preset", "dmsp_20");
     let outcome = verify_with(&other, false, &NodeActuators).unwrap();
     assert!(matches!(outcome, Outcome::Diverged(..)), "{outcome:?}");
-    std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -1,34 +1,26 @@
 //! `valve_sim replay` as a user runs it: exit codes and messages.
 
+mod common;
 mod record_common;
 
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Output;
 
+use common::{text, valve_sim};
 use record_common::*;
 use valve_sim::msgs::Float64;
 use valve_sim::record::cdr::encode;
 use valve_sim::record::Compression;
 
 fn replay(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_valve_sim"))
-        .arg("replay")
-        .args(args)
-        .output()
-        .unwrap()
-}
-
-fn text(o: &Output) -> (String, String) {
-    (
-        String::from_utf8_lossy(&o.stdout).into_owned(),
-        String::from_utf8_lossy(&o.stderr).into_owned(),
-    )
+    common::run(&[&["replay"][..], args].concat())
 }
 
 #[test]
 fn replay_cli_reports_identity_divergence_and_bad_files() {
-    let dir = tmpdir("cli");
-    let (path, outs) = record(&dir, Compression::Zstd, 500);
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let (path, outs) = record(dir, Compression::Zstd, 500);
     let p = path.to_str().unwrap();
 
     let o = replay(&[p]);
@@ -115,12 +107,11 @@ fn replay_cli_reports_identity_divergence_and_bad_files() {
         assert!(err.contains("is not an MCAP file"), "{err}");
         assert!(!err.contains("panicked"), "{err}");
     }
-    std::fs::remove_dir_all(dir).unwrap();
 }
 
 /// `valve_sim simulate --input INPUT --duration D --out CSV EXTRA...`.
 fn simulate(csv: &Path, input: &str, duration: &str, extra: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_valve_sim"))
+    valve_sim()
         .args([
             "simulate",
             "--input",
@@ -137,8 +128,8 @@ fn simulate(csv: &Path, input: &str, duration: &str, extra: &[&str]) -> Output {
 
 #[test]
 fn simulate_records_by_default_and_replays_bit_exact() {
-    let dir = tmpdir("sim");
-    std::fs::create_dir_all(&dir).unwrap();
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
     let csv = dir.join("out.csv");
     let rec_dir = dir.join("recordings");
     let chirp = "chirp:amplitude=4.5,f0=1,f1=80,end=1.5";
@@ -188,13 +179,12 @@ fn simulate_records_by_default_and_replays_bit_exact() {
     );
     assert_eq!(o.status.code(), Some(0), "{:?}", text(&o));
     assert!(!none.exists());
-    std::fs::remove_dir_all(dir).unwrap();
 }
 
 #[test]
 fn simulate_with_an_unwritable_record_dir_exits_2_before_writing_anything() {
-    let dir = tmpdir("sim_unwritable");
-    std::fs::create_dir_all(&dir).unwrap();
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
     let blocker = dir.join("file");
     std::fs::write(&blocker, b"").unwrap();
     let csv = dir.join("out.csv");
@@ -213,13 +203,12 @@ fn simulate_with_an_unwritable_record_dir_exits_2_before_writing_anything() {
         !csv.exists(),
         "the CSV must not be created when recording cannot start"
     );
-    std::fs::remove_dir_all(dir).unwrap();
 }
 
 #[test]
 fn simulate_valves_3_replays_bit_exact_and_info_lists_the_valves() {
-    let dir = tmpdir("sim_terminal");
-    std::fs::create_dir_all(&dir).unwrap();
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
     let csv = dir.join("out.csv");
     let mcap = dir.join("terminal.mcap");
     let o = simulate(
@@ -283,13 +272,12 @@ fn simulate_valves_3_replays_bit_exact_and_info_lists_the_valves() {
         err.contains("valve `v1`") && err.contains("/v1/spool_position"),
         "{out}{err}"
     );
-    std::fs::remove_dir_all(dir).unwrap();
 }
 
 #[test]
 fn a_terminal_file_gives_each_valve_its_profile_and_errors_name_the_field() {
-    let dir = tmpdir("sim_terminal_file");
-    std::fs::create_dir_all(&dir).unwrap();
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
     let file = dir.join("terminal.yaml");
     std::fs::write(
         &file,
@@ -301,7 +289,7 @@ fn a_terminal_file_gives_each_valve_its_profile_and_errors_name_the_field() {
     let csv = dir.join("out.csv");
     let mcap = dir.join("t.mcap");
     let run = |extra: &[&str]| {
-        Command::new(env!("CARGO_BIN_EXE_valve_sim"))
+        valve_sim()
             .args(["simulate", "--duration", "0.05", "--terminal"])
             .arg(&file)
             .arg("--out")
@@ -340,5 +328,4 @@ fn a_terminal_file_gives_each_valve_its_profile_and_errors_name_the_field() {
         err.contains("valves[0].params.supply_pressure") && err.contains("allowed"),
         "{err}"
     );
-    std::fs::remove_dir_all(dir).unwrap();
 }

@@ -4,11 +4,13 @@
 //! record holds the wall-clock end time). Re-pin only on a deliberate format change, a new
 //! `MODEL_VERSION` or crate version (both are in the run metadata): the message says how.
 
+mod common;
 mod record_common;
 
 use std::io::{Cursor, Seek, SeekFrom, Write};
 use std::sync::{Arc, Mutex};
 
+use common::fnv1a;
 use record_common::*;
 use valve_sim::record::{CommandOrigin, Compression, Recorder};
 
@@ -29,13 +31,6 @@ impl Seek for Shared {
     fn seek(&mut self, pos: SeekFrom) -> std::io::Result<u64> {
         self.0.lock().unwrap().seek(pos)
     }
-}
-
-/// FNV-1a, 64 bit.
-fn fnv1a(bytes: &[u8]) -> u64 {
-    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, b| {
-        (h ^ u64::from(*b)).wrapping_mul(0x0100_0000_01b3)
-    })
 }
 
 /// First pinned with the recorder of 6abd050 (model version 1; the terminal recorder passed it

@@ -19,8 +19,9 @@ use valve_sim::record::{
 
 #[test]
 fn round_trip_follows_rosbag2_conventions_and_keeps_every_value() {
-    let dir = tmpdir("roundtrip");
-    let (path, outs) = record(&dir, Compression::Zstd, 400);
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let (path, outs) = record(dir, Compression::Zstd, 400);
     let s = scan(&path).unwrap();
     assert!(s.complete, "{:?}", s.problem);
     assert_eq!(s.profile, "ros2");
@@ -120,14 +121,14 @@ fn round_trip_follows_rosbag2_conventions_and_keeps_every_value() {
         }
     }
     assert_eq!((states, commands), (400, 7));
-    std::fs::remove_dir_all(dir).unwrap();
 }
 
 #[test]
 fn replay_is_bit_exact_with_every_compression() {
     for c in [Compression::Zstd, Compression::Lz4, Compression::None] {
-        let dir = tmpdir(&format!("exact_{}", c));
-        let (path, _) = record(&dir, c, 400);
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path();
+        let (path, _) = record(dir, c, 400);
         match verify(&path, false).unwrap() {
             Outcome::Identical(r) => {
                 assert_eq!(r.steps, 400);
@@ -140,14 +141,14 @@ fn replay_is_bit_exact_with_every_compression() {
             }
             Outcome::Diverged(d, _) => panic!("{d}"),
         }
-        std::fs::remove_dir_all(dir).unwrap();
     }
 }
 
 #[test]
 fn a_tampered_value_is_reported_as_the_first_divergence() {
-    let dir = tmpdir("tamper");
-    let (path, outs) = record(&dir, Compression::Zstd, 300);
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let (path, outs) = record(dir, Compression::Zstd, 300);
     let bad = dir.join("tampered.mcap");
     let forged = outs[123].spool_position + 1e-12;
     rewrite(&path, &bad, |topic, seq, data| {
@@ -186,13 +187,13 @@ fn a_tampered_value_is_reported_as_the_first_divergence() {
         panic!("tampering not detected");
     };
     assert_eq!((d.field.as_str(), d.step), ("pressure_b", 200));
-    std::fs::remove_dir_all(dir).unwrap();
 }
 
 #[test]
 fn truncated_files_fail_cleanly_and_their_readable_part_replays() {
-    let dir = tmpdir("truncated");
-    let (path, _) = record(&dir, Compression::Zstd, 3000);
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let (path, _) = record(dir, Compression::Zstd, 3000);
     let bytes = std::fs::read(&path).unwrap();
     for cut in [3, 8, 20, bytes.len() / 3, bytes.len() / 2, bytes.len() - 30] {
         let p = dir.join(format!("cut_{cut}.mcap"));
@@ -214,13 +215,12 @@ fn truncated_files_fail_cleanly_and_their_readable_part_replays() {
             }
         }
     }
-    std::fs::remove_dir_all(dir).unwrap();
 }
 
 #[test]
 fn empty_random_and_corrupt_files_fail_cleanly() {
-    let dir = tmpdir("garbage");
-    std::fs::create_dir_all(&dir).unwrap();
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
     let empty = dir.join("empty.mcap");
     std::fs::write(&empty, b"").unwrap();
     assert!(matches!(verify(&empty, true), Err(Error::Empty(_))));
@@ -259,7 +259,7 @@ fn empty_random_and_corrupt_files_fail_cleanly() {
     );
 
     // Flipped bytes in the middle of a real recording: an error, never a panic or a pass.
-    let (path, _) = record(&dir, Compression::None, 2000);
+    let (path, _) = record(dir, Compression::None, 2000);
     let bytes = std::fs::read(&path).unwrap();
     for at in [bytes.len() / 4, bytes.len() / 2, bytes.len() * 3 / 4] {
         let mut b = bytes.clone();
@@ -272,13 +272,12 @@ fn empty_random_and_corrupt_files_fail_cleanly() {
             Ok(Outcome::Identical(_)) => panic!("corruption at {at} not detected"),
         }
     }
-    std::fs::remove_dir_all(dir).unwrap();
 }
 
 #[test]
 fn a_valid_mcap_from_another_program_is_rejected() {
-    let dir = tmpdir("foreign");
-    std::fs::create_dir_all(&dir).unwrap();
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
     // A JSON-encoded MCAP as Foxglove tools write them.
     let p = dir.join("json.mcap");
     {
@@ -336,13 +335,13 @@ fn a_valid_mcap_from_another_program_is_rejected() {
     }
     let e = verify(&p, false).unwrap_err();
     assert!(e.to_string().contains("`valve_sim` metadata"), "{e}");
-    std::fs::remove_dir_all(dir).unwrap();
 }
 
 #[test]
 fn a_killed_recorder_leaves_a_file_readable_up_to_the_last_flush() {
-    let dir = tmpdir("killed");
-    let mut rec = Recorder::create(&options(&dir, Compression::Zstd), &info("sim")).unwrap();
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let mut rec = Recorder::create(&options(dir, Compression::Zstd), &info("sim")).unwrap();
     let t0 = Instant::now();
     rec.poll(t0);
     let mut valve = Valve::new(ValveParams::preset("mpye_5_1_8_hf").unwrap()).unwrap();
@@ -359,7 +358,7 @@ fn a_killed_recorder_leaves_a_file_readable_up_to_the_last_flush() {
         rec.tick(step, &out, step as i64 * PERIOD_NS);
     }
     // A flush interval passes: everything so far is in closed chunks on disk.
-    rec.poll(t0 + options(&dir, Compression::Zstd).flush_interval);
+    rec.poll(t0 + options(dir, Compression::Zstd).flush_interval);
     // What a SIGKILL at this moment would leave behind:
     let killed = dir.join("killed.mcap");
     std::fs::copy(dir.join("run.mcap"), &killed).unwrap();
@@ -377,13 +376,12 @@ fn a_killed_recorder_leaves_a_file_readable_up_to_the_last_flush() {
     }
     drop(rec);
     assert!(scan(&dir.join("run.mcap")).unwrap().complete);
-    std::fs::remove_dir_all(dir).unwrap();
 }
 
 #[test]
 fn an_unwritable_directory_is_a_clear_error_and_leaves_nothing() {
-    let dir = tmpdir("unwritable");
-    std::fs::create_dir_all(&dir).unwrap();
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
     let file = dir.join("not_a_dir");
     std::fs::write(&file, b"x").unwrap();
     let opts = RecordOptions {
@@ -397,13 +395,12 @@ fn an_unwritable_directory_is_a_clear_error_and_leaves_nothing() {
     assert!(e.to_string().contains("not_a_dir"), "{e}");
     // An existing file is never overwritten.
     let opts = RecordOptions {
-        dir: dir.clone(),
+        dir: dir.to_path_buf(),
         file_name: Some("not_a_dir".into()),
         ..RecordOptions::default()
     };
     assert!(Recorder::create(&opts, &info("wall")).is_err());
     assert_eq!(std::fs::read(&file).unwrap(), b"x");
-    std::fs::remove_dir_all(dir).unwrap();
 }
 
 #[test]

@@ -4,8 +4,10 @@
 mod record_common;
 
 use std::collections::BTreeMap;
+use std::path::PathBuf;
 
 use record_common::*;
+use tempfile::TempDir;
 use valve_sim::model::{Output, ParamValue, Valve, ValveParams};
 use valve_sim::msgs::{Float64MultiArray, ValveStateArray};
 use valve_sim::record::cdr::encode;
@@ -93,18 +95,22 @@ fn drive(rec: &mut Recorder, steps: u64) -> Vec<Vec<Output>> {
     all
 }
 
-fn record_terminal(name: &str, steps: u64) -> (std::path::PathBuf, Vec<Vec<Output>>) {
-    let dir = tmpdir(name);
-    let mut rec = Recorder::create(&options(&dir, Compression::Zstd), &terminal_info()).unwrap();
+/// A terminal run of `steps` recorded into `run.mcap` in a new temporary directory (removed
+/// when the returned handle drops): the handle, the file and the outputs.
+fn record_terminal(steps: u64) -> (TempDir, PathBuf, Vec<Vec<Output>>) {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let mut rec = Recorder::create(&options(dir, Compression::Zstd), &terminal_info()).unwrap();
     let outs = drive(&mut rec, steps);
     let stats = rec.finish().unwrap();
     assert_eq!(stats.ticks_written, steps);
-    (dir.join("run.mcap"), outs)
+    let path = dir.join("run.mcap");
+    (tmp, path, outs)
 }
 
 #[test]
 fn a_terminal_recording_replays_every_valve_bit_for_bit() {
-    let (path, outs) = record_terminal("terminal_exact", 400);
+    let (_tmp, path, outs) = record_terminal(400);
     // The parameter change moved only the extensor; the others still match a fresh run.
     assert_ne!(outs[399][1].supply_pressure, outs[100][1].supply_pressure);
     assert_eq!(outs[399][0].supply_pressure, outs[100][0].supply_pressure);
@@ -140,7 +146,7 @@ fn a_terminal_recording_replays_every_valve_bit_for_bit() {
 
 #[test]
 fn an_altered_output_is_a_divergence_naming_the_valve() {
-    let (path, outs) = record_terminal("terminal_tamper", 300);
+    let (_tmp, path, outs) = record_terminal(300);
     let dir = path.parent().unwrap();
     let bad = dir.join("states.mcap");
     rewrite(&path, &bad, |topic, seq, data| {
@@ -188,12 +194,11 @@ fn an_altered_output_is_a_divergence_naming_the_valve() {
         panic!("tampering not detected");
     };
     assert_eq!((d.valve.as_deref(), d.step), (Some("wrist"), 50));
-    std::fs::remove_dir_all(dir).unwrap();
 }
 
 #[test]
 fn command_voltages_are_recorded_as_received() {
-    let (path, _) = record_terminal("terminal_voltages", 80);
+    let (_tmp, path, _) = record_terminal(80);
     let mut got = Vec::new();
     rewrite(&path, &path.with_extension("copy"), |topic, _, data| {
         if topic == "/arm/command_voltages" {

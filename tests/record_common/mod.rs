@@ -16,12 +16,6 @@ use valve_sim::record::{
 
 pub const PERIOD_NS: i64 = 1_000_000;
 
-pub fn tmpdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("valve_sim_test_{name}_{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
-}
-
 pub fn info(clock_mode: &str) -> RunInfo {
     RunInfo {
         source: "test".into(),
