@@ -191,6 +191,7 @@ else
 fi
 
 if [ $strict = 1 ] && [ $skipped -gt 0 ]; then
+    steps+=("$(printf '%-12s %-18s' strict "FAILED ($skipped skipped)")")
     failed=1
 fi
 
