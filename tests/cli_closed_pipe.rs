@@ -1,13 +1,13 @@
 //! Every subcommand with a standard output whose reader is already gone (`| head` that has
-//! exited): a clean exit 0, no panic (issue 14: `valve_sim analyze | (sleep 0.05)` panicked
-//! with "Broken pipe" and exit code 101). Also the first word that is no subcommand.
+//! exited): a clean exit 0, no panic (not "Broken pipe" and exit code 101, as from
+//! `valve_sim analyze | (sleep 0.05)`). Also the first word that is no subcommand.
+
+mod common;
 
 use std::path::Path;
-use std::process::{Command, Output, Stdio};
+use std::process::{Output, Stdio};
 
-fn valve_sim() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_valve_sim"))
-}
+use common::valve_sim;
 
 /// Runs `valve_sim args` with a stdout pipe whose read end is closed before it starts, so its
 /// first write fails with EPIPE (deterministic: no reader ever exists).

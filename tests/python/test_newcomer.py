@@ -1,12 +1,10 @@
-"""What a newcomer hit (issue 14): an integer for a float parameter broke bit-exact replay,
-`use_sim_time` was refused, `~/step` was offered outside lock-step, `--log-level debug` printed
-nothing."""
+"""What a first-time user does: sets a float parameter to an integer (replay stays bit-exact),
+sets `use_sim_time` (accepted), looks for `~/step` (offered in lock-step only), and asks for
+`--log-level debug` (the node's debug lines are printed)."""
 
 from __future__ import annotations
 
 import signal
-import subprocess
-from pathlib import Path
 
 import pytest
 
@@ -14,12 +12,6 @@ import harness
 import node_support as ns
 
 START_LINE = "valve_sim started:"
-
-
-def _recording(workdir: Path) -> Path:
-    files = sorted((workdir / "recordings").glob("*.mcap"))
-    assert len(files) == 1, f"expected one recording, found {files}"
-    return files[0]
 
 
 def _started_line(proc) -> str:
@@ -33,8 +25,8 @@ def _started_line(proc) -> str:
 
 @pytest.mark.parametrize("mode", ["lockstep", "wall"])
 def test_integer_set_on_a_float_parameter_replays_identically(valve_sim, ros, workdir, mode):
-    # `ros2 param set /valve_sim supply_pressure 800000` sends an integer; the recording used to
-    # hold that integer, and replay refused it as "out of range".
+    # `ros2 param set /valve_sim supply_pressure 800000` sends an integer: the node takes it as
+    # the float 8e5, and replay (which re-applies the recorded change) must accept it too.
     proc = valve_sim("--ros-args", "-p", f"clock_mode:={mode}")
     ros.wait_for_node("valve_sim", procs=[proc])
     if mode == "lockstep":
@@ -48,9 +40,8 @@ def test_integer_set_on_a_float_parameter_replays_identically(valve_sim, ros, wo
         states = ros.subscribe("/state", ns.ValveState)
         state = states.wait_for(lambda s: s.supply_pressure == 8e5, procs=[proc])
     assert state.supply_pressure == 8e5
-    code, _ = proc.stop(signal.SIGTERM, timeout=5.0)
-    assert code == 0, proc.log()
-    r = subprocess.run([harness.valve_sim_bin(), "replay", str(_recording(workdir))], capture_output=True, text=True, timeout=120)
+    proc.stop_cleanly(signal.SIGTERM)
+    r = harness.replay(harness.recording(workdir))
     assert r.returncode == 0, r.stdout + r.stderr
     assert "identical" in r.stdout and "1 parameter changes" in r.stdout, r.stdout
 
@@ -73,22 +64,38 @@ def test_use_sim_time_is_accepted_on_the_command_line_and_from_a_wildcard_params
     assert "use_sim_time" in ns.list_params(ros, node="/valve_b")
 
 
+#: The services of the node in every clock mode: ~/reset and the parameter services.
+EVERY_MODE = {"/valve_sim/reset"} | {
+    f"/valve_sim/{name}"
+    for name in (
+        "describe_parameters",
+        "get_parameter_types",
+        "get_parameters",
+        "list_parameters",
+        "set_parameters",
+        "set_parameters_atomically",
+    )
+}
+
+
 @pytest.mark.parametrize("mode", ["wall", "sim", "lockstep"])
 def test_step_service_is_offered_only_in_lockstep(valve_sim, ros, mode):
     proc = ns.start(valve_sim, ros, "-p", "record:=false", "-p", f"clock_mode:={mode}")
+    step = {"/valve_sim/step"} if mode == "lockstep" else set()
+    # What the node says it serves (the start-up line ends with its services).
     line = _started_line(proc)
+    assert set(line.split("; services ")[-1].split(", ")) == {"/valve_sim/reset"} | step, line
 
-    def services() -> list[str] | None:
-        names = [n for n, _ in ros.node.get_service_names_and_types_by_node("valve_sim", "/")]
-        return names if "/valve_sim/reset" in names else None
+    # What the graph shows: discovery has no order, so the node's whole set of services is
+    # waited for, and then it must be exactly that set.
+    want = EVERY_MODE | step
 
-    names = harness.wait_until(services, what="the ~/reset service", procs=[proc])
-    if mode == "lockstep":
-        names = harness.wait_until(lambda: (s := services()) and "/valve_sim/step" in s and s, what="~/step", procs=[proc])
-        assert "/valve_sim/step" in line.split("services")[-1], line
-    else:
-        assert "/valve_sim/step" not in names, names
-        assert "/valve_sim/step" not in line, line
+    def services() -> set[str] | None:
+        names = {n for n, _ in ros.node.get_service_names_and_types_by_node("valve_sim", "/")}
+        return names if names >= want else None
+
+    names = harness.wait_until(services, what=lambda: f"the services {sorted(want)}", procs=[proc])
+    assert names == want, sorted(names)
 
 
 def test_log_level_debug_prints_the_nodes_debug_lines(valve_sim, ros):
