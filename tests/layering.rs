@@ -33,8 +33,7 @@ const ALLOWED: &[(&str, &[&str])] = &[
 /// connected files and sibling modules, sorted). Each entry must be removed when its circle is
 /// cut: the test fails when a listed circle no longer exists as listed (the list only shrinks) and
 /// when a circle not listed appears.
-const KNOWN_CIRCLES: &[(&str, &[&str])] = &[
-];
+const KNOWN_CIRCLES: &[(&str, &[&str])] = &[];
 
 /// A module's path from the crate root (`["node", "rt", "core"]`; the root is `[]`).
 type Module = Vec<String>;

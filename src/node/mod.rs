@@ -23,7 +23,7 @@ pub mod dispose;
 pub mod log;
 pub mod params;
 pub mod publish;
-pub mod record;
+pub mod recording;
 pub mod ros_args;
 pub mod rt;
 pub mod services;
@@ -241,21 +241,21 @@ impl Topics {
 }
 
 /// The recording of this run (`record:=true`): its file is created here, before the node joins
-/// the network; [`record::Recording::start`] starts its thread.
+/// the network; [`recording::Recording::start`] starts its thread.
 pub fn attach_recorder(
     fqn: &str,
     topics: &Topics,
     terminal: Option<&TerminalTopics>,
     config: &Config,
-) -> Result<record::Recording, Error> {
-    let layout = terminal.map(|t| record::Layout {
+) -> Result<recording::Recording, Error> {
+    let layout = terminal.map(|t| recording::Layout {
         names: config.valve_names(),
         valves: t.valves.clone(),
         states: t.states.clone(),
         command_voltages: t.command_voltages.clone(),
         every: per_valve_every(config),
     });
-    Ok(record::Recording::open(
+    Ok(recording::Recording::open(
         fqn,
         &topics.recorded,
         &topics.joint_states,
@@ -454,7 +454,7 @@ struct Running {
     loop_thread: JoinHandle<()>,
     publish_thread: JoinHandle<()>,
     notice_thread: JoinHandle<()>,
-    recorder: Option<record::RecordingThread>,
+    recorder: Option<recording::RecordingThread>,
     log: Arc<Logger>,
     node: Node,
     context: Context,
@@ -569,7 +569,7 @@ fn record_run(
     topics: &Topics,
     terminal: Option<&TerminalTopics>,
     config: &Config,
-) -> Result<Option<record::Recording>, Error> {
+) -> Result<Option<recording::Recording>, Error> {
     if !config.node.record {
         return Ok(None);
     }
@@ -722,12 +722,12 @@ fn log_startup(log: &Logger, skipped: &[ros_args::ParamAssignment], config: &Con
 type Started = (
     Option<Sink<sink::Routed>>,
     Option<sink::SharedRecorderStatus>,
-    Option<record::RecordingThread>,
+    Option<recording::RecordingThread>,
 );
 
 /// Starts the recording thread of `recording`, if any.
 fn start_recording(
-    recording: Option<record::Recording>,
+    recording: Option<recording::Recording>,
     log: &Arc<Logger>,
 ) -> Result<Started, Error> {
     let sink = recording.as_ref().map(|r| r.sink.clone());

@@ -1,7 +1,7 @@
 //! The MCAP format layer: recording and reading runs in rosbag2's MCAP conventions
-//! (docs/recording-format.md). It knows the model and the messages, and nothing of the node or the
-//! command line: the shells that record (`node::record`, `cli::simulate::recording`) own their threads and
-//! queues and call the synchronous [`Recorder`].
+//! (docs/recording-format.md). It knows the model and the messages, and nothing of the node or
+//! the command line: the shells that record (`node::recording`, `cli::simulate::recording`) own
+//! their threads and queues and call the synchronous [`Recorder`].
 //!
 //! - [`recorder`]: [`Recorder`], a lossless MCAP writer for one run (no thread, no queue).
 //! - [`reader`]: streaming reader of recordings (complete or truncated).

@@ -2,8 +2,8 @@
 
 use super::table::*;
 use super::value::*;
-use crate::model::{param_spec, Actuator};
 use super::*;
+use crate::model::{param_spec, Actuator};
 
 fn cli(name: &str, value: ParameterValue) -> ParamAssignment {
     ParamAssignment {
