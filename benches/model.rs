@@ -1,4 +1,4 @@
-//! Model benchmarks (issue 2, "Performance"):
+//! Model benchmarks:
 //! - one 1 kHz output tick (all substeps) per flow model on the default preset, with the spool
 //!   moving and the chamber filling (a sine setpoint), goals < 2 us simple/iso6358, < 10 us series;
 //! - a headless `simulate` of 60 s at 1 kHz of the default preset as it is (its flow model) with

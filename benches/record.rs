@@ -1,4 +1,4 @@
-//! Recording benchmark (issue 4): what recording costs and which chunk compression to use.
+//! Recording benchmark: what recording costs and which chunk compression to use.
 //!
 //! For each compression (zstd, lz4, none) and two inputs, records 60 s at 1 kHz of the default
 //! preset through the real [`Recorder`] (lossless, called inline and polled every 1024 ticks,

@@ -17,8 +17,8 @@ With `--states-reliability best_effort` the client subscribes to `states` best e
 `qos_profile_sensor_data` does): rustdds then keeps only the writer's keep-last depth instead of
 every sample of the last cache cleaning period (docs/performance.md, "Where the memory goes").
 Then the marginal cost per valve (CPU and step time between the smallest and the largest N).
-With `--singles K` (default 40) it also runs K single-valve processes side by side (today's way:
-each its own participant and threads, nobody subscribed) and reports their summed CPU and RSS.
+With `--singles K` (default 40) it also runs K single-valve processes side by side (the way
+without a terminal: each its own participant and threads, nobody subscribed) and reports their summed CPU and RSS.
 
 Goals: 40 valves, 0 missed ticks over 60 s, p99 jitter <= 100 us, CPU <= 35 % of a
 core, RSS <= 64 MiB. Run through tests/bench/terminal.sh (same environment as the tests):
@@ -146,7 +146,7 @@ def terminal_run(args: argparse.Namespace, n: int) -> dict:
 
 
 def singles_run(args: argparse.Namespace, k: int) -> dict:
-    """`k` single-valve processes side by side (today's way), nobody subscribed."""
+    """`k` single-valve processes side by side (the way without a terminal), nobody subscribed."""
     lease = harness.DomainLease()
     with tempfile.TemporaryDirectory(prefix="valve_sim_singles_bench_") as tmp:
         group = harness.ProcessGroup(Path(tmp), lease.domain_id, Path(tmp))

@@ -7,8 +7,8 @@
 //! - [`joint`]: an antagonistic muscle pair on a pulley driving a revolute joint, two valves.
 //! - [`contact`]: the end stops (penalty contact with Hunt-Crossley damping).
 //!
-//! `fixed` ([`Actuator::Fixed`]) is today's fixed chamber and the default: its [`Actuated`]
-//! steps the [`Valve`] itself, so its output bits are the valve's.
+//! `fixed` ([`Actuator::Fixed`]) is the valve's own fixed chambers and the default: its
+//! [`Actuated`] steps the [`Valve`] itself, so its output bits are the valve's.
 //!
 //! # Integration
 //! [`Actuated`] advances its one or two valves and the mechanism in the same classical RK4
@@ -83,7 +83,7 @@ pub enum ActuatorError {
 /// What the valve(s) drive.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Actuator {
-    /// Today's fixed chamber(s) of `volume_a` / `volume_b` (the default).
+    /// The valve's own fixed chamber(s) of `volume_a` / `volume_b` (the default).
     Fixed,
     Cylinder(Cylinder),
     Muscle(MuscleLoad),

@@ -3,7 +3,7 @@
 //!
 //! An actuator belongs to a joint (the name `joint_states` carries). The node's parameters
 //! (the `--terminal` file takes the same names):
-//! - Single-valve mode: `actuator` (`fixed`, the default: today's fixed chambers, no joint;
+//! - Single-valve mode: `actuator` (`fixed`, the default: the valve's own fixed chambers, no joint;
 //!   `cylinder`; `muscle`) and the joint's name `joint` (default: the actuator's, `cylinder`
 //!   or `muscle`); the actuator's parameters unprefixed (`bore`, `load_force`).
 //! - Terminal mode: `joints:=[elbow]` names the joints; each has `elbow.actuator`
