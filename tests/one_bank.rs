@@ -10,7 +10,7 @@ use std::path::Path;
 /// The shells that step a bank, and what each must call.
 const SHELLS: &[&str] = &[
     "src/node/rt/core.rs",
-    "src/record/verify.rs",
+    "src/record/verify/mod.rs",
     "src/cli/simulate/terminal.rs",
     "src/cli/simulate/single.rs",
 ];
