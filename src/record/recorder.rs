@@ -534,7 +534,15 @@ impl<W: Write + Seek> Recorder<W> {
         if c.origin == CommandOrigin::Topic {
             let id = self.channels[valve][channel_of(Role::Command)];
             let msg = Float64 { data: c.voltage };
-            self.write((id, seq, c.receive_time_ns, publish_time(c)), &msg);
+            self.write(
+                (
+                    id,
+                    seq,
+                    c.receive_time_ns,
+                    publish_time(c.source_time_ns, c.receive_time_ns),
+                ),
+                &msg,
+            );
         }
         self.schedule(valve, &ScheduleEvent::command(c));
     }
@@ -557,7 +565,15 @@ impl<W: Write + Seek> Recorder<W> {
         let id = ch[TerminalRole::CommandVoltages as usize];
         let seq = self.voltages_seq;
         self.voltages_seq = seq.wrapping_add(1);
-        self.write((id, seq, c.receive_time_ns, publish_time(c)), &msg);
+        self.write(
+            (
+                id,
+                seq,
+                c.receive_time_ns,
+                publish_time(c.source_time_ns, c.receive_time_ns),
+            ),
+            &msg,
+        );
         self.voltages = msg;
         if data.len() != self.channels.len() {
             return;
@@ -704,12 +720,8 @@ impl<W: Write + Seek> Recorder<W> {
         }
         let seq = self.schedule_seq[valve];
         self.schedule_seq[valve] = seq.wrapping_add(1);
-        let publish = if ev.source_time_ns > 0 {
-            ev.source_time_ns
-        } else {
-            ev.receive_time_ns
-        };
         let id = self.channels[valve][channel_of(Role::Schedule)];
+        let publish = publish_time(ev.source_time_ns, ev.receive_time_ns);
         self.write((id, seq, ev.receive_time_ns, publish), ev);
     }
 
@@ -756,12 +768,13 @@ impl<W: Write + Seek> Recorder<W> {
     }
 }
 
-/// Publish time of a command: the sender's source time if known, else the receive time.
-fn publish_time(c: &CommandRecord) -> i64 {
-    if c.source_time_ns > 0 {
-        c.source_time_ns
+/// Publish time of a command or schedule entry: the sender's source time if known (not 0),
+/// else the receive time.
+fn publish_time(source_time_ns: i64, receive_time_ns: i64) -> i64 {
+    if source_time_ns > 0 {
+        source_time_ns
     } else {
-        c.receive_time_ns
+        receive_time_ns
     }
 }
 
