@@ -534,15 +534,8 @@ impl<W: Write + Seek> Recorder<W> {
         if c.origin == CommandOrigin::Topic {
             let id = self.channels[valve][channel_of(Role::Command)];
             let msg = Float64 { data: c.voltage };
-            self.write(
-                (
-                    id,
-                    seq,
-                    c.receive_time_ns,
-                    publish_time(c.source_time_ns, c.receive_time_ns),
-                ),
-                &msg,
-            );
+            let (log, publish) = command_times(c);
+            self.write((id, seq, log, publish), &msg);
         }
         self.schedule(valve, &ScheduleEvent::command(c));
     }
@@ -565,15 +558,8 @@ impl<W: Write + Seek> Recorder<W> {
         let id = ch[TerminalRole::CommandVoltages as usize];
         let seq = self.voltages_seq;
         self.voltages_seq = seq.wrapping_add(1);
-        self.write(
-            (
-                id,
-                seq,
-                c.receive_time_ns,
-                publish_time(c.source_time_ns, c.receive_time_ns),
-            ),
-            &msg,
-        );
+        let (log, publish) = command_times(c);
+        self.write((id, seq, log, publish), &msg);
         self.voltages = msg;
         if data.len() != self.channels.len() {
             return;
@@ -766,6 +752,12 @@ impl<W: Write + Seek> Recorder<W> {
             }
         }
     }
+}
+
+/// Log and publish time of a command's message.
+fn command_times(c: &CommandRecord) -> (i64, i64) {
+    let publish = publish_time(c.source_time_ns, c.receive_time_ns);
+    (c.receive_time_ns, publish)
 }
 
 /// Publish time of a command or schedule entry: the sender's source time if known (not 0),
