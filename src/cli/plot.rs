@@ -4,13 +4,15 @@
 //! flow characteristic (normalised flow vs setpoint at 6 -> 5 bar gauge) with Festo's
 //! published points. `plot cylinder` and `plot bode` are in their own modules.
 //!
-//! Text is rendered with plotters' `ttf` feature, which finds a sans-serif font through
-//! fontconfig (DejaVu Sans on the project's machines, Debian package `fonts-dejavu-core`).
+//! Text is rendered in pure Rust (plotters' `ab_glyph` feature) with DejaVu Sans embedded in the
+//! binary (crate `dejavu`), registered as `"sans-serif"`: no system font, fontconfig or FreeType,
+//! and the same pixels on every machine.
 
 use std::fs::OpenOptions;
 use std::io;
 use std::path::PathBuf;
 use std::process::ExitCode;
+use std::sync::Once;
 
 use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
@@ -317,10 +319,22 @@ pub(crate) fn canvas<'a>(
     img: &'a ImageArgs,
     title: &str,
 ) -> Result<(Area<'a>, Area<'a>), PlotError> {
+    register_font();
     let root = BitMapBackend::new(&img.out, (img.width, img.height)).into_drawing_area();
     root.fill(&WHITE)?;
     let body = root.titled(title, ("sans-serif", 22))?;
     Ok((root, body))
+}
+
+/// Registers the embedded DejaVu Sans as plotters' `"sans-serif"` (once per process).
+fn register_font() {
+    static ONCE: Once = Once::new();
+    ONCE.call_once(|| {
+        let font = dejavu::sans::regular();
+        if plotters::style::register_font("sans-serif", FontStyle::Normal, font).is_err() {
+            panic!("the embedded DejaVu Sans is not a font ab_glyph reads");
+        }
+    });
 }
 
 /// One line of a panel: label, colour, points.
