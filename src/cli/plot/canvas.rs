@@ -5,6 +5,7 @@
 use std::fs::OpenOptions;
 use std::io;
 use std::path::PathBuf;
+use std::sync::Once;
 
 use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
@@ -76,10 +77,22 @@ pub(super) fn canvas<'a>(
     img: &'a ImageArgs,
     title: &str,
 ) -> Result<(Area<'a>, Area<'a>), PlotError> {
+    register_font();
     let root = BitMapBackend::new(&img.out, (img.width, img.height)).into_drawing_area();
     root.fill(&WHITE)?;
     let body = root.titled(title, ("sans-serif", 22))?;
     Ok((root, body))
+}
+
+/// Registers the embedded DejaVu Sans as plotters' `"sans-serif"` (once per process).
+fn register_font() {
+    static ONCE: Once = Once::new();
+    ONCE.call_once(|| {
+        let font = dejavu::sans::regular();
+        if plotters::style::register_font("sans-serif", FontStyle::Normal, font).is_err() {
+            panic!("the embedded DejaVu Sans is not a font ab_glyph reads");
+        }
+    });
 }
 
 /// One line of a panel: label, colour, points.

@@ -6,8 +6,9 @@
 //! - [`bode`]: magnitude and phase of the linearised valve, with the limit frequency.
 //! - [`canvas`]: the drawing toolkit they share (it uses none of them).
 //!
-//! Text is rendered with plotters' `ttf` feature, which finds a sans-serif font through
-//! fontconfig (DejaVu Sans on the project's machines, Debian package `fonts-dejavu-core`).
+//! Text is rendered in pure Rust (plotters' `ab_glyph` feature) with DejaVu Sans embedded in the
+//! binary (crate `dejavu`), registered as `"sans-serif"` ([`canvas`]): no system font,
+//! fontconfig or FreeType, and the same pixels on every machine.
 
 use std::process::ExitCode;
 
