@@ -16,7 +16,7 @@
 //! panics (the real-time loop, publishing) stops the node with an error and exit code 1.
 //!
 //! The loop hands its results to optional sinks ([`sink`]): publishing and recording. The
-//! recording ([`record`], on its own thread) attaches through [`attach_recorder`].
+//! recording ([`recording`], on its own thread) attaches through [`attach_recorder`].
 
 pub mod diagnostics;
 pub mod dispose;
