@@ -139,15 +139,23 @@ pub fn parse_valves(spec: &str) -> Result<Vec<String>, Error> {
         Ok(n) => (0..n).map(|i| format!("v{i}")).collect(),
         Err(_) => spec.split(',').map(|s| s.trim().to_string()).collect(),
     };
-    if names.len() == 1 && names[0].is_empty() {
-        return Err(field("--valves", "``", NAMES));
-    }
-    check_valve_names(&names).map_err(|e| spec_error(e, &|_| "--valves".into()))?;
+    check_names(&names, &|_| "--valves".into())?;
     Ok(names)
 }
 
 /// What a valve's name may be.
 const NAMES: &str = "a ROS name token ([A-Za-z_][A-Za-z0-9_]*), each name once";
+
+/// The bank's name rules ([`check_valve_names`]), and a name for every valve: a terminal has
+/// no unnamed single valve. Valve `i`'s name is field `valve(i)`.
+fn check_names(names: &[String], valve: &dyn Fn(usize) -> String) -> Result<(), Error> {
+    if let [one] = names {
+        if one.is_empty() {
+            return Err(field(valve(0), "``", NAMES));
+        }
+    }
+    check_valve_names(names).map_err(|e| spec_error(e, valve))
+}
 
 /// `e` said as the file's fields, valve `i`'s name being field `valve(i)`.
 fn spec_error(e: SpecError, valve: &dyn Fn(usize) -> String) -> Error {
@@ -212,10 +220,7 @@ pub fn parse_file(path: &Path, text: &str) -> Result<Terminal, Error> {
     })?;
     let names: Vec<String> = file.valves.iter().map(|v| v.name.clone()).collect();
     let valve_field = |i: usize| format!("valves[{i}].name");
-    if names.len() == 1 && names[0].is_empty() {
-        return Err(field(valve_field(0), "``", NAMES));
-    }
-    check_valve_names(&names).map_err(|e| spec_error(e, &valve_field))?;
+    check_names(&names, &valve_field)?;
     let mut valves = Vec::with_capacity(names.len());
     let mut inputs = Vec::with_capacity(names.len());
     for (i, v) in file.valves.into_iter().enumerate() {

@@ -582,14 +582,6 @@ impl Config {
         self.actuated().map(|j| j.name.clone()).collect()
     }
 
-    /// The model parameters of joint `j`'s valves.
-    pub fn joint_params(&self, j: &JointSpec) -> Vec<ValveParams> {
-        j.valves
-            .iter()
-            .map(|&i| self.valves[i].params.clone())
-            .collect()
-    }
-
     /// `e` (named by the table's names) about joint `j`, naming its (prefixed) parameters.
     fn in_joint(&self, j: &JointSpec, e: ActuatorError) -> ParamError {
         let prefix = match self.terminal() {
