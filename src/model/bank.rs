@@ -12,13 +12,20 @@
 //!
 //! Pure and allocation-free per step, like the rest of the model (a parameter change builds
 //! the changed valves' new models; it is an event, not a step).
+//!
+//! A bank's full state at a step boundary is a [`BankState`]: every valve's dynamic state
+//! (integrator, setpoints, counters), every joint's mechanism, and the parameters and actuators
+//! in force. [`Bank::snapshot_into`] fills one without allocating once it has the bank's shape
+//! (the node's loop hands one to its recording thread when a recording is split);
+//! [`Bank::restore`] puts it back into a bank built with the state's parameters, which then
+//! steps to the same bits as the bank it was taken from.
 
 use thiserror::Error;
 
 use super::actuator::{table, Actuated, Actuator, ActuatorError, JointState};
 use super::params::{param_spec, ConfigError, ParamValue, ValveParams};
 use super::spec::{BankSpec, JointSpec};
-use super::valve::{check_stability, CommandOutcome, Output, Valve};
+use super::valve::{check_stability, CommandOutcome, Output, Valve, ValveState};
 
 /// One thing the bank steps.
 #[allow(clippy::large_enum_variant)] // A handful, made once: inline valves step without a hop.
@@ -60,6 +67,31 @@ pub enum BankError {
     },
     #[error("no valve {valve} in a bank of {valves}")]
     NoValve { valve: usize, valves: usize },
+}
+
+/// A [`BankState`] that does not fit the bank it is restored into; nothing changed.
+#[derive(Debug, Error, Clone, PartialEq)]
+#[error(
+    "the state does not fit the bank: {what} is {got}, the bank's is {want} (build the bank \
+     with the state's parameters and joints)"
+)]
+pub struct StateError {
+    pub what: String,
+    pub got: String,
+    pub want: String,
+}
+
+/// A bank's full state at a step boundary (module docs); the fields in bank order (valves)
+/// and joint order (joints).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct BankState {
+    pub valves: Vec<ValveState>,
+    /// Each joint's mechanism `(q, q')`: position and velocity (m and m/s, or rad and rad/s).
+    pub joints: Vec<(f64, f64)>,
+    /// Each valve's parameters in force.
+    pub params: Vec<ValveParams>,
+    /// Each joint's actuator in force (its load and other run-time parameters).
+    pub actuators: Vec<Actuator>,
 }
 
 /// One parameter change: parameter `name` of valve `valve` (bank index): a model parameter of
@@ -263,6 +295,84 @@ impl Bank {
         for (joint, state) in self.states.iter().enumerate() {
             events.joint(joint, state);
         }
+    }
+
+    /// Writes the bank's state into `s` (module docs). Allocation-free once `s` has held a
+    /// state of this bank (parameters that changed since copy their preset's name).
+    pub fn snapshot_into(&self, s: &mut BankState) {
+        s.valves.clear();
+        s.valves.extend(
+            self.seats
+                .iter()
+                .map(|seat| match &self.plants[seat.plant] {
+                    Plant::Valve(v) => v.snapshot(),
+                    Plant::Joint(system) => system.valve(seat.sub).snapshot(),
+                }),
+        );
+        s.joints.clear();
+        s.joints.extend(self.plants.iter().filter_map(|p| match p {
+            Plant::Joint(system) => Some(system.mechanism()),
+            Plant::Valve(_) => None,
+        }));
+        if s.params != self.params {
+            s.params.clone_from(&self.params);
+        }
+        s.actuators.clear();
+        s.actuators.extend(self.joints.iter().map(|j| j.actuator));
+    }
+
+    /// The bank's state now (see [`Bank::snapshot_into`]).
+    pub fn state(&self) -> BankState {
+        let mut s = BankState::default();
+        self.snapshot_into(&mut s);
+        s
+    }
+
+    /// Puts `s` back (module docs): the bank must have `s`'s shape, parameters and actuators
+    /// (else nothing changes). Its outputs become those of the step `s` was taken after.
+    pub fn restore(&mut self, s: &BankState) -> Result<(), StateError> {
+        let shape = |what: &str, got: String, want: String| StateError {
+            what: what.to_string(),
+            got,
+            want,
+        };
+        let count = |n: usize| n.to_string();
+        if s.valves.len() != self.len() || s.params.len() != self.len() {
+            let got = count(s.valves.len().max(s.params.len()));
+            return Err(shape("the number of valves", got, count(self.len())));
+        }
+        if s.joints.len() != self.joints.len() || s.actuators.len() != self.joints.len() {
+            let got = count(s.joints.len().max(s.actuators.len()));
+            return Err(shape("the number of joints", got, count(self.joints.len())));
+        }
+        if let Some(v) = (0..self.len()).find(|&v| s.params[v] != self.params[v]) {
+            let what = format!("valve {v}'s parameters");
+            return Err(shape(&what, "other".into(), "in force".into()));
+        }
+        if let Some(j) = (0..self.joints.len()).find(|&j| s.actuators[j] != self.joints[j].actuator)
+        {
+            let what = format!("joint `{}`'s actuator", self.joints[j].name);
+            return Err(shape(&what, "other".into(), "in force".into()));
+        }
+        for (plant, &owner) in self.plants.iter_mut().zip(&self.owners) {
+            match plant {
+                Plant::Valve(v) => {
+                    v.restore(&s.valves[owner]);
+                    self.outputs[owner] = v.output();
+                }
+                Plant::Joint(system) => {
+                    let valves = &self.joints[owner].valves;
+                    let states: Vec<ValveState> = valves.iter().map(|&v| s.valves[v]).collect();
+                    system.restore(&states, s.joints[owner]);
+                    let o = system.output();
+                    for (&v, out) in valves.iter().zip(o.valves) {
+                        self.outputs[v] = out;
+                    }
+                    self.states[owner] = o.joint.unwrap_or_default();
+                }
+            }
+        }
+        Ok(())
     }
 
     /// Each valve's output of the last step, in bank order.

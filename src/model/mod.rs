@@ -53,7 +53,7 @@ pub mod spool;
 pub mod valve;
 
 pub use actuator::{Actuated, ActuatedOutput, Actuator, ActuatorError, JointState};
-pub use bank::{Bank, BankError, Change, Events};
+pub use bank::{Bank, BankError, BankState, Change, Events, StateError};
 pub use gas::ThermoProcess;
 pub use orifice::FlowRegime;
 pub use params::{
@@ -63,4 +63,4 @@ pub use params::{
 pub use presets::{catalogue, Catalogue, DEFAULT_PRESET, FESTO_FLOW_CHARACTERISTIC, PRESETS};
 pub use solenoid::CENTRE_VOLTAGE;
 pub use spec::{BankSpec, JointDraft, JointSpec, SpecError, ValveSpec, MAX_VALVES};
-pub use valve::{check_stability, CommandOutcome, Output, Valve};
+pub use valve::{check_stability, CommandOutcome, Output, Valve, ValveState, STATE_LEN};

@@ -511,6 +511,26 @@ pub fn check_stability_at(p: &ValveParams, volumes: [f64; 2]) -> Result<(), Conf
     Ok(())
 }
 
+/// Numbers in a valve's integrator state ([`ValveState::integrator`]).
+pub const STATE_LEN: usize = N;
+
+/// A valve's dynamic state at a tick boundary: everything [`Valve::step`] reads besides the
+/// parameters. A valve restored from it ([`Valve::restore`]) steps to the same bits as the one
+/// it was taken from.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ValveState {
+    /// `[x, x', F_c, m_A, p_A, m_B, p_B, z]`: spool position and velocity, the solenoid's force
+    /// lag, chamber A's and B's gas mass and pressure, the position loop's integral.
+    pub integrator: [f64; STATE_LEN],
+    /// The setpoint as commanded and as applied (clamped), V.
+    pub command_voltage: f64,
+    pub applied_voltage: f64,
+    /// Output ticks since start or reset, and the clamped and rejected setpoints counted.
+    pub tick: u64,
+    pub clamped: u64,
+    pub rejected: u64,
+}
+
 /// The simulated valve.
 #[derive(Debug, Clone)]
 pub struct Valve {
@@ -688,6 +708,33 @@ impl Valve {
             clamped_commands: self.clamped,
             rejected_commands: self.rejected,
         }
+    }
+
+    /// The dynamic state now (see [`ValveState`]).
+    pub fn snapshot(&self) -> ValveState {
+        ValveState {
+            integrator: self.y,
+            command_voltage: self.command_voltage,
+            applied_voltage: self.applied_voltage,
+            tick: self.tick,
+            clamped: self.clamped,
+            rejected: self.rejected,
+        }
+    }
+
+    /// Puts back a state taken at a tick boundary by [`Valve::snapshot`] of a valve with the
+    /// same parameters; the next step continues as that valve's would have (the flows of the
+    /// last output, which the next tick's first RK4 stage reuses, are recomputed from it).
+    pub fn restore(&mut self, s: &ValveState) {
+        self.y = s.integrator;
+        self.command_voltage = s.command_voltage;
+        self.applied_voltage = s.applied_voltage;
+        self.tick = s.tick;
+        self.clamped = s.clamped;
+        self.rejected = s.rejected;
+        let geo = self.model.fixed_geometry();
+        let a = self.model.aux(&self.y, self.applied_voltage, &geo);
+        self.last_forcing = Some((self.y, a.forcing()));
     }
 
     /// Gas mass in chambers A and B, kg.

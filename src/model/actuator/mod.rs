@@ -39,7 +39,8 @@ use self::muscle::MuscleLoad;
 use super::chamber::Geometry;
 use super::params::{ConfigError, ValveParams};
 use super::valve::{
-    check_stability_at, rk4_step, CommandOutcome, Output, Valve, CHAMBER_STATE, N, SPOOL_VELOCITY,
+    check_stability_at, rk4_step, CommandOutcome, Output, Valve, ValveState, CHAMBER_STATE, N,
+    SPOOL_VELOCITY,
 };
 
 /// An invalid actuator or actuator-valve combination.
@@ -471,6 +472,25 @@ impl Actuated {
                 .settle(&mut y, start[i * N + SPOOL_VELOCITY], v.applied(), &geo[i]);
             z[i * N..(i + 1) * N].copy_from_slice(&y);
         }
+    }
+
+    /// The mechanism's state `(q, q')` (position and velocity: m and m/s, or rad and rad/s).
+    pub fn mechanism(&self) -> (f64, f64) {
+        (self.q, self.qd)
+    }
+
+    /// Valve `i` (in the actuator's order).
+    pub fn valve(&self, i: usize) -> &Valve {
+        &self.valves[i]
+    }
+
+    /// Puts back a state taken at a tick boundary: each valve's ([`Valve::restore`]) and the
+    /// mechanism's `(q, q')` ([`Actuated::mechanism`]).
+    pub fn restore(&mut self, valves: &[ValveState], (q, qd): (f64, f64)) {
+        for (v, s) in self.valves.iter_mut().zip(valves) {
+            v.restore(s);
+        }
+        (self.q, self.qd) = (q, qd);
     }
 
     /// The output at the current state.
