@@ -63,4 +63,6 @@ pub use params::{
 pub use presets::{catalogue, Catalogue, DEFAULT_PRESET, FESTO_FLOW_CHARACTERISTIC, PRESETS};
 pub use solenoid::CENTRE_VOLTAGE;
 pub use spec::{BankSpec, JointDraft, JointSpec, SpecError, ValveSpec, MAX_VALVES};
-pub use valve::{check_stability, CommandOutcome, Output, Valve, ValveState, STATE_LEN};
+pub use valve::{
+    check_stability, CommandOutcome, Output, Valve, ValveState, STATE_LEN, STATE_WORDS,
+};

@@ -531,6 +531,42 @@ pub struct ValveState {
     pub rejected: u64,
 }
 
+/// Words in [`ValveState::words`].
+pub const STATE_WORDS: usize = STATE_LEN + 5;
+
+impl ValveState {
+    /// Every field as its bits, in declaration order: the integrator, the two setpoints, the
+    /// three counters. Two states with the same words step the same.
+    pub fn words(&self) -> [u64; STATE_WORDS] {
+        let mut w = [0; STATE_WORDS];
+        let floats = self
+            .integrator
+            .iter()
+            .chain([&self.command_voltage, &self.applied_voltage]);
+        for (w, x) in w.iter_mut().zip(floats) {
+            *w = x.to_bits();
+        }
+        w[STATE_LEN + 2..].copy_from_slice(&[self.tick, self.clamped, self.rejected]);
+        w
+    }
+
+    /// The state of [`ValveState::words`].
+    pub fn from_words(w: &[u64; STATE_WORDS]) -> Self {
+        let mut integrator = [0.0; STATE_LEN];
+        for (x, w) in integrator.iter_mut().zip(w) {
+            *x = f64::from_bits(*w);
+        }
+        ValveState {
+            integrator,
+            command_voltage: f64::from_bits(w[STATE_LEN]),
+            applied_voltage: f64::from_bits(w[STATE_LEN + 1]),
+            tick: w[STATE_LEN + 2],
+            clamped: w[STATE_LEN + 3],
+            rejected: w[STATE_LEN + 4],
+        }
+    }
+}
+
 /// The simulated valve.
 #[derive(Debug, Clone)]
 pub struct Valve {

@@ -10,7 +10,7 @@ use std::collections::BTreeMap;
 use crate::model::actuator::table;
 use crate::model::params::ParamKind;
 use crate::model::spec::is_name_token;
-use crate::model::{param_specs, ConfigError, JointSpec, ParamValue, ValveParams};
+use crate::model::{param_specs, Actuator, ConfigError, JointSpec, ParamValue, ValveParams};
 
 use super::topics::{Role, TerminalTopicNames, TopicNames};
 use super::Error;
@@ -164,15 +164,21 @@ pub fn joint_runs<'a>(
             actuator: j.actuator.name().to_string(),
             preset: table::muscle_preset(&j.actuator).map(str::to_string),
             valves: j.valves.clone(),
-            params: table::params_of(&j.actuator)
-                .map(|p| (p.name.to_string(), (p.get)(&j.actuator).unwrap_or(f64::NAN)))
-                .collect(),
+            params: joint_params(&j.actuator),
         })
         .collect();
     (!joints.is_empty()).then(|| Joints {
         topic: topic.to_string(),
         joints,
     })
+}
+
+/// Every parameter of `actuator` by its ROS name (unprefixed), exact: a [`JointRun`]'s
+/// `params`.
+pub fn joint_params(actuator: &Actuator) -> Vec<(String, f64)> {
+    table::params_of(actuator)
+        .map(|p| (p.name.to_string(), (p.get)(actuator).unwrap_or(f64::NAN)))
+        .collect()
 }
 
 /// Check a valve name of a terminal: a ROS name token (`[A-Za-z_][A-Za-z0-9_]*`), since it

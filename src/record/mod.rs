@@ -10,6 +10,7 @@
 //! - [`topics`]: the channels of a run, their topic names, commands and the replay schedule: the
 //!   vocabulary the other modules share (it uses none of them but [`schema`]).
 //! - [`meta`]: the `valve_sim` metadata records.
+//! - [`split`]: a run split into numbered files, each replayable on its own.
 //! - [`cdr`]: the CDR framing of every recorded message.
 
 use std::io;
@@ -24,6 +25,7 @@ pub mod meta;
 pub mod reader;
 pub mod recorder;
 pub mod schema;
+pub mod split;
 pub mod topics;
 pub mod verify;
 
@@ -134,6 +136,10 @@ pub enum Error {
          recording: this run cannot be re-simulated bit for bit"
     )]
     DroppedEvents(u64),
+    #[error("the start state of `{path}` does not fit its run: {reason}")]
+    StartState { path: String, reason: String },
+    #[error("the files of a split run do not join: {0}")]
+    Seam(String),
     #[error(
         "`{path}` is corrupt near byte {offset}: a message claims model step {step}, but the \
          file holds at most {limit} ticks"

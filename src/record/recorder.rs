@@ -45,6 +45,7 @@ use crate::msgs::{
 
 use super::meta::{value_text, RunInfo, FINAL_METADATA, RUN_METADATA};
 use super::schema::{Qos, MESSAGE_ENCODING, PROFILE, SCHEMA_ENCODING};
+use super::split::{Start, CONTINUES, START_STATE};
 use super::topics::{CommandOrigin, CommandRecord, Role, ScheduleEvent, TerminalRole};
 use super::{cdr, Error};
 
@@ -250,6 +251,8 @@ pub struct Recorder<W: Write + Seek = SyncedFile> {
     ticks_written: u64,
     messages_written: u64,
     dropped_upstream: u64,
+    /// The next file of a split run, for the final record (`record::split`).
+    continues: Option<String>,
     bytes: Arc<AtomicU64>,
     error: Option<Error>,
 }
@@ -441,6 +444,7 @@ impl<W: Write + Seek> Recorder<W> {
             ticks_written: 0,
             messages_written: 0,
             dropped_upstream: 0,
+            continues: None,
             bytes,
             error: None,
         })
@@ -609,6 +613,21 @@ impl<W: Write + Seek> Recorder<W> {
         }
     }
 
+    /// Writes where in its split run this file starts (`record::split`): right after
+    /// creation, before any message.
+    pub fn write_start(&mut self, start: &Start) {
+        let meta = Metadata {
+            name: START_STATE.to_string(),
+            metadata: start.to_metadata(),
+        };
+        self.io(|w| w.write_metadata(&meta));
+    }
+
+    /// The file of a split run the run continues in, for the final record.
+    pub fn set_continues(&mut self, next: String) {
+        self.continues = Some(next);
+    }
+
     /// Events the shell's own queue dropped before they reached the recorder (the node's record
     /// sink): written to the final metadata record.
     pub fn set_dropped_upstream(&mut self, n: u64) {
@@ -716,7 +735,7 @@ impl<W: Write + Seek> Recorder<W> {
             return;
         }
         let count = |v: u64| v.to_string();
-        let metadata = BTreeMap::from([
+        let mut metadata = BTreeMap::from([
             ("ticks_written".to_string(), count(self.ticks_written)),
             ("messages_written".to_string(), count(self.messages_written)),
             // Keys of format version 1, when a queue inside the recorder could drop; a
@@ -736,6 +755,9 @@ impl<W: Write + Seek> Recorder<W> {
                 self.param_changes.join("\n"),
             ),
         ]);
+        if let Some(next) = self.continues.take() {
+            metadata.insert(CONTINUES.to_string(), next);
+        }
         let meta = Metadata {
             name: FINAL_METADATA.to_string(),
             metadata,

@@ -4,6 +4,7 @@
 
 mod info;
 mod publish;
+mod run_set;
 
 use std::io::Write as _;
 use std::path::PathBuf;
@@ -15,8 +16,12 @@ use crate::record::Error as RecordError;
 /// Arguments of `valve_sim replay`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// The recording (`recordings/valve_sim_<UTC>.mcap`).
+    /// The recording (`recordings/valve_sim_<UTC>.mcap`), or the directory of a split run.
     pub file: PathBuf,
+    /// Further files of the same split run: the files are replayed in index order and every
+    /// seam between them is checked.
+    #[arg(conflicts_with_all = ["info", "publish"])]
+    pub more: Vec<PathBuf>,
     /// Print duration, topics with types and counts, preset and parameters; do not replay.
     #[arg(long, conflicts_with = "publish")]
     pub info: bool,
@@ -83,6 +88,9 @@ pub fn run(args: Args) -> Result<ExitCode, Error> {
         publish::publish(&args.file, args.rate, args.repeat)?;
         return Ok(ExitCode::SUCCESS);
     }
+    if !args.more.is_empty() || args.file.is_dir() {
+        return run_set::run(&args);
+    }
     match verify(&args.file, args.allow_truncated)? {
         Outcome::Identical(r) => {
             let _ = writeln!(std::io::stdout().lock(), "{}", identical(&r));
@@ -114,7 +122,7 @@ fn identical(r: &Report) -> String {
     });
     format!(
         "replay: identical{run}: {} steps re-simulated, {} output messages reproduced bit for \
-         bit; {} commands, {} parameter changes, {} resets applied{}{}",
+         bit; {} commands, {} parameter changes, {} resets applied{}{}{}",
         r.steps,
         r.messages_checked,
         r.commands_applied,
@@ -129,6 +137,10 @@ fn identical(r: &Report) -> String {
             ""
         } else {
             "; the file was not finalized (readable part only)"
-        }
+        },
+        r.start.as_ref().map_or(String::new(), |s| format!(
+            "; file {} of split run `{}`, from step {}",
+            s.index, s.run_id, s.first_step
+        ))
     )
 }

@@ -13,7 +13,8 @@ use clap::builder::TypedValueParser;
 use strum::VariantNames;
 
 use super::ticks::{ProfileCommand, TickSink};
-use crate::model::{JointState, Output, ValveParams};
+use crate::model::{Bank, BankState, JointState, Output, ValveParams};
+use crate::record::split::{SplitPolicy, SplitRun};
 use crate::record::{
     with_causes, CommandOrigin, CommandRecord, Compression, Error, Joints, RecordOptions, Recorder,
     RecorderStats, RunInfo,
@@ -36,6 +37,16 @@ pub struct RecordArgs {
           value_parser = clap::builder::PossibleValuesParser::new(Compression::VARIANTS)
               .try_map(|s| s.parse::<Compression>()))]
     pub compression: Compression,
+    /// Split the recording of a valve terminal (`--valves`, `--terminal`) into numbered files
+    /// of at most this much simulated time, s, as the node's `record_max_duration` (0: one
+    /// file). The files go to a directory named after the recording, each replayable alone.
+    #[arg(
+        long,
+        value_name = "S",
+        default_value_t = 0.0,
+        conflicts_with = "no_record"
+    )]
+    pub record_max_duration: f64,
 }
 
 impl RecordArgs {
@@ -62,6 +73,24 @@ impl RecordArgs {
             sync: false,
             ..RecordOptions::default()
         })
+    }
+
+    /// The split policy of `--record-max-duration`, checked.
+    pub fn split(&self) -> Result<SplitPolicy, Error> {
+        SplitPolicy::new(self.record_max_duration, 0)
+            .map_err(|e| rename(e, "--record-max-duration"))
+    }
+}
+
+/// `e` naming the option `flag` for the node's parameter it stands for.
+fn rename(e: Error, flag: &'static str) -> Error {
+    match e {
+        Error::Option { value, allowed, .. } => Error::Option {
+            field: flag,
+            value,
+            allowed,
+        },
+        e => e,
     }
 }
 
@@ -188,6 +217,8 @@ fn report(stats: &RecorderStats) {
 /// loop (the recorder allocates nothing per tick).
 pub struct TerminalRecording {
     rec: Recorder,
+    /// A split run: its files, the options and run of its first file, and the state buffer.
+    split: Option<(SplitRun, RecordOptions, RunInfo, BankState)>,
 }
 
 impl TerminalRecording {
@@ -195,10 +226,33 @@ impl TerminalRecording {
     const POLL_EVERY: u64 = 256;
 
     /// Create the recording (errors here come before the run: exit 2).
-    pub fn start(opts: &RecordOptions, info: &RunInfo) -> Result<Self, Error> {
-        Ok(TerminalRecording {
-            rec: Recorder::create(opts, info)?,
-        })
+    pub fn start(opts: &RecordOptions, info: &RunInfo, split: SplitPolicy) -> Result<Self, Error> {
+        if !split.splits() {
+            let rec = Recorder::create(opts, info)?;
+            return Ok(TerminalRecording { rec, split: None });
+        }
+        let name = (opts.file_name.clone())
+            .unwrap_or_else(|| RecordOptions::default_file_name(info, chrono::Utc::now()));
+        let run = SplitRun::new(opts, &name, split);
+        let rec = run.create(opts, info)?;
+        let split = Some((run, opts.clone(), info.clone(), BankState::default()));
+        Ok(TerminalRecording { rec, split })
+    }
+
+    /// After `steps` steps of `bank`: a split run whose file is full goes on in the next.
+    pub fn rotate_if_due(&mut self, steps: u64, bank: &Bank) -> io::Result<()> {
+        let Some((run, opts, info, state)) = &mut self.split else {
+            return Ok(());
+        };
+        let rate_hz = info.valve().params.rate_hz;
+        if !run.due(steps, rate_hz, self.rec.stats().bytes) {
+            return Ok(());
+        }
+        bank.snapshot_into(state);
+        let stats = (run.rotate(&mut self.rec, opts, info, state, steps))
+            .map_err(|e| io::Error::other(with_causes(&e)))?;
+        report(&stats);
+        Ok(())
     }
 
     /// A profile command to valve `valve`, before the step it takes effect in.

@@ -126,6 +126,14 @@ pub fn run(args: Args) -> Result<ExitCode, simulate::Error> {
     let input = args.input.clone().unwrap_or_default();
     let profile: Profile = input.parse()?;
     let ticks = tick_count(args.duration, params.rate_hz)?;
+    if args.record.record_max_duration != 0.0 {
+        return Err(crate::record::Error::Option {
+            field: "--record-max-duration",
+            value: format!("{:?}", args.record.record_max_duration),
+            allowed: "0 for one valve: a split recording is a terminal's (--valves, --terminal)",
+        }
+        .into());
+    }
     // The recording starts first, so a recording that cannot start leaves no CSV behind.
     let mcap = match args.record.options() {
         Some(o) => Some(McapSink::start(

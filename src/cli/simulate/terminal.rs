@@ -351,6 +351,7 @@ pub fn run(args: Args) -> Result<ExitCode, simulate::Error> {
         Some(o) => Some(TerminalRecording::start(
             &o,
             &run_info(&terminal, args.duration),
+            args.record.split()?,
         )?),
         None => None,
     };
@@ -386,6 +387,7 @@ pub fn run(args: Args) -> Result<ExitCode, simulate::Error> {
         }
         if let Some(rec) = &mut rec {
             rec.tick(i, outs, states);
+            rec.rotate_if_due(i + 1, &bank).map_err(write)?;
         }
     }
     sinks.finish().map_err(write)?;

@@ -24,15 +24,19 @@ use mcap::records::{MessageHeader, Record};
 use serde::de::DeserializeOwned;
 
 use crate::model::actuator::table;
-use crate::model::{Bank, BankError, BankSpec, Change, JointDraft, SpecError, ValveSpec};
+use crate::model::{
+    Bank, BankError, BankSpec, BankState, Change, JointDraft, SpecError, ValveSpec,
+};
 
 use super::meta::{RunInfo, FINAL_METADATA, RUN_METADATA};
 use super::reader::{scan, Reader};
 use super::schema::{MsgType, MESSAGE_ENCODING, PROFILE};
+use super::split::{Start, CONTINUES, START_STATE};
 use super::topics::{Role, ScheduleEvent, TerminalRole};
 use super::{cdr, Error};
 
 mod compare;
+pub mod run_set;
 
 use compare::{compare, compare_joints, compare_states};
 
@@ -93,6 +97,14 @@ pub struct Report {
     /// Events the node's own record queue dropped under overload (ticks or inputs: if inputs
     /// were among them, the re-simulation diverges).
     pub dropped_upstream: u64,
+    /// A file of a split run: where it starts, its state completed with the parameters in
+    /// force ([`run_set`]).
+    pub start: Option<Start>,
+    /// A split run's file that is not its last: the file the run continues in.
+    pub continues: Option<String>,
+    /// The re-simulated bank's state at the end (what the next file of a split run starts
+    /// from).
+    pub end_state: Option<BankState>,
 }
 
 /// Result of a replay.
@@ -135,6 +147,7 @@ fn run(path: &Path, allow_truncated: bool) -> Result<Outcome, Error> {
     if let Some(d) = st.flush()? {
         return Ok(Outcome::Diverged(Box::new(d), st.report));
     }
+    st.report.end_state = st.bank.as_ref().map(Bank::state);
     Ok(Outcome::Identical(st.report))
 }
 
@@ -280,6 +293,10 @@ impl State {
                 }
                 self.report.dropped_ticks = n("dropped_ticks");
                 self.report.dropped_upstream = n("dropped_upstream");
+                self.report.continues = m.metadata.get(CONTINUES).cloned();
+            }
+            Record::Metadata(m) if m.name == START_STATE => {
+                self.start(Start::from_metadata(&m.metadata)?)?;
             }
             Record::Message { header, data } => return self.message(&header, &data),
             _ => {}
