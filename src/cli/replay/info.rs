@@ -8,6 +8,7 @@ use std::process::ExitCode;
 use crate::model::param_specs;
 use crate::record::meta::{param_values, value_text, RunInfo, FINAL_METADATA, RUN_METADATA};
 use crate::record::reader::{scan, Scan};
+use crate::record::split::{Start, CONTINUES, START_STATE};
 
 use super::Error;
 
@@ -41,6 +42,7 @@ pub fn info(file: &Path) -> Result<ExitCode, Error> {
     if let Some(f) = s.metadata(FINAL_METADATA) {
         recorder(&mut o, f);
     }
+    split(&mut o, &s);
     // One write; a closed pipe (`| head`) is not an error worth a panic.
     let _ = std::io::Write::write_all(&mut std::io::stdout().lock(), o.as_bytes());
     match s.problem {
@@ -50,6 +52,31 @@ pub fn info(file: &Path) -> Result<ExitCode, Error> {
             source,
         }),
     }
+}
+
+/// Where a file of a split run stands in its run (nothing for a run in one file).
+fn split(o: &mut String, s: &Scan) {
+    let Some(m) = s.metadata(START_STATE) else {
+        return;
+    };
+    let text = match Start::from_metadata(m) {
+        Err(e) => format!("unreadable start record: {e}"),
+        Ok(start) => {
+            let next = s.metadata(FINAL_METADATA).map(|f| f.get(CONTINUES));
+            format!(
+                "file {} of run `{}`, from step {}, {}",
+                start.index,
+                start.run_id,
+                start.first_step,
+                match next {
+                    Some(Some(n)) => format!("continues in {n}"),
+                    Some(None) => "the run's last file".to_string(),
+                    None => "not finalized".to_string(),
+                }
+            )
+        }
+    };
+    outln!(o, "split:     {text}");
 }
 
 /// File, status, profile, duration and message count.
