@@ -193,7 +193,7 @@ fn a_duration_out_of_range_is_refused_naming_the_flag_and_the_range() {
     let (_, err) = text(&o);
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(
-        err.contains("--record-max-duration") && err.contains("[0.01, 604800] s"),
+        err.contains("--record-max-duration") && err.contains("[0, 604800] s"),
         "{err}"
     );
 }

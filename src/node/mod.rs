@@ -27,6 +27,7 @@ mod publishers;
 pub mod recording;
 pub mod ros_args;
 pub mod rt;
+pub mod seam;
 pub mod services;
 pub mod sink;
 mod topics;
@@ -650,6 +651,7 @@ impl Running {
         let (notice_tx, notice_rx) = Sink::bounded(NOTICE_QUEUE);
         let (publish_sink, publish_rx) =
             Sink::bounded(PUBLISH_QUEUE * (config.valves.len() + config.actuated().count()));
+        let seam = recording.as_ref().and_then(recording::Recording::seam);
         let (record_sink, recorder_status, recorder) = start_recording(recording, &log)?;
         let sinks = Sinks {
             publish: Some(publish_sink.clone()),
@@ -665,6 +667,7 @@ impl Running {
             control: control_rx,
             notices: notice_tx,
             stop: stop.clone(),
+            seam,
         };
         let spec = config.bank_spec().map_err(Error::Loop)?;
         let rt_loop = rt::Loop::new(&spec, config.settings(), os, wiring);

@@ -20,7 +20,9 @@ use std::time::{Duration, Instant};
 
 use crate::model::{JointState, Output};
 use crate::record::meta::joint_runs;
+use crate::record::recorder::SyncedFile;
 use crate::record::schema::Qos;
+use crate::record::split::SplitPolicy;
 use crate::record::{
     with_causes, CommandOrigin, CommandRecord, Error, Joints, RecordOptions, Recorder, RunInfo,
     TopicNames, ValveRun,
@@ -30,6 +32,7 @@ use ros2_client::ros2::LogLevel;
 
 use super::log::Logger;
 use super::params::Config;
+use super::seam::{NodeSplit, Seam};
 use super::sink::{Event, Level, RecorderStatus, Routed, SharedRecorderStatus, Sink, SinkReceiver};
 
 /// Events the node's record sink holds (about 8 s at 1 kHz).
@@ -55,6 +58,8 @@ pub struct Recording {
     /// Each actuated joint's name and its first valve (whose schedule takes the joint's
     /// parameter changes).
     joints: Vec<(String, usize)>,
+    /// A split run (`record_max_duration`, `record_max_size`).
+    split: Option<NodeSplit<SyncedFile>>,
 }
 
 /// A terminal's recording: its valves' names and topics, and which ticks get the per-valve
@@ -153,7 +158,8 @@ impl Recording {
             },
             ..RecordOptions::default()
         };
-        let recorder = Recorder::create(&opts, &run)?;
+        let policy = SplitPolicy::new(node.record_max_duration, node.record_max_size as u64)?;
+        let (recorder, split) = super::seam::open(&opts, &run, policy)?;
         let status = Arc::new(Mutex::new(RecorderStatus {
             level: Level::Ok,
             message: format!("recording to {}", recorder.path().display()),
@@ -167,7 +173,13 @@ impl Recording {
             recorder,
             layout,
             joints: joints.collect(),
+            split,
         })
+    }
+
+    /// What the loop hands a split run's states through (`None`: one file).
+    pub fn seam(&self) -> Option<Arc<Seam>> {
+        self.split.as_ref().map(NodeSplit::seam)
     }
 
     /// Start the recording thread; it logs through `log`.
@@ -179,6 +191,7 @@ impl Recording {
             recorder,
             layout,
             joints,
+            split,
         } = self;
         let stop = Arc::new(AtomicBool::new(false));
         let thread = {
@@ -188,7 +201,7 @@ impl Recording {
                 .spawn(move || {
                     let mut w = Writer::new(recorder, status);
                     w.joint_states = vec![JointState::default(); joints.len()];
-                    w.joints = joints;
+                    (w.joints, w.split) = (joints, split);
                     w.terminal = layout.map(|l| TerminalState {
                         outs: vec![Output::default(); l.names.len()],
                         names: l.names,
@@ -227,6 +240,8 @@ struct Writer<W: Write + Seek> {
     /// The actuated joints' names and first valves, and the states of the tick being assembled.
     joints: Vec<(String, usize)>,
     joint_states: Vec<JointState>,
+    /// A split run's side of the recording thread.
+    split: Option<NodeSplit<W>>,
 }
 
 impl<W: Write + Seek> Writer<W> {
@@ -240,6 +255,7 @@ impl<W: Write + Seek> Writer<W> {
             terminal: None,
             joints: Vec::new(),
             joint_states: Vec::new(),
+            split: None,
         }
     }
 
@@ -289,6 +305,7 @@ impl<W: Write + Seek> Writer<W> {
             }
         };
         self.recorder.poll(now);
+        self.rotate_if_due(log);
         if let (false, Some(e)) = (self.reported, self.recorder.error()) {
             let message = format!(
                 "write failed, recording stopped (the simulation goes on): {}; {} is readable \
@@ -366,6 +383,27 @@ impl<W: Write + Seek> Writer<W> {
                 self.recorder.reset(step, self.last_stamp_ns);
                 self.base = step;
             }
+            Event::Seam { after_tick } => {
+                if let Some(s) = self.split.as_mut() {
+                    s.at_seam(
+                        &mut self.recorder,
+                        self.base + after_tick,
+                        self.last_stamp_ns,
+                    );
+                }
+            }
+        }
+    }
+
+    /// A split run: asks the loop for its state when the file is full; logs what the split
+    /// did (`super::seam`).
+    fn rotate_if_due(&mut self, log: &mut Log) {
+        let Some(s) = self.split.as_mut() else {
+            return;
+        };
+        s.request_if_due(self.last_stamp_ns, self.recorder.stats().bytes);
+        for (level, message) in s.take_notes() {
+            log(level, &format!("recording: {message}"));
         }
     }
 

@@ -106,6 +106,11 @@ pub enum Event {
     Reset {
         after_tick: u64,
     },
+    /// A split recording's seam: the bank's state after tick `after_tick` is in the
+    /// recording's [`Seam`](super::seam::Seam) buffer.
+    Seam {
+        after_tick: u64,
+    },
 }
 
 /// An event of the loop and the valve of the bank it belongs to (`None`: the whole bank, as a

@@ -8,8 +8,8 @@
 //! (`valve_sim replay DIR`), and the record directory keeps one entry per run.
 //!
 //! A new file starts at a step boundary, when the file in progress holds `max_duration` of
-//! simulated time (its steps / `rate_hz`) or `max_size` bytes (as flushed), whichever comes
-//! first. Each file is a complete recording of its part of the run: the `valve_sim` record
+//! the run's time (the stamps: simulated time in `sim`, `lockstep` and `simulate` runs, wall
+//! time in `wall`) or `max_size` bytes (as flushed), whichever comes first. Each file is a complete recording of its part of the run: the `valve_sim` record
 //! with the parameters in force at its first step ([`info_at`]), then a
 //! [`START_STATE`] record ([`Start`]): the run's id (the stem), the file's index, the step it
 //! starts at and, from the second file on, the bank's full state at that step as exact bit
@@ -19,6 +19,7 @@
 //! (`record::verify::run_set`).
 
 use std::collections::BTreeMap;
+use std::io::{Seek, Write};
 use std::path::{Path, PathBuf};
 
 use crate::model::{BankState, ValveState, STATE_WORDS};
@@ -34,12 +35,8 @@ pub const START_STATE: &str = "valve_sim.start_state";
 /// the next file.
 pub const CONTINUES: &str = "continues";
 
-/// The longest `max_duration`, s (a week).
-const MAX_DURATION_S: f64 = 604_800.0;
-/// The shortest non-zero `max_duration`, s.
-const MIN_DURATION_S: f64 = 0.01;
-/// The smallest non-zero `max_size`, bytes (rosbag2's minimum, 86016, rounded to 64 KiB).
-const MIN_SIZE: u64 = 64 * 1024;
+/// The longest `max_duration`, s (a week): `record_max_duration`'s range is [0, this].
+pub const MAX_DURATION_S: f64 = 604_800.0;
 
 /// When a run starts a new file; 0 in a field: never for that reason.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -51,21 +48,15 @@ pub struct SplitPolicy {
 }
 
 impl SplitPolicy {
-    /// The policy, checked: each field 0 or in its range (the error names field, value, range).
+    /// The policy, checked: `max_duration_s` in [0, [`MAX_DURATION_S`]] (the error names the
+    /// node's parameter, the value and the range).
     pub fn new(max_duration_s: f64, max_size: u64) -> Result<Self, Error> {
         let d = max_duration_s;
-        if !(d == 0.0 || (MIN_DURATION_S..=MAX_DURATION_S).contains(&d)) {
+        if !(0.0..=MAX_DURATION_S).contains(&d) {
             return Err(Error::Option {
                 field: "record_max_duration",
                 value: format!("{d:?}"),
-                allowed: "0 (never split) or [0.01, 604800] s",
-            });
-        }
-        if max_size != 0 && max_size < MIN_SIZE {
-            return Err(Error::Option {
-                field: "record_max_size",
-                value: max_size.to_string(),
-                allowed: "0 (never split) or at least 65536 bytes",
+                allowed: "[0, 604800] s (0: never split)",
             });
         }
         Ok(SplitPolicy {
@@ -79,9 +70,9 @@ impl SplitPolicy {
         self.max_duration_s > 0.0 || self.max_size > 0
     }
 
-    /// Whether a file that holds `steps` steps at `rate_hz` and `bytes` bytes is full.
-    pub fn due(&self, steps: u64, rate_hz: f64, bytes: u64) -> bool {
-        let by_time = self.max_duration_s > 0.0 && steps as f64 >= self.max_duration_s * rate_hz;
+    /// Whether a file that holds `elapsed_s` of the run's time and `bytes` bytes is full.
+    pub fn due(&self, elapsed_s: f64, bytes: u64) -> bool {
+        let by_time = self.max_duration_s > 0.0 && elapsed_s >= self.max_duration_s;
         by_time || (self.max_size > 0 && bytes >= self.max_size)
     }
 }
@@ -262,36 +253,44 @@ impl SplitRun {
         }
     }
 
-    /// Creates the run's first file (its directory too) for run `info`.
-    pub fn create(&self, opts: &RecordOptions, info: &RunInfo) -> Result<Recorder, Error> {
-        let mut r = Recorder::create(&self.options(opts, 0), info)?;
+    /// Creates the run's first file (its directory too) for run `info` with `create`
+    /// ([`Recorder::create`] for a file).
+    pub fn create<W: Write + Seek>(
+        &self,
+        opts: &RecordOptions,
+        info: &RunInfo,
+        create: Create<W>,
+    ) -> Result<Recorder<W>, Error> {
+        let mut r = create(&self.options(opts, 0), info)?;
         r.write_start(&self.start(None));
         Ok(r)
     }
 
-    /// Whether the file in progress is full once `steps` steps of the run are done, `bytes`
-    /// bytes written to it.
-    pub fn due(&self, steps: u64, rate_hz: f64, bytes: u64) -> bool {
-        (self
-            .policy
-            .due(steps.saturating_sub(self.first_step), rate_hz, bytes))
-            && steps > self.first_step
+    /// The step the file in progress starts at.
+    pub fn first_step(&self) -> u64 {
+        self.first_step
+    }
+
+    /// Whether the file in progress is full, holding `elapsed_s` of the run's time and `bytes`
+    /// bytes (never while it holds no step).
+    pub fn due(&self, elapsed_s: f64, bytes: u64) -> bool {
+        elapsed_s > 0.0 && self.policy.due(elapsed_s, bytes)
     }
 
     /// Ends the file in progress at `state`, the bank's after `steps` steps of run `info`, and
-    /// goes on in the next: it starts with `info` with `state`'s parameters ([`info_at`]) and
-    /// `state`. Returns what the finished file holds. If the next file cannot be created, the
-    /// file in progress goes on, the run is not split again, and the error is returned.
-    pub fn rotate(
+    /// goes on in the next (made by `create`): it starts with `info` with `state`'s parameters
+    /// ([`info_at`]) and `state`. Returns what the finished file holds. If the next file
+    /// cannot be created, the file in progress goes on, the run is not split again, and the
+    /// error is returned.
+    pub fn rotate<W: Write + Seek>(
         &mut self,
-        recorder: &mut Recorder,
-        opts: &RecordOptions,
-        info: &RunInfo,
+        recorder: &mut Recorder<W>,
+        (opts, info, create): (&RecordOptions, &RunInfo, Create<W>),
         state: &BankState,
         steps: u64,
     ) -> Result<RecorderStats, Error> {
         let next = self.options(opts, self.index + 1);
-        let mut r = match Recorder::create(&next, &info_at(info, state)) {
+        let mut r = match create(&next, &info_at(info, state)) {
             Ok(r) => r,
             Err(e) => {
                 self.policy = SplitPolicy::default();
@@ -305,6 +304,9 @@ impl SplitRun {
         done.finish()
     }
 }
+
+/// How a split run makes each file: [`Recorder::create`] (or a test's recorder).
+pub type Create<W> = fn(&RecordOptions, &RunInfo) -> Result<Recorder<W>, Error>;
 
 #[cfg(test)]
 mod tests {
@@ -341,16 +343,16 @@ mod tests {
     }
 
     #[test]
-    fn a_policy_out_of_range_names_the_parameter_and_its_range() {
+    fn a_duration_out_of_range_names_the_parameter_and_its_range() {
         let e = SplitPolicy::new(-1.0, 0).unwrap_err().to_string();
         assert!(
             e.contains("record_max_duration") && e.contains("604800"),
             "{e}"
         );
-        let e = SplitPolicy::new(0.0, 100).unwrap_err().to_string();
-        assert!(e.contains("record_max_size") && e.contains("65536"), "{e}");
         assert!(!SplitPolicy::new(0.0, 0).unwrap().splits());
         let p = SplitPolicy::new(0.5, 0).unwrap();
-        assert!(!p.due(499, 1000.0, u64::MAX) && p.due(500, 1000.0, 0));
+        assert!(!p.due(0.499, u64::MAX) && p.due(0.5, 0));
+        let p = SplitPolicy::new(0.0, 1000).unwrap();
+        assert!(!p.due(1e9, 999) && p.due(0.0, 1000));
     }
 }

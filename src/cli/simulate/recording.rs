@@ -14,7 +14,7 @@ use strum::VariantNames;
 
 use super::ticks::{ProfileCommand, TickSink};
 use crate::model::{Bank, BankState, JointState, Output, ValveParams};
-use crate::record::split::{SplitPolicy, SplitRun};
+use crate::record::split::{Create, SplitPolicy, SplitRun};
 use crate::record::{
     with_causes, CommandOrigin, CommandRecord, Compression, Error, Joints, RecordOptions, Recorder,
     RecorderStats, RunInfo,
@@ -234,7 +234,7 @@ impl TerminalRecording {
         let name = (opts.file_name.clone())
             .unwrap_or_else(|| RecordOptions::default_file_name(info, chrono::Utc::now()));
         let run = SplitRun::new(opts, &name, split);
-        let rec = run.create(opts, info)?;
+        let rec = run.create(opts, info, Recorder::create)?;
         let split = Some((run, opts.clone(), info.clone(), BankState::default()));
         Ok(TerminalRecording { rec, split })
     }
@@ -244,12 +244,13 @@ impl TerminalRecording {
         let Some((run, opts, info, state)) = &mut self.split else {
             return Ok(());
         };
-        let rate_hz = info.valve().params.rate_hz;
-        if !run.due(steps, rate_hz, self.rec.stats().bytes) {
+        let elapsed_s = (steps - run.first_step()) as f64 / info.valve().params.rate_hz;
+        if !run.due(elapsed_s, self.rec.stats().bytes) {
             return Ok(());
         }
         bank.snapshot_into(state);
-        let stats = (run.rotate(&mut self.rec, opts, info, state, steps))
+        let made = (&*opts, &*info, Recorder::create as Create<_>);
+        let stats = (run.rotate(&mut self.rec, made, state, steps))
             .map_err(|e| io::Error::other(with_causes(&e)))?;
         report(&stats);
         Ok(())

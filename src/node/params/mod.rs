@@ -54,6 +54,10 @@ pub struct NodeSettings {
     pub record: bool,
     /// Directory for recordings (relative to the working directory).
     pub record_dir: String,
+    /// Split the recording into files of at most this much of the run's time, s (0: never).
+    pub record_max_duration: f64,
+    /// Split the recording into files of at most about this many bytes (0: never).
+    pub record_max_size: i64,
     /// PM QoS CPU wake-up latency the timed loop requests while it runs, µs; `None` = leave
     /// the system's setting alone (parameter value -1). See [`super::rt`].
     pub cpu_dma_latency_us: Option<u32>,

@@ -11,6 +11,7 @@ use strum::VariantNames;
 
 use super::{ClockMode, NodeSettings, ValveSettings, MAX_CPU_DMA_LATENCY_US};
 use crate::model::{DEFAULT_PRESET, PRESETS};
+use crate::record::split::MAX_DURATION_S;
 
 /// What a parameter is, for `describe_parameters`.
 #[derive(Debug, Clone, PartialEq)]
@@ -93,6 +94,12 @@ pub(super) const NODE_PARAMS: &[NodeParam<NodeSettings>] = &[
     NodeParam { name: "record_dir", runtime: false,
         kind: ValueKind::Text { choices: &[], default: "recordings", get: |s| s.record_dir.clone(), set: |s, v| { s.record_dir = v.to_string(); true } },
         description: "directory of the MCAP recordings" },
+    NodeParam { name: "record_max_duration", runtime: false,
+        kind: ValueKind::Double { min: 0.0, max: MAX_DURATION_S, field: Field { default: 0.0, get: |s| s.record_max_duration, set: |s, x| s.record_max_duration = x } },
+        description: "split the recording into numbered files of at most this much of the run's time each (the stamps': simulated time in sim and lockstep modes), as rosbag2's --max-bag-duration; the files go to a directory named after the recording, each replayable on its own, valve_sim replay DIR checks them all and their seams (0 = one file), s" },
+    NodeParam { name: "record_max_size", runtime: false,
+        kind: ValueKind::Integer { min: 0, max: i64::MAX, field: Field { default: 0, get: |s| s.record_max_size, set: |s, i| s.record_max_size = i } },
+        description: "split the recording into numbered files of at most about this many bytes each (checked as the file is flushed, every 0.5 s), as rosbag2's --max-bag-size; with record_max_duration, whichever comes first (0 = one file), bytes" },
     NodeParam { name: "cpu_dma_latency_us", runtime: false,
         kind: ValueKind::Integer { min: -1, max: MAX_CPU_DMA_LATENCY_US, field: Field { default: -1, get: |s| s.cpu_dma_latency_us.map_or(-1, i64::from), set: |s, i| s.cpu_dma_latency_us = u32::try_from(i).ok() } },
         description: "wall and sim modes: -1 (default) leaves the system's CPU power management alone (the loop wakes early and spins a learned margin before each deadline); 0 or more asks the kernel (PM QoS, /dev/cpu_dma_latency) while the loop runs to wake CPUs from idle within this many microseconds: 0 keeps idle CPUs polling instead of sleeping (lowest tick jitter, less CPU for the node, but idle CPUs burn power while it runs). Opt-in needs root; without it the node warns and runs on as with -1, us" },

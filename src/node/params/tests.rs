@@ -150,6 +150,8 @@ fn node_defaults_are_the_documented_ones() {
             real_time_factor: 1.0,
             record: true,
             record_dir: "recordings".into(),
+            record_max_duration: 0.0,
+            record_max_size: 0,
             cpu_dma_latency_us: None,
             use_sim_time: false,
             per_valve_rate_hz: 10.0,

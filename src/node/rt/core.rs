@@ -13,6 +13,7 @@
 //! Time is a [`Duration`] since the driver started the loop; deadlines are absolute
 //! (`n · period` since that start), so waking late does not shift the ones after it.
 
+use std::sync::Arc;
 use std::time::Duration;
 
 use strum::{Display, EnumString, IntoStaticStr, VariantNames};
@@ -23,6 +24,7 @@ use crate::model::{
 };
 use crate::msgs::Time;
 
+use super::super::seam::Seam;
 use super::super::sink::{CommandEvent, Event, JointEvent, ParamChangeEvent, TickEvent};
 
 /// A stall longer than this is not caught up: the loop skips ahead and counts missed ticks.
@@ -230,6 +232,8 @@ pub struct Core {
     /// Ticks since start, never reset: the simulated clock of `sim` and `lockstep`.
     clock_ticks: u64,
     counts: LoopCounts,
+    /// A split recording's seam, asked for by the recording thread.
+    seam: Option<Arc<Seam>>,
 }
 
 impl Core {
@@ -260,7 +264,13 @@ impl Core {
             last_tick: 0,
             clock_ticks: 0,
             counts: LoopCounts::default(),
+            seam: None,
         }
+    }
+
+    /// The core handing the bank's state to `seam` when asked (a split recording).
+    pub fn with_seam(self, seam: Option<Arc<Seam>>) -> Self {
+        Core { seam, ..self }
     }
 
     /// The settings in force.
@@ -522,6 +532,10 @@ impl Core {
         self.bank.step(&mut tick);
         let (clamped, rejected) = (tick.clamped, tick.rejected);
         self.last_tick = effective_tick;
+        if self.seam.as_ref().is_some_and(|s| s.offer(&self.bank)) {
+            let after_tick = effective_tick;
+            out.push(Effect::Bank(Event::Seam { after_tick }));
+        }
         let c = &mut self.counts;
         (c.ticks, c.clamped, c.rejected, c.last_stamp) = (c.ticks + 1, clamped, rejected, stamp);
     }

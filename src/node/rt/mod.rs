@@ -165,6 +165,8 @@ pub struct Wiring {
     pub control: Receiver<Control>,
     pub notices: Sink<LoopNotice>,
     pub stop: Arc<AtomicBool>,
+    /// A split recording's seam ([`super::seam`]).
+    pub seam: Option<Arc<super::seam::Seam>>,
 }
 
 impl Loop {
@@ -176,11 +178,12 @@ impl Loop {
             control,
             notices,
             stop,
+            seam,
         } = wiring;
         let wait = settings.clock_mode == ClockMode::Lockstep;
         Loop {
             os,
-            core: Core::new(spec, settings),
+            core: Core::new(spec, settings).with_seam(seam),
             outlets: Outlets {
                 sinks,
                 notices,

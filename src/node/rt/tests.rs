@@ -27,6 +27,7 @@ fn lockstep_loop() -> (Loop, Arc<LoopStats>, SinkReceiver<Routed>) {
         control: ctl_rx,
         notices: ntx,
         stop: Arc::default(),
+        seam: None,
     };
     let l = Loop::new(&spec, settings, OsRequests::default(), wiring);
     (l, stats, rx)
