@@ -52,6 +52,14 @@ impl Seam {
         self.requested.store(false, Ordering::Release);
         true
     }
+
+    /// The recording thread: `f` of the last state the loop handed over.
+    pub fn with_state<R>(&self, f: impl FnOnce(&BankState) -> R) -> R {
+        match self.state.lock() {
+            Ok(s) => f(&s),
+            Err(poisoned) => f(&poisoned.into_inner()),
+        }
+    }
 }
 
 /// The recording of run `info` with `opts`: its file (the first of a split run if `policy`
@@ -133,12 +141,10 @@ impl<W: Write + Seek> NodeSplit<W> {
     pub fn at_seam(&mut self, recorder: &mut Recorder<W>, steps: u64, stamp_ns: i64) {
         self.requested = false;
         self.file_start_ns = Some(stamp_ns);
-        let state = match self.seam.state.lock() {
-            Ok(s) => s,
-            Err(poisoned) => poisoned.into_inner(),
-        };
         let made = (&self.opts, &self.info, self.create);
-        let note = match self.run.rotate(recorder, made, &state, steps) {
+        let rotated =
+            (self.seam.clone()).with_state(|state| self.run.rotate(recorder, made, state, steps));
+        let note = match rotated {
             Ok(done) => (
                 LogLevel::Info,
                 format!(
@@ -164,52 +170,5 @@ impl<W: Write + Seek> NodeSplit<W> {
     /// What happened since the last call, to log.
     pub fn take_notes(&mut self) -> Vec<(LogLevel, String)> {
         std::mem::take(&mut self.notes)
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::msgs::Time;
-    use crate::node::rt::core::tests::{bank, core_of};
-    use crate::node::rt::core::{ClockMode, Command, Effect};
-    use crate::node::sink::Event;
-
-    /// The loop hands the state over once per request, after the step (its outputs first),
-    /// and the state is the bank's after that step.
-    #[test]
-    fn a_requested_state_comes_after_the_steps_outputs_and_is_the_banks() {
-        let spec = bank(&["a", "b"], |_, _| {}, Vec::new());
-        let seam = Arc::new(Seam::default());
-        let mut core = core_of(&spec, ClockMode::Lockstep, |_| {}).with_seam(Some(seam.clone()));
-        let mut out = Vec::new();
-        let seams = |out: &[Effect]| {
-            (out.iter())
-                .filter(|e| matches!(e, Effect::Bank(Event::Seam { .. })))
-                .count()
-        };
-        core.step_tick(&mut out);
-        assert_eq!(seams(&out), 0, "none asked for");
-        let c = Command {
-            valve: 1,
-            value: 8.0,
-            receive_time: Time::default(),
-            source_time: None,
-        };
-        core.command(c, &mut out);
-        seam.request();
-        out.clear();
-        core.step_tick(&mut out);
-        assert!(
-            matches!(
-                out.last(),
-                Some(Effect::Bank(Event::Seam { after_tick: 2 }))
-            ),
-            "{out:?}"
-        );
-        assert_eq!(*seam.state.lock().unwrap(), core.bank().state());
-        out.clear();
-        core.step_tick(&mut out);
-        assert_eq!(seams(&out), 0, "one state per request");
     }
 }

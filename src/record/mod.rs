@@ -10,7 +10,8 @@
 //! - [`topics`]: the channels of a run, their topic names, commands and the replay schedule: the
 //!   vocabulary the other modules share (it uses none of them but [`schema`]).
 //! - [`meta`]: the `valve_sim` metadata records.
-//! - [`split`]: a run split into numbered files, each replayable on its own.
+//! - [`split`]: a run split into numbered files, each replayable on its own; [`start`]: the
+//!   record a split run's file starts with (its step and the model's state there).
 //! - [`cdr`]: the CDR framing of every recorded message.
 
 use std::io;
@@ -26,6 +27,7 @@ pub mod reader;
 pub mod recorder;
 pub mod schema;
 pub mod split;
+pub mod start;
 pub mod topics;
 pub mod verify;
 

@@ -45,7 +45,7 @@ use crate::msgs::{
 
 use super::meta::{value_text, RunInfo, FINAL_METADATA, RUN_METADATA};
 use super::schema::{Qos, MESSAGE_ENCODING, PROFILE, SCHEMA_ENCODING};
-use super::split::{Start, CONTINUES, START_STATE};
+use super::start::{Start, CONTINUES, START_STATE};
 use super::topics::{CommandOrigin, CommandRecord, Role, ScheduleEvent, TerminalRole};
 use super::{cdr, Error};
 

@@ -11,29 +11,22 @@
 //! the run's time (the stamps: simulated time in `sim`, `lockstep` and `simulate` runs, wall
 //! time in `wall`) or `max_size` bytes (as flushed), whichever comes first. Each file is a complete recording of its part of the run: the `valve_sim` record
 //! with the parameters in force at its first step ([`info_at`]), then a
-//! [`START_STATE`] record ([`Start`]): the run's id (the stem), the file's index, the step it
+//! [`START_STATE`](super::start::START_STATE) record ([`Start`]): the run's id (the stem), the file's index, the step it
 //! starts at and, from the second file on, the bank's full state at that step as exact bit
 //! patterns, from which replay re-simulates. The final record of every file but the last says
-//! which file the run continues in ([`CONTINUES`]). Replay checks each seam: the next file's
+//! which file the run continues in ([`CONTINUES`](super::start::CONTINUES)). Replay checks each seam: the next file's
 //! start state is, bit for bit, the re-simulated state at the end of the file before it
 //! (`record::verify::run_set`).
 
-use std::collections::BTreeMap;
 use std::io::{Seek, Write};
 use std::path::{Path, PathBuf};
 
-use crate::model::{BankState, ValveState, STATE_WORDS};
+use crate::model::BankState;
 
 use super::meta::{joint_params, RunInfo};
 use super::recorder::{RecordOptions, Recorder, RecorderStats};
+use super::start::Start;
 use super::Error;
-
-/// Name of the metadata record that says where in its run a file of a split run starts.
-pub const START_STATE: &str = "valve_sim.start_state";
-
-/// Key of the final metadata record of a split run's file that is not its last: the name of
-/// the next file.
-pub const CONTINUES: &str = "continues";
 
 /// The longest `max_duration`, s (a week): `record_max_duration`'s range is [0, this].
 pub const MAX_DURATION_S: f64 = 604_800.0;
@@ -74,109 +67,6 @@ impl SplitPolicy {
     pub fn due(&self, elapsed_s: f64, bytes: u64) -> bool {
         let by_time = self.max_duration_s > 0.0 && elapsed_s >= self.max_duration_s;
         by_time || (self.max_size > 0 && bytes >= self.max_size)
-    }
-}
-
-/// Where a file of a split run starts (module docs): the [`START_STATE`] record.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Start {
-    /// The run's id: the stem its files are named after.
-    pub run_id: String,
-    pub index: u32,
-    /// Steps completed before the file's first step.
-    pub first_step: u64,
-    /// The bank's dynamic state after `first_step` steps (`None` in the first file: at rest);
-    /// its parameters and actuators are those of the file's `valve_sim` record.
-    pub state: Option<BankState>,
-}
-
-/// One state word as text: the 16 hex digits of its bits.
-fn word(bits: u64) -> String {
-    format!("{bits:016x}")
-}
-
-/// `valve.<i>`: the integrator, the setpoints, the counters ([`ValveState::words`]).
-fn valve_words(v: &ValveState) -> String {
-    v.words().map(word).join(",")
-}
-
-fn parse_words(key: &str, text: &str, n: usize) -> Result<Vec<u64>, Error> {
-    let bad = || Error::Foreign {
-        path: START_STATE.into(),
-        reason: format!("`{key}` = `{text}` is not {n} comma-separated 16-digit hex words"),
-    };
-    let words = (text.split(','))
-        .map(|w| match w.len() {
-            16 => u64::from_str_radix(w, 16).map_err(|_| bad()),
-            _ => Err(bad()),
-        })
-        .collect::<Result<Vec<u64>, _>>()?;
-    (words.len() == n).then_some(words).ok_or_else(bad)
-}
-
-impl Start {
-    /// The [`START_STATE`] record.
-    pub fn to_metadata(&self) -> BTreeMap<String, String> {
-        let mut m = BTreeMap::from([
-            ("run_id".to_string(), self.run_id.clone()),
-            ("file_index".to_string(), self.index.to_string()),
-            ("first_step".to_string(), self.first_step.to_string()),
-        ]);
-        if let Some(s) = &self.state {
-            m.insert("valves".into(), s.valves.len().to_string());
-            m.insert("joints".into(), s.joints.len().to_string());
-            for (i, v) in s.valves.iter().enumerate() {
-                m.insert(format!("valve.{i}"), valve_words(v));
-            }
-            for (j, (q, qd)) in s.joints.iter().enumerate() {
-                let w = [q, qd].map(|x| word(x.to_bits())).join(",");
-                m.insert(format!("joint.{j}"), w);
-            }
-        }
-        m
-    }
-
-    /// Parse a [`START_STATE`] record.
-    pub fn from_metadata(m: &BTreeMap<String, String>) -> Result<Self, Error> {
-        let get = |k: &str| {
-            m.get(k)
-                .ok_or_else(|| Error::MetaMissing(format!("{START_STATE}: {k}")))
-        };
-        let number = |k: &str| -> Result<u64, Error> {
-            let t = get(k)?;
-            t.parse().map_err(|_| Error::Foreign {
-                path: START_STATE.into(),
-                reason: format!("`{k}` = `{t}` is not a whole number"),
-            })
-        };
-        let index = u32::try_from(number("file_index")?).map_err(|_| Error::Foreign {
-            path: START_STATE.into(),
-            reason: "`file_index` is beyond 2^32".into(),
-        })?;
-        let state = match m.contains_key("valves") {
-            false => None,
-            true => {
-                let mut s = BankState::default();
-                for i in 0..number("valves")? {
-                    let key = format!("valve.{i}");
-                    let w = parse_words(&key, get(&key)?, STATE_WORDS)?;
-                    let w: [u64; STATE_WORDS] = w.try_into().expect("checked by parse_words");
-                    s.valves.push(ValveState::from_words(&w));
-                }
-                for j in 0..number("joints")? {
-                    let key = format!("joint.{j}");
-                    let w = parse_words(&key, get(&key)?, 2)?;
-                    s.joints.push((f64::from_bits(w[0]), f64::from_bits(w[1])));
-                }
-                Some(s)
-            }
-        };
-        Ok(Start {
-            run_id: get("run_id")?.clone(),
-            index,
-            first_step: number("first_step")?,
-            state,
-        })
     }
 }
 
@@ -311,36 +201,6 @@ pub type Create<W> = fn(&RecordOptions, &RunInfo) -> Result<Recorder<W>, Error>;
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn a_start_state_reads_back_bit_for_bit() {
-        let v = ValveState {
-            integrator: [1e-3, -0.0, f64::MIN_POSITIVE, 1.5, 6e5, 2.5, 1e5, 3.0],
-            command_voltage: 12.0,
-            applied_voltage: 10.0,
-            tick: 7,
-            clamped: 1,
-            rejected: u64::MAX,
-        };
-        let start = Start {
-            run_id: "valve_sim_x".into(),
-            index: 3,
-            first_step: 12_345,
-            state: Some(BankState {
-                valves: vec![v, ValveState::default()],
-                joints: vec![(0.1, -f64::EPSILON)],
-                ..BankState::default()
-            }),
-        };
-        let back = Start::from_metadata(&start.to_metadata()).unwrap();
-        let bits = |s: &Start| {
-            let st = s.state.as_ref().unwrap();
-            let v: Vec<u64> = st.valves[0].integrator.map(f64::to_bits).to_vec();
-            (v, st.joints[0].1.to_bits())
-        };
-        assert_eq!(bits(&back), bits(&start));
-        assert_eq!(back, start);
-    }
 
     #[test]
     fn a_duration_out_of_range_names_the_parameter_and_its_range() {

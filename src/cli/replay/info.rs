@@ -8,7 +8,7 @@ use std::process::ExitCode;
 use crate::model::param_specs;
 use crate::record::meta::{param_values, value_text, RunInfo, FINAL_METADATA, RUN_METADATA};
 use crate::record::reader::{scan, Scan};
-use crate::record::split::{Start, CONTINUES, START_STATE};
+use crate::record::start::{Start, CONTINUES, START_STATE};
 
 use super::Error;
 

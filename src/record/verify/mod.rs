@@ -31,7 +31,7 @@ use crate::model::{
 use super::meta::{RunInfo, FINAL_METADATA, RUN_METADATA};
 use super::reader::{scan, Reader};
 use super::schema::{MsgType, MESSAGE_ENCODING, PROFILE};
-use super::split::{Start, CONTINUES, START_STATE};
+use super::start::{Start, CONTINUES, START_STATE};
 use super::topics::{Role, ScheduleEvent, TerminalRole};
 use super::{cdr, Error};
 

@@ -19,7 +19,7 @@ use std::path::{Path, PathBuf};
 use crate::model::BankState;
 
 use super::{verify, Divergence, Error, Outcome, Report, State};
-use crate::record::split::Start;
+use crate::record::start::Start;
 
 /// What the replay of a split run checked: each file's report, in index order.
 #[derive(Debug, Clone, PartialEq)]

@@ -885,3 +885,41 @@ fn muscle_pair_swings(valves: &[&str]) {
     let extended = swing(&mut c, 0.0, 10.0);
     assert!(flexed > 0.05 && extended < -0.05, "{flexed} {extended}");
 }
+
+/// A split recording's seam: the loop hands the state over once per request, after the step
+/// (its outputs first), and the state is the bank's after that step.
+#[test]
+fn a_requested_state_comes_after_the_steps_outputs_and_is_the_banks() {
+    let spec = bank(&["a", "b"], |_, _| {}, Vec::new());
+    let seam = Arc::new(Seam::default());
+    let mut core = core_of(&spec, ClockMode::Lockstep, |_| {}).with_seam(Some(seam.clone()));
+    let mut out = Vec::new();
+    let seams = |out: &[Effect]| {
+        (out.iter())
+            .filter(|e| matches!(e, Effect::Bank(Event::Seam { .. })))
+            .count()
+    };
+    core.step_tick(&mut out);
+    assert_eq!(seams(&out), 0, "none asked for");
+    let c = Command {
+        valve: 1,
+        value: 8.0,
+        receive_time: Time::default(),
+        source_time: None,
+    };
+    core.command(c, &mut out);
+    seam.request();
+    out.clear();
+    core.step_tick(&mut out);
+    assert!(
+        matches!(
+            out.last(),
+            Some(Effect::Bank(Event::Seam { after_tick: 2 }))
+        ),
+        "{out:?}"
+    );
+    seam.with_state(|s| assert_eq!(*s, core.bank().state()));
+    out.clear();
+    core.step_tick(&mut out);
+    assert_eq!(seams(&out), 0, "one state per request");
+}
