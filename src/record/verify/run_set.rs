@@ -1,8 +1,8 @@
 //! Replay of a split run (`record::split`): every file re-simulated on its own from its start
 //! state, then every seam checked.
 //!
-//! A file's [`START_STATE`](crate::record::split::START_STATE) record puts the re-simulation's
-//! bank in the state it was in at the file's first step ([`State::start`]): its parameters are
+//! A file's [`START_STATE`](crate::record::start::START_STATE) record puts the re-simulation's
+//! bank in the state it was in at the file's first step (`State::start`): its parameters are
 //! the file's `valve_sim` record's, its dynamic state the record's bits. So a file of a split
 //! run replays alone like any other recording.
 //!
