@@ -7,7 +7,7 @@
 use valve_sim::model::actuator::cylinder::Cylinder;
 use valve_sim::model::actuator::joint::MusclePair;
 use valve_sim::model::{
-    Actuator, Bank, BankSpec, Change, JointDraft, Output, ParamValue, ValveParams, ValveSpec,
+    Actuator, Bank, BankSpec, Change, JointDraft, ParamValue, ValveParams, ValveSpec,
 };
 
 fn valve(name: &str, chambers: i64) -> ValveSpec {
@@ -20,37 +20,10 @@ fn valve(name: &str, chambers: i64) -> ValveSpec {
     }
 }
 
-/// Every bit of a step's outputs: each valve's floats and counters, then each joint's state.
-fn bits(bank: &Bank) -> Vec<u64> {
-    let valve = |o: &Output| {
-        let floats = [
-            o.time_s,
-            o.command_voltage,
-            o.applied_voltage,
-            o.control_force,
-            o.spool_position,
-            o.spool_velocity,
-            o.opening,
-            o.mass_flow,
-            o.volume_flow,
-            o.standard_volume_flow,
-            o.pressure_a,
-            o.pressure_b,
-            o.gas_dynamic_force,
-        ];
-        let mut b: Vec<u64> = floats
-            .iter()
-            .chain(&o.edge_mass_flow)
-            .map(|x| x.to_bits())
-            .collect();
-        b.extend([o.tick, o.clamped_commands, o.rejected_commands]);
-        b
-    };
-    let mut b: Vec<u64> = bank.outputs().iter().flat_map(valve).collect();
-    for j in bank.joint_states() {
-        b.extend([j.position, j.velocity, j.effort].map(f64::to_bits));
-    }
-    b
+/// Every bit of a step's outputs: each valve's and each joint's, as text (Rust's `{:?}` of an
+/// `f64` is the shortest text that reads back to the same bits, `-0.0` included).
+fn bits(bank: &Bank) -> String {
+    format!("{:?} {:?}", bank.outputs(), bank.joint_states())
 }
 
 /// Drives `bank` for `n` steps: a sine-ish series of setpoints, one clamped.

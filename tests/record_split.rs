@@ -43,6 +43,27 @@ fn replay(dir: &Path, args: &[&Path]) -> std::process::Output {
         .unwrap()
 }
 
+/// A run of 0.35 s split every 0.1 s: its directory, `arm/` in a fresh directory.
+fn split_run() -> (tempfile::TempDir, PathBuf) {
+    let tmp = tempfile::tempdir().unwrap();
+    simulate(
+        tmp.path(),
+        "0.35",
+        TERMINAL,
+        &["--record-max-duration", "0.1"],
+    );
+    let run = tmp.path().join("arm");
+    (tmp, run)
+}
+
+/// The stderr of a replay of `args` that is refused (exit 2).
+fn refused(dir: &Path, args: &[&Path]) -> String {
+    let o = replay(dir, args);
+    let (_, err) = text(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    err
+}
+
 fn files(dir: &Path) -> Vec<PathBuf> {
     let mut f: Vec<PathBuf> = std::fs::read_dir(dir)
         .unwrap()
@@ -54,14 +75,7 @@ fn files(dir: &Path) -> Vec<PathBuf> {
 
 #[test]
 fn a_split_run_is_numbered_files_each_replaying_alone_and_the_directory_with_its_seams() {
-    let tmp = tempfile::tempdir().unwrap();
-    simulate(
-        tmp.path(),
-        "0.35",
-        TERMINAL,
-        &["--record-max-duration", "0.1"],
-    );
-    let run = tmp.path().join("arm");
+    let (tmp, run) = split_run();
     let names: Vec<String> = (files(&run).iter())
         .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
         .collect();
@@ -101,34 +115,22 @@ fn a_split_run_is_numbered_files_each_replaying_alone_and_the_directory_with_its
 
 #[test]
 fn a_file_missing_from_a_split_run_is_found_at_its_seam() {
-    let tmp = tempfile::tempdir().unwrap();
-    simulate(
-        tmp.path(),
-        "0.35",
-        TERMINAL,
-        &["--record-max-duration", "0.1"],
-    );
-    let run = tmp.path().join("arm");
+    let (tmp, run) = split_run();
     let f = files(&run);
-    let o = replay(tmp.path(), &[&f[0], &f[2]]);
-    let (_, err) = text(&o);
-    assert_eq!(o.status.code(), Some(2), "{err}");
+    let err = refused(tmp.path(), &[&f[0], &f[2]]);
     assert!(
         err.contains("file 2 follows file 0: file 1 is missing"),
         "{err}"
     );
     // In a directory, a missing last file is found too: the one before says it continues.
     std::fs::remove_file(&f[3]).unwrap();
-    let o = replay(tmp.path(), &[&run]);
-    let (_, err) = text(&o);
-    assert_eq!(o.status.code(), Some(2), "{err}");
+    let err = refused(tmp.path(), &[&run]);
     assert!(
         err.contains("continues in `arm_3.mcap`, which is missing"),
         "{err}"
     );
     std::fs::remove_file(&f[0]).unwrap();
-    let o = replay(tmp.path(), &[&run]);
-    let (_, err) = text(&o);
+    let err = refused(tmp.path(), &[&run]);
     assert!(err.contains("file 0 is missing"), "{err}");
 }
 
@@ -147,15 +149,9 @@ fn a_file_of_another_run_with_the_same_name_does_not_join_at_the_seam() {
     // Each file is fine on its own, and so is its own run.
     let o = replay(a.path(), &[&fb[1]]);
     assert_eq!(o.status.code(), Some(0), "{:?}", text(&o));
-    let o = replay(a.path(), &[&fa[0], &fb[1]]);
-    let (_, err) = text(&o);
-    assert_eq!(o.status.code(), Some(2), "{err}");
-    assert!(
-        err.contains(
-            "the second's start state is not the state the first ends in: valve 1's state differs"
-        ),
-        "{err}"
-    );
+    let err = refused(a.path(), &[&fa[0], &fb[1]]);
+    let seam = "the second's start state is not the state the first ends in: valve 1's state";
+    assert!(err.contains(seam), "{err}");
 }
 
 #[test]

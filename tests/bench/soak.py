@@ -22,7 +22,6 @@ Run through tests/bench/soak.sh (the tests' environment, release build):
 from __future__ import annotations
 
 import argparse
-import json
 import subprocess
 import sys
 import tempfile
@@ -35,7 +34,7 @@ import harness  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from valve_sim_msgs.msg import ValveStateArray  # noqa: E402
 
-from terminal_bench import rss_mib  # noqa: E402
+from terminal_bench import report, rss_mib  # noqa: E402
 
 MODES = {"split": True, "one-file": False}
 
@@ -128,10 +127,7 @@ def main() -> int:
     ap.add_argument("--json", type=Path, help="also write the results as JSON here")
     args = ap.parse_args()
     results = [soak(args, m) for m in args.modes.split(",")]
-    text = json.dumps(results, indent=2)
-    print(text)
-    if args.json:
-        args.json.write_text(text + "\n")
+    report(results, args.json)
     return 0
 
 

@@ -186,6 +186,14 @@ def marginal(runs: list[dict]) -> dict:
     return per
 
 
+def report(result: object, path: Path | None) -> None:
+    """Prints `result` as JSON, and writes it to `path` too if given."""
+    text = json.dumps(result, indent=2)
+    print(text)
+    if path:
+        path.write_text(text + "\n")
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--duration", type=float, default=60.0, help="measured seconds per run (default 60)")
@@ -204,10 +212,7 @@ def main() -> int:
     result = {"terminal": runs, "marginal": marginal(runs)}
     if args.singles > 0:
         result["singles"] = singles_run(args, args.singles)
-    text = json.dumps(result, indent=2)
-    print(text)
-    if args.json:
-        args.json.write_text(text + "\n")
+    report(result, args.json)
     return 0
 
 
