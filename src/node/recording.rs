@@ -7,6 +7,10 @@
 //! recording's monotonic step numbers, writes them, lets the recorder close the chunk and
 //! `fdatasync` every 0.5 s ([`Recorder::poll`]), and keeps the status `/diagnostics` shows.
 //!
+//! A split run (`record_max_duration`, `record_max_size`) goes on in numbered files, each
+//! starting from the bank's state that the loop hands over at a tick boundary
+//! ([`super::seam`]).
+//!
 //! A write failure (a full disk) stops the recording, not the node: it is logged once at ERROR
 //! (stderr and `/rosout`), and `/diagnostics` reports it until the node stops.
 
