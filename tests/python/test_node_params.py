@@ -23,6 +23,8 @@ NODE_PARAMS = {
     "failsafe_voltage": ParameterType.PARAMETER_DOUBLE,
     "record": ParameterType.PARAMETER_BOOL,
     "record_dir": ParameterType.PARAMETER_STRING,
+    "record_max_duration": ParameterType.PARAMETER_DOUBLE,
+    "record_max_size": ParameterType.PARAMETER_INTEGER,
     "cpu_dma_latency_us": ParameterType.PARAMETER_INTEGER,
     "use_sim_time": ParameterType.PARAMETER_BOOL,
 }

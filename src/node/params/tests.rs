@@ -615,3 +615,33 @@ fn bad_valves_lists_are_refused_naming_the_parameter() {
     let (_, skipped) = Config::from_assignments(&[cli(VALVES, names), shared.clone()]).unwrap();
     assert_eq!(skipped, [shared]);
 }
+
+#[test]
+fn the_split_parameters_are_read_only_and_refused_out_of_range_naming_the_range() {
+    for (name, value) in [
+        ("record_max_duration", ParameterValue::Double(-1.0)),
+        ("record_max_duration", ParameterValue::Double(1e9)),
+        ("record_max_size", ParameterValue::Integer(-5)),
+    ] {
+        let e = Config::from_assignments(&[cli(name, value)])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(name) && e.contains("allowed ["), "{e}");
+    }
+    let (c, _) = Config::from_assignments(&[
+        cli("record_max_duration", ParameterValue::Double(600.0)),
+        cli("record_max_size", ParameterValue::Integer(1 << 30)),
+    ])
+    .unwrap();
+    assert_eq!(
+        (c.node.record_max_duration, c.node.record_max_size),
+        (600.0, 1 << 30)
+    );
+    let d = c.describe("record_max_duration").unwrap();
+    assert!(
+        d.read_only && d.float_range == Some((0.0, 604_800.0)),
+        "{d:?}"
+    );
+    let d = c.describe("record_max_size").unwrap();
+    assert!(d.read_only && d.int_range == Some((0, i64::MAX)), "{d:?}");
+}
