@@ -123,7 +123,7 @@ fn identical(r: &Report) -> String {
     format!(
         "replay: identical{run}: {} steps re-simulated, {} output messages reproduced bit for \
          bit; {} commands, {} parameter changes, {} resets applied{}{}{}",
-        r.steps,
+        r.steps - r.start.as_ref().map_or(0, |s| s.first_step),
         r.messages_checked,
         r.commands_applied,
         r.parameter_changes,
