@@ -681,4 +681,68 @@ mod tests {
         let s = status.lock().unwrap().clone();
         assert_eq!((s.level, s.message), (Level::Ok, "finalized x.mcap".into()));
     }
+
+    /// A split run: at the loop's seam event the file in progress is finalized (saying which
+    /// file follows) and the next starts at the seam's step, with the state the loop handed
+    /// over; the ticks before the seam are in the first file, the ones after in the second.
+    #[test]
+    fn at_the_seam_event_the_next_file_starts_at_the_seams_step_with_the_loops_state() {
+        use crate::model::{Bank, BankSpec, ValveParams, ValveSpec};
+        use crate::record::meta::FINAL_METADATA;
+        use crate::record::reader::scan;
+        use crate::record::split::SplitPolicy;
+        use crate::record::start::{Start, CONTINUES, START_STATE};
+
+        let dir = std::env::temp_dir().join(format!("valve_sim_split_{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let params = ValveParams::preset("mpye_5_1_8_hf").unwrap();
+        let info = RunInfo::simulate(params.clone(), BTreeMap::new());
+        let opts = RecordOptions {
+            dir: dir.clone(),
+            sync: false,
+            ..RecordOptions::default()
+        };
+        let policy = SplitPolicy::new(0.01, 0).unwrap();
+        let (split, recorder) =
+            NodeSplit::start(&opts, &info, ("r.mcap", policy), Recorder::create).unwrap();
+        let seam = split.seam();
+        let mut w = Writer::new(recorder, status());
+        w.split = Some(split);
+        let (sink, rx) = Sink::bounded(1024);
+        let mut log = |_: LogLevel, _: &str| {};
+        offer_ticks(&sink, 1, 1);
+        w.pass(&rx, Instant::now(), &mut log);
+        offer_ticks(&sink, 2, 14);
+        w.pass(&rx, Instant::now(), &mut log);
+        // 14 ms of ticks since the first: the file is full, the thread asks for the state.
+        let spec = BankSpec::new(
+            vec![ValveSpec {
+                name: String::new(),
+                params,
+            }],
+            Vec::new(),
+        );
+        let mut bank = Bank::new(&spec.unwrap());
+        (0..16).for_each(|_| bank.step(&mut ()));
+        offer_ticks(&sink, 16, 1);
+        assert!(seam.offer(&bank), "asked for");
+        let event = Event::Seam { after_tick: 16 };
+        sink.offer(Routed { valve: None, event });
+        offer_ticks(&sink, 17, 4);
+        w.run(&rx, &sink, &AtomicBool::new(true), &mut log);
+        let run = dir.join("r");
+        let (a, b) = (
+            scan(&run.join("r_0.mcap")).unwrap(),
+            scan(&run.join("r_1.mcap")).unwrap(),
+        );
+        let ticks = |s: &crate::record::reader::Scan| s.channels.values().map(|c| c.count).max();
+        assert_eq!((ticks(&a), ticks(&b)), (Some(16), Some(4)));
+        let next = a.metadata(FINAL_METADATA).unwrap().get(CONTINUES).cloned();
+        assert_eq!(next.as_deref(), Some("r_1.mcap"));
+        let start = Start::from_metadata(b.metadata(START_STATE).unwrap()).unwrap();
+        assert_eq!((start.index, start.first_step), (1, 16));
+        let words = |s: &crate::model::BankState| s.valves[0].words();
+        assert_eq!(start.state.as_ref().map(words), Some(words(&bank.state())));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }
