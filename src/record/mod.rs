@@ -138,6 +138,8 @@ pub enum Error {
          recording: this run cannot be re-simulated bit for bit"
     )]
     DroppedEvents(u64),
+    #[error("the `{record}` record is malformed: {0}", record = start::START_STATE)]
+    StartRecord(String),
     #[error("the start state of `{path}` does not fit its run: {reason}")]
     StartState { path: String, reason: String },
     #[error("the files of a split run do not join: {0}")]

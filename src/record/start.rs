@@ -39,9 +39,10 @@ fn valve_words(v: &ValveState) -> String {
 }
 
 fn parse_words(key: &str, text: &str, n: usize) -> Result<Vec<u64>, Error> {
-    let bad = || Error::Foreign {
-        path: START_STATE.into(),
-        reason: format!("`{key}` = `{text}` is not {n} comma-separated 16-digit hex words"),
+    let bad = || {
+        Error::StartRecord(format!(
+            "`{key}` = `{text}` is not {n} comma-separated 16-digit hex words"
+        ))
     };
     let words = (text.split(','))
         .map(|w| match w.len() {
@@ -78,19 +79,15 @@ impl Start {
     pub fn from_metadata(m: &BTreeMap<String, String>) -> Result<Self, Error> {
         let get = |k: &str| {
             m.get(k)
-                .ok_or_else(|| Error::MetaMissing(format!("{START_STATE}: {k}")))
+                .ok_or_else(|| Error::StartRecord(format!("it has no `{k}`")))
         };
         let number = |k: &str| -> Result<u64, Error> {
             let t = get(k)?;
-            t.parse().map_err(|_| Error::Foreign {
-                path: START_STATE.into(),
-                reason: format!("`{k}` = `{t}` is not a whole number"),
-            })
+            t.parse()
+                .map_err(|_| Error::StartRecord(format!("`{k}` = `{t}` is not a whole number")))
         };
-        let index = u32::try_from(number("file_index")?).map_err(|_| Error::Foreign {
-            path: START_STATE.into(),
-            reason: "`file_index` is beyond 2^32".into(),
-        })?;
+        let index = u32::try_from(number("file_index")?)
+            .map_err(|_| Error::StartRecord("`file_index` is beyond 2^32".into()))?;
         let state = match m.contains_key("valves") {
             false => None,
             true => {
@@ -150,5 +147,23 @@ mod tests {
         };
         assert_eq!(bits(&back), bits(&start));
         assert_eq!(back, start);
+    }
+
+    #[test]
+    fn a_malformed_start_record_is_refused_naming_the_key() {
+        let mut m = BTreeMap::from([
+            ("run_id".to_string(), "r".to_string()),
+            ("file_index".to_string(), "1".to_string()),
+            ("first_step".to_string(), "10".to_string()),
+            ("valves".to_string(), "1".to_string()),
+            ("joints".to_string(), "0".to_string()),
+            ("valve.0".to_string(), "00ff".to_string()),
+        ]);
+        let e = Start::from_metadata(&m).unwrap_err().to_string();
+        assert!(e.contains("`valve.0` = `00ff` is not 13"), "{e}");
+        m.remove("first_step");
+        m.remove("valves");
+        let e = Start::from_metadata(&m).unwrap_err().to_string();
+        assert!(e.contains("no `first_step`"), "{e}");
     }
 }
