@@ -13,7 +13,7 @@ use crate::msgs::{DiagnosticArray, DiagnosticStatus, Header, KeyValue, Time};
 use super::params::{ClockMode, Config};
 use super::rt::{self, LoopStats, ValveCounts, Window};
 use super::services::ParamState;
-use super::sink::{Level, RecorderStatus, Routed, SharedRecorderStatus, Sink};
+use super::sink::{Level, RecordSinks, RecorderStatus, Routed, SharedRecorderStatus, Sink};
 
 /// Totals read once per report.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -34,7 +34,9 @@ pub struct Counters {
     pub undecodable_commands: u64,
     pub publish_dropped: u64,
     pub publish_failed: u64,
+    /// Events the record queues dropped, and the inputs among them.
     pub record_dropped: u64,
+    pub record_inputs_lost: u64,
     pub watchdog_trips: u64,
     /// SCHED_FIFO priority of the loop (0: normal scheduler).
     pub rt_priority: i32,
@@ -152,6 +154,7 @@ impl Reporter {
                         kv("record", i.config.node.record),
                         kv("record_dir", &i.config.node.record_dir),
                         kv("dropped", c.record_dropped),
+                        kv("inputs_lost", c.record_inputs_lost),
                     ],
                 ),
             ],
@@ -352,7 +355,8 @@ fn recording_level(i: &Inputs, p: &Counters) -> (Level, String) {
         (Some(r), true) if r.level == Level::Ok && grew(c.record_dropped, p.record_dropped) => (
             Level::Warn,
             format!(
-                "{}; {} events dropped in the last second",
+                "{}; {} events not recorded in the last second (replay re-simulates through \
+                 them)",
                 r.message,
                 c.record_dropped - p.record_dropped
             ),
@@ -379,7 +383,7 @@ pub struct DiagTask {
     pub stats: Arc<LoopStats>,
     pub params: Arc<ParamState>,
     pub publish_sink: Sink<Routed>,
-    pub record_sink: Option<Sink<Routed>>,
+    pub record_sink: Option<RecordSinks>,
     pub recorder_status: Option<SharedRecorderStatus>,
     pub counters: ShellCounters,
 }
@@ -399,7 +403,10 @@ impl DiagTask {
             let mut counters = Counters::read(&self.stats);
             counters.publish_dropped = self.publish_sink.dropped();
             counters.publish_failed = self.counters.publish_failed.load(Relaxed);
-            counters.record_dropped = self.record_sink.as_ref().map_or(0, Sink::dropped);
+            if let Some(r) = &self.record_sink {
+                counters.record_dropped = r.dropped();
+                counters.record_inputs_lost = r.inputs.dropped();
+            }
             counters.undecodable_commands = self.counters.undecodable.load(Relaxed);
             counters.commands_dropped = self.counters.commands_dropped.load(Relaxed);
             let stamp = match config.node.clock_mode {

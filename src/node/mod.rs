@@ -508,7 +508,7 @@ fn log_startup(log: &Logger, skipped: &[ros_args::ParamAssignment], config: &Con
 
 /// The recording's sink and status, and its thread once started.
 type Started = (
-    Option<Sink<sink::Routed>>,
+    Option<sink::RecordSinks>,
     Option<sink::SharedRecorderStatus>,
     Option<recording::RecordingThread>,
 );
@@ -518,7 +518,7 @@ fn start_recording(
     recording: Option<recording::Recording>,
     log: &Arc<Logger>,
 ) -> Result<Started, Error> {
-    let sink = recording.as_ref().map(|r| r.sink.clone());
+    let sink = recording.as_ref().map(|r| r.sinks.clone());
     let status = recording.as_ref().map(|r| r.status.clone());
     let thread = recording
         .map(|r| r.start(log.clone()))
@@ -651,10 +651,7 @@ impl Running {
         let (publish_sink, publish_rx) =
             Sink::bounded(PUBLISH_QUEUE * (config.valves.len() + config.actuated().count()));
         let (record_sink, recorder_status, recorder) = start_recording(recording, &log)?;
-        let sinks = Sinks {
-            publish: Some(publish_sink.clone()),
-            record: record_sink.clone(),
-        };
+        let sinks = Sinks::new(Some(publish_sink.clone()), record_sink.clone());
 
         let os = rt::OsRequests {
             cpu_dma_latency_us: config.node.cpu_dma_latency_us,

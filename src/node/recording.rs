@@ -1,11 +1,23 @@
 //! Recording of the ROS node: the node's shell around the record layer's [`Recorder`].
 //!
-//! The real-time loop offers its events to the bounded record [`Sink`] without ever waiting
-//! (what does not fit is dropped and counted: [`Sink::dropped`], shown in `/diagnostics` and
-//! written to the final metadata record as `dropped_upstream`). That sink is the only queue: one
-//! recording thread drains it, maps output ticks (which restart at 1 after a reset) to the
-//! recording's monotonic step numbers, writes them, lets the recorder close the chunk and
-//! `fdatasync` every 0.5 s ([`Recorder::poll`]), and keeps the status `/diagnostics` shows.
+//! The real-time loop offers its events to the recording's two bounded queues
+//! ([`RecordSinks`]) without ever waiting, each event numbered with its recording step. One
+//! recording thread drains them, writes through the record layer's [`Recorder`], lets it close
+//! the chunk and `fdatasync` every 0.5 s ([`Recorder::poll`]), and keeps the status
+//! `/diagnostics` shows.
+//!
+//! **Overload.** Replay needs every input and recomputes every output, so the two are queued
+//! apart. The input queue ([`INPUT_QUEUE`]) holds seconds of a command flood while this thread
+//! takes nothing; each pass takes the outputs queued, then every input queued by then, and
+//! writes the inputs first: an input is queued before the outputs it affects, so each step's
+//! inputs come before its outputs in the file. When this thread falls behind (a CPU-starved
+//! machine), outputs that do not fit are dropped: the steps whose outputs are missing or
+//! incomplete are declared in the file where they are missing (a `KIND_GAP` schedule entry),
+//! a terminal's `states` is written only for a step whose every valve is in, and replay
+//! re-simulates through the gaps. If inputs were lost after all, the file says from which step
+//! (`KIND_INPUTS_LOST`); replay verifies up to there. Drops are logged at WARN (console and
+//! `/rosout`) once a second while they happen, shown in `/diagnostics`, and counted in the
+//! final metadata record.
 //!
 //! A write failure (a full disk) stops the recording, not the node: it is logged once at ERROR
 //! (stderr and `/rosout`), and `/diagnostics` reports it until the node stops.
@@ -30,10 +42,24 @@ use ros2_client::ros2::LogLevel;
 
 use super::log::Logger;
 use super::params::Config;
-use super::sink::{Event, Level, RecorderStatus, Routed, SharedRecorderStatus, Sink, SinkReceiver};
+use super::sink::{
+    Event, Level, RecordReceivers, RecordSinks, RecorderStatus, Routed, SharedRecorderStatus,
+    SinkReceiver,
+};
 
-/// Events the node's record sink holds (about 8 s at 1 kHz).
-pub const NODE_QUEUE: usize = 8192;
+/// Input events the record input queue holds: 3 s of a flood of 21 000 commands a second (the
+/// most a `ros2 topic pub`/rclpy flood delivers to one node here) with nothing taken.
+pub const INPUT_QUEUE: usize = 65_536;
+
+/// Output events the record output queue holds (8 s of one valve at 1 kHz, 0.2 s of a
+/// 40-valve terminal; this thread takes them every [`POLL`]).
+pub const OUTPUT_QUEUE: usize = 8192;
+
+/// How often drops are logged while they happen.
+const WARN_EVERY: Duration = Duration::from_secs(1);
+
+/// Outputs taken per pass before the inputs queued by then.
+const BATCH: usize = 4096;
 
 /// How long the recording thread sleeps when the sink is empty: 40 wake-ups a second, while the
 /// sink holds 8 s of a 1 kHz run.
@@ -45,11 +71,11 @@ const STATUS_EVERY: Duration = Duration::from_millis(500);
 /// The recording of a node run, created (file open, run metadata written) before the node joins
 /// the network, so that an unwritable directory is a start-up error (exit 2).
 pub struct Recording {
-    /// The sink the real-time loop records through ([`super::sink::Sinks::record`]).
-    pub sink: Sink<Routed>,
+    /// The queues the real-time loop records through ([`super::sink::Sinks::record`]).
+    pub sinks: RecordSinks,
     /// The recorder's health, for `/diagnostics`.
     pub status: SharedRecorderStatus,
-    rx: SinkReceiver<Routed>,
+    rx: RecordReceivers,
     recorder: Recorder,
     layout: Option<Layout>,
     /// Each actuated joint's name and its first valve (whose schedule takes the joint's
@@ -158,10 +184,10 @@ impl Recording {
             level: Level::Ok,
             message: format!("recording to {}", recorder.path().display()),
         }));
-        let (sink, rx) = Sink::bounded(NODE_QUEUE);
+        let (sinks, rx) = RecordSinks::bounded(INPUT_QUEUE, OUTPUT_QUEUE);
         let joints = config.actuated().map(|j| (j.name.clone(), j.valves[0]));
         Ok(Recording {
-            sink,
+            sinks,
             status,
             rx,
             recorder,
@@ -173,7 +199,7 @@ impl Recording {
     /// Start the recording thread; it logs through `log`.
     pub fn start(self, log: Arc<Logger>) -> io::Result<RecordingThread> {
         let Recording {
-            sink,
+            sinks: _,
             status,
             rx,
             recorder,
@@ -194,7 +220,7 @@ impl Recording {
                         names: l.names,
                         every: l.every,
                     });
-                    w.run(&rx, &sink, &stop, &mut |s, m| log.log(s, m))
+                    w.run(&rx, &stop, &mut |s, m| log.log(s, m))
                 })?
         };
         Ok(RecordingThread { stop, thread })
@@ -210,6 +236,18 @@ impl RecordingThread {
     }
 }
 
+/// Moves up to `max` events queued in `rx` to `into`; whether every sink of `rx` is gone.
+fn take(rx: &SinkReceiver<Routed>, max: usize, into: &mut Vec<Routed>) -> bool {
+    while into.len() < max {
+        match rx.try_recv() {
+            Ok(r) => into.push(r),
+            Err(TryRecvError::Empty) => return false,
+            Err(TryRecvError::Disconnected) => return true,
+        }
+    }
+    false
+}
+
 /// Where the recording thread logs: `(severity, message)`.
 type Log<'a> = dyn FnMut(LogLevel, &str) + 'a;
 
@@ -217,8 +255,6 @@ type Log<'a> = dyn FnMut(LogLevel, &str) + 'a;
 struct Writer<W: Write + Seek> {
     recorder: Recorder<W>,
     status: SharedRecorderStatus,
-    /// Steps completed before the last reset (output ticks restart at 1 after a reset).
-    base: u64,
     last_stamp_ns: i64,
     /// Whether the write failure has been logged.
     reported: bool,
@@ -227,6 +263,27 @@ struct Writer<W: Write + Seek> {
     /// The actuated joints' names and first valves, and the states of the tick being assembled.
     joints: Vec<(String, usize)>,
     joint_states: Vec<JointState>,
+    /// The outputs of the step being written.
+    fill: Fill,
+    /// The outputs of this pass, taken before its inputs.
+    batch: Vec<Routed>,
+    /// Whether the loss of inputs is declared in the file.
+    loss_declared: bool,
+    /// Drops (outputs, inputs) at the last warning, and when the next one may come.
+    warned: (u64, u64),
+    next_warn: Option<Instant>,
+    /// The steps the loop ran, once it said it stopped.
+    steps_run: Option<u64>,
+}
+
+/// Which outputs of one step are written.
+#[derive(Debug, Clone, Copy, Default)]
+struct Fill {
+    /// The step (`None` before the first output).
+    step: Option<u64>,
+    /// Valve ticks and joint states of that step written.
+    valves: usize,
+    joints: usize,
 }
 
 impl<W: Write + Seek> Writer<W> {
@@ -234,31 +291,30 @@ impl<W: Write + Seek> Writer<W> {
         Writer {
             recorder,
             status,
-            base: 0,
             last_stamp_ns: 0,
             reported: false,
             terminal: None,
             joints: Vec::new(),
             joint_states: Vec::new(),
+            fill: Fill::default(),
+            batch: Vec::with_capacity(BATCH),
+            loss_declared: false,
+            warned: (0, 0),
+            next_warn: None,
+            steps_run: None,
         }
     }
 
-    /// Drain, write and flush until `stop` is set and the sink is empty (or every sink is
+    /// Drain, write and flush until `stop` is set and the queues are empty (or every sink is
     /// gone), then finalize.
-    fn run(
-        mut self,
-        rx: &SinkReceiver<Routed>,
-        sink: &Sink<Routed>,
-        stop: &AtomicBool,
-        log: &mut Log,
-    ) {
+    fn run(mut self, rx: &RecordReceivers, stop: &AtomicBool, log: &mut Log) {
         let mut next_status = Instant::now();
         loop {
             // Read before draining: whatever the loop queued before it stopped is taken.
             let stopping = stop.load(Ordering::Acquire);
             let now = Instant::now();
             let (got, gone) = self.pass(rx, now, log);
-            if stopping || gone {
+            if (stopping && got == 0) || gone {
                 break;
             }
             if now >= next_status {
@@ -270,25 +326,44 @@ impl<W: Write + Seek> Writer<W> {
                 std::thread::sleep(POLL);
             }
         }
-        self.recorder.set_dropped_upstream(sink.dropped());
-        self.finish(log);
+        self.finish(rx, log);
     }
 
-    /// Write everything queued, flush if due and log a new write failure. Returns the number
-    /// of events taken and whether every sink is gone.
-    fn pass(&mut self, rx: &SinkReceiver<Routed>, now: Instant, log: &mut Log) -> (usize, bool) {
-        let mut got = 0;
-        let gone = loop {
-            match rx.try_recv() {
+    /// Write what is queued (up to [`BATCH`] outputs and every input queued by then), flush
+    /// if due, log drops and a new write failure. Returns the number of events taken and
+    /// whether every sink is gone.
+    fn pass(&mut self, rx: &RecordReceivers, now: Instant, log: &mut Log) -> (usize, bool) {
+        let mut batch = std::mem::take(&mut self.batch);
+        let outputs_gone = take(&rx.outputs, BATCH, &mut batch);
+        let lost_from = rx.inputs_lost_from();
+        let mut got = batch.len();
+        let inputs_gone = loop {
+            match rx.inputs.try_recv() {
                 Ok(r) => {
-                    self.event(r.valve.unwrap_or(0), r.event);
+                    self.input(r);
                     got += 1;
                 }
                 Err(TryRecvError::Empty) => break false,
                 Err(TryRecvError::Disconnected) => break true,
             }
         };
+        if let (Some(step), false) = (lost_from, self.loss_declared) {
+            self.recorder.inputs_lost(step, self.last_stamp_ns);
+            self.loss_declared = true;
+            let message = format!(
+                "the record input queue overflowed: inputs lost from step {step}; {} replays up \
+                 to there",
+                self.recorder.path().display()
+            );
+            log(LogLevel::Error, &format!("recording: {message}"));
+            self.set_status(Level::Error, message);
+        }
+        for r in batch.drain(..) {
+            self.output(r);
+        }
+        self.batch = batch;
         self.recorder.poll(now);
+        self.warn_drops(rx, now, log);
         if let (false, Some(e)) = (self.reported, self.recorder.error()) {
             let message = format!(
                 "write failed, recording stopped (the simulation goes on): {}; {} is readable \
@@ -300,32 +375,44 @@ impl<W: Write + Seek> Writer<W> {
             self.set_status(Level::Error, message);
             self.reported = true;
         }
-        (got, gone)
+        (got, outputs_gone && inputs_gone)
     }
 
-    fn step(&self, tick: u64) -> u64 {
-        self.base + tick.saturating_sub(1)
+    /// Logs the outputs dropped since the last warning, at most once per [`WARN_EVERY`].
+    fn warn_drops(&mut self, rx: &RecordReceivers, now: Instant, log: &mut Log) {
+        if self.next_warn.is_some_and(|t| now < t) {
+            return;
+        }
+        let (outputs, inputs) = rx.dropped();
+        let new = outputs - self.warned.0;
+        if new == 0 {
+            return;
+        }
+        log(
+            LogLevel::Warn,
+            &format!(
+                "recording: the recording thread fell behind: {new} tick outputs not recorded \
+                 since the last report ({outputs} in all, {inputs} inputs lost); replay \
+                 re-simulates through them"
+            ),
+        );
+        self.warned = (outputs, inputs);
+        self.next_warn = Some(now + WARN_EVERY);
     }
 
-    /// Records `e` of valve `valve` (0 for the bank's events).
-    fn event(&mut self, valve: usize, e: Event) {
-        match e {
-            Event::Tick(t) => self.tick(valve, t.output, t.stamp.to_nanos()),
-            Event::Joint(j) => {
-                let Some(slot) = self.joint_states.get_mut(j.joint) else {
-                    return;
-                };
-                *slot = j.state;
-                if j.joint + 1 == self.joint_states.len() {
-                    let step = self.step(j.tick);
-                    (self.recorder).joint_states(step, &self.joint_states, j.stamp.to_nanos());
-                }
-            }
+    /// An input: written at once.
+    fn input(&mut self, r: Routed) {
+        if r.event.is_output() {
+            return self.output(r);
+        }
+        let (valve, step) = (r.valve.unwrap_or(0), r.step);
+        match r.event {
+            Event::Tick(_) | Event::Joint(_) => {}
             Event::Command(c) if c.array => {} // Recorded as its array.
             Event::Command(c) => self.recorder.valve_command(
                 valve,
                 &CommandRecord {
-                    step: self.step(c.effective_tick),
+                    step,
                     receive_time_ns: c.receive_time.to_nanos(),
                     source_time_ns: c.source_time.map_or(0, |t| t.to_nanos()),
                     voltage: c.value,
@@ -335,11 +422,11 @@ impl<W: Write + Seek> Writer<W> {
             Event::CommandArray {
                 receive_time,
                 source_time,
-                effective_tick,
                 values,
+                ..
             } => self.recorder.command_voltages(
                 &CommandRecord {
-                    step: self.step(effective_tick),
+                    step,
                     receive_time_ns: receive_time.to_nanos(),
                     source_time_ns: source_time.map_or(0, |t| t.to_nanos()),
                     voltage: f64::NAN,
@@ -347,32 +434,73 @@ impl<W: Write + Seek> Writer<W> {
                 },
                 &values,
             ),
-            Event::ParamChange(p) => self.parameter(p),
+            Event::ParamChange(p) => self.parameter(step, p),
             Event::WatchdogTrip {
-                effective_tick,
-                failsafe_voltage,
+                failsafe_voltage, ..
             } => self.recorder.valve_command(
                 valve,
                 &CommandRecord {
-                    step: self.step(effective_tick),
+                    step,
                     receive_time_ns: self.last_stamp_ns,
                     source_time_ns: 0,
                     voltage: failsafe_voltage,
                     origin: CommandOrigin::Watchdog,
                 },
             ),
-            Event::Reset { after_tick } => {
-                let step = self.base + after_tick;
-                self.recorder.reset(step, self.last_stamp_ns);
-                self.base = step;
-            }
+            Event::Reset { .. } => self.recorder.reset(step, self.last_stamp_ns),
+            Event::Stopped { .. } => self.steps_run = Some(step),
         }
     }
 
-    /// One valve's output tick; a terminal's `states` once its last valve is in.
-    fn tick(&mut self, valve: usize, out: Output, stamp_ns: i64) {
+    /// An output: its step's first output declares the steps before it whose outputs are
+    /// missing or incomplete.
+    fn output(&mut self, r: Routed) {
+        if !r.event.is_output() {
+            return self.input(r);
+        }
+        let (valve, step) = (r.valve.unwrap_or(0), r.step);
+        if self.fill.step != Some(step) {
+            self.declare_gap(step);
+            self.fill = Fill {
+                step: Some(step),
+                ..Fill::default()
+            };
+        }
+        match r.event {
+            Event::Tick(t) => self.tick(valve, step, t.output, t.stamp.to_nanos()),
+            Event::Joint(j) => {
+                let Some(slot) = self.joint_states.get_mut(j.joint) else {
+                    return;
+                };
+                *slot = j.state;
+                self.fill.joints += 1;
+                if self.fill.joints == self.joint_states.len() {
+                    (self.recorder).joint_states(step, &self.joint_states, j.stamp.to_nanos());
+                }
+            }
+            _ => {}
+        }
+    }
+
+    /// Declares the steps from the last complete one up to `next` (exclusive) as not (fully)
+    /// recorded.
+    fn declare_gap(&mut self, next: u64) {
+        let valves = self.terminal.as_ref().map_or(1, |t| t.outs.len());
+        let start = match self.fill.step {
+            None => 0,
+            Some(s) if self.fill.valves < valves || self.fill.joints < self.joint_states.len() => s,
+            Some(s) => s + 1,
+        };
+        if start < next {
+            self.recorder.gap(start, next - start, self.last_stamp_ns);
+        }
+    }
+
+    /// One valve's output tick of `step`; a terminal's `states` once every valve of the step
+    /// is in.
+    fn tick(&mut self, valve: usize, step: u64, out: Output, stamp_ns: i64) {
         self.last_stamp_ns = stamp_ns;
-        let step = self.step(out.tick);
+        self.fill.valves += 1;
         let Some(t) = self.terminal.as_mut() else {
             return self.recorder.tick(step, &out, stamp_ns);
         };
@@ -382,7 +510,7 @@ impl<W: Write + Seek> Writer<W> {
         if let Some(slot) = t.outs.get_mut(valve) {
             *slot = out;
         }
-        if valve + 1 == t.outs.len() {
+        if self.fill.valves == t.outs.len() {
             self.recorder.states(step, &t.outs, stamp_ns);
         }
     }
@@ -390,9 +518,8 @@ impl<W: Write + Seek> Writer<W> {
     /// A parameter change: a terminal's `valve.name` goes to that valve's schedule as `name`,
     /// a joint's `joint.name` to its first valve's; a terminal's node-wide parameters
     /// (`real_time_factor`) leave the model alone and are not scheduled.
-    fn parameter(&mut self, p: super::sink::ParamChangeEvent) {
+    fn parameter(&mut self, step: u64, p: super::sink::ParamChangeEvent) {
         let v = p.value;
-        let step = self.step(p.effective_tick);
         let Some(t) = &self.terminal else {
             return self
                 .recorder
@@ -433,8 +560,14 @@ impl<W: Write + Seek> Writer<W> {
         );
     }
 
-    /// Finalize the file; a failure not logged yet is logged now.
-    fn finish(self, log: &mut Log) {
+    /// Declare the steps the loop ran past the last complete one, count the drops, finalize
+    /// the file; a failure not logged yet is logged now.
+    fn finish(mut self, rx: &RecordReceivers, log: &mut Log) {
+        if let Some(n) = self.steps_run {
+            self.declare_gap(n);
+        }
+        let (outputs, inputs) = rx.dropped();
+        self.recorder.set_dropped_upstream(outputs + inputs, inputs);
         let path = self.recorder.path().display().to_string();
         let (status, reported) = (self.status.clone(), self.reported);
         let (level, message) = match self.recorder.finish() {
@@ -458,22 +591,25 @@ mod tests {
     use super::*;
     use crate::model::Output;
     use crate::msgs::Time;
-    use crate::node::sink::TickEvent;
+    use crate::node::sink::{Sinks, TickEvent};
     use crate::record::recorder::testing::on_full_disk;
 
     /// Offer output ticks `first..first + n`, 1 ms apart.
-    fn offer_ticks(sink: &Sink<Routed>, first: u64, n: u64) {
+    fn offer_ticks(sinks: &mut Sinks, first: u64, n: u64) {
         for tick in first..first + n {
             let output = Output {
                 tick,
                 ..Output::default()
             };
             let stamp = Time::from_nanos(tick as i64 * 1_000_000);
-            sink.offer(Routed {
-                valve: Some(0),
-                event: Event::Tick(TickEvent { output, stamp }),
-            });
+            sinks.emit(Some(0), Event::Tick(TickEvent { output, stamp }), false);
         }
+    }
+
+    /// Record queues of these sizes, and the loop's end of them.
+    fn queues(inputs: usize, outputs: usize) -> (Sinks, RecordReceivers) {
+        let (sinks, rx) = RecordSinks::bounded(inputs, outputs);
+        (Sinks::new(None, Some(sinks)), rx)
     }
 
     fn status() -> SharedRecorderStatus {
@@ -489,16 +625,16 @@ mod tests {
     fn a_full_disk_is_logged_once_at_error_not_only_shown_in_diagnostics() {
         let status = status();
         let mut w = Writer::new(on_full_disk(20_000).unwrap(), status.clone());
-        let (sink, rx) = Sink::bounded(1024);
+        let (mut sinks, rx) = queues(16, 1024);
         let mut logged = Vec::new();
         let mut log = |s: LogLevel, m: &str| logged.push((s, m.to_string()));
         let t0 = Instant::now();
         for pass in 0..4u64 {
-            offer_ticks(&sink, pass * 1000 + 1, 1000);
+            offer_ticks(&mut sinks, pass * 1000 + 1, 1000);
             w.pass(&rx, t0 + Duration::from_secs(pass), &mut log);
         }
-        assert_eq!(sink.dropped(), 0);
-        w.finish(&mut log);
+        assert_eq!(rx.dropped(), (0, 0));
+        w.finish(&rx, &mut log);
         assert_eq!(logged.len(), 1, "{logged:?}");
         let (severity, message) = &logged[0];
         assert_eq!(*severity, LogLevel::Error);
@@ -552,7 +688,7 @@ mod tests {
             outs: vec![Output::default(); 3],
         });
         (w.joints, w.joint_states) = (vec![("elbow".into(), 1)], vec![JointState::default()]);
-        let (sink, rx) = Sink::bounded(64);
+        let (mut sinks, rx) = queues(64, 64);
         let stamp = Time::from_nanos(1_000_000);
         let change = ParamChangeEvent {
             effective_tick: 1,
@@ -580,11 +716,9 @@ mod tests {
         };
         events.push((None, Event::Joint(joint)));
         for (valve, event) in events {
-            sink.offer(Routed { valve, event });
+            sinks.emit(valve, event, false);
         }
-        w.run(&rx, &sink, &AtomicBool::new(true), &mut |_, m| {
-            panic!("{m}")
-        });
+        w.run(&rx, &AtomicBool::new(true), &mut |_, m| panic!("{m}"));
         let mut r = Reader::open(&dir.join("j.mcap")).unwrap();
         let (mut topics, mut got) = (BTreeMap::new(), Vec::new());
         while let Some(rec) = r.next_record().unwrap() {
@@ -629,14 +763,199 @@ mod tests {
     fn a_healthy_recording_logs_nothing_and_ends_finalized() {
         let status = status();
         let w = Writer::new(on_full_disk(u64::MAX).unwrap(), status.clone());
-        let (sink, rx) = Sink::bounded(1024);
-        offer_ticks(&sink, 1, 500);
+        let (mut sinks, rx) = queues(16, 1024);
+        offer_ticks(&mut sinks, 1, 500);
         let mut logged = Vec::new();
-        w.run(&rx, &sink, &AtomicBool::new(true), &mut |s, m| {
+        w.run(&rx, &AtomicBool::new(true), &mut |s, m| {
             logged.push((s, m.to_string()))
         });
         assert!(logged.is_empty(), "{logged:?}");
         let s = status.lock().unwrap().clone();
         assert_eq!((s.level, s.message), (Level::Ok, "finalized x.mcap".into()));
+    }
+
+    /// A lock-step loop on one valve recording through queues of `inputs` and `outputs`
+    /// events that drop what does not fit, as a timed loop's do; the writer takes nothing until
+    /// the test calls [`Writer::pass`]: a stalled recording thread, deterministically.
+    struct Starved {
+        control: std::sync::mpsc::SyncSender<crate::node::rt::Control>,
+        stop: Arc<AtomicBool>,
+        thread: JoinHandle<()>,
+        rx: RecordReceivers,
+        writer: Writer<crate::record::recorder::SyncedFile>,
+        path: std::path::PathBuf,
+    }
+
+    impl Starved {
+        /// One unnamed valve (`valves` `[""]`) or a terminal of `valves`.
+        fn new(name: &str, valves: &[&str], inputs: usize, outputs: usize) -> Self {
+            use crate::node::rt::core::tests::{bank, core_of};
+            use crate::node::rt::{ClockMode, Loop, OsRequests, Wiring};
+            let spec = bank(valves, |_, _| {}, Vec::new());
+            let settings = core_of(&spec, ClockMode::Lockstep, |_| {}).settings().clone();
+            let (sinks, rx) = RecordSinks::bounded(inputs, outputs);
+            let (control, control_rx) = std::sync::mpsc::sync_channel(16);
+            let (notices, _) = crate::node::sink::Sink::bounded(16);
+            let stop = Arc::new(AtomicBool::new(false));
+            let wiring = Wiring {
+                sinks: Sinks::new(None, Some(sinks)),
+                stats: Arc::default(),
+                control: control_rx,
+                notices,
+                stop: stop.clone(),
+            };
+            let l = Loop::new(&spec, settings, OsRequests::default(), wiring).dropping();
+            let thread = std::thread::spawn(move || l.run());
+            let dir = std::env::temp_dir().join(format!("valve_sim_{name}_{}", std::process::id()));
+            let _ = std::fs::remove_dir_all(&dir);
+            let opts = RecordOptions {
+                dir: dir.clone(),
+                file_name: Some("run.mcap".into()),
+                sync: false,
+                ..RecordOptions::default()
+            };
+            let mut info = crate::record::recorder::testing::info();
+            let names: Vec<String> = valves.iter().map(|v| v.to_string()).collect();
+            if valves != [""] {
+                let params = info.valves[0].params.clone();
+                let valves = names.iter().map(|n| (n.clone(), params.clone()));
+                info = RunInfo::simulate_terminal(valves.collect(), BTreeMap::new());
+            }
+            let mut writer = Writer::new(Recorder::create(&opts, &info).unwrap(), status());
+            if valves != [""] {
+                writer.terminal = Some(TerminalState {
+                    outs: vec![Output::default(); names.len()],
+                    names,
+                    every: 0,
+                });
+            }
+            Starved {
+                control,
+                stop,
+                thread,
+                rx,
+                writer,
+                path: dir.join("run.mcap"),
+            }
+        }
+
+        /// `~/step`: `ticks` ticks at `command` (NaN keeps the setpoint).
+        fn step(&self, command: f64, ticks: u32) {
+            let (reply, done) = tokio::sync::oneshot::channel();
+            let step = crate::node::rt::Control::Step {
+                command,
+                ticks,
+                reply,
+            };
+            self.control.send(step).unwrap();
+            done.blocking_recv().unwrap().unwrap();
+        }
+
+        fn reset(&self) {
+            let (reply, done) = tokio::sync::oneshot::channel();
+            let reset = crate::node::rt::Control::Reset(reply);
+            self.control.send(reset).unwrap();
+            done.blocking_recv().unwrap();
+        }
+
+        /// One pass of the recording thread at `at`, logging into `log`.
+        fn pass(&mut self, at: Instant, log: &mut Vec<(LogLevel, String)>) {
+            let mut log = |s: LogLevel, m: &str| log.push((s, m.to_string()));
+            while self.writer.pass(&self.rx, at, &mut log).0 > 0 {}
+        }
+
+        /// Stops the loop, writes the rest, finalizes the file and replays it.
+        fn replay(self, log: &mut Vec<(LogLevel, String)>) -> crate::record::verify::Outcome {
+            self.stop.store(true, Ordering::Release);
+            drop(self.control);
+            self.thread.join().unwrap();
+            let mut log = |s: LogLevel, m: &str| log.push((s, m.to_string()));
+            self.writer.run(&self.rx, &AtomicBool::new(true), &mut log);
+            let outcome = crate::record::verify::verify(&self.path, false).unwrap();
+            std::fs::remove_dir_all(self.path.parent().unwrap()).unwrap();
+            outcome
+        }
+    }
+
+    /// The bug: a CPU-starved node dropped ticks and commands from one record queue alike;
+    /// replay called the file corrupt ("a message claims model step 38999, but the file
+    /// holds at most 37816 ticks") and nothing said so while it happened.
+    #[test]
+    fn a_starved_recording_thread_thins_ticks_declares_them_and_the_run_replays() {
+        let mut run = Starved::new("thinned", &[""], INPUT_QUEUE, 64);
+        let (t0, mut log) = (Instant::now(), Vec::new());
+        run.step(7.5, 50);
+        run.pass(t0, &mut log);
+        // Stalled: 300 ticks and three commands for a queue of 64 outputs.
+        run.step(2.0, 100);
+        run.step(8.0, 100);
+        run.step(f64::NAN, 100);
+        run.pass(t0 + Duration::from_millis(100), &mut log);
+        run.reset();
+        run.step(6.0, 300);
+        run.pass(t0 + Duration::from_millis(200), &mut log);
+        run.step(3.0, 80);
+        run.pass(t0 + Duration::from_secs(2), &mut log);
+        let (outputs_dropped, inputs_lost) = run.rx.dropped();
+        assert_eq!(inputs_lost, 0);
+        assert!(outputs_dropped > 400, "{outputs_dropped} dropped");
+        let warnings: Vec<_> = log.iter().filter(|(s, _)| *s == LogLevel::Warn).collect();
+        assert_eq!(warnings.len(), 2, "once a second while it happens: {log:?}");
+        assert!(warnings[0].1.contains("tick outputs not recorded"), "{log:?}");
+        let crate::record::verify::Outcome::Identical(r) = run.replay(&mut log) else {
+            panic!("not identical: {log:?}");
+        };
+        // Every step not in the file is declared, the last 16 of the 730 too (the final 80
+        // ticks met a queue of 64): replay runs up to the last one recorded.
+        assert_eq!(r.ticks_not_recorded, outputs_dropped);
+        assert_eq!(r.steps, 730 - 16);
+        assert_eq!(r.commands_applied, 5);
+        assert_eq!(r.resets, 1);
+        assert!(r.messages_checked > 0);
+    }
+
+    /// Inputs lost after all: the file says from which step, and replay verifies up to there.
+    #[test]
+    fn lost_inputs_are_declared_from_their_first_step_and_replay_stops_there() {
+        let mut run = Starved::new("lost", &[""], 4, 4096);
+        let (t0, mut log) = (Instant::now(), Vec::new());
+        run.step(7.5, 10);
+        run.pass(t0, &mut log);
+        // Stalled: ten commands, a step each, for a queue of four inputs.
+        for i in 0..10 {
+            run.step(1.0 + f64::from(i) * 0.5, 1);
+        }
+        run.pass(t0, &mut log);
+        run.step(9.0, 20);
+        let errors: Vec<_> = log.iter().filter(|(s, _)| *s == LogLevel::Error).collect();
+        assert_eq!(errors.len(), 1, "{log:?}");
+        assert!(errors[0].1.contains("inputs lost from step 14"), "{log:?}");
+        let crate::record::verify::Outcome::InputsLost(r) = run.replay(&mut log) else {
+            panic!("inputs were lost: {log:?}");
+        };
+        // The fifth command of the stall, taking effect before step 10 + 4, was the first lost.
+        assert_eq!(r.inputs_lost_from, Some(14));
+        assert_eq!(r.steps, 14);
+        assert_eq!(r.commands_applied, 5);
+        assert!(r.outputs_unchecked > 0);
+    }
+
+    /// A terminal's `states` holds every valve of one step: a step the queue cut in the middle
+    /// is not written with the last step's outputs of the valves that did not fit.
+    #[test]
+    fn a_thinned_terminal_writes_states_only_for_whole_steps() {
+        let mut run = Starved::new("terminal", &["a", "b", "c"], INPUT_QUEUE, 64);
+        let (t0, mut log) = (Instant::now(), Vec::new());
+        for (i, v) in [7.5, 2.5, 9.0, 4.0].into_iter().enumerate() {
+            run.step(v, 40);
+            run.pass(t0 + Duration::from_secs(i as u64), &mut log);
+        }
+        let (outputs_dropped, _) = run.rx.dropped();
+        assert!(outputs_dropped > 0);
+        let crate::record::verify::Outcome::Identical(r) = run.replay(&mut log) else {
+            panic!("not identical: {log:?}");
+        };
+        // 64 events a stall: 21 whole steps of three valves, and one valve of the next.
+        assert_eq!((r.steps, r.ticks_not_recorded), (160 - 19, 4 * 19));
     }
 }

@@ -1,11 +1,19 @@
 //! The seam between the real-time loop and everything that consumes its results.
 //!
-//! The loop hands every [`Event`] to up to two optional [`Sink`]s: one for publishing on ROS
-//! (ticks only) and one for recording (ticks, commands and parameter changes). A sink is a
-//! bounded lock-free queue; the loop only ever calls [`Sink::offer`], so a slow consumer can
-//! never stall it: an event that does not fit is dropped and counted in [`Sink::dropped`],
-//! which `/diagnostics` reports. (In `lockstep` mode there is no real time to keep, so the loop
-//! uses [`Sink::deliver`], which waits for room and loses nothing.)
+//! The loop hands every [`Event`] to an optional [`Sink`] for publishing on ROS (outputs only)
+//! and to the recording's two sinks ([`RecordSinks`]): one for the run's inputs (commands,
+//! parameter changes, watchdog trips, resets), which replay needs and which is large enough
+//! never to fill, and one for its outputs, which replay recomputes and which may be thinned.
+//! A sink is a bounded lock-free queue; the loop only ever calls [`Sink::offer`], so a slow
+//! consumer can never stall it: an event that does not fit is dropped and counted in
+//! [`Sink::dropped`], which `/diagnostics` reports. (In `lockstep` mode there is no real time to
+//! keep, so the loop uses [`Sink::deliver`], which waits for room and loses nothing.)
+//!
+//! Every event leaves numbered with its recording step ([`Steps`]): the loop's output ticks
+//! restart at 1 after a reset, a recording's steps count every step since the start. The loop
+//! numbers them, so a lost input (a reset among them) cannot shift the numbers of what follows,
+//! and if an input is lost after all the recording learns the first step it affected
+//! ([`RecordReceivers::inputs_lost_from`]).
 //!
 //! Why not `std::sync::mpsc`: its `try_send` takes a mutex whenever the receiver is blocked in
 //! `recv`, and holds it across the futex wake-up; the receiver takes the same mutex to
@@ -106,14 +114,57 @@ pub enum Event {
     Reset {
         after_tick: u64,
     },
+    /// The loop stopped after this tick (its last event).
+    Stopped {
+        after_tick: u64,
+    },
 }
 
-/// An event of the loop and the valve of the bank it belongs to (`None`: the whole bank, as a
-/// parameter change or a reset).
+impl Event {
+    /// Whether this is an output of a tick (which replay recomputes) rather than an input.
+    pub fn is_output(&self) -> bool {
+        matches!(self, Event::Tick(_) | Event::Joint(_))
+    }
+}
+
+/// An event of the loop, the valve of the bank it belongs to (`None`: the whole bank, as a
+/// parameter change or a reset) and its recording step ([`Steps`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Routed {
     pub valve: Option<usize>,
+    /// An output's step, or the step before which an input takes effect (a reset: the steps
+    /// completed before it).
+    pub step: u64,
     pub event: Event,
+}
+
+/// Numbers a run's events with recording steps: the steps completed since the start of the
+/// run, which a reset does not restart (output ticks do).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Steps {
+    /// Steps completed before the last reset.
+    base: u64,
+}
+
+impl Steps {
+    /// The step of `event`: an output's, or the one before which an input takes effect. A
+    /// reset (and the loop's stop) comes after `after_tick`; a reset starts the ticks anew.
+    pub fn of(&mut self, event: &Event) -> u64 {
+        let tick = match event {
+            Event::Tick(t) => t.output.tick,
+            Event::Joint(j) => j.tick,
+            Event::Command(c) => c.effective_tick,
+            Event::ParamChange(p) => p.effective_tick,
+            Event::CommandArray { effective_tick, .. }
+            | Event::WatchdogTrip { effective_tick, .. } => *effective_tick,
+            Event::Reset { after_tick } => {
+                self.base += after_tick;
+                return self.base;
+            }
+            Event::Stopped { after_tick } => return self.base + after_tick,
+        };
+        self.base + tick.saturating_sub(1)
+    }
 }
 
 /// What a sink and its receiver share.
@@ -179,26 +230,37 @@ impl<T> Sink<T> {
     }
 
     /// Hands an event over without waiting (lock-free); if the queue is full or the consumer
-    /// is gone, the event is dropped and counted.
-    pub fn offer(&self, event: T) {
+    /// is gone, the event is dropped and counted. Returns whether it was queued.
+    pub fn offer(&self, event: T) -> bool {
         if !self.shared.receiver_alive.load(Ordering::Acquire) {
-            return self.count_drop();
+            self.count_drop();
+            return false;
         }
         match self.shared.queue.push(event) {
-            Ok(()) => self.wake(),
-            Err(_) => self.count_drop(),
+            Ok(()) => {
+                self.wake();
+                true
+            }
+            Err(_) => {
+                self.count_drop();
+                false
+            }
         }
     }
 
     /// Hands an event over, waiting for room (only for `lockstep`, which has no deadline);
-    /// counted as dropped only if the consumer is gone.
-    pub fn deliver(&self, mut event: T) {
+    /// counted as dropped only if the consumer is gone. Returns whether it was queued.
+    pub fn deliver(&self, mut event: T) -> bool {
         loop {
             if !self.shared.receiver_alive.load(Ordering::Acquire) {
-                return self.count_drop();
+                self.count_drop();
+                return false;
             }
             match self.shared.queue.push(event) {
-                Ok(()) => return self.wake(),
+                Ok(()) => {
+                    self.wake();
+                    return true;
+                }
                 Err(back) => {
                     event = back;
                     self.wake();
@@ -264,32 +326,110 @@ impl<T> Drop for SinkReceiver<T> {
 /// The loop's optional consumers.
 #[derive(Debug, Clone, Default)]
 pub struct Sinks {
-    /// Publishing on ROS; receives [`Event::Tick`] and [`Event::Joint`] only.
+    /// Publishing on ROS; receives the outputs ([`Event::is_output`]) only.
     pub publish: Option<Sink<Routed>>,
     /// Recording; receives every event.
-    pub record: Option<Sink<Routed>>,
+    pub record: Option<RecordSinks>,
+    /// Numbers the events as they leave.
+    steps: Steps,
 }
 
 impl Sinks {
+    pub fn new(publish: Option<Sink<Routed>>, record: Option<RecordSinks>) -> Self {
+        Sinks {
+            publish,
+            record,
+            steps: Steps::default(),
+        }
+    }
+
     /// Hands `event` of `valve` (`None`: the bank) to every sink that wants it; `wait`
     /// selects [`Sink::deliver`].
-    pub fn emit(&self, valve: Option<usize>, event: Event, wait: bool) {
+    pub fn emit(&mut self, valve: Option<usize>, event: Event, wait: bool) {
+        let step = self.steps.of(&event);
         let hand = |s: &Sink<Routed>, event: Event| {
-            let r = Routed { valve, event };
+            let r = Routed { valve, step, event };
             if wait {
                 s.deliver(r)
             } else {
                 s.offer(r)
             }
         };
-        if let Some(p) = &self.publish {
-            if matches!(event, Event::Tick(_) | Event::Joint(_)) {
-                hand(p, event.clone());
-            }
+        let output = event.is_output();
+        if let (Some(p), true) = (&self.publish, output) {
+            hand(p, event.clone());
         }
-        if let Some(r) = &self.record {
-            hand(r, event);
+        let Some(r) = &self.record else {
+            return;
+        };
+        if output {
+            hand(&r.outputs, event);
+        } else if !hand(&r.inputs, event) {
+            // The first loss counts: everything the recording holds before it replays.
+            let _ = (r.lost_from).compare_exchange(NONE_LOST, step, Ordering::Release, Ordering::Relaxed);
         }
+    }
+}
+
+/// [`RecordSinks::lost_from`] while no input is lost.
+const NONE_LOST: u64 = u64::MAX;
+
+/// The recording's queues: the run's inputs (never thinned: sized to hold seconds of a command
+/// flood while the recording thread takes none) and its outputs (thinned when the recording
+/// thread falls behind).
+#[derive(Debug, Clone)]
+pub struct RecordSinks {
+    pub inputs: Sink<Routed>,
+    pub outputs: Sink<Routed>,
+    /// The step of the first input lost ([`NONE_LOST`]: none).
+    lost_from: Arc<AtomicU64>,
+}
+
+/// The recording thread's ends of [`RecordSinks`].
+#[derive(Debug)]
+pub struct RecordReceivers {
+    pub inputs: SinkReceiver<Routed>,
+    pub outputs: SinkReceiver<Routed>,
+    lost_from: Arc<AtomicU64>,
+}
+
+impl RecordSinks {
+    /// Queues for `inputs` and `outputs` events.
+    pub fn bounded(inputs: usize, outputs: usize) -> (RecordSinks, RecordReceivers) {
+        let (in_tx, in_rx) = Sink::bounded(inputs);
+        let (out_tx, out_rx) = Sink::bounded(outputs);
+        let lost_from = Arc::new(AtomicU64::new(NONE_LOST));
+        let sinks = RecordSinks {
+            inputs: in_tx,
+            outputs: out_tx,
+            lost_from: lost_from.clone(),
+        };
+        let receivers = RecordReceivers {
+            inputs: in_rx,
+            outputs: out_rx,
+            lost_from,
+        };
+        (sinks, receivers)
+    }
+
+    /// Events of either queue dropped so far.
+    pub fn dropped(&self) -> u64 {
+        self.inputs.dropped() + self.outputs.dropped()
+    }
+}
+
+impl RecordReceivers {
+    /// The step before which the first lost input was to take effect, if one was lost. Read
+    /// after taking outputs: an output queued after the loss finds it set.
+    pub fn inputs_lost_from(&self) -> Option<u64> {
+        let step = self.lost_from.load(Ordering::Acquire);
+        (step != NONE_LOST).then_some(step)
+    }
+
+    /// Outputs and inputs dropped so far.
+    pub fn dropped(&self) -> (u64, u64) {
+        let n = |s: &Arc<Shared<Routed>>| s.dropped.load(Ordering::Relaxed);
+        (n(&self.outputs.shared), n(&self.inputs.shared))
     }
 }
 
@@ -368,24 +508,21 @@ mod tests {
     #[test]
     fn deliver_waits_for_room_and_loses_nothing() {
         let (sink, rx) = Sink::bounded(2);
-        let producer = std::thread::spawn(move || (0..100).for_each(|n| sink.deliver(tick(n))));
+        let producer = std::thread::spawn(move || (0..100).all(|n| sink.deliver(tick(n))));
         let mut got = Vec::new();
         while got.len() < 100 {
             got.extend(rx.recv_timeout(Duration::from_secs(10)));
         }
-        producer.join().unwrap();
+        assert!(producer.join().unwrap());
         assert_eq!(got, (0..100).map(tick).collect::<Vec<_>>());
         assert_eq!(rx.try_recv(), Err(TryRecvError::Disconnected));
     }
 
     #[test]
-    fn publish_sink_gets_ticks_only_record_sink_everything() {
+    fn publish_sink_gets_outputs_only_record_sinks_split_inputs_from_outputs() {
         let (p, prx) = Sink::bounded(8);
-        let (r, rrx) = Sink::bounded(8);
-        let sinks = Sinks {
-            publish: Some(p),
-            record: Some(r),
-        };
+        let (r, rrx) = RecordSinks::bounded(8, 8);
+        let mut sinks = Sinks::new(Some(p), Some(r));
         let change = Event::ParamChange(ParamChangeEvent {
             effective_tick: 3,
             name: "supply_pressure".into(),
@@ -393,14 +530,54 @@ mod tests {
         });
         sinks.emit(Some(1), tick(1), false);
         sinks.emit(None, change.clone(), true);
-        let routed = |valve, event| Routed { valve, event };
+        let routed = |valve, step, event| Routed { valve, step, event };
         assert_eq!(
             prx.try_iter().collect::<Vec<_>>(),
-            vec![routed(Some(1), tick(1))]
+            vec![routed(Some(1), 0, tick(1))]
         );
         assert_eq!(
-            rrx.try_iter().collect::<Vec<_>>(),
-            vec![routed(Some(1), tick(1)), routed(None, change)]
+            rrx.outputs.try_iter().collect::<Vec<_>>(),
+            vec![routed(Some(1), 0, tick(1))]
         );
+        assert_eq!(
+            rrx.inputs.try_iter().collect::<Vec<_>>(),
+            vec![routed(None, 2, change)]
+        );
+        assert_eq!(rrx.inputs_lost_from(), None);
+    }
+
+    /// Steps count on through a reset, which restarts the ticks.
+    #[test]
+    fn steps_number_events_across_resets() {
+        let mut steps = Steps::default();
+        let of = |steps: &mut Steps, e: Event| steps.of(&e);
+        assert_eq!(of(&mut steps, tick(1)), 0);
+        assert_eq!(of(&mut steps, tick(40)), 39);
+        assert_eq!(of(&mut steps, Event::Reset { after_tick: 40 }), 40);
+        assert_eq!(of(&mut steps, tick(1)), 40);
+        assert_eq!(of(&mut steps, Event::Stopped { after_tick: 5 }), 45);
+    }
+
+    /// The bug: one record queue for everything dropped commands with ticks under overload,
+    /// and the recording could not tell which step the loss began at.
+    #[test]
+    fn a_full_input_queue_marks_the_first_lost_step_and_outputs_drop_alone() {
+        let (r, rrx) = RecordSinks::bounded(2, 1);
+        let mut sinks = Sinks::new(None, Some(r.clone()));
+        let command = |effective_tick| {
+            Event::WatchdogTrip {
+                effective_tick,
+                failsafe_voltage: 5.0,
+            }
+        };
+        for t in 1..=3 {
+            sinks.emit(Some(0), command(t), false);
+            sinks.emit(Some(0), tick(t), false);
+        }
+        sinks.emit(Some(0), command(4), false);
+        assert_eq!(rrx.dropped(), (2, 2));
+        assert_eq!(r.dropped(), 4);
+        assert_eq!(rrx.inputs_lost_from(), Some(2), "the third command, before step 2");
+        assert_eq!(rrx.inputs.try_iter().count(), 2);
     }
 }

@@ -249,7 +249,7 @@ pub struct Recorder<W: Write + Seek = SyncedFile> {
     next_flush: Option<Instant>,
     ticks_written: u64,
     messages_written: u64,
-    dropped_upstream: u64,
+    losses: Losses,
     bytes: Arc<AtomicU64>,
     error: Option<Error>,
 }
@@ -440,7 +440,7 @@ impl<W: Write + Seek> Recorder<W> {
             next_flush: None,
             ticks_written: 0,
             messages_written: 0,
-            dropped_upstream: 0,
+            losses: Losses::default(),
             bytes,
             error: None,
         })
@@ -609,10 +609,23 @@ impl<W: Write + Seek> Recorder<W> {
         }
     }
 
-    /// Events the shell's own queue dropped before they reached the recorder (the node's record
-    /// sink): written to the final metadata record.
-    pub fn set_dropped_upstream(&mut self, n: u64) {
-        self.dropped_upstream = n;
+    /// Declare that the outputs of `count` steps from `step` on are not all in the file (the
+    /// shell thinned them under overload); replay re-simulates through them.
+    pub fn gap(&mut self, step: u64, count: u64, time_ns: i64) {
+        self.losses.not_recorded += count;
+        self.schedule(0, &ScheduleEvent::gap(step, count, time_ns));
+    }
+
+    /// Declare that inputs were lost from `step` on: the file replays up to there.
+    pub fn inputs_lost(&mut self, step: u64, time_ns: i64) {
+        self.losses.inputs_lost_from.get_or_insert(step);
+        self.schedule(0, &ScheduleEvent::inputs_lost(step, time_ns));
+    }
+
+    /// Events the shell's own queues dropped before they reached the recorder (the node's
+    /// record sinks), `inputs` of them inputs: written to the final metadata record.
+    pub fn set_dropped_upstream(&mut self, total: u64, inputs: u64) {
+        (self.losses.upstream, self.losses.inputs) = (total, inputs);
     }
 
     /// Flush if `flush_interval` has passed since the last flush (or since the first poll).
@@ -716,14 +729,12 @@ impl<W: Write + Seek> Recorder<W> {
             return;
         }
         let count = |v: u64| v.to_string();
-        let metadata = BTreeMap::from([
+        let mut metadata = BTreeMap::from([
             ("ticks_written".to_string(), count(self.ticks_written)),
             ("messages_written".to_string(), count(self.messages_written)),
-            // Keys of format version 1, when a queue inside the recorder could drop; a
-            // lossless recorder drops nothing.
-            ("dropped_ticks".to_string(), count(0)),
-            ("dropped_events".to_string(), count(0)),
-            ("dropped_upstream".to_string(), count(self.dropped_upstream)),
+            ("dropped_ticks".to_string(), count(self.losses.not_recorded)),
+            ("dropped_events".to_string(), count(self.losses.inputs)),
+            ("dropped_upstream".to_string(), count(self.losses.upstream)),
             (
                 "end_time_ns".to_string(),
                 chrono::Utc::now()
@@ -736,6 +747,9 @@ impl<W: Write + Seek> Recorder<W> {
                 self.param_changes.join("\n"),
             ),
         ]);
+        if let Some(step) = self.losses.inputs_lost_from {
+            metadata.insert("inputs_lost_from_step".to_string(), count(step));
+        }
         let meta = Metadata {
             name: FINAL_METADATA.to_string(),
             metadata,
@@ -752,6 +766,18 @@ impl<W: Write + Seek> Recorder<W> {
             }
         }
     }
+}
+
+/// What the shell lost before the recorder, for the final metadata record.
+#[derive(Debug, Clone, Copy, Default)]
+struct Losses {
+    /// Events the shell's queues dropped, and the inputs among them.
+    upstream: u64,
+    inputs: u64,
+    /// Steps declared not (fully) recorded.
+    not_recorded: u64,
+    /// The first step the lost inputs affected.
+    inputs_lost_from: Option<u64>,
 }
 
 /// Log and publish time of a command's message.

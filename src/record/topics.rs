@@ -167,6 +167,8 @@ impl ScheduleEvent {
     pub const KIND_COMMAND: u8 = 0;
     pub const KIND_PARAMETER: u8 = 1;
     pub const KIND_RESET: u8 = 2;
+    pub const KIND_GAP: u8 = 3;
+    pub const KIND_INPUTS_LOST: u8 = 4;
     pub const TYPE_INTEGER: u8 = 2;
     pub const TYPE_DOUBLE: u8 = 3;
     pub const TYPE_STRING: u8 = 4;
@@ -219,6 +221,24 @@ impl ScheduleEvent {
             receive_time_ns: time_ns,
             source_time_ns: time_ns,
             ..ScheduleEvent::default()
+        }
+    }
+
+    /// The declaration that the outputs of `count` steps from `step` on are not (all) in the
+    /// file: the recorder fell behind and they were thinned.
+    pub fn gap(step: u64, count: u64, time_ns: i64) -> Self {
+        ScheduleEvent {
+            kind: Self::KIND_GAP,
+            integer_value: count.min(i64::MAX as u64) as i64,
+            ..ScheduleEvent::reset(step, time_ns)
+        }
+    }
+
+    /// The declaration that inputs were lost from `step` on: the run replays up to there.
+    pub fn inputs_lost(step: u64, time_ns: i64) -> Self {
+        ScheduleEvent {
+            kind: Self::KIND_INPUTS_LOST,
+            ..ScheduleEvent::reset(step, time_ns)
         }
     }
 

@@ -246,11 +246,19 @@ fn recorder(o: &mut String, f: &BTreeMap<String, String>) {
     let g = |k: &str| f.get(k).map_or("?", |v| v.as_str());
     outln!(
         o,
-        "recorder:  {} ticks written, {} ticks and {} input events dropped",
+        "recorder:  {} ticks written, {} ticks not recorded (thinned under overload; replay \
+         re-simulates through them), {} input events lost",
         g("ticks_written"),
         g("dropped_ticks"),
         g("dropped_events")
     );
+    if let Some(step) = f.get("inputs_lost_from_step") {
+        outln!(
+            o,
+            "           inputs lost from step {step}: the file replays up to there (replay \
+             exits 3)"
+        );
+    }
     let changes = g("parameter_changes");
     if !changes.is_empty() {
         outln!(o, "parameter changes (step name=value):");

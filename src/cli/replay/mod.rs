@@ -88,6 +88,10 @@ pub fn run(args: Args) -> Result<ExitCode, Error> {
             let _ = writeln!(std::io::stdout().lock(), "{}", identical(&r));
             Ok(ExitCode::SUCCESS)
         }
+        Outcome::InputsLost(r) => {
+            let _ = writeln!(std::io::stdout().lock(), "{}", identical(&r));
+            Ok(ExitCode::from(INPUTS_LOST))
+        }
         Outcome::Diverged(d, r) => Err(Error::Diverged {
             divergence: d,
             note: if r.dropped_upstream > 0 {
@@ -103,7 +107,11 @@ pub fn run(args: Args) -> Result<ExitCode, Error> {
     }
 }
 
-/// The line a bit-exact replay prints.
+/// The exit code of a replay that verified a recording up to the step from which it lost
+/// inputs.
+pub const INPUTS_LOST: u8 = 3;
+
+/// The line a bit-exact replay prints (up to the loss of inputs, if the file declares one).
 fn identical(r: &Report) -> String {
     let run = r.info.as_ref().map_or(String::new(), |i| {
         let valves = match i.valves.as_slice() {
@@ -112,18 +120,33 @@ fn identical(r: &Report) -> String {
         };
         format!(" ({} run, clock {}, {valves})", i.source, i.clock_mode)
     });
+    let upto = match r.inputs_lost_from {
+        Some(step) => format!(" up to step {step}"),
+        None => String::new(),
+    };
     format!(
-        "replay: identical{run}: {} steps re-simulated, {} output messages reproduced bit for \
-         bit; {} commands, {} parameter changes, {} resets applied{}{}",
+        "replay: identical{upto}{run}: {} steps re-simulated, {} output messages reproduced bit \
+         for bit; {} commands, {} parameter changes, {} resets applied{}{}{}",
         r.steps,
         r.messages_checked,
         r.commands_applied,
         r.parameter_changes,
         r.resets,
-        if r.dropped_ticks > 0 {
-            format!("; {} ticks were dropped while recording", r.dropped_ticks)
+        if r.ticks_not_recorded > 0 {
+            format!(
+                "; {} ticks were not recorded (the recorder fell behind; re-simulated through)",
+                r.ticks_not_recorded
+            )
         } else {
             String::new()
+        },
+        match r.inputs_lost_from {
+            Some(step) => format!(
+                "; inputs were lost from step {step} on (the record input queue overflowed): \
+                 {} later output messages not checked",
+                r.outputs_unchecked
+            ),
+            None => String::new(),
         },
         if r.complete {
             ""

@@ -483,6 +483,11 @@ impl Core {
         self.tick(Time::default(), out);
     }
 
+    /// The last tick run (0: none since the start or the last reset).
+    pub fn last_tick(&self) -> u64 {
+        self.last_tick
+    }
+
     /// The first valve's last tick: the reply to `~/step`.
     pub fn last_step(&self) -> Result<TickEvent, StepError> {
         self.slots[0].last.ok_or(StepError::NoTickYet)

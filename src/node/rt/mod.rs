@@ -59,7 +59,7 @@ pub use self::core::{
     ValveCounts, MAX_STEP_TICKS, RESYNC_AFTER,
 };
 
-use super::sink::{Sink, Sinks, TickEvent};
+use super::sink::{Event, Sink, Sinks, TickEvent};
 use margin::SpinMargin;
 pub use os::now_stamp;
 pub use stats::{LoopStats, Window};
@@ -126,7 +126,7 @@ impl Outlets {
     }
 
     /// Publishes the core's totals, then hands over (and clears) `effects` in order.
-    fn flush(&self, core: &Core, effects: &mut Vec<Effect>) {
+    fn flush(&mut self, core: &Core, effects: &mut Vec<Effect>) {
         self.stats.store(&core.counts());
         self.stats.store_valves(core.valve_counts());
         for e in effects.drain(..) {
@@ -193,12 +193,24 @@ impl Loop {
         }
     }
 
-    /// Runs until the stop flag is set.
+    /// A `lockstep` loop that offers its events as a timed loop does, dropping what does not
+    /// fit: overload made deterministic, for tests.
+    #[cfg(test)]
+    pub(crate) fn dropping(mut self) -> Self {
+        self.outlets.wait = false;
+        self
+    }
+
+    /// Runs until the stop flag is set; the last event says after which tick it stopped.
     pub fn run(mut self) {
         match self.core.settings().clock_mode {
             ClockMode::Lockstep => self.run_lockstep(),
             ClockMode::Wall | ClockMode::Sim => self.run_timed(),
         }
+        let stopped = Event::Stopped {
+            after_tick: self.core.last_tick(),
+        };
+        self.outlets.sinks.emit(None, stopped, true);
     }
 
     fn run_timed(&mut self) {

@@ -5,24 +5,21 @@ use std::sync::{atomic::Ordering::Relaxed, Arc};
 use super::core::tests::{bank, core_of};
 use super::*;
 use crate::model::CommandOutcome;
-use crate::node::sink::{CommandEvent, Event, Routed, Sink, SinkReceiver};
+use crate::node::sink::{CommandEvent, Event, RecordReceivers, RecordSinks, Sink};
 
 /// One valve at the default preset in lock-step, its watchdog at 10 ms.
-fn lockstep_loop() -> (Loop, Arc<LoopStats>, SinkReceiver<Routed>) {
+fn lockstep_loop() -> (Loop, Arc<LoopStats>, RecordReceivers) {
     let spec = bank(&[""], |_, _| {}, Vec::new());
     let mut settings = core_of(&spec, ClockMode::Lockstep, |_| {})
         .settings()
         .clone();
     settings.watchdogs[0].timeout_s = 0.01;
-    let (sink, rx) = Sink::bounded(100_000);
+    let (sinks, rx) = RecordSinks::bounded(100_000, 100_000);
     let (_ctl_tx, ctl_rx) = std::sync::mpsc::sync_channel(1);
     let (ntx, _nrx) = Sink::bounded(16);
     let stats = Arc::new(LoopStats::default());
     let wiring = Wiring {
-        sinks: Sinks {
-            publish: None,
-            record: Some(sink),
-        },
+        sinks: Sinks::new(None, Some(sinks)),
         stats: stats.clone(),
         control: ctl_rx,
         notices: ntx,
@@ -74,9 +71,9 @@ fn events_carry_effective_ticks_and_watchdog_trips() {
     assert_eq!(stats.watchdog_trips.load(Relaxed), 1);
     assert_eq!(stats.ticks.load(Relaxed), limit as u64 + 5);
     assert_eq!(stats.commands.load(Relaxed), 1);
-    let events: Vec<Event> = rx.try_iter().map(|r| r.event).collect();
+    let inputs: Vec<Event> = rx.inputs.try_iter().map(|r| r.event).collect();
     assert!(matches!(
-        events[0],
+        inputs[0],
         Event::Command(CommandEvent {
             value: 7.5,
             effective_tick: 1,
@@ -84,7 +81,7 @@ fn events_carry_effective_ticks_and_watchdog_trips() {
             ..
         })
     ));
-    let trip = events
+    let trip = inputs
         .iter()
         .find_map(|e| match e {
             Event::WatchdogTrip { effective_tick, .. } => Some(*effective_tick),
@@ -92,12 +89,17 @@ fn events_carry_effective_ticks_and_watchdog_trips() {
         })
         .unwrap();
     assert_eq!(trip, limit as u64 + 1);
-    // Every tick reached the sink, in order, after the command.
-    let ticks: Vec<u64> = events
-        .iter()
-        .filter_map(|e| match e {
-            Event::Tick(t) => Some(t.output.tick),
+    // Every tick reached the output queue, in order, each numbered with its step.
+    let ticks: Vec<(u64, u64)> = (rx.outputs.try_iter())
+        .filter_map(|r| match r.event {
+            Event::Tick(t) => Some((r.step, t.output.tick)),
             _ => None,
+        })
+        .collect();
+    let ticks: Vec<u64> = (ticks.iter())
+        .map(|&(step, tick)| {
+            assert_eq!(step + 1, tick, "no reset: step = tick - 1");
+            tick
         })
         .collect();
     assert_eq!(ticks, (1..=limit as u64 + 5).collect::<Vec<_>>());

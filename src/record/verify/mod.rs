@@ -15,6 +15,12 @@
 //! watchdog trips while the terminal's earlier valves are already out). `joint_states` is
 //! compared bit for bit like the valves' outputs.
 //!
+//! A node that fell behind declares what it did not record in the first valve's schedule:
+//! the steps whose outputs were thinned (`KIND_GAP`: re-simulated, counted in
+//! [`Report::ticks_not_recorded`]) and the step from which inputs were lost
+//! (`KIND_INPUTS_LOST`: outputs from there on are not checked, the outcome is
+//! [`Outcome::InputsLost`]).
+//!
 //! [`table`]: crate::model::actuator::table
 
 use std::collections::{BTreeMap, VecDeque};
@@ -87,11 +93,15 @@ pub struct Report {
     pub resets: u64,
     /// Whether the file was finalized (summary and footer present).
     pub complete: bool,
-    /// Ticks the recorder dropped (from the final record): their messages are missing, the
+    /// Steps the file declares not (fully) recorded: their outputs are missing, the
     /// re-simulation runs through them.
-    pub dropped_ticks: u64,
-    /// Events the node's own record queue dropped under overload (ticks or inputs: if inputs
-    /// were among them, the re-simulation diverges).
+    pub ticks_not_recorded: u64,
+    /// The step from which the file declares inputs lost: outputs from there on are not
+    /// checked.
+    pub inputs_lost_from: Option<u64>,
+    /// Output messages of steps after the loss of inputs, not checked.
+    pub outputs_unchecked: u64,
+    /// Events the node's own record queues dropped under overload (from the final record).
     pub dropped_upstream: u64,
 }
 
@@ -100,6 +110,9 @@ pub struct Report {
 pub enum Outcome {
     /// Every recorded output was reproduced bit for bit.
     Identical(Report),
+    /// Inputs were lost from [`Report::inputs_lost_from`] on; every recorded output before that
+    /// step was reproduced bit for bit.
+    InputsLost(Report),
     Diverged(Box<Divergence>, Report),
 }
 
@@ -135,13 +148,16 @@ fn run(path: &Path, allow_truncated: bool) -> Result<Outcome, Error> {
     if let Some(d) = st.flush()? {
         return Ok(Outcome::Diverged(Box::new(d), st.report));
     }
-    Ok(Outcome::Identical(st.report))
+    match st.report.inputs_lost_from {
+        None => Ok(Outcome::Identical(st.report)),
+        Some(_) => Ok(Outcome::InputsLost(st.report)),
+    }
 }
 
 /// A first linear pass over `path`: every CRC is checked (chunks, data section, summary), and
 /// the re-simulation is bounded by the ticks the file holds: the most messages of any one
-/// channel (every written tick has one message per output channel) plus the ticks the
-/// recorder says it dropped, at most as many as it wrote. A step beyond that is damage.
+/// channel (every written tick has one message per output channel), raised by each gap the
+/// file declares before the outputs that follow it. A step beyond that is damage.
 fn step_limit(path: &Path, allow_truncated: bool) -> Result<u64, Error> {
     let mut s = scan(path)?;
     match s.problem.take() {
@@ -149,12 +165,7 @@ fn step_limit(path: &Path, allow_truncated: bool) -> Result<u64, Error> {
         Some(Error::Truncated { .. }) if allow_truncated => {}
         Some(e) => return Err(e),
     }
-    let written = s.channels.values().map(|c| c.count).max().unwrap_or(0);
-    let dropped = s
-        .metadata(FINAL_METADATA)
-        .and_then(|m| m.get("dropped_ticks")?.parse::<u64>().ok())
-        .unwrap_or(0);
-    Ok(written.saturating_add(dropped.min(written)))
+    Ok(s.channels.values().map(|c| c.count).max().unwrap_or(0))
 }
 
 /// A recorded output waiting for every input of its step: (channel, topic, log time, step,
@@ -275,10 +286,9 @@ impl State {
                         .and_then(|v| v.parse::<u64>().ok())
                         .unwrap_or(0)
                 };
-                if n("dropped_events") > 0 {
+                if n("dropped_events") > 0 && self.report.inputs_lost_from.is_none() {
                     return Err(Error::DroppedEvents(n("dropped_events")));
                 }
-                self.report.dropped_ticks = n("dropped_ticks");
                 self.report.dropped_upstream = n("dropped_upstream");
             }
             Record::Message { header, data } => return self.message(&header, &data),
@@ -374,7 +384,19 @@ impl State {
         match channel {
             Channel::Valve(v, Role::Schedule) => {
                 let ev: ScheduleEvent = decode(&topic, header.sequence, data)?;
-                self.pending.push_back((v, ev));
+                match ev.kind {
+                    // Declarations: they precede the outputs they concern.
+                    ScheduleEvent::KIND_GAP => {
+                        let n = u64::try_from(ev.integer_value).unwrap_or(0);
+                        self.limit = self.limit.saturating_add(n);
+                        self.report.ticks_not_recorded += n;
+                    }
+                    ScheduleEvent::KIND_INPUTS_LOST => {
+                        let from = self.report.inputs_lost_from.get_or_insert(ev.step);
+                        *from = (*from).min(ev.step);
+                    }
+                    _ => self.pending.push_back((v, ev)),
+                }
                 return Ok(None);
             }
             Channel::Valve(_, Role::Command) | Channel::Terminal(TerminalRole::CommandVoltages) => {
@@ -384,6 +406,10 @@ impl State {
             _ => {}
         }
         let step = self.output_step(header.sequence)?;
+        if self.report.inputs_lost_from.is_some_and(|from| step >= from) {
+            self.report.outputs_unchecked += 1;
+            return Ok(None);
+        }
         let mut found = None;
         if self.deferred.first().is_some_and(|d| d.3 != step) {
             found = self.flush()?;
