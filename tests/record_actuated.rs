@@ -107,7 +107,7 @@ fn record_cylinder(dir: &Path) -> (PathBuf, Vec<JointState>) {
 fn identical(path: &Path) -> Report {
     match verify(path, false).unwrap() {
         Outcome::Identical(r) => r,
-        Outcome::Diverged(d, _) => panic!("{d}"),
+        other => panic!("{other:?}"),
     }
 }
 

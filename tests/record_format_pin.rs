@@ -35,8 +35,10 @@ impl Seek for Shared {
 
 /// First pinned with the recorder of 6abd050 (model version 1; the terminal recorder passed it
 /// unchanged), re-pinned for model version 2: the same bytes except the model's outputs and the
-/// `model_version` metadata.
-const PINNED: u64 = 0x9a70_92ff_80e3_1536;
+/// `model_version` metadata; re-pinned when the `ScheduleEvent` schema gained the declarations
+/// of thinned ticks and lost inputs (`KIND_GAP`, `KIND_INPUTS_LOST`): the same bytes except
+/// that schema's text.
+const PINNED: u64 = 0x1256_bf05_7f7c_1833;
 
 #[test]
 fn a_single_valve_recording_is_byte_for_byte_the_format_before_terminals() {

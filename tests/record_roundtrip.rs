@@ -139,7 +139,7 @@ fn replay_is_bit_exact_with_every_compression() {
                 assert_eq!(r.resets, 1);
                 assert!(r.complete);
             }
-            Outcome::Diverged(d, _) => panic!("{d}"),
+            other => panic!("{other:?}"),
         }
     }
 }
@@ -211,7 +211,7 @@ fn truncated_files_fail_cleanly_and_their_readable_part_replays() {
                     assert!(!r.complete);
                     assert!(r.steps > 500, "only {} steps readable", r.steps);
                 }
-                Outcome::Diverged(d, _) => panic!("{d}"),
+                other => panic!("{other:?}"),
             }
         }
     }
@@ -269,7 +269,9 @@ fn empty_random_and_corrupt_files_fail_cleanly() {
         std::fs::write(&p, &b).unwrap();
         match verify(&p, false) {
             Err(_) | Ok(Outcome::Diverged(..)) => {}
-            Ok(Outcome::Identical(_)) => panic!("corruption at {at} not detected"),
+            Ok(Outcome::Identical(_) | Outcome::InputsLost(_)) => {
+                panic!("corruption at {at} not detected")
+            }
         }
     }
 }
@@ -372,7 +374,7 @@ fn a_killed_recorder_leaves_a_file_readable_up_to_the_last_flush() {
     assert_eq!(s.messages, 500 * 4 + 1);
     match verify(&killed, true).unwrap() {
         Outcome::Identical(r) => assert_eq!(r.steps, 500),
-        Outcome::Diverged(d, _) => panic!("{d}"),
+        other => panic!("{other:?}"),
     }
     drop(rec);
     assert!(scan(&dir.join("run.mcap")).unwrap().complete);

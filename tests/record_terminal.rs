@@ -140,7 +140,7 @@ fn a_terminal_recording_replays_every_valve_bit_for_bit() {
             assert_eq!(r.resets, 1);
             assert_eq!(r.info.unwrap(), terminal_info());
         }
-        Outcome::Diverged(d, _) => panic!("{d}"),
+        other => panic!("{other:?}"),
     }
 }
 
