@@ -7,9 +7,9 @@
 //! `/diagnostics` shows.
 //!
 //! **Overload.** Replay needs every input and recomputes every output, so the two are queued
-//! apart. The input queue ([`INPUT_QUEUE`]) holds seconds of a command flood while this thread
-//! takes nothing; each pass takes the outputs queued, then every input queued by then, and
-//! writes the inputs first: an input is queued before the outputs it affects, so each step's
+//! apart. The input queue ([`INPUT_QUEUE`]) holds most of a second of a command flood while
+//! this thread takes nothing; each pass takes the outputs queued, then every input queued by
+//! then, and writes the inputs first: an input is queued before the outputs it affects, so each step's
 //! inputs come before its outputs in the file. When this thread falls behind (a CPU-starved
 //! machine), outputs that do not fit are dropped: the steps whose outputs are missing or
 //! incomplete are declared in the file where they are missing (a `KIND_GAP` schedule entry),
@@ -47,9 +47,10 @@ use super::sink::{
     SinkReceiver,
 };
 
-/// Input events the record input queue holds: 3 s of a flood of 21 000 commands a second (the
-/// most a `ros2 topic pub`/rclpy flood delivers to one node here) with nothing taken.
-pub const INPUT_QUEUE: usize = 65_536;
+/// Input events the record input queue holds: 0.78 s of a flood of 21 000 commands a second
+/// while the recording thread takes nothing (it takes the inputs first at every pass, every
+/// [`POLL`] at the latest). 3.5 MiB (an event takes 216 bytes).
+pub const INPUT_QUEUE: usize = 16_384;
 
 /// Output events the record output queue holds (8 s of one valve at 1 kHz, 0.2 s of a
 /// 40-valve terminal; this thread takes them every [`POLL`]).
@@ -792,7 +793,9 @@ mod tests {
             use crate::node::rt::core::tests::{bank, core_of};
             use crate::node::rt::{ClockMode, Loop, OsRequests, Wiring};
             let spec = bank(valves, |_, _| {}, Vec::new());
-            let settings = core_of(&spec, ClockMode::Lockstep, |_| {}).settings().clone();
+            let settings = core_of(&spec, ClockMode::Lockstep, |_| {})
+                .settings()
+                .clone();
             let (sinks, rx) = RecordSinks::bounded(inputs, outputs);
             let (control, control_rx) = std::sync::mpsc::sync_channel(16);
             let (notices, _) = crate::node::sink::Sink::bounded(16);
@@ -901,7 +904,10 @@ mod tests {
         assert!(outputs_dropped > 400, "{outputs_dropped} dropped");
         let warnings: Vec<_> = log.iter().filter(|(s, _)| *s == LogLevel::Warn).collect();
         assert_eq!(warnings.len(), 2, "once a second while it happens: {log:?}");
-        assert!(warnings[0].1.contains("tick outputs not recorded"), "{log:?}");
+        assert!(
+            warnings[0].1.contains("tick outputs not recorded"),
+            "{log:?}"
+        );
         let crate::record::verify::Outcome::Identical(r) = run.replay(&mut log) else {
             panic!("not identical: {log:?}");
         };

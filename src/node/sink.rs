@@ -366,7 +366,12 @@ impl Sinks {
             hand(&r.outputs, event);
         } else if !hand(&r.inputs, event) {
             // The first loss counts: everything the recording holds before it replays.
-            let _ = (r.lost_from).compare_exchange(NONE_LOST, step, Ordering::Release, Ordering::Relaxed);
+            let _ = (r.lost_from).compare_exchange(
+                NONE_LOST,
+                step,
+                Ordering::Release,
+                Ordering::Relaxed,
+            );
         }
     }
 }
@@ -374,9 +379,9 @@ impl Sinks {
 /// [`RecordSinks::lost_from`] while no input is lost.
 const NONE_LOST: u64 = u64::MAX;
 
-/// The recording's queues: the run's inputs (never thinned: sized to hold seconds of a command
-/// flood while the recording thread takes none) and its outputs (thinned when the recording
-/// thread falls behind).
+/// The recording's queues: the run's inputs (never thinned: sized to hold most of a second of
+/// a command flood while the recording thread takes none) and its outputs (thinned when the
+/// recording thread falls behind).
 #[derive(Debug, Clone)]
 pub struct RecordSinks {
     pub inputs: Sink<Routed>,
@@ -564,11 +569,9 @@ mod tests {
     fn a_full_input_queue_marks_the_first_lost_step_and_outputs_drop_alone() {
         let (r, rrx) = RecordSinks::bounded(2, 1);
         let mut sinks = Sinks::new(None, Some(r.clone()));
-        let command = |effective_tick| {
-            Event::WatchdogTrip {
-                effective_tick,
-                failsafe_voltage: 5.0,
-            }
+        let command = |effective_tick| Event::WatchdogTrip {
+            effective_tick,
+            failsafe_voltage: 5.0,
         };
         for t in 1..=3 {
             sinks.emit(Some(0), command(t), false);
@@ -577,7 +580,11 @@ mod tests {
         sinks.emit(Some(0), command(4), false);
         assert_eq!(rrx.dropped(), (2, 2));
         assert_eq!(r.dropped(), 4);
-        assert_eq!(rrx.inputs_lost_from(), Some(2), "the third command, before step 2");
+        assert_eq!(
+            rrx.inputs_lost_from(),
+            Some(2),
+            "the third command, before step 2"
+        );
         assert_eq!(rrx.inputs.try_iter().count(), 2);
     }
 }

@@ -406,7 +406,11 @@ impl State {
             _ => {}
         }
         let step = self.output_step(header.sequence)?;
-        if self.report.inputs_lost_from.is_some_and(|from| step >= from) {
+        if self
+            .report
+            .inputs_lost_from
+            .is_some_and(|from| step >= from)
+        {
             self.report.outputs_unchecked += 1;
             return Ok(None);
         }
