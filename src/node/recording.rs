@@ -543,9 +543,10 @@ impl<W: Write + Seek> Writer<W> {
         }
     }
 
-    /// What is written so far (a write failure's status stays until the end).
+    /// What is written so far (a write failure's or a loss of inputs' status stays until the
+    /// end).
     fn refresh_status(&self) {
-        if self.reported {
+        if self.reported || self.loss_declared {
             return;
         }
         let s = self.recorder.stats();
@@ -936,6 +937,9 @@ mod tests {
         let errors: Vec<_> = log.iter().filter(|(s, _)| *s == LogLevel::Error).collect();
         assert_eq!(errors.len(), 1, "{log:?}");
         assert!(errors[0].1.contains("inputs lost from step 14"), "{log:?}");
+        // `/diagnostics` keeps showing it.
+        run.writer.refresh_status();
+        assert_eq!(run.writer.status.lock().unwrap().level, Level::Error);
         let crate::record::verify::Outcome::InputsLost(r) = run.replay(&mut log) else {
             panic!("inputs were lost: {log:?}");
         };
