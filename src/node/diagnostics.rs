@@ -496,4 +496,32 @@ mod tests {
             (DiagnosticStatus::ERROR, "disk full")
         );
     }
+
+    /// The bug: a starved recording thread lost events and `/diagnostics` gave no counts of
+    /// what replay can and cannot re-simulate through.
+    #[test]
+    fn thinned_ticks_warn_for_the_second_they_happen_and_lost_inputs_are_counted() {
+        let (config, _) = Config::from_assignments(&[]).unwrap();
+        let mut r = Reporter::new("/valve_sim");
+        let mut i = inputs(&config, Counters::default(), false);
+        i.recorder = Some(RecorderStatus {
+            level: Level::Ok,
+            message: "recording to x.mcap".into(),
+        });
+        assert_eq!(r.report(&i).status[3].level, DiagnosticStatus::OK);
+        i.counters.record_dropped = 1200;
+        let thinned = r.report(&i);
+        let rec = &thinned.status[3];
+        assert_eq!(rec.level, DiagnosticStatus::WARN);
+        assert!(
+            rec.message
+                .contains("1200 events not recorded in the last second"),
+            "{rec:?}"
+        );
+        assert!(rec.values.contains(&kv("dropped", 1200)));
+        assert_eq!(r.report(&i).status[3].level, DiagnosticStatus::OK);
+        i.counters.record_inputs_lost = 3;
+        let lost = r.report(&i);
+        assert!(lost.status[3].values.contains(&kv("inputs_lost", 3)));
+    }
 }
