@@ -329,3 +329,65 @@ fn a_terminal_file_gives_each_valve_its_profile_and_errors_name_the_field() {
         "{err}"
     );
 }
+
+/// A run of 500 steps whose outputs of steps 200..260 are missing and declared so, as a node
+/// that fell behind writes it; with `lose`, the input of step 400 is lost (applied live, not
+/// recorded) and declared.
+fn thinned_run(dir: &Path, lose: bool) -> std::path::PathBuf {
+    use valve_sim::model::{Valve, ValveParams};
+    let opts = options(dir, Compression::Zstd);
+    let mut rec = valve_sim::record::Recorder::create(&opts, &info("wall")).unwrap();
+    let mut valve = Valve::new(ValveParams::preset("mpye_5_1_8_hf").unwrap()).unwrap();
+    drive_with(&mut rec, 500, |h, step, now| {
+        if step % 100 == 0 {
+            let v = 2.0 + step as f64 / 100.0;
+            valve.command(v);
+            match (step, lose) {
+                (400, true) => h.inputs_lost(step, now),
+                _ => h.command(&topic_command(step, now, v)),
+            }
+        }
+        let out = valve.step();
+        if step == 260 {
+            h.gap(200, 60, now);
+        }
+        if !(200..260).contains(&step) {
+            h.tick(step, &out, now + PERIOD_NS);
+        }
+    });
+    rec.finish().unwrap();
+    dir.join("run.mcap")
+}
+
+/// The bug: replay called a recording the node had thinned under overload corrupt ("a
+/// message claims model step 38999, but the file holds at most 37816 ticks"), and a loss of
+/// inputs had no outcome of its own.
+#[test]
+fn replay_checks_a_thinned_recording_and_exits_3_after_a_loss_of_inputs() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
+    let thinned = thinned_run(&a, false);
+    let o = replay(&[thinned.to_str().unwrap()]);
+    let (out, err) = text(&o);
+    assert_eq!(o.status.code(), Some(0), "{out}{err}");
+    assert!(out.contains("500 steps re-simulated"), "{out}");
+    assert!(out.contains("1760 output messages"), "{out}");
+    assert!(out.contains("60 ticks were not recorded"), "{out}");
+
+    let lost = thinned_run(&b, true);
+    let p = lost.to_str().unwrap();
+    let o = replay(&[p]);
+    let (out, err) = text(&o);
+    assert_eq!(o.status.code(), Some(3), "{out}{err}");
+    assert!(out.contains("identical up to step 400"), "{out}");
+    assert!(out.contains("inputs were lost from step 400 on"), "{out}");
+    assert!(
+        out.contains("400 later output messages not checked"),
+        "{out}"
+    );
+    let o = replay(&["--info", p]);
+    let (out, err) = text(&o);
+    assert_eq!(o.status.code(), Some(0), "{out}{err}");
+    assert!(out.contains("60 ticks not recorded"), "{out}");
+    assert!(out.contains("inputs lost from step 400"), "{out}");
+}
