@@ -3,7 +3,9 @@
 Fixtures, each per test:
 - `ros_domain`: an int ROS_DOMAIN_ID that no other test, worker or run on this machine holds.
 - `workdir`: an empty temporary directory; processes start in it (the node records MCAP
-  under ./recordings by default, so recordings land here).
+  under ./recordings by default, so recordings land here). After a test that passed, every
+  recording in it must replay bit for bit (`valve_sim replay` exits 0), unless the test is
+  marked `unreplayable_recordings` (it leaves a killed or damaged file on purpose).
 - `procs`: a harness.ProcessGroup on `ros_domain`; `procs.valve_sim(*args)` starts the real
   binary, `procs.start(cmd)` anything else. Every process is stopped (SIGTERM, then SIGKILL
   after 5 s) at teardown, and a failing test's report shows each one's stdout and stderr.
@@ -30,6 +32,8 @@ _PROCS = pytest.StashKey[harness.ProcessGroup]()
 @pytest.hookimpl(wrapper=True, tryfirst=True)
 def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo) -> Iterator[None]:
     report = yield
+    if report.when == "call":
+        item._passed = report.passed  # read by the `workdir` fixture's teardown
     group = item.stash.get(_PROCS, None)
     if report.failed and group is not None and group.procs:
         report.sections.append(("processes", group.logs()))
@@ -43,11 +47,21 @@ def ros_domain() -> Iterator[int]:
     lease.release()
 
 
+def pytest_configure(config: pytest.Config) -> None:
+    config.addinivalue_line(
+        "markers",
+        "unreplayable_recordings: the test leaves recordings in its workdir that replay refuses on purpose (killed, damaged)",
+    )
+
+
 @pytest.fixture
-def workdir(tmp_path: Path) -> Path:
+def workdir(request: pytest.FixtureRequest, tmp_path: Path) -> Iterator[Path]:
     path = tmp_path / "work"
     path.mkdir()
-    return path
+    yield path
+    passed = getattr(request.node, "_passed", False)
+    if passed and request.node.get_closest_marker("unreplayable_recordings") is None:
+        harness.assert_recordings_replay(path)
 
 
 @pytest.fixture

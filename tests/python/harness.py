@@ -295,6 +295,14 @@ def recording(workdir: Path) -> Path:
     return files[0]
 
 
+def assert_recordings_replay(workdir: Path) -> None:
+    """Every MCAP recording under `workdir` (the node's, `simulate`'s, each file of a split run)
+    replays bit for bit: `valve_sim replay FILE` exits 0."""
+    for path in sorted(Path(workdir).rglob("*.mcap")):
+        r = replay(path)
+        assert r.returncode == 0, f"`valve_sim replay {path}` exited {r.returncode}: {r.stdout}{r.stderr}"
+
+
 class ProcessGroup:
     """Starts processes for one test and ends every one of them at teardown."""
 

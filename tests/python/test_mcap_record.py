@@ -272,6 +272,7 @@ def test_sigterm_mid_run_gives_an_indexed_complete_file(valve_sim, ros, workdir,
     assert names == ["valve_sim", "valve_sim.final"]
 
 
+@pytest.mark.unreplayable_recordings
 def test_sigkill_mid_run_loses_at_most_about_a_second(valve_sim, ros, workdir):
     node = valve_sim()
     states = ros.subscribe("/state", ValveState, harness.DEFAULT_QOS)
@@ -343,6 +344,7 @@ def test_replay_publish_republishes_the_recorded_states_at_the_recorded_rate(pro
         assert 1500 < rate < 2500, rate
 
 
+@pytest.mark.unreplayable_recordings
 def test_a_write_failure_while_running_reports_error_and_the_node_keeps_publishing(procs, ros, workdir):
     """The recording hits a file-size limit (RLIMIT_FSIZE, EFBIG: what a full disk looks like to
     the writer) after about a second: /diagnostics says ERROR, the node goes on publishing, and
