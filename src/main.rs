@@ -1,5 +1,6 @@
 //! `valve_sim`: subcommand dispatch. `run` (the ROS node) is the default, so
 //! `valve_sim --ros-args ...` and plain `valve_sim` start the node.
+#![deny(clippy::print_stderr)]
 
 use std::process::ExitCode;
 
@@ -49,7 +50,7 @@ fn finish<E: ExitStatus>(result: Result<ExitCode, E>) -> ExitCode {
     match result {
         Ok(code) => code,
         Err(e) => {
-            eprintln!("valve_sim: {e}");
+            valve_sim::console::line(format_args!("valve_sim: {e}"));
             ExitCode::from(e.exit_code())
         }
     }
@@ -63,11 +64,11 @@ fn unknown_subcommand(word: &str) -> ExitCode {
         .get_subcommands()
         .map(|c| c.get_name().to_string())
         .collect();
-    eprintln!(
+    valve_sim::console::line(format_args!(
         "valve_sim: unknown subcommand `{word}`; the subcommands are {} (`valve_sim` alone or \
          `valve_sim --ros-args ...` runs the node; see `valve_sim --help`)",
         names.join(", ")
-    );
+    ));
     ExitCode::from(2)
 }
 

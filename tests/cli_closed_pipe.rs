@@ -1,6 +1,7 @@
 //! Every subcommand with a standard output whose reader is already gone (`| head` that has
 //! exited): a clean exit 0, no panic (not "Broken pipe" and exit code 101, as from
-//! `valve_sim analyze | (sleep 0.05)`). Also the first word that is no subcommand.
+//! `valve_sim analyze | (sleep 0.05)`); a closed standard error, the same. Also the first word
+//! that is no subcommand.
 
 mod common;
 
@@ -97,6 +98,36 @@ fn simulate_with_a_closed_stdout_still_finishes_its_recording() {
         .unwrap();
     let stdout = String::from_utf8_lossy(&r.stdout);
     assert!(r.status.success() && stdout.contains("1000 steps"), "{r:?}");
+}
+
+#[test]
+fn a_closed_stderr_does_not_turn_simulate_s_report_into_a_panic() {
+    let dir = tempfile::tempdir().unwrap();
+    let (reader, writer) = std::io::pipe().expect("a pipe");
+    drop(reader);
+    let out = valve_sim()
+        .args([
+            "simulate",
+            "--input",
+            "step:to=7.5,at=0.1",
+            "--duration",
+            "0.2",
+            "--out",
+            "run.csv",
+            "--mcap",
+            "run.mcap",
+        ])
+        .current_dir(dir.path())
+        .stderr(writer)
+        .output()
+        .expect("run valve_sim");
+    assert_eq!(out.status.code(), Some(0), "{out:?}");
+    let r = valve_sim()
+        .args(["replay", "run.mcap"])
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    assert!(r.status.success(), "{r:?}");
 }
 
 #[test]

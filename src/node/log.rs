@@ -47,10 +47,10 @@ impl Logger {
                 LogLevel::Error => "ERROR",
                 LogLevel::Fatal => "FATAL",
             };
-            eprintln!(
+            crate::console::line(format_args!(
                 "[{tag}] [{}.{:09}] [{}]: {msg}",
                 t.sec, t.nanosec, self.name
-            );
+            ));
         }
         if let Some(h) = &self.rosout {
             // Not `rosout!`, which names the logger after the node's base name only.

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import fcntl
 import os
+import select
 import shutil
 import signal
 import subprocess
@@ -154,7 +155,9 @@ def wait_future(future: Any, timeout: float = DEFAULT_TIMEOUT, what: str = "a se
 
 
 class ManagedProcess:
-    """A subprocess with its stdout and stderr in files, always ended at teardown."""
+    """A subprocess with its stdout and stderr in files, always ended at teardown. With
+    `pipe=True` both go to one pipe instead, as in `cmd 2>&1 | head -1`, read by `head()`
+    (the log files stay empty)."""
 
     def __init__(
         self,
@@ -163,6 +166,7 @@ class ManagedProcess:
         name: str,
         env: dict[str, str],
         cwd: Path,
+        pipe: bool = False,
     ) -> None:
         self.cmd = [str(c) for c in cmd]
         self.name = name
@@ -174,7 +178,11 @@ class ManagedProcess:
         # The parent-death signal follows the thread that started the child: start processes
         # from the main thread.
         guard = ["setpriv", "--pdeathsig", "TERM", "--"] if shutil.which("setpriv") else []
+        self._pipe: int | None = None
         with open(self.stdout_path, "wb") as out, open(self.stderr_path, "wb") as err:
+            if pipe:
+                self._pipe, write_end = os.pipe()
+                out = err = write_end  # type: ignore[assignment]
             self.popen = subprocess.Popen(
                 guard + self.cmd,
                 stdin=subprocess.DEVNULL,
@@ -184,6 +192,8 @@ class ManagedProcess:
                 cwd=cwd,
                 start_new_session=True,  # a ^C of pytest does not reach it; we end it ourselves
             )
+            if pipe:
+                os.close(write_end)
         self.pid = self.popen.pid
         self.started = time.monotonic()
 
@@ -221,6 +231,24 @@ class ManagedProcess:
         except subprocess.TimeoutExpired:
             raise WaitTimeout(f"{self.name} still running {timeout:.1f} s later\n{self.log()}") from None
 
+    def head(self, lines: int = 1, timeout: float = DEFAULT_TIMEOUT) -> str:
+        """With `pipe=True`: reads the first `lines` lines of the output, then closes the pipe
+        as `| head -n LINES` does when it exits (the process's next writes fail with EPIPE).
+        Returns what it read."""
+        assert self._pipe is not None, "started without pipe=True"
+        got = b""
+        deadline = time.monotonic() + timeout
+        while got.count(b"\n") < lines:
+            if not select.select([self._pipe], [], [], max(0.0, deadline - time.monotonic()))[0]:
+                raise WaitTimeout(f"{self.name}: {lines} lines of output not there after {timeout:.1f} s: {got!r}")
+            chunk = os.read(self._pipe, 65536)
+            if not chunk:
+                raise ProcessExited(f"{self.name} closed its output after {got!r} (exit {self.popen.wait()})")
+            got += chunk
+        os.close(self._pipe)
+        self._pipe = None
+        return got.decode(errors="replace")
+
     def send_signal(self, sig: int) -> None:
         if self.running():
             self.popen.send_signal(sig)
@@ -228,6 +256,9 @@ class ManagedProcess:
     def stop(self, sig: int = signal.SIGTERM, timeout: float = 5.0) -> tuple[int, float]:
         """Sends `sig`, waits up to `timeout` s, then SIGKILLs. Returns (exit code, seconds
         from the signal to the exit). The exit code of a killed process is -9."""
+        if self._pipe is not None:  # a full pipe would block the process's writes
+            os.close(self._pipe)
+            self._pipe = None
         t0 = time.monotonic()
         if self.running():
             self.popen.send_signal(sig)
@@ -321,18 +352,22 @@ class ProcessGroup:
         env: dict[str, str] | None = None,
         cwd: Path | None = None,
         name: str | None = None,
+        pipe: bool = False,
     ) -> ManagedProcess:
         """Starts `cmd` on this test's ROS domain. `env` adds to (a None value removes from)
-        the inherited environment; cwd defaults to the test's working directory."""
+        the inherited environment; cwd defaults to the test's working directory; `pipe`: see
+        ManagedProcess."""
         name = name or f"{Path(cmd[0]).name}-{len(self.procs) + 1}"
-        proc = ManagedProcess(cmd, self.log_dir, name, self.env(env), Path(cwd or self.cwd))
+        proc = ManagedProcess(cmd, self.log_dir, name, self.env(env), Path(cwd or self.cwd), pipe)
         self.procs.append(proc)
         return proc
 
-    def valve_sim(self, *args: str, env: dict[str, str] | None = None, cwd: Path | None = None) -> ManagedProcess:
+    def valve_sim(
+        self, *args: str, env: dict[str, str] | None = None, cwd: Path | None = None, pipe: bool = False
+    ) -> ManagedProcess:
         """Starts the real valve_sim binary with `args` (e.g. "--ros-args", "-p", "rate_hz:=500")."""
         n = sum(1 for p in self.procs if p.name.startswith("valve_sim"))
-        return self.start([valve_sim_bin(), *args], env=env, cwd=cwd, name=f"valve_sim-{n + 1}")
+        return self.start([valve_sim_bin(), *args], env=env, cwd=cwd, name=f"valve_sim-{n + 1}", pipe=pipe)
 
     def stop_all(self) -> None:
         for proc in self.procs:

@@ -67,6 +67,20 @@ def test_signal_shuts_down_cleanly_within_2_s(valve_sim, ros, sig):
     assert seconds < 2.0, f"shutdown took {seconds:.2f} s"
 
 
+def test_a_closed_stderr_does_not_turn_sigint_into_a_panic(valve_sim, ros, workdir):
+    # `valve_sim 2>&1 | head -1`, or a node whose `ros2 launch` died: every line it writes
+    # after the first, the shutdown's included, goes to a closed pipe.
+    p = valve_sim(pipe=True)
+    ros.wait_for_node("valve_sim", "/", procs=[p])
+    ros.subscribe("/state", ns.ValveState).wait_for_count(10, procs=[p])
+    first = p.head(1)
+    assert first.startswith("[INFO]"), first
+    code, _seconds = p.stop(signal.SIGINT, timeout=10.0)
+    assert code == 0, f"exit {code} after SIGINT with a closed stderr"
+    r = harness.replay(harness.recording(workdir))
+    assert r.returncode == 0, r.stdout + r.stderr
+
+
 def _file_values(path: Path, fqn: str) -> dict:
     """The parameters a params file gives the node `fqn` (sections matched as the node does)."""
     doc = yaml.safe_load(path.read_text())

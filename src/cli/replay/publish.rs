@@ -144,13 +144,13 @@ pub fn publish(path: &Path, rate: f64, repeat: bool) -> Result<(), Error> {
     let joint_pub = joint_publisher(&mut node, &info)?;
     let topics = &info.valve().topics;
     let (tx, publisher) = valve_publisher(&mut node, topics, mode, (frame, joint_pub), &stop)?;
-    eprintln!(
+    crate::console::line(format_args!(
         "valve_sim replay: publishing {} ticks of {} on {}, ... at {rate}x{}",
         states.len(),
         path.display(),
         info.valve().topics.state,
         if repeat { ", looping" } else { "" }
-    );
+    ));
     play(&states, rate, repeat, &stop, |s| {
         deliver(&tx, s);
         deliver_joints(&tx, &joints, s.header.stamp.to_nanos());
@@ -280,14 +280,14 @@ fn publish_terminal(path: &Path, rate: f64, repeat: bool) -> Result<(), Error> {
     let ty = ("valve_sim_msgs", "ValveStateArray");
     let depth = crate::node::TERMINAL_DATA_DEPTH;
     let states = data_publisher(&mut node, states_topic(&info), ty, depth)?;
-    eprintln!(
+    crate::console::line(format_args!(
         "valve_sim replay: publishing {} ticks of {} ({} valves) on {}, ... at {rate}x{}",
         arrays.len(),
         path.display(),
         info.valves.len(),
         states_topic(&info),
         if repeat { ", looping" } else { "" }
-    );
+    ));
     play(&arrays, rate, repeat, &stop, |a| {
         let _ = states.publish(a.clone());
         for ((tx, _), s) in valves.iter().zip(&a.states) {

@@ -175,12 +175,12 @@ fn command_record(c: &ProfileCommand) -> CommandRecord {
 /// The line a finished recording prints.
 fn report(stats: &RecorderStats) {
     let bytes = std::fs::metadata(&stats.path).map_or(0, |m| m.len());
-    eprintln!(
+    crate::console::line(format_args!(
         "valve_sim simulate: recorded {} ticks ({} messages, {bytes} bytes) -> {}",
         stats.ticks_written,
         stats.messages_written,
         stats.path.display()
-    );
+    ));
 }
 
 /// Records a valve terminal's `simulate` run: every valve's outputs and `states` every tick,

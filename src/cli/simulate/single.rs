@@ -160,9 +160,9 @@ pub fn run(args: Args) -> Result<ExitCode, simulate::Error> {
 
 /// The line a finished run prints: ticks, simulated and wall time, where the CSV went.
 fn report_run(ticks: u64, rate_hz: f64, started: Instant, target: &impl fmt::Display) {
-    eprintln!(
+    crate::console::line(format_args!(
         "valve_sim simulate: {ticks} ticks ({:.6} s simulated) in {:.3} s wall -> {target}",
         ticks as f64 / rate_hz,
         started.elapsed().as_secs_f64()
-    );
+    ));
 }

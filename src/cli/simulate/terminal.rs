@@ -392,11 +392,11 @@ pub fn run(args: Args) -> Result<ExitCode, simulate::Error> {
     if let Some(rec) = rec {
         rec.finish().map_err(write)?;
     }
-    eprintln!(
+    crate::console::line(format_args!(
         "valve_sim simulate: {n} valves, {ticks} ticks ({:.6} s simulated) in {:.3} s wall -> {target}",
         ticks as f64 / rate_hz,
         started.elapsed().as_secs_f64()
-    );
+    ));
     Ok(ExitCode::SUCCESS)
 }
 
