@@ -1,8 +1,10 @@
-//! Helpers shared by the integration tests: the `valve_sim` binary run as a user runs it, and
-//! the FNV-1a hash that the golden outputs and the recording format are pinned with.
+//! Helpers shared by the integration tests: the `valve_sim` binary run as a user runs it, a
+//! wait for a condition (with a time limit), and the FNV-1a hash that the golden outputs and
+//! the recording format are pinned with.
 #![allow(dead_code)] // each test binary uses a subset
 
 use std::process::{Command, Output};
+use std::time::{Duration, Instant};
 
 /// The binary under test, as cargo built it for the integration tests.
 pub const BIN: &str = env!("CARGO_BIN_EXE_valve_sim");
@@ -29,6 +31,19 @@ pub fn text(o: &Output) -> (String, String) {
 /// stderr of a run, as text.
 pub fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// Polls `f` every 10 ms until it gives `Some`, and returns that; panics naming `what` when
+/// `limit` has passed first.
+pub fn wait_for<T>(what: &str, limit: Duration, mut f: impl FnMut() -> Option<T>) -> T {
+    let deadline = Instant::now() + limit;
+    loop {
+        if let Some(v) = f() {
+            return v;
+        }
+        assert!(Instant::now() < deadline, "{what}: not within {limit:?}");
+        std::thread::sleep(Duration::from_millis(10));
+    }
 }
 
 /// FNV-1a, 64 bit, fed with bytes or little-endian words.

@@ -5,7 +5,8 @@
 //! [`single`] (one valve, on its chambers or driving an actuator) and [`terminal`] (a valve
 //! terminal). What they share are leaves that import neither: [`ticks`] (the per-tick stream,
 //! its sinks and the profile driver), [`csv`] (the `--out` writer), [`valve_args`] (the valve
-//! flags, `analyze`'s and `plot`'s too) and [`recording`] (the recording flags and writers).
+//! flags, `analyze`'s and `plot`'s too), [`recording`] (the recording flags and writers) and
+//! [`interrupt`] (SIGINT and SIGTERM: a run stops at a whole tick, its files finished).
 
 use std::io;
 use std::path::PathBuf;
@@ -15,6 +16,7 @@ use crate::cli::profile::ProfileError;
 use crate::model::ConfigError;
 
 pub mod csv;
+pub mod interrupt;
 pub mod recording;
 pub mod single;
 pub mod terminal;
@@ -89,6 +91,8 @@ pub enum Error {
     Create { path: PathBuf, source: io::Error },
     #[error("write failed: {0}")]
     Write(io::Error),
+    #[error("catching SIGINT and SIGTERM: {0}")]
+    Signals(io::Error),
     #[error(transparent)]
     Record(#[from] crate::record::Error),
     #[error(transparent)]
@@ -100,16 +104,18 @@ pub enum Error {
 impl crate::ExitStatus for Error {
     fn exit_code(&self) -> u8 {
         match self {
-            Error::Write(_) => 1,
+            Error::Write(_) | Error::Signals(_) => 1,
             _ => 2,
         }
     }
 }
 
-/// Runs `simulate`: a valve terminal with `--valves` or `--terminal`, else one valve.
+/// Runs `simulate`: a valve terminal with `--valves` or `--terminal`, else one valve. From
+/// here on SIGINT and SIGTERM stop the run at a whole tick ([`interrupt`]).
 pub fn run(args: Args) -> Result<ExitCode, Error> {
+    let interrupt = interrupt::Interrupt::catch().map_err(Error::Signals)?;
     if args.valves.is_some() || args.terminal.is_some() {
-        return terminal::run(args);
+        return terminal::run(args, &interrupt);
     }
-    single::run(args)
+    single::run(args, &interrupt)
 }

@@ -15,6 +15,7 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use super::csv::{open_csv, CsvSink};
+use super::interrupt::Interrupt;
 use super::recording::McapSink;
 use super::ticks::{tick_count, ProfileDriver, ProgressSink, TickSink};
 use super::valve_args::ValveArgs;
@@ -91,8 +92,8 @@ fn actuator(kind: &str, valve: &ValveArgs) -> Result<(Actuator, ValveArgs), Erro
     Ok((actuator, valve))
 }
 
-/// `simulate` of one valve: on its fixed chambers, or driving `--actuator`.
-pub fn run(args: Args) -> Result<ExitCode, simulate::Error> {
+/// `simulate` of one valve: on its fixed chambers, or driving `--actuator`. A signal stops it before the next tick ([`Interrupt`]).
+pub fn run(args: Args, interrupt: &Interrupt) -> Result<ExitCode, simulate::Error> {
     let (joint, params) = match args.actuator.as_deref() {
         None => (None, args.valve.params()?),
         Some(kind) => {
@@ -145,7 +146,12 @@ pub fn run(args: Args) -> Result<ExitCode, simulate::Error> {
     let mut sinks = ((csv, ProgressSink::new(ticks)), mcap);
     let mut driver = ProfileDriver::new(&profile);
     let write = simulate::Error::Write;
+    let mut done = ticks;
     for i in 0..ticks {
+        if interrupt.stop() {
+            done = i;
+            break;
+        }
         let command = driver.before_step_with(params.rate_hz, i, |v| bank.command(0, v));
         bank.step(&mut ());
         sinks.joint(bank.joint_states().first());
@@ -154,8 +160,8 @@ pub fn run(args: Args) -> Result<ExitCode, simulate::Error> {
             .map_err(write)?;
     }
     sinks.finish().map_err(write)?;
-    report_run(ticks, params.rate_hz, started, &target);
-    Ok(ExitCode::SUCCESS)
+    report_run(done, params.rate_hz, started, &target);
+    Ok(interrupt.exit_code(done, ticks))
 }
 
 /// The line a finished run prints: ticks, simulated and wall time, where the CSV went.

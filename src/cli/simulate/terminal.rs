@@ -41,6 +41,7 @@ use serde::Deserialize;
 use strum::VariantNames;
 
 use super::csv::{open_csv, CsvSink};
+use super::interrupt::Interrupt;
 use super::recording::TerminalRecording;
 use super::ticks::{tick_count, ProfileDriver, ProgressSink, TickSink};
 use crate::cli::profile::{Profile, ProfileError};
@@ -335,8 +336,9 @@ fn run_info(t: &Terminal, duration_s: f64) -> RunInfo {
     info
 }
 
-/// `simulate` with `--valves` or `--terminal`.
-pub fn run(args: Args) -> Result<ExitCode, simulate::Error> {
+/// `simulate` with `--valves` or `--terminal`. A signal stops it before the next tick
+/// ([`Interrupt`]).
+pub fn run(args: Args, interrupt: &Interrupt) -> Result<ExitCode, simulate::Error> {
     let terminal = match (&args.terminal, &args.valves) {
         (Some(path), _) => load(path)?,
         (None, Some(spec)) => from_args(&args, spec)?,
@@ -371,7 +373,12 @@ pub fn run(args: Args) -> Result<ExitCode, simulate::Error> {
         .collect();
     let mut commands = vec![None; n];
     let write = simulate::Error::Write;
+    let mut done = ticks;
     for i in 0..ticks {
+        if interrupt.stop() {
+            done = i;
+            break;
+        }
         for (k, driver) in drivers.iter_mut().enumerate() {
             commands[k] = driver.before_step_with(rate_hz, i, |v| bank.command(k, v));
             if let (Some(rec), Some(c)) = (&mut rec, &commands[k]) {
@@ -393,11 +400,11 @@ pub fn run(args: Args) -> Result<ExitCode, simulate::Error> {
         rec.finish().map_err(write)?;
     }
     crate::console::line(format_args!(
-        "valve_sim simulate: {n} valves, {ticks} ticks ({:.6} s simulated) in {:.3} s wall -> {target}",
-        ticks as f64 / rate_hz,
+        "valve_sim simulate: {n} valves, {done} ticks ({:.6} s simulated) in {:.3} s wall -> {target}",
+        done as f64 / rate_hz,
         started.elapsed().as_secs_f64()
     ));
-    Ok(ExitCode::SUCCESS)
+    Ok(interrupt.exit_code(done, ticks))
 }
 
 #[cfg(test)]
