@@ -126,6 +126,10 @@ impl Item for Routed {
     }
 }
 
+/// How long the publishing thread waits for a tick before it looks at its stop flag again (the
+/// loop's sink, dropped as the loop stops, wakes it earlier).
+const POLL: Duration = Duration::from_millis(50);
+
 /// Calls `each` with every tick taken from `rx` until `stop` is set and the queue is drained
 /// (or its sender is gone); hands joint ticks to `joints`.
 fn drain<T: Item>(
@@ -135,10 +139,16 @@ fn drain<T: Item>(
     mut each: impl FnMut(usize, TickEvent),
 ) {
     loop {
-        let item = match rx.recv_timeout(Duration::from_millis(50)) {
+        // Once stopping, only what is queued: never wait again (the loop's last pushes and its
+        // sink's drop can wake this thread once for both).
+        let item = match stop.load(Relaxed) {
+            true => rx.try_recv().map_err(|_| RecvTimeoutError::Disconnected),
+            false => rx.recv_timeout(POLL),
+        };
+        let item = match item {
             Ok(e) => e,
-            Err(RecvTimeoutError::Timeout) if !stop.load(Relaxed) => continue,
-            Err(_) => return,
+            Err(RecvTimeoutError::Timeout) => continue,
+            Err(RecvTimeoutError::Disconnected) => return,
         };
         if let (Some(j), Some(p)) = (item.joint(), joints.as_mut()) {
             p.take(&j, frame_id, count);

@@ -233,6 +233,8 @@ impl RecordingThread {
     /// stopped. `Err` if the thread panicked.
     pub fn finish(self) -> std::thread::Result<()> {
         self.stop.store(true, Ordering::Release);
+        // Now, not at the end of its poll's sleep (nothing else unparks it).
+        self.thread.thread().unpark();
         self.thread.join()
     }
 }
@@ -323,8 +325,9 @@ impl<W: Write + Seek> Writer<W> {
                 next_status = now + STATUS_EVERY;
             }
             if got == 0 {
-                // No wake-up per event, and the loop's `offer` never has to wake this thread.
-                std::thread::sleep(POLL);
+                // No wake-up per event, and the loop's `offer` never has to wake this thread;
+                // `finish` does, at the shutdown.
+                std::thread::park_timeout(POLL);
             }
         }
         self.finish(rx, log);

@@ -22,19 +22,21 @@
 //! compare-and-swap ([`crossbeam_queue::ArrayQueue`]) and wakes a consumer parked in
 //! [`SinkReceiver::recv_timeout`] with [`std::thread::Thread::unpark`], an atomic swap plus a
 //! futex wake only when the consumer is actually asleep. Consumers that poll
-//! ([`SinkReceiver::try_recv`] and sleep) are never woken at all.
+//! ([`SinkReceiver::try_recv`] and sleep) are never woken at all. A parked consumer is also
+//! woken when a [`Sink`] is dropped (the loop's, as it ends): it sees at once that the last one
+//! is gone, or checks its stop flag, instead of sleeping out its timeout during the shutdown.
 //!
 //! A recorder plugs in by creating a sink with [`Sink::bounded`], passing it as
 //! [`Sinks::record`], consuming the [`Event`] receiver on its own thread, and reporting its
 //! health through [`RecorderStatus`] (shown in `/diagnostics`).
 
 use std::sync::{
-    atomic::{AtomicBool, AtomicU64, Ordering},
+    atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering},
     mpsc::{RecvTimeoutError, TryRecvError},
     Arc, Mutex, OnceLock,
 };
 use std::thread::Thread;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use crossbeam_queue::ArrayQueue;
 
@@ -175,6 +177,8 @@ struct Shared<T> {
     consumer: OnceLock<Thread>,
     /// Cleared when the [`SinkReceiver`] is dropped.
     receiver_alive: AtomicBool,
+    /// The [`Sink`]s that exist (0: the receiver is disconnected once the queue is empty).
+    senders: AtomicUsize,
     dropped: AtomicU64,
 }
 
@@ -186,9 +190,19 @@ pub struct Sink<T = Event> {
 
 impl<T> Clone for Sink<T> {
     fn clone(&self) -> Self {
+        self.shared.senders.fetch_add(1, Ordering::Relaxed);
         Sink {
             shared: self.shared.clone(),
         }
+    }
+}
+
+impl<T> Drop for Sink<T> {
+    /// Wakes a parked consumer: to find the queue disconnected if this was the last sink, or to
+    /// look at its stop flag (the loop drops its sinks as it stops).
+    fn drop(&mut self) {
+        self.shared.senders.fetch_sub(1, Ordering::AcqRel);
+        self.wake();
     }
 }
 
@@ -209,6 +223,7 @@ impl<T> Sink<T> {
             queue: ArrayQueue::new(capacity.max(1)),
             consumer: OnceLock::new(),
             receiver_alive: AtomicBool::new(true),
+            senders: AtomicUsize::new(1),
             dropped: AtomicU64::new(0),
         });
         (
@@ -283,7 +298,7 @@ impl<T> SinkReceiver<T> {
         if let Some(e) = self.shared.queue.pop() {
             return Ok(e);
         }
-        if Arc::strong_count(&self.shared) == 1 {
+        if self.shared.senders.load(Ordering::Acquire) == 0 {
             // The last sink may have pushed just before it went.
             return self.shared.queue.pop().ok_or(TryRecvError::Disconnected);
         }
@@ -295,25 +310,26 @@ impl<T> SinkReceiver<T> {
         std::iter::from_fn(|| self.try_recv().ok())
     }
 
-    /// Waits up to `timeout` for an event, parked (woken by the sink's push). Always call it
+    /// Waits up to `timeout` for an event, parked until the first wake-up: a push, the drop of
+    /// a [`Sink`] (`Disconnected` if it was the last one), or a spurious one. `Timeout` when
+    /// nothing came by then: callers loop, checking what else ends their wait. Always call it
     /// from the same thread: the first call registers the calling thread as the consumer.
     pub fn recv_timeout(&self, timeout: Duration) -> Result<T, RecvTimeoutError> {
         let me = self.shared.consumer.get_or_init(std::thread::current);
         debug_assert_eq!(me.id(), std::thread::current().id());
-        let deadline = Instant::now() + timeout;
-        loop {
-            match self.try_recv() {
-                Ok(e) => return Ok(e),
-                Err(TryRecvError::Disconnected) => return Err(RecvTimeoutError::Disconnected),
-                Err(TryRecvError::Empty) => {}
-            }
-            let now = Instant::now();
-            if now >= deadline {
-                return Err(RecvTimeoutError::Timeout);
-            }
-            // An unpark between the empty pop and here makes this return at once.
-            std::thread::park_timeout(deadline - now);
+        let taken = |r: Result<T, TryRecvError>| {
+            r.map_err(|e| match e {
+                TryRecvError::Empty => RecvTimeoutError::Timeout,
+                TryRecvError::Disconnected => RecvTimeoutError::Disconnected,
+            })
+        };
+        match self.try_recv() {
+            Err(TryRecvError::Empty) => {}
+            r => return taken(r),
         }
+        // A wake-up between the empty pop and here makes this return at once.
+        std::thread::park_timeout(timeout);
+        taken(self.try_recv())
     }
 }
 
@@ -460,6 +476,7 @@ pub type SharedRecorderStatus = Arc<Mutex<RecorderStatus>>;
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::time::Instant;
 
     fn tick(n: u64) -> Event {
         Event::Tick(TickEvent {
@@ -508,6 +525,37 @@ mod tests {
         sink.offer(tick(8));
         sink.deliver(tick(9));
         assert_eq!(sink.dropped(), 2);
+    }
+
+    #[test]
+    fn a_parked_consumer_wakes_when_a_sink_is_dropped_not_at_its_timeout() {
+        // The node's shutdown: the loop drops its sinks as it stops; the publishing thread must
+        // get to check its stop flag (another sink is left), the notice thread must see its
+        // queue disconnected (none is left).
+        let (sink, rx) = Sink::<Event>::bounded(4);
+        let other = sink.clone();
+        let shared = sink.shared.clone();
+        let (first_tx, first_rx) = std::sync::mpsc::channel();
+        let consumer = std::thread::spawn(move || {
+            let t0 = Instant::now();
+            first_tx
+                .send((rx.recv_timeout(Duration::from_secs(20)), t0.elapsed()))
+                .unwrap();
+            let t1 = Instant::now();
+            (rx.recv_timeout(Duration::from_secs(20)), t1.elapsed())
+        });
+        while shared.consumer.get().is_none() {
+            std::thread::yield_now();
+        }
+        // Parked by now or about to be: either way the wake-up is not lost.
+        drop(other);
+        let (first, waited) = first_rx.recv().unwrap();
+        assert_eq!(first, Err(RecvTimeoutError::Timeout));
+        assert!(waited < Duration::from_secs(10), "woken after {waited:?}");
+        drop(sink);
+        let (second, waited) = consumer.join().unwrap();
+        assert_eq!(second, Err(RecvTimeoutError::Disconnected));
+        assert!(waited < Duration::from_secs(10), "woken after {waited:?}");
     }
 
     #[test]
