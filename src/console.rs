@@ -6,7 +6,7 @@
 //! (its stderr pipe closed) or `valve_sim ... 2>&1 | head -1` keeps running and shuts down
 //! cleanly, where `eprintln!` would panic. A closed pipe is an `EPIPE` error here, never a
 //! signal: Rust programs ignore `SIGPIPE`. So the crate writes standard error only through
-//! [`line`] (clippy's `print_stderr` lint holds it to that).
+//! [`line()`] (clippy's `print_stderr` lint holds it to that).
 
 use std::fmt;
 use std::io::Write;
