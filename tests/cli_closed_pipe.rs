@@ -6,7 +6,7 @@
 mod common;
 
 use std::path::Path;
-use std::process::{Output, Stdio};
+use std::process::{Command, Output, Stdio};
 
 use common::valve_sim;
 
@@ -24,6 +24,24 @@ fn with_closed_stdout(args: &[&str], cwd: &Path) -> Output {
         .expect("run valve_sim")
 }
 
+/// `valve_sim simulate` of a 0.2 s step in `cwd`, to `run.csv` and `run.mcap`.
+fn short_simulate(cwd: &Path) -> Command {
+    let mut c = valve_sim();
+    c.args([
+        "simulate",
+        "--input",
+        "step:to=7.5,at=0.1",
+        "--duration",
+        "0.2",
+        "--out",
+        "run.csv",
+        "--mcap",
+        "run.mcap",
+    ])
+    .current_dir(cwd);
+    c
+}
+
 fn assert_clean(args: &[&str], out: &Output) {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(!stderr.contains("panicked"), "{args:?}: {stderr}");
@@ -34,21 +52,7 @@ fn assert_clean(args: &[&str], out: &Output) {
 fn closed_stdout_is_a_clean_exit_0_for_every_subcommand() {
     let dir = tempfile::tempdir().unwrap();
     let mcap = dir.path().join("run.mcap");
-    let made = valve_sim()
-        .args([
-            "simulate",
-            "--input",
-            "step:to=7.5,at=0.1",
-            "--duration",
-            "0.2",
-            "--out",
-            "run.csv",
-            "--mcap",
-        ])
-        .arg(&mcap)
-        .current_dir(dir.path())
-        .output()
-        .unwrap();
+    let made = short_simulate(dir.path()).output().unwrap();
     assert!(made.status.success(), "{made:?}");
     let mcap = mcap.to_str().unwrap();
     for args in [
@@ -105,19 +109,7 @@ fn a_closed_stderr_does_not_turn_simulate_s_report_into_a_panic() {
     let dir = tempfile::tempdir().unwrap();
     let (reader, writer) = std::io::pipe().expect("a pipe");
     drop(reader);
-    let out = valve_sim()
-        .args([
-            "simulate",
-            "--input",
-            "step:to=7.5,at=0.1",
-            "--duration",
-            "0.2",
-            "--out",
-            "run.csv",
-            "--mcap",
-            "run.mcap",
-        ])
-        .current_dir(dir.path())
+    let out = short_simulate(dir.path())
         .stderr(writer)
         .output()
         .expect("run valve_sim");

@@ -22,7 +22,6 @@ import select
 import signal
 import statistics
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -57,22 +56,12 @@ def signal_and_time(node: harness.ManagedProcess, sig: int, timeout: float = 10.
 
 def one_run(binary: str, args: argparse.Namespace) -> tuple[int, float]:
     """Starts `binary`, lets it run, signals it; returns (exit code, seconds to the exit)."""
-    lease = harness.DomainLease()
-    peer = None
-    with tempfile.TemporaryDirectory(prefix="valve_sim_bench_") as tmp:
-        group = harness.ProcessGroup(Path(tmp), lease.domain_id, Path(tmp))
-        try:
-            peer = harness.RosPeer(lease.domain_id, "valve_sim_bench")
-            ros_args = ["--ros-args", "-p", "record:=false"] if args.no_record else []
-            node = group.start([binary, *ros_args], name="valve_sim")
-            peer.subscribe("/state", ValveState).wait_for_count(args.ticks, timeout=60, procs=[node])
-            time.sleep(args.up)  # a bench, not a test: how long the node has run before the signal
-            return signal_and_time(node, getattr(signal, args.signal))
-        finally:
-            group.stop_all()
-            if peer is not None:
-                peer.close()
-            lease.release()
+    with harness.bench_session() as (group, peer):
+        ros_args = ["--ros-args", "-p", "record:=false"] if args.no_record else []
+        node = group.start([binary, *ros_args], name="valve_sim")
+        peer.subscribe("/state", ValveState).wait_for_count(args.ticks, timeout=60, procs=[node])
+        time.sleep(args.up)  # a bench, not a test: how long the node has run before the signal
+        return signal_and_time(node, getattr(signal, args.signal))
 
 
 def main() -> None:

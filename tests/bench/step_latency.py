@@ -16,7 +16,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -45,23 +44,13 @@ def call_once(peer: harness.RosPeer, node: harness.ManagedProcess, request: Step
 
 
 def run_once(args: argparse.Namespace, kept: bool) -> dict:
-    lease = harness.DomainLease()
-    peer = None
-    with tempfile.TemporaryDirectory(prefix="valve_sim_bench_") as tmp:
-        group = harness.ProcessGroup(Path(tmp), lease.domain_id, Path(tmp))
-        try:
-            peer = harness.RosPeer(lease.domain_id, "valve_sim_bench")
-            node = node_support.lockstep(group.valve_sim, peer)
-            request = Step.Request(command_voltage=5.0, ticks=args.ticks)
-            call_once(peer, node, request, kept)  # the first call may meet discovery once
-            t0 = time.monotonic()
-            took = [call_once(peer, node, request, kept) for _ in range(args.calls)]
-            total = time.monotonic() - t0
-        finally:
-            if peer is not None:
-                peer.close()
-            group.stop_all()
-            lease.release()
+    with harness.bench_session() as (group, peer):
+        node = node_support.lockstep(group.valve_sim, peer)
+        request = Step.Request(command_voltage=5.0, ticks=args.ticks)
+        call_once(peer, node, request, kept)  # the first call may meet discovery once
+        t0 = time.monotonic()
+        took = [call_once(peer, node, request, kept) for _ in range(args.calls)]
+        total = time.monotonic() - t0
     s = sorted(took)
 
     def q(f: float) -> float:

@@ -11,6 +11,7 @@ on PYTHONPATH / LD_LIBRARY_PATH / AMENT_PREFIX_PATH.
 
 from __future__ import annotations
 
+import contextlib
 import fcntl
 import os
 import select
@@ -22,7 +23,7 @@ import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterable, Sequence
+from typing import Any, Callable, Iterable, Iterator, Sequence
 
 import rclpy
 from rclpy.context import Context
@@ -597,3 +598,25 @@ class RosPeer:
             client = self._clients[(srv_type, name)] = self.node.create_client(srv_type, name)
         wait_until(client.service_is_ready, timeout, f"service {name}", interval=0.05, procs=procs)
         return wait_future(client.call_async(request), timeout, f"the response of {name}")
+
+
+@contextlib.contextmanager
+def bench_session(peer_name: str = "valve_sim_bench") -> Iterator[tuple[ProcessGroup, RosPeer]]:
+    """For a benchmark in tests/bench (the tests have fixtures for this): a ROS domain of its
+    own, a ProcessGroup in a temporary directory (its processes start there) and an rclpy peer
+    on that domain. On the way out every process is stopped, the peer closed and the domain
+    released."""
+    lease = DomainLease()
+    try:
+        with tempfile.TemporaryDirectory(prefix="valve_sim_bench_") as tmp:
+            group = ProcessGroup(Path(tmp), lease.domain_id, Path(tmp))
+            peer = None
+            try:
+                peer = RosPeer(lease.domain_id, peer_name)
+                yield group, peer
+            finally:
+                if peer is not None:
+                    peer.close()
+                group.stop_all()
+    finally:
+        lease.release()

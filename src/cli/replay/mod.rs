@@ -14,9 +14,11 @@ use crate::record::Error as RecordError;
 
 /// Arguments of `valve_sim replay`.
 #[derive(Debug, clap::Args)]
-#[command(after_help = "Exit codes: 0 every recorded output reproduced bit for bit (ticks the \
+#[command(
+    after_help = "Exit codes: 0 every recorded output reproduced bit for bit (ticks the \
 recorder did not record are re-simulated through); 1 a divergence; 2 a file that cannot be \
-replayed; 3 reproduced up to the step from which the recording lost inputs.")]
+replayed; 3 reproduced up to the step from which the recording lost inputs."
+)]
 pub struct Args {
     /// The recording (`recordings/valve_sim_<UTC>.mcap`).
     pub file: PathBuf,
