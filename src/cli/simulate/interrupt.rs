@@ -56,8 +56,8 @@ impl Interrupt {
             return ExitCode::SUCCESS;
         };
         crate::console::line(format_args!(
-            "valve_sim simulate: {name}: stopped after {done} of {ticks} ticks; the CSV and the \
-             recording hold those ticks"
+            "valve_sim simulate: {name}: stopped after {done} of {ticks} ticks; the CSV and \
+             the recording (unless --no-record) end at that tick, finished"
         ));
         ExitCode::from(128 + signal as u8)
     }
