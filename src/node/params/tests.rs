@@ -232,6 +232,32 @@ fn startup_log_has_every_parameter_at_debug() {
 }
 
 #[test]
+fn a_number_that_yaml_read_as_a_string_is_refused_saying_how_to_write_it() {
+    // `ros2 param set /valve_sim supply_pressure 6e5`: YAML 1.1 reads `6e5` as a string.
+    let (c, _) = Config::from_assignments(&[]).unwrap();
+    for (text, hint) in [
+        ("6e5", "write `6.0e+5` or `600000.0`"),
+        ("2.5E-3", "write `2.5e-3` or `0.0025`"),
+    ] {
+        let e = c
+            .with(
+                "supply_pressure",
+                &ParameterValue::String(text.into()),
+                false,
+            )
+            .unwrap_err()
+            .to_string();
+        assert_eq!(
+            e,
+            format!(
+                "parameter `supply_pressure`: string `{text}` is not a number: YAML reads \
+                 `{text}` as a string; {hint}"
+            )
+        );
+    }
+}
+
+#[test]
 fn start_up_errors_name_parameter_value_allowed_and_origin() {
     let allowed = |name| param_spec(name).unwrap().kind.to_string();
     for (name, value, text) in [

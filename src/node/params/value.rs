@@ -20,6 +20,19 @@ pub enum ParamError {
     ReadOnly(String),
     #[error("parameter `{name}`: {} is not a number", show(.value))]
     NotANumber { name: String, value: ParameterValue },
+    /// A number that YAML (`ros2 param set`, a params file) read as a string: `6e5` has no
+    /// dot, so YAML 1.1 does not take it for a float.
+    #[error(
+        "parameter `{name}`: string `{text}` is not a number: YAML reads `{text}` as a string; \
+         write `{yaml}` or `{plain}`"
+    )]
+    NumberAsString {
+        name: String,
+        text: String,
+        /// The value as a YAML float in exponent form (`6.0e+5`) and without an exponent.
+        yaml: String,
+        plain: String,
+    },
     #[error("parameter `{name}`: {} is not a valid {expected}", show(.value))]
     WrongType {
         name: String,
@@ -158,16 +171,41 @@ pub(super) fn to_ros_value(v: ParamValue) -> ParameterValue {
     }
 }
 
-/// Doubles accept integers (`ros2 param set ... 600000` sends an integer).
+/// Doubles accept integers (`ros2 param set ... 600000` sends an integer). A string that reads
+/// as a number is refused with how to write it so that YAML reads a float.
 pub(super) fn as_f64(name: &str, v: &ParameterValue) -> Result<f64, ParamError> {
     match to_model_value(v) {
         Some(ParamValue::F64(x)) => Ok(x),
         Some(ParamValue::I64(i)) => Ok(i as f64),
-        _ => Err(ParamError::NotANumber {
-            name: name.to_string(),
-            value: v.clone(),
+        _ => Err(match v {
+            ParameterValue::String(text) => match text.trim().parse::<f64>() {
+                Ok(x) if x.is_finite() => ParamError::NumberAsString {
+                    name: name.to_string(),
+                    text: text.clone(),
+                    yaml: yaml_exponent(x),
+                    plain: format!("{x:?}"),
+                },
+                _ => ParamError::NotANumber {
+                    name: name.to_string(),
+                    value: v.clone(),
+                },
+            },
+            _ => ParamError::NotANumber {
+                name: name.to_string(),
+                value: v.clone(),
+            },
         }),
     }
+}
+
+/// `x` in the exponent form YAML 1.1 reads as a float: a dot in the mantissa and a signed
+/// exponent (`6.0e+5`, `2.5e-3`).
+fn yaml_exponent(x: f64) -> String {
+    let text = format!("{x:e}");
+    let (mantissa, exponent) = text.split_once('e').unwrap_or((&text, "0"));
+    let dot = if mantissa.contains('.') { "" } else { ".0" };
+    let sign = if exponent.starts_with('-') { "" } else { "+" };
+    format!("{mantissa}{dot}e{sign}{exponent}")
 }
 
 pub(super) fn check_range(name: &str, x: f64, min: f64, max: f64) -> Result<(), ParamError> {
