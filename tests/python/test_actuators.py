@@ -126,6 +126,13 @@ def test_the_muscle_pair_moves_its_joint_both_ways_when_the_commands_swap(valve_
     values = ns.get_params(ros, ["joints", "elbow.actuator", "elbow.valves", "elbow.pulley_radius"])
     assert values["joints"] == ["elbow"] and values["elbow.valves"] == ["flexor", "extensor"]
     assert values["elbow.actuator"] == "muscle_pair" and values["elbow.pulley_radius"] == 0.02
+    # Every joint parameter is described with the range a set outside it is refused by.
+    d = ns.describe(ros, ["elbow.load_torque", "elbow.pulley_radius"])
+    ranges = {n: [(r.from_value, r.to_value) for r in x.floating_point_range] for n, x in d.items()}
+    assert ranges == {"elbow.load_torque": [(-1e5, 1e5)], "elbow.pulley_radius": [(1e-3, 1.0)]}, ranges
+    assert "range [-100000, 100000]" in d["elbow.load_torque"].description
+    (r,) = ns.set_params(ros, {"elbow.load_torque": 2e5})
+    assert not r.successful and "allowed [-100000, 100000]" in r.reason, r.reason
 
 
 def test_an_actuated_recording_has_joint_states_and_replays_bit_for_bit(valve_sim, ros, procs, workdir):

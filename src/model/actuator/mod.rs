@@ -111,6 +111,9 @@ pub struct ActuatedOutput {
     pub masses: [[f64; 2]; 2],
 }
 
+/// A field's range: its model name, value, min and max.
+type Range = (&'static str, f64, f64, f64);
+
 /// Indices of q and q' in the combined state.
 const Q: usize = 2 * N;
 const QD: usize = 2 * N + 1;
@@ -137,38 +140,56 @@ impl Actuator {
         }
     }
 
-    fn check_ranges(&self) -> Result<(), ActuatorError> {
-        let check = |r: &[(&'static str, f64, f64, f64)]| {
-            for &(name, value, min, max) in r {
-                if !(value.is_finite() && (min..=max).contains(&value)) {
-                    return Err(ActuatorError::OutOfRange {
-                        name,
-                        value,
-                        min,
-                        max,
-                    });
-                }
+    /// The first of the actuator's ranges that `pred` picks: (model field name, value, min,
+    /// max), every field's in turn. Some bounds follow other fields (a cylinder's rod below
+    /// its bore). No allocation: a load set while running is checked here.
+    fn find_range(&self, pred: impl FnMut(&&Range) -> bool) -> Option<Range> {
+        let (cylinder, muscle, load, pair);
+        let (first, second): (&[Range], &[Range]) = match self {
+            Actuator::Fixed => (&[], &[]),
+            Actuator::Cylinder(c) => {
+                cylinder = c.ranges();
+                (&cylinder, &[])
             }
-            Ok(())
-        };
-        match self {
-            Actuator::Fixed => Ok(()),
-            Actuator::Cylinder(c) => check(&c.ranges()),
             Actuator::Muscle(m) => {
-                check(&m.muscle.ranges())?;
-                check(&[
+                muscle = m.muscle.ranges();
+                load = [
                     ("mass", m.mass, 1e-4, 1e4),
                     ("load_force", m.load_force, -1e6, 1e6),
                     ("load_stiffness", m.load_stiffness, 0.0, 1e6),
                     ("damping", m.damping, 0.0, 1e6),
                     ("stop_stiffness", m.stop_stiffness, 1e3, 1e10),
                     ("stop_damping", m.stop_damping, 0.0, 100.0),
-                ])
+                ];
+                (&muscle, &load)
             }
             Actuator::MusclePair(j) => {
-                check(&j.muscle.ranges())?;
-                check(&j.ranges())
+                muscle = j.muscle.ranges();
+                pair = j.ranges();
+                (&muscle, &pair)
             }
+        };
+        first.iter().chain(second).find(pred).copied()
+    }
+
+    /// The allowed range `[min, max]` of the model field `model` (as
+    /// [`ActuatorError::OutOfRange`] names it), the one [`Actuated::new`] checks.
+    pub fn range(&self, model: &str) -> Option<(f64, f64)> {
+        self.find_range(|r| r.0 == model)
+            .map(|(_, _, min, max)| (min, max))
+    }
+
+    fn check_ranges(&self) -> Result<(), ActuatorError> {
+        let outside =
+            |&&(_, value, min, max): &&Range| !(value.is_finite() && (min..=max).contains(&value));
+        match self.find_range(outside) {
+            Some((name, value, min, max)) => Err(ActuatorError::OutOfRange {
+                name,
+                value,
+                min,
+                max,
+            }),
+            None => Ok(()),
         }
     }
 

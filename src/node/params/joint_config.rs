@@ -152,8 +152,10 @@ pub(super) fn joint_configs(
         .collect())
 }
 
-/// The descriptor of a joint parameter.
-pub(super) fn joint_descriptor(name: &str, target: Target) -> Descriptor {
+/// The descriptor of a joint parameter of `joints`; an actuator parameter carries the range
+/// its actuator checks ([`Actuator::range`]), in the text and as a numeric range.
+pub(super) fn joint_descriptor(name: &str, target: Target, joints: &[JointSpec]) -> Descriptor {
+    let mut float_range = None;
     let (ptype, description, runtime) = match target {
         Target::Joints => (
             ParameterType::StringArray,
@@ -195,7 +197,17 @@ pub(super) fn joint_descriptor(name: &str, target: Target) -> Descriptor {
             ),
             false,
         ),
-        Target::ActuatorParam(_, p) => (ParameterType::Double, p.description.to_string(), p.runtime),
+        Target::ActuatorParam(j, p) => {
+            float_range = joints[j].actuator.range(p.model);
+            let range = float_range.map_or(String::new(), |(min, max)| {
+                format!("; range [{min}, {max}]")
+            });
+            (
+                ParameterType::Double,
+                format!("{}{range}", p.description),
+                p.runtime,
+            )
+        }
         _ => unreachable!("not a joint parameter"),
     };
     Descriptor {
@@ -204,7 +216,7 @@ pub(super) fn joint_descriptor(name: &str, target: Target) -> Descriptor {
         description: with_mutability(description, runtime),
         additional_constraints: String::new(),
         read_only: !runtime,
-        float_range: None,
+        float_range,
         int_range: None,
     }
 }

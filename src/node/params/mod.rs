@@ -408,7 +408,7 @@ impl Config {
             },
             Target::Shell(_, p) => p.descriptor(name),
             Target::Model(_, spec) => model_descriptor(name, spec),
-            t => joint_descriptor(name, t),
+            t => joint_descriptor(name, t, &self.joints),
         })
     }
 

@@ -639,3 +639,60 @@ fn bad_valves_lists_are_refused_naming_the_parameter() {
     let (_, skipped) = Config::from_assignments(&[cli(VALVES, names), shared.clone()]).unwrap();
     assert_eq!(skipped, [shared]);
 }
+
+#[test]
+fn joint_parameters_are_described_with_the_range_a_value_outside_is_refused_by() {
+    let text = |v: &str| ParameterValue::String(v.into());
+    let strings =
+        |v: &[&str]| ParameterValue::StringArray(v.iter().map(|s| s.to_string()).collect());
+    let cylinder = vec![
+        cli("actuator", text("cylinder")),
+        cli("chambers", ParameterValue::Integer(2)),
+        cli("substeps", ParameterValue::Integer(10)),
+    ];
+    let single_muscle = vec![
+        cli("actuator", text("muscle")),
+        cli("chambers", ParameterValue::Integer(1)),
+        cli("substeps", ParameterValue::Integer(10)),
+    ];
+    let pair = vec![
+        cli(VALVES, strings(&["flexor", "extensor"])),
+        cli("flexor.chambers", ParameterValue::Integer(1)),
+        cli("extensor.chambers", ParameterValue::Integer(1)),
+        cli("substeps", ParameterValue::Integer(10)),
+        cli("joints", strings(&["elbow"])),
+        cli("elbow.actuator", text("muscle_pair")),
+        cli("elbow.valves", strings(&["flexor", "extensor"])),
+    ];
+    let mut checked = Vec::new();
+    for base in [cylinder, single_muscle, pair] {
+        let (c, _) = Config::from_assignments(&base).unwrap();
+        let prefix = if c.terminal() { "elbow." } else { "" };
+        let actuator = c.joints[0].actuator;
+        for p in crate::model::actuator::table::params_of(&actuator) {
+            let name = format!("{prefix}{}", p.name);
+            let d = c.describe(&name).unwrap();
+            let (min, max) = d.float_range.unwrap_or_else(|| panic!("{name}: no range"));
+            let range = format!("[{min}, {max}]");
+            assert!(
+                d.description.contains(&format!("range {range}")),
+                "{name}: {}",
+                d.description
+            );
+            // Just outside the described range, the value is refused naming that range.
+            let mut outside = base.clone();
+            outside.push(cli(&name, double(max + max.abs().max(1.0))));
+            let e = Config::from_assignments(&outside).unwrap_err().to_string();
+            assert!(
+                e.contains(&format!("`{name}`")) && e.contains(&format!("allowed {range}")),
+                "{e}"
+            );
+            checked.push(name);
+        }
+    }
+    assert!(
+        checked.contains(&"elbow.load_torque".to_string()) && checked.contains(&"bore".to_string())
+    );
+    let (c, _) = Config::from_assignments(&[]).unwrap();
+    assert!(c.describe("bore").is_none());
+}
