@@ -3,6 +3,7 @@
 # loaded after the preset's file. Each valve feeds one muscle from its working port A (port B
 # plugged). A muscle is a volume that should not be held open without a live controller: each
 # valve's watchdog closes it (5 V, closed centre) after 0.5 s without a command.
+# Command each valve faster than 2 Hz (`ros2 topic pub -r 10 ...`: its default 1 Hz trips it).
 # muscle_pair.launch.* adds the joint the two muscles drive (`joints:=[elbow]`,
 # `elbow.actuator:=muscle_pair`, `elbow.valves:=[flexor,extensor]`: the flexor pulls the joint
 # positive); 10 RK4 substeps per 1 kHz tick keep the muscles' smallest volumes stable.

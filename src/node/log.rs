@@ -92,7 +92,12 @@ impl LoopNotice {
                 failsafe_voltage,
             } => (
                 LogLevel::Warn,
-                format!("watchdog{}: no command for {timeout_s} s, fail-safe setpoint {failsafe_voltage} V applied", of(valve)),
+                format!(
+                    "watchdog{}: no command for {timeout_s} s, fail-safe setpoint {failsafe_voltage} V applied; commands faster than {} Hz keep it fed (`ros2 topic pub -r {}`; its default is 1 Hz), or raise command_timeout",
+                    of(valve),
+                    1.0 / timeout_s,
+                    feeding_rate(*timeout_s),
+                ),
             ),
             Notice::WatchdogRecovered { valve, voltage } => (
                 LogLevel::Info,
@@ -106,6 +111,12 @@ impl LoopNotice {
             Notice::ParamsRejectedByActuator { joint, error } => (LogLevel::Error, format!("joint {joint}: actuator rejected new parameters: {error}")),
         }
     }
+}
+
+/// A whole publishing rate, Hz, that keeps a watchdog of `timeout_s` fed with a margin: two
+/// commands per timeout, at least 1 Hz (`ros2 topic pub`'s default).
+fn feeding_rate(timeout_s: f64) -> u64 {
+    (2.0 / timeout_s).ceil().max(1.0) as u64
 }
 
 /// Logs the loop's notices until the loop is gone (runs on its own thread, parked between
@@ -141,6 +152,33 @@ mod tests {
             LogLevel::Fatal,
         ];
         assert!(order.windows(2).all(|w| w[0] < w[1]));
+    }
+
+    #[test]
+    fn a_watchdog_trip_says_which_command_rate_keeps_it_fed() {
+        // The muscle pair's 0.5 s against `ros2 topic pub`'s 1 Hz: it trips every second.
+        let trip = |timeout_s| {
+            LoopNotice::Core(Notice::WatchdogTripped {
+                valve: 0,
+                timeout_s,
+                failsafe_voltage: 5.0,
+            })
+            .log_line(&["flexor".to_string()])
+        };
+        let (s, line) = trip(0.5);
+        assert_eq!(s, LogLevel::Warn);
+        assert_eq!(
+            line,
+            "watchdog of valve flexor: no command for 0.5 s, fail-safe setpoint 5 V applied; \
+             commands faster than 2 Hz keep it fed (`ros2 topic pub -r 4`; its default is 1 Hz), \
+             or raise command_timeout"
+        );
+        assert!(trip(0.05)
+            .1
+            .contains("faster than 20 Hz keep it fed (`ros2 topic pub -r 40`"));
+        assert!(trip(10.0)
+            .1
+            .contains("faster than 0.1 Hz keep it fed (`ros2 topic pub -r 1`"));
     }
 
     #[test]

@@ -18,6 +18,7 @@ import sys
 from pathlib import Path
 
 import pytest
+import yaml
 
 import harness
 
@@ -58,6 +59,23 @@ def test_readme_shell_block_runs_as_written(index: int, workdir: Path) -> None:
         ["bash", "-euo", "pipefail", "-c", body], cwd=cwd, env=env, capture_output=True, text=True, timeout=600
     )
     assert run.returncode == 0, f"README block exited {run.returncode}:\n{body}\n--- stdout\n{run.stdout[-3000:]}\n--- stderr\n{run.stderr[-3000:]}"
+
+
+def test_readme_topic_pub_examples_keep_the_muscle_pairs_watchdog_fed() -> None:
+    # Followed as written, `ros2 topic pub` at its default 1 Hz tripped the launch files' 0.5 s
+    # watchdog every second: every example that commands a valve of the pair repeats faster.
+    params = yaml.safe_load((REPO / "launch_configs/params/muscle_pair.yaml").read_text())["/**"]["ros__parameters"]
+    timeouts = {v: params[v]["command_timeout"] for v in params["valves"]}
+    pubs = [line for line in README.read_text().splitlines() if line.startswith("ros2 topic pub")]
+    fed = 0
+    for line in pubs:
+        valve = next((v for v in timeouts if f"/{v}/command_voltage" in line), None)
+        if valve is None:
+            continue
+        rate = re.search(r"\s-r\s+([\d.]+)", line)
+        assert rate and float(rate.group(1)) > 1.0 / timeouts[valve], f"starves the {timeouts[valve]} s watchdog: {line}"
+        fed += 1
+    assert fed >= 2, f"no README example commands the muscle pair's valves: {pubs}"
 
 
 def test_readme_lockstep_example_runs_and_prints_what_the_readme_says(procs: harness.ProcessGroup, workdir: Path) -> None:
