@@ -7,10 +7,10 @@ mod common;
 use std::f64::consts::PI;
 use std::path::Path;
 
-use valve_sim::cli::simulate::{CSV_HEADER, CSV_JOINT_HEADER};
+use valve_sim::cli::simulate::{joint_columns as columns_of, CSV_HEADER};
 use valve_sim::model::actuator::cylinder::Cylinder;
 use valve_sim::model::actuator::muscle::MuscleLoad;
-use valve_sim::model::{Actuated, Actuator, ParamValue, ValveParams, DEFAULT_PRESET};
+use valve_sim::model::{Actuated, Actuator, Motion, ParamValue, ValveParams, DEFAULT_PRESET};
 
 use common::{run, stderr};
 
@@ -91,9 +91,9 @@ fn reference(mut system: Actuated, ticks: usize) -> Vec<[f64; 3]> {
         .collect()
 }
 
-/// The joint columns of `rows`, as the bits of (position, velocity, effort).
+/// The linear joint columns of `rows`, as the bits of (position, velocity, effort).
 fn joint_columns(header: &[String], rows: &[Vec<f64>]) -> Vec<[u64; 3]> {
-    let at = CSV_JOINT_HEADER.map(|name| col(header, name));
+    let at = columns_of(Motion::Linear).map(|name| col(header, name));
     rows.iter().map(|r| at.map(|c| r[c].to_bits())).collect()
 }
 
@@ -108,7 +108,7 @@ fn a_cylinder_run_writes_the_joint_balances_its_forces_and_replays_bit_for_bit()
                 --input step:to=8,at=0.01";
     let (header, rows, mcap) = simulate_recorded(dir.path(), args, "0.4");
     let mut expected: Vec<&str> = CSV_HEADER.to_vec();
-    expected.extend(CSV_JOINT_HEADER);
+    expected.extend(columns_of(Motion::Linear));
     assert_eq!(header, expected);
     assert_eq!(rows.len(), 400);
 
@@ -175,7 +175,7 @@ fn a_muscle_of_another_size_lifts_its_load_and_replays_bit_for_bit() {
     // Filled, it has contracted off both stops and, its oscillation damped out (5 kg on
     // 50 N s/m), comes to rest where its tension carries the load.
     let last = rows.last().unwrap();
-    let [z, v, f] = CSV_JOINT_HEADER.map(|name| last[col(&header, name)]);
+    let [z, v, f] = columns_of(Motion::Linear).map(|name| last[col(&header, name)]);
     assert!(z > 0.01 && z < 0.25 * muscle.muscle.length - 1e-3, "{z}");
     assert!(v.abs() < 1e-4, "{v}");
     assert!((f - 800.0).abs() < 1.0, "{f}");
@@ -267,7 +267,12 @@ fn a_terminal_with_a_muscle_pair_steps_it_as_the_node_does_and_replays_bit_for_b
     let args = format!("--terminal {}", file.display());
     let (header, rows, mcap) = simulate_recorded(dir.path(), &args, "0.5");
     assert_eq!(header[0], "valve");
-    assert_eq!(&header[header.len() - 3..], CSV_JOINT_HEADER);
+    // A revolute joint: its columns in rad, rad/s and N m, and no linear ones.
+    assert_eq!(&header[header.len() - 3..], columns_of(Motion::Revolute));
+    assert!(
+        !header.iter().any(|h| h == "joint_position_m"),
+        "{header:?}"
+    );
     assert_eq!(rows.len(), 3 * 500);
     // The spare valve's rows have empty joint fields (read as NaN here); the pair's two valves
     // carry the joint, the node's model stepped alone.
@@ -279,7 +284,7 @@ fn a_terminal_with_a_muscle_pair_steps_it_as_the_node_does_and_replays_bit_for_b
     let pair = valve_sim::model::actuator::joint::MusclePair::dmsp_20();
     let params = [valve_params(1), valve_params(1)];
     let mut system = Actuated::new(&params, Actuator::MusclePair(pair)).unwrap();
-    let at = CSV_JOINT_HEADER.map(|name| col(&header, name));
+    let at = columns_of(Motion::Revolute).map(|name| col(&header, name));
     for (i, tick) in rows.chunks(3).enumerate() {
         // The profiles' commands: 5 V at tick 0, the steps at tick 10 (flexor, extensor).
         let setpoints = match i {
@@ -306,4 +311,61 @@ fn a_terminal_with_a_muscle_pair_steps_it_as_the_node_does_and_replays_bit_for_b
         out.contains("elbow  muscle_pair on flexor, extensor"),
         "{out}"
     );
+}
+
+#[test]
+fn a_terminal_with_a_cylinder_and_a_muscle_pair_writes_m_and_rad_in_their_own_columns() {
+    // Both kinds of joint in one terminal: each row fills its joint's unit group and leaves
+    // the other empty (one `joint_position_m` column once held metres and radians).
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("mixed.yaml");
+    std::fs::write(
+        &file,
+        "valves:\n\
+         - {name: lift, input: 'step:to=8,at=0.01', params: {chambers: 2, substeps: 10}}\n\
+         - {name: flexor, input: 'step:to=8,at=0.01', params: {chambers: 1, substeps: 10}}\n\
+         - {name: extensor, input: 'step:to=2,at=0.01', params: {chambers: 1, substeps: 10}}\n\
+         joints:\n\
+         - {name: z, actuator: cylinder, valves: [lift]}\n\
+         - {name: elbow, actuator: muscle_pair, valves: [flexor, extensor]}\n",
+    )
+    .unwrap();
+    let args = format!("--terminal {}", file.display());
+    let (header, rows, mcap) = simulate_recorded(dir.path(), &args, "0.2");
+    let linear = columns_of(Motion::Linear);
+    let revolute = columns_of(Motion::Revolute);
+    let tail: Vec<&str> = header[header.len() - 6..]
+        .iter()
+        .map(String::as_str)
+        .collect();
+    assert_eq!(tail, [&linear[..], &revolute[..]].concat());
+    let (m, rad) = (
+        linear.map(|c| col(&header, c)),
+        revolute.map(|c| col(&header, c)),
+    );
+    for tick in rows.chunks(3) {
+        let (lift, pair) = (&tick[0], &tick[1..]);
+        assert!(m.iter().all(|&c| lift[c].is_finite()) && rad.iter().all(|&c| lift[c].is_nan()));
+        for r in pair {
+            assert!(rad.iter().all(|&c| r[c].is_finite()) && m.iter().all(|&c| r[c].is_nan()));
+        }
+    }
+    let last = &rows[rows.len() - 3..];
+    assert!(
+        last[0][m[0]] > 0.0 && last[0][m[0]] <= 0.101,
+        "piston at {} m",
+        last[0][m[0]]
+    );
+    assert!(
+        last[1][rad[0]] > 0.0 && last[1][rad[0]] < 2.5,
+        "elbow at {} rad",
+        last[1][rad[0]]
+    );
+    let out = replays_identically(&mcap, 200);
+    for needle in [
+        "z  cylinder on lift (position m, velocity m/s, effort N)",
+        "elbow  muscle_pair on flexor, extensor (position rad, velocity rad/s, effort N m)",
+    ] {
+        assert!(out.contains(needle), "{needle}: {out}");
+    }
 }

@@ -52,7 +52,7 @@ pub mod spec;
 pub mod spool;
 pub mod valve;
 
-pub use actuator::{Actuated, ActuatedOutput, Actuator, ActuatorError, JointState};
+pub use actuator::{Actuated, ActuatedOutput, Actuator, ActuatorError, JointState, Motion};
 pub use bank::{Bank, BankError, Change, Events};
 pub use gas::ThermoProcess;
 pub use orifice::FlowRegime;

@@ -468,7 +468,7 @@ def test_simulate_joints_recording_reads_in_mcap_and_rosbags_as_the_csv_has_them
     path = workdir / "arm.mcap"
     lines = (workdir / "arm.csv").read_text().splitlines()
     header = lines[0].split(",")
-    at = [header.index(c) for c in ("joint_position_m", "joint_velocity_m_per_s", "joint_effort_n")]
+    at = [header.index(c) for c in ("joint_position_rad", "joint_velocity_rad_per_s", "joint_effort_n_m")]
     flexor_rows = [row.split(",") for row in lines[1::2]]
     csv = [tuple(float(r[i]) for i in at) for r in flexor_rows]
     assert len(csv) == 300

@@ -179,14 +179,19 @@ fn joints(o: &mut String, info: &RunInfo) {
             .preset
             .as_ref()
             .map_or(String::new(), |p| format!(" {p}"));
+        let actuator = crate::model::actuator::table::actuator_of(&joint.actuator);
+        // The units of its `joint_states` entry (and of its CSV columns).
+        let units = (actuator.as_ref().and_then(|a| a.motion())).map_or(String::new(), |m| {
+            let [p, v, e] = m.units();
+            format!(" (position {p}, velocity {v}, effort {e})")
+        });
         outln!(
             o,
-            "  {}  {}{preset} on {}",
+            "  {}  {}{preset} on {}{units}",
             joint.name,
             joint.actuator,
             valves.join(", ")
         );
-        let actuator = crate::model::actuator::table::actuator_of(&joint.actuator);
         for (name, value) in &joint.params {
             let unit = actuator
                 .as_ref()

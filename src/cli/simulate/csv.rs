@@ -10,7 +10,7 @@ use std::path::PathBuf;
 
 use super::ticks::{ProfileCommand, TickSink};
 use super::Error;
-use crate::model::{JointState, Output};
+use crate::model::{JointState, Motion, Output};
 
 /// CSV column names with units, in the order [`CsvSink`] writes them. Names follow
 /// `msg/ValveState.msg`; counts, codes and the normalized opening are dimensionless.
@@ -40,19 +40,43 @@ pub const CSV_HEADER: [&str; 23] = [
     "rejected_commands",
 ];
 
-/// The columns an actuated run (`--actuator`) appends: the joint's state (a cylinder's or a
-/// muscle's: position m, velocity m/s, effort N; see `sensor_msgs/JointState` in
-/// docs/actuators.md).
-pub const CSV_JOINT_HEADER: [&str; 3] = [
-    "joint_position_m",
-    "joint_velocity_m_per_s",
-    "joint_effort_n",
+/// The columns an actuated run appends, by the unit of its joints' states (see
+/// `sensor_msgs/JointState` in docs/actuators.md): a linear joint's (a cylinder's piston, a
+/// muscle's contraction) in m, m/s and N, a revolute one's (a muscle pair) in rad, rad/s and
+/// N m. A run has the groups of the joints it has, in this order; a row fills its joint's
+/// group and leaves the others empty.
+pub const CSV_JOINT_COLUMNS: [(Motion, [&str; 3]); 2] = [
+    (
+        Motion::Linear,
+        [
+            "joint_position_m",
+            "joint_velocity_m_per_s",
+            "joint_effort_n",
+        ],
+    ),
+    (
+        Motion::Revolute,
+        [
+            "joint_position_rad",
+            "joint_velocity_rad_per_s",
+            "joint_effort_n_m",
+        ],
+    ),
 ];
+
+/// The joint columns of `motion`.
+pub fn joint_columns(motion: Motion) -> [&'static str; 3] {
+    let (_, names) = CSV_JOINT_COLUMNS
+        .iter()
+        .find(|(m, _)| *m == motion)
+        .expect("every motion has its columns");
+    *names
+}
 
 /// Float columns of a CSV row (without the joint's).
 const VALVE_FLOAT_COLUMNS: usize = 18;
 /// Float columns of a CSV row with the joint's.
-const FLOAT_COLUMNS: usize = VALVE_FLOAT_COLUMNS + CSV_JOINT_HEADER.len();
+const FLOAT_COLUMNS: usize = VALVE_FLOAT_COLUMNS + 3;
 
 /// The shortest round-trip text of the last value formatted in each float column: a value with
 /// the same bits as the column's last one, or as the column before it in the same row, reuses
@@ -112,29 +136,40 @@ pub struct CsvSink<W: Write> {
     /// A terminal's valve names (empty: no `valve` column) and the valve of the next row.
     names: Vec<String>,
     next: usize,
-    /// An actuated run's joint columns (`None`: no such columns): the state for the next row
-    /// (`None`: its valve drives no joint, the fields stay empty).
-    joint: Option<Option<JointState>>,
+    /// How each valve's joint moves (`None`: the valve drives none), in row order.
+    motions: Vec<Option<Motion>>,
+    /// The joint column groups of the run ([`CSV_JOINT_COLUMNS`] with a joint).
+    groups: Vec<Motion>,
+    /// The state for the next row (`None`: its valve drives no joint).
+    joint: Option<JointState>,
 }
 
 impl<W: Write> CsvSink<W> {
     /// Wraps `w` (give it a buffered writer) and writes the header line.
     pub fn new(w: W) -> io::Result<Self> {
-        Self::with_valve_column(w, Vec::new(), false)
+        Self::with_valve_column(w, Vec::new(), vec![None])
     }
 
-    /// As [`Self::new`], for a valve terminal: a leading `valve` column; the ticks come valve
-    /// by valve, in the order of `names` (ROS name tokens: no quoting needed). `joints`: the
-    /// terminal has actuated joints, each row ends with [`CSV_JOINT_HEADER`] (its valve's
-    /// joint's state, empty for a valve in no joint).
-    pub fn with_valve_column(mut w: W, names: Vec<String>, joints: bool) -> io::Result<Self> {
+    /// As [`Self::new`], with a leading `valve` column for a valve terminal (`names` not
+    /// empty): the ticks come valve by valve, in the order of `names` (ROS name tokens: no
+    /// quoting needed). `motions`: how each valve's joint moves (`None`: in no joint), one per
+    /// valve; with any joint each row ends with the [`CSV_JOINT_COLUMNS`] of the run's joints.
+    pub fn with_valve_column(
+        mut w: W,
+        names: Vec<String>,
+        motions: Vec<Option<Motion>>,
+    ) -> io::Result<Self> {
         if !names.is_empty() {
             w.write_all(b"valve,")?;
         }
         w.write_all(CSV_HEADER.join(",").as_bytes())?;
-        if joints {
+        let groups: Vec<Motion> = (CSV_JOINT_COLUMNS.iter())
+            .map(|(m, _)| *m)
+            .filter(|m| motions.contains(&Some(*m)))
+            .collect();
+        for &m in &groups {
             w.write_all(b",")?;
-            w.write_all(CSV_JOINT_HEADER.join(",").as_bytes())?;
+            w.write_all(joint_columns(m).join(",").as_bytes())?;
         }
         w.write_all(b"\n")?;
         Ok(CsvSink {
@@ -143,7 +178,9 @@ impl<W: Write> CsvSink<W> {
             ints: itoa::Buffer::new(),
             names,
             next: 0,
-            joint: joints.then_some(None),
+            motions,
+            groups,
+            joint: None,
         })
     }
 
@@ -189,11 +226,12 @@ impl<W: Write> TickSink for CsvSink<W> {
             clamped_commands,
             rejected_commands,
         } = *out;
-        if let Some(name) = self.names.get(self.next) {
+        let row = self.next;
+        if let Some(name) = self.names.get(row) {
             self.w.write_all(name.as_bytes())?;
             self.w.write_all(b",")?;
-            self.next = (self.next + 1) % self.names.len();
         }
+        self.next = (row + 1) % self.motions.len().max(1);
         self.u(tick)?;
         self.w.write_all(b",")?;
         for (col, v) in [
@@ -226,16 +264,18 @@ impl<W: Write> TickSink for CsvSink<W> {
         self.u(clamped_commands)?;
         self.w.write_all(b",")?;
         self.u(rejected_commands)?;
-        match self.joint {
-            Some(Some(j)) => {
-                for (col, v) in [j.position, j.velocity, j.effort].into_iter().enumerate() {
-                    self.w.write_all(b",")?;
-                    self.w
-                        .write_all(self.floats.text(VALVE_FLOAT_COLUMNS + col, v))?;
+        let motion = self.motions.get(row).copied().flatten();
+        for g in 0..self.groups.len() {
+            match self.joint {
+                Some(j) if motion == Some(self.groups[g]) => {
+                    for (col, v) in [j.position, j.velocity, j.effort].into_iter().enumerate() {
+                        self.w.write_all(b",")?;
+                        self.w
+                            .write_all(self.floats.text(VALVE_FLOAT_COLUMNS + col, v))?;
+                    }
                 }
+                _ => self.w.write_all(b",,,")?,
             }
-            Some(None) => self.w.write_all(b",,,")?,
-            None => {}
         }
         self.w.write_all(b"\n")
     }
@@ -245,9 +285,7 @@ impl<W: Write> TickSink for CsvSink<W> {
     }
 
     fn joint(&mut self, state: Option<&JointState>) {
-        if let Some(j) = &mut self.joint {
-            *j = state.copied();
-        }
+        self.joint = state.copied();
     }
 }
 

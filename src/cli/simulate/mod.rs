@@ -21,7 +21,7 @@ pub mod terminal;
 pub mod ticks;
 pub mod valve_args;
 
-pub use self::csv::{CsvSink, CSV_HEADER, CSV_JOINT_HEADER};
+pub use self::csv::{joint_columns, CsvSink, CSV_HEADER, CSV_JOINT_COLUMNS};
 pub use ticks::{run_ticks, tick_count, ProfileCommand, TickSink};
 pub use valve_args::ValveArgs;
 
@@ -53,7 +53,8 @@ pub struct Args {
     /// DSNU-25 on ports A and B, needs `--set chambers=2`) or `muscle` (a DMSP-20 on port A,
     /// `chambers=1`). Its parameters go through `--set` by their node names (`bore`,
     /// `load_force`, `muscle_preset`, ...). The CSV gains the joint's position, velocity and
-    /// effort; the recording its `joint_states`.
+    /// effort (`joint_position_m`, `joint_velocity_m_per_s`, `joint_effort_n`); the recording
+    /// its `joint_states`.
     #[arg(long, value_name = "KIND", conflicts_with_all = ["valves", "terminal"],
           value_parser = clap::builder::PossibleValuesParser::new(single::KINDS))]
     pub actuator: Option<String>,

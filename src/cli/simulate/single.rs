@@ -8,7 +8,7 @@
 //! ([`crate::model::actuator::table`], named as the node names it): its kind's preset (a Festo
 //! DSNU-25, a DMSP-20 lifting 200 N), `muscle_preset` for another muscle size, then its
 //! parameters by their node names through `--set`, the valve taking every other `--set`. Each
-//! CSV row gains the joint's position, velocity and effort ([`super::csv::CSV_JOINT_HEADER`]).
+//! CSV row gains the joint's position, velocity and effort ([`super::csv::CSV_JOINT_COLUMNS`]).
 
 use std::fmt;
 use std::process::ExitCode;
@@ -137,9 +137,9 @@ pub fn run(args: Args) -> Result<ExitCode, simulate::Error> {
         )?),
         None => None,
     };
-    let joint_columns = !spec.joints().is_empty();
+    let motion = spec.joints().first().and_then(|j| j.actuator.motion());
     let (csv, target) = open_csv(&args.out, |w| {
-        CsvSink::with_valve_column(w, Vec::new(), joint_columns)
+        CsvSink::with_valve_column(w, Vec::new(), vec![motion])
     })?;
     let started = Instant::now();
     let mut sinks = ((csv, ProgressSink::new(ticks)), mcap);

@@ -360,10 +360,10 @@ pub fn run(args: Args) -> Result<ExitCode, simulate::Error> {
         .iter()
         .map(|v| v.name.clone())
         .collect();
-    let joint_columns = !terminal.bank.joints().is_empty();
-    let (csv, target) = open_csv(&args.out, |w| {
-        CsvSink::with_valve_column(w, names, joint_columns)
-    })?;
+    let motions = (0..n)
+        .map(|k| (bank.joint_of(k)).and_then(|j| bank.joints()[j].actuator.motion()))
+        .collect();
+    let (csv, target) = open_csv(&args.out, |w| CsvSink::with_valve_column(w, names, motions))?;
     let mut sinks = (csv, ProgressSink::new(ticks * n as u64));
     let started = Instant::now();
     let mut drivers: Vec<ProfileDriver> = (terminal.inputs.iter())

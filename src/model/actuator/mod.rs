@@ -90,6 +90,25 @@ pub enum Actuator {
     MusclePair(MusclePair),
 }
 
+/// How a joint moves, which sets the units of its [`JointState`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Motion {
+    /// A cylinder's piston, a muscle's contraction: m, m/s, N.
+    Linear,
+    /// A muscle pair's pulley: rad, rad/s, N m.
+    Revolute,
+}
+
+impl Motion {
+    /// The units of position, velocity and effort.
+    pub fn units(self) -> [&'static str; 3] {
+        match self {
+            Motion::Linear => ["m", "m/s", "N"],
+            Motion::Revolute => ["rad", "rad/s", "N m"],
+        }
+    }
+}
+
 /// The mechanism's coordinate, its rate and its effort (force, N, or torque, N m: the pressures'
 /// net force on the cylinder's piston, the muscle's tension, the pair's net torque).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -127,6 +146,15 @@ impl Actuator {
             Actuator::Cylinder(_) => "cylinder",
             Actuator::Muscle(_) => "muscle",
             Actuator::MusclePair(_) => "muscle_pair",
+        }
+    }
+
+    /// How its joint moves (`None`: fixed chambers, no joint).
+    pub fn motion(&self) -> Option<Motion> {
+        match self {
+            Actuator::Fixed => None,
+            Actuator::Cylinder(_) | Actuator::Muscle(_) => Some(Motion::Linear),
+            Actuator::MusclePair(_) => Some(Motion::Revolute),
         }
     }
 
