@@ -195,3 +195,69 @@ fn bad_bode_arguments_exit_2_with_the_field() {
         assert!(stderr.contains(says), "{args:?}: {stderr}");
     }
 }
+
+/// `plot cylinder --set bore=...` once said ``unknown parameter `bore` ``: the cylinder's
+/// parameters go through `--set` by the node's names, as `simulate --actuator cylinder`'s do.
+#[test]
+fn plot_cylinder_takes_the_cylinders_parameters_through_set() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("small.png");
+    let r = valve_sim()
+        .args([
+            "plot",
+            "cylinder",
+            "--set",
+            "bore=0.016",
+            "--set",
+            "stroke=0.05",
+        ])
+        .args(["--set", "supply_pressure=6e5", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let (_, _, px) = decode(&out);
+    assert_four_series(&px);
+    let stderr = refused(
+        &["plot", "cylinder", "--set", "bore=5"],
+        &out.with_extension("x"),
+    );
+    assert!(
+        stderr.contains("`bore` = 5") && stderr.contains("allowed"),
+        "{stderr}"
+    );
+}
+
+/// The help once said 8 substeps where the refusal says 9: it gives the number the model needs.
+#[test]
+fn plot_cylinder_help_gives_the_substeps_the_cylinder_is_refused_below() {
+    let dir = tempfile::tempdir().unwrap();
+    let stderr = refused(
+        &["plot", "cylinder", "--substeps", "2"],
+        &dir.path().join("x.png"),
+    );
+    let needed = stderr
+        .split("use substeps >= ")
+        .nth(1)
+        .and_then(|rest| rest.split(' ').next())
+        .unwrap_or_else(|| panic!("{stderr}"));
+    let shorter = refused(
+        &[
+            "plot",
+            "cylinder",
+            "--substeps",
+            &(needed.parse::<u32>().unwrap() - 1).to_string(),
+        ],
+        &dir.path().join("y.png"),
+    );
+    assert!(
+        shorter.contains(&format!("use substeps >= {needed}")),
+        "{shorter}"
+    );
+    let help = valve_sim()
+        .args(["plot", "cylinder", "--help"])
+        .output()
+        .unwrap();
+    let help = String::from_utf8_lossy(&help.stdout);
+    assert!(help.contains(&format!("need {needed} at 1 kHz")), "{help}");
+}

@@ -391,3 +391,14 @@ fn default_substeps_are_within_0_1_percent_of_a_10x_finer_step() {
         }
     }
 }
+
+/// The `--input` help once ended mid-sentence ("With `--valves`, every valve's").
+#[test]
+fn simulate_help_says_every_valve_follows_the_input_profile() {
+    let o = common::run(&["simulate", "--help"]);
+    let help = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        help.contains("With `--valves`, every valve follows this profile"),
+        "{help}"
+    );
+}

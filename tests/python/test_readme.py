@@ -55,10 +55,13 @@ def test_readme_shell_block_runs_as_written(index: int, workdir: Path) -> None:
     env = dict(os.environ)
     env["PATH"] = f"{Path(harness.valve_sim_bin()).parent}{os.pathsep}{env['PATH']}"
     cwd = REPO if kind == "in-repo" else workdir
-    run = subprocess.run(
-        ["bash", "-euo", "pipefail", "-c", body], cwd=cwd, env=env, capture_output=True, text=True, timeout=600
-    )
-    assert run.returncode == 0, f"README block exited {run.returncode}:\n{body}\n--- stdout\n{run.stdout[-3000:]}\n--- stderr\n{run.stderr[-3000:]}"
+    # A reader runs an example again in the same directory: a scratch block must run twice
+    # (a fixed `--mcap FILE` once failed the second time: a recording is never overwritten).
+    for attempt in ("first", "second") if kind == "scratch" else ("first",):
+        run = subprocess.run(
+            ["bash", "-euo", "pipefail", "-c", body], cwd=cwd, env=env, capture_output=True, text=True, timeout=600
+        )
+        assert run.returncode == 0, f"README block exited {run.returncode} on its {attempt} run:\n{body}\n--- stdout\n{run.stdout[-3000:]}\n--- stderr\n{run.stderr[-3000:]}"
 
 
 def test_readme_topic_pub_examples_keep_the_muscle_pairs_watchdog_fed() -> None:

@@ -1,11 +1,12 @@
 //! `valve_sim plot cylinder`: the step response of a DSNU-25 cylinder on the valve's ports A
 //! (piston side) and B (rod side): setpoint, piston position, both chamber pressures and the
 //! pneumatic force against the load, one panel each over a shared time axis
-//! ([`crate::model::actuator::cylinder`]).
+//! ([`crate::model::actuator::cylinder`]). `--set` takes the cylinder's parameters by the
+//! node's names (`bore`, `stroke`, `piston_mass`, ...) as `simulate --actuator cylinder` does,
+//! every other `--set` going to the valve.
 
 use crate::cli::profile::Profile;
-use crate::cli::simulate::{self, tick_count, ValveArgs};
-use crate::model::actuator::cylinder::Cylinder;
+use crate::cli::simulate::{self, single, tick_count, ValveArgs};
 use crate::model::{Actuated, ActuatedOutput, Actuator};
 
 use super::canvas::{
@@ -24,11 +25,11 @@ pub struct CylinderArgs {
     /// Simulated time, s.
     #[arg(long, value_name = "T", default_value_t = 0.25)]
     pub duration: f64,
-    /// External load force against extension, N.
+    /// External load force against extension, N (`--set load_force=N` overrides it).
     #[arg(long, value_name = "N", default_value_t = 100.0)]
     pub load: f64,
-    /// RK4 steps per tick (the cylinder's 15 cm^3 dead volumes need 8 at 1 kHz with the
-    /// default valve); overrides the preset's.
+    /// RK4 steps per tick (the cylinder's chambers, small at its end stops, need 9 at 1 kHz
+    /// with the default valve; fewer is refused, naming how many); overrides the preset's.
     #[arg(long, value_name = "K", default_value_t = 10)]
     pub substeps: i64,
     #[command(flatten)]
@@ -37,29 +38,41 @@ pub struct CylinderArgs {
 
 /// Runs the cylinder and draws it into `--out`.
 pub(super) fn cylinder(a: &CylinderArgs) -> Result<(), Error> {
-    let mut params = a.valve.params()?;
+    // `--load` first, so that a `--set load_force` wins.
+    let load = format!("load_force={:?}", a.load);
+    let args = ValveArgs {
+        set: [vec![load], a.valve.set.clone()].concat(),
+        ..a.valve.clone()
+    };
+    let (actuator, valve) = single::actuator("cylinder", &args).map_err(simulate::Error::from)?;
+    let mut params = valve.params()?;
     params.chambers = 2;
     params
         .set("substeps", &crate::model::ParamValue::I64(a.substeps))
         .map_err(simulate::Error::from)?;
     let profile: Profile = a.input.parse().map_err(simulate::Error::from)?;
     let ticks = tick_count(a.duration, params.rate_hz)?;
-    let c = Cylinder {
-        load_force: a.load,
-        ..Cylinder::dsnu_25()
+    let Actuator::Cylinder(c) = actuator else {
+        unreachable!("a cylinder's parameters make a cylinder")
     };
     let title = format!(
-        "DSNU-25 cylinder on preset {}: input {}, load {} N",
-        params.preset, a.input, a.load
+        "cylinder (bore {} mm, stroke {} mm) on preset {}: input {}, load {} N",
+        c.bore * 1e3,
+        c.stroke * 1e3,
+        params.preset,
+        a.input,
+        c.load_force
     );
-    let mut sys = Actuated::new(std::slice::from_ref(&params), Actuator::Cylinder(c))?;
+    let mut sys = Actuated::new(std::slice::from_ref(&params), actuator)?;
     let rows: Vec<ActuatedOutput> = (0..ticks)
         .map(|i| {
             sys.command(0, profile.voltage_at(i as f64 / params.rate_hz));
             sys.step()
         })
         .collect();
-    Ok(render(&a.image, |img| draw(img, &title, &rows, a.load))?)
+    Ok(render(&a.image, |img| {
+        draw(img, &title, &rows, c.load_force)
+    })?)
 }
 
 fn draw(img: &ImageArgs, title: &str, rows: &[ActuatedOutput], load: f64) -> Result<(), PlotError> {

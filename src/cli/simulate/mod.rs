@@ -35,7 +35,7 @@ pub struct Args {
     /// Setpoint profile: `step:to=V[,from=5][,at=0]`, `ramp:to=V,end=T[,from=5][,start=0]`,
     /// `sine:amplitude=A,freq=F[,offset=5][,phase=0]`, `chirp:amplitude=A,f0=F0,f1=F1,end=T[,offset=5]`,
     /// or `csv:PATH` / `PATH.csv` with (t, voltage) rows held until the next row. With
-    /// `--valves`, every valve's.
+    /// `--valves`, every valve follows this profile.
     #[arg(long, value_name = "PROFILE", required_unless_present = "terminal")]
     pub input: Option<String>,
     /// Simulate a valve terminal: `N` valves `v0`..`v{N-1}`, or the names `a,b,c`; each with

@@ -56,7 +56,7 @@ fn name_value(arg: &str) -> Option<(&str, &str)> {
 
 /// The actuator `kind` with the `--set` arguments that name its parameters applied (the
 /// muscle's preset first), and the valve's arguments without them.
-fn actuator(kind: &str, valve: &ValveArgs) -> Result<(Actuator, ValveArgs), Error> {
+pub fn actuator(kind: &str, valve: &ValveArgs) -> Result<(Actuator, ValveArgs), Error> {
     let probe = table::actuator_of(kind).expect("a kind of KINDS");
     let is_muscle = matches!(probe, Actuator::Muscle(_));
     let (mine, theirs): (Vec<&String>, Vec<&String>) = valve.set.iter().partition(|a| {
