@@ -7,7 +7,8 @@ revolute joint, <joint> (default elbow), published on <pair>/joint_states (rad, 
     ros2 launch launch_configs/muscle_pair.launch.py pair:=/arm/elbow preset:=mpye_5_1_8_lf
 
 The node loads the preset's params file (the preset of both valves), then params/muscle_pair.yaml
-(the valves list; each valve one chamber, watchdog 0.5 s; 10 substeps), then the joint:
+(the valves list; each valve one chamber, watchdog 0.5 s; 10 substeps, a margin over the
+presets' 4), then the joint:
 `joints:=[<joint>]`, `<joint>.actuator:=muscle_pair`, `<joint>.valves:=[flexor,extensor]`.
 """
 

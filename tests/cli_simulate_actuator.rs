@@ -369,3 +369,69 @@ fn a_terminal_with_a_cylinder_and_a_muscle_pair_writes_m_and_rad_in_their_own_co
         assert!(out.contains(needle), "{needle}: {out}");
     }
 }
+
+/// The docs once said a muscle needs 9-10 substeps while 4 were accepted. What holds: only the
+/// cylinder (its chambers small at its end stops) needs 9 at 1 kHz with the default valve; a
+/// muscle runs on the presets' 4, within 5 um (a pair: 3e-5 rad) of a 40-substep run after a
+/// step.
+#[test]
+fn a_muscle_runs_on_the_presets_4_substeps_and_only_the_cylinder_needs_9() {
+    let with_substeps = |chambers: i64, substeps: i64| {
+        let mut p = ValveParams::preset(DEFAULT_PRESET).unwrap();
+        p.set("chambers", &ParamValue::I64(chambers)).unwrap();
+        p.set("substeps", &ParamValue::I64(substeps)).unwrap();
+        p
+    };
+    assert_eq!(ValveParams::preset(DEFAULT_PRESET).unwrap().substeps, 4);
+    let muscle = |substeps| {
+        let system = Actuated::new(
+            &[with_substeps(1, substeps)],
+            Actuator::Muscle(MuscleLoad::dmsp_20()),
+        )
+        .unwrap();
+        reference(system, 1000)
+    };
+    let (coarse, fine) = (muscle(4), muscle(40));
+    let worst = (coarse.iter().zip(&fine))
+        .map(|(a, b)| (a[0] - b[0]).abs())
+        .fold(0.0, f64::max);
+    assert!(worst < 5e-6, "{worst} m");
+    assert!(
+        fine.last().unwrap()[0] > 0.02,
+        "it contracted: {:?}",
+        fine.last()
+    );
+    // A muscle pair, flexor to 8 V and extensor to 2 V: within 3e-5 rad.
+    let pair = |substeps| {
+        let params = [with_substeps(1, substeps), with_substeps(1, substeps)];
+        let pair = valve_sim::model::actuator::joint::MusclePair::dmsp_20();
+        let mut system = Actuated::new(&params, Actuator::MusclePair(pair)).unwrap();
+        (0..1000)
+            .map(|i| {
+                if i == 10 {
+                    system.command(0, 8.0);
+                    system.command(1, 2.0);
+                }
+                system.step().joint.unwrap().position
+            })
+            .collect::<Vec<f64>>()
+    };
+    let (coarse, fine) = (pair(4), pair(40));
+    let worst = (coarse.iter().zip(&fine))
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    assert!(
+        worst < 3e-5 && fine[999] > 0.5,
+        "{worst} rad, at {} rad",
+        fine[999]
+    );
+    let cylinder = |substeps| {
+        Actuated::new(
+            &[with_substeps(2, substeps)],
+            Actuator::Cylinder(Cylinder::dsnu_25()),
+        )
+    };
+    let e = cylinder(8).unwrap_err().to_string();
+    assert!(e.contains("use substeps >= 9"), "{e}");
+    assert!(cylinder(9).is_ok());
+}

@@ -6,7 +6,7 @@
 # Command each valve faster than 2 Hz (`ros2 topic pub -r 10 ...`: its default 1 Hz trips it).
 # muscle_pair.launch.* adds the joint the two muscles drive (`joints:=[elbow]`,
 # `elbow.actuator:=muscle_pair`, `elbow.valves:=[flexor,extensor]`: the flexor pulls the joint
-# positive); 10 RK4 substeps per 1 kHz tick keep the muscles' smallest volumes stable.
+# positive). The muscles run on the presets' 4 RK4 substeps per 1 kHz tick; 10 is a margin.
 /**:
   ros__parameters:
     valves: [flexor, extensor]
