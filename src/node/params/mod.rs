@@ -412,6 +412,27 @@ impl Config {
         })
     }
 
+    /// The error for `name`, which is not a parameter here: with a hint when it is one of the
+    /// other mode's (a terminal's `joints` on one valve; one valve's joint on a terminal).
+    fn unknown(&self, name: &str) -> ParamError {
+        let hint = match (self.terminal(), name) {
+            (false, JOINTS) => {
+                "joints are a valve terminal's: `-p valves:=[flexor, extensor]` makes the node \
+                 a terminal, then `joints:=[elbow]`, `elbow.actuator`, `elbow.valves`; one \
+                 valve drives a cylinder or a muscle with `actuator:=cylinder` (`joint:=NAME`)"
+            }
+            (true, "actuator" | "joint") => {
+                "a terminal's actuators belong to its joints: `joints:=[elbow]`, \
+                 `elbow.actuator`, `elbow.valves`"
+            }
+            _ => return ParamError::Unknown(name.to_string()),
+        };
+        ParamError::OtherMode {
+            name: name.to_string(),
+            hint,
+        }
+    }
+
     /// A copy with `name` set to `value`, validated; `startup` allows read-only parameters.
     pub fn with(
         &self,
@@ -419,9 +440,7 @@ impl Config {
         value: &ParameterValue,
         startup: bool,
     ) -> Result<Self, ParamError> {
-        let target = self
-            .target(name)
-            .ok_or_else(|| ParamError::Unknown(name.to_string()))?;
+        let target = self.target(name).ok_or_else(|| self.unknown(name))?;
         let read_only = self.describe(name).is_none_or(|d| d.read_only);
         if read_only && !startup {
             return Err(ParamError::ReadOnly(name.to_string()));

@@ -696,3 +696,28 @@ fn joint_parameters_are_described_with_the_range_a_value_outside_is_refused_by()
     let (c, _) = Config::from_assignments(&[]).unwrap();
     assert!(c.describe("bore").is_none());
 }
+
+#[test]
+fn joints_on_a_single_valve_are_refused_saying_that_valves_make_a_terminal() {
+    let strings =
+        |v: &[&str]| ParameterValue::StringArray(v.iter().map(|s| s.to_string()).collect());
+    let e = Config::from_assignments(&[cli("joints", strings(&["elbow"]))])
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.starts_with("unknown parameter `joints`: joints are a valve terminal's: `-p valves:=[flexor, extensor]` makes the node a terminal"),
+        "{e}"
+    );
+    let e = terminal(
+        &["a"],
+        &[cli("actuator", ParameterValue::String("cylinder".into()))],
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("unknown parameter `actuator`: a terminal's actuators belong to its joints: `joints:=[elbow]`"), "{e}");
+    // Other names stay plainly unknown.
+    let e = Config::from_assignments(&[cli("nope", double(1.0))])
+        .unwrap_err()
+        .to_string();
+    assert_eq!(e, "unknown parameter `nope` (-p)");
+}

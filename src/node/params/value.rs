@@ -13,6 +13,9 @@ use super::super::ros_args::Origin;
 pub enum ParamError {
     #[error("unknown parameter `{0}`")]
     Unknown(String),
+    /// A name of the other mode: a terminal's on one valve, or one valve's on a terminal.
+    #[error("unknown parameter `{name}`: {hint}")]
+    OtherMode { name: String, hint: &'static str },
     #[error(
         "parameter `{0}` is read-only while running; set it at start-up \
          (-p {0}:=VALUE or --params-file)"
