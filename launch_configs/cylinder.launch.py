@@ -10,10 +10,15 @@ chambers, 10 substeps), then the joint's name.
 """
 
 import os
+import sys
 
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, ExecuteProcess
 from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
+
+# The shared `valve_sim` argument, next to this file (launch loads this file by its path).
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from valve_sim_binary import valve_sim_argument  # noqa: E402
 
 PARAMS_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "params")
 DEFAULT_PRESET = "mpye_5_1_8_hf"
@@ -39,7 +44,7 @@ def generate_launch_description():
     )
     return LaunchDescription(
         [
-            DeclareLaunchArgument("valve_sim", default_value="valve_sim", description="valve_sim binary"),
+            *valve_sim_argument(),
             DeclareLaunchArgument("preset", default_value=DEFAULT_PRESET, description="valve preset"),
             DeclareLaunchArgument("namespace", default_value="/", description="node namespace"),
             DeclareLaunchArgument("joint", default_value="cylinder", description="joint name on joint_states"),

@@ -13,10 +13,15 @@ presets' 4), then the joint:
 """
 
 import os
+import sys
 
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, ExecuteProcess
 from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
+
+# The shared `valve_sim` argument, next to this file (launch loads this file by its path).
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from valve_sim_binary import valve_sim_argument  # noqa: E402
 
 PARAMS_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "params")
 DEFAULT_PRESET = "mpye_5_1_8_hf"
@@ -49,7 +54,7 @@ def generate_launch_description():
     )
     return LaunchDescription(
         [
-            DeclareLaunchArgument("valve_sim", default_value="valve_sim", description="valve_sim binary"),
+            *valve_sim_argument(),
             DeclareLaunchArgument("preset", default_value=DEFAULT_PRESET, description="preset of both valves"),
             DeclareLaunchArgument("pair", default_value="/", description="namespace of the pair"),
             DeclareLaunchArgument("joint", default_value="elbow", description="joint name on joint_states"),

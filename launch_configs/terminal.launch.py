@@ -7,10 +7,15 @@ params/gripper/<valve>.yaml, after the preset's file (params/<preset>.yaml). Top
 """
 
 import os
+import sys
 
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, ExecuteProcess
 from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
+
+# The shared `valve_sim` argument, next to this file (launch loads this file by its path).
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from valve_sim_binary import valve_sim_argument  # noqa: E402
 
 PARAMS_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "params")
 DEFAULT_PRESET = "mpye_5_1_8_hf"
@@ -41,7 +46,7 @@ def generate_launch_description():
     )
     return LaunchDescription(
         [
-            DeclareLaunchArgument("valve_sim", default_value="valve_sim", description="valve_sim binary"),
+            *valve_sim_argument(),
             DeclareLaunchArgument("namespace", default_value="/gripper", description="namespace of the terminal"),
             DeclareLaunchArgument("preset", default_value=DEFAULT_PRESET, description="preset of the valves without their own"),
             node,

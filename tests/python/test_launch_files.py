@@ -113,3 +113,24 @@ def test_launch_file_starts_every_node_and_stops_cleanly(branch, case, fmt, proc
     assert code == 0, launch.log()
     finished = (launch.stdout() + launch.stderr()).count("process has finished cleanly")
     assert finished == len(nodes), launch.log()
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_a_python_launch_file_without_the_binary_says_how_to_pass_it_without_a_traceback(case, procs):
+    # Followed without `valve_sim` on PATH, `ros2 launch ... muscle_pair.launch.py` printed a
+    # Python traceback from inside the process action.
+    prefix = next(iter(_prefixes().values()), None)
+    if prefix is None:
+        pytest.skip("no `launch` installed: set VALVE_SIM_LAUNCH_GIT to a clone of ros2/launch (docs/testing.md)")
+    env = {
+        "PYTHONPATH": f"{prefix}:{os.environ.get('PYTHONPATH', '')}",
+        "AMENT_PREFIX_PATH": f"{prefix}:{os.environ.get('AMENT_PREFIX_PATH', '')}",
+        # No valve_sim on PATH: only the system's directories.
+        "PATH": "/usr/bin:/bin",
+    }
+    launch = procs.start([sys.executable, str(RUNNER), str(LAUNCH / f"{case}.launch.py")], env=env, name=f"launch-{case}-no-binary")
+    code = launch.wait(timeout=60.0)
+    out = launch.stdout() + launch.stderr()
+    assert code == 1, launch.log()
+    assert "no valve_sim binary `valve_sim`" in out and "valve_sim:=/path/to/target/release/valve_sim" in out, out
+    assert "Traceback" not in out, out
