@@ -17,7 +17,7 @@ use valve_sim::model::{
 fn valve(chambers: i64, assignments: &[&str]) -> ValveParams {
     let mut p = ValveParams::preset("mpye_5_1_8_hf").unwrap();
     p.chambers = chambers;
-    // the cylinder's 15 cm^3 dead volumes need 8 RK4 steps per 1 kHz tick (its chamber mode)
+    // the cylinder's chambers, small at its end stops, need 9 RK4 steps per 1 kHz tick
     p.substeps = 10;
     for a in assignments {
         p.set_assignment(a).unwrap();
@@ -464,4 +464,54 @@ fn a_muscle_against_a_spring_rests_where_its_tension_equals_the_springs_force() 
         "{j:?} {free:?}"
     );
     assert!((spring.load(j.position) - load).abs() < 1e-12);
+}
+
+/// The closed centre leaks (docs/actuators.md, "At rest"): at 5 V with no other command the
+/// default valve fills its 100 cm^3 chamber A from the supply to 561 kPa in about 22 s, a
+/// DSNU-25 with no load creeps out at 3.4 mm/s, onto its stop after about 20 s, and a DMSP-20
+/// under 200 N contracts to 39.5 mm.
+#[test]
+fn at_the_closed_centre_the_leakage_fills_chamber_a_and_the_cylinder_creeps_out() {
+    let mut p = ValveParams::preset("mpye_5_1_8_hf").unwrap();
+    let mut fixed = Valve::new(p.clone()).unwrap();
+    fixed.command(5.0);
+    let pressure: Vec<f64> = (0..30_000).map(|_| fixed.step().pressure_a).collect();
+    let kpa = |tick: usize| pressure[tick - 1] / 1e3;
+    assert!(
+        (185.0..195.0).contains(&kpa(1_000)),
+        "{} kPa after 1 s",
+        kpa(1_000)
+    );
+    assert!(
+        (418.0..426.0).contains(&kpa(5_000)),
+        "{} kPa after 5 s",
+        kpa(5_000)
+    );
+    assert!(
+        (kpa(22_000) - 561.0).abs() < 1.0,
+        "{} kPa after 22 s",
+        kpa(22_000)
+    );
+    assert!(
+        (kpa(30_000) - 561.0).abs() < 0.5,
+        "{} kPa after 30 s",
+        kpa(30_000)
+    );
+
+    p.chambers = 2;
+    p.substeps = 10;
+    let mut cylinder = Actuated::new(&[p], Actuator::Cylinder(Cylinder::dsnu_25())).unwrap();
+    let at = |o: &[ActuatedOutput], tick: usize| o[tick - 1].joint.unwrap();
+    let out = run(&mut cylinder, &[5.0], 22_000);
+    let creep = at(&out, 10_000).velocity;
+    assert!((creep - 3.4e-3).abs() < 0.1e-3, "{creep} m/s at 10 s");
+    assert!(at(&out, 15_000).position < 0.09 && at(&out, 22_000).position > 0.0999);
+
+    // A DMSP-20 under its 200 N contracts as its chamber fills: 39.5 mm after 20 s.
+    let mut p = ValveParams::preset("mpye_5_1_8_hf").unwrap();
+    p.chambers = 1;
+    let mut muscle = Actuated::new(&[p], Actuator::Muscle(MuscleLoad::dmsp_20())).unwrap();
+    let out = run(&mut muscle, &[5.0], 20_000);
+    let z = at(&out, 20_000).position;
+    assert!((z - 0.0394).abs() < 0.3e-3, "{z} m after 20 s");
 }
