@@ -261,3 +261,87 @@ fn plot_cylinder_help_gives_the_substeps_the_cylinder_is_refused_below() {
     let help = String::from_utf8_lossy(&help.stdout);
     assert!(help.contains(&format!("need {needed} at 1 kHz")), "{help}");
 }
+
+/// `plot muscle`: the DMSP-20's tension at the four default pressures (blue, orange, green,
+/// red) over its contraction, and its volume; out-of-range options exit 2 naming them.
+#[test]
+fn muscle_plot_draws_the_tension_at_each_pressure_and_the_volume() {
+    let (w, h, px) = plot("muscle", (900, 700));
+    assert_eq!((w, h), (900, 700));
+    assert_four_series(&px);
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("x.png");
+    for (args, says) in [
+        (
+            &["--pressure", "2e6"][..],
+            "--pressure = 2000000 is out of range",
+        ),
+        (
+            &["--muscle-length", "50"][..],
+            "--muscle-length = 50 is out of range",
+        ),
+        (&["--muscle-preset", "dmsp_30"][..], "dmsp_30"),
+    ] {
+        let stderr = refused(&[&["plot", "muscle"][..], args].concat(), &out);
+        assert!(stderr.contains(says), "{args:?}: {stderr}");
+    }
+}
+
+/// `plot csv`: a terminal's CSV (a cylinder and a muscle pair) draws every valve (lift blue,
+/// flexor orange, extensor green) and both joints; a CSV that `simulate` did not write exits 2
+/// naming the file and what is missing.
+#[test]
+fn csv_plot_draws_every_valve_of_a_terminal_and_its_joints() {
+    let dir = tempfile::tempdir().unwrap();
+    let (yaml, csv, png) = (
+        dir.path().join("mixed.yaml"),
+        dir.path().join("mixed.csv"),
+        dir.path().join("mixed.png"),
+    );
+    std::fs::write(
+        &yaml,
+        "valves:\n\
+         - {name: lift, input: 'step:to=8,at=0.01', params: {chambers: 2, substeps: 10}}\n\
+         - {name: flexor, input: 'step:to=8,at=0.01', params: {chambers: 1}}\n\
+         - {name: extensor, input: 'step:to=2,at=0.01', params: {chambers: 1}}\n\
+         joints:\n\
+         - {name: z, actuator: cylinder, valves: [lift]}\n\
+         - {name: elbow, actuator: muscle_pair, valves: [flexor, extensor]}\n",
+    )
+    .unwrap();
+    let r = valve_sim()
+        .args(["simulate", "--no-record", "--duration", "0.2", "--terminal"])
+        .arg(&yaml)
+        .arg("--out")
+        .arg(&csv)
+        .output()
+        .unwrap();
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let r = valve_sim()
+        .args(["plot", "csv", "--width", "900", "--height", "900"])
+        .arg(&csv)
+        .arg("--out")
+        .arg(&png)
+        .output()
+        .unwrap();
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let (w, h, px) = decode(&png);
+    assert_eq!((w, h), (900, 900));
+    for (name, rgb) in [
+        ("lift", [31, 119, 180]),
+        ("flexor", [255, 127, 14]),
+        ("extensor", [44, 160, 44]),
+    ] {
+        assert!(count(&px, rgb) > 300, "{name} missing");
+    }
+    let table = dir.path().join("table.csv");
+    std::fs::write(&table, "t,voltage\n0,5\n").unwrap();
+    let stderr = refused(
+        &["plot", "csv", table.to_str().unwrap()],
+        &png.with_extension("x"),
+    );
+    assert!(
+        stderr.contains("table.csv` line 1: no column `time_s`"),
+        "{stderr}"
+    );
+}

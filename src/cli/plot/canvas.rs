@@ -102,6 +102,10 @@ pub(super) const BLUE_: RGBColor = RGBColor(31, 119, 180);
 pub(super) const ORANGE_: RGBColor = RGBColor(255, 127, 14);
 pub(super) const GREEN_: RGBColor = RGBColor(44, 160, 44);
 pub(super) const RED_: RGBColor = RGBColor(214, 39, 40);
+pub(super) const PURPLE_: RGBColor = RGBColor(148, 103, 189);
+pub(super) const BROWN_: RGBColor = RGBColor(140, 86, 75);
+/// The colours of a plot's n-th line, in turn (they repeat after six).
+pub(super) const PALETTE: [RGBColor; 6] = [BLUE_, ORANGE_, GREEN_, RED_, PURPLE_, BROWN_];
 
 /// Panels stacked over a shared time axis from 0 to `t_end` ms, one per `(y label, lines)`.
 pub(super) fn time_panels(

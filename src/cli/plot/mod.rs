@@ -3,6 +3,9 @@
 //! - [`step`]: the step response (setpoint, spool position, mass flow, chamber pressure).
 //! - [`flow`]: the steady-state flow curves and the flow characteristic against Festo's points.
 //! - [`cylinder`]: a DSNU-25 cylinder on ports A and B.
+//! - [`muscle`]: a DMSP fluidic muscle's force map (tension over contraction at several
+//!   pressures) and volume.
+//! - [`csv`]: a `simulate` CSV (a terminal's: every valve) over time.
 //! - [`bode`]: magnitude and phase of the linearised valve, with the limit frequency.
 //! - [`canvas`]: the drawing toolkit they share (it uses none of them).
 //!
@@ -19,14 +22,18 @@ use crate::ExitStatus;
 
 pub mod bode;
 pub mod canvas;
+pub mod csv;
 pub mod cylinder;
 pub mod flow;
+pub mod muscle;
 pub mod step;
 
+use self::csv::CsvArgs;
 use bode::BodeArgs;
 use canvas::ImageError;
 use cylinder::CylinderArgs;
 use flow::FlowArgs;
+use muscle::MuscleArgs;
 use step::StepArgs;
 
 /// Arguments of `valve_sim plot`.
@@ -49,6 +56,12 @@ pub enum Plot {
     /// Bode plot of the linearised valve: setpoint -> spool position and -> mass flow, with
     /// the limit frequency as Festo defines it.
     Bode(BodeArgs),
+    /// A DMSP fluidic muscle's force map: tension over contraction at several pressures, and
+    /// its volume.
+    Muscle(MuscleArgs),
+    /// A CSV of `valve_sim simulate` over time (a terminal's: one line per valve): setpoint,
+    /// spool position, chamber pressures and the joints.
+    Csv(CsvArgs),
 }
 
 /// Errors of `valve_sim plot`.
@@ -64,6 +77,15 @@ pub enum Error {
     Pressures { inlet: f64, outlet: f64 },
     #[error("--min-freq {min} Hz and --max-freq {max} Hz: allowed finite, 0 < min < max")]
     Frequencies { min: f64, max: f64 },
+    #[error("{option} = {value} is out of range: allowed [{min}, {max}]")]
+    OutOfRange {
+        option: &'static str,
+        value: f64,
+        min: f64,
+        max: f64,
+    },
+    #[error(transparent)]
+    Csv(#[from] csv::CsvError),
     #[error("small-signal model: {0}")]
     Linear(#[from] LinearError),
     #[error(transparent)]
@@ -76,6 +98,8 @@ impl ExitStatus for Error {
             Error::Sim(e) => e.exit_code(),
             Error::Pressures { .. }
             | Error::Frequencies { .. }
+            | Error::OutOfRange { .. }
+            | Error::Csv(_)
             | Error::Linear(_)
             | Error::Actuator(_) => 2,
             Error::Image(_) => 1,
@@ -89,6 +113,8 @@ pub fn run(args: Args) -> Result<ExitCode, Error> {
         Plot::Flow(a) => flow::flow(&a)?,
         Plot::Cylinder(a) => cylinder::cylinder(&a)?,
         Plot::Bode(a) => bode::bode(&a)?,
+        Plot::Muscle(a) => muscle::muscle_plot(&a)?,
+        Plot::Csv(a) => csv::csv_plot(&a)?,
     }
     Ok(ExitCode::SUCCESS)
 }
