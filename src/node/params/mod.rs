@@ -399,7 +399,7 @@ impl Config {
                 description: with_mutability(
                     format!(
                         "terminal default of every valve's VALVE.{name} (a valve's own wins): {}",
-                        p.description
+                        p.text()
                     ),
                     false,
                 ),

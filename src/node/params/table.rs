@@ -201,25 +201,33 @@ impl<S> ValueKind<S> {
 impl<S> NodeParam<S> {
     /// The descriptor under the parameter's full (possibly prefixed) `name`.
     pub(super) fn descriptor(&self, name: &str) -> Descriptor {
-        let mut description = self.description.to_string();
-        let (mut float_range, mut int_range) = (None, None);
-        match self.kind {
-            ValueKind::Double { min, max, .. } => float_range = Some((min, max)),
-            ValueKind::Integer { min, max, .. } => int_range = Some((min, max)),
-            ValueKind::Text { choices, .. } if !choices.is_empty() => {
-                description.push_str(&format!("; one of: {}", choices.join(", ")))
-            }
-            ValueKind::Bool(_) | ValueKind::Text { .. } => {}
-        }
+        let (float_range, int_range) = match self.kind {
+            ValueKind::Double { min, max, .. } => (Some((min, max)), None),
+            ValueKind::Integer { min, max, .. } => (None, Some((min, max))),
+            ValueKind::Bool(_) | ValueKind::Text { .. } => (None, None),
+        };
         Descriptor {
             name: name.to_string(),
             ptype: self.kind.ptype(),
-            description: with_mutability(description, self.runtime),
+            description: with_mutability(self.text(), self.runtime),
             additional_constraints: String::new(),
             read_only: !self.runtime,
             float_range,
             int_range,
         }
+    }
+
+    /// The meaning and unit with the allowed values: a range or the choices.
+    pub(super) fn text(&self) -> String {
+        let allowed = match self.kind {
+            ValueKind::Double { min, max, .. } => format!("; range [{min}, {max}]"),
+            ValueKind::Integer { min, max, .. } => format!("; range [{min}, {max}]"),
+            ValueKind::Text { choices, .. } if !choices.is_empty() => {
+                format!("; one of: {}", choices.join(", "))
+            }
+            ValueKind::Bool(_) | ValueKind::Text { .. } => String::new(),
+        };
+        format!("{}{allowed}", self.description)
     }
 }
 

@@ -721,3 +721,42 @@ fn joints_on_a_single_valve_are_refused_saying_that_valves_make_a_terminal() {
         .to_string();
     assert_eq!(e, "unknown parameter `nope` (-p)");
 }
+
+#[test]
+fn every_numeric_parameter_is_described_with_its_range_in_the_text_and_as_numbers() {
+    let text = |v: &str| ParameterValue::String(v.into());
+    let strings =
+        |v: &[&str]| ParameterValue::StringArray(v.iter().map(|s| s.to_string()).collect());
+    let configs = [
+        vec![],
+        vec![
+            cli("actuator", text("cylinder")),
+            cli("chambers", ParameterValue::Integer(2)),
+            cli("substeps", ParameterValue::Integer(10)),
+        ],
+        vec![
+            cli(VALVES, strings(&["flexor", "extensor"])),
+            cli("flexor.chambers", ParameterValue::Integer(1)),
+            cli("extensor.chambers", ParameterValue::Integer(1)),
+            cli("joints", strings(&["elbow"])),
+            cli("elbow.actuator", text("muscle_pair")),
+            cli("elbow.valves", strings(&["flexor", "extensor"])),
+        ],
+    ];
+    for assignments in configs {
+        let (c, _) = Config::from_assignments(&assignments).unwrap();
+        for name in c.names() {
+            let d = c.describe(&name).unwrap();
+            let (min, max) = match d.ptype {
+                ParameterType::Double => d.float_range.unwrap_or_else(|| panic!("{name}")),
+                ParameterType::Integer => {
+                    let (a, b) = d.int_range.unwrap_or_else(|| panic!("{name}"));
+                    (a as f64, b as f64)
+                }
+                _ => continue,
+            };
+            let range = format!("range [{min}, {max}]");
+            assert!(d.description.contains(&range), "{name}: {}", d.description);
+        }
+    }
+}
