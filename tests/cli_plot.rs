@@ -195,3 +195,153 @@ fn bad_bode_arguments_exit_2_with_the_field() {
         assert!(stderr.contains(says), "{args:?}: {stderr}");
     }
 }
+
+/// `plot cylinder --set bore=...` once said ``unknown parameter `bore` ``: the cylinder's
+/// parameters go through `--set` by the node's names, as `simulate --actuator cylinder`'s do.
+#[test]
+fn plot_cylinder_takes_the_cylinders_parameters_through_set() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("small.png");
+    let r = valve_sim()
+        .args([
+            "plot",
+            "cylinder",
+            "--set",
+            "bore=0.016",
+            "--set",
+            "stroke=0.05",
+        ])
+        .args(["--set", "supply_pressure=6e5", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let (_, _, px) = decode(&out);
+    assert_four_series(&px);
+    let stderr = refused(
+        &["plot", "cylinder", "--set", "bore=5"],
+        &out.with_extension("x"),
+    );
+    assert!(
+        stderr.contains("`bore` = 5") && stderr.contains("allowed"),
+        "{stderr}"
+    );
+}
+
+/// The help once said 8 substeps where the refusal says 9: it gives the number the model needs.
+#[test]
+fn plot_cylinder_help_gives_the_substeps_the_cylinder_is_refused_below() {
+    let dir = tempfile::tempdir().unwrap();
+    let stderr = refused(
+        &["plot", "cylinder", "--substeps", "2"],
+        &dir.path().join("x.png"),
+    );
+    let needed = stderr
+        .split("use substeps >= ")
+        .nth(1)
+        .and_then(|rest| rest.split(' ').next())
+        .unwrap_or_else(|| panic!("{stderr}"));
+    let shorter = refused(
+        &[
+            "plot",
+            "cylinder",
+            "--substeps",
+            &(needed.parse::<u32>().unwrap() - 1).to_string(),
+        ],
+        &dir.path().join("y.png"),
+    );
+    assert!(
+        shorter.contains(&format!("use substeps >= {needed}")),
+        "{shorter}"
+    );
+    let help = valve_sim()
+        .args(["plot", "cylinder", "--help"])
+        .output()
+        .unwrap();
+    let help = String::from_utf8_lossy(&help.stdout);
+    assert!(help.contains(&format!("need {needed} at 1 kHz")), "{help}");
+}
+
+/// `plot muscle`: the DMSP-20's tension at the four default pressures (blue, orange, green,
+/// red) over its contraction, and its volume; out-of-range options exit 2 naming them.
+#[test]
+fn muscle_plot_draws_the_tension_at_each_pressure_and_the_volume() {
+    let (w, h, px) = plot("muscle", (900, 700));
+    assert_eq!((w, h), (900, 700));
+    assert_four_series(&px);
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("x.png");
+    for (args, says) in [
+        (
+            &["--pressure", "2e6"][..],
+            "--pressure = 2000000 is out of range",
+        ),
+        (
+            &["--muscle-length", "50"][..],
+            "--muscle-length = 50 is out of range",
+        ),
+        (&["--muscle-preset", "dmsp_30"][..], "dmsp_30"),
+    ] {
+        let stderr = refused(&[&["plot", "muscle"][..], args].concat(), &out);
+        assert!(stderr.contains(says), "{args:?}: {stderr}");
+    }
+}
+
+/// `plot csv`: a terminal's CSV (a cylinder and a muscle pair) draws every valve (lift blue,
+/// flexor orange, extensor green) and both joints; a CSV that `simulate` did not write exits 2
+/// naming the file and what is missing.
+#[test]
+fn csv_plot_draws_every_valve_of_a_terminal_and_its_joints() {
+    let dir = tempfile::tempdir().unwrap();
+    let (yaml, csv, png) = (
+        dir.path().join("mixed.yaml"),
+        dir.path().join("mixed.csv"),
+        dir.path().join("mixed.png"),
+    );
+    std::fs::write(
+        &yaml,
+        "valves:\n\
+         - {name: lift, input: 'step:to=8,at=0.01', params: {chambers: 2, substeps: 10}}\n\
+         - {name: flexor, input: 'step:to=8,at=0.01', params: {chambers: 1}}\n\
+         - {name: extensor, input: 'step:to=2,at=0.01', params: {chambers: 1}}\n\
+         joints:\n\
+         - {name: z, actuator: cylinder, valves: [lift]}\n\
+         - {name: elbow, actuator: muscle_pair, valves: [flexor, extensor]}\n",
+    )
+    .unwrap();
+    let r = valve_sim()
+        .args(["simulate", "--no-record", "--duration", "0.2", "--terminal"])
+        .arg(&yaml)
+        .arg("--out")
+        .arg(&csv)
+        .output()
+        .unwrap();
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let r = valve_sim()
+        .args(["plot", "csv", "--width", "900", "--height", "900"])
+        .arg(&csv)
+        .arg("--out")
+        .arg(&png)
+        .output()
+        .unwrap();
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let (w, h, px) = decode(&png);
+    assert_eq!((w, h), (900, 900));
+    for (name, rgb) in [
+        ("lift", [31, 119, 180]),
+        ("flexor", [255, 127, 14]),
+        ("extensor", [44, 160, 44]),
+    ] {
+        assert!(count(&px, rgb) > 300, "{name} missing");
+    }
+    let table = dir.path().join("table.csv");
+    std::fs::write(&table, "t,voltage\n0,5\n").unwrap();
+    let stderr = refused(
+        &["plot", "csv", table.to_str().unwrap()],
+        &png.with_extension("x"),
+    );
+    assert!(
+        stderr.contains("table.csv` line 1: no column `time_s`"),
+        "{stderr}"
+    );
+}

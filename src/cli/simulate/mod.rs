@@ -23,7 +23,7 @@ pub mod terminal;
 pub mod ticks;
 pub mod valve_args;
 
-pub use self::csv::{CsvSink, CSV_HEADER, CSV_JOINT_HEADER};
+pub use self::csv::{joint_columns, CsvSink, CSV_HEADER, CSV_JOINT_COLUMNS};
 pub use ticks::{run_ticks, tick_count, ProfileCommand, TickSink};
 pub use valve_args::ValveArgs;
 
@@ -37,7 +37,7 @@ pub struct Args {
     /// Setpoint profile: `step:to=V[,from=5][,at=0]`, `ramp:to=V,end=T[,from=5][,start=0]`,
     /// `sine:amplitude=A,freq=F[,offset=5][,phase=0]`, `chirp:amplitude=A,f0=F0,f1=F1,end=T[,offset=5]`,
     /// or `csv:PATH` / `PATH.csv` with (t, voltage) rows held until the next row. With
-    /// `--valves`, every valve's.
+    /// `--valves`, every valve follows this profile.
     #[arg(long, value_name = "PROFILE", required_unless_present = "terminal")]
     pub input: Option<String>,
     /// Simulate a valve terminal: `N` valves `v0`..`v{N-1}`, or the names `a,b,c`; each with
@@ -55,7 +55,8 @@ pub struct Args {
     /// DSNU-25 on ports A and B, needs `--set chambers=2`) or `muscle` (a DMSP-20 on port A,
     /// `chambers=1`). Its parameters go through `--set` by their node names (`bore`,
     /// `load_force`, `muscle_preset`, ...). The CSV gains the joint's position, velocity and
-    /// effort; the recording its `joint_states`.
+    /// effort (`joint_position_m`, `joint_velocity_m_per_s`, `joint_effort_n`); the recording
+    /// its `joint_states`.
     #[arg(long, value_name = "KIND", conflicts_with_all = ["valves", "terminal"],
           value_parser = clap::builder::PossibleValuesParser::new(single::KINDS))]
     pub actuator: Option<String>,

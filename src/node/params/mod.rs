@@ -399,7 +399,7 @@ impl Config {
                 description: with_mutability(
                     format!(
                         "terminal default of every valve's VALVE.{name} (a valve's own wins): {}",
-                        p.description
+                        p.text()
                     ),
                     false,
                 ),
@@ -408,8 +408,29 @@ impl Config {
             },
             Target::Shell(_, p) => p.descriptor(name),
             Target::Model(_, spec) => model_descriptor(name, spec),
-            t => joint_descriptor(name, t),
+            t => joint_descriptor(name, t, &self.joints),
         })
+    }
+
+    /// The error for `name`, which is not a parameter here: with a hint when it is one of the
+    /// other mode's (a terminal's `joints` on one valve; one valve's joint on a terminal).
+    fn unknown(&self, name: &str) -> ParamError {
+        let hint = match (self.terminal(), name) {
+            (false, JOINTS) => {
+                "joints are a valve terminal's: `-p valves:=[flexor, extensor]` makes the node \
+                 a terminal, then `joints:=[elbow]`, `elbow.actuator`, `elbow.valves`; one \
+                 valve drives a cylinder or a muscle with `actuator:=cylinder` (`joint:=NAME`)"
+            }
+            (true, "actuator" | "joint") => {
+                "a terminal's actuators belong to its joints: `joints:=[elbow]`, \
+                 `elbow.actuator`, `elbow.valves`"
+            }
+            _ => return ParamError::Unknown(name.to_string()),
+        };
+        ParamError::OtherMode {
+            name: name.to_string(),
+            hint,
+        }
     }
 
     /// A copy with `name` set to `value`, validated; `startup` allows read-only parameters.
@@ -419,9 +440,7 @@ impl Config {
         value: &ParameterValue,
         startup: bool,
     ) -> Result<Self, ParamError> {
-        let target = self
-            .target(name)
-            .ok_or_else(|| ParamError::Unknown(name.to_string()))?;
+        let target = self.target(name).ok_or_else(|| self.unknown(name))?;
         let read_only = self.describe(name).is_none_or(|d| d.read_only);
         if read_only && !startup {
             return Err(ParamError::ReadOnly(name.to_string()));
