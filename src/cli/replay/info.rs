@@ -206,14 +206,19 @@ fn joints(o: &mut String, info: &RunInfo) {
             .preset
             .as_ref()
             .map_or(String::new(), |p| format!(" {p}"));
+        let actuator = crate::model::actuator::table::actuator_of(&joint.actuator);
+        // The units of its `joint_states` entry (and of its CSV columns).
+        let units = (actuator.as_ref().and_then(|a| a.motion())).map_or(String::new(), |m| {
+            let [p, v, e] = m.units();
+            format!(" (position {p}, velocity {v}, effort {e})")
+        });
         outln!(
             o,
-            "  {}  {}{preset} on {}",
+            "  {}  {}{preset} on {}{units}",
             joint.name,
             joint.actuator,
             valves.join(", ")
         );
-        let actuator = crate::model::actuator::table::actuator_of(&joint.actuator);
         for (name, value) in &joint.params {
             let unit = actuator
                 .as_ref()
@@ -273,11 +278,19 @@ fn recorder(o: &mut String, f: &BTreeMap<String, String>) {
     let g = |k: &str| f.get(k).map_or("?", |v| v.as_str());
     outln!(
         o,
-        "recorder:  {} ticks written, {} ticks and {} input events dropped",
+        "recorder:  {} ticks written, {} ticks not recorded (thinned under overload; replay \
+         re-simulates through them), {} input events lost",
         g("ticks_written"),
         g("dropped_ticks"),
         g("dropped_events")
     );
+    if let Some(step) = f.get("inputs_lost_from_step") {
+        outln!(
+            o,
+            "           inputs lost from step {step}: the file replays up to there (replay \
+             exits 3)"
+        );
+    }
     let changes = g("parameter_changes");
     if !changes.is_empty() {
         outln!(o, "parameter changes (step name=value):");

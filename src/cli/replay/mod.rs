@@ -15,6 +15,11 @@ use crate::record::Error as RecordError;
 
 /// Arguments of `valve_sim replay`.
 #[derive(Debug, clap::Args)]
+#[command(
+    after_help = "Exit codes: 0 every recorded output reproduced bit for bit (ticks the \
+recorder did not record are re-simulated through); 1 a divergence; 2 a file that cannot be \
+replayed; 3 reproduced up to the step from which the recording lost inputs."
+)]
 pub struct Args {
     /// The recording (`recordings/valve_sim_<UTC>.mcap`), or the directory of a split run.
     pub file: PathBuf,
@@ -96,6 +101,10 @@ pub fn run(args: Args) -> Result<ExitCode, Error> {
             let _ = writeln!(std::io::stdout().lock(), "{}", identical(&r));
             Ok(ExitCode::SUCCESS)
         }
+        Outcome::InputsLost(r) => {
+            let _ = writeln!(std::io::stdout().lock(), "{}", identical(&r));
+            Ok(ExitCode::from(INPUTS_LOST))
+        }
         Outcome::Diverged(d, r) => Err(Error::Diverged {
             divergence: d,
             note: if r.dropped_upstream > 0 {
@@ -111,7 +120,11 @@ pub fn run(args: Args) -> Result<ExitCode, Error> {
     }
 }
 
-/// The line a bit-exact replay prints.
+/// The exit code of a replay that verified a recording up to the step from which it lost
+/// inputs.
+pub const INPUTS_LOST: u8 = 3;
+
+/// The line a bit-exact replay prints (up to the loss of inputs, if the file declares one).
 fn identical(r: &Report) -> String {
     let run = r.info.as_ref().map_or(String::new(), |i| {
         let valves = match i.valves.as_slice() {
@@ -120,18 +133,33 @@ fn identical(r: &Report) -> String {
         };
         format!(" ({} run, clock {}, {valves})", i.source, i.clock_mode)
     });
+    let upto = match r.inputs_lost_from {
+        Some(step) => format!(" up to step {step}"),
+        None => String::new(),
+    };
     format!(
-        "replay: identical{run}: {} steps re-simulated, {} output messages reproduced bit for \
-         bit; {} commands, {} parameter changes, {} resets applied{}{}{}",
+        "replay: identical{upto}{run}: {} steps re-simulated, {} output messages reproduced bit \
+         for bit; {} commands, {} parameter changes, {} resets applied{}{}{}{}",
         r.steps - r.start.as_ref().map_or(0, |s| s.first_step),
         r.messages_checked,
         r.commands_applied,
         r.parameter_changes,
         r.resets,
-        if r.dropped_ticks > 0 {
-            format!("; {} ticks were dropped while recording", r.dropped_ticks)
+        if r.ticks_not_recorded > 0 {
+            format!(
+                "; {} ticks were not recorded (the recorder fell behind; re-simulated through)",
+                r.ticks_not_recorded
+            )
         } else {
             String::new()
+        },
+        match r.inputs_lost_from {
+            Some(step) => format!(
+                "; inputs were lost from step {step} on (the record input queue overflowed): \
+                 {} later output messages not checked",
+                r.outputs_unchecked
+            ),
+            None => String::new(),
         },
         if r.complete {
             ""

@@ -5,9 +5,9 @@
 use std::io::Write as _;
 use std::process::ExitCode;
 
-use crate::record::verify::run_set::{files_of, verify_run, RunOutcome};
+use crate::record::verify::run_set::{files_of, verify_run, RunOutcome, RunReport};
 
-use super::{identical, Args, Error};
+use super::{identical, Args, Error, INPUTS_LOST};
 
 pub fn run(args: &Args) -> Result<ExitCode, Error> {
     let whole = args.more.is_empty() && args.file.is_dir();
@@ -19,11 +19,12 @@ pub fn run(args: &Args) -> Result<ExitCode, Error> {
             .collect(),
     };
     match verify_run(&files, whole, args.allow_truncated)? {
+        RunOutcome::InputsLost(_, r) => {
+            let _ = std::io::stdout().lock().write_all(lines(&r).as_bytes());
+            Ok(ExitCode::from(INPUTS_LOST))
+        }
         RunOutcome::Identical(r) => {
-            let mut o = String::new();
-            for (path, report) in &r.files {
-                o.push_str(&format!("{}: {}\n", path.display(), identical(report)));
-            }
+            let mut o = lines(&r);
             let run = (r.files.first())
                 .and_then(|(_, f)| f.start.as_ref())
                 .map_or(String::new(), |s| s.run_id.clone());
@@ -42,4 +43,13 @@ pub fn run(args: &Args) -> Result<ExitCode, Error> {
             note: format!(" (in `{}`)", path.display()),
         }),
     }
+}
+
+/// One line per file replayed.
+fn lines(r: &RunReport) -> String {
+    let mut o = String::new();
+    for (path, report) in &r.files {
+        o.push_str(&format!("{}: {}\n", path.display(), identical(report)));
+    }
+    o
 }

@@ -5,7 +5,8 @@
 //! [`single`] (one valve, on its chambers or driving an actuator) and [`terminal`] (a valve
 //! terminal). What they share are leaves that import neither: [`ticks`] (the per-tick stream,
 //! its sinks and the profile driver), [`csv`] (the `--out` writer), [`valve_args`] (the valve
-//! flags, `analyze`'s and `plot`'s too) and [`recording`] (the recording flags and writers).
+//! flags, `analyze`'s and `plot`'s too), [`recording`] (the recording flags and writers) and
+//! [`interrupt`] (SIGINT and SIGTERM: a run stops at a whole tick, its files finished).
 
 use std::io;
 use std::path::PathBuf;
@@ -15,13 +16,14 @@ use crate::cli::profile::ProfileError;
 use crate::model::ConfigError;
 
 pub mod csv;
+pub mod interrupt;
 pub mod recording;
 pub mod single;
 pub mod terminal;
 pub mod ticks;
 pub mod valve_args;
 
-pub use self::csv::{CsvSink, CSV_HEADER, CSV_JOINT_HEADER};
+pub use self::csv::{joint_columns, CsvSink, CSV_HEADER, CSV_JOINT_COLUMNS};
 pub use ticks::{run_ticks, tick_count, ProfileCommand, TickSink};
 pub use valve_args::ValveArgs;
 
@@ -35,7 +37,7 @@ pub struct Args {
     /// Setpoint profile: `step:to=V[,from=5][,at=0]`, `ramp:to=V,end=T[,from=5][,start=0]`,
     /// `sine:amplitude=A,freq=F[,offset=5][,phase=0]`, `chirp:amplitude=A,f0=F0,f1=F1,end=T[,offset=5]`,
     /// or `csv:PATH` / `PATH.csv` with (t, voltage) rows held until the next row. With
-    /// `--valves`, every valve's.
+    /// `--valves`, every valve follows this profile.
     #[arg(long, value_name = "PROFILE", required_unless_present = "terminal")]
     pub input: Option<String>,
     /// Simulate a valve terminal: `N` valves `v0`..`v{N-1}`, or the names `a,b,c`; each with
@@ -53,7 +55,8 @@ pub struct Args {
     /// DSNU-25 on ports A and B, needs `--set chambers=2`) or `muscle` (a DMSP-20 on port A,
     /// `chambers=1`). Its parameters go through `--set` by their node names (`bore`,
     /// `load_force`, `muscle_preset`, ...). The CSV gains the joint's position, velocity and
-    /// effort; the recording its `joint_states`.
+    /// effort (`joint_position_m`, `joint_velocity_m_per_s`, `joint_effort_n`); the recording
+    /// its `joint_states`.
     #[arg(long, value_name = "KIND", conflicts_with_all = ["valves", "terminal"],
           value_parser = clap::builder::PossibleValuesParser::new(single::KINDS))]
     pub actuator: Option<String>,
@@ -89,6 +92,8 @@ pub enum Error {
     Create { path: PathBuf, source: io::Error },
     #[error("write failed: {0}")]
     Write(io::Error),
+    #[error("catching SIGINT and SIGTERM: {0}")]
+    Signals(io::Error),
     #[error(transparent)]
     Record(#[from] crate::record::Error),
     #[error(transparent)]
@@ -100,16 +105,18 @@ pub enum Error {
 impl crate::ExitStatus for Error {
     fn exit_code(&self) -> u8 {
         match self {
-            Error::Write(_) => 1,
+            Error::Write(_) | Error::Signals(_) => 1,
             _ => 2,
         }
     }
 }
 
-/// Runs `simulate`: a valve terminal with `--valves` or `--terminal`, else one valve.
+/// Runs `simulate`: a valve terminal with `--valves` or `--terminal`, else one valve. From
+/// here on SIGINT and SIGTERM stop the run at a whole tick ([`interrupt`]).
 pub fn run(args: Args) -> Result<ExitCode, Error> {
+    let interrupt = interrupt::Interrupt::catch().map_err(Error::Signals)?;
     if args.valves.is_some() || args.terminal.is_some() {
-        return terminal::run(args);
+        return terminal::run(args, &interrupt);
     }
-    single::run(args)
+    single::run(args, &interrupt)
 }

@@ -8,13 +8,14 @@
 //! ([`crate::model::actuator::table`], named as the node names it): its kind's preset (a Festo
 //! DSNU-25, a DMSP-20 lifting 200 N), `muscle_preset` for another muscle size, then its
 //! parameters by their node names through `--set`, the valve taking every other `--set`. Each
-//! CSV row gains the joint's position, velocity and effort ([`super::csv::CSV_JOINT_HEADER`]).
+//! CSV row gains the joint's position, velocity and effort ([`super::csv::CSV_JOINT_COLUMNS`]).
 
 use std::fmt;
 use std::process::ExitCode;
 use std::time::Instant;
 
 use super::csv::{open_csv, CsvSink};
+use super::interrupt::Interrupt;
 use super::recording::McapSink;
 use super::ticks::{tick_count, ProfileDriver, ProgressSink, TickSink};
 use super::valve_args::ValveArgs;
@@ -56,7 +57,7 @@ fn name_value(arg: &str) -> Option<(&str, &str)> {
 
 /// The actuator `kind` with the `--set` arguments that name its parameters applied (the
 /// muscle's preset first), and the valve's arguments without them.
-fn actuator(kind: &str, valve: &ValveArgs) -> Result<(Actuator, ValveArgs), Error> {
+pub fn actuator(kind: &str, valve: &ValveArgs) -> Result<(Actuator, ValveArgs), Error> {
     let probe = table::actuator_of(kind).expect("a kind of KINDS");
     let is_muscle = matches!(probe, Actuator::Muscle(_));
     let (mine, theirs): (Vec<&String>, Vec<&String>) = valve.set.iter().partition(|a| {
@@ -91,8 +92,8 @@ fn actuator(kind: &str, valve: &ValveArgs) -> Result<(Actuator, ValveArgs), Erro
     Ok((actuator, valve))
 }
 
-/// `simulate` of one valve: on its fixed chambers, or driving `--actuator`.
-pub fn run(args: Args) -> Result<ExitCode, simulate::Error> {
+/// `simulate` of one valve: on its fixed chambers, or driving `--actuator`. A signal stops it before the next tick ([`Interrupt`]).
+pub fn run(args: Args, interrupt: &Interrupt) -> Result<ExitCode, simulate::Error> {
     let (joint, params) = match args.actuator.as_deref() {
         None => (None, args.valve.params()?),
         Some(kind) => {
@@ -145,15 +146,20 @@ pub fn run(args: Args) -> Result<ExitCode, simulate::Error> {
         )?),
         None => None,
     };
-    let joint_columns = !spec.joints().is_empty();
+    let motion = spec.joints().first().and_then(|j| j.actuator.motion());
     let (csv, target) = open_csv(&args.out, |w| {
-        CsvSink::with_valve_column(w, Vec::new(), joint_columns)
+        CsvSink::with_valve_column(w, Vec::new(), vec![motion])
     })?;
     let started = Instant::now();
     let mut sinks = ((csv, ProgressSink::new(ticks)), mcap);
     let mut driver = ProfileDriver::new(&profile);
     let write = simulate::Error::Write;
+    let mut done = ticks;
     for i in 0..ticks {
+        if interrupt.stop() {
+            done = i;
+            break;
+        }
         let command = driver.before_step_with(params.rate_hz, i, |v| bank.command(0, v));
         bank.step(&mut ());
         sinks.joint(bank.joint_states().first());
@@ -162,15 +168,15 @@ pub fn run(args: Args) -> Result<ExitCode, simulate::Error> {
             .map_err(write)?;
     }
     sinks.finish().map_err(write)?;
-    report_run(ticks, params.rate_hz, started, &target);
-    Ok(ExitCode::SUCCESS)
+    report_run(done, params.rate_hz, started, &target);
+    Ok(interrupt.exit_code(done, ticks))
 }
 
 /// The line a finished run prints: ticks, simulated and wall time, where the CSV went.
 fn report_run(ticks: u64, rate_hz: f64, started: Instant, target: &impl fmt::Display) {
-    eprintln!(
+    crate::console::line(format_args!(
         "valve_sim simulate: {ticks} ticks ({:.6} s simulated) in {:.3} s wall -> {target}",
         ticks as f64 / rate_hz,
         started.elapsed().as_secs_f64()
-    );
+    ));
 }

@@ -91,6 +91,25 @@ pub enum Actuator {
     MusclePair(MusclePair),
 }
 
+/// How a joint moves, which sets the units of its [`JointState`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Motion {
+    /// A cylinder's piston, a muscle's contraction: m, m/s, N.
+    Linear,
+    /// A muscle pair's pulley: rad, rad/s, N m.
+    Revolute,
+}
+
+impl Motion {
+    /// The units of position, velocity and effort.
+    pub fn units(self) -> [&'static str; 3] {
+        match self {
+            Motion::Linear => ["m", "m/s", "N"],
+            Motion::Revolute => ["rad", "rad/s", "N m"],
+        }
+    }
+}
+
 /// The mechanism's coordinate, its rate and its effort (force, N, or torque, N m: the pressures'
 /// net force on the cylinder's piston, the muscle's tension, the pair's net torque).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -112,6 +131,9 @@ pub struct ActuatedOutput {
     pub masses: [[f64; 2]; 2],
 }
 
+/// A field's range: its model name, value, min and max.
+type Range = (&'static str, f64, f64, f64);
+
 /// Indices of q and q' in the combined state.
 const Q: usize = 2 * N;
 const QD: usize = 2 * N + 1;
@@ -128,6 +150,15 @@ impl Actuator {
         }
     }
 
+    /// How its joint moves (`None`: fixed chambers, no joint).
+    pub fn motion(&self) -> Option<Motion> {
+        match self {
+            Actuator::Fixed => None,
+            Actuator::Cylinder(_) | Actuator::Muscle(_) => Some(Motion::Linear),
+            Actuator::MusclePair(_) => Some(Motion::Revolute),
+        }
+    }
+
     /// Valves driving it and the `chambers` each must have (None: any).
     pub fn valves(&self) -> (usize, Option<i64>) {
         match self {
@@ -138,38 +169,56 @@ impl Actuator {
         }
     }
 
-    fn check_ranges(&self) -> Result<(), ActuatorError> {
-        let check = |r: &[(&'static str, f64, f64, f64)]| {
-            for &(name, value, min, max) in r {
-                if !(value.is_finite() && (min..=max).contains(&value)) {
-                    return Err(ActuatorError::OutOfRange {
-                        name,
-                        value,
-                        min,
-                        max,
-                    });
-                }
+    /// The first of the actuator's ranges that `pred` picks: (model field name, value, min,
+    /// max), every field's in turn. Some bounds follow other fields (a cylinder's rod below
+    /// its bore). No allocation: a load set while running is checked here.
+    fn find_range(&self, pred: impl FnMut(&&Range) -> bool) -> Option<Range> {
+        let (cylinder, muscle, load, pair);
+        let (first, second): (&[Range], &[Range]) = match self {
+            Actuator::Fixed => (&[], &[]),
+            Actuator::Cylinder(c) => {
+                cylinder = c.ranges();
+                (&cylinder, &[])
             }
-            Ok(())
-        };
-        match self {
-            Actuator::Fixed => Ok(()),
-            Actuator::Cylinder(c) => check(&c.ranges()),
             Actuator::Muscle(m) => {
-                check(&m.muscle.ranges())?;
-                check(&[
+                muscle = m.muscle.ranges();
+                load = [
                     ("mass", m.mass, 1e-4, 1e4),
                     ("load_force", m.load_force, -1e6, 1e6),
                     ("load_stiffness", m.load_stiffness, 0.0, 1e6),
                     ("damping", m.damping, 0.0, 1e6),
                     ("stop_stiffness", m.stop_stiffness, 1e3, 1e10),
                     ("stop_damping", m.stop_damping, 0.0, 100.0),
-                ])
+                ];
+                (&muscle, &load)
             }
             Actuator::MusclePair(j) => {
-                check(&j.muscle.ranges())?;
-                check(&j.ranges())
+                muscle = j.muscle.ranges();
+                pair = j.ranges();
+                (&muscle, &pair)
             }
+        };
+        first.iter().chain(second).find(pred).copied()
+    }
+
+    /// The allowed range `[min, max]` of the model field `model` (as
+    /// [`ActuatorError::OutOfRange`] names it), the one [`Actuated::new`] checks.
+    pub fn range(&self, model: &str) -> Option<(f64, f64)> {
+        self.find_range(|r| r.0 == model)
+            .map(|(_, _, min, max)| (min, max))
+    }
+
+    fn check_ranges(&self) -> Result<(), ActuatorError> {
+        let outside =
+            |&&(_, value, min, max): &&Range| !(value.is_finite() && (min..=max).contains(&value));
+        match self.find_range(outside) {
+            Some((name, value, min, max)) => Err(ActuatorError::OutOfRange {
+                name,
+                value,
+                min,
+                max,
+            }),
+            None => Ok(()),
         }
     }
 

@@ -98,7 +98,7 @@ pub(super) const NODE_PARAMS: &[NodeParam<NodeSettings>] = &[
         kind: ValueKind::Double { min: 0.0, max: MAX_DURATION_S, field: Field { default: 0.0, get: |s| s.record_max_duration, set: |s, x| s.record_max_duration = x } },
         description: "split the recording into numbered files of at most this much of the run's time each (the stamps': simulated time in sim and lockstep modes), as rosbag2's --max-bag-duration; the files go to a directory named after the recording, each replayable on its own, valve_sim replay DIR checks them all and their seams (0 = one file), s" },
     NodeParam { name: "record_max_size", runtime: false,
-        kind: ValueKind::Integer { min: 0, max: i64::MAX, field: Field { default: 0, get: |s| s.record_max_size, set: |s, i| s.record_max_size = i } },
+        kind: ValueKind::Integer { min: 0, max: 1 << 40, field: Field { default: 0, get: |s| s.record_max_size, set: |s, i| s.record_max_size = i } },
         description: "split the recording into numbered files of at most about this many bytes each (checked as the file is flushed, every 0.5 s), as rosbag2's --max-bag-size; with record_max_duration, whichever comes first (0 = one file), bytes" },
     NodeParam { name: "cpu_dma_latency_us", runtime: false,
         kind: ValueKind::Integer { min: -1, max: MAX_CPU_DMA_LATENCY_US, field: Field { default: -1, get: |s| s.cpu_dma_latency_us.map_or(-1, i64::from), set: |s, i| s.cpu_dma_latency_us = u32::try_from(i).ok() } },
@@ -208,25 +208,33 @@ impl<S> ValueKind<S> {
 impl<S> NodeParam<S> {
     /// The descriptor under the parameter's full (possibly prefixed) `name`.
     pub(super) fn descriptor(&self, name: &str) -> Descriptor {
-        let mut description = self.description.to_string();
-        let (mut float_range, mut int_range) = (None, None);
-        match self.kind {
-            ValueKind::Double { min, max, .. } => float_range = Some((min, max)),
-            ValueKind::Integer { min, max, .. } => int_range = Some((min, max)),
-            ValueKind::Text { choices, .. } if !choices.is_empty() => {
-                description.push_str(&format!("; one of: {}", choices.join(", ")))
-            }
-            ValueKind::Bool(_) | ValueKind::Text { .. } => {}
-        }
+        let (float_range, int_range) = match self.kind {
+            ValueKind::Double { min, max, .. } => (Some((min, max)), None),
+            ValueKind::Integer { min, max, .. } => (None, Some((min, max))),
+            ValueKind::Bool(_) | ValueKind::Text { .. } => (None, None),
+        };
         Descriptor {
             name: name.to_string(),
             ptype: self.kind.ptype(),
-            description: with_mutability(description, self.runtime),
+            description: with_mutability(self.text(), self.runtime),
             additional_constraints: String::new(),
             read_only: !self.runtime,
             float_range,
             int_range,
         }
+    }
+
+    /// The meaning and unit with the allowed values: a range or the choices.
+    pub(super) fn text(&self) -> String {
+        let allowed = match self.kind {
+            ValueKind::Double { min, max, .. } => format!("; range [{min}, {max}]"),
+            ValueKind::Integer { min, max, .. } => format!("; range [{min}, {max}]"),
+            ValueKind::Text { choices, .. } if !choices.is_empty() => {
+                format!("; one of: {}", choices.join(", "))
+            }
+            ValueKind::Bool(_) | ValueKind::Text { .. } => String::new(),
+        };
+        format!("{}{allowed}", self.description)
     }
 }
 

@@ -234,6 +234,32 @@ fn startup_log_has_every_parameter_at_debug() {
 }
 
 #[test]
+fn a_number_that_yaml_read_as_a_string_is_refused_saying_how_to_write_it() {
+    // `ros2 param set /valve_sim supply_pressure 6e5`: YAML 1.1 reads `6e5` as a string.
+    let (c, _) = Config::from_assignments(&[]).unwrap();
+    for (text, hint) in [
+        ("6e5", "write `6.0e+5` or `600000.0`"),
+        ("2.5E-3", "write `2.5e-3` or `0.0025`"),
+    ] {
+        let e = c
+            .with(
+                "supply_pressure",
+                &ParameterValue::String(text.into()),
+                false,
+            )
+            .unwrap_err()
+            .to_string();
+        assert_eq!(
+            e,
+            format!(
+                "parameter `supply_pressure`: string `{text}` is not a number: YAML reads \
+                 `{text}` as a string; {hint}"
+            )
+        );
+    }
+}
+
+#[test]
 fn start_up_errors_name_parameter_value_allowed_and_origin() {
     let allowed = |name| param_spec(name).unwrap().kind.to_string();
     for (name, value, text) in [
@@ -643,5 +669,126 @@ fn the_split_parameters_are_read_only_and_refused_out_of_range_naming_the_range(
         "{d:?}"
     );
     let d = c.describe("record_max_size").unwrap();
-    assert!(d.read_only && d.int_range == Some((0, i64::MAX)), "{d:?}");
+    assert!(d.read_only && d.int_range == Some((0, 1 << 40)), "{d:?}");
+}
+
+#[test]
+fn joint_parameters_are_described_with_the_range_a_value_outside_is_refused_by() {
+    let text = |v: &str| ParameterValue::String(v.into());
+    let strings =
+        |v: &[&str]| ParameterValue::StringArray(v.iter().map(|s| s.to_string()).collect());
+    let cylinder = vec![
+        cli("actuator", text("cylinder")),
+        cli("chambers", ParameterValue::Integer(2)),
+        cli("substeps", ParameterValue::Integer(10)),
+    ];
+    let single_muscle = vec![
+        cli("actuator", text("muscle")),
+        cli("chambers", ParameterValue::Integer(1)),
+        cli("substeps", ParameterValue::Integer(10)),
+    ];
+    let pair = vec![
+        cli(VALVES, strings(&["flexor", "extensor"])),
+        cli("flexor.chambers", ParameterValue::Integer(1)),
+        cli("extensor.chambers", ParameterValue::Integer(1)),
+        cli("substeps", ParameterValue::Integer(10)),
+        cli("joints", strings(&["elbow"])),
+        cli("elbow.actuator", text("muscle_pair")),
+        cli("elbow.valves", strings(&["flexor", "extensor"])),
+    ];
+    let mut checked = Vec::new();
+    for base in [cylinder, single_muscle, pair] {
+        let (c, _) = Config::from_assignments(&base).unwrap();
+        let prefix = if c.terminal() { "elbow." } else { "" };
+        let actuator = c.joints[0].actuator;
+        for p in crate::model::actuator::table::params_of(&actuator) {
+            let name = format!("{prefix}{}", p.name);
+            let d = c.describe(&name).unwrap();
+            let (min, max) = d.float_range.unwrap_or_else(|| panic!("{name}: no range"));
+            let range = format!("[{min}, {max}]");
+            assert!(
+                d.description.contains(&format!("range {range}")),
+                "{name}: {}",
+                d.description
+            );
+            // Just outside the described range, the value is refused naming that range.
+            let mut outside = base.clone();
+            outside.push(cli(&name, double(max + max.abs().max(1.0))));
+            let e = Config::from_assignments(&outside).unwrap_err().to_string();
+            assert!(
+                e.contains(&format!("`{name}`")) && e.contains(&format!("allowed {range}")),
+                "{e}"
+            );
+            checked.push(name);
+        }
+    }
+    assert!(
+        checked.contains(&"elbow.load_torque".to_string()) && checked.contains(&"bore".to_string())
+    );
+    let (c, _) = Config::from_assignments(&[]).unwrap();
+    assert!(c.describe("bore").is_none());
+}
+
+#[test]
+fn joints_on_a_single_valve_are_refused_saying_that_valves_make_a_terminal() {
+    let strings =
+        |v: &[&str]| ParameterValue::StringArray(v.iter().map(|s| s.to_string()).collect());
+    let e = Config::from_assignments(&[cli("joints", strings(&["elbow"]))])
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.starts_with("unknown parameter `joints`: joints are a valve terminal's: `-p valves:=[flexor, extensor]` makes the node a terminal"),
+        "{e}"
+    );
+    let e = terminal(
+        &["a"],
+        &[cli("actuator", ParameterValue::String("cylinder".into()))],
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("unknown parameter `actuator`: a terminal's actuators belong to its joints: `joints:=[elbow]`"), "{e}");
+    // Other names stay plainly unknown.
+    let e = Config::from_assignments(&[cli("nope", double(1.0))])
+        .unwrap_err()
+        .to_string();
+    assert_eq!(e, "unknown parameter `nope` (-p)");
+}
+
+#[test]
+fn every_numeric_parameter_is_described_with_its_range_in_the_text_and_as_numbers() {
+    let text = |v: &str| ParameterValue::String(v.into());
+    let strings =
+        |v: &[&str]| ParameterValue::StringArray(v.iter().map(|s| s.to_string()).collect());
+    let configs = [
+        vec![],
+        vec![
+            cli("actuator", text("cylinder")),
+            cli("chambers", ParameterValue::Integer(2)),
+            cli("substeps", ParameterValue::Integer(10)),
+        ],
+        vec![
+            cli(VALVES, strings(&["flexor", "extensor"])),
+            cli("flexor.chambers", ParameterValue::Integer(1)),
+            cli("extensor.chambers", ParameterValue::Integer(1)),
+            cli("joints", strings(&["elbow"])),
+            cli("elbow.actuator", text("muscle_pair")),
+            cli("elbow.valves", strings(&["flexor", "extensor"])),
+        ],
+    ];
+    for assignments in configs {
+        let (c, _) = Config::from_assignments(&assignments).unwrap();
+        for name in c.names() {
+            let d = c.describe(&name).unwrap();
+            let (min, max) = match d.ptype {
+                ParameterType::Double => d.float_range.unwrap_or_else(|| panic!("{name}")),
+                ParameterType::Integer => {
+                    let (a, b) = d.int_range.unwrap_or_else(|| panic!("{name}"));
+                    (a as f64, b as f64)
+                }
+                _ => continue,
+            };
+            let range = format!("range [{min}, {max}]");
+            assert!(d.description.contains(&range), "{name}: {}", d.description);
+        }
+    }
 }

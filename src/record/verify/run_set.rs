@@ -34,6 +34,9 @@ pub enum RunOutcome {
     Identical(RunReport),
     /// File `.0` diverged (the files before it in the set are in the report).
     Diverged(PathBuf, Box<Divergence>, RunReport),
+    /// File `.0` lost inputs while recording: it is verified up to there, and the run's later
+    /// files and seams are not checked.
+    InputsLost(PathBuf, RunReport),
 }
 
 /// The recordings (`*.mcap`) in `dir`, by name.
@@ -73,6 +76,10 @@ pub fn verify_run(
             Outcome::Diverged(d, r) => {
                 files.push((path.clone(), r));
                 return Ok(RunOutcome::Diverged(path.clone(), d, RunReport { files }));
+            }
+            Outcome::InputsLost(r) => {
+                files.push((path.clone(), r));
+                return Ok(RunOutcome::InputsLost(path.clone(), RunReport { files }));
             }
         }
     }
