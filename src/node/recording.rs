@@ -305,7 +305,9 @@ struct Writer<W: Write + Seek> {
 /// Which outputs of one step are written.
 #[derive(Debug, Clone, Copy, Default)]
 struct Fill {
-    /// The step (`None` before the first output).
+    /// The first step of the file (0, or where a split run's file starts).
+    from: u64,
+    /// The step (`None` before the file's first output).
     step: Option<u64>,
     /// Valve ticks and joint states of that step written.
     valves: usize,
@@ -494,9 +496,15 @@ impl<W: Write + Seek> Writer<W> {
         let Some(step) = self.seam_at.take() else {
             return;
         };
+        // What the file lacks up to the seam is declared in it.
+        self.declare_gap(step);
         if let Some(s) = self.split.as_mut() {
             s.at_seam(&mut self.recorder, step, self.last_stamp_ns);
         }
+        self.fill = Fill {
+            from: step,
+            ..Fill::default()
+        };
         for r in std::mem::take(&mut self.held) {
             self.input(r);
         }
@@ -527,8 +535,10 @@ impl<W: Write + Seek> Writer<W> {
         if self.fill.step != Some(step) {
             self.declare_gap(step);
             self.fill = Fill {
+                from: self.fill.from,
                 step: Some(step),
-                ..Fill::default()
+                valves: 0,
+                joints: 0,
             };
         }
         match r.event {
@@ -552,7 +562,7 @@ impl<W: Write + Seek> Writer<W> {
     fn declare_gap(&mut self, next: u64) {
         let valves = self.terminal.as_ref().map_or(1, |t| t.outs.len());
         let start = match self.fill.step {
-            None => 0,
+            None => self.fill.from,
             Some(s) if self.fill.valves < valves || self.fill.joints < self.joint_states.len() => s,
             Some(s) => s + 1,
         };
@@ -862,11 +872,23 @@ mod tests {
         rx: RecordReceivers,
         writer: Writer<crate::record::recorder::SyncedFile>,
         path: std::path::PathBuf,
+        /// A split run's seam (the run splits only when the test asks for it).
+        seam: Option<Arc<Seam>>,
     }
 
     impl Starved {
         /// One unnamed valve (`valves` `[""]`) or a terminal of `valves`.
         fn new(name: &str, valves: &[&str], inputs: usize, outputs: usize) -> Self {
+            Self::with(name, valves, (inputs, outputs), false)
+        }
+
+        /// As [`Starved::new`]; `split`: a split run, which splits at [`Starved::split`].
+        fn with(
+            name: &str,
+            valves: &[&str],
+            (inputs, outputs): (usize, usize),
+            split: bool,
+        ) -> Self {
             use crate::node::rt::core::tests::{bank, core_of};
             use crate::node::rt::{ClockMode, Loop, OsRequests, Wiring};
             let spec = bank(valves, |_, _| {}, Vec::new());
@@ -885,8 +907,6 @@ mod tests {
                 stop: stop.clone(),
                 seam: None,
             };
-            let l = Loop::new(&spec, settings, OsRequests::default(), wiring).dropping();
-            let thread = std::thread::spawn(move || l.run());
             let dir = std::env::temp_dir().join(format!("valve_sim_{name}_{}", std::process::id()));
             let _ = std::fs::remove_dir_all(&dir);
             let opts = RecordOptions {
@@ -902,7 +922,24 @@ mod tests {
                 let valves = names.iter().map(|n| (n.clone(), params.clone()));
                 info = RunInfo::simulate_terminal(valves.collect(), BTreeMap::new());
             }
-            let mut writer = Writer::new(Recorder::create(&opts, &info).unwrap(), status());
+            let (recorder, split) = match split {
+                false => (Recorder::create(&opts, &info).unwrap(), None),
+                true => {
+                    let never = crate::record::split::SplitPolicy::new(1e5, 0).unwrap();
+                    let name = ("run.mcap", never);
+                    let (s, r) = NodeSplit::start(&opts, &info, name, Recorder::create).unwrap();
+                    (r, Some(s))
+                }
+            };
+            let seam = split.as_ref().map(NodeSplit::seam);
+            let wiring = Wiring {
+                seam: seam.clone(),
+                ..wiring
+            };
+            let l = Loop::new(&spec, settings, OsRequests::default(), wiring).dropping();
+            let thread = std::thread::spawn(move || l.run());
+            let mut writer = Writer::new(recorder, status());
+            writer.split = split;
             if valves != [""] {
                 writer.terminal = Some(TerminalState {
                     outs: vec![Output::default(); names.len()],
@@ -917,7 +954,13 @@ mod tests {
                 rx,
                 writer,
                 path: dir.join("run.mcap"),
+                seam,
             }
+        }
+
+        /// A split run: the file in progress ends after the loop's next step.
+        fn split(&self) {
+            self.seam.as_ref().expect("a split run").request();
         }
 
         /// `~/step`: `ticks` ticks at `command` (NaN keeps the setpoint).
@@ -947,14 +990,32 @@ mod tests {
 
         /// Stops the loop, writes the rest, finalizes the file and replays it.
         fn replay(self, log: &mut Vec<(LogLevel, String)>) -> crate::record::verify::Outcome {
+            let path = self.finish(log);
+            let outcome = crate::record::verify::verify(&path, false).unwrap();
+            std::fs::remove_dir_all(path.parent().unwrap()).unwrap();
+            outcome
+        }
+
+        /// [`Starved::replay`] of a split run: its directory, every seam checked.
+        fn replay_run(
+            self,
+            log: &mut Vec<(LogLevel, String)>,
+        ) -> crate::record::verify::run_set::RunOutcome {
+            use crate::record::verify::run_set::{files_of, verify_run};
+            let dir = self.finish(log).with_extension("");
+            let outcome = verify_run(&files_of(&dir).unwrap(), true, false).unwrap();
+            std::fs::remove_dir_all(dir.parent().unwrap()).unwrap();
+            outcome
+        }
+
+        /// Stops the loop, writes the rest and finalizes the file: its path.
+        fn finish(self, log: &mut Vec<(LogLevel, String)>) -> std::path::PathBuf {
             self.stop.store(true, Ordering::Release);
             drop(self.control);
             self.thread.join().unwrap();
             let mut log = |s: LogLevel, m: &str| log.push((s, m.to_string()));
             self.writer.run(&self.rx, &AtomicBool::new(true), &mut log);
-            let outcome = crate::record::verify::verify(&self.path, false).unwrap();
-            std::fs::remove_dir_all(self.path.parent().unwrap()).unwrap();
-            outcome
+            self.path
         }
     }
 
@@ -990,9 +1051,9 @@ mod tests {
             panic!("not identical: {log:?}");
         };
         // Every step not in the file is declared, the last 16 of the 730 too (the final 80
-        // ticks met a queue of 64): replay runs up to the last one recorded.
+        // ticks met a queue of 64): replay re-simulates through them to the end.
         assert_eq!(r.ticks_not_recorded, outputs_dropped);
-        assert_eq!(r.steps, 730 - 16);
+        assert_eq!(r.steps, 730);
         assert_eq!(r.commands_applied, 5);
         assert_eq!(r.resets, 1);
         assert!(r.messages_checked > 0);
@@ -1043,7 +1104,7 @@ mod tests {
             panic!("not identical: {log:?}");
         };
         // 64 events a stall: 21 whole steps of three valves, and one valve of the next.
-        assert_eq!((r.steps, r.ticks_not_recorded), (160 - 19, 4 * 19));
+        assert_eq!((r.steps, r.ticks_not_recorded), (160, 4 * 19));
     }
 
     /// A split run: at the loop's seam event the file in progress is finalized (saying which
@@ -1107,5 +1168,32 @@ mod tests {
         let words = |s: &crate::model::BankState| s.valves[0].words();
         assert_eq!(start.state.as_ref().map(words), Some(words(&bank.state())));
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// The bug: ticks thinned just before a split run's seam were declared in the next file,
+    /// from a step before that file's first, and the next file did not replay.
+    #[test]
+    fn ticks_thinned_before_a_seam_are_declared_in_the_file_they_belong_to() {
+        let mut run = Starved::with("seam_gap", &[""], (INPUT_QUEUE, 64), true);
+        let (t0, mut log) = (Instant::now(), Vec::new());
+        run.step(7.5, 50);
+        run.pass(t0, &mut log);
+        // Stalled: outputs 114 to 249 do not fit; the seam comes after step 250, and the 30
+        // ticks after it do not fit either.
+        run.step(2.0, 200);
+        run.split();
+        run.step(2.0, 30);
+        run.pass(t0, &mut log);
+        run.step(3.0, 40);
+        run.pass(t0, &mut log);
+        let crate::record::verify::run_set::RunOutcome::Identical(r) = run.replay_run(&mut log)
+        else {
+            panic!("not identical: {log:?}");
+        };
+        let files: Vec<_> = (r.files.iter())
+            .map(|(_, f)| (f.ticks_not_recorded, f.steps))
+            .collect();
+        // File 0: steps 0..251, 114..251 not recorded; file 1: 251..320, 251..280 not.
+        assert_eq!(files, vec![(251 - 114, 251), (280 - 251, 320)], "{log:?}");
     }
 }

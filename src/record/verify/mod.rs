@@ -160,6 +160,10 @@ fn run(path: &Path, allow_truncated: bool) -> Result<Outcome, Error> {
     if let Some(d) = st.flush()? {
         return Ok(Outcome::Diverged(Box::new(d), st.report));
     }
+    // Through the steps declared not recorded at the end (a split file ends at its seam).
+    if st.report.inputs_lost_from.is_none() && st.steps < st.gaps_until {
+        st.advance(st.gaps_until - 1)?;
+    }
     st.report.end_state = st.bank.as_ref().map(Bank::state);
     match st.report.inputs_lost_from {
         None => Ok(Outcome::Identical(st.report)),
@@ -215,6 +219,8 @@ struct State {
     last_step: u64,
     /// Steps the file can justify (see [`step_limit`]).
     limit: u64,
+    /// The end of the last step the file declares not recorded.
+    gaps_until: u64,
     /// Bytes of the file read so far.
     offset: u64,
     report: Report,
@@ -250,6 +256,7 @@ impl State {
             deferred: Vec::new(),
             last_step: 0,
             limit,
+            gaps_until: 0,
             offset: 0,
             report: Report::default(),
         }
@@ -406,6 +413,7 @@ impl State {
                     ScheduleEvent::KIND_GAP => {
                         let n = u64::try_from(ev.integer_value).unwrap_or(0);
                         self.limit = self.limit.saturating_add(n);
+                        self.gaps_until = self.gaps_until.max(ev.step.saturating_add(n));
                         self.report.ticks_not_recorded += n;
                     }
                     ScheduleEvent::KIND_INPUTS_LOST => {
