@@ -69,8 +69,8 @@ const WARN_EVERY: Duration = Duration::from_secs(1);
 /// Outputs taken per pass before the inputs queued by then.
 const BATCH: usize = 4096;
 
-/// How long the recording thread sleeps when the sink is empty: 40 wake-ups a second, while the
-/// sink holds 8 s of a 1 kHz run.
+/// How long the recording thread sleeps when both queues are empty: 40 wake-ups a second,
+/// while the output queue holds 8 s of one valve at 1 kHz.
 pub const POLL: Duration = Duration::from_millis(25);
 
 /// How often the status shown in `/diagnostics` is refreshed.

@@ -7,10 +7,11 @@
 //! request flag and one state buffer. The recording thread sets the flag ([`Seam::request`]);
 //! after its next step the loop sees it, fills the buffer with [`Bank::snapshot_into`] (no
 //! allocation: the buffer is reused, and the lock is only tried, never waited for) and hands
-//! [`Event::Seam`] to the record sink right after that step's outputs and before any input of
-//! the next step. When the recording thread reaches that event in the stream, everything of
-//! the steps before it is written: it finalizes the file and opens the next one, which starts
-//! with the buffer's state ([`NodeSplit::at_seam`]).
+//! [`Event::Seam`] to the record input sink right after that step's outputs and before any
+//! input of the next step. The recording thread holds the inputs after that event until it has
+//! written every output before the seam (they come through the output sink); then it finalizes
+//! the file and opens the next one, which starts with the buffer's state
+//! ([`NodeSplit::at_seam`]).
 //!
 //! [`Event::Seam`]: super::sink::Event::Seam
 

@@ -3,7 +3,7 @@
 //! [`Recorder`] writes every event it is handed at once (a tick is four messages; an input is a
 //! replay-schedule event and, for a topic command, the command message too). It owns no thread
 //! and no queue and drops nothing: the shell that records owns those (the node's recording
-//! thread drains the node's record sink; `simulate` writes from its own loop).
+//! thread drains the node's record sinks; `simulate` writes from its own loop).
 //!
 //! A valve terminal ([`RunInfo::terminal`]) records, per valve, the channels of a single valve
 //! under the valve's topics (its own replay schedule among them) and, terminal-wide, `states`
