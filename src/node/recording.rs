@@ -1196,4 +1196,80 @@ mod tests {
         // File 0: steps 0..251, 114..251 not recorded; file 1: 251..320, 251..280 not.
         assert_eq!(files, vec![(251 - 114, 251), (280 - 251, 320)], "{log:?}");
     }
+
+    /// The bug: a terminal step whose first valves' ticks were dropped got a `states` message
+    /// anyway, once its last valve was in, with those valves' outputs of the step before.
+    #[test]
+    fn a_step_missing_its_first_valve_writes_no_states_and_is_declared() {
+        use crate::model::ValveParams;
+        use crate::record::reader::Reader;
+        use crate::record::ScheduleEvent;
+        use mcap::records::Record;
+
+        let dir = std::env::temp_dir().join(format!("valve_sim_cut_{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let p = ValveParams::preset("mpye_5_1_8_hf").unwrap();
+        let names = ["a", "b", "c"];
+        let info = RunInfo::simulate_terminal(
+            names.iter().map(|n| (n.to_string(), p.clone())).collect(),
+            BTreeMap::new(),
+        );
+        let opts = RecordOptions {
+            dir: dir.clone(),
+            file_name: Some("cut.mcap".into()),
+            sync: false,
+            ..RecordOptions::default()
+        };
+        let mut w = Writer::new(Recorder::create(&opts, &info).unwrap(), status());
+        w.terminal = Some(TerminalState {
+            names: names.map(String::from).to_vec(),
+            every: 0,
+            outs: vec![Output::default(); 3],
+        });
+        let (mut sinks, rx) = queues(16, 64);
+        // Ticks 1 to 3 of valves a, b, c; valve a's tick 2 is the one the queue dropped.
+        for tick in 1..=3u64 {
+            for valve in 0..3 {
+                if (tick, valve) == (2, 0) {
+                    continue;
+                }
+                let output = Output {
+                    tick,
+                    spool_position: (tick * 10 + valve as u64) as f64,
+                    ..Output::default()
+                };
+                let stamp = Time::from_nanos(tick as i64 * 1_000_000);
+                sinks.emit(Some(valve), Event::Tick(TickEvent { output, stamp }), false);
+            }
+        }
+        w.run(&rx, &AtomicBool::new(true), &mut |_, m| panic!("{m}"));
+        let mut r = Reader::open(&dir.join("cut.mcap")).unwrap();
+        let (mut topics, mut states, mut gaps) = (BTreeMap::new(), Vec::new(), Vec::new());
+        while let Some(rec) = r.next_record().unwrap() {
+            match rec {
+                Record::Channel(c) => {
+                    topics.insert(c.id, c.topic);
+                }
+                Record::Message { header, data } => match topics[&header.channel_id].as_str() {
+                    "/states" => {
+                        let m: crate::msgs::ValveStateArray =
+                            crate::record::cdr::decode(&data).unwrap();
+                        let spools: Vec<f64> = m.states.iter().map(|s| s.spool_position).collect();
+                        states.push((header.sequence, spools));
+                    }
+                    t if t.ends_with("/a/replay_schedule") => {
+                        let ev: ScheduleEvent = crate::record::cdr::decode(&data).unwrap();
+                        gaps.push((ev.kind, ev.step, ev.integer_value));
+                    }
+                    _ => {}
+                },
+                _ => {}
+            }
+        }
+        let got: Vec<_> = states.iter().map(|(seq, _)| *seq).collect();
+        assert_eq!(got, vec![0, 2], "no states for step 1: {states:?}");
+        assert_eq!(states[1].1, vec![30.0, 31.0, 32.0]);
+        assert_eq!(gaps, vec![(ScheduleEvent::KIND_GAP, 1, 1)]);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }
