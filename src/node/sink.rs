@@ -299,6 +299,11 @@ impl<T> Sink<T> {
 }
 
 impl<T> SinkReceiver<T> {
+    /// Events its sinks dropped so far (as [`Sink::dropped`]).
+    pub fn dropped(&self) -> u64 {
+        self.shared.dropped.load(Ordering::Relaxed)
+    }
+
     /// The next event if one is queued; `Disconnected` once the queue is empty and every
     /// [`Sink`] is gone.
     pub fn try_recv(&self) -> Result<T, TryRecvError> {
@@ -456,8 +461,7 @@ impl RecordReceivers {
 
     /// Outputs and inputs dropped so far.
     pub fn dropped(&self) -> (u64, u64) {
-        let n = |s: &Arc<Shared<Routed>>| s.dropped.load(Ordering::Relaxed);
-        (n(&self.outputs.shared), n(&self.inputs.shared))
+        (self.outputs.dropped(), self.inputs.dropped())
     }
 }
 
