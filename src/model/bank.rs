@@ -23,6 +23,9 @@
 use thiserror::Error;
 
 use super::actuator::{table, Actuated, Actuator, ActuatorError, JointState};
+use super::control::pressure::{PressureLoop, PressureState};
+use super::control::servo::{Feedback, ServoState};
+use super::control::{ControlMode, JointTarget, SetpointOutcome};
 use super::params::{param_spec, ConfigError, ParamValue, ValveParams};
 use super::spec::{BankSpec, JointSpec};
 use super::valve::{check_stability, CommandOutcome, Output, Valve, ValveState};
@@ -92,6 +95,10 @@ pub struct BankState {
     pub params: Vec<ValveParams>,
     /// Each joint's actuator in force (its load and other run-time parameters).
     pub actuators: Vec<Actuator>,
+    /// Each valve's pressure loop (its setpoint and integral; at rest where unused).
+    pub pressure_loops: Vec<PressureState>,
+    /// Each joint's target and servo state (at rest where unused).
+    pub servos: Vec<(JointTarget, ServoState)>,
 }
 
 /// One parameter change: parameter `name` of valve `valve` (bank index): a model parameter of
@@ -122,6 +129,10 @@ pub struct Bank {
     outputs: Vec<Output>,
     /// Per joint: its state at the end of the last step (at rest before the first).
     states: Vec<JointState>,
+    /// Per valve: its pressure loop's setpoint and integral.
+    pressure_loops: Vec<PressureState>,
+    /// Per joint: its target and its servo's state.
+    servos: Vec<(JointTarget, ServoState)>,
 }
 
 impl Bank {
@@ -156,7 +167,7 @@ impl Bank {
                 })
             })
             .collect();
-        Bank {
+        let mut bank = Bank {
             params: valves.iter().map(|v| v.params.clone()).collect(),
             joints: spec.joints().to_vec(),
             joint_of,
@@ -165,6 +176,154 @@ impl Bank {
             seats,
             outputs: vec![Output::default(); valves.len()],
             states: vec![JointState::default(); spec.joints().len()],
+            pressure_loops: vec![PressureState::default(); valves.len()],
+            servos: vec![Default::default(); spec.joints().len()],
+        };
+        bank.rest_controls();
+        bank.read_outputs();
+        bank
+    }
+
+    /// Every loop at rest: a pressure loop holding the exhaust pressure, a servo the joint's
+    /// rest position, no integral.
+    fn rest_controls(&mut self) {
+        for (s, p) in self.pressure_loops.iter_mut().zip(&self.params) {
+            *s = PressureState {
+                setpoint: p.exhaust_pressure,
+                integral: 0.0,
+            };
+        }
+        self.servos.fill(Default::default());
+    }
+
+    /// The control mode of valve `valve`.
+    pub fn control(&self, valve: usize) -> ControlMode {
+        self.params[valve].control
+    }
+
+    /// Whether joint `joint`'s servo drives its valves.
+    pub fn is_position_controlled(&self, joint: usize) -> bool {
+        self.control(self.joints[joint].valves[0]) == ControlMode::Position
+    }
+
+    /// Hands pressure setpoint `pa` (Pa absolute, chamber A) to valve `valve` in `pressure`
+    /// mode, effective from the next step; limited to [exhaust, supply]. A valve in another
+    /// mode refuses it, as it refuses a value that is not finite.
+    ///
+    /// # Panics
+    /// If the bank has no valve `valve`.
+    pub fn set_pressure(&mut self, valve: usize, pa: f64) -> SetpointOutcome {
+        let p = &self.params[valve];
+        if p.control != ControlMode::Pressure {
+            return SetpointOutcome::WrongMode;
+        }
+        if !pa.is_finite() {
+            return SetpointOutcome::Rejected;
+        }
+        let held = pa.clamp(p.exhaust_pressure, p.supply_pressure);
+        self.pressure_loops[valve].setpoint = held;
+        if held == pa {
+            SetpointOutcome::Accepted
+        } else {
+            SetpointOutcome::Clamped
+        }
+    }
+
+    /// Hands target `t` to joint `joint` in `position` mode, effective from the next step; its
+    /// position limited to the joint's stops. A joint in another mode refuses it, as it refuses
+    /// a target with a value that is not finite.
+    ///
+    /// # Panics
+    /// If the bank has no joint `joint`.
+    pub fn set_target(&mut self, joint: usize, t: JointTarget) -> SetpointOutcome {
+        if !self.is_position_controlled(joint) {
+            return SetpointOutcome::WrongMode;
+        }
+        if ![t.position, t.velocity, t.effort]
+            .iter()
+            .all(|x| x.is_finite())
+        {
+            return SetpointOutcome::Rejected;
+        }
+        let (lo, hi) = self.joints[joint].actuator.limits().expect("a joint moves");
+        let position = t.position.clamp(lo, hi);
+        self.servos[joint].0 = JointTarget { position, ..t };
+        if position == t.position {
+            SetpointOutcome::Accepted
+        } else {
+            SetpointOutcome::Clamped
+        }
+    }
+
+    /// Each valve's pressure setpoint in force (Pa absolute; meaningful in `pressure` and, for a
+    /// muscle pair, `position` mode).
+    pub fn pressure_setpoints(&self) -> impl ExactSizeIterator<Item = f64> + '_ {
+        self.pressure_loops.iter().map(|s| s.setpoint)
+    }
+
+    /// Each joint's target in force (meaningful in `position` mode).
+    pub fn targets(&self) -> impl ExactSizeIterator<Item = JointTarget> + '_ {
+        self.servos.iter().map(|s| s.0)
+    }
+
+    /// Runs every loop on the last step's outputs (module docs of [`super::control`]) and
+    /// commands the valves it drives for the next step.
+    fn run_controls(&mut self) {
+        for (joint, j) in self.joints.iter().enumerate() {
+            if self.params[j.valves[0]].control != ControlMode::Position {
+                continue;
+            }
+            let dt = 1.0 / self.params[j.valves[0]].rate_hz;
+            let s = &self.states[joint];
+            let feedback = Feedback {
+                position: s.position,
+                velocity: s.velocity,
+                effort: s.effort,
+            };
+            let (target, servo) = &mut self.servos[joint];
+            match &j.actuator {
+                Actuator::Cylinder(c) => {
+                    let v = j.valves[0];
+                    let p = &self.params[v];
+                    let u = c.servo.voltage(
+                        servo,
+                        target,
+                        &feedback,
+                        c.coulomb_friction,
+                        p.deadband_compensation,
+                        dt,
+                    );
+                    command_seat(&mut self.plants, self.seats[v], u);
+                }
+                Actuator::MusclePair(pair) => {
+                    let p = &self.params[j.valves[0]];
+                    let range = (p.exhaust_pressure, p.supply_pressure);
+                    let k_tau = pair.torque_gain(s.position, pair.servo.co_pressure);
+                    let set = pair
+                        .servo
+                        .pressures(servo, target, &feedback, k_tau, range, dt);
+                    for (&v, p) in j.valves.iter().zip(set) {
+                        self.pressure_loops[v].setpoint = p;
+                    }
+                }
+                Actuator::Fixed | Actuator::Muscle(_) => unreachable!("checked by BankSpec::new"),
+            }
+        }
+        for (valve, p) in self.params.iter().enumerate() {
+            let pressure = match p.control {
+                ControlMode::Voltage => continue,
+                ControlMode::Pressure => true,
+                ControlMode::Position => !matches!(
+                    self.joint_of[valve].map(|j| &self.joints[j].actuator),
+                    Some(Actuator::Cylinder(_))
+                ),
+            };
+            if pressure {
+                let dt = 1.0 / p.rate_hz;
+                let measured = self.outputs[valve].pressure_a;
+                let u = PressureLoop::of(p).voltage(&mut self.pressure_loops[valve], measured, dt);
+                command_seat(&mut self.plants, self.seats[valve], u);
+            }
         }
     }
 
@@ -183,11 +342,7 @@ impl Bank {
     /// # Panics
     /// If the bank has no valve `valve` (shells take valve indices from the spec).
     pub fn command(&mut self, valve: usize, v: f64) -> CommandOutcome {
-        let seat = self.seats[valve];
-        match &mut self.plants[seat.plant] {
-            Plant::Valve(valve) => valve.command(v),
-            Plant::Joint(system) => system.command(seat.sub, v).expect("a valve of the joint"),
-        }
+        command_seat(&mut self.plants, self.seats[valve], v)
     }
 
     /// Puts `changes` in force from the next step, all or nothing: every changed valve and
@@ -272,11 +427,14 @@ impl Bank {
                 Plant::Joint(system) => system.reset(),
             }
         }
+        self.rest_controls();
+        self.read_outputs();
     }
 
     /// One output tick of every plant; then `events` gets every valve's output and every
     /// joint's state (module docs).
     pub fn step(&mut self, events: &mut impl Events) {
+        self.run_controls();
         for (plant, &owner) in self.plants.iter_mut().zip(&self.owners) {
             match plant {
                 Plant::Valve(v) => self.outputs[owner] = v.step(),
@@ -319,6 +477,8 @@ impl Bank {
         }
         s.actuators.clear();
         s.actuators.extend(self.joints.iter().map(|j| j.actuator));
+        s.pressure_loops.clone_from(&self.pressure_loops);
+        s.servos.clone_from(&self.servos);
     }
 
     /// The bank's state now (see [`Bank::snapshot_into`]).
@@ -354,25 +514,41 @@ impl Bank {
             let what = format!("joint `{}`'s actuator", self.joints[j].name);
             return Err(shape(&what, "other".into(), "in force".into()));
         }
+        if s.pressure_loops.len() == self.len() {
+            self.pressure_loops.clone_from(&s.pressure_loops);
+        }
+        if s.servos.len() == self.joints.len() {
+            self.servos.clone_from(&s.servos);
+        }
         for (plant, &owner) in self.plants.iter_mut().zip(&self.owners) {
             match plant {
-                Plant::Valve(v) => {
-                    v.restore(&s.valves[owner]);
-                    self.outputs[owner] = v.output();
-                }
+                Plant::Valve(v) => v.restore(&s.valves[owner]),
                 Plant::Joint(system) => {
                     let valves = &self.joints[owner].valves;
                     let states: Vec<ValveState> = valves.iter().map(|&v| s.valves[v]).collect();
                     system.restore(&states, s.joints[owner]);
+                }
+            }
+        }
+        self.read_outputs();
+        Ok(())
+    }
+
+    /// Each valve's output and each joint's state from the plants as they are now (what a
+    /// step that ended here would have handed out, but for the tick counters).
+    fn read_outputs(&mut self) {
+        for (plant, &owner) in self.plants.iter().zip(&self.owners) {
+            match plant {
+                Plant::Valve(v) => self.outputs[owner] = v.output(),
+                Plant::Joint(system) => {
                     let o = system.output();
-                    for (&v, out) in valves.iter().zip(o.valves) {
+                    for (&v, out) in self.joints[owner].valves.iter().zip(o.valves) {
                         self.outputs[v] = out;
                     }
                     self.states[owner] = o.joint.unwrap_or_default();
                 }
             }
         }
-        Ok(())
     }
 
     /// Each valve's output of the last step, in bank order.
@@ -398,5 +574,13 @@ impl Bank {
     /// The actuated joints with their actuators in force.
     pub fn joints(&self) -> &[JointSpec] {
         &self.joints
+    }
+}
+
+/// Hands setpoint `v`, V, to the valve at `seat`.
+fn command_seat(plants: &mut [Plant], seat: Seat, v: f64) -> CommandOutcome {
+    match &mut plants[seat.plant] {
+        Plant::Valve(valve) => valve.command(v),
+        Plant::Joint(system) => system.command(seat.sub, v).expect("a valve of the joint"),
     }
 }

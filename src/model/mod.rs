@@ -38,6 +38,7 @@ pub mod actuator;
 pub mod analysis;
 pub mod bank;
 pub mod chamber;
+pub mod control;
 pub mod drive;
 pub mod gas;
 pub mod linear;
@@ -54,6 +55,7 @@ pub mod valve;
 
 pub use actuator::{Actuated, ActuatedOutput, Actuator, ActuatorError, JointState, Motion};
 pub use bank::{Bank, BankError, BankState, Change, Events, StateError};
+pub use control::{ControlMode, JointTarget, SetpointOutcome};
 pub use gas::ThermoProcess;
 pub use orifice::FlowRegime;
 pub use params::{

@@ -45,6 +45,21 @@ pub enum ConfigError {
     Unstable(String),
 }
 
+/// What sets a valve's voltage: the `control` parameter ([`super::control`]).
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Default, EnumString, IntoStaticStr, VariantNames, Display,
+)]
+#[strum(serialize_all = "snake_case")]
+pub enum ControlMode {
+    /// The valve's own setpoint, V.
+    #[default]
+    Voltage,
+    /// Its pressure loop, from a pressure setpoint for chamber A, Pa absolute.
+    Pressure,
+    /// The position servo of the joint it drives, from the joint's target.
+    Position,
+}
+
 /// Flow model per metering edge.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, EnumString, IntoStaticStr, VariantNames, Display)]
 #[strum(serialize_all = "snake_case")]
@@ -260,6 +275,7 @@ macro_rules! choice_field {
 }
 
 choice_field!(
+    ControlMode,
     FlowModel,
     ThermoProcess,
     FrictionModel,
@@ -417,6 +433,14 @@ valve_params! {
         "coefficient n_c of eq. (10)";
     jet_length: f64 = float(0.0, 1.0), "m", false,
         "distance L between edge and aperture centre, eq. (13)";
+    control: ControlMode = ParamKind::Choice(ControlMode::VARIANTS), "", false,
+        "what sets the voltage: voltage (the setpoint, V), pressure (the pressure loop holds chamber A at pressure_setpoint) or position (the servo of the joint the valve drives)";
+    pressure_gain: f64 = float(0.0, 1.0), "V/Pa", true,
+        "pressure loop: proportional gain K_p";
+    pressure_integral_gain: f64 = float(0.0, 100.0), "V/(Pa s)", true,
+        "pressure loop: integral gain K_i";
+    deadband_compensation: f64 = float(0.0, 5.0), "V", true,
+        "pressure loop and position servo: the step over the spool's overlap about 5 V";
 }
 
 /// The registry of every parameter settable by name.

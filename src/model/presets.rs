@@ -83,6 +83,10 @@
 
 use std::f64::consts::PI;
 
+use super::control::pressure::{
+    DEFAULT_GAIN as PRESSURE_GAIN, DEFAULT_INTEGRAL_GAIN as PRESSURE_INTEGRAL_GAIN,
+};
+use super::control::ControlMode;
 use super::gas::{ThermoProcess, P_ATM};
 use super::params::{
     ConfigError, FlowForceModel, FlowModel, FrictionModel, PortShape, SpoolDrive, ValveParams,
@@ -310,6 +314,10 @@ fn mpye(v: &Mpye) -> ValveParams {
         jet_angle_deg: 69.0,
         momentum_coefficient: N_C,
         jet_length: 0.5 * v.size,
+        control: ControlMode::Voltage,
+        pressure_gain: PRESSURE_GAIN,
+        pressure_integral_gain: PRESSURE_INTEGRAL_GAIN,
+        deadband_compensation: MPYE_OVERLAP_FRACTION * 5.0,
     }
 }
 

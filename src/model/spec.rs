@@ -10,6 +10,8 @@
 //! - A joint's name is a ROS name token, not a valve's and not another joint's.
 //! - A joint's valves are valves of the bank, given in the actuator's order (a muscle pair's
 //!   flexor first); a valve drives at most one joint.
+//! - A valve in `position` mode ([`super::control`]) drives a cylinder or a muscle pair whose
+//!   valves are all in `position` mode.
 //! - Each actuator takes its valves ([`Actuated::new`]: how many, their chambers, one step,
 //!   ranges, stability), its parameters named as [`table`] names them; each valve in no joint
 //!   integrates stably on its fixed chambers ([`Valve::new`]).
@@ -22,6 +24,7 @@
 use thiserror::Error;
 
 use super::actuator::{table, Actuated, Actuator, ActuatorError};
+use super::control::ControlMode;
 use super::params::{ConfigError, ValveParams};
 use super::valve::Valve;
 
@@ -97,6 +100,11 @@ pub enum SpecError {
     Actuator { joint: usize, source: ActuatorError },
     #[error("valve {valve}: {source}")]
     Valve { valve: usize, source: ConfigError },
+    #[error(
+        "valve {valve}: control = position needs a joint that takes a position servo (a \
+         cylinder or a muscle pair) with every valve in position mode; {why}"
+    )]
+    Control { valve: usize, why: &'static str },
 }
 
 impl SpecError {
@@ -116,6 +124,9 @@ impl SpecError {
             SpecError::SharedValve { .. } => "a valve drives two joints",
             SpecError::Actuator { .. } => "the actuator does not take its valves",
             SpecError::Valve { .. } => "the valve does not integrate stably",
+            SpecError::Control { .. } => {
+                "control = position needs a cylinder or muscle pair with all its valves in position mode"
+            }
         }
     }
 }
@@ -190,6 +201,31 @@ pub fn resolve_joints<'a, S: AsRef<str>>(
     Ok(out)
 }
 
+/// The position-mode rule: a valve in `position` mode drives a joint that has a servo
+/// (cylinder, muscle pair), and a joint's valves are all in `position` mode or none is.
+fn check_control(valves: &[ValveSpec], joints: &[JointSpec]) -> Result<(), SpecError> {
+    let position = |v: usize| valves[v].params.control == ControlMode::Position;
+    for j in joints {
+        let Some(&valve) = j.valves.iter().find(|&&v| position(v)) else {
+            continue;
+        };
+        if let Some(&other) = j.valves.iter().find(|&&v| !position(v)) {
+            let why = "another valve of its joint is not";
+            return Err(SpecError::Control { valve: other, why });
+        }
+        if !matches!(j.actuator, Actuator::Cylinder(_) | Actuator::MusclePair(_)) {
+            let why = "a single muscle has no position servo (use pressure mode)";
+            return Err(SpecError::Control { valve, why });
+        }
+    }
+    let driven = |v: usize| joints.iter().any(|j| j.valves.contains(&v));
+    if let Some(valve) = (0..valves.len()).find(|&v| position(v) && !driven(v)) {
+        let why = "it drives no joint";
+        return Err(SpecError::Control { valve, why });
+    }
+    Ok(())
+}
+
 impl BankSpec {
     /// The bank of `valves` driving `joints`, checked against every rule of the module docs.
     pub fn new(valves: Vec<ValveSpec>, joints: Vec<JointDraft>) -> Result<Self, SpecError> {
@@ -223,6 +259,7 @@ impl BankSpec {
             })?;
             j.valves.iter().for_each(|&v| driven[v] = true);
         }
+        check_control(&valves, &joints)?;
         for (valve, v) in valves.iter().enumerate().filter(|(i, _)| !driven[*i]) {
             Valve::new(v.params.clone()).map_err(|source| SpecError::Valve { valve, source })?;
         }

@@ -192,6 +192,11 @@ fn spec_error(e: SpecError, valve: &dyn Fn(usize) -> String) -> Error {
             field: format!("valves[{i}]"),
             source,
         },
+        e @ SpecError::Control { valve: i, .. } => field(
+            format!("valves[{i}].params.control"),
+            "`position`",
+            e.to_string(),
+        ),
     }
 }
 

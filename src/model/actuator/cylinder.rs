@@ -37,6 +37,7 @@
 
 use super::contact::Stop;
 use crate::model::chamber::Geometry;
+use crate::model::control::servo::CylinderServo;
 
 /// Parameters of a double-acting cylinder. SI units.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -71,6 +72,8 @@ pub struct Cylinder {
     pub stop_damping: f64,
     /// Ambient pressure on the rod's outer face, Pa.
     pub ambient_pressure: f64,
+    /// The position servo's gains (used when its valve is in `position` mode).
+    pub servo: CylinderServo,
 }
 
 impl Cylinder {
@@ -92,6 +95,7 @@ impl Cylinder {
             stop_stiffness: 1.0e7,
             stop_damping: 0.3,
             ambient_pressure: crate::model::gas::P_ATM,
+            servo: CylinderServo::default(),
         }
     }
 
@@ -185,7 +189,7 @@ impl Cylinder {
     }
 
     /// Range check of every field: (name, value, min, max).
-    pub fn ranges(&self) -> [(&'static str, f64, f64, f64); 15] {
+    pub fn ranges(&self) -> [(&'static str, f64, f64, f64); 19] {
         [
             ("bore", self.bore, 1e-3, 1.0),
             ("rod", self.rod, 0.0, 0.99 * self.bore),
@@ -207,6 +211,10 @@ impl Cylinder {
             ("stop_stiffness", self.stop_stiffness, 1e3, 1e10),
             ("stop_damping", self.stop_damping, 0.0, 100.0),
             ("ambient_pressure", self.ambient_pressure, 0.0, 1.2e6),
+            ("position_gain", self.servo.position_gain, 0.0, 1e7),
+            ("velocity_gain", self.servo.velocity_gain, 0.0, 1e6),
+            ("force_gain", self.servo.force_gain, 0.0, 10.0),
+            ("integral_gain", self.servo.integral_gain, 0.0, 1e9),
         ]
     }
 }

@@ -19,6 +19,7 @@
 use super::contact::Stop;
 use super::muscle::Muscle;
 use crate::model::chamber::Geometry;
+use crate::model::control::servo::{PairServo, TORQUE_GAIN_STEP};
 
 /// Standard gravity, m/s^2.
 pub const G: f64 = 9.806_65;
@@ -43,6 +44,9 @@ pub struct MusclePair {
     /// Stop stiffness, N m/rad, and Hunt-Crossley damping, s/rad.
     pub stop_stiffness: f64,
     pub stop_damping: f64,
+    /// The position servo's co-contraction and gains (used when its valves are in `position`
+    /// mode).
+    pub servo: PairServo,
 }
 
 impl MusclePair {
@@ -60,6 +64,7 @@ impl MusclePair {
             load_torque: 0.0,
             stop_stiffness: 2.0e3,
             stop_damping: 0.3,
+            servo: PairServo::default(),
         }
     }
 
@@ -106,6 +111,16 @@ impl MusclePair {
         self.pulley_radius * (f - e)
     }
 
+    /// The torque per Pa of pressure difference (flexor up, extensor down) about the
+    /// co-contraction pressure `p0` at theta, N m/Pa (a central difference over
+    /// [`TORQUE_GAIN_STEP`]; exact while the muscles' force is linear in pressure).
+    pub fn torque_gain(&self, theta: f64, p0: f64) -> f64 {
+        let h = 0.5 * TORQUE_GAIN_STEP;
+        let up = self.torque(theta, p0 + h, p0 - h);
+        let down = self.torque(theta, p0 - h, p0 + h);
+        (up - down) / (2.0 * TORQUE_GAIN_STEP)
+    }
+
     /// Gravity's torque, N m (about the hanging position).
     pub fn gravity_torque(&self, theta: f64) -> f64 {
         self.gravity_mass * G * self.gravity_arm * theta.sin()
@@ -122,7 +137,7 @@ impl MusclePair {
     }
 
     /// Range check of the joint's own fields: (name, value, min, max).
-    pub fn ranges(&self) -> [(&'static str, f64, f64, f64); 9] {
+    pub fn ranges(&self) -> [(&'static str, f64, f64, f64); 13] {
         [
             ("pulley_radius", self.pulley_radius, 1e-3, 1.0),
             (
@@ -138,6 +153,10 @@ impl MusclePair {
             ("load_torque", self.load_torque, -1e5, 1e5),
             ("stop_stiffness", self.stop_stiffness, 1.0, 1e9),
             ("stop_damping", self.stop_damping, 0.0, 100.0),
+            ("co_pressure", self.servo.co_pressure, 1.0e4, 1.2e6),
+            ("position_gain", self.servo.position_gain, 0.0, 1e6),
+            ("velocity_gain", self.servo.velocity_gain, 0.0, 1e5),
+            ("integral_gain", self.servo.integral_gain, 0.0, 1e8),
         ]
     }
 }

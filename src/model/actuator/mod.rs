@@ -222,6 +222,11 @@ impl Actuator {
         }
     }
 
+    /// The joint's range between its end stops, `(lo, hi)` (m or rad; `None`: fixed chambers).
+    pub fn limits(&self) -> Option<(f64, f64)> {
+        self.stop().map(|s| (s.lo, s.hi))
+    }
+
     /// The end stops.
     fn stop(&self) -> Option<Stop> {
         match self {

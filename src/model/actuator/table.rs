@@ -171,6 +171,14 @@ pub const ACTUATOR_PARAMS: &[ActuatorParam] = &[
     param!(MusclePair, "joint_damping", "joint_damping", damping, false, "viscous damping of the joint, N m s/rad"),
     param!(MusclePair, "gravity_mass", "gravity_mass", gravity_mass, false, "gravity load: mass on the link, kg (0 = none)"),
     param!(MusclePair, "gravity_arm", "gravity_arm", gravity_arm, false, "gravity load: distance of gravity_mass from the axis, m"),
+    param!(Cylinder, "position_gain", "position_gain", servo.position_gain, true, "position servo: position gain K_p, V/m"),
+    param!(Cylinder, "velocity_gain", "velocity_gain", servo.velocity_gain, true, "position servo: velocity gain K_v, V s/m"),
+    param!(Cylinder, "force_gain", "force_gain", servo.force_gain, true, "position servo: gain K_f of the pressure-force (inner) loop, V/N"),
+    param!(Cylinder, "integral_gain", "integral_gain", servo.integral_gain, true, "position servo: integral gain K_i, V/(m s)"),
+    param!(MusclePair, "co_pressure", "co_pressure", servo.co_pressure, true, "position servo: co-contraction pressure p_0 about which the muscles' pressures move, Pa absolute (higher: stiffer)"),
+    param!(MusclePair, "position_gain", "position_gain", servo.position_gain, true, "position servo: position gain K_p (a stiffness), N m/rad"),
+    param!(MusclePair, "velocity_gain", "velocity_gain", servo.velocity_gain, true, "position servo: velocity gain K_v (a damping), N m s/rad"),
+    param!(MusclePair, "integral_gain", "integral_gain", servo.integral_gain, true, "position servo: integral gain K_i, N m/(rad s)"),
     param!(MusclePair, "load_torque", "load_torque", load_torque, true, "external torque on the joint against positive position (the flexor's direction), N m"),
 ];
 

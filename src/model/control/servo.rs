@@ -1,0 +1,168 @@
+//! A joint's position servo (a servo-pneumatic positioning controller, Festo CMAX / SPC class):
+//! the valve voltages that bring a cylinder's piston or a muscle pair's angle to a target.
+//!
+//! Units: m, m/s, N (cylinder); rad, rad/s, N m (muscle pair); Pa absolute; V; s.
+//!
+//! # Cylinder ([`CylinderServo`])
+//! Position and velocity feedback with an inner loop on the pressure force (the pressure
+//! difference across the piston), friction and dead-band compensation:
+//!
+//! ```text
+//! e     = y_t - y
+//! F_ref = F_t + F_c tanh(e / e_f)                     feed-forward effort + Coulomb friction
+//! u     = K_p e + K_v (v_t - v) - K_f (F_p - F_ref) + I,     I <- I + K_i e dt
+//! U     = 5 V + u + U_db tanh(u / U_db)               (the valve's dead band, as the pressure loop)
+//! ```
+//!
+//! `F_p = p_A A_A - p_B A_B - p_atm A_rod` is the pressure force the joint reports as its
+//! effort. The force feedback damps the chambers' pneumatic spring (the inner loop of the
+//! classic state controller of a servo-pneumatic axis: position, velocity, acceleration ~
+//! force); holding a load takes a pressure force, which the integral supplies, so the piston
+//! comes back to the target. `e_f` = 1 mm.
+//!
+//! # Muscle pair ([`PairServo`])
+//! The angle through the pressure difference of the two muscles about the co-contraction
+//! pressure `p_0` (`co_pressure`), each muscle's valve holding its pressure with its own
+//! pressure loop ([`super::pressure`]):
+//!
+//! ```text
+//! e      = theta_t - theta
+//! tau    = K_p e + K_v (omega_t - omega) + I + tau_t,      I <- I + K_i e dt
+//! dp     = tau / k_tau,   k_tau = d tau / d dp at (theta, p_0)   (torque per Pa of difference)
+//! p_f    = p_0 + dp / 2,  p_e = p_0 - dp / 2,    |dp| <= 2 min(p_0 - p_exh, p_sup - p_0)
+//! ```
+//!
+//! Dividing by the pair's torque gain `k_tau` (from the muscle model at the current angle)
+//! makes the gains the joint's own: `K_p` a stiffness in N m/rad, `K_v` a damping in N m s/rad,
+//! whatever the muscles' size. Raising `p_0` stiffens the joint passively (both muscles pull
+//! harder against each other) and leaves less pressure difference to move it.
+//!
+//! # Gains
+//! Chosen on the lock-step goals (docs/control.md: the step responses and load steps at 6 bar),
+//! starting from the linearised plants: the cylinder as mass on the chambers' pneumatic spring
+//! (DSNU-25 at mid-stroke and 4 bar: `k = n p A^2 / V` about 7 kN/m on 1 kg, 13 Hz), the
+//! valve's flow gain from [`crate::model::linear`]; the muscle pair as inertia on the muscles'
+//! passive stiffness behind the pressure loops' lag.
+
+use super::pressure::drive;
+use super::JointTarget;
+
+/// The friction compensation's error scale e_f, m.
+const FRICTION_SCALE: f64 = 1.0e-3;
+/// The pressure difference over which the muscle pair's torque gain is taken, Pa.
+pub const TORQUE_GAIN_STEP: f64 = 1.0e4;
+
+/// A cylinder's servo gains (the joint's parameters `position_gain`, `velocity_gain`,
+/// `force_gain`, `integral_gain`; the valve's `deadband_compensation`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CylinderServo {
+    /// K_p, V/m.
+    pub position_gain: f64,
+    /// K_v, V s/m.
+    pub velocity_gain: f64,
+    /// K_f, V/N.
+    pub force_gain: f64,
+    /// K_i, V/(m s).
+    pub integral_gain: f64,
+}
+
+impl Default for CylinderServo {
+    fn default() -> Self {
+        CylinderServo {
+            position_gain: 400.0,
+            velocity_gain: 20.0,
+            force_gain: 0.01,
+            integral_gain: 2000.0,
+        }
+    }
+}
+
+impl CylinderServo {
+    /// The valve's voltage for the next tick (module docs): `coulomb` is the cylinder's
+    /// Coulomb friction (N), `deadband` the valve's dead-band compensation (V), `dt` the tick
+    /// (s).
+    pub fn voltage(
+        &self,
+        s: &mut ServoState,
+        t: &JointTarget,
+        f: &Feedback,
+        coulomb: f64,
+        deadband: f64,
+        dt: f64,
+    ) -> f64 {
+        let e = t.position - f.position;
+        let f_ref = t.effort + coulomb * (e / FRICTION_SCALE).tanh();
+        let p = self.position_gain * e + self.velocity_gain * (t.velocity - f.velocity)
+            - self.force_gain * (f.effort - f_ref);
+        drive(p, &mut s.integral, self.integral_gain * e * dt, deadband)
+    }
+}
+
+/// A muscle pair's servo gains and co-contraction (the joint's parameters `co_pressure`,
+/// `position_gain`, `velocity_gain`, `integral_gain`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PairServo {
+    /// p_0, Pa absolute.
+    pub co_pressure: f64,
+    /// K_p, N m/rad.
+    pub position_gain: f64,
+    /// K_v, N m s/rad.
+    pub velocity_gain: f64,
+    /// K_i, N m/(rad s).
+    pub integral_gain: f64,
+}
+
+impl Default for PairServo {
+    fn default() -> Self {
+        PairServo {
+            co_pressure: 4.0e5,
+            position_gain: 40.0,
+            velocity_gain: 1.5,
+            integral_gain: 100.0,
+        }
+    }
+}
+
+impl PairServo {
+    /// The muscles' pressure setpoints (flexor, extensor) for the next tick (module docs):
+    /// `k_tau` is the pair's torque per Pa of pressure difference at the current angle,
+    /// `(exhaust, supply)` the valves' pressures (Pa), `dt` the tick (s).
+    pub fn pressures(
+        &self,
+        s: &mut ServoState,
+        t: &JointTarget,
+        f: &Feedback,
+        k_tau: f64,
+        (exhaust, supply): (f64, f64),
+        dt: f64,
+    ) -> [f64; 2] {
+        let p0 = self.co_pressure.clamp(exhaust, supply);
+        let limit = 2.0 * (p0 - exhaust).min(supply - p0);
+        let k = k_tau.max(f64::MIN_POSITIVE);
+        let e = t.position - f.position;
+        let tau =
+            self.position_gain * e + self.velocity_gain * (t.velocity - f.velocity) + t.effort;
+        let step = self.integral_gain * e * dt;
+        let dp = (tau + s.integral + step) / k;
+        if dp.abs() <= limit || (step > 0.0) != (dp > 0.0) {
+            s.integral += step;
+        }
+        let dp = ((tau + s.integral) / k).clamp(-limit, limit);
+        [p0 + 0.5 * dp, p0 - 0.5 * dp]
+    }
+}
+
+/// A servo's state: its integral (V for a cylinder, N m for a muscle pair).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ServoState {
+    pub integral: f64,
+}
+
+/// What a servo measured at the end of the last tick: position, velocity, effort (the
+/// cylinder's pressure force, the pair's torque).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Feedback {
+    pub position: f64,
+    pub velocity: f64,
+    pub effort: f64,
+}
