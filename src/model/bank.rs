@@ -321,8 +321,14 @@ impl Bank {
             if pressure {
                 let dt = 1.0 / p.rate_hz;
                 let measured = self.outputs[valve].pressure_a;
-                let u = PressureLoop::of(p).voltage(&mut self.pressure_loops[valve], measured, dt);
-                command_seat(&mut self.plants, self.seats[valve], u);
+                let seat = self.seats[valve];
+                let volume = match &self.plants[seat.plant] {
+                    Plant::Valve(_) => p.chamber_volume(false),
+                    Plant::Joint(system) => system.volume_a(seat.sub),
+                };
+                let s = &mut self.pressure_loops[valve];
+                let u = PressureLoop::of(p).voltage(s, measured, volume, dt);
+                command_seat(&mut self.plants, seat, u);
             }
         }
     }

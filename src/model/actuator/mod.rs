@@ -528,6 +528,11 @@ impl Actuated {
         }
     }
 
+    /// Chamber A's volume of valve `i` now, m^3.
+    pub fn volume_a(&self, i: usize) -> f64 {
+        self.actuator.geometry(self.q, self.qd, &self.fixed)[i][0].volume
+    }
+
     /// The mechanism's state `(q, q')` (position and velocity: m and m/s, or rad and rad/s).
     pub fn mechanism(&self) -> (f64, f64) {
         (self.q, self.qd)

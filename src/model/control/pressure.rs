@@ -31,14 +31,25 @@
 use crate::model::params::ValveParams;
 use crate::model::solenoid::CENTRE_VOLTAGE;
 
+/// The fraction of the dead band over which its compensation rises (tanh scale).
+const SHARPNESS: f64 = 0.1;
+
+/// The integral runs only while the proportional term is within the dead band or this, V
+/// (integral separation: a large step is the proportional term's, the integral's job is the
+/// small offset that remains).
+const INTEGRAL_ZONE: f64 = 0.1;
+
 /// The valve's voltage range, V.
 const VOLTAGE_MIN: f64 = 0.0;
 const VOLTAGE_MAX: f64 = 10.0;
 
+/// The volume at which the gains are the parameters', m^3 (module docs).
+pub const REFERENCE_VOLUME: f64 = 50.0e-6;
+
 /// The presets' K_p, V/Pa (module docs).
-pub const DEFAULT_GAIN: f64 = 2.0e-5;
+pub const DEFAULT_GAIN: f64 = 1.5e-5;
 /// The presets' K_i, V/(Pa s).
-pub const DEFAULT_INTEGRAL_GAIN: f64 = 2.0e-4;
+pub const DEFAULT_INTEGRAL_GAIN: f64 = 3.0e-4;
 
 /// A pressure loop's gains (the valve's parameters `pressure_gain`, `pressure_integral_gain`,
 /// `deadband_compensation`).
@@ -71,14 +82,16 @@ impl PressureLoop {
         }
     }
 
-    /// The voltage for the next tick at measured pressure `measured` (Pa), advancing the
-    /// integral by `dt` (s).
-    pub fn voltage(&self, s: &mut PressureState, measured: f64, dt: f64) -> f64 {
+    /// The voltage for the next tick at measured pressure `measured` (Pa) in chamber A of
+    /// volume `volume` (m^3), advancing the integral by `dt` (s).
+    pub fn voltage(&self, s: &mut PressureState, measured: f64, volume: f64, dt: f64) -> f64 {
         let e = s.setpoint - measured;
+        let scale = volume / REFERENCE_VOLUME;
+        let p = scale * self.gain * e;
         drive(
-            self.gain * e,
+            p,
             &mut s.integral,
-            self.integral_gain * e * dt,
+            scale * self.integral_gain * e * dt,
             self.deadband,
         )
     }
@@ -90,7 +103,7 @@ impl PressureLoop {
 pub fn drive(p: f64, integral: &mut f64, step: f64, deadband: f64) -> f64 {
     let volts = |u: f64| {
         let db = if deadband > 0.0 {
-            deadband * (u / deadband).tanh()
+            deadband * (u / (SHARPNESS * deadband)).tanh()
         } else {
             0.0
         };
@@ -99,7 +112,8 @@ pub fn drive(p: f64, integral: &mut f64, step: f64, deadband: f64) -> f64 {
     let next = *integral + step;
     let v = volts(p + next);
     let outside = !(VOLTAGE_MIN..=VOLTAGE_MAX).contains(&v);
-    if !outside || (step > 0.0) != (v > VOLTAGE_MAX) {
+    let near = p.abs() <= INTEGRAL_ZONE;
+    if near && (!outside || (step > 0.0) != (v > VOLTAGE_MAX)) {
         *integral = next;
     }
     volts(p + *integral).clamp(VOLTAGE_MIN, VOLTAGE_MAX)
