@@ -47,6 +47,8 @@
 use super::pressure::drive;
 use super::JointTarget;
 
+/// The washout's time constant tau_w, s (module docs).
+const WASHOUT: f64 = 0.02;
 /// The friction compensation's error scale e_f, m.
 const FRICTION_SCALE: f64 = 1.0e-3;
 /// The pressure difference over which the muscle pair's torque gain is taken, Pa.
@@ -69,10 +71,10 @@ pub struct CylinderServo {
 impl Default for CylinderServo {
     fn default() -> Self {
         CylinderServo {
-            position_gain: 400.0,
-            velocity_gain: 20.0,
-            force_gain: 0.01,
-            integral_gain: 2000.0,
+            position_gain: 170.0,
+            velocity_gain: 3.9,
+            force_gain: 0.033,
+            integral_gain: 0.0,
         }
     }
 }
@@ -91,9 +93,10 @@ impl CylinderServo {
         dt: f64,
     ) -> f64 {
         let e = t.position - f.position;
+        s.force += (f.effort - s.force) * (dt / WASHOUT).min(1.0);
         let f_ref = t.effort + coulomb * (e / FRICTION_SCALE).tanh();
         let p = self.position_gain * e + self.velocity_gain * (t.velocity - f.velocity)
-            - self.force_gain * (f.effort - f_ref);
+            - self.force_gain * (f.effort - s.force - f_ref);
         drive(p, &mut s.integral, self.integral_gain * e * dt, deadband)
     }
 }
@@ -116,9 +119,9 @@ impl Default for PairServo {
     fn default() -> Self {
         PairServo {
             co_pressure: 4.0e5,
-            position_gain: 40.0,
-            velocity_gain: 1.5,
-            integral_gain: 100.0,
+            position_gain: 80.0,
+            velocity_gain: 3.0,
+            integral_gain: 300.0,
         }
     }
 }
@@ -156,6 +159,8 @@ impl PairServo {
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct ServoState {
     pub integral: f64,
+    /// The cylinder's pressure force, low-passed (the washout's), N.
+    pub force: f64,
 }
 
 /// What a servo measured at the end of the last tick: position, velocity, effort (the
