@@ -5,8 +5,11 @@ use std::collections::BTreeMap;
 use std::path::Path;
 use std::process::ExitCode;
 
-use crate::model::param_specs;
-use crate::record::meta::{param_values, value_text, RunInfo, FINAL_METADATA, RUN_METADATA};
+use crate::model::actuator::table;
+use crate::model::{param_specs, ControlMode};
+use crate::record::meta::{
+    param_values, value_text, JointRun, RunInfo, FINAL_METADATA, RUN_METADATA,
+};
 use crate::record::reader::{scan, Scan};
 use crate::record::start::{Start, CONTINUES, START_STATE};
 
@@ -206,7 +209,7 @@ fn joints(o: &mut String, info: &RunInfo) {
             .preset
             .as_ref()
             .map_or(String::new(), |p| format!(" {p}"));
-        let actuator = crate::model::actuator::table::actuator_of(&joint.actuator);
+        let actuator = table::actuator_of(&joint.actuator);
         // The units of its `joint_states` entry (and of its CSV columns).
         let units = (actuator.as_ref().and_then(|a| a.motion())).map_or(String::new(), |m| {
             let [p, v, e] = m.units();
@@ -219,15 +222,37 @@ fn joints(o: &mut String, info: &RunInfo) {
             joint.actuator,
             valves.join(", ")
         );
+        outln!(o, "    {}", control_and_range(info, joint));
         for (name, value) in &joint.params {
             let unit = actuator
                 .as_ref()
-                .and_then(|a| crate::model::actuator::table::param(a, name))
+                .and_then(|a| table::param(a, name))
                 .and_then(|p| p.description.rsplit_once(", "))
                 .map_or("", |(_, unit)| unit);
             outln!(o, "    {name} = {value:?} {unit}");
         }
     }
+}
+
+/// What drives `joint` and where it can go: `control position` when its valves' recorded
+/// `control` is `position` (its position servo drives them), else `control valves` (each
+/// valve's own); then its end stops ([`Actuator::limits`] of the actuator rebuilt from the
+/// recorded parameters, as replay rebuilds it), exact, in the units of its `joint_states`.
+///
+/// [`Actuator::limits`]: crate::model::Actuator::limits
+fn control_and_range(info: &RunInfo, joint: &JointRun) -> String {
+    let position = !joint.valves.is_empty()
+        && (joint.valves.iter()).all(|&v| info.valves[v].params.control == ControlMode::Position);
+    let control = if position { "position" } else { "valves" };
+    let params = joint.params.iter().map(|(n, x)| (n.as_str(), *x));
+    let range = match table::build(&joint.actuator, joint.preset.as_deref(), params) {
+        Err(e) => format!("unknown ({e})"),
+        Ok(a) => match (a.limits(), a.motion()) {
+            (Some((lo, hi)), Some(m)) => format!("{lo:?}..{hi:?} {}", m.units()[0]),
+            _ => "none".to_string(),
+        },
+    };
+    format!("control {control}, range {range}")
 }
 
 /// A valve terminal: one line per valve (name, preset, flow model), then its parameters that
