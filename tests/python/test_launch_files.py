@@ -5,7 +5,8 @@ tests/setup_env.sh installs each branch from a ros2/launch repository when one i
 (VALVE_SIM_LAUNCH_GIT) and these tests skip, saying why, when none is. Each case loads the file
 through launch's own loader (tests/python/launch_runner.py), waits until every node the file
 starts reports the namespace it was given (and, for a one-node file, until the real rclpy peer
-sees it), then interrupts launch as ^C does and expects every process to finish cleanly.
+sees it, and its parameters that the start-up line does not show are as the file sets them),
+then interrupts launch as ^C does and expects every process to finish cleanly.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from pathlib import Path
 import pytest
 
 import harness
+import node_support as ns
 
 REPO = Path(__file__).resolve().parents[2]
 LAUNCH = REPO / "launch_configs"
@@ -72,6 +74,30 @@ CASES = {
         ["namespace:=/hand"],
         [("valve_sim", "/hand", ["valves thumb, index, middle", "publishes /hand/states"])],
     ),
+    # The two files above in position mode (the joint's servo drives the valves): the same
+    # node, its valves' `control` position (PARAMS).
+    "muscle_pair_position": (
+        ["pair:=/arm/elbow"],
+        [
+            (
+                "valve_sim",
+                "/arm/elbow",
+                ["publishes /arm/elbow/joint_states (sensor_msgs/JointState: elbow (muscle_pair on flexor, extensor))"],
+            )
+        ],
+    ),
+    "cylinder_position": (
+        ["namespace:=/lift"],
+        [("valve_sim", "/lift", ["publishes /lift/joint_states (sensor_msgs/JointState: cylinder (cylinder))"])],
+    ),
+}
+# The parameters a one-node file sets that its start-up line does not show, as the node reports
+# them on its parameter services (every other file leaves each valve's `control` at voltage).
+PARAMS = {
+    "muscle_pair": {"flexor.control": "voltage", "extensor.control": "voltage"},
+    "cylinder": {"control": "voltage"},
+    "muscle_pair_position": {"flexor.control": "position", "extensor.control": "position"},
+    "cylinder_position": {"control": "position"},
 }
 
 
@@ -103,6 +129,10 @@ def test_launch_file_starts_every_node_and_stops_cleanly(branch, case, fmt, proc
         # seen to miss one of them for more than 20 s, so the graph check is for one node.)
         if len(nodes) == 1:
             ros.wait_for_node(*nodes[0][:2], procs=[launch])
+            expected = PARAMS.get(case, {})
+            if expected:
+                got = ns.get_params(ros, list(expected), node=ns.fqn(*nodes[0][:2]))
+                assert got == expected, launch.log()
         code, _ = launch.stop(signal.SIGINT, timeout=15.0)
     finally:
         # launch's children share its session: none may outlive a failed case.
