@@ -147,7 +147,7 @@ vs_pip_install() {
 # What a fresh venv of DISTRO must import.
 vs_venv_imports() {
     if [ "$1" = "$VS_MAIN_DISTRO" ]; then
-        echo 'import rclpy, rosidl_parser, mcap_ros2, rosbags, pytest, pytest_timeout'
+        echo 'import rclpy, rosidl_parser, mcap_ros2, rosbags, urdf_parser_py, pytest, pytest_timeout'
     else
         echo 'import rclpy, rosidl_parser, pytest, pytest_timeout'
     fi
