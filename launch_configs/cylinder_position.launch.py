@@ -15,34 +15,20 @@ import os
 import sys
 
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, ExecuteProcess
-from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
+from launch.actions import DeclareLaunchArgument
+from launch.substitutions import LaunchConfiguration
 
-# The shared `valve_sim` argument, next to this file (launch loads this file by its path).
+# The shared `valve_sim` argument and process, next to this file (launch loads this file by its path).
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from valve_sim_binary import valve_sim_argument  # noqa: E402
+from valve_sim_binary import PARAMS_DIR, valve_sim_argument, valve_sim_process  # noqa: E402
 
-PARAMS_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "params")
 DEFAULT_PRESET = "mpye_5_1_8_hf"
 POSITION_PARAMS = "cylinder_position.yaml"
 
 
 def generate_launch_description():
-    node = ExecuteProcess(
-        name="cylinder",
-        cmd=[
-            LaunchConfiguration("valve_sim"),
-            "--ros-args",
-            "-r",
-            ["__ns:=", LaunchConfiguration("namespace")],
-            "--params-file",
-            [PathJoinSubstitution([PARAMS_DIR, LaunchConfiguration("preset")]), ".yaml"],
-            "--params-file",
-            os.path.join(PARAMS_DIR, POSITION_PARAMS),
-            "-p",
-            ["joint:=", LaunchConfiguration("joint")],
-        ],
-        output="screen",
+    node = valve_sim_process(
+        "cylinder", "namespace", [os.path.join(PARAMS_DIR, POSITION_PARAMS)], "-p", ["joint:=", LaunchConfiguration("joint")]
     )
     return LaunchDescription(
         [

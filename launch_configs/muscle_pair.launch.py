@@ -16,41 +16,29 @@ import os
 import sys
 
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, ExecuteProcess
-from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
+from launch.actions import DeclareLaunchArgument
+from launch.substitutions import LaunchConfiguration
 
-# The shared `valve_sim` argument, next to this file (launch loads this file by its path).
+# The shared `valve_sim` argument and process, next to this file (launch loads this file by its path).
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from valve_sim_binary import valve_sim_argument  # noqa: E402
+from valve_sim_binary import PARAMS_DIR, valve_sim_argument, valve_sim_process  # noqa: E402
 
-PARAMS_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "params")
 DEFAULT_PRESET = "mpye_5_1_8_hf"
 PAIR_PARAMS = "muscle_pair.yaml"
 
 
 def generate_launch_description():
     joint = LaunchConfiguration("joint")
-    node = ExecuteProcess(
-        name="muscle_pair",
-        cmd=[
-            LaunchConfiguration("valve_sim"),
-            "--ros-args",
-            "-r",
-            ["__ns:=", LaunchConfiguration("pair")],
-            "--params-file",
-            # A list of substitutions inside a `cmd` item, not a nested list inside
-            # PathJoinSubstitution (Kilted only): runs on Humble, Jazzy and Kilted.
-            [PathJoinSubstitution([PARAMS_DIR, LaunchConfiguration("preset")]), ".yaml"],
-            "--params-file",
-            os.path.join(PARAMS_DIR, PAIR_PARAMS),
-            "-p",
-            ["joints:=[", joint, "]"],
-            "-p",
-            [joint, ".actuator:=muscle_pair"],
-            "-p",
-            [joint, ".valves:=[flexor,extensor]"],
-        ],
-        output="screen",
+    node = valve_sim_process(
+        "muscle_pair",
+        "pair",
+        [os.path.join(PARAMS_DIR, PAIR_PARAMS)],
+        "-p",
+        ["joints:=[", joint, "]"],
+        "-p",
+        [joint, ".actuator:=muscle_pair"],
+        "-p",
+        [joint, ".valves:=[flexor,extensor]"],
     )
     return LaunchDescription(
         [

@@ -10,14 +10,13 @@ import os
 import sys
 
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, ExecuteProcess
-from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
+from launch.actions import DeclareLaunchArgument
+from launch.substitutions import LaunchConfiguration
 
-# The shared `valve_sim` argument, next to this file (launch loads this file by its path).
+# The shared `valve_sim` argument and process, next to this file (launch loads this file by its path).
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from valve_sim_binary import valve_sim_argument  # noqa: E402
+from valve_sim_binary import PARAMS_DIR, valve_sim_argument, valve_sim_process  # noqa: E402
 
-PARAMS_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "params")
 DEFAULT_PRESET = "mpye_5_1_8_hf"
 TERMINAL_PARAMS = "gripper.yaml"
 # The valves of params/gripper.yaml, each with params/gripper/<valve>.yaml.
@@ -25,25 +24,8 @@ VALVES = ("thumb", "index", "middle")
 
 
 def generate_launch_description():
-    valve_files = []
-    for valve in VALVES:
-        valve_files += ["--params-file", os.path.join(PARAMS_DIR, "gripper", f"{valve}.yaml")]
-    node = ExecuteProcess(
-        name="terminal",
-        cmd=[
-            LaunchConfiguration("valve_sim"),
-            "--ros-args",
-            "-r",
-            ["__ns:=", LaunchConfiguration("namespace")],
-            "--params-file",
-            # The preset of every valve without its own (see muscle_pair.launch.py for the form).
-            [PathJoinSubstitution([PARAMS_DIR, LaunchConfiguration("preset")]), ".yaml"],
-            "--params-file",
-            os.path.join(PARAMS_DIR, TERMINAL_PARAMS),
-            *valve_files,
-        ],
-        output="screen",
-    )
+    valve_files = [os.path.join(PARAMS_DIR, "gripper", f"{valve}.yaml") for valve in VALVES]
+    node = valve_sim_process("terminal", "namespace", [os.path.join(PARAMS_DIR, TERMINAL_PARAMS), *valve_files])
     return LaunchDescription(
         [
             *valve_sim_argument(),
