@@ -1,9 +1,9 @@
 """The robot descriptions in description/ describe the node as it runs.
 
 For each description (the muscle-pair elbow, the cylinder axis) the real node starts in
-lock-step with the params files of its position-mode launch file
-(launch_configs/*_position.launch.* and params/*_position.yaml), steps
-a few ticks and stops; `valve_sim replay --info` on its recording says, from the recorded
+lock-step with the params files of its position-mode launch file (launch_configs/
+*_position.launch.*: the preset's file and params/*_position.yaml), steps a few ticks and
+stops; `valve_sim replay --info` on its recording says, from the recorded
 parameters, which joints the node drives, how (`control position`) and between which end stops.
 The URDF (read with urdf_parser_py, the parser of ROS's own Python tools) must name the same
 joints, of the type their units say (rad: revolute, m: prismatic), with limits equal to the end
