@@ -436,9 +436,9 @@ valve_params! {
     control: ControlMode = ParamKind::Choice(ControlMode::VARIANTS), "", false,
         "what sets the voltage: voltage (the setpoint, V), pressure (the pressure loop holds chamber A at pressure_setpoint) or position (the servo of the joint the valve drives)";
     pressure_gain: f64 = float(0.0, 1.0), "V/Pa", true,
-        "pressure loop: proportional gain K_p";
+        "pressure loop: proportional gain K_p (at 50 cm^3; scaled with chamber A's volume)";
     pressure_integral_gain: f64 = float(0.0, 100.0), "V/(Pa s)", true,
-        "pressure loop: integral gain K_i";
+        "pressure loop: integral gain K_i (at 50 cm^3; scaled with chamber A's volume)";
     deadband_compensation: f64 = float(0.0, 5.0), "V", true,
         "pressure loop and position servo: the step over the spool's overlap about 5 V";
 }
