@@ -1,42 +1,53 @@
 //! A valve's pressure loop (a proportional pressure regulator, Festo VPPM class): the valve's
 //! voltage from the error of chamber A's pressure.
 //!
-//! Units: Pa absolute, V, s.
+//! Units: Pa absolute, V, s, m^3.
 //!
 //! ```text
-//! e  = p_set - p_A                                    (p_A measured at the end of the last tick)
-//! u  = K_p e + I,        I <- I + K_i e dt            (dt = 1 / rate_hz; I only while u is inside
-//!                                                      the valve's range, or if e unwinds it)
-//! U  = 5 V + u + U_db tanh(u / U_db)                  clamped to 0 .. 10 V
+//! e  = p_set - p_A                          p_A measured at the end of the last tick
+//! s  = V_A / V_ref                          chamber A's volume now over V_ref = 50 cm^3
+//! u  = s K_p e + I,   I <- I + s K_i e dt   dt = 1 / rate_hz (integral: see below)
+//! U  = 5 V + u + U_db tanh(u / (0.1 U_db))  clamped to 0 .. 10 V
 //! ```
 //!
 //! Above 5 V the spool opens supply -> A, below it A -> exhaust (a two-chamber valve fills B
-//! as it empties A: the loop holds A). `U_db` (`deadband_compensation`) steps over the spool's
-//! overlap: the preset's 10 % overlap is a dead band of +-0.5 V about the centre, in which no
-//! flow answers the loop; the tanh makes the step smooth, reaching it when the proportional
-//! term does, so the loop does not chatter about the centre. The integral takes out what the
-//! centre's leakage would leave (a closed chamber between 7 and 1 bar settles where the two
-//! edges' leaks balance, not at the setpoint).
+//! as it empties A: the loop holds A).
+//!
+//! # Dead band
+//! `U_db` (`deadband_compensation`) steps over the spool's overlap: the presets' 10 % overlap
+//! is +-0.5 V about the centre, where only the sealing clearance's leakage answers the loop
+//! (the default valve's static characteristic, [`crate::model::analysis::valve_mass_flow`],
+//! 7 -> 5 bar: 4e-5 kg/s at 5.1 V, 4.5e-4 kg/s at 5.5 V, then about 5e-3 kg/s per volt). The
+//! step is a tanh reaching `U_db` once `|u|` passes a fifth of it, so the loop does not chatter
+//! about the centre; without it (`deadband_compensation` 0) the 2 -> 5 bar step below creeps
+//! over its last kPa for 390 ms.
+//!
+//! # Integral
+//! The closed-centre valve is itself an integrator (flow -> pressure), so the proportional term
+//! settles; what it leaves is the centre's leakage (a closed chamber between 7 and 1 bar rests
+//! where the edges' leaks balance, a few kPa off). The integral takes that out: it runs only
+//! while `|u|` is within 0.1 V (integral separation: a large step is the proportional term's)
+//! and not while the output is at a limit it would push further (no wind-up).
 //!
 //! # Gains
-//! The loop is a sampled integrator: the chamber integrates the valve's mass flow,
-//! `dp/dt = n R T / V G u` with the flow gain `G` (kg/(s V)) from the linearised valve
-//! ([`crate::model::linear`]: about 1.6e-3 kg/(s V) for the default 1/8 valve at 4 bar, the
-//! spool past its overlap). `K_p` sets the crossover `w_c = K_p n R T G / V`; the spool's own
-//! loop (about 100 Hz) and one tick of dead time bound it. The default `K_p` = 2e-5 V/Pa puts
-//! `w_c` at about 2 pi 25 Hz in 50 cm3 (a 3 bar step opens the valve fully and settles in
-//! 25-35 ms); `K_i` = 2e-4 V/(Pa s) (a tenth of a decade below `w_c`) removes the leakage
-//! offset in about 0.1 s.
+//! The plant is the chamber, `dp/dt = R T / V_A G (U - U_0)` (isothermal; `G` the flow gain
+//! past the dead band, about 5e-3 kg/(s V)), behind the spool's own position loop (about
+//! 100 Hz) and one tick of dead time. The proportional loop's rate is
+//! `w = s K_p G R T / V_A = K_p G R T / V_ref`: scaling the gain with the volume keeps it the
+//! same in any chamber (a muscle's changes as it contracts). `K_p` = 1.5e-5 V/Pa puts it at
+//! about 130 1/s (20 Hz): a 2 -> 5 bar step in 50 cm^3 opens the valve fully for 10 ms and is
+//! within 2 kPa after 25 ms with no overshoot; 1.8e-5 V/Pa overshoots 5.5 kPa (the dead time's
+//! limit), 1e-5 takes 54 ms. `K_i` = 3e-4 V/(Pa s); 1e-3 is as fast here but overshoots 6 kPa
+//! stepping down in a 20 cm^3 chamber. Over 20 to 200 cm^3 and steps of 0.5 to 4.5 bar up and down the worst
+//! case is 140 ms to within 2 kPa and 0.6 kPa of overshoot (docs/control.md).
 
 use crate::model::params::ValveParams;
 use crate::model::solenoid::CENTRE_VOLTAGE;
 
-/// The fraction of the dead band over which its compensation rises (tanh scale).
+/// The tanh scale of the dead-band step, a fraction of the step (module docs).
 const SHARPNESS: f64 = 0.1;
 
-/// The integral runs only while the proportional term is within the dead band or this, V
-/// (integral separation: a large step is the proportional term's, the integral's job is the
-/// small offset that remains).
+/// The integral runs only while the loop's output is within this of the centre, V (module docs).
 const INTEGRAL_ZONE: f64 = 0.1;
 
 /// The valve's voltage range, V.
@@ -98,8 +109,8 @@ impl PressureLoop {
 }
 
 /// The voltage of a loop's output `p + I` (V about the centre), with the dead band stepped over
-/// and the range kept (module docs); `step` joins the integral `I` only if that does not push
-/// the output further past a limit (conditional integration, no wind-up).
+/// and the range kept (module docs); `step` joins the integral `I` only while `|p + I|` is
+/// within the integral's zone and does not push the output further past a limit.
 pub fn drive(p: f64, integral: &mut f64, step: f64, deadband: f64) -> f64 {
     let volts = |u: f64| {
         let db = if deadband > 0.0 {

@@ -9,16 +9,20 @@
 //!
 //! ```text
 //! e     = y_t - y
-//! F_ref = F_t + F_c tanh(e / e_f)                     feed-forward effort + Coulomb friction
-//! u     = K_p e + K_v (v_t - v) - K_f (F_p - F_ref) + I,     I <- I + K_i e dt
-//! U     = 5 V + u + U_db tanh(u / U_db)               (the valve's dead band, as the pressure loop)
+//! F_w   = F_w + (F_p - F_w) dt / tau_w                 the pressure force, low-passed
+//! F_ref = F_t + F_c tanh(e / e_f)                      feed-forward effort + Coulomb friction
+//! u     = K_p e + K_v (v_t - v) - K_f (F_p - F_w - F_ref) + I,   I <- I + K_i e dt
+//! U     = 5 V + u + U_db tanh(u / (0.1 U_db))          (the valve's dead band, as the pressure loop)
 //! ```
 //!
 //! `F_p = p_A A_A - p_B A_B - p_atm A_rod` is the pressure force the joint reports as its
-//! effort. The force feedback damps the chambers' pneumatic spring (the inner loop of the
-//! classic state controller of a servo-pneumatic axis: position, velocity, acceleration ~
-//! force); holding a load takes a pressure force, which the integral supplies, so the piston
-//! comes back to the target. `e_f` = 1 mm.
+//! effort. Its feedback is the inner loop of the classic state controller of a servo-pneumatic
+//! axis (position, velocity, acceleration ~ force); washed out (`tau_w` = 20 ms), it damps the
+//! chambers' pneumatic spring without fighting the steady force that holds a load. The closed-
+//! centre valve makes the axis an integrator (flow -> position), so the piston comes back to
+//! its target under a load with no integral: `K_i` is 0 by default (an integral winds against
+//! the seals' breakaway and makes a limit cycle), there for an axis with a leaking valve.
+//! `e_f` = 1 mm.
 //!
 //! # Muscle pair ([`PairServo`])
 //! The angle through the pressure difference of the two muscles about the co-contraction
@@ -38,11 +42,28 @@
 //! harder against each other) and leaves less pressure difference to move it.
 //!
 //! # Gains
-//! Chosen on the lock-step goals (docs/control.md: the step responses and load steps at 6 bar),
-//! starting from the linearised plants: the cylinder as mass on the chambers' pneumatic spring
-//! (DSNU-25 at mid-stroke and 4 bar: `k = n p A^2 / V` about 7 kN/m on 1 kg, 13 Hz), the
-//! valve's flow gain from [`crate::model::linear`]; the muscle pair as inertia on the muscles'
-//! passive stiffness behind the pressure loops' lag.
+//! The cylinder's by pole placement on its linearised plant, third order about mid-stroke:
+//!
+//! ```text
+//! M y'' = F_p - b y',   F_p' = K_u U - k y'             (F_p' the valve's force rate)
+//! M s^3 + (b + M K_f K_u) s^2 + (k + K_v K_u) s + K_p K_u = M (s + w)^3
+//! ```
+//!
+//! with the DSNU-25's M = 1 kg, b = 30 N s/m, the chambers' pneumatic stiffness `k = p A^2 / V`
+//! summed over both sides (about 4.5 kN/m at 4 bar, isothermal) and `K_u` about 1e4 N/(s V) (the
+//! valve's flow gain past its dead band, 5e-3 kg/(s V), into both chambers). `w` = 120 rad/s
+//! gives `K_p = M w^3 / K_u` = 170 V/m, `K_v = (3 M w^2 - k) / K_u` = 3.9 V s/m and
+//! `K_f = (3 M w - b) / (M K_u)` = 0.033 V/N: the 10 -> 90 mm move settles within 0.5 mm in
+//! 90 ms with 0.1 mm of overshoot; `w` = 150 is as good, 200 limit-cycles (the valve's spool loop
+//! and the tick of dead time).
+//!
+//! The muscle pair's by its stiffness and damping: `K_p` = 80 N m/rad against the joint's
+//! 0.02 kg m^2 (about 10 Hz), `K_v` = 3 N m s/rad (with the joint's own 0.5, about critical),
+//! `K_i` = 300 N m/(rad s) to take out a load within a few tenths of a second; `p_0` = 4 bar
+//! absolute leaves 3 bar of pressure difference each way at 6 bar. A 0.5 rad step settles
+//! within 0.02 rad in 0.18 s without overshoot, a 1 N m load step leaves 0.3 mrad after 1 s.
+//! Larger `K_p` with this `K_v` is slower (the pressure loops saturate and the integral takes
+//! over). Figures: docs/control.md, `cargo bench --bench control`.
 
 use super::pressure::drive;
 use super::JointTarget;
