@@ -1,6 +1,10 @@
-//! Setpoint input profiles for `simulate` and `plot`: a function of time `v(t)` in volts.
+//! Setpoint input profiles for `simulate` and `plot`: a function of time `v(t)` in the unit of
+//! the input it drives: volts for a valve in `voltage` control (the default, and what the
+//! table below shows), Pa absolute for a valve in `pressure` control (its chamber A pressure
+//! setpoint), m or rad for a joint in `position` control (its target position).
 //!
-//! Syntax of `--input` (keys in any order; keys in brackets are optional, defaults shown):
+//! Syntax of `--input` (keys in any order; keys in brackets are optional, defaults shown for
+//! volts; [`Profile::parse_in`] gives the defaults of another unit, its input's rest value):
 //!
 //! | profile | syntax | voltage at time `t` |
 //! |---|---|---|
@@ -8,7 +12,7 @@
 //! | ramp  | `ramp:to=V,end=T[,from=5][,start=0]` | `from` until `start`, linear to `to` at `end`, then `to` |
 //! | sine  | `sine:amplitude=A,freq=F[,offset=5][,phase=0]` | `offset + A sin(2 pi F t + phase)` (phase in rad) |
 //! | chirp | `chirp:amplitude=A,f0=F0,f1=F1,end=T[,offset=5]` | linear sweep `offset + A sin(2 pi (F0 t + (F1-F0) t^2 / (2T)))` for `t < T`, `offset` after |
-//! | table | `csv:PATH` or any `PATH` ending in `.csv` | zero-order hold of `(t, voltage)` rows, 5 V before the first row |
+//! | table | `csv:PATH` or any `PATH` ending in `.csv` | zero-order hold of `(t, voltage)` rows, 5 V (the rest value) before the first row |
 //!
 //! Times in seconds, voltages in volts, frequencies in hertz. 5 V is the valve's closed centre.
 //!
@@ -238,13 +242,28 @@ impl Keys {
 impl std::str::FromStr for Profile {
     type Err = ProfileError;
 
+    /// A profile in volts: `from` and `offset` default to the closed centre, 5 V.
     fn from_str(spec: &str) -> Result<Self, ProfileError> {
+        Profile::parse_in(spec, CENTRE_VOLTAGE)
+    }
+}
+
+impl Profile {
+    /// Parses `spec` for an input that rests at `rest` (5 V for a voltage, the exhaust pressure
+    /// for a pressure setpoint, 0 for a joint's target): `rest` is the default of `from` and
+    /// `offset`, and what a table holds before its first row.
+    pub fn parse_in(spec: &str, rest: f64) -> Result<Self, ProfileError> {
         let spec = spec.trim();
-        if let Some(path) = spec.strip_prefix("csv:") {
-            return Profile::from_csv_file(Path::new(path));
-        }
-        if spec.to_ascii_lowercase().ends_with(".csv") {
-            return Profile::from_csv_file(Path::new(spec));
+        let path = (spec.strip_prefix("csv:"))
+            .or_else(|| spec.to_ascii_lowercase().ends_with(".csv").then_some(spec));
+        if let Some(path) = path {
+            let Profile::Table(mut rows) = Profile::from_csv_file(Path::new(path))? else {
+                unreachable!("a file is a table");
+            };
+            if rows[0].0 > 0.0 {
+                rows.insert(0, (0.0, rest));
+            }
+            return Ok(Profile::Table(rows));
         }
         let (name, body) = spec.split_once(':').unwrap_or((spec, ""));
         match name {
@@ -252,7 +271,7 @@ impl std::str::FromStr for Profile {
                 let k = Keys::parse(&STEP, body)?;
                 Ok(Profile::Step {
                     to: k.required("to")?,
-                    from: k.optional("from").unwrap_or(CENTRE_VOLTAGE),
+                    from: k.optional("from").unwrap_or(rest),
                     at: k.time("at", Some(0.0))?,
                 })
             }
@@ -270,7 +289,7 @@ impl std::str::FromStr for Profile {
                 }
                 Ok(Profile::Ramp {
                     to: k.required("to")?,
-                    from: k.optional("from").unwrap_or(CENTRE_VOLTAGE),
+                    from: k.optional("from").unwrap_or(rest),
                     start,
                     end,
                 })
@@ -280,7 +299,7 @@ impl std::str::FromStr for Profile {
                 Ok(Profile::Sine {
                     amplitude: k.required("amplitude")?,
                     freq: k.freq("freq")?,
-                    offset: k.optional("offset").unwrap_or(CENTRE_VOLTAGE),
+                    offset: k.optional("offset").unwrap_or(rest),
                     phase: k.optional("phase").unwrap_or(0.0),
                 })
             }
@@ -291,15 +310,35 @@ impl std::str::FromStr for Profile {
                     f0: k.freq("f0")?,
                     f1: k.freq("f1")?,
                     end: k.checked("end", None, |t| t > 0.0, "a finite time > 0 s")?,
-                    offset: k.optional("offset").unwrap_or(CENTRE_VOLTAGE),
+                    offset: k.optional("offset").unwrap_or(rest),
                 })
             }
             _ => Err(ProfileError::UnknownKind(spec.to_string())),
         }
     }
-}
 
-impl Profile {
+    /// The least and greatest value the profile takes.
+    pub fn range(&self) -> (f64, f64) {
+        let span = |a: f64, b: f64| (a.min(b), a.max(b));
+        match *self {
+            Profile::Step { from, to, .. } | Profile::Ramp { from, to, .. } => span(from, to),
+            Profile::Sine {
+                offset, amplitude, ..
+            }
+            | Profile::Chirp {
+                offset, amplitude, ..
+            } => span(offset - amplitude, offset + amplitude),
+            Profile::Table(ref rows) => {
+                let first = if rows.first().is_some_and(|r| r.0 > 0.0) {
+                    CENTRE_VOLTAGE
+                } else {
+                    rows[0].1
+                };
+                (rows.iter()).fold((first, first), |(lo, hi), r| (lo.min(r.1), hi.max(r.1)))
+            }
+        }
+    }
+
     /// Reads a `(t, voltage)` CSV file; see the module docs for the format.
     pub fn from_csv_file(path: &Path) -> Result<Self, ProfileError> {
         let text = std::fs::read_to_string(path).map_err(|e| ProfileError::Io {
@@ -368,7 +407,7 @@ impl Profile {
         Ok(Profile::Table(rows))
     }
 
-    /// The setpoint at time `t` (s), V.
+    /// The setpoint at time `t` (s), in the profile's unit (V for a voltage).
     pub fn voltage_at(&self, t: f64) -> f64 {
         match *self {
             Profile::Step { from, to, at } => {
@@ -491,6 +530,26 @@ mod tests {
         assert_eq!(t.voltage_at(0.2), 8.5);
         assert_eq!(t.voltage_at(0.49), 8.5);
         assert_eq!(t.voltage_at(7.0), -3.0);
+    }
+
+    #[test]
+    fn another_unit_rests_at_its_own_value_and_a_profile_knows_its_range() {
+        let exhaust = 1.01325e5;
+        let s = Profile::parse_in("step:to=5e5,at=0.1", exhaust).unwrap();
+        assert_eq!((s.voltage_at(0.0), s.voltage_at(0.1)), (exhaust, 5e5));
+        assert_eq!(s.range(), (exhaust, 5e5));
+        let sine = Profile::parse_in("sine:amplitude=0.2,freq=1", 0.0).unwrap();
+        assert_eq!(sine.range(), (-0.2, 0.2));
+        let dir = tempfile::tempdir().unwrap();
+        let file = dir.path().join("targets.csv");
+        std::fs::write(&file, "t,position\n0.1,0.5\n0.2,-0.25\n").unwrap();
+        let t = Profile::parse_in(file.to_str().unwrap(), 0.0).unwrap();
+        assert_eq!((t.voltage_at(0.05), t.voltage_at(0.15)), (0.0, 0.5));
+        assert_eq!(t.range(), (-0.25, 0.5));
+        // in volts a table rests at the closed centre, and its range holds it
+        let v = Profile::from_csv(Path::new("v.csv"), "0.1,7\n").unwrap();
+        assert_eq!(v.range(), (CENTRE_VOLTAGE, 7.0));
+        assert_eq!(p("ramp:to=2,end=1").range(), (2.0, CENTRE_VOLTAGE));
     }
 
     #[test]

@@ -82,7 +82,7 @@ fn read(path: &Path) -> Result<(Vec<Valve>, Vec<Motion>), CsvError> {
     let drawn = drawn.map(|c| c.expect("checked above"));
     let valve_column = at("valve").filter(|&i| i == 0);
     let groups: Vec<(Motion, usize)> = (CSV_JOINT_COLUMNS.iter())
-        .filter_map(|(m, names)| at(names[0]).map(|i| (*m, i)))
+        .filter_map(|(m, names, _)| at(names[0]).map(|i| (*m, i)))
         .collect();
     let mut valves: Vec<Valve> = Vec::new();
     for (n, line) in lines.enumerate() {

@@ -8,7 +8,7 @@ use std::fs::File;
 use std::io::{self, BufWriter, Write};
 use std::path::PathBuf;
 
-use super::ticks::{ProfileCommand, TickSink};
+use super::ticks::{ProfileCommand, Setpoints, TickSink};
 use super::Error;
 use crate::model::{JointState, Motion, Output};
 
@@ -43,9 +43,11 @@ pub const CSV_HEADER: [&str; 23] = [
 /// The columns an actuated run appends, by the unit of its joints' states (see
 /// `sensor_msgs/JointState` in docs/actuators.md): a linear joint's (a cylinder's piston, a
 /// muscle's contraction) in m, m/s and N, a revolute one's (a muscle pair) in rad, rad/s and
-/// N m. A run has the groups of the joints it has, in this order; a row fills its joint's
-/// group and leaves the others empty.
-pub const CSV_JOINT_COLUMNS: [(Motion, [&str; 3]); 2] = [
+/// N m; and the target of a joint in `position` control, in the position's unit. A run has
+/// the groups of the joints it has, in this order; a group is its position, its target (when
+/// a joint of the group is in `position` control), velocity and effort. A row fills its
+/// joint's group and leaves the others empty.
+pub const CSV_JOINT_COLUMNS: [(Motion, [&str; 3], &str); 2] = [
     (
         Motion::Linear,
         [
@@ -53,6 +55,7 @@ pub const CSV_JOINT_COLUMNS: [(Motion, [&str; 3]); 2] = [
             "joint_velocity_m_per_s",
             "joint_effort_n",
         ],
+        "joint_target_m",
     ),
     (
         Motion::Revolute,
@@ -61,22 +64,51 @@ pub const CSV_JOINT_COLUMNS: [(Motion, [&str; 3]); 2] = [
             "joint_velocity_rad_per_s",
             "joint_effort_n_m",
         ],
+        "joint_target_rad",
     ),
 ];
 
-/// The joint columns of `motion`.
-pub fn joint_columns(motion: Motion) -> [&'static str; 3] {
-    let (_, names) = CSV_JOINT_COLUMNS
+/// The column of a valve's pressure setpoint in force (Pa absolute), after the
+/// [`CSV_HEADER`] columns: written when a valve of the run holds one (`pressure` control, or
+/// `position` control of a muscle pair), empty on the rows of the other valves.
+pub const CSV_PRESSURE_SETPOINT: &str = "pressure_setpoint_pa";
+
+/// The joint columns of `motion`: position, velocity, effort; and its target.
+fn group(motion: Motion) -> ([&'static str; 3], &'static str) {
+    let (_, names, target) = CSV_JOINT_COLUMNS
         .iter()
-        .find(|(m, _)| *m == motion)
+        .find(|(m, _, _)| *m == motion)
         .expect("every motion has its columns");
-    *names
+    (*names, target)
+}
+
+/// The joint columns of `motion`: position, velocity, effort.
+pub fn joint_columns(motion: Motion) -> [&'static str; 3] {
+    group(motion).0
+}
+
+/// The target column of `motion`.
+pub fn target_column(motion: Motion) -> &'static str {
+    group(motion).1
+}
+
+/// What a valve's rows carry besides its output: its joint's state (how the joint moves), its
+/// pressure setpoint, its joint's target.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct RowColumns {
+    pub motion: Option<Motion>,
+    pub pressure_setpoint: bool,
+    pub target: bool,
 }
 
 /// Float columns of a CSV row (without the joint's).
 const VALVE_FLOAT_COLUMNS: usize = 18;
-/// Float columns of a CSV row with the joint's.
-const FLOAT_COLUMNS: usize = VALVE_FLOAT_COLUMNS + 3;
+/// Float columns of a CSV row with the joint's, then the pressure setpoint and the target.
+const FLOAT_COLUMNS: usize = VALVE_FLOAT_COLUMNS + 5;
+/// The pressure setpoint's float column.
+const PRESSURE_SETPOINT: usize = VALVE_FLOAT_COLUMNS + 3;
+/// The target's float column.
+const TARGET: usize = VALVE_FLOAT_COLUMNS + 4;
 
 /// The shortest round-trip text of the last value formatted in each float column: a value with
 /// the same bits as the column's last one, or as the column before it in the same row, reuses
@@ -136,40 +168,59 @@ pub struct CsvSink<W: Write> {
     /// A terminal's valve names (empty: no `valve` column) and the valve of the next row.
     names: Vec<String>,
     next: usize,
-    /// How each valve's joint moves (`None`: the valve drives none), in row order.
-    motions: Vec<Option<Motion>>,
-    /// The joint column groups of the run ([`CSV_JOINT_COLUMNS`] with a joint).
-    groups: Vec<Motion>,
+    /// What each valve's rows carry, in row order.
+    rows: Vec<RowColumns>,
+    /// Whether the run has the [`CSV_PRESSURE_SETPOINT`] column.
+    pressure_column: bool,
+    /// The joint column groups of the run ([`CSV_JOINT_COLUMNS`] with a joint), each with
+    /// whether it has its target column.
+    groups: Vec<(Motion, bool)>,
     /// The state for the next row (`None`: its valve drives no joint).
     joint: Option<JointState>,
+    /// The setpoints for the next row.
+    setpoints: Setpoints,
 }
 
 impl<W: Write> CsvSink<W> {
     /// Wraps `w` (give it a buffered writer) and writes the header line.
     pub fn new(w: W) -> io::Result<Self> {
-        Self::with_valve_column(w, Vec::new(), vec![None])
+        Self::with_valve_column(w, Vec::new(), vec![RowColumns::default()])
     }
 
     /// As [`Self::new`], with a leading `valve` column for a valve terminal (`names` not
     /// empty): the ticks come valve by valve, in the order of `names` (ROS name tokens: no
-    /// quoting needed). `motions`: how each valve's joint moves (`None`: in no joint), one per
-    /// valve; with any joint each row ends with the [`CSV_JOINT_COLUMNS`] of the run's joints.
+    /// quoting needed). `rows`: what each valve's rows carry, one per valve; with any pressure
+    /// setpoint the rows have [`CSV_PRESSURE_SETPOINT`], with any joint they end with the
+    /// [`CSV_JOINT_COLUMNS`] of the run's joints.
     pub fn with_valve_column(
         mut w: W,
         names: Vec<String>,
-        motions: Vec<Option<Motion>>,
+        rows: Vec<RowColumns>,
     ) -> io::Result<Self> {
         if !names.is_empty() {
             w.write_all(b"valve,")?;
         }
         w.write_all(CSV_HEADER.join(",").as_bytes())?;
-        let groups: Vec<Motion> = (CSV_JOINT_COLUMNS.iter())
-            .map(|(m, _)| *m)
-            .filter(|m| motions.contains(&Some(*m)))
-            .collect();
-        for &m in &groups {
+        let pressure_column = rows.iter().any(|r| r.pressure_setpoint);
+        if pressure_column {
             w.write_all(b",")?;
-            w.write_all(joint_columns(m).join(",").as_bytes())?;
+            w.write_all(CSV_PRESSURE_SETPOINT.as_bytes())?;
+        }
+        let groups: Vec<(Motion, bool)> = (CSV_JOINT_COLUMNS.iter())
+            .map(|(m, _, _)| *m)
+            .filter(|m| rows.iter().any(|r| r.motion == Some(*m)))
+            .map(|m| (m, rows.iter().any(|r| r.motion == Some(m) && r.target)))
+            .collect();
+        for &(m, target) in &groups {
+            let ([position, velocity, effort], target_name) = group(m);
+            let names = [position]
+                .into_iter()
+                .chain(target.then_some(target_name))
+                .chain([velocity, effort]);
+            for name in names {
+                w.write_all(b",")?;
+                w.write_all(name.as_bytes())?;
+            }
         }
         w.write_all(b"\n")?;
         Ok(CsvSink {
@@ -178,10 +229,21 @@ impl<W: Write> CsvSink<W> {
             ints: itoa::Buffer::new(),
             names,
             next: 0,
-            motions,
+            rows,
+            pressure_column,
             groups,
             joint: None,
+            setpoints: Setpoints::default(),
         })
+    }
+
+    /// Writes `,` and `v`'s text in float column `col`, or only `,` for `None`.
+    fn optional(&mut self, col: usize, v: Option<f64>) -> io::Result<()> {
+        self.w.write_all(b",")?;
+        match v {
+            Some(v) => self.w.write_all(self.floats.text(col, v)),
+            None => Ok(()),
+        }
     }
 
     /// Writes float column `col` (of [`FLOAT_COLUMNS`]) and a comma.
@@ -231,7 +293,7 @@ impl<W: Write> TickSink for CsvSink<W> {
             self.w.write_all(name.as_bytes())?;
             self.w.write_all(b",")?;
         }
-        self.next = (row + 1) % self.motions.len().max(1);
+        self.next = (row + 1) % self.rows.len().max(1);
         self.u(tick)?;
         self.w.write_all(b",")?;
         for (col, v) in [
@@ -264,17 +326,32 @@ impl<W: Write> TickSink for CsvSink<W> {
         self.u(clamped_commands)?;
         self.w.write_all(b",")?;
         self.u(rejected_commands)?;
-        let motion = self.motions.get(row).copied().flatten();
+        let columns = self.rows.get(row).copied().unwrap_or_default();
+        if self.pressure_column {
+            let p = self
+                .setpoints
+                .pressure
+                .filter(|_| columns.pressure_setpoint);
+            self.optional(PRESSURE_SETPOINT, p)?;
+        }
         for g in 0..self.groups.len() {
+            let (motion, target_column) = self.groups[g];
             match self.joint {
-                Some(j) if motion == Some(self.groups[g]) => {
-                    for (col, v) in [j.position, j.velocity, j.effort].into_iter().enumerate() {
+                Some(j) if columns.motion == Some(motion) => {
+                    self.optional(VALVE_FLOAT_COLUMNS, Some(j.position))?;
+                    if target_column {
+                        let target = self.setpoints.target.filter(|_| columns.target);
+                        self.optional(TARGET, target)?;
+                    }
+                    self.optional(VALVE_FLOAT_COLUMNS + 1, Some(j.velocity))?;
+                    self.optional(VALVE_FLOAT_COLUMNS + 2, Some(j.effort))?;
+                }
+                _ => {
+                    self.w.write_all(b",,,")?;
+                    if target_column {
                         self.w.write_all(b",")?;
-                        self.w
-                            .write_all(self.floats.text(VALVE_FLOAT_COLUMNS + col, v))?;
                     }
                 }
-                _ => self.w.write_all(b",,,")?,
             }
         }
         self.w.write_all(b"\n")
@@ -286,6 +363,10 @@ impl<W: Write> TickSink for CsvSink<W> {
 
     fn joint(&mut self, state: Option<&JointState>) {
         self.joint = state.copied();
+    }
+
+    fn setpoints(&mut self, setpoints: Setpoints) {
+        self.setpoints = setpoints;
     }
 }
 
@@ -311,6 +392,9 @@ impl<S: TickSink> TickSink for Named<S> {
     }
     fn joint(&mut self, state: Option<&JointState>) {
         self.sink.joint(state);
+    }
+    fn setpoints(&mut self, setpoints: Setpoints) {
+        self.sink.setpoints(setpoints);
     }
 }
 
@@ -358,6 +442,9 @@ impl<S: TickSink> TickSink for UntilClosed<S> {
     }
     fn joint(&mut self, state: Option<&JointState>) {
         self.sink.joint(state);
+    }
+    fn setpoints(&mut self, setpoints: Setpoints) {
+        self.sink.setpoints(setpoints);
     }
 }
 

@@ -4,7 +4,8 @@
 //! This module is the command ([`Args`], [`Error`], [`run`]); [`run`] dispatches to its runs:
 //! [`single`] (one valve, on its chambers or driving an actuator) and [`terminal`] (a valve
 //! terminal). What they share are leaves that import neither: [`ticks`] (the per-tick stream,
-//! its sinks and the profile driver), [`csv`] (the `--out` writer), [`valve_args`] (the valve
+//! its sinks and the profile driver), [`inputs`] (what a profile drives: a voltage, a pressure
+//! setpoint or a joint's target), [`csv`] (the `--out` writer), [`valve_args`] (the valve
 //! flags, `analyze`'s and `plot`'s too), [`recording`] (the recording flags and writers) and
 //! [`interrupt`] (SIGINT and SIGTERM: a run stops at a whole tick, its files finished).
 
@@ -16,6 +17,7 @@ use crate::cli::profile::ProfileError;
 use crate::model::ConfigError;
 
 pub mod csv;
+pub mod inputs;
 pub mod interrupt;
 pub mod recording;
 pub mod single;
@@ -23,8 +25,11 @@ pub mod terminal;
 pub mod ticks;
 pub mod valve_args;
 
-pub use self::csv::{joint_columns, CsvSink, CSV_HEADER, CSV_JOINT_COLUMNS};
-pub use ticks::{run_ticks, tick_count, ProfileCommand, TickSink};
+pub use self::csv::{
+    joint_columns, target_column, CsvSink, RowColumns, CSV_HEADER, CSV_JOINT_COLUMNS,
+    CSV_PRESSURE_SETPOINT,
+};
+pub use ticks::{run_ticks, tick_count, ProfileCommand, Setpoints, TickSink};
 pub use valve_args::ValveArgs;
 
 use ticks::MAX_TICKS;
@@ -36,8 +41,13 @@ pub struct Args {
     pub valve: ValveArgs,
     /// Setpoint profile: `step:to=V[,from=5][,at=0]`, `ramp:to=V,end=T[,from=5][,start=0]`,
     /// `sine:amplitude=A,freq=F[,offset=5][,phase=0]`, `chirp:amplitude=A,f0=F0,f1=F1,end=T[,offset=5]`,
-    /// or `csv:PATH` / `PATH.csv` with (t, voltage) rows held until the next row. With
-    /// `--valves`, every valve follows this profile.
+    /// or `csv:PATH` / `PATH.csv` with (t, setpoint) rows held until the next row. It is the
+    /// setpoint of the valve's `control` (`--set control=...`): the command in V (`voltage`,
+    /// the default; from and offset default to 5 V), the chamber A pressure in Pa absolute
+    /// (`pressure`; within exhaust_pressure..supply_pressure, default from the exhaust
+    /// pressure) or, with `--actuator cylinder`, the piston's target position in m
+    /// (`position`; within 0..stroke, default from 0). With `--valves`, every valve follows
+    /// this profile.
     #[arg(long, value_name = "PROFILE", required_unless_present = "terminal")]
     pub input: Option<String>,
     /// Simulate a valve terminal: `N` valves `v0`..`v{N-1}`, or the names `a,b,c`; each with
@@ -86,6 +96,8 @@ pub enum Error {
     Config(#[from] ConfigError),
     #[error("--input: {0}")]
     Profile(#[from] ProfileError),
+    #[error("--input: {0}")]
+    Input(#[from] inputs::InputError),
     #[error("--duration = {value} s is invalid: allowed a finite time giving 1 to {MAX_TICKS} ticks at rate_hz = {rate_hz} Hz")]
     Duration { value: f64, rate_hz: f64 },
     #[error("--out `{path}`: cannot create: {source}")]

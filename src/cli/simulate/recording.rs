@@ -13,7 +13,7 @@ use clap::builder::TypedValueParser;
 use strum::VariantNames;
 
 use super::ticks::{ProfileCommand, TickSink};
-use crate::model::{Bank, BankState, JointState, Output, ValveParams};
+use crate::model::{Bank, BankSpec, BankState, ControlMode, JointState, Output, ValveParams};
 use crate::record::split::{Create, SplitPolicy, SplitRun};
 use crate::record::{
     with_causes, CommandOrigin, CommandRecord, Compression, Error, Joints, RecordOptions, Recorder,
@@ -73,6 +73,32 @@ impl RecordArgs {
             sync: false,
             ..RecordOptions::default()
         })
+    }
+
+    /// The recording options for a run of `spec`'s bank ([`Self::options`]). A recording holds
+    /// each valve's voltage commands, not pressure setpoints or joint targets, so a run with a
+    /// valve in another `control` than `voltage` could not be replayed from it: it needs
+    /// `--no-record`.
+    pub fn options_for(&self, spec: &BankSpec) -> Result<Option<RecordOptions>, Error> {
+        let options = self.options();
+        let looped = (spec.valves().iter()).find(|v| v.params.control != ControlMode::Voltage);
+        match (options, looped) {
+            (Some(_), Some(v)) => Err(Error::Option {
+                field: "control",
+                value: format!(
+                    "`{}`{}",
+                    v.params.control,
+                    if v.name.is_empty() {
+                        String::new()
+                    } else {
+                        format!(" (valve `{}`)", v.name)
+                    }
+                ),
+                allowed: "`voltage` in a recorded run (a recording holds voltage commands, not \
+                          pressure setpoints or joint targets): run it with --no-record",
+            }),
+            (options, _) => Ok(options),
+        }
     }
 
     /// The split policy of `--record-max-duration`, checked.

@@ -9,17 +9,21 @@
 //! DSNU-25, a DMSP-20 lifting 200 N), `muscle_preset` for another muscle size, then its
 //! parameters by their node names through `--set`, the valve taking every other `--set`. Each
 //! CSV row gains the joint's position, velocity and effort ([`super::csv::CSV_JOINT_COLUMNS`]).
+//!
+//! `--input` is the setpoint of the valve's `control` ([`super::inputs`]): volts, or with
+//! `--set control=pressure` its chamber A pressure in Pa absolute, or with `--actuator cylinder
+//! --set control=position` the piston's target position in m.
 
 use std::fmt;
 use std::process::ExitCode;
 use std::time::Instant;
 
-use super::csv::{open_csv, CsvSink};
+use super::csv::{open_csv, CsvSink, RowColumns};
+use super::inputs::{holds_pressure, Input, Setpoint};
 use super::interrupt::Interrupt;
 use super::recording::McapSink;
-use super::ticks::{tick_count, ProfileDriver, ProgressSink, TickSink};
+use super::ticks::{tick_count, ProfileDriver, ProgressSink, Setpoints, TickSink};
 use super::valve_args::ValveArgs;
-use crate::cli::profile::Profile;
 use crate::cli::simulate::{self, Args};
 use crate::model::actuator::table::{self, BuildError, MUSCLE_PRESET_PARAM};
 use crate::model::{Actuator, ActuatorError, Bank, BankSpec, JointDraft, SpecError, ValveSpec};
@@ -48,6 +52,8 @@ pub enum Error {
     },
     #[error("--joint `{0}` is invalid: a joint name is a ROS name token ([A-Za-z_][A-Za-z0-9_]*)")]
     Joint(String),
+    #[error("--set control=position: {0}")]
+    Control(SpecError),
 }
 
 /// `name=value` of a `--set` argument, trimmed (`None`: no `=`, the valve's parser says so).
@@ -121,11 +127,14 @@ pub fn run(args: Args, interrupt: &Interrupt) -> Result<ExitCode, simulate::Erro
             Error::Joint(name).into()
         }
         SpecError::Valve { source, .. } => simulate::Error::Config(source),
+        e @ SpecError::Control { .. } => Error::Control(e).into(),
         e => unreachable!("one valve and its joint break no other rule: {e}"),
     })?;
     let mut bank = Bank::new(&spec);
-    let input = args.input.clone().unwrap_or_default();
-    let profile: Profile = input.parse()?;
+    let setpoint = (Setpoint::of_valve(&spec, 0))
+        .or_else(|| Setpoint::of_joint(&spec, 0))
+        .expect("a valve in position control drives a joint");
+    let input = Input::parse(&spec, setpoint, args.input.as_deref().unwrap_or_default())?;
     let ticks = tick_count(args.duration, params.rate_hz)?;
     if args.record.record_max_duration != 0.0 {
         return Err(crate::record::Error::Option {
@@ -136,23 +145,27 @@ pub fn run(args: Args, interrupt: &Interrupt) -> Result<ExitCode, simulate::Erro
         .into());
     }
     // The recording starts first, so a recording that cannot start leaves no CSV behind.
-    let mcap = match args.record.options() {
+    let mcap = match args.record.options_for(&spec)? {
         Some(o) => Some(McapSink::start(
             &o,
             &params,
-            &input,
+            &input.text,
             args.duration,
             joint_runs(spec.joints(), JOINT_STATES),
         )?),
         None => None,
     };
-    let motion = spec.joints().first().and_then(|j| j.actuator.motion());
+    let row = RowColumns {
+        motion: spec.joints().first().and_then(|j| j.actuator.motion()),
+        pressure_setpoint: holds_pressure(&spec, 0),
+        target: matches!(setpoint, Setpoint::Target { .. }),
+    };
     let (csv, target) = open_csv(&args.out, |w| {
-        CsvSink::with_valve_column(w, Vec::new(), vec![motion])
+        CsvSink::with_valve_column(w, Vec::new(), vec![row])
     })?;
     let started = Instant::now();
     let mut sinks = ((csv, ProgressSink::new(ticks)), mcap);
-    let mut driver = ProfileDriver::new(&profile);
+    let mut driver = ProfileDriver::new(&input.profile);
     let write = simulate::Error::Write;
     let mut done = ticks;
     for i in 0..ticks {
@@ -160,9 +173,14 @@ pub fn run(args: Args, interrupt: &Interrupt) -> Result<ExitCode, simulate::Erro
             done = i;
             break;
         }
-        let command = driver.before_step_with(params.rate_hz, i, |v| bank.command(0, v));
+        let command = setpoint.before_step(&mut driver, &mut bank, params.rate_hz, i);
         bank.step(&mut ());
         sinks.joint(bank.joint_states().first());
+        sinks.setpoints(Setpoints {
+            pressure: (bank.pressure_setpoints().next()).filter(|_| row.pressure_setpoint),
+            target: (bank.targets().next().map(|t| t.position)).filter(|_| row.target),
+        });
+        let command = command.map(|(_, c)| c);
         sinks
             .tick(command.as_ref(), &bank.outputs()[0])
             .map_err(write)?;

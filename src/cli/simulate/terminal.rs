@@ -26,6 +26,19 @@
 //!     params: {load_torque: 0.5}    # the node's names (docs/actuators.md); muscle_preset
 //! ```
 //!
+//! A valve's `input` is the setpoint of its `control` parameter ([`super::inputs`]): volts in
+//! `voltage` control (the default), its chamber A pressure in Pa absolute in `pressure`
+//! control. A joint with `control: position` (an alias: it sets each of its valves' `control`
+//! to `position`; `valves`, the default, leaves them as they are) is driven by its position
+//! servo, and its `input` is the target position, m (a cylinder) or rad (a muscle pair); its
+//! valves then take no `input`:
+//!
+//! ```yaml
+//! joints:
+//!   - {name: elbow, actuator: muscle_pair, valves: [flexor, extensor],
+//!      control: position, input: "step:to=0.5,at=0.05"}
+//! ```
+//!
 //! It is validated once, before anything runs, by the rules every bank obeys
 //! ([`BankSpec::new`]); errors name the field (`valves[1].input`, `joints[0].params.bore`), the
 //! value and what is allowed.
@@ -40,17 +53,18 @@ use std::time::Instant;
 use serde::Deserialize;
 use strum::VariantNames;
 
-use super::csv::{open_csv, CsvSink};
+use super::csv::{open_csv, CsvSink, RowColumns};
+use super::inputs::{holds_pressure, Input, InputError, Setpoint};
 use super::interrupt::Interrupt;
 use super::recording::TerminalRecording;
-use super::ticks::{tick_count, ProfileDriver, ProgressSink, TickSink};
-use crate::cli::profile::{Profile, ProfileError};
+use super::ticks::{tick_count, ProfileDriver, ProgressSink, Setpoints, TickSink};
+use crate::cli::profile::ProfileError;
 use crate::cli::simulate::{self, Args};
 use crate::model::actuator::table::{self, BuildError, MUSCLE_PRESET_PARAM};
 use crate::model::spec::{check_valve_names, MAX_VALVES};
 use crate::model::{
-    ActuatorError, Bank, BankSpec, ConfigError, FlowModel, JointDraft, SpecError, ValveParams,
-    ValveSpec, DEFAULT_PRESET,
+    ActuatorError, Bank, BankSpec, ConfigError, ControlMode, FlowModel, JointDraft, SpecError,
+    ValveParams, ValveSpec, DEFAULT_PRESET,
 };
 use crate::record::meta::joint_runs;
 use crate::record::RunInfo;
@@ -79,6 +93,8 @@ pub enum Error {
     #[error("`{field}`: {source}")]
     Profile { field: String, source: ProfileError },
     #[error("`{field}`: {source}")]
+    Input { field: String, source: InputError },
+    #[error("`{field}`: {source}")]
     Actuator { field: String, source: BuildError },
     #[error("`{field}`: {source}")]
     Joint {
@@ -87,12 +103,12 @@ pub enum Error {
     },
 }
 
-/// A terminal run, validated: its bank, and each valve's input profile (as written, and
-/// parsed), in bank order.
+/// A terminal run, validated: its bank, and its input profiles: each valve's that takes one,
+/// in bank order, then each position-mode joint's, in joint order.
 #[derive(Debug, Clone)]
 pub struct Terminal {
     pub bank: BankSpec,
-    pub inputs: Vec<(String, Profile)>,
+    pub inputs: Vec<Input>,
 }
 
 /// A valve as the description file gives it.
@@ -104,7 +120,7 @@ struct ValveEntry {
     flow_model: Option<String>,
     #[serde(default)]
     params: BTreeMap<String, serde_yaml_ng::Value>,
-    input: String,
+    input: Option<String>,
 }
 
 /// A joint as the description file gives it.
@@ -116,7 +132,14 @@ struct JointEntry {
     valves: Vec<String>,
     #[serde(default)]
     params: BTreeMap<String, serde_yaml_ng::Value>,
+    /// `valves` (default) or `position` ([`JOINT_CONTROLS`]).
+    control: Option<String>,
+    input: Option<String>,
 }
+
+/// The values of a joint's `control`: `valves` leaves its valves' own `control` as set,
+/// `position` sets each of them to `position`.
+const JOINT_CONTROLS: [&str; 2] = ["valves", "position"];
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -204,17 +227,23 @@ fn spec_error(e: SpecError, valve: &dyn Fn(usize) -> String) -> Error {
 fn from_args(args: &Args, spec: &str) -> Result<Terminal, simulate::Error> {
     let names = parse_valves(spec)?;
     let params = args.valve.params()?;
-    let input = args.input.clone().unwrap_or_default();
-    let profile: Profile = input.parse()?;
-    let inputs = vec![(input, profile); names.len()];
     let valves = (names.into_iter())
         .map(|name| ValveSpec {
             name,
             params: params.clone(),
         })
         .collect();
-    let bank =
-        BankSpec::new(valves, Vec::new()).map_err(|e| spec_error(e, &|_| "--valves".into()))?;
+    let bank = BankSpec::new(valves, Vec::new()).map_err(|e| match e {
+        e @ SpecError::Control { .. } => field("--set control", "`position`", e.to_string()),
+        e => spec_error(e, &|_| "--valves".into()),
+    })?;
+    let input = args.input.clone().unwrap_or_default();
+    let inputs = (0..bank.valves().len())
+        .map(|v| {
+            let setpoint = Setpoint::of_valve(&bank, v).expect("no valve in position control");
+            Input::parse(&bank, setpoint, &input)
+        })
+        .collect::<Result<_, _>>()?;
     Ok(Terminal { bank, inputs })
 }
 
@@ -228,16 +257,74 @@ pub fn parse_file(path: &Path, text: &str) -> Result<Terminal, Error> {
     let valve_field = |i: usize| format!("valves[{i}].name");
     check_names(&names, &valve_field)?;
     let mut valves = Vec::with_capacity(names.len());
-    let mut inputs = Vec::with_capacity(names.len());
+    let mut texts = Vec::with_capacity(names.len());
     for (i, v) in file.valves.into_iter().enumerate() {
         let (valve, input) = valve_from_entry(i, v)?;
         valves.push(valve);
+        texts.push(input);
+    }
+    let mut joints = Vec::with_capacity(file.joints.len());
+    let mut joint_texts = Vec::with_capacity(file.joints.len());
+    for (i, j) in file.joints.into_iter().enumerate() {
+        let at = |f: &str| format!("joints[{i}].{f}");
+        match j.control.as_deref() {
+            None | Some("valves") => {}
+            Some("position") => {
+                for v in valves.iter_mut().filter(|v| j.valves.contains(&v.name)) {
+                    v.params.control = ControlMode::Position;
+                }
+            }
+            Some(c) => {
+                return Err(field(
+                    at("control"),
+                    format!("`{c}`"),
+                    JOINT_CONTROLS.join(", "),
+                ))
+            }
+        }
+        joint_texts.push(j.input.clone());
+        joints.push(joint_from_entry(i, j)?);
+    }
+    let bank = BankSpec::new(valves, joints).map_err(|e| spec_error(e, &valve_field))?;
+    let mut inputs = Vec::with_capacity(texts.len() + joint_texts.len());
+    let valve_inputs = texts.into_iter().enumerate().map(|(v, text)| {
+        (
+            format!("valves[{v}].input"),
+            Setpoint::of_valve(&bank, v),
+            text,
+        )
+    });
+    let joint_inputs = joint_texts.into_iter().enumerate().map(|(j, text)| {
+        (
+            format!("joints[{j}].input"),
+            Setpoint::of_joint(&bank, j),
+            text,
+        )
+    });
+    for (f, setpoint, text) in valve_inputs.chain(joint_inputs) {
+        let input = match (setpoint, text) {
+            (Some(setpoint), Some(text)) => Input::parse(&bank, setpoint, &text)
+                .map_err(|source| Error::Input { field: f, source })?,
+            (Some(setpoint), None) => {
+                let allowed = format!(
+                    "a profile of its setpoint in {} (see README.md, \"Input profiles\")",
+                    setpoint.unit(&bank)
+                );
+                return Err(field(f, "missing", allowed));
+            }
+            (None, Some(text)) => {
+                let allowed = if f.starts_with("joints") {
+                    "none: a joint takes an input with `control: position` only (its target)"
+                } else {
+                    "none: a valve in position control is driven by its joint's servo (the \
+                     joint's `input` is the target)"
+                };
+                return Err(field(f, format!("`{text}`"), allowed));
+            }
+            (None, None) => continue,
+        };
         inputs.push(input);
     }
-    let joints = (file.joints.into_iter().enumerate())
-        .map(|(i, j)| joint_from_entry(i, j))
-        .collect::<Result<Vec<_>, _>>()?;
-    let bank = BankSpec::new(valves, joints).map_err(|e| spec_error(e, &valve_field))?;
     Ok(Terminal { bank, inputs })
 }
 
@@ -287,8 +374,9 @@ fn scalar_text(v: &serde_yaml_ng::Value) -> Option<String> {
     }
 }
 
-/// Valve `i` of the file and its input; its stability is checked with the bank.
-fn valve_from_entry(i: usize, v: ValveEntry) -> Result<(ValveSpec, (String, Profile)), Error> {
+/// Valve `i` of the file and its input's text; its stability is checked with the bank, its
+/// input with the bank's control modes.
+fn valve_from_entry(i: usize, v: ValveEntry) -> Result<(ValveSpec, Option<String>), Error> {
     let at = |f: &str| format!("valves[{i}].{f}");
     let preset = v.preset.as_deref().unwrap_or(DEFAULT_PRESET);
     let mut params = ValveParams::preset(preset).map_err(|source| Error::Param {
@@ -307,15 +395,11 @@ fn valve_from_entry(i: usize, v: ValveEntry) -> Result<(ValveSpec, (String, Prof
             .set_str(name, &text)
             .map_err(|source| Error::Param { field: f, source })?;
     }
-    let profile = v.input.parse().map_err(|source| Error::Profile {
-        field: at("input"),
-        source,
-    })?;
     let valve = ValveSpec {
         name: v.name,
         params,
     };
-    Ok((valve, (v.input, profile)))
+    Ok((valve, v.input))
 }
 
 /// Read and validate `--terminal FILE`.
@@ -327,15 +411,31 @@ pub fn load(path: &Path) -> Result<Terminal, Error> {
     parse_file(path, &text)
 }
 
-/// The run metadata of a terminal run: each valve's input is an `extra.input.<name>`; the
-/// joints, if any, on [`JOINT_STATES`].
+/// The name of what `input` drives: its valve's or its joint's.
+fn input_name<'a>(t: &'a Terminal, input: &Input) -> &'a str {
+    match input.setpoint {
+        Setpoint::Voltage { valve } | Setpoint::Pressure { valve } => &t.bank.valves()[valve].name,
+        Setpoint::Target { joint } => &t.bank.joints()[joint].name,
+    }
+}
+
+/// The run metadata of a terminal run: each input is an `extra.input.<name>` of its valve or
+/// joint; the joints, if any, on [`JOINT_STATES`].
 fn run_info(t: &Terminal, duration_s: f64) -> RunInfo {
-    let valves = t.bank.valves();
-    let mut extra: BTreeMap<String, String> = (valves.iter().zip(&t.inputs))
-        .map(|(v, (input, _))| (format!("input.{}", v.name), input.clone()))
+    let mut extra: BTreeMap<String, String> = (t.inputs.iter())
+        .map(|input| {
+            (
+                format!("input.{}", input_name(t, input)),
+                input.text.clone(),
+            )
+        })
         .collect();
     extra.insert("duration_s".into(), format!("{duration_s:?}"));
-    let list = valves.iter().map(|v| (v.name.clone(), v.params.clone()));
+    let list = t
+        .bank
+        .valves()
+        .iter()
+        .map(|v| (v.name.clone(), v.params.clone()));
     let mut info = RunInfo::simulate_terminal(list.collect(), extra);
     info.joints = joint_runs(t.bank.joints(), JOINT_STATES);
     info
@@ -349,12 +449,13 @@ pub fn run(args: Args, interrupt: &Interrupt) -> Result<ExitCode, simulate::Erro
         (None, Some(spec)) => from_args(&args, spec)?,
         (None, None) => unreachable!("simulate::run dispatches terminals only"),
     };
-    let n = terminal.inputs.len();
-    let rate_hz = terminal.bank.rate_hz();
+    let spec = &terminal.bank;
+    let n = spec.valves().len();
+    let rate_hz = spec.rate_hz();
     let ticks = tick_count(args.duration, rate_hz)?;
-    let mut bank = Bank::new(&terminal.bank);
+    let mut bank = Bank::new(spec);
     // The recording starts first, so a recording that cannot start leaves no CSV behind.
-    let mut rec = match args.record.options() {
+    let mut rec = match args.record.options_for(spec)? {
         Some(o) => Some(TerminalRecording::start(
             &o,
             &run_info(&terminal, args.duration),
@@ -362,22 +463,30 @@ pub fn run(args: Args, interrupt: &Interrupt) -> Result<ExitCode, simulate::Erro
         )?),
         None => None,
     };
-    let names = terminal
-        .bank
-        .valves()
-        .iter()
-        .map(|v| v.name.clone())
+    let names = spec.valves().iter().map(|v| v.name.clone()).collect();
+    let targeted: Vec<bool> = (0..spec.joints().len())
+        .map(|j| Setpoint::of_joint(spec, j).is_some())
         .collect();
-    let motions = (0..n)
-        .map(|k| (bank.joint_of(k)).and_then(|j| bank.joints()[j].actuator.motion()))
-        .collect();
-    let (csv, target) = open_csv(&args.out, |w| CsvSink::with_valve_column(w, names, motions))?;
+    let rows = (0..n)
+        .map(|k| {
+            let joint = bank.joint_of(k);
+            RowColumns {
+                motion: joint.and_then(|j| spec.joints()[j].actuator.motion()),
+                pressure_setpoint: holds_pressure(spec, k),
+                target: joint.is_some_and(|j| targeted[j]),
+            }
+        })
+        .collect::<Vec<_>>();
+    let (csv, target) = open_csv(&args.out, |w| {
+        CsvSink::with_valve_column(w, names, rows.clone())
+    })?;
     let mut sinks = (csv, ProgressSink::new(ticks * n as u64));
     let started = Instant::now();
     let mut drivers: Vec<ProfileDriver> = (terminal.inputs.iter())
-        .map(|(_, profile)| ProfileDriver::new(profile))
+        .map(|input| ProfileDriver::new(&input.profile))
         .collect();
     let mut commands = vec![None; n];
+    let mut targets = Vec::with_capacity(spec.joints().len());
     let write = simulate::Error::Write;
     let mut done = ticks;
     for i in 0..ticks {
@@ -385,16 +494,27 @@ pub fn run(args: Args, interrupt: &Interrupt) -> Result<ExitCode, simulate::Erro
             done = i;
             break;
         }
-        for (k, driver) in drivers.iter_mut().enumerate() {
-            commands[k] = driver.before_step_with(rate_hz, i, |v| bank.command(k, v));
-            if let (Some(rec), Some(c)) = (&mut rec, &commands[k]) {
-                rec.command(k, c);
+        commands.fill(None);
+        for (input, driver) in terminal.inputs.iter().zip(&mut drivers) {
+            if let Some((k, c)) = input.setpoint.before_step(driver, &mut bank, rate_hz, i) {
+                if let Some(rec) = &mut rec {
+                    rec.command(k, &c);
+                }
+                commands[k] = Some(c);
             }
         }
         bank.step(&mut ());
         let (outs, states) = (bank.outputs(), bank.joint_states());
-        for (k, out) in outs.iter().enumerate() {
-            sinks.joint(bank.joint_of(k).map(|j| &states[j]));
+        targets.clear();
+        targets.extend(bank.targets().map(|t| t.position));
+        for (k, (out, pressure)) in outs.iter().zip(bank.pressure_setpoints()).enumerate() {
+            let joint = bank.joint_of(k);
+            let row = &rows[k];
+            sinks.joint(joint.map(|j| &states[j]));
+            sinks.setpoints(Setpoints {
+                pressure: row.pressure_setpoint.then_some(pressure),
+                target: joint.filter(|_| row.target).map(|j| targets[j]),
+            });
             sinks.tick(commands[k].as_ref(), out).map_err(write)?;
         }
         if let Some(rec) = &mut rec {
@@ -494,6 +614,71 @@ mod tests {
         }
     }
 
+    /// A muscle pair on `flexor` and `extensor` with `joint` (YAML flow-map entries), the
+    /// valves with `valve` each.
+    fn pair(valve: &str, joint: &str) -> Result<Terminal, Error> {
+        parse(&format!(
+            "valves:\n\
+             - {{name: flexor, params: {{substeps: 10}}{valve}}}\n\
+             - {{name: extensor, params: {{substeps: 10}}{valve}}}\n\
+             joints:\n\
+             - {{name: elbow, actuator: muscle_pair, valves: [flexor, extensor]{joint}}}\n"
+        ))
+    }
+
+    #[test]
+    fn a_joint_in_position_control_sets_its_valves_and_takes_its_target_in_its_unit() {
+        let t = pair("", ", control: position, input: 'step:to=0.5,at=0.1'").unwrap();
+        assert!((t.bank.valves().iter()).all(|v| v.params.control == ControlMode::Position));
+        let [input] = &t.inputs[..] else {
+            panic!("{:?}", t.inputs);
+        };
+        assert_eq!(input.setpoint, Setpoint::Target { joint: 0 });
+        // rad, from the rest position 0
+        assert_eq!(input.profile.voltage_at(0.0), 0.0);
+        assert_eq!(input.profile.voltage_at(0.1), 0.5);
+        // `valves` leaves the valves' own control
+        let t = pair(", input: 'step:to=7'", ", control: valves").unwrap();
+        assert!((t.bank.valves().iter()).all(|v| v.params.control == ControlMode::Voltage));
+        assert_eq!(t.inputs.len(), 2);
+    }
+
+    #[test]
+    fn a_pressure_valve_takes_pascals_from_the_exhaust_pressure() {
+        let t = parse(
+            "valves:\n- {name: a, params: {control: pressure}, input: 'step:to=5e5,at=0.1'}\n",
+        )
+        .unwrap();
+        assert_eq!(t.inputs[0].setpoint, Setpoint::Pressure { valve: 0 });
+        let exhaust = t.bank.valves()[0].params.exhaust_pressure;
+        assert_eq!(t.inputs[0].profile.voltage_at(0.0), exhaust);
+    }
+
+    #[test]
+    fn control_errors_name_the_field_the_value_and_the_range() {
+        let position = ", control: position, input: 'step:to=0.5'";
+        let cases = [
+            (pair(", input: 'step:to=7'", ", input: 'step:to=0.5'"), "`joints[0].input` = `step:to=0.5` is invalid: allowed none"),
+            (pair(", input: 'step:to=7'", ", control: servo"), "`joints[0].control` = `servo` is invalid: allowed valves, position"),
+            (pair(", input: 'step:to=7'", position), "`valves[0].input` = `step:to=7` is invalid: allowed none"),
+            (pair("", ", control: position"), "`joints[0].input` = missing is invalid: allowed a profile of its setpoint in rad"),
+            (pair("", ""), "`valves[0].input` = missing is invalid: allowed a profile of its setpoint in V"),
+            (pair("", ", control: position, input: 'step:to=5'"), "`joints[0].input`: `step:to=5` spans 0 to 5 rad: allowed"),
+            (
+                parse("valves:\n- {name: a, params: {control: pressure}, input: 'step:to=7.5'}\n"),
+                "`valves[0].input`: `step:to=7.5` spans 7.5 to 101325 Pa: allowed 101325 to 600000 Pa",
+            ),
+            (
+                parse("valves:\n- {name: a, params: {control: position}, input: 'step:to=7.5'}\n"),
+                "`valves[0].params.control` = `position`",
+            ),
+        ];
+        for (result, expected) in cases {
+            let e = result.unwrap_err().to_string();
+            assert!(e.contains(expected), "{expected}: {e}");
+        }
+    }
+
     #[test]
     fn a_description_file_gives_each_valve_its_own_settings() {
         let t = parse(
@@ -512,7 +697,7 @@ mod tests {
             (v[1].params.supply_pressure, v[1].params.substeps),
             (5.5e5, 4)
         );
-        assert_eq!(t.inputs[1].0, "sine:amplitude=1,freq=5");
+        assert_eq!(t.inputs[1].text, "sine:amplitude=1,freq=5");
     }
 
     #[test]

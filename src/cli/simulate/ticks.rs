@@ -2,7 +2,8 @@
 //! CSV writer, the progress bar ([`ProgressSink`]) and any recorder are sinks, combined as
 //! tuples, so a second output plugs in without touching the loop. Sinks see the command events
 //! ([`ProfileCommand`]: time, voltage, outcome) as well as the outputs, because a recorder logs
-//! the command stream. A [`ProfileDriver`] samples the input profile before each step;
+//! the command stream, and the setpoints of the control loops ([`Setpoints`]) with the joint's
+//! state before each row. A [`ProfileDriver`] samples the input profile before each step;
 //! [`run_ticks`] is the loop of a lone valve, [`tick_count`] a run's length.
 
 use std::io::{self, IsTerminal};
@@ -39,6 +40,19 @@ pub trait TickSink {
     /// [`Self::tick`]'s valve drives (`None`: it drives none), given just before that tick.
     /// Sinks without joint columns ignore it.
     fn joint(&mut self, _state: Option<&JointState>) {}
+    /// The setpoints of the control loops in force during the next tick's step, for the
+    /// next [`Self::tick`]'s valve and its joint, given just before that tick. Sinks without
+    /// their columns ignore them.
+    fn setpoints(&mut self, _setpoints: Setpoints) {}
+}
+
+/// The setpoints of a row's control loops ([`TickSink::setpoints`]).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Setpoints {
+    /// The valve's pressure setpoint, Pa absolute (`None`: it holds none).
+    pub pressure: Option<f64>,
+    /// Its joint's target position, m or rad (`None`: not in `position` control).
+    pub target: Option<f64>,
 }
 
 impl<A: TickSink, B: TickSink> TickSink for (A, B) {
@@ -54,6 +68,10 @@ impl<A: TickSink, B: TickSink> TickSink for (A, B) {
         self.0.joint(state);
         self.1.joint(state);
     }
+    fn setpoints(&mut self, setpoints: Setpoints) {
+        self.0.setpoints(setpoints);
+        self.1.setpoints(setpoints);
+    }
 }
 
 /// An optional sink (`None` ignores the stream).
@@ -67,6 +85,11 @@ impl<S: TickSink> TickSink for Option<S> {
     fn joint(&mut self, state: Option<&JointState>) {
         if let Some(s) = self {
             s.joint(state);
+        }
+    }
+    fn setpoints(&mut self, setpoints: Setpoints) {
+        if let Some(s) = self {
+            s.setpoints(setpoints);
         }
     }
 }
@@ -119,18 +142,38 @@ impl<'a> ProfileDriver<'a> {
         i: u64,
         send: impl FnOnce(f64) -> CommandOutcome,
     ) -> Option<ProfileCommand> {
+        self.sample(rate_hz, i).map(|s| ProfileCommand {
+            effective_tick: s.effective_tick,
+            time_s: s.time_s,
+            voltage: s.value,
+            outcome: send(s.value),
+        })
+    }
+
+    /// Before the step of tick `i` at `rate_hz`: the profile's value, if it differs from the
+    /// last one sampled (always at the first tick), to be sent for this step.
+    pub fn sample(&mut self, rate_hz: f64, i: u64) -> Option<Sample> {
         let time_s = i as f64 / rate_hz;
-        let voltage = self.profile.voltage_at(time_s);
-        (self.last_sent != Some(voltage.to_bits())).then(|| {
-            self.last_sent = Some(voltage.to_bits());
-            ProfileCommand {
+        let value = self.profile.voltage_at(time_s);
+        (self.last_sent != Some(value.to_bits())).then(|| {
+            self.last_sent = Some(value.to_bits());
+            Sample {
                 effective_tick: i + 1,
                 time_s,
-                voltage,
-                outcome: send(voltage),
+                value,
             }
         })
     }
+}
+
+/// A profile's value to send before a step ([`ProfileDriver::sample`]), in its unit.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sample {
+    /// As [`ProfileCommand::effective_tick`].
+    pub effective_tick: u64,
+    /// Simulated time of the sample (start of the tick), s.
+    pub time_s: f64,
+    pub value: f64,
 }
 
 /// Progress bar on stderr, shown only when stderr is a terminal and the run has already taken

@@ -1,0 +1,189 @@
+//! What an input profile of `simulate` drives: the setpoint of the control mode of the valve
+//! or joint it is given to ([`Setpoint`]), in that mode's unit, and the profile checked against
+//! what the setpoint can take ([`Input`]).
+//!
+//! | control | given to | the profile is | rests at (default `from`, `offset`) | allowed |
+//! |---|---|---|---|---|
+//! | `voltage` (default) | a valve | its command, V | 5 V | any finite value (the model clamps to 0-10 V and counts) |
+//! | `pressure` | a valve | its chamber A pressure setpoint, Pa absolute | `exhaust_pressure` | `exhaust_pressure` to `supply_pressure` |
+//! | `position` | a joint (cylinder, muscle pair) | its target position, m or rad | 0 | the joint's stops |
+//!
+//! Every profile reaches the bank by the same path: before each tick's step its
+//! [`ProfileDriver`] samples it and a changed value goes to [`Bank::command`],
+//! [`Bank::set_pressure`] or [`Bank::set_target`] ([`Setpoint::before_step`]). Only a voltage
+//! makes a command event ([`ProfileCommand`]), the stream a recording holds.
+
+use super::ticks::{ProfileCommand, ProfileDriver};
+use crate::cli::profile::{Profile, ProfileError};
+use crate::model::{
+    Actuator, Bank, BankSpec, ControlMode, JointTarget, Motion, SetpointOutcome, CENTRE_VOLTAGE,
+};
+
+/// A profile that does not fit its setpoint.
+#[derive(Debug, thiserror::Error)]
+pub enum InputError {
+    #[error(transparent)]
+    Profile(#[from] ProfileError),
+    #[error(
+        "`{text}` spans {lo} to {hi} {unit}: allowed {min} to {max} {unit} ({what}, in {unit})"
+    )]
+    Range {
+        text: String,
+        lo: f64,
+        hi: f64,
+        min: f64,
+        max: f64,
+        unit: &'static str,
+        what: &'static str,
+    },
+}
+
+/// The setpoint a profile drives (module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Setpoint {
+    /// Valve `valve`'s command, V (`voltage` control).
+    Voltage { valve: usize },
+    /// Valve `valve`'s chamber A pressure setpoint, Pa absolute (`pressure` control).
+    Pressure { valve: usize },
+    /// Joint `joint`'s target position, m or rad (`position` control).
+    Target { joint: usize },
+}
+
+impl Setpoint {
+    /// Valve `valve`'s own setpoint: none in `position` control (its joint's servo drives it).
+    pub fn of_valve(spec: &BankSpec, valve: usize) -> Option<Self> {
+        match spec.valves()[valve].params.control {
+            ControlMode::Voltage => Some(Setpoint::Voltage { valve }),
+            ControlMode::Pressure => Some(Setpoint::Pressure { valve }),
+            ControlMode::Position => None,
+        }
+    }
+
+    /// Joint `joint`'s target, if its valves are in `position` control.
+    pub fn of_joint(spec: &BankSpec, joint: usize) -> Option<Self> {
+        let valve = spec.joints()[joint].valves[0];
+        (spec.valves()[valve].params.control == ControlMode::Position)
+            .then_some(Setpoint::Target { joint })
+    }
+
+    /// The setpoint's unit.
+    pub fn unit(self, spec: &BankSpec) -> &'static str {
+        match self {
+            Setpoint::Voltage { .. } => "V",
+            Setpoint::Pressure { .. } => "Pa",
+            Setpoint::Target { joint } => match spec.joints()[joint].actuator.motion() {
+                Some(Motion::Revolute) => "rad",
+                _ => "m",
+            },
+        }
+    }
+
+    /// Where the setpoint rests before a profile moves it (module docs).
+    fn rest(self, spec: &BankSpec) -> f64 {
+        match self {
+            Setpoint::Voltage { .. } => CENTRE_VOLTAGE,
+            Setpoint::Pressure { valve } => spec.valves()[valve].params.exhaust_pressure,
+            Setpoint::Target { .. } => 0.0,
+        }
+    }
+
+    /// The values the setpoint takes, and what they are (`None`: any, a voltage).
+    fn range(self, spec: &BankSpec) -> Option<(f64, f64, &'static str)> {
+        match self {
+            Setpoint::Voltage { .. } => None,
+            Setpoint::Pressure { valve } => {
+                let p = &spec.valves()[valve].params;
+                let what = "a pressure-mode valve's input is its chamber A pressure setpoint, \
+                            from its exhaust_pressure to its supply_pressure, absolute";
+                Some((p.exhaust_pressure, p.supply_pressure, what))
+            }
+            Setpoint::Target { joint } => {
+                let (lo, hi) = (spec.joints()[joint].actuator.limits()).expect("a joint moves");
+                let what = "a position-mode joint's input is its target position, within its stops";
+                Some((lo, hi, what))
+            }
+        }
+    }
+
+    /// Before the step of tick `i` (at `rate_hz`): `driver`'s profile, sampled, hands a changed
+    /// value to `bank`; a voltage's command event, for its valve.
+    pub fn before_step(
+        self,
+        driver: &mut ProfileDriver,
+        bank: &mut Bank,
+        rate_hz: f64,
+        i: u64,
+    ) -> Option<(usize, ProfileCommand)> {
+        if let Setpoint::Voltage { valve } = self {
+            let c = driver.before_step_with(rate_hz, i, |v| bank.command(valve, v));
+            return c.map(|c| (valve, c));
+        }
+        let value = driver.sample(rate_hz, i)?.value;
+        let outcome = match self {
+            Setpoint::Pressure { valve } => bank.set_pressure(valve, value),
+            Setpoint::Target { joint } => {
+                let target = JointTarget {
+                    position: value,
+                    ..JointTarget::default()
+                };
+                bank.set_target(joint, target)
+            }
+            Setpoint::Voltage { .. } => unreachable!("sent above"),
+        };
+        // The mode is the setpoint's and the profile within its range: checked by Input::parse.
+        debug_assert_eq!(outcome, SetpointOutcome::Accepted, "{self:?} = {value}");
+        None
+    }
+}
+
+/// A profile for a setpoint, as written and parsed, checked against the setpoint's range.
+#[derive(Debug, Clone)]
+pub struct Input {
+    pub setpoint: Setpoint,
+    pub text: String,
+    pub profile: Profile,
+}
+
+impl Input {
+    /// Profile `text` for `setpoint` of `spec`'s bank, in the setpoint's unit and within its
+    /// range (module docs).
+    pub fn parse(spec: &BankSpec, setpoint: Setpoint, text: &str) -> Result<Self, InputError> {
+        let profile = Profile::parse_in(text, setpoint.rest(spec))?;
+        if let Some((min, max, what)) = setpoint.range(spec) {
+            let (lo, hi) = profile.range();
+            if lo < min || hi > max {
+                return Err(InputError::Range {
+                    text: text.to_string(),
+                    lo,
+                    hi,
+                    min,
+                    max,
+                    unit: setpoint.unit(spec),
+                    what,
+                });
+            }
+        }
+        Ok(Input {
+            setpoint,
+            text: text.to_string(),
+            profile,
+        })
+    }
+}
+
+/// Whether valve `valve` of `spec`'s bank holds a pressure setpoint
+/// ([`Bank::pressure_setpoints`]): in `pressure` control, or in `position` control on a
+/// muscle pair (whose servo works through its valves' pressure loops).
+pub fn holds_pressure(spec: &BankSpec, valve: usize) -> bool {
+    match spec.valves()[valve].params.control {
+        ControlMode::Voltage => false,
+        ControlMode::Pressure => true,
+        ControlMode::Position => (spec.joints().iter())
+            .any(|j| j.valves.contains(&valve) && matches!(j.actuator, Actuator::MusclePair(_))),
+    }
+}
+
+/// Whether any valve of `spec`'s bank is in another control than `voltage`.
+pub fn any_loop(spec: &BankSpec) -> bool {
+    (spec.valves().iter()).any(|v| v.params.control != ControlMode::Voltage)
+}
