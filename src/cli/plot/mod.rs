@@ -6,6 +6,8 @@
 //! - [`muscle`]: a DMSP fluidic muscle's force map (tension over contraction at several
 //!   pressures) and volume.
 //! - [`csv`]: a `simulate` CSV (a terminal's: every valve) over time.
+//! - [`position`]: a joint's step response in `position` control (a muscle-pair elbow, a
+//!   cylinder): target, position, pressures and voltages.
 //! - [`bode`]: magnitude and phase of the linearised valve, with the limit frequency.
 //! - [`canvas`]: the drawing toolkit they share (it uses none of them).
 //!
@@ -26,6 +28,7 @@ pub mod csv;
 pub mod cylinder;
 pub mod flow;
 pub mod muscle;
+pub mod position;
 pub mod step;
 
 use self::csv::CsvArgs;
@@ -34,6 +37,7 @@ use canvas::ImageError;
 use cylinder::CylinderArgs;
 use flow::FlowArgs;
 use muscle::MuscleArgs;
+use position::PositionArgs;
 use step::StepArgs;
 
 /// Arguments of `valve_sim plot`.
@@ -62,6 +66,10 @@ pub enum Plot {
     /// A CSV of `valve_sim simulate` over time (a terminal's: one line per valve): setpoint,
     /// spool position, chamber pressures and the joints.
     Csv(CsvArgs),
+    /// A joint's step response in position control (`--joint elbow`: a muscle pair, or
+    /// `cylinder`): target and position, the muscles' or chambers' pressures, the valves'
+    /// voltages over time.
+    PositionStep(PositionArgs),
 }
 
 /// Errors of `valve_sim plot`.
@@ -115,6 +123,7 @@ pub fn run(args: Args) -> Result<ExitCode, Error> {
         Plot::Bode(a) => bode::bode(&a)?,
         Plot::Muscle(a) => muscle::muscle_plot(&a)?,
         Plot::Csv(a) => csv::csv_plot(&a)?,
+        Plot::PositionStep(a) => position::position_step(&a)?,
     }
     Ok(ExitCode::SUCCESS)
 }
