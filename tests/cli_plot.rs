@@ -345,3 +345,55 @@ fn csv_plot_draws_every_valve_of_a_terminal_and_its_joints() {
         "{stderr}"
     );
 }
+
+#[test]
+fn position_step_plots_the_target_the_position_and_the_pressures_of_both_joints() {
+    for joint in ["elbow", "cylinder"] {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("plot.png");
+        let r = valve_sim()
+            .args([
+                "plot",
+                "position-step",
+                "--joint",
+                joint,
+                "--duration",
+                "0.6",
+            ])
+            .args(["--width", "900", "--height", "800", "--out"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert!(
+            r.status.success(),
+            "{joint}: {}",
+            String::from_utf8_lossy(&r.stderr)
+        );
+        let (w, h, px) = decode(&out);
+        assert_eq!((w, h), (900, 800), "{joint}");
+        // target orange, position blue, pressure A red (and B / the extensor blue), the
+        // valve's voltage green
+        assert_four_series(&px);
+    }
+    // a target beyond the joint's stops is refused, naming it and the range
+    let dir = tempfile::tempdir().unwrap();
+    let r = valve_sim()
+        .args([
+            "plot",
+            "position-step",
+            "--joint",
+            "cylinder",
+            "--input",
+            "step:to=0.2",
+        ])
+        .arg("--out")
+        .arg(dir.path().join("plot.png"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(r.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("step:to=0.2") && err.contains("0 to 0.1 m"),
+        "{err}"
+    );
+}

@@ -666,7 +666,7 @@ mod tests {
             (pair("", ", control: position, input: 'step:to=5'"), "`joints[0].input`: `step:to=5` spans 0 to 5 rad: allowed"),
             (
                 parse("valves:\n- {name: a, params: {control: pressure}, input: 'step:to=7.5'}\n"),
-                "`valves[0].input`: `step:to=7.5` spans 7.5 to 101325 Pa: allowed 101325 to 600000 Pa",
+                "`valves[0].input`: `step:to=7.5` spans 7.5 to 101325 Pa: allowed 101325 to 701325 Pa",
             ),
             (
                 parse("valves:\n- {name: a, params: {control: position}, input: 'step:to=7.5'}\n"),
