@@ -24,18 +24,21 @@ use crate::model::{
 pub enum InputError {
     #[error(transparent)]
     Profile(#[from] ProfileError),
-    #[error(
-        "`{text}` spans {lo} to {hi} {unit}: allowed {min} to {max} {unit} ({what}, in {unit})"
-    )]
-    Range {
-        text: String,
-        lo: f64,
-        hi: f64,
-        min: f64,
-        max: f64,
-        unit: &'static str,
-        what: &'static str,
-    },
+    #[error(transparent)]
+    Range(Box<OutOfRange>),
+}
+
+/// A profile that leaves its setpoint's range.
+#[derive(Debug, thiserror::Error)]
+#[error("`{text}` spans {lo} to {hi} {unit}: allowed {min} to {max} {unit} ({what}, in {unit})")]
+pub struct OutOfRange {
+    pub text: String,
+    pub lo: f64,
+    pub hi: f64,
+    pub min: f64,
+    pub max: f64,
+    pub unit: &'static str,
+    pub what: &'static str,
 }
 
 /// The setpoint a profile drives (module docs).
@@ -152,7 +155,7 @@ impl Input {
         if let Some((min, max, what)) = setpoint.range(spec) {
             let (lo, hi) = profile.range();
             if lo < min || hi > max {
-                return Err(InputError::Range {
+                return Err(InputError::Range(Box::new(OutOfRange {
                     text: text.to_string(),
                     lo,
                     hi,
@@ -160,7 +163,7 @@ impl Input {
                     max,
                     unit: setpoint.unit(spec),
                     what,
-                });
+                })));
             }
         }
         Ok(Input {

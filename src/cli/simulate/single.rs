@@ -52,8 +52,11 @@ pub enum Error {
     },
     #[error("--joint `{0}` is invalid: a joint name is a ROS name token ([A-Za-z_][A-Za-z0-9_]*)")]
     Joint(String),
-    #[error("--set control=position: {0}")]
-    Control(SpecError),
+    #[error(
+        "--set control=position: {0}; position control needs a joint with a position servo \
+         (--actuator cylinder here, a muscle pair in a terminal)"
+    )]
+    Control(&'static str),
 }
 
 /// `name=value` of a `--set` argument, trimmed (`None`: no `=`, the valve's parser says so).
@@ -127,7 +130,7 @@ pub fn run(args: Args, interrupt: &Interrupt) -> Result<ExitCode, simulate::Erro
             Error::Joint(name).into()
         }
         SpecError::Valve { source, .. } => simulate::Error::Config(source),
-        e @ SpecError::Control { .. } => Error::Control(e).into(),
+        SpecError::Control { why, .. } => Error::Control(why).into(),
         e => unreachable!("one valve and its joint break no other rule: {e}"),
     })?;
     let mut bank = Bank::new(&spec);

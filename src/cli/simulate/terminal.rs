@@ -58,7 +58,6 @@ use super::inputs::{holds_pressure, Input, InputError, Setpoint};
 use super::interrupt::Interrupt;
 use super::recording::TerminalRecording;
 use super::ticks::{tick_count, ProfileDriver, ProgressSink, Setpoints, TickSink};
-use crate::cli::profile::ProfileError;
 use crate::cli::simulate::{self, Args};
 use crate::model::actuator::table::{self, BuildError, MUSCLE_PRESET_PARAM};
 use crate::model::spec::{check_valve_names, MAX_VALVES};
@@ -90,8 +89,6 @@ pub enum Error {
     },
     #[error("`{field}`: {source}")]
     Param { field: String, source: ConfigError },
-    #[error("`{field}`: {source}")]
-    Profile { field: String, source: ProfileError },
     #[error("`{field}`: {source}")]
     Input { field: String, source: InputError },
     #[error("`{field}`: {source}")]
