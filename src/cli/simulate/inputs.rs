@@ -13,7 +13,8 @@
 //! [`Bank::set_pressure`] or [`Bank::set_target`] ([`Setpoint::before_step`]). Only a voltage
 //! makes a command event ([`ProfileCommand`]), the stream a recording holds.
 
-use super::ticks::{ProfileCommand, ProfileDriver};
+use super::csv::RowColumns;
+use super::ticks::{ProfileCommand, ProfileDriver, Setpoints};
 use crate::cli::profile::{Profile, ProfileError};
 use crate::model::{
     Actuator, Bank, BankSpec, ControlMode, JointTarget, Motion, SetpointOutcome, CENTRE_VOLTAGE,
@@ -177,7 +178,7 @@ impl Input {
 /// Whether valve `valve` of `spec`'s bank holds a pressure setpoint
 /// ([`Bank::pressure_setpoints`]): in `pressure` control, or in `position` control on a
 /// muscle pair (whose servo works through its valves' pressure loops).
-pub fn holds_pressure(spec: &BankSpec, valve: usize) -> bool {
+fn holds_pressure(spec: &BankSpec, valve: usize) -> bool {
     match spec.valves()[valve].params.control {
         ControlMode::Voltage => false,
         ControlMode::Pressure => true,
@@ -186,7 +187,22 @@ pub fn holds_pressure(spec: &BankSpec, valve: usize) -> bool {
     }
 }
 
-/// Whether any valve of `spec`'s bank is in another control than `voltage`.
-pub fn any_loop(spec: &BankSpec) -> bool {
-    (spec.valves().iter()).any(|v| v.params.control != ControlMode::Voltage)
+/// What valve `valve`'s CSV rows carry besides its output ([`RowColumns`]): its joint's
+/// state, its pressure setpoint if it holds one, its joint's target in `position` control.
+pub fn row_columns(spec: &BankSpec, valve: usize) -> RowColumns {
+    let joint = (spec.joints().iter()).position(|j| j.valves.contains(&valve));
+    RowColumns {
+        motion: joint.and_then(|j| spec.joints()[j].actuator.motion()),
+        pressure_setpoint: holds_pressure(spec, valve),
+        target: joint.is_some_and(|j| Setpoint::of_joint(spec, j).is_some()),
+    }
+}
+
+/// The setpoints of a row with `columns`, from valve's pressure setpoint `pressure` and its
+/// joint's target `target` in force in the bank (each kept where the row has its column).
+pub fn row_setpoints(columns: &RowColumns, pressure: f64, target: Option<f64>) -> Setpoints {
+    Setpoints {
+        pressure: columns.pressure_setpoint.then_some(pressure),
+        target: target.filter(|_| columns.target),
+    }
 }

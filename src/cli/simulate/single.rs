@@ -18,11 +18,11 @@ use std::fmt;
 use std::process::ExitCode;
 use std::time::Instant;
 
-use super::csv::{open_csv, CsvSink, RowColumns};
-use super::inputs::{holds_pressure, Input, Setpoint};
+use super::csv::{open_csv, CsvSink};
+use super::inputs::{row_columns, row_setpoints, Input, Setpoint};
 use super::interrupt::Interrupt;
 use super::recording::McapSink;
-use super::ticks::{tick_count, ProfileDriver, ProgressSink, Setpoints, TickSink};
+use super::ticks::{tick_count, ProfileDriver, ProgressSink, TickSink};
 use super::valve_args::ValveArgs;
 use crate::cli::simulate::{self, Args};
 use crate::model::actuator::table::{self, BuildError, MUSCLE_PRESET_PARAM};
@@ -158,11 +158,7 @@ pub fn run(args: Args, interrupt: &Interrupt) -> Result<ExitCode, simulate::Erro
         )?),
         None => None,
     };
-    let row = RowColumns {
-        motion: spec.joints().first().and_then(|j| j.actuator.motion()),
-        pressure_setpoint: holds_pressure(&spec, 0),
-        target: matches!(setpoint, Setpoint::Target { .. }),
-    };
+    let row = row_columns(&spec, 0);
     let (csv, target) = open_csv(&args.out, |w| {
         CsvSink::with_valve_column(w, Vec::new(), vec![row])
     })?;
@@ -179,10 +175,9 @@ pub fn run(args: Args, interrupt: &Interrupt) -> Result<ExitCode, simulate::Erro
         let command = setpoint.before_step(&mut driver, &mut bank, params.rate_hz, i);
         bank.step(&mut ());
         sinks.joint(bank.joint_states().first());
-        sinks.setpoints(Setpoints {
-            pressure: (bank.pressure_setpoints().next()).filter(|_| row.pressure_setpoint),
-            target: (bank.targets().next().map(|t| t.position)).filter(|_| row.target),
-        });
+        let pressure = bank.pressure_setpoints().next().expect("one valve");
+        let target = bank.targets().next().map(|t| t.position);
+        sinks.setpoints(row_setpoints(&row, pressure, target));
         let command = command.map(|(_, c)| c);
         sinks
             .tick(command.as_ref(), &bank.outputs()[0])

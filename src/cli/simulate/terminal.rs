@@ -54,10 +54,10 @@ use serde::Deserialize;
 use strum::VariantNames;
 
 use super::csv::{open_csv, CsvSink, RowColumns};
-use super::inputs::{holds_pressure, Input, InputError, Setpoint};
+use super::inputs::{row_columns, row_setpoints, Input, InputError, Setpoint};
 use super::interrupt::Interrupt;
 use super::recording::TerminalRecording;
-use super::ticks::{tick_count, ProfileDriver, ProgressSink, Setpoints, TickSink};
+use super::ticks::{tick_count, ProfileDriver, ProgressSink, TickSink};
 use crate::cli::simulate::{self, Args};
 use crate::model::actuator::table::{self, BuildError, MUSCLE_PRESET_PARAM};
 use crate::model::spec::{check_valve_names, MAX_VALVES};
@@ -461,19 +461,7 @@ pub fn run(args: Args, interrupt: &Interrupt) -> Result<ExitCode, simulate::Erro
         None => None,
     };
     let names = spec.valves().iter().map(|v| v.name.clone()).collect();
-    let targeted: Vec<bool> = (0..spec.joints().len())
-        .map(|j| Setpoint::of_joint(spec, j).is_some())
-        .collect();
-    let rows = (0..n)
-        .map(|k| {
-            let joint = bank.joint_of(k);
-            RowColumns {
-                motion: joint.and_then(|j| spec.joints()[j].actuator.motion()),
-                pressure_setpoint: holds_pressure(spec, k),
-                target: joint.is_some_and(|j| targeted[j]),
-            }
-        })
-        .collect::<Vec<_>>();
+    let rows: Vec<RowColumns> = (0..n).map(|k| row_columns(spec, k)).collect();
     let (csv, target) = open_csv(&args.out, |w| {
         CsvSink::with_valve_column(w, names, rows.clone())
     })?;
@@ -506,12 +494,8 @@ pub fn run(args: Args, interrupt: &Interrupt) -> Result<ExitCode, simulate::Erro
         targets.extend(bank.targets().map(|t| t.position));
         for (k, (out, pressure)) in outs.iter().zip(bank.pressure_setpoints()).enumerate() {
             let joint = bank.joint_of(k);
-            let row = &rows[k];
             sinks.joint(joint.map(|j| &states[j]));
-            sinks.setpoints(Setpoints {
-                pressure: row.pressure_setpoint.then_some(pressure),
-                target: joint.filter(|_| row.target).map(|j| targets[j]),
-            });
+            sinks.setpoints(row_setpoints(&rows[k], pressure, joint.map(|j| targets[j])));
             sinks.tick(commands[k].as_ref(), out).map_err(write)?;
         }
         if let Some(rec) = &mut rec {
