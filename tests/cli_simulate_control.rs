@@ -115,14 +115,12 @@ fn the_cylinder_in_position_control_moves_from_10_to_90_mm() {
     let target = csv.column(None, "joint_target_m");
     let position = csv.column(None, "joint_position_m");
     assert_eq!((target[0], target[499], target[500]), (0.01, 0.01, 0.09));
-    // Within 10 mm of the target on average (the servo's gains set how much closer).
-    let before = mean(&position, 200, 500);
-    let after = mean(&position, 1000, 1500);
-    assert!(
-        (before - 0.01).abs() < 0.01,
-        "at {before} m before the step"
-    );
-    assert!((after - 0.09).abs() < 0.01, "at {after} m after it");
+    // Settled within 0.5 mm of each target, 0.3 s after it is given.
+    let off = |from: usize, to: usize, want: f64| {
+        (position[from..to].iter()).fold(0.0_f64, |m, y| m.max((y - want).abs()))
+    };
+    assert!(off(300, 500, 0.01) < 0.5e-3, "{} m off 10 mm", off(300, 500, 0.01));
+    assert!(off(800, 1500, 0.09) < 0.5e-3, "{} m off 90 mm", off(800, 1500, 0.09));
 }
 
 #[test]

@@ -27,7 +27,7 @@ use super::control::pressure::{PressureLoop, PressureState};
 use super::control::servo::{Feedback, ServoState};
 use super::control::{ControlMode, JointTarget, SetpointOutcome};
 use super::params::{param_spec, ConfigError, ParamValue, ValveParams};
-use super::spec::{BankSpec, JointSpec};
+use super::spec::{runs_pressure_loop, BankSpec, JointSpec};
 use super::valve::{check_stability, CommandOutcome, Output, Valve, ValveState};
 
 /// One thing the bank steps.
@@ -310,15 +310,8 @@ impl Bank {
             }
         }
         for (valve, p) in self.params.iter().enumerate() {
-            let pressure = match p.control {
-                ControlMode::Voltage => continue,
-                ControlMode::Pressure => true,
-                ControlMode::Position => !matches!(
-                    self.joint_of[valve].map(|j| &self.joints[j].actuator),
-                    Some(Actuator::Cylinder(_))
-                ),
-            };
-            if pressure {
+            let actuator = self.joint_of[valve].map(|j| &self.joints[j].actuator);
+            if runs_pressure_loop(p.control, actuator) {
                 let dt = 1.0 / p.rate_hz;
                 let measured = self.outputs[valve].pressure_a;
                 let seat = self.seats[valve];

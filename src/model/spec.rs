@@ -201,6 +201,17 @@ pub fn resolve_joints<'a, S: AsRef<str>>(
     Ok(out)
 }
 
+/// Whether a valve in control mode `control`, driving `actuator` (`None`: no joint), runs its
+/// pressure loop: in `pressure` mode, and in `position` mode on a muscle pair (whose servo sets
+/// its valves' pressures; a cylinder's sets the voltage itself).
+pub fn runs_pressure_loop(control: ControlMode, actuator: Option<&Actuator>) -> bool {
+    match control {
+        ControlMode::Voltage => false,
+        ControlMode::Pressure => true,
+        ControlMode::Position => !matches!(actuator, Some(Actuator::Cylinder(_))),
+    }
+}
+
 /// The position-mode rule: a valve in `position` mode drives a joint that has a servo
 /// (cylinder, muscle pair), and a joint's valves are all in `position` mode or none is.
 fn check_control(valves: &[ValveSpec], joints: &[JointSpec]) -> Result<(), SpecError> {
@@ -274,6 +285,15 @@ impl BankSpec {
     /// The actuated joints, in order.
     pub fn joints(&self) -> &[JointSpec] {
         &self.joints
+    }
+
+    /// Whether valve `valve` runs its pressure loop ([`runs_pressure_loop`]).
+    pub fn runs_pressure_loop(&self, valve: usize) -> bool {
+        let joint = self.joints.iter().find(|j| j.valves.contains(&valve));
+        runs_pressure_loop(
+            self.valves[valve].params.control,
+            joint.map(|j| &j.actuator),
+        )
     }
 
     /// The bank's tick rate, Hz.

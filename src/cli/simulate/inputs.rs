@@ -17,7 +17,7 @@ use super::csv::RowColumns;
 use super::ticks::{ProfileCommand, ProfileDriver, Setpoints};
 use crate::cli::profile::{Profile, ProfileError};
 use crate::model::{
-    Actuator, Bank, BankSpec, ControlMode, JointTarget, Motion, SetpointOutcome, CENTRE_VOLTAGE,
+    Bank, BankSpec, ControlMode, JointTarget, Motion, SetpointOutcome, CENTRE_VOLTAGE,
 };
 
 /// A profile that does not fit its setpoint.
@@ -175,25 +175,13 @@ impl Input {
     }
 }
 
-/// Whether valve `valve` of `spec`'s bank holds a pressure setpoint
-/// ([`Bank::pressure_setpoints`]): in `pressure` control, or in `position` control on a
-/// muscle pair (whose servo works through its valves' pressure loops).
-fn holds_pressure(spec: &BankSpec, valve: usize) -> bool {
-    match spec.valves()[valve].params.control {
-        ControlMode::Voltage => false,
-        ControlMode::Pressure => true,
-        ControlMode::Position => (spec.joints().iter())
-            .any(|j| j.valves.contains(&valve) && matches!(j.actuator, Actuator::MusclePair(_))),
-    }
-}
-
 /// What valve `valve`'s CSV rows carry besides its output ([`RowColumns`]): its joint's
 /// state, its pressure setpoint if it holds one, its joint's target in `position` control.
 pub fn row_columns(spec: &BankSpec, valve: usize) -> RowColumns {
     let joint = (spec.joints().iter()).position(|j| j.valves.contains(&valve));
     RowColumns {
         motion: joint.and_then(|j| spec.joints()[j].actuator.motion()),
-        pressure_setpoint: holds_pressure(spec, valve),
+        pressure_setpoint: spec.runs_pressure_loop(valve),
         target: joint.is_some_and(|j| Setpoint::of_joint(spec, j).is_some()),
     }
 }
