@@ -26,6 +26,7 @@
 
 pub mod pressure;
 pub mod servo;
+pub mod trajectory;
 
 use strum::IntoStaticStr;
 
