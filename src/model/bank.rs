@@ -201,6 +201,13 @@ impl Bank {
         self.params[valve].control
     }
 
+    /// Whether valve `valve` takes voltage commands ([`Bank::command`]): only in `voltage`
+    /// mode; in the others a loop sets its voltage every step, overwriting any command, so a
+    /// shell refuses commands to it and a replay skips them.
+    pub fn takes_voltage(&self, valve: usize) -> bool {
+        self.control(valve) == ControlMode::Voltage
+    }
+
     /// Whether joint `joint`'s servo drives its valves.
     pub fn is_position_controlled(&self, joint: usize) -> bool {
         self.control(self.joints[joint].valves[0]) == ControlMode::Position

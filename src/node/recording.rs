@@ -445,6 +445,7 @@ impl<W: Write + Seek> Writer<W> {
         match r.event {
             Event::Tick(_) | Event::Joint(_) => {}
             Event::Command(c) if c.array => {} // Recorded as its array.
+            Event::Setpoint(_) => {}
             Event::Command(c) => self.recorder.valve_command(
                 valve,
                 &CommandRecord {

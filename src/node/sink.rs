@@ -2,7 +2,7 @@
 //!
 //! The loop hands every [`Event`] to an optional [`Sink`] for publishing on ROS (outputs only)
 //! and to the recording's two sinks ([`RecordSinks`]): one for the run's inputs (commands,
-//! parameter changes, watchdog trips, resets), which replay needs and which is large enough
+//! pressure setpoints and joint targets, parameter changes, watchdog trips, resets), which replay needs and which is large enough
 //! never to fill, and one for its outputs, which replay recomputes and which may be thinned.
 //! A sink is a bounded lock-free queue; the loop only ever calls [`Sink::offer`], so a slow
 //! consumer can never stall it: an event that does not fit is dropped and counted in
@@ -40,7 +40,7 @@ use std::time::Duration;
 
 use crossbeam_queue::ArrayQueue;
 
-use crate::model::{CommandOutcome, JointState, Output, ParamValue};
+use crate::model::{CommandOutcome, JointState, JointTarget, Output, ParamValue, SetpointOutcome};
 use crate::msgs::Time;
 
 /// One output tick of the model.
@@ -71,6 +71,31 @@ pub struct CommandEvent {
     pub array: bool,
 }
 
+/// A closed-loop setpoint: a valve's pressure or a joint's target.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Setpoint {
+    /// Valve `valve` (bank index), in `pressure` mode, holds chamber A at `pa`, Pa absolute.
+    Pressure { valve: usize, pa: f64 },
+    /// Joint `joint` (index among the actuated joints), in `position` mode, goes to `target`.
+    Target { joint: usize, target: JointTarget },
+}
+
+/// A setpoint handed to the bank (`pressure_setpoint(s)`, `joint_commands`, `~/step`, a
+/// trajectory): an input, recorded for replay like a command.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SetpointEvent {
+    /// When the node received it (system time).
+    pub receive_time: Time,
+    /// The sender's source timestamp, if DDS carried one.
+    pub source_time: Option<Time>,
+    /// As received (may be NaN, out of range, for a valve or joint in another mode).
+    pub setpoint: Setpoint,
+    /// The output tick at which it takes effect.
+    pub effective_tick: u64,
+    /// What the bank did with it.
+    pub outcome: SetpointOutcome,
+}
+
 /// One output tick of an actuated joint (after its valves' ticks of the same tick).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct JointEvent {
@@ -98,6 +123,7 @@ pub enum Event {
     Tick(TickEvent),
     Joint(JointEvent),
     Command(CommandEvent),
+    Setpoint(SetpointEvent),
     ParamChange(ParamChangeEvent),
     /// A `command_voltages` array as received, before the commands it gave (none when its
     /// length was not the bank's).
@@ -161,6 +187,7 @@ impl Steps {
             Event::Tick(t) => t.output.tick,
             Event::Joint(j) => j.tick,
             Event::Command(c) => c.effective_tick,
+            Event::Setpoint(s) => s.effective_tick,
             Event::ParamChange(p) => p.effective_tick,
             Event::CommandArray { effective_tick, .. }
             | Event::WatchdogTrip { effective_tick, .. } => *effective_tick,

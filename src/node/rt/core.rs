@@ -4,8 +4,8 @@
 //! knows no ROS: the shell turns its parameters into them.
 //!
 //! The driver ([`super::Loop`]) asks [`Core::poll_timeout`] for the next deadline, waits for
-//! it, hands over the inputs that arrived ([`Core::command`], [`Core::configure`],
-//! [`Core::reset`]) and then calls [`Core::handle_timeout`] with the time it woke. Every call
+//! it, hands over the inputs that arrived ([`Core::command`], [`Core::pressure`],
+//! [`Core::target`], [`Core::configure`], [`Core::reset`]) and then calls [`Core::handle_timeout`] with the time it woke. Every call
 //! appends what it produced to an [`Effect`] buffer the caller owns and empties; the totals for
 //! `/diagnostics` are in [`Core::counts`]. No clock, thread, atomic, channel or syscall here, so
 //! the tests below drive it with simulated time.
@@ -20,12 +20,14 @@ use strum::{Display, EnumString, IntoStaticStr, VariantNames};
 
 use crate::model::{
     ActuatorError, Bank, BankError, BankSpec, Change, CommandOutcome, ConfigError, Events,
-    JointState, Output, ParamValue,
+    JointState, JointTarget, Output, ParamValue, SetpointOutcome,
 };
 use crate::msgs::Time;
 
 use super::super::seam::Seam;
-use super::super::sink::{CommandEvent, Event, JointEvent, ParamChangeEvent, TickEvent};
+use super::super::sink::{
+    CommandEvent, Event, JointEvent, ParamChangeEvent, Setpoint, SetpointEvent, TickEvent,
+};
 
 /// A stall longer than this is not caught up: the loop skips ahead and counts missed ticks.
 pub const RESYNC_AFTER: Duration = Duration::from_millis(100);
@@ -156,9 +158,21 @@ pub struct LoopCounts {
     /// Ticks skipped when resynchronising after a stall.
     pub missed_ticks: u64,
     pub commands: u64,
+    /// Voltage commands refused because a loop drives the valve (`control` `pressure` or
+    /// `position`); counted in `commands` too.
+    pub commands_refused: u64,
     /// `command_voltages` arrays taken, and those refused for a length other than the bank's.
     pub command_arrays: u64,
     pub rejected_arrays: u64,
+    /// Pressure setpoints taken (as given or clamped), and those refused (not finite, valve
+    /// not in `pressure` mode); `pressure_setpoints` arrays refused for their length.
+    pub pressure_setpoints: u64,
+    pub pressure_setpoints_refused: u64,
+    pub rejected_pressure_arrays: u64,
+    /// Joint targets taken (as given or clamped), and those refused (not finite, unknown
+    /// joint, joint not in `position` mode).
+    pub targets: u64,
+    pub targets_refused: u64,
     /// The model's clamped and rejected setpoints, summed over the bank.
     pub clamped: u64,
     pub rejected: u64,
@@ -343,7 +357,8 @@ impl Core {
     }
 
     /// Hands a setpoint to its valve; an accepted one (re)arms the valve's watchdog and
-    /// releases its fail-safe. It takes effect at the next tick.
+    /// releases its fail-safe. It takes effect at the next tick. A valve that a loop drives
+    /// (`control` `pressure` or `position`) refuses it: counted, not handed on.
     pub fn command(&mut self, c: Command, out: &mut Vec<Effect>) {
         self.accept(c, false, out)
     }
@@ -353,9 +368,14 @@ impl Core {
         let Some(slot) = self.slots.get_mut(c.valve) else {
             return;
         };
-        let outcome = self.bank.command(c.valve, c.value);
         self.counts.commands += 1;
         slot.counts.commands += 1;
+        if !self.bank.takes_voltage(c.valve) {
+            // A loop drives it: the command would be overwritten before the next tick.
+            self.counts.commands_refused += 1;
+            return;
+        }
+        let outcome = self.bank.command(c.valve, c.value);
         if outcome != CommandOutcome::Rejected {
             slot.since_command = 0;
             slot.armed = true;
@@ -409,6 +429,104 @@ impl Core {
         for (valve, value) in commands {
             self.accept(Command { valve, value, ..c }, true, out);
         }
+    }
+
+    /// Hands pressure setpoint `pa` (Pa absolute) to valve `valve` in `pressure` mode,
+    /// effective from the next tick (received at `receive_time`, sent at `source_time`), and
+    /// counts it: taken (as given or clamped to [exhaust, supply]) or refused (not finite,
+    /// the valve in another mode, no such valve). The setpoint goes to the sinks as an input.
+    pub fn pressure(
+        &mut self,
+        valve: usize,
+        pa: f64,
+        receive_time: Time,
+        source_time: Option<Time>,
+        out: &mut Vec<Effect>,
+    ) -> SetpointOutcome {
+        let outcome = match valve < self.bank.len() {
+            true => self.bank.set_pressure(valve, pa),
+            false => SetpointOutcome::WrongMode,
+        };
+        let counts = &mut self.counts;
+        match taken(outcome) {
+            true => counts.pressure_setpoints += 1,
+            false => counts.pressure_setpoints_refused += 1,
+        }
+        let setpoint = Setpoint::Pressure { valve, pa };
+        self.emit_setpoint(setpoint, outcome, receive_time, source_time, out);
+        outcome
+    }
+
+    /// `pressure_setpoints`: one pressure setpoint per valve in bank order, NaN keeping that
+    /// valve's ([`Core::pressure`] for each other value); an array of another length is
+    /// refused as a whole and counted. Returns whether it had the bank's length.
+    pub fn pressure_all(
+        &mut self,
+        values: &[f64],
+        receive_time: Time,
+        source_time: Option<Time>,
+        out: &mut Vec<Effect>,
+    ) -> bool {
+        if values.len() != self.slots.len() {
+            self.counts.rejected_pressure_arrays += 1;
+            return false;
+        }
+        for (valve, &pa) in values.iter().enumerate().filter(|(_, v)| !v.is_nan()) {
+            self.pressure(valve, pa, receive_time, source_time, out);
+        }
+        true
+    }
+
+    /// Hands target `t` to joint `joint` (index among the actuated joints) in `position`
+    /// mode, effective from the next tick; it holds until the next. Counted as
+    /// [`Core::pressure`] counts setpoints (refused: a value not finite, the joint in another
+    /// mode, no such joint) and handed to the sinks as an input.
+    pub fn target(
+        &mut self,
+        joint: usize,
+        t: JointTarget,
+        receive_time: Time,
+        source_time: Option<Time>,
+        out: &mut Vec<Effect>,
+    ) -> SetpointOutcome {
+        let outcome = match joint < self.bank.joints().len() {
+            true => self.bank.set_target(joint, t),
+            false => SetpointOutcome::WrongMode,
+        };
+        self.count_target(taken(outcome));
+        let setpoint = Setpoint::Target { joint, target: t };
+        self.emit_setpoint(setpoint, outcome, receive_time, source_time, out);
+        outcome
+    }
+
+    /// Counts a target the shell refused before it reached the bank (a joint name it does
+    /// not know).
+    pub fn refuse_target(&mut self) {
+        self.count_target(false);
+    }
+
+    fn count_target(&mut self, taken: bool) {
+        match taken {
+            true => self.counts.targets += 1,
+            false => self.counts.targets_refused += 1,
+        }
+    }
+
+    fn emit_setpoint(
+        &self,
+        setpoint: Setpoint,
+        outcome: SetpointOutcome,
+        receive_time: Time,
+        source_time: Option<Time>,
+        out: &mut Vec<Effect>,
+    ) {
+        out.push(Effect::Bank(Event::Setpoint(SetpointEvent {
+            receive_time,
+            source_time,
+            setpoint,
+            effective_tick: self.last_tick + 1,
+            outcome,
+        })));
     }
 
     /// Puts a validated update in force from the next tick, announcing each of its changes;
@@ -602,6 +720,14 @@ impl Events for TickEffects<'_> {
         });
         self.out.push(Effect::Bank(event));
     }
+}
+
+/// Whether the bank took a setpoint (as given or clamped).
+fn taken(outcome: SetpointOutcome) -> bool {
+    matches!(
+        outcome,
+        SetpointOutcome::Accepted | SetpointOutcome::Clamped
+    )
 }
 
 /// Wall time between ticks in the configured mode; `None` when the loop does not wait.

@@ -51,7 +51,7 @@ use futures::StreamExt;
 use ros2_client::Subscription;
 use tokio::sync::oneshot;
 
-use crate::model::BankSpec;
+use crate::model::{BankSpec, JointTarget};
 use crate::msgs::{Float64, Float64MultiArray, Time};
 
 pub use self::core::{
@@ -87,6 +87,19 @@ pub enum Control {
     Command(Command),
     /// `command_voltages`: one setpoint per valve (NaN keeps one); `command.valve` unused.
     CommandAll { values: Vec<f64>, command: Command },
+    /// A pressure setpoint, Pa, from `pressure_setpoint` (or a valve's
+    /// `name/pressure_setpoint`).
+    Pressure(Command),
+    /// `pressure_setpoints`: one pressure setpoint per valve (NaN keeps one); `command.valve`
+    /// and `command.value` unused.
+    PressureAll { values: Vec<f64>, command: Command },
+    /// Joint targets (`joint_commands`): (joint index, target), and how many entries named
+    /// no joint of the bank (refused, counted); `command` carries the times only.
+    Targets {
+        targets: Vec<(usize, JointTarget)>,
+        unknown: usize,
+        command: Command,
+    },
     /// A validated update of the settings and plants.
     Config(Box<Update>),
     /// Return the model to its initial state; replies with the last tick before the reset.
@@ -300,6 +313,25 @@ impl Loop {
         match c {
             Control::Command(c) => self.core.command(c, out),
             Control::CommandAll { values, command } => self.core.command_all(values, command, out),
+            Control::Pressure(c) => {
+                self.core
+                    .pressure(c.valve, c.value, c.receive_time, c.source_time, out);
+            }
+            Control::PressureAll { values, command: c } => {
+                self.core
+                    .pressure_all(&values, c.receive_time, c.source_time, out);
+            }
+            Control::Targets {
+                targets,
+                unknown,
+                command: c,
+            } => {
+                for (joint, t) in targets {
+                    self.core
+                        .target(joint, t, c.receive_time, c.source_time, out);
+                }
+                (0..unknown).for_each(|_| self.core.refuse_target());
+            }
             Control::Config(update) => self.core.configure(*update, out),
             Control::Reset(reply) => {
                 let after_tick = self.core.reset(out);

@@ -923,3 +923,163 @@ fn a_requested_state_comes_after_the_steps_outputs_and_is_the_banks() {
     core.step_tick(&mut out);
     assert_eq!(seams(&out), 0, "one state per request");
 }
+
+/// The cylinder core with its valve in `control` mode.
+fn controlled_cylinder(control: crate::model::ControlMode) -> Core {
+    let cylinder = JointDraft {
+        name: "cylinder".into(),
+        valves: vec![String::new()],
+        actuator: table::actuator_of("cylinder").unwrap(),
+    };
+    let spec = bank(
+        &[""],
+        |_, p| (p.substeps, p.chambers, p.control) = (10, 2, control),
+        vec![cylinder],
+    );
+    core_of(&spec, ClockMode::Lockstep, |_| {})
+}
+
+/// The setpoint events of `out`: (setpoint, effective tick, outcome).
+fn setpoints(out: &[Effect]) -> Vec<(Setpoint, u64, SetpointOutcome)> {
+    out.iter()
+        .filter_map(|e| match e {
+            Effect::Bank(Event::Setpoint(s)) => Some((s.setpoint, s.effective_tick, s.outcome)),
+            _ => None,
+        })
+        .collect()
+}
+
+#[test]
+fn a_target_drives_a_position_joint_is_counted_and_handed_on_as_an_input() {
+    use crate::model::ControlMode;
+    let mut c = controlled_cylinder(ControlMode::Position);
+    let mut out = Vec::new();
+    let t = JointTarget {
+        position: 0.05,
+        ..JointTarget::default()
+    };
+    assert_eq!(
+        c.target(0, t, Time::default(), None, &mut out),
+        SetpointOutcome::Accepted
+    );
+    let nan = JointTarget {
+        velocity: f64::INFINITY,
+        ..t
+    };
+    let refused = c.target(0, nan, Time::default(), None, &mut out);
+    assert_eq!(refused, SetpointOutcome::Rejected);
+    assert_eq!(
+        c.target(7, t, Time::default(), None, &mut out),
+        SetpointOutcome::WrongMode,
+        "no joint 7"
+    );
+    c.refuse_target();
+    assert_eq!(
+        setpoints(&out),
+        vec![
+            (
+                Setpoint::Target {
+                    joint: 0,
+                    target: t
+                },
+                1,
+                SetpointOutcome::Accepted
+            ),
+            (
+                Setpoint::Target {
+                    joint: 0,
+                    target: nan
+                },
+                1,
+                SetpointOutcome::Rejected
+            ),
+            (
+                Setpoint::Target {
+                    joint: 7,
+                    target: t
+                },
+                1,
+                SetpointOutcome::WrongMode
+            ),
+        ]
+    );
+    assert_eq!((c.counts().targets, c.counts().targets_refused), (1, 3));
+    c.begin_step(f64::NAN, 300, Time::default(), &mut out)
+        .unwrap();
+    for _ in 0..300 {
+        c.step_tick(&mut out);
+    }
+    let x = joint_ticks(&out).last().unwrap().2.position;
+    assert!(x > 0.0, "the servo moved the piston out: {x}");
+    assert_eq!(c.bank().targets().next(), Some(t));
+}
+
+#[test]
+fn a_voltage_command_to_a_valve_a_loop_drives_is_refused_and_counted_not_overwritten() {
+    use crate::model::ControlMode;
+    let mut c = controlled_cylinder(ControlMode::Position);
+    let mut out = Vec::new();
+    c.command(command(f64::NAN), &mut out);
+    c.command_all(vec![12.0], command(f64::NAN), &mut out);
+    let commands = out
+        .iter()
+        .filter(|e| {
+            matches!(
+                e,
+                Effect::Valve {
+                    event: Event::Command(_),
+                    ..
+                }
+            )
+        })
+        .count();
+    assert_eq!(commands, 0, "no command reached the bank");
+    assert_eq!((c.counts().commands, c.counts().commands_refused), (2, 2));
+    c.begin_step(f64::NAN, 1, Time::default(), &mut out)
+        .unwrap();
+    c.step_tick(&mut out);
+    let o = ticks(&out)[0].output;
+    assert_eq!((o.rejected_commands, o.clamped_commands), (0, 0));
+}
+
+#[test]
+fn pressure_setpoints_take_one_per_valve_nan_keeps_and_a_wrong_length_is_refused() {
+    use crate::model::ControlMode;
+    let spec = bank(
+        &["a", "b"],
+        |_, p| p.control = ControlMode::Pressure,
+        vec![],
+    );
+    let mut c = core_of(&spec, ClockMode::Lockstep, |_| {});
+    let mut out = Vec::new();
+    assert!(c.pressure_all(&[3e5, f64::NAN], Time::default(), None, &mut out));
+    assert!(!c.pressure_all(&[3e5], Time::default(), None, &mut out));
+    let outcome = c.pressure(1, 1e9, Time::default(), None, &mut out);
+    assert_eq!(outcome, SetpointOutcome::Clamped);
+    let refused = c.pressure(1, f64::INFINITY, Time::default(), None, &mut out);
+    assert_eq!(refused, SetpointOutcome::Rejected);
+    let counts = c.counts();
+    assert_eq!(
+        (
+            counts.pressure_setpoints,
+            counts.pressure_setpoints_refused,
+            counts.rejected_pressure_arrays
+        ),
+        (2, 1, 1)
+    );
+    assert_eq!(setpoints(&out).len(), 3);
+    let supply = c.bank().params()[1].supply_pressure;
+    let held: Vec<f64> = c.bank().pressure_setpoints().collect();
+    assert_eq!(held, [3e5, supply]);
+    c.begin_step(f64::NAN, 200, Time::default(), &mut out)
+        .unwrap();
+    for _ in 0..200 {
+        c.step_tick(&mut out);
+    }
+    let last = c.last_step().unwrap().output;
+    assert!(
+        last.pressure_a > 1.5e5,
+        "the loop filled chamber A: {}",
+        last.pressure_a
+    );
+}
