@@ -2,6 +2,8 @@
 //! definition texts. `msg/*.msg` is the single source of truth for valve_sim_msgs; the
 //! tests in this module check the structs against it.
 
+pub mod control;
+
 use serde::{Deserialize, Serialize};
 
 /// builtin_interfaces/msg/Time.

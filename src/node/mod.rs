@@ -20,6 +20,7 @@
 
 pub mod diagnostics;
 pub mod dispose;
+pub mod follow;
 pub mod log;
 pub mod params;
 pub mod publish;
@@ -579,14 +580,24 @@ fn spawn_tasks(
             counters.commands_dropped.clone(),
         ));
     }
-    let tasks = services::create(
+    let mut tasks = Vec::new();
+    if diag.params.config().actuated().next().is_some() {
+        tasks.extend(follow::create(
+            node,
+            &ros.resolve("~/follow_joint_trajectory"),
+            diag.params.clone(),
+            control.clone(),
+            diag.params.log.clone(),
+        )?);
+    }
+    tasks.extend(services::create(
         node,
         &|n| ros.resolve(n),
         diag.params.clone(),
         control,
         diag.params.log.clone(),
         ros.node_name.clone(),
-    )?;
+    )?);
     for t in tasks {
         runtime.spawn(t);
     }

@@ -398,6 +398,13 @@ impl Trajectory {
         self.kinds[point]
     }
 
+    /// The point the trajectory heads for at `t` (the last one from its time on).
+    pub fn heading_for(&self, t: f64) -> usize {
+        self.times
+            .partition_point(|&k| k <= t)
+            .min(self.times.len() - 1)
+    }
+
     /// Samples every joint at `t` s since the start into `out` (one per joint), the first
     /// segment starting from `start` (each joint's state at the start; module docs).
     ///

@@ -147,6 +147,8 @@ pub enum Effect {
     Bank(Event),
     /// Send a rosout notice.
     Notice(Notice),
+    /// Tell the action server how its goal runs ([`follow`]).
+    Follow(follow::Report),
 }
 
 /// Totals since start, for `/diagnostics`.
@@ -248,6 +250,8 @@ pub struct Core {
     counts: LoopCounts,
     /// A split recording's seam, asked for by the recording thread.
     seam: Option<Arc<Seam>>,
+    /// The `~/follow_joint_trajectory` goal being run.
+    follow: Option<follow::Active>,
 }
 
 impl Core {
@@ -279,6 +283,7 @@ impl Core {
             clock_ticks: 0,
             counts: LoopCounts::default(),
             seam: None,
+            follow: None,
         }
     }
 
@@ -564,6 +569,7 @@ impl Core {
     /// tick 1 again (the simulated clock runs on). Returns the last tick before the reset.
     pub fn reset(&mut self, out: &mut Vec<Effect>) -> u64 {
         let after_tick = self.last_tick;
+        self.end_follow(follow::Ending::Reset, out);
         self.bank.reset();
         for slot in &mut self.slots {
             slot.since_command = 0;
@@ -633,6 +639,7 @@ impl Core {
                 Time::from_nanos((self.clock_ticks as f64 * 1e9 / rate_hz).round() as i64)
             }
         };
+        self.follow_tick(stamp, out);
         // The valves step together: this is tick `last_tick + 1` of each.
         let effective_tick = self.last_tick + 1;
         let watchdogs = &self.settings.watchdogs;
@@ -763,6 +770,8 @@ fn output_is_finite(o: &Output) -> bool {
     .chain(o.edge_mass_flow.iter())
     .all(|x| x.is_finite())
 }
+
+pub mod follow;
 
 #[cfg(test)]
 pub(crate) mod tests;

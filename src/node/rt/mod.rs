@@ -54,6 +54,7 @@ use tokio::sync::oneshot;
 use crate::model::{BankSpec, JointTarget};
 use crate::msgs::{Float64, Float64MultiArray, Time};
 
+pub use self::core::follow::{Ending, Feedback, Goal, Report, FEEDBACK_HZ};
 pub use self::core::{
     ClockMode, Command, Core, Effect, LoopCounts, Notice, Now, Settings, StepError, Update,
     ValveCounts, MAX_STEP_TICKS, RESYNC_AFTER,
@@ -100,6 +101,14 @@ pub enum Control {
         unknown: usize,
         command: Command,
     },
+    /// `~/follow_joint_trajectory`: run a goal (preempting the active one), reporting to
+    /// `reports`.
+    Follow {
+        goal: Box<Goal>,
+        reports: tokio::sync::mpsc::Sender<Report>,
+    },
+    /// `~/follow_joint_trajectory`: cancel goal `id` if it runs.
+    CancelFollow { id: u64 },
     /// A validated update of the settings and plants.
     Config(Box<Update>),
     /// Return the model to its initial state; replies with the last tick before the reset.
@@ -131,6 +140,8 @@ struct Outlets {
     stats: Arc<LoopStats>,
     /// `lockstep`: wait for room in the sinks instead of dropping (no deadline to keep).
     wait: bool,
+    /// The action server's reports ([`Control::Follow`]); a full queue drops a report.
+    follow: Option<tokio::sync::mpsc::Sender<Report>>,
 }
 
 impl Outlets {
@@ -147,6 +158,11 @@ impl Outlets {
                 Effect::Valve { valve, event } => self.sinks.emit(Some(valve), event, self.wait),
                 Effect::Bank(event) => self.sinks.emit(None, event, self.wait),
                 Effect::Notice(n) => self.notify(LoopNotice::Core(n)),
+                Effect::Follow(r) => {
+                    if let Some(tx) = &self.follow {
+                        let _ = tx.try_send(r);
+                    }
+                }
             }
         }
     }
@@ -202,6 +218,7 @@ impl Loop {
                 notices,
                 stats,
                 wait,
+                follow: None,
             },
             control,
             stop,
@@ -332,6 +349,11 @@ impl Loop {
                 }
                 (0..unknown).for_each(|_| self.core.refuse_target());
             }
+            Control::Follow { goal, reports } => {
+                self.core.follow(*goal, out);
+                self.outlets.follow = Some(reports);
+            }
+            Control::CancelFollow { id } => self.core.cancel_follow(id, out),
             Control::Config(update) => self.core.configure(*update, out),
             Control::Reset(reply) => {
                 let after_tick = self.core.reset(out);

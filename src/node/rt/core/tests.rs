@@ -925,7 +925,7 @@ fn a_requested_state_comes_after_the_steps_outputs_and_is_the_banks() {
 }
 
 /// The cylinder core with its valve in `control` mode.
-fn controlled_cylinder(control: crate::model::ControlMode) -> Core {
+pub(crate) fn controlled_cylinder(control: crate::model::ControlMode) -> Core {
     let cylinder = JointDraft {
         name: "cylinder".into(),
         valves: vec![String::new()],
