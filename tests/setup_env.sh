@@ -17,6 +17,7 @@
 # Cache layout (VALVE_SIM_CACHE, default ~/.cache/valve_sim), DISTRO- is empty for Kilted:
 #   venv-DISTRO-<hash of requirements[-DISTRO].txt and the interpreter>/   stamp .valve_sim_ok
 #   msgs-DISTRO-<hash of package.xml, CMakeLists.txt, msg/, srv/ and the venv>/install/  stamp .ok
+#   control-msgs-DISTRO-<hash of the control_msgs commit, tests/interfaces/control_msgs/, the venv>/install/
 # Concurrent runs (several worktrees) serialise on flock files in the cache.
 
 VS_REPO=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
@@ -90,15 +91,18 @@ vs_distro_paths() {
     } | sha256sum | cut -c1-16)
     VS_D_MSGS_DIR=$VALVE_SIM_CACHE/msgs-$VS_D_TAG$msgs_key
     prefix=$VS_D_MSGS_DIR/install
+    vs_control_msgs_paths "$distro" "$venv_key"
+    local control=${VS_D_CONTROL_DIR:+$VS_D_CONTROL_DIR/install}
     VS_D_ENV=(
         "VALVE_SIM_PEER_DISTRO=$distro"
         "VALVE_SIM_VENV=$VS_D_VENV"
         "VALVE_SIM_MSGS_PREFIX=$prefix"
+        "VALVE_SIM_CONTROL_MSGS_PREFIX=$control"
         "VALVE_SIM_BIN=$(vs_distro_bin "$distro")"
         "VALVE_SIM_REPO=$VS_REPO"
-        "PYTHONPATH=$prefix/lib/python$VS_PYVER/site-packages${PYTHONPATH:+:$PYTHONPATH}"
-        "LD_LIBRARY_PATH=$prefix/lib${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
-        "AMENT_PREFIX_PATH=$prefix:$VS_D_VENV"
+        "PYTHONPATH=$prefix/lib/python$VS_PYVER/site-packages${control:+:$control/lib/python$VS_PYVER/site-packages}${PYTHONPATH:+:$PYTHONPATH}"
+        "LD_LIBRARY_PATH=$prefix/lib${control:+:$control/lib}${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
+        "AMENT_PREFIX_PATH=$prefix${control:+:$control}:$VS_D_VENV"
         "RMW_IMPLEMENTATION=rmw_fastrtps_cpp"
         "PYTHONDONTWRITEBYTECODE=1"
     )
@@ -243,6 +247,102 @@ Step.Request(); Step.Response()
     touch "$dir/.ok"
 }
 
+# control_msgs is not on PyPI. The action tests (tests/python/test_follow_trajectory.py) need
+# its FollowJointTrajectory action and the tolerance messages it uses, built with DISTRO's rosidl
+# from the published definitions: VALVE_SIM_CONTROL_MSGS_GIT names a git repository of
+# https://github.com/ros-controls/control_msgs (a clone or a bare mirror with the branches
+# humble, jazzy and master; master is Kilted's); there is no default. Only those three
+# definitions are built (tests/interfaces/control_msgs/ is the package around them), into
+# $VALVE_SIM_CACHE/control-msgs-DISTRO-<hash of the branch's commit, that package and the venv>.
+# Without a repository VALVE_SIM_CONTROL_MSGS_PREFIX is empty and the action tests skip and say
+# why.
+VS_CONTROL_MSGS_FILES="action/FollowJointTrajectory.action msg/JointTolerance.msg msg/JointComponentTolerance.msg"
+
+# The control_msgs branch of DISTRO.
+vs_control_msgs_branch() {
+    case $1 in
+    humble | jazzy) echo "$1" ;;
+    *) echo master ;;
+    esac
+}
+
+# The git dir of VALVE_SIM_CONTROL_MSGS_GIT (a clone's .git or a bare repository), or nothing.
+vs_control_msgs_git() {
+    local git=${VALVE_SIM_CONTROL_MSGS_GIT:-}
+    [ -n "$git" ] || return 0
+    [ -d "$git/.git" ] && git=$git/.git
+    git --git-dir="$git" rev-parse --verify -q HEAD >/dev/null 2>&1 && echo "$git"
+    return 0
+}
+
+# Sets VS_D_CONTROL_DIR (empty without a repository or the branch) for DISTRO and its venv key.
+vs_control_msgs_paths() {
+    local distro=$1 venv_key=$2 git commit key
+    VS_D_CONTROL_DIR=""
+    git=$(vs_control_msgs_git)
+    [ -n "$git" ] || return 0
+    commit=$(git --git-dir="$git" rev-parse -q --verify "$(vs_control_msgs_branch "$distro")^{commit}") || return 0
+    key=$({
+        echo "$commit $venv_key"
+        cat "$VS_REPO"/tests/interfaces/control_msgs/*
+    } | sha256sum | cut -c1-16)
+    VS_D_CONTROL_DIR=$VALVE_SIM_CACHE/control-msgs-$VS_D_TAG$key
+}
+
+# Builds control_msgs' definitions into VS_D_CONTROL_DIR with VS_D_VENV's rosidl.
+vs_build_control_msgs_locked() {
+    local distro=$1 dir=$VS_D_CONTROL_DIR venv=$VS_D_VENV git branch f
+    [ -f "$dir/.ok" ] && return 0
+    git=$(vs_control_msgs_git)
+    branch=$(vs_control_msgs_branch "$distro")
+    vs_log "building control_msgs ($branch: ${VS_CONTROL_MSGS_FILES// /, }) into $dir"
+    rm -rf "$dir"
+    mkdir -p "$dir/src"
+    cp "$VS_REPO"/tests/interfaces/control_msgs/* "$dir/src/"
+    for f in $VS_CONTROL_MSGS_FILES; do
+        mkdir -p "$dir/src/$(dirname "$f")"
+        git --git-dir="$git" show "$branch:control_msgs/$f" >"$dir/src/$f" || return 1
+    done
+    if ! (
+        export CMAKE_PREFIX_PATH=$venv AMENT_PREFIX_PATH=$venv PATH=$venv/bin:$PATH
+        cmake -S "$dir/src" -B "$dir/build" -DCMAKE_INSTALL_PREFIX="$dir/install" \
+            -DPython3_EXECUTABLE="$venv/bin/python" -DBUILD_TESTING=OFF &&
+            cmake --build "$dir/build" --target install -j "$(nproc)"
+    ) >"$dir/build.log" 2>&1; then
+        tail -n 40 "$dir/build.log" >&2
+        mv "$dir/build.log" "$VALVE_SIM_CACHE/control-msgs-${VS_D_TAG}last-failure.log"
+        rm -rf "$dir"
+        vs_die "building control_msgs failed (log: $VALVE_SIM_CACHE/control-msgs-${VS_D_TAG}last-failure.log)"
+        return 1
+    fi
+    env "${VS_D_ENV[@]}" "$venv/bin/python" -c '
+from rclpy.serialization import deserialize_message, serialize_message
+from control_msgs.action import FollowJointTrajectory
+g = FollowJointTrajectory.Goal()
+g.trajectory.joint_names = ["elbow"]
+assert deserialize_message(serialize_message(g), FollowJointTrajectory.Goal).trajectory.joint_names == ["elbow"]
+' || {
+        rm -rf "$dir"
+        vs_die "the built control_msgs does not import"
+        return 1
+    }
+    rm -rf "$dir/build" "$dir/src"
+    touch "$dir/.ok"
+}
+
+# control_msgs for DISTRO, if VALVE_SIM_CONTROL_MSGS_GIT has its branch (else the action tests
+# skip).
+vs_setup_control_msgs() {
+    local distro=$1
+    if [ -z "$VS_D_CONTROL_DIR" ]; then
+        vs_log "control_msgs ($distro): VALVE_SIM_CONTROL_MSGS_GIT is not set or lacks branch $(vs_control_msgs_branch "$distro") (a clone of github.com/ros-controls/control_msgs): the action tests skip"
+        return 0
+    fi
+    [ -f "$VS_D_CONTROL_DIR/.ok" ] || vs_locked "control-msgs${VS_D_TAG:+-${VS_D_TAG%-}}" vs_build_control_msgs_locked "$distro" || return 1
+    touch "$VS_D_CONTROL_DIR/.ok"
+    vs_log "control_msgs ($distro): $VS_D_CONTROL_DIR/install"
+}
+
 # Step 3: valve_sim_msgs for DISTRO (default Kilted; rebuilt whenever package.xml,
 # CMakeLists.txt, msg/, srv/ or the venv change).
 vs_setup_msgs() {
@@ -250,9 +350,10 @@ vs_setup_msgs() {
     vs_distro_paths "$distro" || return 1
     [ -f "$VS_D_MSGS_DIR/.ok" ] || vs_locked "msgs${VS_D_TAG:+-${VS_D_TAG%-}}" vs_build_msgs_locked || return 1
     touch "$VS_D_MSGS_DIR/.ok"
+    vs_setup_control_msgs "$distro" || return 1
     # Interface builds of old msg/ versions unused for a week go (each use touches its stamp).
     local stale
-    for stale in "$VALVE_SIM_CACHE"/msgs-*/.ok; do
+    for stale in "$VALVE_SIM_CACHE"/msgs-*/.ok "$VALVE_SIM_CACHE"/control-msgs-*/.ok; do
         [ -n "$(find "$stale" -mtime +7 2>/dev/null)" ] && rm -rf "$(dirname "$stale")"
     done
     vs_log "valve_sim_msgs ($distro): $VS_D_MSGS_DIR/install"

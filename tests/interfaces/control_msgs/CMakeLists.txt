@@ -1,0 +1,21 @@
+# The part of control_msgs the action tests use (FollowJointTrajectory and the tolerance
+# messages it is made of), built for a test peer by tests/setup_env.sh, which copies the
+# definitions of the distro's control_msgs branch next to this file. Not a part of valve_sim.
+cmake_minimum_required(VERSION 3.8)
+project(control_msgs)
+
+find_package(ament_cmake REQUIRED)
+find_package(rosidl_default_generators REQUIRED)
+find_package(action_msgs REQUIRED)
+find_package(builtin_interfaces REQUIRED)
+find_package(std_msgs REQUIRED)
+find_package(trajectory_msgs REQUIRED)
+
+rosidl_generate_interfaces(${PROJECT_NAME}
+  action/FollowJointTrajectory.action
+  msg/JointTolerance.msg
+  msg/JointComponentTolerance.msg
+  DEPENDENCIES action_msgs builtin_interfaces std_msgs trajectory_msgs)
+
+ament_export_dependencies(rosidl_default_runtime)
+ament_package()
