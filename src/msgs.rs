@@ -128,6 +128,7 @@ pub mod definitions {
     pub const CLOCK: &str = "builtin_interfaces/Time clock\n";
     pub const STEP_SRV: &str = include_str!("../srv/Step.srv");
     pub const SCHEDULE_EVENT: &str = include_str!("../msg/ScheduleEvent.msg");
+    pub const SETPOINT_EVENT: &str = include_str!("../msg/SetpointEvent.msg");
     pub const VALVE_STATE_ARRAY: &str = include_str!("../msg/ValveStateArray.msg");
     // std_msgs multi-arrays (comments of the upstream files left out).
     pub const FLOAT64_MULTI_ARRAY: &str = "MultiArrayLayout layout\nfloat64[] data\n";
@@ -152,6 +153,20 @@ pub struct ScheduleEvent {
     pub integer_value: i64,
     pub double_value: f64,
     pub string_value: String,
+}
+
+/// valve_sim_msgs/msg/SetpointEvent (msg/SetpointEvent.msg): one pressure setpoint or joint
+/// target of the replay schedule the recorder writes (src/record); never published on ROS.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct SetpointEvent {
+    pub kind: u8,
+    pub step: u64,
+    pub receive_time_ns: i64,
+    pub source_time_ns: i64,
+    pub index: u32,
+    pub value: f64,
+    pub velocity: f64,
+    pub effort: f64,
 }
 
 /// rosgraph_msgs/msg/Clock, published on `/clock` in the `sim` and `lockstep` clock modes.
@@ -400,6 +415,7 @@ mod tests {
         t.trace_simple_type::<StepResponse>().unwrap();
         t.trace_simple_type::<TriggerResponse>().unwrap();
         t.trace_simple_type::<ScheduleEvent>().unwrap();
+        t.trace_simple_type::<SetpointEvent>().unwrap();
         t.trace_simple_type::<ValveStateArray>().unwrap();
         t.trace_simple_type::<Float64MultiArray>().unwrap();
         t.trace_simple_type::<JointState>().unwrap();
@@ -431,6 +447,7 @@ mod tests {
         assert_matches(&reg, "FluidPressure", definitions::FLUID_PRESSURE);
         assert_matches(&reg, "Clock", definitions::CLOCK);
         assert_matches(&reg, "ScheduleEvent", definitions::SCHEDULE_EVENT);
+        assert_matches(&reg, "SetpointEvent", definitions::SETPOINT_EVENT);
         assert_matches(&reg, "ValveStateArray", definitions::VALVE_STATE_ARRAY);
         assert_matches(&reg, "Float64MultiArray", definitions::FLOAT64_MULTI_ARRAY);
         assert_matches(&reg, "JointState", definitions::JOINT_STATE);

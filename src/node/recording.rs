@@ -41,7 +41,7 @@ use crate::record::schema::Qos;
 use crate::record::split::SplitPolicy;
 use crate::record::{
     with_causes, CommandOrigin, CommandRecord, Error, Joints, RecordOptions, Recorder, RunInfo,
-    TopicNames, ValveRun,
+    SetpointEvent, TopicNames, ValveRun,
 };
 
 use ros2_client::ros2::LogLevel;
@@ -50,8 +50,8 @@ use super::log::Logger;
 use super::params::Config;
 use super::seam::{NodeSplit, Seam};
 use super::sink::{
-    Event, Level, RecordReceivers, RecordSinks, RecorderStatus, Routed, SharedRecorderStatus,
-    SinkReceiver,
+    Event, Level, RecordReceivers, RecordSinks, RecorderStatus, Routed, Setpoint,
+    SharedRecorderStatus, SinkReceiver,
 };
 
 /// Input events the record input queue holds: 0.78 s of a flood of 21 000 commands a second
@@ -445,7 +445,21 @@ impl<W: Write + Seek> Writer<W> {
         match r.event {
             Event::Tick(_) | Event::Joint(_) => {}
             Event::Command(c) if c.array => {} // Recorded as its array.
-            Event::Setpoint(_) => {}
+            Event::Setpoint(s) => {
+                let times = (
+                    s.receive_time.to_nanos(),
+                    s.source_time.map_or(0, |t| t.to_nanos()),
+                );
+                let ev = match s.setpoint {
+                    Setpoint::Pressure { valve, pa } => {
+                        SetpointEvent::pressure(step, times, valve as u32, pa)
+                    }
+                    Setpoint::Target { joint, target } => {
+                        SetpointEvent::target(step, times, joint as u32, &target)
+                    }
+                };
+                self.recorder.setpoint(&ev);
+            }
             Event::Command(c) => self.recorder.valve_command(
                 valve,
                 &CommandRecord {

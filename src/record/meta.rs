@@ -10,7 +10,9 @@ use std::collections::BTreeMap;
 use crate::model::actuator::table;
 use crate::model::params::ParamKind;
 use crate::model::spec::is_name_token;
-use crate::model::{param_specs, Actuator, ConfigError, JointSpec, ParamValue, ValveParams};
+use crate::model::{
+    param_specs, Actuator, ConfigError, ControlMode, JointSpec, ParamValue, ValveParams,
+};
 
 use super::topics::{Role, TerminalTopicNames, TopicNames};
 use super::Error;
@@ -429,6 +431,20 @@ impl RunInfo {
             }
         }
         Ok(())
+    }
+
+    /// Whether a loop drives a valve of the run (a valve's `control` is not `voltage`): its
+    /// file records the pressure setpoints and joint targets ([`Self::setpoint_topic`]).
+    pub fn has_loops(&self) -> bool {
+        (self.valves.iter()).any(|v| v.params.control != ControlMode::Voltage)
+    }
+
+    /// The channel of a run's pressure setpoints and joint targets
+    /// (`valve_sim_msgs/msg/SetpointEvent`), in the node's private namespace:
+    /// `<ns>/<node>/setpoint_schedule`.
+    pub fn setpoint_topic(&self) -> String {
+        let base = self.namespace.trim_end_matches('/');
+        format!("{base}/{}/setpoint_schedule", self.node_name)
     }
 
     /// The valves' names, in order.

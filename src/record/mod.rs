@@ -34,7 +34,8 @@ pub mod verify;
 pub use meta::{JointRun, Joints, RunInfo, ValveRun};
 pub use recorder::{Compression, RecordOptions, Recorder, RecorderStats};
 pub use topics::{
-    CommandOrigin, CommandRecord, Role, ScheduleEvent, TerminalRole, TerminalTopicNames, TopicNames,
+    CommandOrigin, CommandRecord, Role, ScheduleEvent, SetpointEvent, TerminalRole,
+    TerminalTopicNames, TopicNames,
 };
 
 /// Everything that can go wrong in the record layer: recording, reading, replaying.

@@ -13,6 +13,9 @@
 //! `states`. Without a terminal the file is exactly a single valve's recording, and the
 //! per-valve methods take valve index 0.
 //!
+//! A run with a valve in a closed-loop mode ([`RunInfo::has_loops`]) also records its pressure
+//! setpoints and joint targets as received ([`Recorder::setpoint`]) on its setpoint schedule.
+//!
 //! A run with actuated joints ([`RunInfo::joints`]) also records `joint_states`
 //! (`sensor_msgs/msg/JointState`, every joint every tick, [`Recorder::joint_states`]), which
 //! replay checks like the valves' outputs.
@@ -46,7 +49,9 @@ use crate::msgs::{
 use super::meta::{value_text, RunInfo, FINAL_METADATA, RUN_METADATA};
 use super::schema::{Qos, MESSAGE_ENCODING, PROFILE, SCHEMA_ENCODING};
 use super::start::{Start, CONTINUES, START_STATE};
-use super::topics::{CommandOrigin, CommandRecord, Role, ScheduleEvent, TerminalRole};
+use super::topics::{
+    CommandOrigin, CommandRecord, Role, ScheduleEvent, SetpointEvent, TerminalRole,
+};
 use super::{cdr, Error};
 
 /// Chunk compression.
@@ -241,6 +246,9 @@ pub struct Recorder<W: Write + Seek = SyncedFile> {
     states: ValveStateArray,
     /// The `joint_states` channel and message, reused (a run with actuated joints only).
     joints: Option<(u16, JointState)>,
+    /// The channel of the pressure setpoints and joint targets and its next MCAP sequence (a
+    /// run with loops only, [`RunInfo::has_loops`]).
+    setpoints: Option<(u16, u32)>,
     /// The `command_voltages` message, reused.
     voltages: Float64MultiArray,
     voltages_seq: u32,
@@ -401,6 +409,15 @@ impl<W: Write + Seek> Recorder<W> {
             }
             None => None,
         };
+        let setpoints = match info.has_loops() {
+            true => {
+                let ty = super::schema::MsgType::SetpointEvent;
+                let topic = info.setpoint_topic();
+                let id = add_channel(&mut writer, ty, &topic, Qos::DEFAULT).map_err(werr)?;
+                Some((id, 0))
+            }
+            false => None,
+        };
         writer
             .write_metadata(&Metadata {
                 name: RUN_METADATA.to_string(),
@@ -436,6 +453,7 @@ impl<W: Write + Seek> Recorder<W> {
             schedule_seq: vec![0; n],
             states,
             joints,
+            setpoints,
             voltages: Float64MultiArray::default(),
             voltages_seq: 0,
             param_changes: Vec::new(),
@@ -576,6 +594,21 @@ impl<W: Write + Seek> Recorder<W> {
             });
             self.schedule(valve, &ev);
         }
+    }
+
+    /// Record a pressure setpoint or joint target as received (also when the model limited or
+    /// refused it), in the run's setpoint schedule; a run without loops has none and records
+    /// nothing (every valve in `voltage` mode refuses it).
+    pub fn setpoint(&mut self, ev: &SetpointEvent) {
+        let Some((id, seq)) = self.setpoints else {
+            return;
+        };
+        if self.writer.is_none() {
+            return;
+        }
+        self.setpoints = Some((id, seq.wrapping_add(1)));
+        let publish = publish_time(ev.source_time_ns, ev.receive_time_ns);
+        self.write((id, seq, ev.receive_time_ns, publish), ev);
     }
 
     /// Record a parameter change of the single valve (see [`Self::valve_parameter`]).

@@ -19,6 +19,7 @@ pub enum MsgType {
     FluidPressure,
     ValveState,
     ScheduleEvent,
+    SetpointEvent,
     ValveStateArray,
     Float64MultiArray,
     JointState,
@@ -95,6 +96,7 @@ impl MsgType {
             MsgType::FluidPressure => "sensor_msgs/msg/FluidPressure",
             MsgType::ValveState => "valve_sim_msgs/msg/ValveState",
             MsgType::ScheduleEvent => "valve_sim_msgs/msg/ScheduleEvent",
+            MsgType::SetpointEvent => "valve_sim_msgs/msg/SetpointEvent",
             MsgType::ValveStateArray => "valve_sim_msgs/msg/ValveStateArray",
             MsgType::Float64MultiArray => "std_msgs/msg/Float64MultiArray",
             MsgType::JointState => "sensor_msgs/msg/JointState",
@@ -108,6 +110,7 @@ impl MsgType {
             MsgType::FluidPressure => definitions::FLUID_PRESSURE,
             MsgType::ValveState => definitions::VALVE_STATE,
             MsgType::ScheduleEvent => definitions::SCHEDULE_EVENT,
+            MsgType::SetpointEvent => definitions::SETPOINT_EVENT,
             MsgType::ValveStateArray => definitions::VALVE_STATE_ARRAY,
             MsgType::Float64MultiArray => definitions::FLOAT64_MULTI_ARRAY,
             MsgType::JointState => definitions::JOINT_STATE,
@@ -269,6 +272,7 @@ mod tests {
     fn float64_and_schedule_have_no_dependencies() {
         assert_eq!(MsgType::Float64.schema(), "float64 data\n");
         assert_eq!(MsgType::ScheduleEvent.schema(), definitions::SCHEDULE_EVENT);
+        assert_eq!(MsgType::SetpointEvent.schema(), definitions::SETPOINT_EVENT);
     }
 
     #[test]

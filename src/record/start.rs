@@ -4,7 +4,9 @@
 
 use std::collections::BTreeMap;
 
-use crate::model::{BankState, ValveState, STATE_WORDS};
+use crate::model::control::pressure::PressureState;
+use crate::model::control::servo::ServoState;
+use crate::model::{BankState, JointTarget, ValveState, STATE_WORDS};
 
 use super::Error;
 
@@ -31,6 +33,24 @@ pub struct Start {
 /// One state word as text: the 16 hex digits of its bits.
 fn word(bits: u64) -> String {
     format!("{bits:016x}")
+}
+
+/// Floats as a state entry: their bits, comma-separated.
+fn float_words(xs: &[f64]) -> String {
+    xs.iter()
+        .map(|x| word(x.to_bits()))
+        .collect::<Vec<_>>()
+        .join(",")
+}
+
+/// `pressure_loop.<i>`: a valve's pressure loop (setpoint, integral).
+pub fn loop_floats(p: &PressureState) -> [f64; 2] {
+    [p.setpoint, p.integral]
+}
+
+/// `servo.<j>`: a joint's target (position, velocity, effort) and its servo's integral.
+pub fn servo_floats((t, s): &(JointTarget, ServoState)) -> [f64; 4] {
+    [t.position, t.velocity, t.effort, s.integral]
 }
 
 /// `valve.<i>`: the integrator, the setpoints, the counters ([`ValveState::words`]).
@@ -68,8 +88,13 @@ impl Start {
                 m.insert(format!("valve.{i}"), valve_words(v));
             }
             for (j, (q, qd)) in s.joints.iter().enumerate() {
-                let w = [q, qd].map(|x| word(x.to_bits())).join(",");
-                m.insert(format!("joint.{j}"), w);
+                m.insert(format!("joint.{j}"), float_words(&[*q, *qd]));
+            }
+            for (i, p) in s.pressure_loops.iter().enumerate() {
+                m.insert(format!("pressure_loop.{i}"), float_words(&loop_floats(p)));
+            }
+            for (j, servo) in s.servos.iter().enumerate() {
+                m.insert(format!("servo.{j}"), float_words(&servo_floats(servo)));
             }
         }
         m
@@ -77,10 +102,8 @@ impl Start {
 
     /// Parse a [`START_STATE`] record.
     pub fn from_metadata(m: &BTreeMap<String, String>) -> Result<Self, Error> {
-        let get = |k: &str| {
-            m.get(k)
-                .ok_or_else(|| Error::StartRecord(format!("it has no `{k}`")))
-        };
+        let missing = |k: &str| Error::StartRecord(format!("it has no `{k}`"));
+        let get = |k: &str| m.get(k).ok_or_else(|| missing(k));
         let number = |k: &str| -> Result<u64, Error> {
             let t = get(k)?;
             t.parse()
@@ -103,6 +126,41 @@ impl Start {
                     let w = parse_words(&key, get(&key)?, 2)?;
                     s.joints.push((f64::from_bits(w[0]), f64::from_bits(w[1])));
                 }
+                // Optional (files recorded before the loops have neither): all or none.
+                let floats = |key: &str, n| -> Result<Option<Vec<f64>>, Error> {
+                    m.get(key)
+                        .map(|t| Ok(parse_words(key, t, n)?.into_iter().map(f64::from_bits)))
+                        .transpose()
+                        .map(|w| w.map(Iterator::collect))
+                };
+                let mut loops = Vec::new();
+                for i in 0..s.valves.len() {
+                    match floats(&format!("pressure_loop.{i}"), 2)? {
+                        Some(w) => loops.push(PressureState {
+                            setpoint: w[0],
+                            integral: w[1],
+                        }),
+                        None if i == 0 => break,
+                        None => return Err(missing(&format!("pressure_loop.{i}"))),
+                    }
+                }
+                s.pressure_loops = loops;
+                let mut servos = Vec::new();
+                for j in 0..s.joints.len() {
+                    match floats(&format!("servo.{j}"), 4)? {
+                        Some(w) => {
+                            let t = JointTarget {
+                                position: w[0],
+                                velocity: w[1],
+                                effort: w[2],
+                            };
+                            servos.push((t, ServoState { integral: w[3] }));
+                        }
+                        None if j == 0 => break,
+                        None => return Err(missing(&format!("servo.{j}"))),
+                    }
+                }
+                s.servos = servos;
                 Some(s)
             }
         };
@@ -136,10 +194,29 @@ mod tests {
             state: Some(BankState {
                 valves: vec![v, ValveState::default()],
                 joints: vec![(0.1, -f64::EPSILON)],
+                pressure_loops: vec![
+                    PressureState {
+                        setpoint: 3.5e5,
+                        integral: -f64::MIN_POSITIVE,
+                    },
+                    PressureState::default(),
+                ],
+                servos: vec![(
+                    JointTarget {
+                        position: 0.1 + 0.2,
+                        velocity: -0.0,
+                        effort: 12.5,
+                    },
+                    ServoState { integral: 1e-300 },
+                )],
                 ..BankState::default()
             }),
         };
         let back = Start::from_metadata(&start.to_metadata()).unwrap();
+        let st = back.state.as_ref().unwrap();
+        let loop_bits = st.pressure_loops[0].integral.to_bits();
+        assert_eq!(loop_bits, (-f64::MIN_POSITIVE).to_bits());
+        assert_eq!(st.servos[0].0.velocity.to_bits(), (-0.0f64).to_bits());
         let bits = |s: &Start| {
             let st = s.state.as_ref().unwrap();
             let v: Vec<u64> = st.valves[0].integrator.map(f64::to_bits).to_vec();
@@ -147,6 +224,26 @@ mod tests {
         };
         assert_eq!(bits(&back), bits(&start));
         assert_eq!(back, start);
+    }
+
+    #[test]
+    fn a_start_record_without_the_loops_still_reads() {
+        let start = Start {
+            run_id: "r".into(),
+            index: 1,
+            first_step: 10,
+            state: Some(BankState {
+                valves: vec![ValveState::default()],
+                joints: vec![(0.0, 0.0)],
+                ..BankState::default()
+            }),
+        };
+        let mut m = start.to_metadata();
+        assert!(!m.contains_key("pressure_loop.0") && !m.contains_key("servo.0"));
+        assert_eq!(Start::from_metadata(&m).unwrap(), start);
+        m.insert("servo.0".into(), "00".into());
+        let e = Start::from_metadata(&m).unwrap_err().to_string();
+        assert!(e.contains("`servo.0` = `00` is not 4"), "{e}");
     }
 
     #[test]

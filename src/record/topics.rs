@@ -4,8 +4,8 @@
 //! publishes. It uses no other module of the layer but [`super::schema`] (each role's message
 //! type).
 
-use crate::model::ParamValue;
-pub use crate::msgs::ScheduleEvent;
+use crate::model::{JointTarget, ParamValue};
+pub use crate::msgs::{ScheduleEvent, SetpointEvent};
 
 /// The role of a recorded channel. Its topic name is whatever the run used (remapped,
 /// namespaced); the `valve_sim` metadata record maps roles to topics.
@@ -249,6 +249,49 @@ impl ScheduleEvent {
             Self::TYPE_DOUBLE => Some(ParamValue::F64(self.double_value)),
             Self::TYPE_STRING => Some(ParamValue::Str(self.string_value.clone())),
             _ => None,
+        }
+    }
+}
+
+impl SetpointEvent {
+    pub const KIND_PRESSURE: u8 = 0;
+    pub const KIND_TARGET: u8 = 1;
+
+    /// Valve `valve`'s pressure setpoint `pa`, taking effect before step `step`, received at
+    /// `receive_time_ns` (sent at `source_time_ns`, 0 if unknown).
+    pub fn pressure(
+        step: u64,
+        (receive_time_ns, source_time_ns): (i64, i64),
+        valve: u32,
+        pa: f64,
+    ) -> Self {
+        SetpointEvent {
+            kind: Self::KIND_PRESSURE,
+            step,
+            receive_time_ns,
+            source_time_ns,
+            index: valve,
+            value: pa,
+            ..SetpointEvent::default()
+        }
+    }
+
+    /// Joint `joint`'s target `t`, as [`Self::pressure`].
+    pub fn target(step: u64, times: (i64, i64), joint: u32, t: &JointTarget) -> Self {
+        SetpointEvent {
+            kind: Self::KIND_TARGET,
+            velocity: t.velocity,
+            effort: t.effort,
+            ..Self::pressure(step, times, joint, t.position)
+        }
+    }
+
+    /// The target of a `KIND_TARGET` event.
+    pub fn joint_target(&self) -> JointTarget {
+        JointTarget {
+            position: self.value,
+            velocity: self.velocity,
+            effort: self.effort,
         }
     }
 }

@@ -1,13 +1,14 @@
 //! Bit-exact re-simulation of a recording: rebuild the model from the `valve_sim` metadata
-//! record, apply the replay schedule (commands, parameter changes, resets) at the recorded
-//! steps, and compare every recorded output message byte for byte with the recomputed one.
+//! record, apply the replay schedule (commands, parameter changes, resets, and a run with
+//! loops' pressure setpoints and joint targets) at the recorded steps, and compare every recorded output message byte for byte with the recomputed one.
 //! A valve terminal's recording re-simulates every valve, each from its own schedule, and
 //! checks `states` (every valve) and whatever per-valve outputs were recorded; a divergence
 //! names the valve.
 //!
 //! The re-simulation is a [`Bank`], the type the node and `simulate` step: built from the
 //! recorded valves and joints (each joint's actuator from its recorded kind, preset and
-//! parameters by the model's [`table`]), fed the schedule entries of every valve in file order
+//! parameters by the model's [`table`]), fed the schedule entries of every valve and the
+//! setpoints in file order
 //! (the order the shell took them; a runtime actuator parameter such as `load_force` comes in
 //! the schedule of the joint's first valve), and stepped once per recorded step. The outputs
 //! of a step are compared once every input of that step is read: a shell records a step's
@@ -38,7 +39,7 @@ use super::meta::{RunInfo, FINAL_METADATA, RUN_METADATA};
 use super::reader::{scan, Reader};
 use super::schema::{MsgType, MESSAGE_ENCODING, PROFILE};
 use super::start::{Start, CONTINUES, START_STATE};
-use super::topics::{Role, ScheduleEvent, TerminalRole};
+use super::topics::{Role, ScheduleEvent, SetpointEvent, TerminalRole};
 use super::{cdr, Error};
 
 mod compare;
@@ -94,6 +95,8 @@ pub struct Report {
     /// Commands applied from the replay schedule (topic, lock-step, watchdog, profile).
     pub commands_applied: u64,
     pub parameter_changes: u64,
+    /// Pressure setpoints and joint targets applied from the setpoint schedule.
+    pub setpoints_applied: u64,
     pub resets: u64,
     /// Whether the file was finalized (summary and footer present).
     pub complete: bool,
@@ -196,6 +199,25 @@ enum Channel {
     Valve(usize, Role),
     Terminal(TerminalRole),
     JointStates,
+    /// The pressure setpoints and joint targets (a run with loops).
+    Setpoints,
+}
+
+/// An input not applied yet: valve `.0`'s schedule entry, or a setpoint.
+#[derive(Debug, Clone, PartialEq)]
+enum Input {
+    Schedule(usize, ScheduleEvent),
+    Setpoint(SetpointEvent),
+}
+
+impl Input {
+    /// The step before which it takes effect.
+    fn step(&self) -> u64 {
+        match self {
+            Input::Schedule(_, ev) => ev.step,
+            Input::Setpoint(ev) => ev.step,
+        }
+    }
 }
 
 struct State {
@@ -210,8 +232,8 @@ struct State {
     names: Vec<String>,
     /// The re-simulation, from the `valve_sim` metadata record on.
     bank: Option<Bank>,
-    /// Every valve's schedule entries not applied yet, in file order: (valve, entry).
-    pending: VecDeque<(usize, ScheduleEvent)>,
+    /// Every valve's schedule entries and the setpoints not applied yet, in file order.
+    pending: VecDeque<Input>,
     /// Steps done (the next step's index).
     steps: u64,
     /// The outputs of the last step seen, not compared yet.
@@ -385,6 +407,9 @@ impl State {
             if joints == Some(topic.as_str()) && MsgType::JointState.name() == schema {
                 self.roles.insert(*id, Channel::JointStates);
             }
+            if *topic == info.setpoint_topic() && MsgType::SetpointEvent.name() == schema {
+                self.roles.insert(*id, Channel::Setpoints);
+            }
         }
     }
 
@@ -420,8 +445,13 @@ impl State {
                         let from = self.report.inputs_lost_from.get_or_insert(ev.step);
                         *from = (*from).min(ev.step);
                     }
-                    _ => self.pending.push_back((v, ev)),
+                    _ => self.pending.push_back(Input::Schedule(v, ev)),
                 }
+                return Ok(None);
+            }
+            Channel::Setpoints => {
+                let ev: SetpointEvent = decode(&topic, header.sequence, data)?;
+                self.pending.push_back(Input::Setpoint(ev));
                 return Ok(None);
             }
             Channel::Valve(_, Role::Command) | Channel::Terminal(TerminalRole::CommandVoltages) => {
@@ -473,6 +503,7 @@ impl State {
                     let info = self.report.info.as_ref().expect("metadata read");
                     compare_joints(info, at, bank.joint_states(), data)?
                 }
+                Channel::Setpoints => unreachable!("an input, not deferred"),
             };
             if d.is_some() {
                 return Ok(d);
@@ -492,19 +523,24 @@ impl State {
         }
         let bank = self.bank.as_mut().expect("outputs come after the metadata");
         while self.steps <= step {
-            while let Some((v, ev)) = self.pending.pop_front() {
-                if ev.step > self.steps {
-                    self.pending.push_front((v, ev));
+            while let Some(input) = self.pending.pop_front() {
+                let at = input.step();
+                if at > self.steps {
+                    self.pending.push_front(input);
                     break;
                 }
-                if ev.step < self.steps {
+                if at < self.steps {
                     return Err(Error::Schedule(format!(
-                        "an event for step {} is recorded after the output of step {}",
-                        ev.step,
+                        "an event for step {at} is recorded after the output of step {}",
                         self.steps - 1
                     )));
                 }
-                apply(bank, (v, &ev), &mut self.pending, &mut self.report)?;
+                match input {
+                    Input::Schedule(v, ev) => {
+                        apply(bank, (v, &ev), &mut self.pending, &mut self.report)?
+                    }
+                    Input::Setpoint(ev) => apply_setpoint(bank, &ev, &mut self.report)?,
+                }
             }
             bank.step(&mut ());
             self.steps += 1;
@@ -545,17 +581,21 @@ fn unwrap_step(last_step: &mut u64, seq: u32) -> u64 {
 fn apply(
     bank: &mut Bank,
     (v, ev): (usize, &ScheduleEvent),
-    pending: &mut VecDeque<(usize, ScheduleEvent)>,
+    pending: &mut VecDeque<Input>,
     report: &mut Report,
 ) -> Result<(), Error> {
     match ev.kind {
         ScheduleEvent::KIND_COMMAND => {
-            bank.command(v, ev.command_voltage);
-            report.commands_applied += 1;
+            // A command array gives every valve a command; the shell refused those to valves
+            // a loop drives.
+            if bank.takes_voltage(v) {
+                bank.command(v, ev.command_voltage);
+                report.commands_applied += 1;
+            }
         }
         ScheduleEvent::KIND_PARAMETER => {
             let mut set = vec![(v, ev.clone())];
-            while let Some((w, next)) = pending.front() {
+            while let Some(Input::Schedule(w, next)) = pending.front() {
                 if next.kind != ScheduleEvent::KIND_PARAMETER || next.step != ev.step {
                     break;
                 }
@@ -595,5 +635,27 @@ fn apply(
         }
         k => return Err(Error::Schedule(format!("unknown event kind {k}"))),
     }
+    Ok(())
+}
+
+/// Applies setpoint `ev` before the bank's next step, as the shell handed it over (the bank
+/// limits or refuses it again as it did then).
+fn apply_setpoint(bank: &mut Bank, ev: &SetpointEvent, report: &mut Report) -> Result<(), Error> {
+    let index = ev.index as usize;
+    let (what, count) = match ev.kind {
+        SetpointEvent::KIND_PRESSURE => ("valve", bank.len()),
+        SetpointEvent::KIND_TARGET => ("joint", bank.joints().len()),
+        k => return Err(Error::Schedule(format!("unknown setpoint kind {k}"))),
+    };
+    if index >= count {
+        return Err(Error::Schedule(format!(
+            "a setpoint for {what} {index} of a run with {count}"
+        )));
+    }
+    match ev.kind {
+        SetpointEvent::KIND_PRESSURE => bank.set_pressure(index, ev.value),
+        _ => bank.set_target(index, ev.joint_target()),
+    };
+    report.setpoints_applied += 1;
     Ok(())
 }

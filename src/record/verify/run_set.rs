@@ -19,7 +19,7 @@ use std::path::{Path, PathBuf};
 use crate::model::BankState;
 
 use super::{verify, Divergence, Error, Outcome, Report, State};
-use crate::record::start::Start;
+use crate::record::start::{loop_floats, servo_floats, Start};
 
 /// What the replay of a split run checked: each file's report, in index order.
 #[derive(Debug, Clone, PartialEq)]
@@ -186,6 +186,16 @@ fn differs(a: &BankState, b: &BankState) -> Option<String> {
         if a.actuators[j] != b.actuators[j] {
             return Some(format!("joint {j}'s actuator"));
         }
+    }
+    // A start record written before the loops carries none of their states.
+    let bits = |xs: &mut dyn Iterator<Item = f64>| xs.map(f64::to_bits).collect::<Vec<_>>();
+    let loops = |s: &BankState| bits(&mut s.pressure_loops.iter().flat_map(loop_floats));
+    if !b.pressure_loops.is_empty() && loops(a) != loops(b) {
+        return Some("a valve's pressure loop".into());
+    }
+    let servos = |s: &BankState| bits(&mut s.servos.iter().flat_map(servo_floats));
+    if !b.servos.is_empty() && servos(a) != servos(b) {
+        return Some("a joint's target or servo".into());
     }
     None
 }
