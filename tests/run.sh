@@ -45,8 +45,9 @@ profile_flag=()
 [ "$jazzy" = auto ] && jazzy=$((quick == 0))
 # The pytest files the Jazzy peer runs (the same files as the Kilted run, not copies): the
 # node's topics, lock-step and services (test_node_topics.py), its parameters, and the
-# interface package built with Jazzy's rosidl, between Jazzy peers and with the node.
-VS_JAZZY_TESTS=(tests/python/test_node_topics.py tests/python/test_node_params.py tests/python/test_msgs.py tests/python/test_node_graph.py::test_no_ghost_topics_after_sigint)
+# interface package built with Jazzy's rosidl, between Jazzy peers and with the node; and the
+# FollowJointTrajectory action (control_msgs 5.x: its feedback has no `index`).
+VS_JAZZY_TESTS=(tests/python/test_node_topics.py tests/python/test_node_params.py tests/python/test_msgs.py tests/python/test_node_graph.py::test_no_ghost_topics_after_sigint tests/python/test_follow_trajectory.py)
 
 steps=()
 t_start=$SECONDS

@@ -60,6 +60,10 @@ type Handle = ExecutingGoalHandle<Goal>;
 /// Reports the loop may queue before the server takes them (a full queue drops feedback).
 const REPORTS: usize = 1024;
 
+/// How long a finished goal's result waits for its client to ask for it (the results after it
+/// wait their turn).
+const RESULT_WAIT: std::time::Duration = std::time::Duration::from_secs(30);
+
 /// A goal the loop runs.
 struct Running {
     handle: Handle,
@@ -184,15 +188,19 @@ impl Shared {
         let shared = self.clone();
         tokio::spawn(async move {
             let _one = shared.results.lock().await;
-            if let Err(e) = shared
-                .server
-                .send_result_response(handle, status, outcome)
-                .await
-            {
-                shared.log(
+            let sent = shared.server.send_result_response(handle, status, outcome);
+            match tokio::time::timeout(RESULT_WAIT, sent).await {
+                Ok(Ok(())) => {}
+                Ok(Err(e)) => {
+                    shared.log(
+                        LogLevel::Warn,
+                        &format!("follow_joint_trajectory result: {e:?}"),
+                    );
+                }
+                Err(_) => shared.log(
                     LogLevel::Warn,
-                    &format!("follow_joint_trajectory result: {e:?}"),
-                );
+                    "follow_joint_trajectory: no client asked for a goal's result; dropped",
+                ),
             }
         });
     }

@@ -21,6 +21,7 @@ pub mod recording;
 pub mod single;
 pub mod terminal;
 pub mod ticks;
+pub mod trajectory;
 pub mod valve_args;
 
 pub use self::csv::{joint_columns, CsvSink, CSV_HEADER, CSV_JOINT_COLUMNS};

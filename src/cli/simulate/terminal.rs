@@ -26,6 +26,9 @@
 //!     params: {load_torque: 0.5}    # the node's names (docs/actuators.md); muscle_preset
 //! ```
 //!
+//! A `trajectory: FILE.yaml` entry drives the position-mode joints along a joint trajectory
+//! ([`super::trajectory`]).
+//!
 //! It is validated once, before anything runs, by the rules every bank obeys
 //! ([`BankSpec::new`]); errors name the field (`valves[1].input`, `joints[0].params.bore`), the
 //! value and what is allowed.
@@ -44,6 +47,7 @@ use super::csv::{open_csv, CsvSink};
 use super::interrupt::Interrupt;
 use super::recording::TerminalRecording;
 use super::ticks::{tick_count, ProfileDriver, ProgressSink, TickSink};
+use super::trajectory::Follow;
 use crate::cli::profile::{Profile, ProfileError};
 use crate::cli::simulate::{self, Args};
 use crate::model::actuator::table::{self, BuildError, MUSCLE_PRESET_PARAM};
@@ -85,6 +89,8 @@ pub enum Error {
         field: String,
         source: ActuatorError,
     },
+    #[error(transparent)]
+    Trajectory(#[from] super::trajectory::Error),
 }
 
 /// A terminal run, validated: its bank, and each valve's input profile (as written, and
@@ -93,6 +99,8 @@ pub enum Error {
 pub struct Terminal {
     pub bank: BankSpec,
     pub inputs: Vec<(String, Profile)>,
+    /// `trajectory:`, driving position-mode joints.
+    pub trajectory: Option<Follow>,
 }
 
 /// A valve as the description file gives it.
@@ -124,6 +132,8 @@ struct FileEntries {
     valves: Vec<ValveEntry>,
     #[serde(default)]
     joints: Vec<JointEntry>,
+    /// A trajectory file ([`super::trajectory`]), relative to this file's directory.
+    trajectory: Option<PathBuf>,
 }
 
 fn field(field: impl Into<String>, value: impl Into<String>, allowed: impl Into<String>) -> Error {
@@ -215,7 +225,11 @@ fn from_args(args: &Args, spec: &str) -> Result<Terminal, simulate::Error> {
         .collect();
     let bank =
         BankSpec::new(valves, Vec::new()).map_err(|e| spec_error(e, &|_| "--valves".into()))?;
-    Ok(Terminal { bank, inputs })
+    Ok(Terminal {
+        bank,
+        inputs,
+        trajectory: None,
+    })
 }
 
 /// The valves and joints of a description file (YAML text `text`, from `path`).
@@ -238,7 +252,15 @@ pub fn parse_file(path: &Path, text: &str) -> Result<Terminal, Error> {
         .map(|(i, j)| joint_from_entry(i, j))
         .collect::<Result<Vec<_>, _>>()?;
     let bank = BankSpec::new(valves, joints).map_err(|e| spec_error(e, &valve_field))?;
-    Ok(Terminal { bank, inputs })
+    let dir = path.parent().unwrap_or(Path::new("."));
+    let trajectory = (file.trajectory)
+        .map(|t| super::trajectory::load(&dir.join(t), &bank))
+        .transpose()?;
+    Ok(Terminal {
+        bank,
+        inputs,
+        trajectory,
+    })
 }
 
 /// Joint `i` of the file: its actuator by the node's names ([`table::build`]); its valves and
@@ -353,6 +375,10 @@ pub fn run(args: Args, interrupt: &Interrupt) -> Result<ExitCode, simulate::Erro
     let rate_hz = terminal.bank.rate_hz();
     let ticks = tick_count(args.duration, rate_hz)?;
     let mut bank = Bank::new(&terminal.bank);
+    let mut follow = terminal.trajectory.clone();
+    if follow.is_some() && args.record.options().is_some() {
+        return Err(Error::Trajectory(super::trajectory::Error::Recorded).into());
+    }
     // The recording starts first, so a recording that cannot start leaves no CSV behind.
     let mut rec = match args.record.options() {
         Some(o) => Some(TerminalRecording::start(
@@ -390,6 +416,9 @@ pub fn run(args: Args, interrupt: &Interrupt) -> Result<ExitCode, simulate::Erro
             if let (Some(rec), Some(c)) = (&mut rec, &commands[k]) {
                 rec.command(k, c);
             }
+        }
+        if let Some(f) = &mut follow {
+            f.before_step(&mut bank, i, rate_hz);
         }
         bank.step(&mut ());
         let (outs, states) = (bank.outputs(), bank.joint_states());
