@@ -206,6 +206,25 @@ vs_setup_links() {
         vs_link_into "$npinc" /opt/python/cp311-cp311/lib/python$VS_PYVER/site-packages/numpy/_core/include
 }
 
+# vs_cmake_install NAME SRC DIR LOG: builds the interface package NAME of CMake project SRC with
+# VS_D_VENV's rosidl and installs it into DIR/install; on failure shows the log's tail, keeps it
+# as $VALVE_SIM_CACHE/LOG-DISTRO-last-failure.log and removes DIR.
+vs_cmake_install() {
+    local name=$1 src=$2 dir=$3 failed=$VALVE_SIM_CACHE/$4-${VS_D_TAG}last-failure.log venv=$VS_D_VENV
+    if ! (
+        export CMAKE_PREFIX_PATH=$venv AMENT_PREFIX_PATH=$venv PATH=$venv/bin:$PATH
+        cmake -S "$src" -B "$dir/build" -DCMAKE_INSTALL_PREFIX="$dir/install" \
+            -DPython3_EXECUTABLE="$venv/bin/python" -DBUILD_TESTING=OFF &&
+            cmake --build "$dir/build" --target install -j "$(nproc)"
+    ) >"$dir/build.log" 2>&1; then
+        tail -n 40 "$dir/build.log" >&2
+        mv "$dir/build.log" "$failed"
+        rm -rf "$dir"
+        vs_die "building $name failed (log: $failed)"
+        return 1
+    fi
+}
+
 # Builds valve_sim_msgs into VS_D_MSGS_DIR with VS_D_VENV's rosidl (vs_distro_paths first).
 vs_build_msgs_locked() {
     local dir=$VS_D_MSGS_DIR venv=$VS_D_VENV
@@ -217,19 +236,7 @@ vs_build_msgs_locked() {
     vs_log "building valve_sim_msgs into $dir"
     rm -rf "$dir"
     mkdir -p "$dir"
-    local log=$dir/build.log
-    if ! (
-        export CMAKE_PREFIX_PATH=$venv AMENT_PREFIX_PATH=$venv PATH=$venv/bin:$PATH
-        cmake -S "$VS_REPO" -B "$dir/build" -DCMAKE_INSTALL_PREFIX="$dir/install" \
-            -DPython3_EXECUTABLE="$venv/bin/python" -DBUILD_TESTING=OFF &&
-            cmake --build "$dir/build" --target install -j "$(nproc)"
-    ) >"$log" 2>&1; then
-        tail -n 40 "$log" >&2
-        mv "$log" "$VALVE_SIM_CACHE/msgs-${VS_D_TAG}last-failure.log"
-        rm -rf "$dir"
-        vs_die "building valve_sim_msgs failed (log: $VALVE_SIM_CACHE/msgs-${VS_D_TAG}last-failure.log)"
-        return 1
-    fi
+    vs_cmake_install valve_sim_msgs "$VS_REPO" "$dir" msgs || return 1
     # The generated Python types must import and their C type support must load.
     env "${VS_D_ENV[@]}" "$venv/bin/python" -c '
 from rclpy.serialization import deserialize_message, serialize_message
@@ -303,18 +310,7 @@ vs_build_control_msgs_locked() {
         mkdir -p "$dir/src/$(dirname "$f")"
         git --git-dir="$git" show "$branch:control_msgs/$f" >"$dir/src/$f" || return 1
     done
-    if ! (
-        export CMAKE_PREFIX_PATH=$venv AMENT_PREFIX_PATH=$venv PATH=$venv/bin:$PATH
-        cmake -S "$dir/src" -B "$dir/build" -DCMAKE_INSTALL_PREFIX="$dir/install" \
-            -DPython3_EXECUTABLE="$venv/bin/python" -DBUILD_TESTING=OFF &&
-            cmake --build "$dir/build" --target install -j "$(nproc)"
-    ) >"$dir/build.log" 2>&1; then
-        tail -n 40 "$dir/build.log" >&2
-        mv "$dir/build.log" "$VALVE_SIM_CACHE/control-msgs-${VS_D_TAG}last-failure.log"
-        rm -rf "$dir"
-        vs_die "building control_msgs failed (log: $VALVE_SIM_CACHE/control-msgs-${VS_D_TAG}last-failure.log)"
-        return 1
-    fi
+    vs_cmake_install control_msgs "$dir/src" "$dir" control-msgs || return 1
     env "${VS_D_ENV[@]}" "$venv/bin/python" -c '
 from rclpy.serialization import deserialize_message, serialize_message
 from control_msgs.action import FollowJointTrajectory
