@@ -481,9 +481,11 @@ fn startup_message(
     let io = match joints.is_empty() {
         true => io,
         false => format!(
-            "{io}; publishes {} (sensor_msgs/JointState: {}) every tick",
+            "{io}; publishes {} (sensor_msgs/JointState: {}) every tick; action {} \
+             (control_msgs/FollowJointTrajectory)",
             topics.joint_states,
             joints.join(", "),
+            ros.resolve("~/follow_joint_trajectory"),
         ),
     };
     format!(

@@ -156,6 +156,8 @@ def test_a_goal_in_wall_mode_succeeds_with_feedback_at_50_hz_of_the_node_clock(v
 
 def test_goals_naming_an_unknown_joint_are_rejected(valve_sim, ros):
     p, c = elbow(valve_sim, ros)
+    said = "; action /valve_sim/follow_joint_trajectory (control_msgs/FollowJointTrajectory)"
+    harness.wait_until(lambda: said in p.stderr(), what="the action in the start-up line", procs=[p])
     assert not c.send(goal([(1.0, [0.1])], joint="knee")).accepted
     assert c.send(goal([(1.0, [0.1])])).accepted, "the server takes the next good goal"
 
