@@ -41,7 +41,6 @@ use ros2_client::{
 use crate::model::control::trajectory::{
     PointDraft, Sample, ToleranceDraft, Trajectory, TrajectoryDraft, TrajectoryError,
 };
-use crate::model::ControlMode;
 use crate::msgs::control::{
     FollowJointTrajectoryFeedback as Feedback, FollowJointTrajectoryGoal as Goal,
     FollowJointTrajectoryResult as Outcome, JointTolerance, JointTrajectoryPoint,
@@ -138,7 +137,7 @@ pub fn create(
 }
 
 /// The model's draft of a goal message.
-pub fn draft(goal: &Goal) -> TrajectoryDraft {
+fn draft(goal: &Goal) -> TrajectoryDraft {
     let tolerances = |t: &[JointTolerance]| {
         t.iter()
             .map(|t| ToleranceDraft {
@@ -167,15 +166,11 @@ pub fn draft(goal: &Goal) -> TrajectoryDraft {
 }
 
 /// Validates `draft` against the joints of `config`.
-pub fn validate(config: &Config, draft: &TrajectoryDraft) -> Result<Trajectory, TrajectoryError> {
+fn validate(config: &Config, draft: &TrajectoryDraft) -> Result<Trajectory, TrajectoryError> {
     let spec = config
         .bank_spec()
         .expect("the running configuration is valid");
-    let valves = spec.valves();
-    let joints = spec.joints();
-    Trajectory::new(draft, joints, |j| {
-        valves[joints[j].valves[0]].params.control == ControlMode::Position
-    })
+    Trajectory::on_bank(draft, &spec)
 }
 
 impl Shared {

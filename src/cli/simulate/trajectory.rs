@@ -27,7 +27,7 @@ use serde::Deserialize;
 use crate::model::control::trajectory::{
     PointDraft, Sample, Trajectory, TrajectoryDraft, TrajectoryError,
 };
-use crate::model::{Bank, BankSpec, ControlMode};
+use crate::model::{Bank, BankSpec};
 
 /// Why a trajectory file was refused.
 #[derive(Debug, thiserror::Error)]
@@ -101,11 +101,7 @@ pub fn load(path: &Path, bank: &BankSpec) -> Result<Follow, Error> {
             .collect(),
         ..Default::default()
     };
-    let (valves, joints) = (bank.valves(), bank.joints());
-    let trajectory = Trajectory::new(&draft, joints, |j| {
-        valves[joints[j].valves[0]].params.control == ControlMode::Position
-    })
-    .map_err(|source| Error::Invalid {
+    let trajectory = Trajectory::on_bank(&draft, bank).map_err(|source| Error::Invalid {
         path: path.to_path_buf(),
         source,
     })?;

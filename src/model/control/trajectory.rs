@@ -34,8 +34,8 @@
 
 use thiserror::Error;
 
-use super::JointTarget;
-use crate::model::JointSpec;
+use super::{ControlMode, JointTarget};
+use crate::model::{BankSpec, JointSpec};
 
 /// JTC's `stopped_velocity_tolerance` default: the goal velocity tolerance when none is given.
 pub const STOPPED_VELOCITY_TOLERANCE: f64 = 0.01;
@@ -375,6 +375,15 @@ impl Trajectory {
             knots,
             kinds,
             tolerances,
+        })
+    }
+
+    /// Validates `draft` against the joints of `bank` (a joint is in position mode when its
+    /// valves' `control` is).
+    pub fn on_bank(draft: &TrajectoryDraft, bank: &BankSpec) -> Result<Self, TrajectoryError> {
+        let (valves, joints) = (bank.valves(), bank.joints());
+        Self::new(draft, joints, |j| {
+            valves[joints[j].valves[0]].params.control == ControlMode::Position
         })
     }
 
