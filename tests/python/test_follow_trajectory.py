@@ -75,6 +75,7 @@ class Client:
         self.client = ActionClient(ros.node, FollowJointTrajectory, ACTION)
         harness.wait_until(self.client.server_is_ready, what=f"action server {ACTION}", interval=0.05, procs=[p])
         self.feedback: list[Any] = []
+        self.ticks = 0  # stepped by `result`
 
     def send(self, g: FollowJointTrajectory.Goal) -> Any:
         """Sends `g`; returns its goal handle (accepted or not)."""
@@ -88,10 +89,23 @@ class Client:
         def done() -> bool:
             if step and not future.done():
                 ns.step(self.ros, math.nan, 10, procs=[self.p])
+                self.ticks += 10
             return future.done()
 
         harness.wait_until(done, what="the goal's result", interval=0.0 if step else 0.05, procs=[self.p])
         return future.result()
+
+
+def joint_at(joints: harness.Collector, tick: int, p: Any) -> float:
+    """The elbow's position (rad) in the `joint_states` message of lock-step tick `tick` (its
+    stamp: `tick` ms since start). A burst of ticks may drop older messages on the peer's side;
+    the newest arrives."""
+    stamp = (tick // 1000, (tick % 1000) * 1_000_000)
+    return harness.wait_until(
+        lambda: next((m.position[0] for m in joints.messages if (m.header.stamp.sec, m.header.stamp.nanosec) == stamp), None),
+        what=f"joint_states of tick {tick}",
+        procs=[p],
+    )
 
 
 def elbow(valve_sim: Any, ros: harness.RosPeer, *args: str) -> tuple[Any, Client]:
@@ -109,8 +123,9 @@ def test_a_goal_on_the_muscle_pair_elbow_succeeds_in_lockstep_with_feedback_at_5
     r = c.result(h)
     assert r.status == GoalStatus.STATUS_SUCCEEDED, r
     assert r.result.error_code == Result.SUCCESSFUL, r.result.error_string
-    last = joints.wait_for_count(1, procs=[p])[-1]
-    assert abs(last.position[0] - 0.3) < 0.05, last.position
+    # The joint at the last tick stepped (the goal succeeded in its last 10 ticks).
+    last = joint_at(joints, c.ticks, p)
+    assert abs(last - 0.3) < 0.05, last
     fb = c.feedback
     assert fb and list(fb[0].joint_names) == ["elbow"]
     # One feedback every 20 ticks (50 Hz of the node's simulated clock).
@@ -220,10 +235,10 @@ def test_cancel_holds_the_joint_where_it_is(valve_sim, ros):
     harness.wait_future(h.cancel_goal_async(), what="the cancel response")
     r = c.result(h)
     assert r.status == GoalStatus.STATUS_CANCELED, r
-    n = len(joints.wait_for_count(1000, procs=[p]))
+    n = 1000 + c.ticks  # the ticks run until the cancel's result
+    at_cancel = joint_at(joints, n, p)
     ns.step(ros, math.nan, 1000, procs=[p])
-    msgs = joints.wait_for_count(n + 1000, procs=[p])
-    at_cancel, later = msgs[n - 1].position[0], msgs[-1].position[0]
+    later = joint_at(joints, n + 1000, p)
     # Moving at 0.1 rad/s when canceled, it would be 0.1 rad further after 1 s: it holds.
     assert at_cancel > 0.05 and abs(later - at_cancel) < 0.02, (at_cancel, later)
 
