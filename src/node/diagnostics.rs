@@ -26,6 +26,15 @@ pub struct Counters {
     /// `command_voltages` arrays taken and refused (wrong length).
     pub command_arrays: u64,
     pub rejected_arrays: u64,
+    /// Voltage commands refused because a loop drives the valve.
+    pub commands_refused: u64,
+    /// Pressure setpoints and joint targets taken and refused, `pressure_setpoints` arrays
+    /// refused (wrong length).
+    pub pressure_setpoints: u64,
+    pub pressure_setpoints_refused: u64,
+    pub rejected_pressure_arrays: u64,
+    pub targets: u64,
+    pub targets_refused: u64,
     pub clamped: u64,
     pub rejected: u64,
     /// Commands lost because the loop's control queue was full.
@@ -54,6 +63,12 @@ impl Counters {
             commands: stats.commands.load(Relaxed),
             command_arrays: stats.command_arrays.load(Relaxed),
             rejected_arrays: stats.rejected_arrays.load(Relaxed),
+            commands_refused: stats.commands_refused.load(Relaxed),
+            pressure_setpoints: stats.pressure_setpoints.load(Relaxed),
+            pressure_setpoints_refused: stats.pressure_setpoints_refused.load(Relaxed),
+            rejected_pressure_arrays: stats.rejected_pressure_arrays.load(Relaxed),
+            targets: stats.targets.load(Relaxed),
+            targets_refused: stats.targets_refused.load(Relaxed),
             clamped: stats.clamped.load(Relaxed),
             rejected: stats.rejected.load(Relaxed),
             watchdog_trips: stats.watchdog_trips.load(Relaxed),
@@ -123,6 +138,10 @@ impl Reporter {
                 kv("rejected_arrays", c.rejected_arrays),
             ]);
         }
+        let loops = has_loops(i.config);
+        if loops {
+            commands.push(kv("refused_loop_driven", c.commands_refused));
+        }
         let mut array = DiagnosticArray {
             header: Header {
                 stamp: i.stamp,
@@ -159,9 +178,50 @@ impl Reporter {
                 ),
             ],
         };
+        if loops {
+            let mut values = vec![
+                kv("pressure_accepted", c.pressure_setpoints),
+                kv("pressure_refused", c.pressure_setpoints_refused),
+                kv("targets_accepted", c.targets),
+                kv("targets_refused", c.targets_refused),
+            ];
+            if i.config.terminal() {
+                values.push(kv("rejected_pressure_arrays", c.rejected_pressure_arrays));
+            }
+            let at_setpoints = at("setpoints", setpoints_level(&c, &p), values);
+            array.status.insert(2, at_setpoints);
+        }
         array.status.extend(valve_statuses(i, n));
         array
     }
+}
+
+/// Whether a loop drives a valve of `config` (its `control` is not `voltage`).
+fn has_loops(config: &Config) -> bool {
+    (config.valves.iter()).any(|v| v.params.control != crate::model::ControlMode::Voltage)
+}
+
+/// Refused setpoints, targets or voltage commands in the last second warn.
+fn setpoints_level(c: &Counters, p: &Counters) -> (Level, String) {
+    let new = |now: u64, before: u64| now - before.min(now);
+    let (pressure, targets, commands, arrays) = (
+        new(c.pressure_setpoints_refused, p.pressure_setpoints_refused),
+        new(c.targets_refused, p.targets_refused),
+        new(c.commands_refused, p.commands_refused),
+        new(c.rejected_pressure_arrays, p.rejected_pressure_arrays),
+    );
+    if pressure + targets + commands + arrays == 0 {
+        return (Level::Ok, "ok".to_string());
+    }
+    (
+        Level::Warn,
+        format!(
+            "refused in the last second: {pressure} pressure setpoints, {arrays} \
+             pressure_setpoints arrays of the wrong length, {targets} joint targets (unknown \
+             joint, not finite, or not in position mode), {commands} voltage commands to \
+             valves a loop drives"
+        ),
+    )
 }
 
 /// Terminal mode: one status per valve, `node: valve`, hardware_id the valve's name.
@@ -495,6 +555,31 @@ mod tests {
             (d.status[3].level, d.status[3].message.as_str()),
             (DiagnosticStatus::ERROR, "disk full")
         );
+    }
+
+    #[test]
+    fn a_node_with_loops_counts_its_setpoints_and_warns_of_refused_ones() {
+        let (mut config, _) = Config::from_assignments(&[]).unwrap();
+        let mut r = Reporter::new("/valve_sim");
+        let plain = r.report(&inputs(&config, Counters::default(), false));
+        assert!(!plain.status.iter().any(|s| s.name.ends_with("setpoints")));
+        config.valves[0].params.control = crate::model::ControlMode::Pressure;
+        let c = Counters {
+            pressure_setpoints: 5,
+            pressure_setpoints_refused: 1,
+            commands_refused: 2,
+            ..Counters::default()
+        };
+        let a = r.report(&inputs(&config, c, false));
+        let s = &a.status[2];
+        assert_eq!(s.name, "/valve_sim: setpoints");
+        assert_eq!(s.level, DiagnosticStatus::WARN, "{s:?}");
+        assert!(s.values.contains(&kv("pressure_accepted", 5)), "{s:?}");
+        assert!(s.values.contains(&kv("pressure_refused", 1)), "{s:?}");
+        assert!(s.values.contains(&kv("targets_refused", 0)), "{s:?}");
+        assert!(a.status[1].values.contains(&kv("refused_loop_driven", 2)));
+        let again = r.report(&inputs(&config, c, false));
+        assert_eq!(again.status[2].level, DiagnosticStatus::OK);
     }
 
     /// The bug: a starved recording thread lost events and `/diagnostics` gave no counts of

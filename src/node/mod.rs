@@ -3,7 +3,7 @@
 //! Threads and tasks:
 //! - the real-time loop ([`rt`]) on its own thread owns the model;
 //! - the publishing thread ([`publish`]) turns ticks into messages;
-//! - tokio tasks: the `command_voltage` reader, the services ([`services`], the parameter
+//! - tokio tasks: the `command_voltage` reader, the setpoint readers (`setpoints`), the services ([`services`], the parameter
 //!   services included) and `/diagnostics` ([`diagnostics`]).
 //!
 //! No ros2-client `Spinner` runs: it would only subscribe `/clock` as `builtin_interfaces/msg/Time`
@@ -29,6 +29,7 @@ pub mod ros_args;
 pub mod rt;
 pub mod seam;
 pub mod services;
+mod setpoints;
 pub mod sink;
 mod topics;
 
@@ -290,6 +291,7 @@ impl Endpoints {
                 vec![command_subscription(
                     node,
                     &topics.recorded.command,
+                    "std_msgs",
                     "Float64",
                 )?],
                 None,
@@ -298,11 +300,12 @@ impl Endpoints {
                 Outputs::Terminal(Box::new(terminal_publishers(node, topics, t, mode)?)),
                 t.valves
                     .iter()
-                    .map(|v| command_subscription(node, &v.command, "Float64"))
+                    .map(|v| command_subscription(node, &v.command, "std_msgs", "Float64"))
                     .collect::<Result<_, _>>()?,
                 Some(command_subscription(
                     node,
                     &t.command_voltages,
+                    "std_msgs",
                     "Float64MultiArray",
                 )?),
             ),
@@ -333,18 +336,19 @@ impl Endpoints {
     }
 }
 
-/// `command_voltage` (std_msgs `ty`). Best effort matches both reliable and best-effort
-/// publishers.
+/// An input topic (`command_voltage`, a setpoint topic) of type `pkg/ty`. Best effort matches
+/// both reliable and best-effort publishers.
 fn command_subscription<M: 'static>(
     node: &mut Node,
     topic: &str,
+    pkg: &str,
     ty: &str,
 ) -> Result<Subscription<M>, Error> {
     let qos = QosProfile::subscription_default().history(History::KeepLast { depth: 10 });
     let t = node
         .create_topic(
             &parse_name("topic", topic)?,
-            MessageTypeName::new("std_msgs", ty),
+            MessageTypeName::new(pkg, ty),
             &qos,
         )
         .map_err(ros_err(topic))?;
@@ -643,6 +647,8 @@ impl Running {
             terminal.as_ref(),
             (config.node.clock_mode, config.actuated_names()),
         )?;
+        let setpoint_topics = topics::SetpointTopics::resolve(&ros, &config);
+        let setpoints = setpoints::SetpointInputs::create(&mut node, &setpoint_topics, &config)?;
 
         let stop = Arc::new(AtomicBool::new(false));
         let stats = Arc::new(LoopStats::new(config.valves.len()));
@@ -688,6 +694,7 @@ impl Running {
             counters,
         };
         let commands = (ends.commands, ends.command_arrays);
+        setpoints.spawn(&runtime, &control_tx, &diag.counters);
         spawn_tasks(&runtime, &mut node, &ros, commands, control_tx, diag)?;
 
         let loop_thread = spawn(LOOP_THREAD, move || rt_loop.run())?;

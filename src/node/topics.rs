@@ -1,5 +1,6 @@
 //! The node's topic names, resolved (namespace, remapping) from its ROS arguments: a single
-//! valve's, and a terminal's (each valve's under its name, and the terminal-wide ones).
+//! valve's, and a terminal's (each valve's under its name, and the terminal-wide ones), and
+//! those of the setpoints its loops take.
 
 use crate::record::TopicNames;
 
@@ -70,6 +71,35 @@ impl Topics {
             diagnostics: ros.resolve("/diagnostics"),
             clock: ros.resolve("/clock"),
             joint_states: ros.resolve("joint_states"),
+        }
+    }
+}
+
+/// The resolved topics of the closed-loop setpoints, relative to the node's namespace like
+/// `command_voltage(s)`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SetpointTopics {
+    /// In bank order: each valve's pressure setpoint (std_msgs/Float64, Pa absolute):
+    /// `pressure_setpoint` of the single valve, `<valve>/pressure_setpoint` in a terminal.
+    pub pressure: Vec<String>,
+    /// A terminal's `pressure_setpoints` (std_msgs/Float64MultiArray: one per valve).
+    pub pressure_array: Option<String>,
+    /// The joints' targets (sensor_msgs/JointState).
+    pub joint_commands: String,
+}
+
+impl SetpointTopics {
+    pub(super) fn resolve(ros: &RosArgs, config: &Config) -> Self {
+        let names = config.valve_names();
+        SetpointTopics {
+            pressure: match config.terminal() {
+                true => (names.iter())
+                    .map(|v| ros.resolve(&format!("{v}/pressure_setpoint")))
+                    .collect(),
+                false => vec![ros.resolve("pressure_setpoint")],
+            },
+            pressure_array: (config.terminal()).then(|| ros.resolve("pressure_setpoints")),
+            joint_commands: ros.resolve("joint_commands"),
         }
     }
 }

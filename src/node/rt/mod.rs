@@ -52,7 +52,7 @@ use ros2_client::Subscription;
 use tokio::sync::oneshot;
 
 use crate::model::{BankSpec, JointTarget};
-use crate::msgs::{Float64, Float64MultiArray, Time};
+use crate::msgs::{Float64, Float64MultiArray, JointState, Time};
 
 pub use self::core::{
     ClockMode, Command, Core, Effect, LoopCounts, Notice, Now, Settings, StepError, Update,
@@ -399,6 +399,87 @@ pub async fn receive_command_arrays(
         }
     })
     .await
+}
+
+/// Feeds `pressure_setpoint` samples (Pa) to the loop as pressure setpoints of valve `valve`,
+/// counting as [`receive_commands`] does.
+pub async fn receive_pressure(
+    sub: Subscription<Float64>,
+    valve: usize,
+    control: SyncSender<Control>,
+    undecodable: Arc<AtomicU64>,
+    dropped: Arc<AtomicU64>,
+) {
+    receive(sub, control, undecodable, dropped, move |msg, command| {
+        Control::Pressure(Command {
+            valve,
+            value: msg.data,
+            ..command
+        })
+    })
+    .await
+}
+
+/// Feeds `pressure_setpoints` arrays to the loop (one pressure setpoint per valve), counting
+/// as [`receive_commands`] does.
+pub async fn receive_pressure_arrays(
+    sub: Subscription<Float64MultiArray>,
+    control: SyncSender<Control>,
+    undecodable: Arc<AtomicU64>,
+    dropped: Arc<AtomicU64>,
+) {
+    receive(sub, control, undecodable, dropped, |msg, command| {
+        Control::PressureAll {
+            values: msg.data,
+            command,
+        }
+    })
+    .await
+}
+
+/// Feeds `joint_commands` to the loop as the targets of the joints `joints` (the actuated
+/// joints' names, in bank order), counting as [`receive_commands`] does.
+pub async fn receive_joint_commands(
+    sub: Subscription<JointState>,
+    joints: Vec<String>,
+    control: SyncSender<Control>,
+    undecodable: Arc<AtomicU64>,
+    dropped: Arc<AtomicU64>,
+) {
+    receive(sub, control, undecodable, dropped, move |msg, command| {
+        let (targets, unknown) = targets_of(&msg, &joints);
+        Control::Targets {
+            targets,
+            unknown,
+            command,
+        }
+    })
+    .await
+}
+
+/// The targets of a `joint_commands` message: each entry whose name is one of `joints`, with
+/// its `position` and, where the message has one per name, its `velocity` and `effort` as
+/// feed-forward (else 0); and how many entries it refuses: names no joint has, or every entry
+/// when `position` has not one value per name.
+pub fn targets_of(msg: &JointState, joints: &[String]) -> (Vec<(usize, JointTarget)>, usize) {
+    let n = msg.name.len();
+    if msg.position.len() != n {
+        return (Vec::new(), n);
+    }
+    let per_name = |v: &[f64], i: usize| if v.len() == n { v[i] } else { 0.0 };
+    let targets: Vec<(usize, JointTarget)> = (msg.name.iter().enumerate())
+        .filter_map(|(i, name)| {
+            let joint = joints.iter().position(|j| j == name)?;
+            let t = JointTarget {
+                position: msg.position[i],
+                velocity: per_name(&msg.velocity, i),
+                effort: per_name(&msg.effort, i),
+            };
+            Some((joint, t))
+        })
+        .collect();
+    let unknown = n - targets.len();
+    (targets, unknown)
 }
 
 /// Reads `sub` until it ends, handing each sample to the loop as `control(sample, command)`,

@@ -20,6 +20,13 @@ pub struct LoopStats {
     pub commands: AtomicU64,
     pub command_arrays: AtomicU64,
     pub rejected_arrays: AtomicU64,
+    /// The setpoints' counts ([`LoopCounts`]).
+    pub commands_refused: AtomicU64,
+    pub pressure_setpoints: AtomicU64,
+    pub pressure_setpoints_refused: AtomicU64,
+    pub rejected_pressure_arrays: AtomicU64,
+    pub targets: AtomicU64,
+    pub targets_refused: AtomicU64,
     pub clamped: AtomicU64,
     pub rejected: AtomicU64,
     pub non_finite_outputs: AtomicU64,
@@ -103,6 +110,12 @@ impl LoopStats {
             commands: AtomicU64::new(0),
             command_arrays: AtomicU64::new(0),
             rejected_arrays: AtomicU64::new(0),
+            commands_refused: AtomicU64::new(0),
+            pressure_setpoints: AtomicU64::new(0),
+            pressure_setpoints_refused: AtomicU64::new(0),
+            rejected_pressure_arrays: AtomicU64::new(0),
+            targets: AtomicU64::new(0),
+            targets_refused: AtomicU64::new(0),
             clamped: AtomicU64::new(0),
             rejected: AtomicU64::new(0),
             non_finite_outputs: AtomicU64::new(0),
@@ -133,6 +146,14 @@ impl LoopStats {
         self.commands.store(c.commands, Relaxed);
         self.command_arrays.store(c.command_arrays, Relaxed);
         self.rejected_arrays.store(c.rejected_arrays, Relaxed);
+        self.commands_refused.store(c.commands_refused, Relaxed);
+        self.pressure_setpoints.store(c.pressure_setpoints, Relaxed);
+        self.pressure_setpoints_refused
+            .store(c.pressure_setpoints_refused, Relaxed);
+        self.rejected_pressure_arrays
+            .store(c.rejected_pressure_arrays, Relaxed);
+        self.targets.store(c.targets, Relaxed);
+        self.targets_refused.store(c.targets_refused, Relaxed);
         self.clamped.store(c.clamped, Relaxed);
         self.rejected.store(c.rejected, Relaxed);
         self.non_finite_outputs.store(c.non_finite_outputs, Relaxed);

@@ -118,3 +118,35 @@ fn step_needs_lockstep_and_bounds_ticks() {
     let e = l.step(5.0, 1).unwrap_err();
     assert!(e.to_string().contains("lockstep"), "{e}");
 }
+
+#[test]
+fn joint_commands_select_joints_by_name_and_refuse_unknown_names_and_bad_sizes() {
+    let joints = ["elbow".to_string(), "wrist".to_string()];
+    let msg = |name: &[&str], position: Vec<f64>, velocity: Vec<f64>| JointState {
+        name: name.iter().map(|n| n.to_string()).collect(),
+        position,
+        velocity,
+        ..JointState::default()
+    };
+    let (targets, unknown) = targets_of(
+        &msg(
+            &["wrist", "knee", "elbow"],
+            vec![0.1, 0.2, 0.3],
+            vec![1.0, 2.0, 3.0],
+        ),
+        &joints,
+    );
+    let t = |position, velocity| JointTarget {
+        position,
+        velocity,
+        effort: 0.0,
+    };
+    assert_eq!(targets, [(1, t(0.1, 1.0)), (0, t(0.3, 3.0))]);
+    assert_eq!(unknown, 1);
+    // A velocity of another length is left out, not refused; a position of another length
+    // refuses the message.
+    let (targets, unknown) = targets_of(&msg(&["elbow"], vec![0.5], vec![1.0, 2.0]), &joints);
+    assert_eq!((targets, unknown), (vec![(0, t(0.5, 0.0))], 0));
+    let (targets, unknown) = targets_of(&msg(&["elbow", "wrist"], vec![0.5], vec![]), &joints);
+    assert_eq!((targets.len(), unknown), (0, 2));
+}
