@@ -224,10 +224,16 @@ pub struct TriggerResponse {
 }
 
 /// valve_sim_msgs/srv/Step request (srv/Step.srv).
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct StepRequest {
     pub command_voltage: f64,
     pub ticks: u32,
+    pub command_voltages: Vec<f64>,
+    pub pressure_setpoints: Vec<f64>,
+    pub joint_names: Vec<String>,
+    pub joint_positions: Vec<f64>,
+    pub joint_velocities: Vec<f64>,
+    pub joint_efforts: Vec<f64>,
 }
 
 /// valve_sim_msgs/srv/Step response (srv/Step.srv).
@@ -236,6 +242,11 @@ pub struct StepResponse {
     pub success: bool,
     pub message: String,
     pub state: ValveState,
+    pub states: Vec<ValveState>,
+    pub joint_names: Vec<String>,
+    pub joint_positions: Vec<f64>,
+    pub joint_velocities: Vec<f64>,
+    pub joint_efforts: Vec<f64>,
 }
 
 macro_rules! impl_message {

@@ -19,8 +19,7 @@ use crate::msgs::{Header, StepRequest, StepResponse, TriggerRequest, TriggerResp
 
 use super::log::Logger;
 use super::params::{show_value, ClockMode, Config, Descriptor, ParamError};
-use super::rt::{now_stamp, Control, StepError};
-use super::sink::TickEvent;
+use super::rt::{now_stamp, Control, StepError, StepReply};
 use super::Error;
 
 /// The parameter state shared by the services; the loop gets a copy of each accepted change.
@@ -328,15 +327,19 @@ async fn reset(control: SyncSender<Control>, log: Arc<Logger>) -> TriggerRespons
     }
 }
 
-/// `~/step` (lock-step): apply the command and advance, answering with the last state.
-async fn step(control: SyncSender<Control>, frame_id: String, r: StepRequest) -> StepResponse {
+/// `~/step` (lock-step): apply the request's setpoints and advance, answering with every
+/// valve's and joint's last state (the joints named as on `joint_states`: `joints`).
+async fn step(
+    control: SyncSender<Control>,
+    (frame_id, joints): (String, Arc<[String]>),
+    r: StepRequest,
+) -> StepResponse {
     let (tx, rx) = oneshot::channel();
     let sent = control.try_send(Control::Step {
-        command: r.command_voltage,
-        ticks: r.ticks,
+        request: Box::new(r),
         reply: tx,
     });
-    let outcome: Result<TickEvent, Refusal> = match sent {
+    let outcome: Result<StepReply, Refusal> = match sent {
         Err(_) => Err(Refusal::Busy),
         Ok(()) => match rx.await {
             Ok(stepped) => stepped.map_err(Refusal::Step),
@@ -344,21 +347,32 @@ async fn step(control: SyncSender<Control>, frame_id: String, r: StepRequest) ->
         },
     };
     match outcome {
-        Ok(t) => StepResponse {
-            success: true,
-            message: String::new(),
-            state: ValveState::from_output(
-                &t.output,
-                Header {
-                    stamp: t.stamp,
-                    frame_id,
-                },
-            ),
-        },
+        Ok(reply) => {
+            let states: Vec<ValveState> = (reply.valves.iter())
+                .map(|t| {
+                    let header = Header {
+                        stamp: t.stamp,
+                        frame_id: frame_id.clone(),
+                    };
+                    ValveState::from_output(&t.output, header)
+                })
+                .collect();
+            let of = |f: fn(&crate::model::JointState) -> f64| reply.joints.iter().map(f).collect();
+            StepResponse {
+                success: true,
+                message: String::new(),
+                state: states[0].clone(),
+                states,
+                joint_names: joints.to_vec(),
+                joint_positions: of(|j| j.position),
+                joint_velocities: of(|j| j.velocity),
+                joint_efforts: of(|j| j.effort),
+            }
+        }
         Err(e) => StepResponse {
             success: false,
             message: e.to_string(),
-            state: ValveState::default(),
+            ..StepResponse::default()
         },
     }
 }
@@ -450,12 +464,10 @@ pub fn create(
         log: log.clone(),
         tasks: Vec::new(),
     };
-    let mode = params
-        .config
-        .lock()
-        .unwrap_or_else(|e| e.into_inner())
-        .node
-        .clock_mode;
+    let (mode, joints): (ClockMode, Arc<[String]>) = {
+        let config = params.config.lock().unwrap_or_else(|e| e.into_inner());
+        (config.node.clock_mode, config.actuated_names().into())
+    };
     add_parameter_services(&mut s, params)?;
     let ctl = control.clone();
     s.add(
@@ -468,7 +480,7 @@ pub fn create(
         s.add(
             &resolve("~/step"),
             ("valve_sim_msgs", "Step"),
-            move |r: StepRequest| step(control.clone(), frame_id.clone(), r),
+            move |r: StepRequest| step(control.clone(), (frame_id.clone(), joints.clone()), r),
         )?;
     }
     Ok(s.tasks)

@@ -291,8 +291,7 @@ impl Starved {
     fn step(&self, command: f64, ticks: u32) {
         let (reply, done) = tokio::sync::oneshot::channel();
         let step = crate::node::rt::Control::Step {
-            command,
-            ticks,
+            request: Box::new(crate::node::rt::core::tests::voltage_step(command, ticks)),
             reply,
         };
         self.control.send(step).unwrap();

@@ -22,7 +22,7 @@ use crate::model::{
     ActuatorError, Bank, BankError, BankSpec, Change, CommandOutcome, ConfigError, Events,
     JointState, JointTarget, Output, ParamValue, SetpointOutcome,
 };
-use crate::msgs::Time;
+use crate::msgs::{StepRequest, Time};
 
 use super::super::seam::Seam;
 use super::super::sink::{
@@ -100,6 +100,23 @@ pub enum StepError {
     TooManyTicks { ticks: u32 },
     #[error("no tick has run yet: ask for at least one tick")]
     NoTickYet,
+    #[error("`{field}` has {size} values; expected {expected}")]
+    Size {
+        field: &'static str,
+        size: usize,
+        /// The size it must have (or `0 or n` for an optional array).
+        expected: String,
+    },
+    #[error("`joint_names` names `{name}`, not a joint of this node (joints: {joints})")]
+    UnknownJoint { name: String, joints: String },
+}
+
+/// The reply to `~/step`: every valve's last tick (bank order) and every joint's state
+/// (joint order) after it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StepReply {
+    pub valves: Vec<TickEvent>,
+    pub joints: Vec<JointState>,
 }
 
 /// A setpoint for one valve of the bank.
@@ -412,12 +429,7 @@ impl Core {
             self.counts.rejected_arrays += 1;
         }
         let commands: Vec<(usize, f64)> = match fits {
-            true => values
-                .iter()
-                .copied()
-                .enumerate()
-                .filter(|(_, v)| !v.is_nan())
-                .collect(),
+            true => kept(&values).map(|(valve, &v)| (valve, v)).collect(),
             false => Vec::new(),
         };
         out.push(Effect::Bank(Event::CommandArray {
@@ -471,7 +483,7 @@ impl Core {
             self.counts.rejected_pressure_arrays += 1;
             return false;
         }
-        for (valve, &pa) in values.iter().enumerate().filter(|(_, v)| !v.is_nan()) {
+        for (valve, &pa) in kept(values) {
             self.pressure(valve, pa, receive_time, source_time, out);
         }
         true
@@ -576,15 +588,18 @@ impl Core {
         after_tick
     }
 
-    /// `lockstep`: checks a `~/step` request and applies its setpoint to every valve of the
-    /// bank (NaN = keep each setpoint); the caller then runs [`Core::step_tick`] `ticks` times.
+    /// `lockstep`: checks a `~/step` request (srv/Step.srv) and applies its inputs, in this order: its
+    /// `command_voltage` to every valve (NaN: none), its per-valve voltages and pressure
+    /// setpoints (NaN keeps one), its joints' targets; the caller then runs
+    /// [`Core::step_tick`] `ticks` times. A request with an array of the wrong size or a joint
+    /// the bank does not have is refused as a whole, before anything is applied.
     pub fn begin_step(
         &mut self,
-        command: f64,
-        ticks: u32,
+        inputs: &StepRequest,
         receive_time: Time,
         out: &mut Vec<Effect>,
     ) -> Result<u32, StepError> {
+        let ticks = inputs.ticks;
         let mode = self.settings.clock_mode;
         if mode != ClockMode::Lockstep {
             return Err(StepError::NeedsLockstep { mode });
@@ -592,18 +607,75 @@ impl Core {
         if ticks > MAX_STEP_TICKS {
             return Err(StepError::TooManyTicks { ticks });
         }
-        if !command.is_nan() {
-            for valve in 0..self.slots.len() {
-                let c = Command {
-                    valve,
-                    value: command,
-                    receive_time,
-                    source_time: None,
-                };
-                self.command(c, out);
+        let targets = self.check_step(inputs)?;
+        let valves = self.slots.len();
+        let command = |valve, value| Command {
+            valve,
+            value,
+            receive_time,
+            source_time: None,
+        };
+        if !inputs.command_voltage.is_nan() {
+            for valve in 0..valves {
+                self.command(command(valve, inputs.command_voltage), out);
             }
         }
+        for (valve, &v) in kept(&inputs.command_voltages) {
+            self.command(command(valve, v), out);
+        }
+        for (valve, &pa) in kept(&inputs.pressure_setpoints) {
+            self.pressure(valve, pa, receive_time, None, out);
+        }
+        for (joint, t) in targets {
+            self.target(joint, t, receive_time, None, out);
+        }
         Ok(ticks)
+    }
+
+    /// The sizes of a `~/step` request's arrays and its joints' names; its targets by joint
+    /// index.
+    fn check_step(&self, r: &StepRequest) -> Result<Vec<(usize, JointTarget)>, StepError> {
+        let size = |field, got: usize, expected: usize| match got == expected {
+            true => Ok(()),
+            false => Err(StepError::Size {
+                field,
+                size: got,
+                expected: expected.to_string(),
+            }),
+        };
+        let optional = |field, got: usize, expected: usize| match got {
+            0 => Ok(()),
+            _ => size(field, got, expected),
+        };
+        let valves = self.slots.len();
+        optional("command_voltages", r.command_voltages.len(), valves)?;
+        optional("pressure_setpoints", r.pressure_setpoints.len(), valves)?;
+        let n = r.joint_names.len();
+        size("joint_positions", r.joint_positions.len(), n)?;
+        optional("joint_velocities", r.joint_velocities.len(), n)?;
+        optional("joint_efforts", r.joint_efforts.len(), n)?;
+        let joints = self.bank.joints();
+        let or_zero = |v: &[f64], i: usize| v.get(i).copied().unwrap_or(0.0);
+        (r.joint_names.iter().enumerate())
+            .map(|(i, name)| {
+                let joint = (joints.iter().position(|j| j.name == *name)).ok_or_else(|| {
+                    StepError::UnknownJoint {
+                        name: name.clone(),
+                        joints: joints
+                            .iter()
+                            .map(|j| j.name.as_str())
+                            .collect::<Vec<_>>()
+                            .join(", "),
+                    }
+                })?;
+                let t = JointTarget {
+                    position: r.joint_positions[i],
+                    velocity: or_zero(&r.joint_velocities, i),
+                    effort: or_zero(&r.joint_efforts, i),
+                };
+                Ok((joint, t))
+            })
+            .collect()
     }
 
     /// `lockstep`: one tick of a `~/step` request.
@@ -616,9 +688,15 @@ impl Core {
         self.last_tick
     }
 
-    /// The first valve's last tick: the reply to `~/step`.
-    pub fn last_step(&self) -> Result<TickEvent, StepError> {
-        self.slots[0].last.ok_or(StepError::NoTickYet)
+    /// Every valve's last tick and every joint's state: the reply to `~/step`.
+    pub fn last_step(&self) -> Result<StepReply, StepError> {
+        let valves = (self.slots.iter())
+            .map(|s| s.last.ok_or(StepError::NoTickYet))
+            .collect::<Result<_, _>>()?;
+        Ok(StepReply {
+            valves,
+            joints: self.bank.joint_states().to_vec(),
+        })
     }
 
     /// Advances every valve one tick (each watchdog first).
@@ -720,6 +798,11 @@ impl Events for TickEffects<'_> {
         });
         self.out.push(Effect::Bank(event));
     }
+}
+
+/// The values of a per-valve array that are not NaN, with their valve.
+fn kept(values: &[f64]) -> impl Iterator<Item = (usize, &f64)> {
+    values.iter().enumerate().filter(|(_, v)| !v.is_nan())
 }
 
 /// Whether the bank took a setpoint (as given or clamped).

@@ -52,14 +52,14 @@ use ros2_client::Subscription;
 use tokio::sync::oneshot;
 
 use crate::model::{BankSpec, JointTarget};
-use crate::msgs::{Float64, Float64MultiArray, JointState, Time};
+use crate::msgs::{Float64, Float64MultiArray, JointState, StepRequest, Time};
 
 pub use self::core::{
-    ClockMode, Command, Core, Effect, LoopCounts, Notice, Now, Settings, StepError, Update,
-    ValveCounts, MAX_STEP_TICKS, RESYNC_AFTER,
+    ClockMode, Command, Core, Effect, LoopCounts, Notice, Now, Settings, StepError, StepReply,
+    Update, ValveCounts, MAX_STEP_TICKS, RESYNC_AFTER,
 };
 
-use super::sink::{Event, Sink, Sinks, TickEvent};
+use super::sink::{Event, Sink, Sinks};
 use margin::SpinMargin;
 pub use os::now_stamp;
 pub use stats::{LoopStats, Window};
@@ -104,11 +104,10 @@ pub enum Control {
     Config(Box<Update>),
     /// Return the model to its initial state; replies with the last tick before the reset.
     Reset(oneshot::Sender<u64>),
-    /// `lockstep`: apply `command` (NaN = keep the setpoint) and advance `ticks` ticks.
+    /// `lockstep`: apply the request's setpoints and advance its `ticks` ticks.
     Step {
-        command: f64,
-        ticks: u32,
-        reply: oneshot::Sender<Result<TickEvent, StepError>>,
+        request: Box<StepRequest>,
+        reply: oneshot::Sender<Result<StepReply, StepError>>,
     },
 }
 
@@ -338,22 +337,18 @@ impl Loop {
                 self.outlets.flush(&self.core, out);
                 let _ = reply.send(after_tick);
             }
-            Control::Step {
-                command,
-                ticks,
-                reply,
-            } => {
-                let _ = reply.send(self.step(command, ticks));
+            Control::Step { request, reply } => {
+                let _ = reply.send(self.step(&request));
             }
         }
         self.outlets.flush(&self.core, &mut self.effects);
     }
 
     /// `~/step`: each tick's effects leave before the next tick runs.
-    fn step(&mut self, command: f64, ticks: u32) -> Result<TickEvent, StepError> {
+    fn step(&mut self, request: &StepRequest) -> Result<StepReply, StepError> {
         let result = self
             .core
-            .begin_step(command, ticks, now_stamp(), &mut self.effects);
+            .begin_step(request, now_stamp(), &mut self.effects);
         self.outlets.flush(&self.core, &mut self.effects);
         for _ in 0..result? {
             let t0 = Instant::now();

@@ -2,7 +2,7 @@
 
 use std::sync::{atomic::Ordering::Relaxed, Arc};
 
-use super::core::tests::{bank, core_of};
+use super::core::tests::{bank, core_of, voltage_step};
 use super::*;
 use crate::model::CommandOutcome;
 use crate::node::sink::{CommandEvent, Event, RecordReceivers, RecordSinks, Sink};
@@ -36,7 +36,7 @@ fn lockstep_is_deterministic() {
         let (mut l, _, _rx) = lockstep_loop();
         let mut states = Vec::new();
         for (v, n) in [(7.5, 30), (f64::NAN, 5), (2.5, 40), (1e9, 3), (-3.0, 2)] {
-            states.push(l.step(v, n).unwrap().output);
+            states.push(l.step(&voltage_step(v, n)).unwrap().valves[0].output);
         }
         states
     };
@@ -64,10 +64,10 @@ fn lockstep_is_deterministic() {
 #[test]
 fn events_carry_effective_ticks_and_watchdog_trips() {
     let (mut l, stats, rx) = lockstep_loop();
-    l.step(7.5, 3).unwrap();
+    l.step(&voltage_step(7.5, 3)).unwrap();
     // 0.01 s at the preset's rate, then the watchdog applies the fail-safe.
     let limit = (0.01 * l.core.rate_hz()).round() as u32;
-    l.step(f64::NAN, limit + 2).unwrap();
+    l.step(&voltage_step(f64::NAN, limit + 2)).unwrap();
     assert!(stats.watchdog_tripped.load(Relaxed));
     assert_eq!(stats.watchdog_trips.load(Relaxed), 1);
     assert_eq!(stats.ticks.load(Relaxed), limit as u64 + 5);
@@ -105,17 +105,17 @@ fn events_carry_effective_ticks_and_watchdog_trips() {
         .collect();
     assert_eq!(ticks, (1..=limit as u64 + 5).collect::<Vec<_>>());
     // A command recovers.
-    l.step(6.0, 1).unwrap();
+    l.step(&voltage_step(6.0, 1)).unwrap();
     assert!(!stats.watchdog_tripped.load(Relaxed));
 }
 
 #[test]
 fn step_needs_lockstep_and_bounds_ticks() {
     let (mut l, _, _rx) = lockstep_loop();
-    let e = l.step(5.0, MAX_STEP_TICKS + 1).unwrap_err();
+    let e = l.step(&voltage_step(5.0, MAX_STEP_TICKS + 1)).unwrap_err();
     assert!(e.to_string().contains("ticks"), "{e}");
     l.core = core_of(&bank(&[""], |_, _| {}, Vec::new()), ClockMode::Wall, |_| {});
-    let e = l.step(5.0, 1).unwrap_err();
+    let e = l.step(&voltage_step(5.0, 1)).unwrap_err();
     assert!(e.to_string().contains("lockstep"), "{e}");
 }
 

@@ -471,16 +471,26 @@ fn reset_restarts_ticks_at_one_disarms_the_watchdog_and_keeps_the_clock() {
     ));
 }
 
+/// A `~/step` request of `ticks` ticks at `command_voltage` (NaN keeps the setpoints).
+pub(crate) fn voltage_step(command_voltage: f64, ticks: u32) -> StepRequest {
+    StepRequest {
+        command_voltage,
+        ticks,
+        ..StepRequest::default()
+    }
+}
+
+/// Runs `~/step` at `command` for `ticks` ticks: the first valve's last tick.
 fn step(
     c: &mut Core,
     command: f64,
     ticks: u32,
     out: &mut Vec<Effect>,
 ) -> Result<TickEvent, StepError> {
-    for _ in 0..c.begin_step(command, ticks, Time::default(), out)? {
+    for _ in 0..c.begin_step(&voltage_step(command, ticks), Time::default(), out)? {
         c.step_tick(out);
     }
-    c.last_step()
+    Ok(c.last_step()?.valves[0])
 }
 
 #[test]
@@ -737,7 +747,8 @@ fn an_actuated_slot_steps_the_model_s_actuated_system_bit_for_bit() {
         Actuated::new(c.bank().params(), j.actuator).unwrap()
     };
     let mut out = Vec::new();
-    c.begin_step(8.0, 30, Time::default(), &mut out).unwrap();
+    c.begin_step(&voltage_step(8.0, 30), Time::default(), &mut out)
+        .unwrap();
     reference.command(0, 8.0);
     for _ in 0..30 {
         c.step_tick(&mut out);
@@ -1004,7 +1015,7 @@ fn a_target_drives_a_position_joint_is_counted_and_handed_on_as_an_input() {
         ]
     );
     assert_eq!((c.counts().targets, c.counts().targets_refused), (1, 3));
-    c.begin_step(f64::NAN, 300, Time::default(), &mut out)
+    c.begin_step(&voltage_step(f64::NAN, 300), Time::default(), &mut out)
         .unwrap();
     for _ in 0..300 {
         c.step_tick(&mut out);
@@ -1035,7 +1046,7 @@ fn a_voltage_command_to_a_valve_a_loop_drives_is_refused_and_counted_not_overwri
         .count();
     assert_eq!(commands, 0, "no command reached the bank");
     assert_eq!((c.counts().commands, c.counts().commands_refused), (2, 2));
-    c.begin_step(f64::NAN, 1, Time::default(), &mut out)
+    c.begin_step(&voltage_step(f64::NAN, 1), Time::default(), &mut out)
         .unwrap();
     c.step_tick(&mut out);
     let o = ticks(&out)[0].output;
@@ -1071,15 +1082,80 @@ fn pressure_setpoints_take_one_per_valve_nan_keeps_and_a_wrong_length_is_refused
     let supply = c.bank().params()[1].supply_pressure;
     let held: Vec<f64> = c.bank().pressure_setpoints().collect();
     assert_eq!(held, [3e5, supply]);
-    c.begin_step(f64::NAN, 200, Time::default(), &mut out)
+    c.begin_step(&voltage_step(f64::NAN, 200), Time::default(), &mut out)
         .unwrap();
     for _ in 0..200 {
         c.step_tick(&mut out);
     }
-    let last = c.last_step().unwrap().output;
+    let last = c.last_step().unwrap().valves[0].output;
     assert!(
         last.pressure_a > 1.5e5,
         "the loop filled chamber A: {}",
         last.pressure_a
     );
+}
+
+#[test]
+fn a_step_applies_per_valve_voltages_pressures_and_targets_before_its_first_tick() {
+    use crate::model::ControlMode;
+    let controls = [
+        ControlMode::Voltage,
+        ControlMode::Pressure,
+        ControlMode::Position,
+    ];
+    let cylinder = JointDraft {
+        name: "slide".into(),
+        valves: vec!["c".into()],
+        actuator: table::actuator_of("cylinder").unwrap(),
+    };
+    let spec = bank(
+        &["a", "b", "c"],
+        |i, p| (p.substeps, p.chambers, p.control) = (10, 2, controls[i]),
+        vec![cylinder],
+    );
+    let mut c = core_of(&spec, ClockMode::Lockstep, |_| {});
+    let mut out = Vec::new();
+    let request = StepRequest {
+        ticks: 1,
+        command_voltages: vec![8.0, f64::NAN, f64::NAN],
+        pressure_setpoints: vec![f64::NAN, 3e5, f64::NAN],
+        joint_names: vec!["slide".into()],
+        joint_positions: vec![0.05],
+        ..StepRequest::default()
+    };
+    assert_eq!(c.begin_step(&request, Time::default(), &mut out), Ok(1));
+    c.step_tick(&mut out);
+    let reply = c.last_step().unwrap();
+    assert_eq!(reply.valves.len(), 3);
+    assert_eq!(reply.joints.len(), 1);
+    // Valve a took 8 V at the first tick; b's and c's loops hold their setpoints.
+    assert_eq!(reply.valves[0].output.command_voltage, 8.0);
+    let held: Vec<f64> = c.bank().pressure_setpoints().collect();
+    assert_eq!(held[1], 3e5);
+    assert_eq!(c.bank().targets().next().unwrap().position, 0.05);
+    assert_eq!((c.counts().pressure_setpoints, c.counts().targets), (1, 1));
+    // Wrong sizes and unknown joints are refused as a whole, naming the field.
+    let refused = |r: StepRequest| {
+        let mut c = core_of(&spec, ClockMode::Lockstep, |_| {});
+        let e = c
+            .begin_step(&r, Time::default(), &mut Vec::new())
+            .unwrap_err();
+        assert_eq!(c.counts().commands, 0, "nothing applied");
+        e.to_string()
+    };
+    let e = refused(StepRequest {
+        command_voltages: vec![8.0, 1.0],
+        ..request.clone()
+    });
+    assert_eq!(e, "`command_voltages` has 2 values; expected 3");
+    let e = refused(StepRequest {
+        joint_velocities: vec![1.0, 2.0],
+        ..request.clone()
+    });
+    assert_eq!(e, "`joint_velocities` has 2 values; expected 1");
+    let e = refused(StepRequest {
+        joint_names: vec!["knee".into()],
+        ..request.clone()
+    });
+    assert!(e.contains("`knee`") && e.contains("slide"), "{e}");
 }
