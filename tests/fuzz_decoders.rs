@@ -44,6 +44,17 @@ fn decoders(dir: &Path) -> Vec<Decoder> {
                 cdr::encode(&StepRequest {
                     command_voltage: 6.0,
                     ticks: 10,
+                    ..StepRequest::default()
+                }),
+                cdr::encode(&StepRequest {
+                    command_voltage: f64::NAN,
+                    ticks: 1,
+                    command_voltages: vec![1.0, f64::NAN],
+                    pressure_setpoints: vec![3e5, f64::NAN],
+                    joint_names: vec!["elbow".into()],
+                    joint_positions: vec![0.5],
+                    joint_velocities: vec![],
+                    joint_efforts: vec![2.0],
                 }),
                 cdr::encode(&TriggerRequest::default()),
                 cdr::encode(&GetParametersRequest {
