@@ -213,7 +213,7 @@ fn check_control(valves: &[ValveSpec], joints: &[JointSpec]) -> Result<(), SpecE
             let why = "another valve of its joint is not";
             return Err(SpecError::Control { valve: other, why });
         }
-        if !matches!(j.actuator, Actuator::Cylinder(_) | Actuator::MusclePair(_)) {
+        if !j.actuator.has_servo() {
             let why = "a single muscle has no position servo (use pressure mode)";
             return Err(SpecError::Control { valve, why });
         }

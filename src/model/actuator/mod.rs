@@ -227,6 +227,11 @@ impl Actuator {
         self.stop().map(|s| (s.lo, s.hi))
     }
 
+    /// Whether it has a position servo (`control` = `position`): a cylinder or a muscle pair.
+    pub fn has_servo(&self) -> bool {
+        matches!(self, Actuator::Cylinder(_) | Actuator::MusclePair(_))
+    }
+
     /// The end stops.
     fn stop(&self) -> Option<Stop> {
         match self {

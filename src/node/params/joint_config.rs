@@ -11,7 +11,7 @@ use super::super::ros_args::ParamAssignment;
 use super::table::{with_mutability, Descriptor};
 use super::target::Target;
 use super::value::ParamError;
-use super::{Config, JOINTS, MAX_VALVES, MUSCLE_PRESET};
+use super::{Config, JOINTS, JOINT_CONTROLS, MAX_VALVES, MUSCLE_PRESET};
 
 /// The names of the last assignment to the list `list` (none: an empty list), validated.
 pub(super) fn name_list(
@@ -194,6 +194,17 @@ pub(super) fn joint_descriptor(name: &str, target: Target, joints: &[JointSpec])
                 "size of the muscle (Festo DMSP-10/-20/-40: 630/1500/6000 N at 6 bar, 25 % \
                  maximum contraction); one of: {}",
                 MUSCLE_PRESETS.join(", ")
+            ),
+            false,
+        ),
+        Target::JointControl(_) => (
+            ParameterType::String,
+            format!(
+                "what drives the joint: valves (each valve by its own `control`, the default) \
+                 or position (its position servo, from joint_commands or a trajectory: each of \
+                 its valves' `control` becomes position; a cylinder or muscle pair only); one \
+                 of: {}",
+                JOINT_CONTROLS.join(", ")
             ),
             false,
         ),

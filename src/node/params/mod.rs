@@ -12,11 +12,12 @@
 //! - `joint_config`: the joints from the start-up assignments.
 
 use ros2_client::{parameters::ParameterType, ros2::LogLevel, ParameterValue};
+use strum::VariantNames;
 
 use crate::model::actuator::table as joints;
 use crate::model::{
-    param_specs, ActuatorError, BankSpec, ConfigError, JointDraft, JointSpec, ParamValue,
-    SpecError, ValveParams, ValveSpec, DEFAULT_PRESET,
+    param_specs, ActuatorError, BankSpec, ConfigError, ControlMode, JointDraft, JointSpec,
+    ParamValue, SpecError, ValveParams, ValveSpec, DEFAULT_PRESET,
 };
 
 mod joint_config;
@@ -119,6 +120,11 @@ pub const JOINTS: &str = "joints";
 const MUSCLE_PRESET: &str = joints::MUSCLE_PRESET_PARAM;
 /// Model parameters that hold for the whole terminal (one loop): never prefixed.
 const TERMINAL_WIDE: [&str; 2] = ["rate_hz", "substeps"];
+
+/// The values of a terminal joint's `control`: `valves` (each valve's own `control`, the
+/// default) or `position` (its position servo drives them: sets each one's `control` to
+/// `position` at start-up).
+pub const JOINT_CONTROLS: &[&str] = &["valves", "position"];
 pub use crate::model::MAX_VALVES;
 
 /// The model's error about valve `valve` of a terminal, naming its prefixed parameters.
@@ -290,8 +296,9 @@ impl Config {
             };
             let params = joints::params_of(&j.actuator).map(|p| p.name);
             let preset = joints::muscle_preset(&j.actuator).map(|_| MUSCLE_PRESET);
-            let all = ["actuator", own].into_iter().chain(preset).chain(params);
-            names.extend(all.map(|n| format!("{prefix}{n}")));
+            let control = self.terminal().then_some("control");
+            let all = ["actuator", own].into_iter().chain(control).chain(preset);
+            names.extend(all.chain(params).map(|n| format!("{prefix}{n}")));
         }
         if self.terminal() {
             names.push(JOINTS.to_string());
@@ -368,7 +375,16 @@ impl Config {
             Target::ActuatorParam(j, p) => {
                 ParameterValue::Double((p.get)(&self.joints[j].actuator)?)
             }
+            Target::JointControl(j) => ParameterValue::String(self.joint_control(j).to_string()),
         })
+    }
+
+    /// Joint `j`'s `control` ([`JOINT_CONTROLS`]): `position` when its valves are all in
+    /// `position` mode.
+    fn joint_control(&self, j: usize) -> &'static str {
+        let position = (self.joints[j].valves.iter())
+            .all(|&v| self.valves[v].params.control == ControlMode::Position);
+        JOINT_CONTROLS[usize::from(position)]
     }
 
     /// Every parameter and its value, sorted by name.
@@ -469,6 +485,7 @@ impl Config {
             Target::ActuatorParam(j, p) => {
                 (p.set)(&mut next.joints[j].actuator, as_f64(name, value)?)
             }
+            Target::JointControl(j) => next.set_joint_control(name, j, value)?,
             Target::Node(p) => p.kind.set(name, &mut next.node, value)?,
             Target::Default(p) => p.kind.set(name, &mut next.defaults, value)?,
             Target::Shell(i, p) => p.kind.set(name, &mut next.valves[i].settings, value)?,
@@ -501,6 +518,43 @@ impl Config {
         }
         next.check_integrable()?;
         Ok((next, applied))
+    }
+
+    /// Start-up: `JOINT.control` = `value`; `position` puts each of joint `j`'s valves in
+    /// `position` mode, `valves` leaves them as they are.
+    fn set_joint_control(
+        &mut self,
+        name: &str,
+        j: usize,
+        value: &ParameterValue,
+    ) -> Result<(), ParamError> {
+        let not_a_choice = |value: String| ParamError::NotAChoice {
+            name: name.to_string(),
+            value,
+            choices: JOINT_CONTROLS,
+        };
+        let ParameterValue::String(v) = value else {
+            return Err(not_a_choice(show_value(value)));
+        };
+        match v.as_str() {
+            "valves" => return Ok(()),
+            "position" => {}
+            _ => return Err(not_a_choice(v.clone())),
+        }
+        let joint = &self.joints[j];
+        if !joint.actuator.has_servo() {
+            return Err(ParamError::Control {
+                name: name.to_string(),
+                value: v.clone(),
+                why: "a single muscle has no position servo (put its valve in pressure mode)",
+                allowed: "valves".to_string(),
+            });
+        }
+        for &valve in &joint.valves.clone() {
+            let control = ParamValue::Str("position".to_string());
+            self.valves[valve].params.set("control", &control)?;
+        }
+        Ok(())
     }
 
     /// Start-up lines beyond the start-up message: what `use_sim_time` means here (INFO, when
@@ -588,6 +642,23 @@ impl Config {
             SpecError::Actuator { joint, source } => {
                 let j = self.actuated().nth(joint).expect("a joint of the bank");
                 self.in_joint(j, source)
+            }
+            SpecError::Control { valve, why } => {
+                let v = &self.valves[valve];
+                let name = match self.terminal() {
+                    true => format!("{}.control", v.name),
+                    false => "control".to_string(),
+                };
+                ParamError::Control {
+                    name,
+                    value: v.params.control.to_string(),
+                    why,
+                    allowed: format!(
+                        "{} (position: a valve of a cylinder or muscle pair, all of whose \
+                         valves are in position mode)",
+                        ControlMode::VARIANTS.join(", ")
+                    ),
+                }
             }
             e => unreachable!("the parameters' own checks hold every other rule: {e}"),
         })

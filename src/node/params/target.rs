@@ -37,6 +37,8 @@ pub(super) enum Target {
     MusclePreset(usize),
     /// A parameter of a joint's actuator.
     ActuatorParam(usize, &'static ActuatorParam),
+    /// A terminal joint's `control` (alias of its valves' `control`, [`super::JOINT_CONTROLS`]).
+    JointControl(usize),
 }
 
 impl Config {
@@ -81,6 +83,7 @@ impl Config {
             "actuator" => Some(Target::ActuatorKind(j)),
             "joint" if !terminal => Some(Target::JointName),
             "valves" if terminal => Some(Target::JointValves(j)),
+            "control" if terminal => Some(Target::JointControl(j)),
             MUSCLE_PRESET => joints::muscle_preset(&self.joints.get(j)?.actuator)
                 .map(|_| Target::MusclePreset(j)),
             _ => joints::param(&self.joints.get(j)?.actuator, name)

@@ -3,7 +3,7 @@
 use super::table::*;
 use super::value::*;
 use super::*;
-use crate::model::{param_spec, Actuator};
+use crate::model::{param_spec, Actuator, ControlMode};
 
 fn cli(name: &str, value: ParameterValue) -> ParamAssignment {
     ParamAssignment {
@@ -791,4 +791,80 @@ fn every_numeric_parameter_is_described_with_its_range_in_the_text_and_as_number
             assert!(d.description.contains(&range), "{name}: {}", d.description);
         }
     }
+}
+
+#[test]
+fn a_joint_s_control_alias_puts_its_valves_in_position_mode_and_is_described() {
+    let text = |v: &str| ParameterValue::String(v.into());
+    let strings =
+        |v: &[&str]| ParameterValue::StringArray(v.iter().map(|s| s.to_string()).collect());
+    let pair = |control: &str, kind: &str, valves: &[&str]| {
+        terminal(
+            &["flexor", "extensor", "spare"],
+            &[
+                cli("flexor.chambers", ParameterValue::Integer(1)),
+                cli("extensor.chambers", ParameterValue::Integer(1)),
+                cli("substeps", ParameterValue::Integer(10)),
+                cli("joints", strings(&["elbow"])),
+                cli("elbow.actuator", text(kind)),
+                cli("elbow.valves", strings(valves)),
+                cli("elbow.control", text(control)),
+            ],
+        )
+    };
+    let c = pair("position", "muscle_pair", &["flexor", "extensor"]).unwrap();
+    let control = |c: &Config, v: usize| c.valves[v].params.control;
+    assert_eq!(
+        [control(&c, 0), control(&c, 1), control(&c, 2)],
+        [
+            ControlMode::Position,
+            ControlMode::Position,
+            ControlMode::Voltage
+        ]
+    );
+    assert!(c.bank_spec().is_ok());
+    assert!(c.names().contains(&"elbow.control".to_string()));
+    assert_eq!(c.get("elbow.control"), Some(text("position")));
+    let d = c.describe("elbow.control").unwrap();
+    assert!(
+        d.read_only && d.description.contains("one of: valves, position"),
+        "{d:?}"
+    );
+    // Read-only while running, like `control`.
+    let e = c
+        .with_all(&[("elbow.control".into(), text("valves"))])
+        .unwrap_err();
+    assert_eq!(e, ParamError::ReadOnly("elbow.control".into()));
+    let c = pair("valves", "muscle_pair", &["flexor", "extensor"]).unwrap();
+    assert_eq!(control(&c, 0), ControlMode::Voltage);
+    assert_eq!(c.get("elbow.control"), Some(text("valves")));
+    let e = pair("servo", "muscle_pair", &["flexor", "extensor"])
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("`elbow.control` = `servo` is not one of valves, position"),
+        "{e}"
+    );
+    let e = pair("position", "muscle", &["flexor"])
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("`elbow.control` = `position`") && e.contains("allowed: valves"),
+        "{e}"
+    );
+}
+
+/// The bug: a valve in `position` mode that drives no joint panicked at start-up (the bank's
+/// rule had no parameter error).
+#[test]
+fn a_position_valve_without_a_joint_is_a_parameter_error_not_a_panic() {
+    let position = cli("control", ParameterValue::String("position".into()));
+    let e = Config::from_assignments(&[position])
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("`control` = `position`") && e.contains("it drives no joint"),
+        "{e}"
+    );
+    assert!(e.contains("voltage, pressure, position"), "{e}");
 }

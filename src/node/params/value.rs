@@ -84,6 +84,14 @@ pub enum ParamError {
         value: ParameterValue,
         why: &'static str,
     },
+    /// A control mode its valve or joint cannot take (`control`, `JOINT.control`).
+    #[error("parameter `{name}` = `{value}`: {why}; allowed: {allowed}")]
+    Control {
+        name: String,
+        value: String,
+        why: &'static str,
+        allowed: String,
+    },
     /// An actuator that does not fit its valves (count, `chambers`, step).
     #[error("joint `{joint}`: {source}")]
     Actuator {
