@@ -138,7 +138,7 @@ impl Reporter {
                 kv("rejected_arrays", c.rejected_arrays),
             ]);
         }
-        let loops = has_loops(i.config);
+        let loops = i.config.has_loops();
         if loops {
             commands.push(kv("refused_loop_driven", c.commands_refused));
         }
@@ -194,11 +194,6 @@ impl Reporter {
         array.status.extend(valve_statuses(i, n));
         array
     }
-}
-
-/// Whether a loop drives a valve of `config` (its `control` is not `voltage`).
-fn has_loops(config: &Config) -> bool {
-    (config.valves.iter()).any(|v| v.params.control != crate::model::ControlMode::Voltage)
 }
 
 /// Refused setpoints, targets or voltage commands in the last second warn.

@@ -664,6 +664,11 @@ impl Config {
         })
     }
 
+    /// Whether a loop drives a valve (its `control` is not `voltage`).
+    pub fn has_loops(&self) -> bool {
+        (self.valves.iter()).any(|v| v.params.control != ControlMode::Voltage)
+    }
+
     /// The joints with an actuator (not `fixed`).
     pub fn actuated(&self) -> impl Iterator<Item = &JointSpec> {
         self.joints
