@@ -567,17 +567,19 @@ fn spawn_tasks(
 ) -> Result<(), Error> {
     let counters = &diag.counters;
     for (valve, sub) in commands.into_iter().enumerate() {
-        runtime.spawn(rt::receive_commands(
+        runtime.spawn(rt::receive_setpoints(
             sub,
-            valve,
+            (valve, Control::Command),
             control.clone(),
             counters.undecodable.clone(),
             counters.commands_dropped.clone(),
         ));
     }
     if let Some(sub) = arrays {
-        runtime.spawn(rt::receive_command_arrays(
+        let as_control = |values, command| Control::CommandAll { values, command };
+        runtime.spawn(rt::receive_arrays(
             sub,
+            as_control,
             control.clone(),
             counters.undecodable.clone(),
             counters.commands_dropped.clone(),

@@ -87,11 +87,14 @@ impl SetpointInputs {
         let undecodable = || counters.undecodable.clone();
         let dropped = || counters.commands_dropped.clone();
         for (valve, sub) in self.pressure {
-            let task = rt::receive_pressure(sub, valve, control.clone(), undecodable(), dropped());
+            let of = (valve, Control::Pressure as fn(_) -> _);
+            let task = rt::receive_setpoints(sub, of, control.clone(), undecodable(), dropped());
             runtime.spawn(task);
         }
         if let Some(sub) = self.pressure_array {
-            let task = rt::receive_pressure_arrays(sub, control.clone(), undecodable(), dropped());
+            let as_control = |values, command| Control::PressureAll { values, command };
+            let task =
+                rt::receive_arrays(sub, as_control, control.clone(), undecodable(), dropped());
             runtime.spawn(task);
         }
         if let Some((sub, joints)) = self.joint_commands {

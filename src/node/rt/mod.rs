@@ -360,17 +360,18 @@ impl Loop {
     }
 }
 
-/// Feeds `command_voltage` samples to the loop as setpoints of valve `valve`, counting samples
-/// that did not decode and commands lost to a full control queue.
-pub async fn receive_commands(
+/// Feeds the samples of a valve's `command_voltage` (`as_control`: [`Control::Command`]) or
+/// `pressure_setpoint` ([`Control::Pressure`]) to the loop as setpoints of valve `valve`,
+/// counting samples that did not decode and inputs lost to a full control queue.
+pub async fn receive_setpoints(
     sub: Subscription<Float64>,
-    valve: usize,
+    (valve, as_control): (usize, fn(Command) -> Control),
     control: SyncSender<Control>,
     undecodable: Arc<AtomicU64>,
     dropped: Arc<AtomicU64>,
 ) {
     receive(sub, control, undecodable, dropped, move |msg, command| {
-        Control::Command(Command {
+        as_control(Command {
             valve,
             value: msg.data,
             ..command
@@ -379,61 +380,24 @@ pub async fn receive_commands(
     .await
 }
 
-/// Feeds `command_voltages` arrays to the loop (one setpoint per valve), counting as
-/// [`receive_commands`] does.
-pub async fn receive_command_arrays(
+/// Feeds `command_voltages` arrays (`as_control`: a [`Control::CommandAll`]) or
+/// `pressure_setpoints` arrays ([`Control::PressureAll`]) to the loop, one setpoint per valve,
+/// counting as [`receive_setpoints`] does.
+pub async fn receive_arrays(
     sub: Subscription<Float64MultiArray>,
-    control: SyncSender<Control>,
-    undecodable: Arc<AtomicU64>,
-    dropped: Arc<AtomicU64>,
-) {
-    receive(sub, control, undecodable, dropped, |msg, command| {
-        Control::CommandAll {
-            values: msg.data,
-            command,
-        }
-    })
-    .await
-}
-
-/// Feeds `pressure_setpoint` samples (Pa) to the loop as pressure setpoints of valve `valve`,
-/// counting as [`receive_commands`] does.
-pub async fn receive_pressure(
-    sub: Subscription<Float64>,
-    valve: usize,
+    as_control: fn(Vec<f64>, Command) -> Control,
     control: SyncSender<Control>,
     undecodable: Arc<AtomicU64>,
     dropped: Arc<AtomicU64>,
 ) {
     receive(sub, control, undecodable, dropped, move |msg, command| {
-        Control::Pressure(Command {
-            valve,
-            value: msg.data,
-            ..command
-        })
-    })
-    .await
-}
-
-/// Feeds `pressure_setpoints` arrays to the loop (one pressure setpoint per valve), counting
-/// as [`receive_commands`] does.
-pub async fn receive_pressure_arrays(
-    sub: Subscription<Float64MultiArray>,
-    control: SyncSender<Control>,
-    undecodable: Arc<AtomicU64>,
-    dropped: Arc<AtomicU64>,
-) {
-    receive(sub, control, undecodable, dropped, |msg, command| {
-        Control::PressureAll {
-            values: msg.data,
-            command,
-        }
+        as_control(msg.data, command)
     })
     .await
 }
 
 /// Feeds `joint_commands` to the loop as the targets of the joints `joints` (the actuated
-/// joints' names, in bank order), counting as [`receive_commands`] does.
+/// joints' names, in bank order), counting as [`receive_setpoints`] does.
 pub async fn receive_joint_commands(
     sub: Subscription<JointState>,
     joints: Vec<String>,

@@ -726,6 +726,11 @@ fn joint_ticks(out: &[Effect]) -> Vec<(usize, u64, JointState)> {
 /// The single valve (two chambers) on a DSNU-25 cylinder at 10 substeps (the cylinder
 /// needs 9 at 1 kHz with the default preset).
 fn cylinder_core(mode: ClockMode) -> Core {
+    cylinder_core_in(mode, crate::model::ControlMode::Voltage)
+}
+
+/// [`cylinder_core`] with its valve in `control` mode.
+fn cylinder_core_in(mode: ClockMode, control: crate::model::ControlMode) -> Core {
     let cylinder = JointDraft {
         name: "cylinder".into(),
         valves: vec![String::new()],
@@ -733,7 +738,7 @@ fn cylinder_core(mode: ClockMode) -> Core {
     };
     let spec = bank(
         &[""],
-        |_, p| (p.substeps, p.chambers) = (10, 2),
+        |_, p| (p.substeps, p.chambers, p.control) = (10, 2, control),
         vec![cylinder],
     );
     core_of(&spec, mode, |_| {})
@@ -935,21 +940,6 @@ fn a_requested_state_comes_after_the_steps_outputs_and_is_the_banks() {
     assert_eq!(seams(&out), 0, "one state per request");
 }
 
-/// The cylinder core with its valve in `control` mode.
-fn controlled_cylinder(control: crate::model::ControlMode) -> Core {
-    let cylinder = JointDraft {
-        name: "cylinder".into(),
-        valves: vec![String::new()],
-        actuator: table::actuator_of("cylinder").unwrap(),
-    };
-    let spec = bank(
-        &[""],
-        |_, p| (p.substeps, p.chambers, p.control) = (10, 2, control),
-        vec![cylinder],
-    );
-    core_of(&spec, ClockMode::Lockstep, |_| {})
-}
-
 /// The setpoint events of `out`: (setpoint, effective tick, outcome).
 fn setpoints(out: &[Effect]) -> Vec<(Setpoint, u64, SetpointOutcome)> {
     out.iter()
@@ -963,7 +953,7 @@ fn setpoints(out: &[Effect]) -> Vec<(Setpoint, u64, SetpointOutcome)> {
 #[test]
 fn a_target_drives_a_position_joint_is_counted_and_handed_on_as_an_input() {
     use crate::model::ControlMode;
-    let mut c = controlled_cylinder(ControlMode::Position);
+    let mut c = cylinder_core_in(ClockMode::Lockstep, ControlMode::Position);
     let mut out = Vec::new();
     let t = JointTarget {
         position: 0.05,
@@ -1028,7 +1018,7 @@ fn a_target_drives_a_position_joint_is_counted_and_handed_on_as_an_input() {
 #[test]
 fn a_voltage_command_to_a_valve_a_loop_drives_is_refused_and_counted_not_overwritten() {
     use crate::model::ControlMode;
-    let mut c = controlled_cylinder(ControlMode::Position);
+    let mut c = cylinder_core_in(ClockMode::Lockstep, ControlMode::Position);
     let mut out = Vec::new();
     c.command(command(f64::NAN), &mut out);
     c.command_all(vec![12.0], command(f64::NAN), &mut out);
