@@ -696,12 +696,16 @@ impl Running {
             counters,
         };
         let commands = (ends.commands, ends.command_arrays);
+        let setpoints_line = setpoints.summary();
         setpoints.spawn(&runtime, &control_tx, &diag.counters);
         spawn_tasks(&runtime, &mut node, &ros, commands, control_tx, diag)?;
 
         let loop_thread = spawn(LOOP_THREAD, move || rt_loop.run())?;
         let started = startup_message(&config, &ros, &topics, terminal.as_ref());
         log.log(LogLevel::Info, &started);
+        if let Some(line) = setpoints_line {
+            log.log(LogLevel::Info, &line);
+        }
 
         Ok(Running {
             runtime,

@@ -28,6 +28,8 @@ pub(super) struct SetpointInputs {
     pressure_array: Option<Subscription<Float64MultiArray>>,
     /// With a joint in `position` mode: `joint_commands`, and the actuated joints' names.
     joint_commands: Option<(Subscription<JointState>, Vec<String>)>,
+    /// The topics subscribed, with their types, for the start-up log.
+    subscribed: Vec<String>,
 }
 
 impl SetpointInputs {
@@ -41,21 +43,23 @@ impl SetpointInputs {
         let pressure_valves: Vec<usize> = (0..config.valves.len())
             .filter(|&v| control(v) == ControlMode::Pressure)
             .collect();
-        let pressure = (pressure_valves.iter())
-            .map(|&v| {
-                Ok((
-                    v,
-                    command_subscription(node, &topics.pressure[v], "std_msgs", "Float64")?,
-                ))
-            })
-            .collect::<Result<_, Error>>()?;
+        let mut subscribed = Vec::new();
+        let mut pressure = Vec::new();
+        for &v in &pressure_valves {
+            let t = &topics.pressure[v];
+            pressure.push((v, command_subscription(node, t, "std_msgs", "Float64")?));
+            subscribed.push(format!("{t} (std_msgs/Float64, Pa)"));
+        }
         let pressure_array = match (&topics.pressure_array, pressure_valves.is_empty()) {
-            (Some(t), false) => Some(command_subscription(
-                node,
-                t,
-                "std_msgs",
-                "Float64MultiArray",
-            )?),
+            (Some(t), false) => {
+                subscribed.push(format!("{t} (std_msgs/Float64MultiArray, Pa per valve)"));
+                Some(command_subscription(
+                    node,
+                    t,
+                    "std_msgs",
+                    "Float64MultiArray",
+                )?)
+            }
             _ => None,
         };
         let position = config
@@ -65,6 +69,7 @@ impl SetpointInputs {
             true => {
                 let t = &topics.joint_commands;
                 let sub = command_subscription(node, t, "sensor_msgs", "JointState")?;
+                subscribed.push(format!("{t} (sensor_msgs/JointState, targets)"));
                 Some((sub, config.actuated_names()))
             }
             false => None,
@@ -73,7 +78,14 @@ impl SetpointInputs {
             pressure,
             pressure_array,
             joint_commands,
+            subscribed,
         })
+    }
+
+    /// The start-up line of the setpoint topics subscribed (`None`: none).
+    pub(super) fn summary(&self) -> Option<String> {
+        (!self.subscribed.is_empty())
+            .then(|| format!("setpoints: subscribes {}", self.subscribed.join(", ")))
     }
 
     /// Starts a task per subscription, feeding `control`; undecodable samples and inputs lost
