@@ -3,7 +3,7 @@
 //! Threads and tasks:
 //! - the real-time loop ([`rt`]) on its own thread owns the model;
 //! - the publishing thread ([`publish`]) turns ticks into messages;
-//! - tokio tasks: the `command_voltage` reader, the services ([`services`], the parameter
+//! - tokio tasks: the `command_voltage` reader, the setpoint readers (`setpoints`), the services ([`services`], the parameter
 //!   services included) and `/diagnostics` ([`diagnostics`]).
 //!
 //! No ros2-client `Spinner` runs: it would only subscribe `/clock` as `builtin_interfaces/msg/Time`
@@ -30,6 +30,7 @@ pub mod ros_args;
 pub mod rt;
 pub mod seam;
 pub mod services;
+mod setpoints;
 pub mod sink;
 mod topics;
 
@@ -291,6 +292,7 @@ impl Endpoints {
                 vec![command_subscription(
                     node,
                     &topics.recorded.command,
+                    "std_msgs",
                     "Float64",
                 )?],
                 None,
@@ -299,11 +301,12 @@ impl Endpoints {
                 Outputs::Terminal(Box::new(terminal_publishers(node, topics, t, mode)?)),
                 t.valves
                     .iter()
-                    .map(|v| command_subscription(node, &v.command, "Float64"))
+                    .map(|v| command_subscription(node, &v.command, "std_msgs", "Float64"))
                     .collect::<Result<_, _>>()?,
                 Some(command_subscription(
                     node,
                     &t.command_voltages,
+                    "std_msgs",
                     "Float64MultiArray",
                 )?),
             ),
@@ -334,18 +337,19 @@ impl Endpoints {
     }
 }
 
-/// `command_voltage` (std_msgs `ty`). Best effort matches both reliable and best-effort
-/// publishers.
+/// An input topic (`command_voltage`, a setpoint topic) of type `pkg/ty`. Best effort matches
+/// both reliable and best-effort publishers.
 fn command_subscription<M: 'static>(
     node: &mut Node,
     topic: &str,
+    pkg: &str,
     ty: &str,
 ) -> Result<Subscription<M>, Error> {
     let qos = QosProfile::subscription_default().history(History::KeepLast { depth: 10 });
     let t = node
         .create_topic(
             &parse_name("topic", topic)?,
-            MessageTypeName::new("std_msgs", ty),
+            MessageTypeName::new(pkg, ty),
             &qos,
         )
         .map_err(ros_err(topic))?;
@@ -566,17 +570,19 @@ fn spawn_tasks(
 ) -> Result<(), Error> {
     let counters = &diag.counters;
     for (valve, sub) in commands.into_iter().enumerate() {
-        runtime.spawn(rt::receive_commands(
+        runtime.spawn(rt::receive_setpoints(
             sub,
-            valve,
+            (valve, Control::Command),
             control.clone(),
             counters.undecodable.clone(),
             counters.commands_dropped.clone(),
         ));
     }
     if let Some(sub) = arrays {
-        runtime.spawn(rt::receive_command_arrays(
+        let as_control = |values, command| Control::CommandAll { values, command };
+        runtime.spawn(rt::receive_arrays(
             sub,
+            as_control,
             control.clone(),
             counters.undecodable.clone(),
             counters.commands_dropped.clone(),
@@ -656,6 +662,8 @@ impl Running {
             terminal.as_ref(),
             (config.node.clock_mode, config.actuated_names()),
         )?;
+        let setpoint_topics = topics::SetpointTopics::resolve(&ros, &config);
+        let setpoints = setpoints::SetpointInputs::create(&mut node, &setpoint_topics, &config)?;
 
         let stop = Arc::new(AtomicBool::new(false));
         let stats = Arc::new(LoopStats::new(config.valves.len()));
@@ -701,11 +709,16 @@ impl Running {
             counters,
         };
         let commands = (ends.commands, ends.command_arrays);
+        let setpoints_line = setpoints.summary();
+        setpoints.spawn(&runtime, &control_tx, &diag.counters);
         spawn_tasks(&runtime, &mut node, &ros, commands, control_tx, diag)?;
 
         let loop_thread = spawn(LOOP_THREAD, move || rt_loop.run())?;
         let started = startup_message(&config, &ros, &topics, terminal.as_ref());
         log.log(LogLevel::Info, &started);
+        if let Some(line) = setpoints_line {
+            log.log(LogLevel::Info, &line);
+        }
 
         Ok(Running {
             runtime,

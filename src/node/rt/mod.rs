@@ -52,15 +52,15 @@ use ros2_client::Subscription;
 use tokio::sync::oneshot;
 
 use crate::model::{BankSpec, JointTarget};
-use crate::msgs::{Float64, Float64MultiArray, Time};
+use crate::msgs::{Float64, Float64MultiArray, JointState, StepRequest, Time};
 
 pub use self::core::follow::{Ending, Feedback, Goal, Report, FEEDBACK_HZ};
 pub use self::core::{
-    ClockMode, Command, Core, Effect, LoopCounts, Notice, Now, Settings, StepError, Update,
-    ValveCounts, MAX_STEP_TICKS, RESYNC_AFTER,
+    ClockMode, Command, Core, Effect, LoopCounts, Notice, Now, Settings, StepError, StepReply,
+    Update, ValveCounts, MAX_STEP_TICKS, RESYNC_AFTER,
 };
 
-use super::sink::{Event, Sink, Sinks, TickEvent};
+use super::sink::{Event, Sink, Sinks};
 use margin::SpinMargin;
 pub use os::now_stamp;
 pub use stats::{LoopStats, Window};
@@ -113,11 +113,10 @@ pub enum Control {
     Config(Box<Update>),
     /// Return the model to its initial state; replies with the last tick before the reset.
     Reset(oneshot::Sender<u64>),
-    /// `lockstep`: apply `command` (NaN = keep the setpoint) and advance `ticks` ticks.
+    /// `lockstep`: apply the request's setpoints and advance its `ticks` ticks.
     Step {
-        command: f64,
-        ticks: u32,
-        reply: oneshot::Sender<Result<TickEvent, StepError>>,
+        request: Box<StepRequest>,
+        reply: oneshot::Sender<Result<StepReply, StepError>>,
     },
 }
 
@@ -360,22 +359,18 @@ impl Loop {
                 self.outlets.flush(&self.core, out);
                 let _ = reply.send(after_tick);
             }
-            Control::Step {
-                command,
-                ticks,
-                reply,
-            } => {
-                let _ = reply.send(self.step(command, ticks));
+            Control::Step { request, reply } => {
+                let _ = reply.send(self.step(&request));
             }
         }
         self.outlets.flush(&self.core, &mut self.effects);
     }
 
     /// `~/step`: each tick's effects leave before the next tick runs.
-    fn step(&mut self, command: f64, ticks: u32) -> Result<TickEvent, StepError> {
+    fn step(&mut self, request: &StepRequest) -> Result<StepReply, StepError> {
         let result = self
             .core
-            .begin_step(command, ticks, now_stamp(), &mut self.effects);
+            .begin_step(request, now_stamp(), &mut self.effects);
         self.outlets.flush(&self.core, &mut self.effects);
         for _ in 0..result? {
             let t0 = Instant::now();
@@ -387,17 +382,18 @@ impl Loop {
     }
 }
 
-/// Feeds `command_voltage` samples to the loop as setpoints of valve `valve`, counting samples
-/// that did not decode and commands lost to a full control queue.
-pub async fn receive_commands(
+/// Feeds the samples of a valve's `command_voltage` (`as_control`: [`Control::Command`]) or
+/// `pressure_setpoint` ([`Control::Pressure`]) to the loop as setpoints of valve `valve`,
+/// counting samples that did not decode and inputs lost to a full control queue.
+pub async fn receive_setpoints(
     sub: Subscription<Float64>,
-    valve: usize,
+    (valve, as_control): (usize, fn(Command) -> Control),
     control: SyncSender<Control>,
     undecodable: Arc<AtomicU64>,
     dropped: Arc<AtomicU64>,
 ) {
     receive(sub, control, undecodable, dropped, move |msg, command| {
-        Control::Command(Command {
+        as_control(Command {
             valve,
             value: msg.data,
             ..command
@@ -406,21 +402,65 @@ pub async fn receive_commands(
     .await
 }
 
-/// Feeds `command_voltages` arrays to the loop (one setpoint per valve), counting as
-/// [`receive_commands`] does.
-pub async fn receive_command_arrays(
+/// Feeds `command_voltages` arrays (`as_control`: a [`Control::CommandAll`]) or
+/// `pressure_setpoints` arrays ([`Control::PressureAll`]) to the loop, one setpoint per valve,
+/// counting as [`receive_setpoints`] does.
+pub async fn receive_arrays(
     sub: Subscription<Float64MultiArray>,
+    as_control: fn(Vec<f64>, Command) -> Control,
     control: SyncSender<Control>,
     undecodable: Arc<AtomicU64>,
     dropped: Arc<AtomicU64>,
 ) {
-    receive(sub, control, undecodable, dropped, |msg, command| {
-        Control::CommandAll {
-            values: msg.data,
+    receive(sub, control, undecodable, dropped, move |msg, command| {
+        as_control(msg.data, command)
+    })
+    .await
+}
+
+/// Feeds `joint_commands` to the loop as the targets of the joints `joints` (the actuated
+/// joints' names, in bank order), counting as [`receive_setpoints`] does.
+pub async fn receive_joint_commands(
+    sub: Subscription<JointState>,
+    joints: Vec<String>,
+    control: SyncSender<Control>,
+    undecodable: Arc<AtomicU64>,
+    dropped: Arc<AtomicU64>,
+) {
+    receive(sub, control, undecodable, dropped, move |msg, command| {
+        let (targets, unknown) = targets_of(&msg, &joints);
+        Control::Targets {
+            targets,
+            unknown,
             command,
         }
     })
     .await
+}
+
+/// The targets of a `joint_commands` message: each entry whose name is one of `joints`, with
+/// its `position` and, where the message has one per name, its `velocity` and `effort` as
+/// feed-forward (else 0); and how many entries it refuses: names no joint has, or every entry
+/// when `position` has not one value per name.
+pub fn targets_of(msg: &JointState, joints: &[String]) -> (Vec<(usize, JointTarget)>, usize) {
+    let n = msg.name.len();
+    if msg.position.len() != n {
+        return (Vec::new(), n);
+    }
+    let per_name = |v: &[f64], i: usize| if v.len() == n { v[i] } else { 0.0 };
+    let targets: Vec<(usize, JointTarget)> = (msg.name.iter().enumerate())
+        .filter_map(|(i, name)| {
+            let joint = joints.iter().position(|j| j == name)?;
+            let t = JointTarget {
+                position: msg.position[i],
+                velocity: per_name(&msg.velocity, i),
+                effort: per_name(&msg.effort, i),
+            };
+            Some((joint, t))
+        })
+        .collect();
+    let unknown = n - targets.len();
+    (targets, unknown)
 }
 
 /// Reads `sub` until it ends, handing each sample to the loop as `control(sample, command)`,

@@ -3,7 +3,8 @@
 use super::*;
 use crate::model::control::trajectory::{PointDraft, ToleranceDraft, TrajectoryDraft};
 use crate::model::ControlMode;
-use crate::node::rt::core::tests::controlled_cylinder;
+use crate::node::rt::core::tests::{cylinder_core_in, voltage_step};
+use crate::node::rt::ClockMode;
 use crate::node::sink::{Event, Setpoint};
 
 fn goal(id: u64, to: f64, at: f64, edit: impl FnOnce(&mut TrajectoryDraft)) -> Goal {
@@ -17,7 +18,7 @@ fn goal(id: u64, to: f64, at: f64, edit: impl FnOnce(&mut TrajectoryDraft)) -> G
         ..Default::default()
     };
     edit(&mut d);
-    let c = controlled_cylinder(ControlMode::Position);
+    let c = cylinder_core_in(ClockMode::Lockstep, ControlMode::Position);
     let trajectory = Trajectory::new(&d, c.bank().joints(), |_| true).unwrap();
     Goal {
         id,
@@ -27,7 +28,7 @@ fn goal(id: u64, to: f64, at: f64, edit: impl FnOnce(&mut TrajectoryDraft)) -> G
 }
 
 fn run(c: &mut Core, ticks: usize, out: &mut Vec<Effect>) {
-    c.begin_step(f64::NAN, ticks as u32, Time::default(), out)
+    c.begin_step(&voltage_step(f64::NAN, ticks as u32), Time::default(), out)
         .unwrap();
     for _ in 0..ticks {
         c.step_tick(out);
@@ -57,7 +58,7 @@ fn targets(out: &[Effect]) -> Vec<JointTarget> {
 
 #[test]
 fn a_goal_is_sampled_every_tick_into_targets_handed_on_as_inputs_and_succeeds() {
-    let mut c = controlled_cylinder(ControlMode::Position);
+    let mut c = cylinder_core_in(ClockMode::Lockstep, ControlMode::Position);
     let mut out = Vec::new();
     c.follow(goal(1, 0.05, 0.5, |_| {}), &mut out);
     run(&mut c, 500, &mut out);
@@ -83,7 +84,7 @@ fn a_goal_is_sampled_every_tick_into_targets_handed_on_as_inputs_and_succeeds() 
 
 #[test]
 fn a_new_goal_preempts_and_a_cancel_holds_the_joint_where_it_is() {
-    let mut c = controlled_cylinder(ControlMode::Position);
+    let mut c = cylinder_core_in(ClockMode::Lockstep, ControlMode::Position);
     let mut out = Vec::new();
     c.follow(goal(1, 0.08, 2.0, |_| {}), &mut out);
     run(&mut c, 300, &mut out);
@@ -105,7 +106,7 @@ fn a_new_goal_preempts_and_a_cancel_holds_the_joint_where_it_is() {
 
 #[test]
 fn path_and_goal_tolerances_abort() {
-    let mut c = controlled_cylinder(ControlMode::Position);
+    let mut c = cylinder_core_in(ClockMode::Lockstep, ControlMode::Position);
     let mut out = Vec::new();
     let tight = |field: &mut Vec<ToleranceDraft>| {
         field.push(ToleranceDraft {
@@ -138,7 +139,7 @@ fn path_and_goal_tolerances_abort() {
 
 #[test]
 fn a_stamped_goal_waits_for_its_stamp_and_an_old_one_ends_at_once() {
-    let mut c = controlled_cylinder(ControlMode::Position);
+    let mut c = cylinder_core_in(ClockMode::Lockstep, ControlMode::Position);
     let mut out = Vec::new();
     let mut g = goal(1, 0.05, 0.1, |_| {});
     g.start = Some(Time::from_nanos(200_000_000));
@@ -157,7 +158,7 @@ fn a_stamped_goal_waits_for_its_stamp_and_an_old_one_ends_at_once() {
 
 #[test]
 fn a_reset_ends_the_goal() {
-    let mut c = controlled_cylinder(ControlMode::Position);
+    let mut c = cylinder_core_in(ClockMode::Lockstep, ControlMode::Position);
     let mut out = Vec::new();
     c.follow(goal(1, 0.05, 0.5, |_| {}), &mut out);
     run(&mut c, 10, &mut out);
