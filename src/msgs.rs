@@ -2,6 +2,8 @@
 //! definition texts. `msg/*.msg` is the single source of truth for valve_sim_msgs; the
 //! tests in this module check the structs against it.
 
+pub mod control;
+
 use serde::{Deserialize, Serialize};
 
 /// builtin_interfaces/msg/Time.
@@ -128,6 +130,7 @@ pub mod definitions {
     pub const CLOCK: &str = "builtin_interfaces/Time clock\n";
     pub const STEP_SRV: &str = include_str!("../srv/Step.srv");
     pub const SCHEDULE_EVENT: &str = include_str!("../msg/ScheduleEvent.msg");
+    pub const SETPOINT_EVENT: &str = include_str!("../msg/SetpointEvent.msg");
     pub const VALVE_STATE_ARRAY: &str = include_str!("../msg/ValveStateArray.msg");
     // std_msgs multi-arrays (comments of the upstream files left out).
     pub const FLOAT64_MULTI_ARRAY: &str = "MultiArrayLayout layout\nfloat64[] data\n";
@@ -152,6 +155,20 @@ pub struct ScheduleEvent {
     pub integer_value: i64,
     pub double_value: f64,
     pub string_value: String,
+}
+
+/// valve_sim_msgs/msg/SetpointEvent (msg/SetpointEvent.msg): one pressure setpoint or joint
+/// target of the replay schedule the recorder writes (src/record); never published on ROS.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct SetpointEvent {
+    pub kind: u8,
+    pub step: u64,
+    pub receive_time_ns: i64,
+    pub source_time_ns: i64,
+    pub index: u32,
+    pub value: f64,
+    pub velocity: f64,
+    pub effort: f64,
 }
 
 /// rosgraph_msgs/msg/Clock, published on `/clock` in the `sim` and `lockstep` clock modes.
@@ -209,10 +226,16 @@ pub struct TriggerResponse {
 }
 
 /// valve_sim_msgs/srv/Step request (srv/Step.srv).
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct StepRequest {
     pub command_voltage: f64,
     pub ticks: u32,
+    pub command_voltages: Vec<f64>,
+    pub pressure_setpoints: Vec<f64>,
+    pub joint_names: Vec<String>,
+    pub joint_positions: Vec<f64>,
+    pub joint_velocities: Vec<f64>,
+    pub joint_efforts: Vec<f64>,
 }
 
 /// valve_sim_msgs/srv/Step response (srv/Step.srv).
@@ -221,6 +244,11 @@ pub struct StepResponse {
     pub success: bool,
     pub message: String,
     pub state: ValveState,
+    pub states: Vec<ValveState>,
+    pub joint_names: Vec<String>,
+    pub joint_positions: Vec<f64>,
+    pub joint_velocities: Vec<f64>,
+    pub joint_efforts: Vec<f64>,
 }
 
 macro_rules! impl_message {
@@ -400,6 +428,7 @@ mod tests {
         t.trace_simple_type::<StepResponse>().unwrap();
         t.trace_simple_type::<TriggerResponse>().unwrap();
         t.trace_simple_type::<ScheduleEvent>().unwrap();
+        t.trace_simple_type::<SetpointEvent>().unwrap();
         t.trace_simple_type::<ValveStateArray>().unwrap();
         t.trace_simple_type::<Float64MultiArray>().unwrap();
         t.trace_simple_type::<JointState>().unwrap();
@@ -431,6 +460,7 @@ mod tests {
         assert_matches(&reg, "FluidPressure", definitions::FLUID_PRESSURE);
         assert_matches(&reg, "Clock", definitions::CLOCK);
         assert_matches(&reg, "ScheduleEvent", definitions::SCHEDULE_EVENT);
+        assert_matches(&reg, "SetpointEvent", definitions::SETPOINT_EVENT);
         assert_matches(&reg, "ValveStateArray", definitions::VALVE_STATE_ARRAY);
         assert_matches(&reg, "Float64MultiArray", definitions::FLOAT64_MULTI_ARRAY);
         assert_matches(&reg, "JointState", definitions::JOINT_STATE);

@@ -39,6 +39,9 @@
 //!      control: position, input: "step:to=0.5,at=0.05"}
 //! ```
 //!
+//! A `trajectory: FILE.yaml` entry drives the position-mode joints along a joint trajectory
+//! ([`super::trajectory`]).
+//!
 //! It is validated once, before anything runs, by the rules every bank obeys
 //! ([`BankSpec::new`]); errors name the field (`valves[1].input`, `joints[0].params.bore`), the
 //! value and what is allowed.
@@ -58,6 +61,7 @@ use super::inputs::{row_columns, row_setpoints, Input, InputError, Setpoint};
 use super::interrupt::Interrupt;
 use super::recording::TerminalRecording;
 use super::ticks::{tick_count, ProfileDriver, ProgressSink, TickSink};
+use super::trajectory::Follow;
 use crate::cli::simulate::{self, Args};
 use crate::model::actuator::table::{self, BuildError, MUSCLE_PRESET_PARAM};
 use crate::model::spec::{check_valve_names, MAX_VALVES};
@@ -98,6 +102,8 @@ pub enum Error {
         field: String,
         source: ActuatorError,
     },
+    #[error(transparent)]
+    Trajectory(#[from] super::trajectory::Error),
 }
 
 /// A terminal run, validated: its bank, and its input profiles: each valve's that takes one,
@@ -106,6 +112,8 @@ pub enum Error {
 pub struct Terminal {
     pub bank: BankSpec,
     pub inputs: Vec<Input>,
+    /// `trajectory:`, driving position-mode joints.
+    pub trajectory: Option<Follow>,
 }
 
 /// A valve as the description file gives it.
@@ -144,6 +152,8 @@ struct FileEntries {
     valves: Vec<ValveEntry>,
     #[serde(default)]
     joints: Vec<JointEntry>,
+    /// A trajectory file ([`super::trajectory`]), relative to this file's directory.
+    trajectory: Option<PathBuf>,
 }
 
 fn field(field: impl Into<String>, value: impl Into<String>, allowed: impl Into<String>) -> Error {
@@ -241,7 +251,11 @@ fn from_args(args: &Args, spec: &str) -> Result<Terminal, simulate::Error> {
             Input::parse(&bank, setpoint, &input)
         })
         .collect::<Result<_, _>>()?;
-    Ok(Terminal { bank, inputs })
+    Ok(Terminal {
+        bank,
+        inputs,
+        trajectory: None,
+    })
 }
 
 /// The valves and joints of a description file (YAML text `text`, from `path`).
@@ -322,7 +336,15 @@ pub fn parse_file(path: &Path, text: &str) -> Result<Terminal, Error> {
         };
         inputs.push(input);
     }
-    Ok(Terminal { bank, inputs })
+    let dir = path.parent().unwrap_or(Path::new("."));
+    let trajectory = (file.trajectory)
+        .map(|t| super::trajectory::load(&dir.join(t), &bank))
+        .transpose()?;
+    Ok(Terminal {
+        bank,
+        inputs,
+        trajectory,
+    })
 }
 
 /// Joint `i` of the file: its actuator by the node's names ([`table::build`]); its valves and
@@ -451,6 +473,10 @@ pub fn run(args: Args, interrupt: &Interrupt) -> Result<ExitCode, simulate::Erro
     let rate_hz = spec.rate_hz();
     let ticks = tick_count(args.duration, rate_hz)?;
     let mut bank = Bank::new(spec);
+    let mut follow = terminal.trajectory.clone();
+    if follow.is_some() && args.record.options().is_some() {
+        return Err(Error::Trajectory(super::trajectory::Error::Recorded).into());
+    }
     // The recording starts first, so a recording that cannot start leaves no CSV behind.
     let mut rec = match args.record.options_for(spec)? {
         Some(o) => Some(TerminalRecording::start(
@@ -487,6 +513,9 @@ pub fn run(args: Args, interrupt: &Interrupt) -> Result<ExitCode, simulate::Erro
                 }
                 commands[k] = Some(c);
             }
+        }
+        if let Some(f) = &mut follow {
+            f.before_step(&mut bank, i, rate_hz);
         }
         bank.step(&mut ());
         let (outs, states) = (bank.outputs(), bank.joint_states());

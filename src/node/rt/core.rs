@@ -4,8 +4,8 @@
 //! knows no ROS: the shell turns its parameters into them.
 //!
 //! The driver ([`super::Loop`]) asks [`Core::poll_timeout`] for the next deadline, waits for
-//! it, hands over the inputs that arrived ([`Core::command`], [`Core::configure`],
-//! [`Core::reset`]) and then calls [`Core::handle_timeout`] with the time it woke. Every call
+//! it, hands over the inputs that arrived ([`Core::command`], [`Core::pressure`],
+//! [`Core::target`], [`Core::configure`], [`Core::reset`]) and then calls [`Core::handle_timeout`] with the time it woke. Every call
 //! appends what it produced to an [`Effect`] buffer the caller owns and empties; the totals for
 //! `/diagnostics` are in [`Core::counts`]. No clock, thread, atomic, channel or syscall here, so
 //! the tests below drive it with simulated time.
@@ -20,12 +20,14 @@ use strum::{Display, EnumString, IntoStaticStr, VariantNames};
 
 use crate::model::{
     ActuatorError, Bank, BankError, BankSpec, Change, CommandOutcome, ConfigError, Events,
-    JointState, Output, ParamValue,
+    JointState, JointTarget, Output, ParamValue, SetpointOutcome,
 };
-use crate::msgs::Time;
+use crate::msgs::{StepRequest, Time};
 
 use super::super::seam::Seam;
-use super::super::sink::{CommandEvent, Event, JointEvent, ParamChangeEvent, TickEvent};
+use super::super::sink::{
+    CommandEvent, Event, JointEvent, ParamChangeEvent, Setpoint, SetpointEvent, TickEvent,
+};
 
 /// A stall longer than this is not caught up: the loop skips ahead and counts missed ticks.
 pub const RESYNC_AFTER: Duration = Duration::from_millis(100);
@@ -98,6 +100,23 @@ pub enum StepError {
     TooManyTicks { ticks: u32 },
     #[error("no tick has run yet: ask for at least one tick")]
     NoTickYet,
+    #[error("`{field}` has {size} values; expected {expected}")]
+    Size {
+        field: &'static str,
+        size: usize,
+        /// The size it must have (or `0 or n` for an optional array).
+        expected: String,
+    },
+    #[error("`joint_names` names `{name}`, not a joint of this node (joints: {joints})")]
+    UnknownJoint { name: String, joints: String },
+}
+
+/// The reply to `~/step`: every valve's last tick (bank order) and every joint's state
+/// (joint order) after it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StepReply {
+    pub valves: Vec<TickEvent>,
+    pub joints: Vec<JointState>,
 }
 
 /// A setpoint for one valve of the bank.
@@ -145,6 +164,8 @@ pub enum Effect {
     Bank(Event),
     /// Send a rosout notice.
     Notice(Notice),
+    /// Tell the action server how its goal runs ([`follow`]).
+    Follow(follow::Report),
 }
 
 /// Totals since start, for `/diagnostics`.
@@ -156,9 +177,21 @@ pub struct LoopCounts {
     /// Ticks skipped when resynchronising after a stall.
     pub missed_ticks: u64,
     pub commands: u64,
+    /// Voltage commands refused because a loop drives the valve (`control` `pressure` or
+    /// `position`); counted in `commands` too.
+    pub commands_refused: u64,
     /// `command_voltages` arrays taken, and those refused for a length other than the bank's.
     pub command_arrays: u64,
     pub rejected_arrays: u64,
+    /// Pressure setpoints taken (as given or clamped), and those refused (not finite, valve
+    /// not in `pressure` mode); `pressure_setpoints` arrays refused for their length.
+    pub pressure_setpoints: u64,
+    pub pressure_setpoints_refused: u64,
+    pub rejected_pressure_arrays: u64,
+    /// Joint targets taken (as given or clamped), and those refused (not finite, unknown
+    /// joint, joint not in `position` mode).
+    pub targets: u64,
+    pub targets_refused: u64,
     /// The model's clamped and rejected setpoints, summed over the bank.
     pub clamped: u64,
     pub rejected: u64,
@@ -234,6 +267,8 @@ pub struct Core {
     counts: LoopCounts,
     /// A split recording's seam, asked for by the recording thread.
     seam: Option<Arc<Seam>>,
+    /// The `~/follow_joint_trajectory` goal being run.
+    follow: Option<follow::Active>,
 }
 
 impl Core {
@@ -265,6 +300,7 @@ impl Core {
             clock_ticks: 0,
             counts: LoopCounts::default(),
             seam: None,
+            follow: None,
         }
     }
 
@@ -343,7 +379,8 @@ impl Core {
     }
 
     /// Hands a setpoint to its valve; an accepted one (re)arms the valve's watchdog and
-    /// releases its fail-safe. It takes effect at the next tick.
+    /// releases its fail-safe. It takes effect at the next tick. A valve that a loop drives
+    /// (`control` `pressure` or `position`) refuses it: counted, not handed on.
     pub fn command(&mut self, c: Command, out: &mut Vec<Effect>) {
         self.accept(c, false, out)
     }
@@ -353,9 +390,14 @@ impl Core {
         let Some(slot) = self.slots.get_mut(c.valve) else {
             return;
         };
-        let outcome = self.bank.command(c.valve, c.value);
         self.counts.commands += 1;
         slot.counts.commands += 1;
+        if !self.bank.takes_voltage(c.valve) {
+            // A loop drives it: the command would be overwritten before the next tick.
+            self.counts.commands_refused += 1;
+            return;
+        }
+        let outcome = self.bank.command(c.valve, c.value);
         if outcome != CommandOutcome::Rejected {
             slot.since_command = 0;
             slot.armed = true;
@@ -392,12 +434,7 @@ impl Core {
             self.counts.rejected_arrays += 1;
         }
         let commands: Vec<(usize, f64)> = match fits {
-            true => values
-                .iter()
-                .copied()
-                .enumerate()
-                .filter(|(_, v)| !v.is_nan())
-                .collect(),
+            true => kept(&values).map(|(valve, &v)| (valve, v)).collect(),
             false => Vec::new(),
         };
         out.push(Effect::Bank(Event::CommandArray {
@@ -409,6 +446,104 @@ impl Core {
         for (valve, value) in commands {
             self.accept(Command { valve, value, ..c }, true, out);
         }
+    }
+
+    /// Hands pressure setpoint `pa` (Pa absolute) to valve `valve` in `pressure` mode,
+    /// effective from the next tick (received at `receive_time`, sent at `source_time`), and
+    /// counts it: taken (as given or clamped to [exhaust, supply]) or refused (not finite,
+    /// the valve in another mode, no such valve). The setpoint goes to the sinks as an input.
+    pub fn pressure(
+        &mut self,
+        valve: usize,
+        pa: f64,
+        receive_time: Time,
+        source_time: Option<Time>,
+        out: &mut Vec<Effect>,
+    ) -> SetpointOutcome {
+        let outcome = match valve < self.bank.len() {
+            true => self.bank.set_pressure(valve, pa),
+            false => SetpointOutcome::WrongMode,
+        };
+        let counts = &mut self.counts;
+        match taken(outcome) {
+            true => counts.pressure_setpoints += 1,
+            false => counts.pressure_setpoints_refused += 1,
+        }
+        let setpoint = Setpoint::Pressure { valve, pa };
+        self.emit_setpoint(setpoint, outcome, receive_time, source_time, out);
+        outcome
+    }
+
+    /// `pressure_setpoints`: one pressure setpoint per valve in bank order, NaN keeping that
+    /// valve's ([`Core::pressure`] for each other value); an array of another length is
+    /// refused as a whole and counted. Returns whether it had the bank's length.
+    pub fn pressure_all(
+        &mut self,
+        values: &[f64],
+        receive_time: Time,
+        source_time: Option<Time>,
+        out: &mut Vec<Effect>,
+    ) -> bool {
+        if values.len() != self.slots.len() {
+            self.counts.rejected_pressure_arrays += 1;
+            return false;
+        }
+        for (valve, &pa) in kept(values) {
+            self.pressure(valve, pa, receive_time, source_time, out);
+        }
+        true
+    }
+
+    /// Hands target `t` to joint `joint` (index among the actuated joints) in `position`
+    /// mode, effective from the next tick; it holds until the next. Counted as
+    /// [`Core::pressure`] counts setpoints (refused: a value not finite, the joint in another
+    /// mode, no such joint) and handed to the sinks as an input.
+    pub fn target(
+        &mut self,
+        joint: usize,
+        t: JointTarget,
+        receive_time: Time,
+        source_time: Option<Time>,
+        out: &mut Vec<Effect>,
+    ) -> SetpointOutcome {
+        let outcome = match joint < self.bank.joints().len() {
+            true => self.bank.set_target(joint, t),
+            false => SetpointOutcome::WrongMode,
+        };
+        self.count_target(taken(outcome));
+        let setpoint = Setpoint::Target { joint, target: t };
+        self.emit_setpoint(setpoint, outcome, receive_time, source_time, out);
+        outcome
+    }
+
+    /// Counts a target the shell refused before it reached the bank (a joint name it does
+    /// not know).
+    pub fn refuse_target(&mut self) {
+        self.count_target(false);
+    }
+
+    fn count_target(&mut self, taken: bool) {
+        match taken {
+            true => self.counts.targets += 1,
+            false => self.counts.targets_refused += 1,
+        }
+    }
+
+    fn emit_setpoint(
+        &self,
+        setpoint: Setpoint,
+        outcome: SetpointOutcome,
+        receive_time: Time,
+        source_time: Option<Time>,
+        out: &mut Vec<Effect>,
+    ) {
+        out.push(Effect::Bank(Event::Setpoint(SetpointEvent {
+            receive_time,
+            source_time,
+            setpoint,
+            effective_tick: self.last_tick + 1,
+            outcome,
+        })));
     }
 
     /// Puts a validated update in force from the next tick, announcing each of its changes;
@@ -446,6 +581,7 @@ impl Core {
     /// tick 1 again (the simulated clock runs on). Returns the last tick before the reset.
     pub fn reset(&mut self, out: &mut Vec<Effect>) -> u64 {
         let after_tick = self.last_tick;
+        self.end_follow(follow::Ending::Reset, out);
         self.bank.reset();
         for slot in &mut self.slots {
             slot.since_command = 0;
@@ -458,15 +594,18 @@ impl Core {
         after_tick
     }
 
-    /// `lockstep`: checks a `~/step` request and applies its setpoint to every valve of the
-    /// bank (NaN = keep each setpoint); the caller then runs [`Core::step_tick`] `ticks` times.
+    /// `lockstep`: checks a `~/step` request (srv/Step.srv) and applies its inputs, in this order: its
+    /// `command_voltage` to every valve (NaN: none), its per-valve voltages and pressure
+    /// setpoints (NaN keeps one), its joints' targets; the caller then runs
+    /// [`Core::step_tick`] `ticks` times. A request with an array of the wrong size or a joint
+    /// the bank does not have is refused as a whole, before anything is applied.
     pub fn begin_step(
         &mut self,
-        command: f64,
-        ticks: u32,
+        inputs: &StepRequest,
         receive_time: Time,
         out: &mut Vec<Effect>,
     ) -> Result<u32, StepError> {
+        let ticks = inputs.ticks;
         let mode = self.settings.clock_mode;
         if mode != ClockMode::Lockstep {
             return Err(StepError::NeedsLockstep { mode });
@@ -474,18 +613,75 @@ impl Core {
         if ticks > MAX_STEP_TICKS {
             return Err(StepError::TooManyTicks { ticks });
         }
-        if !command.is_nan() {
-            for valve in 0..self.slots.len() {
-                let c = Command {
-                    valve,
-                    value: command,
-                    receive_time,
-                    source_time: None,
-                };
-                self.command(c, out);
+        let targets = self.check_step(inputs)?;
+        let valves = self.slots.len();
+        let command = |valve, value| Command {
+            valve,
+            value,
+            receive_time,
+            source_time: None,
+        };
+        if !inputs.command_voltage.is_nan() {
+            for valve in 0..valves {
+                self.command(command(valve, inputs.command_voltage), out);
             }
         }
+        for (valve, &v) in kept(&inputs.command_voltages) {
+            self.command(command(valve, v), out);
+        }
+        for (valve, &pa) in kept(&inputs.pressure_setpoints) {
+            self.pressure(valve, pa, receive_time, None, out);
+        }
+        for (joint, t) in targets {
+            self.target(joint, t, receive_time, None, out);
+        }
         Ok(ticks)
+    }
+
+    /// The sizes of a `~/step` request's arrays and its joints' names; its targets by joint
+    /// index.
+    fn check_step(&self, r: &StepRequest) -> Result<Vec<(usize, JointTarget)>, StepError> {
+        let size = |field, got: usize, expected: usize| match got == expected {
+            true => Ok(()),
+            false => Err(StepError::Size {
+                field,
+                size: got,
+                expected: expected.to_string(),
+            }),
+        };
+        let optional = |field, got: usize, expected: usize| match got {
+            0 => Ok(()),
+            _ => size(field, got, expected),
+        };
+        let valves = self.slots.len();
+        optional("command_voltages", r.command_voltages.len(), valves)?;
+        optional("pressure_setpoints", r.pressure_setpoints.len(), valves)?;
+        let n = r.joint_names.len();
+        size("joint_positions", r.joint_positions.len(), n)?;
+        optional("joint_velocities", r.joint_velocities.len(), n)?;
+        optional("joint_efforts", r.joint_efforts.len(), n)?;
+        let joints = self.bank.joints();
+        let or_zero = |v: &[f64], i: usize| v.get(i).copied().unwrap_or(0.0);
+        (r.joint_names.iter().enumerate())
+            .map(|(i, name)| {
+                let joint = (joints.iter().position(|j| j.name == *name)).ok_or_else(|| {
+                    StepError::UnknownJoint {
+                        name: name.clone(),
+                        joints: joints
+                            .iter()
+                            .map(|j| j.name.as_str())
+                            .collect::<Vec<_>>()
+                            .join(", "),
+                    }
+                })?;
+                let t = JointTarget {
+                    position: r.joint_positions[i],
+                    velocity: or_zero(&r.joint_velocities, i),
+                    effort: or_zero(&r.joint_efforts, i),
+                };
+                Ok((joint, t))
+            })
+            .collect()
     }
 
     /// `lockstep`: one tick of a `~/step` request.
@@ -498,9 +694,15 @@ impl Core {
         self.last_tick
     }
 
-    /// The first valve's last tick: the reply to `~/step`.
-    pub fn last_step(&self) -> Result<TickEvent, StepError> {
-        self.slots[0].last.ok_or(StepError::NoTickYet)
+    /// Every valve's last tick and every joint's state: the reply to `~/step`.
+    pub fn last_step(&self) -> Result<StepReply, StepError> {
+        let valves = (self.slots.iter())
+            .map(|s| s.last.ok_or(StepError::NoTickYet))
+            .collect::<Result<_, _>>()?;
+        Ok(StepReply {
+            valves,
+            joints: self.bank.joint_states().to_vec(),
+        })
     }
 
     /// Advances every valve one tick (each watchdog first).
@@ -515,6 +717,7 @@ impl Core {
                 Time::from_nanos((self.clock_ticks as f64 * 1e9 / rate_hz).round() as i64)
             }
         };
+        self.follow_tick(stamp, out);
         // The valves step together: this is tick `last_tick + 1` of each.
         let effective_tick = self.last_tick + 1;
         let watchdogs = &self.settings.watchdogs;
@@ -604,6 +807,19 @@ impl Events for TickEffects<'_> {
     }
 }
 
+/// The values of a per-valve array that are not NaN, with their valve.
+fn kept(values: &[f64]) -> impl Iterator<Item = (usize, &f64)> {
+    values.iter().enumerate().filter(|(_, v)| !v.is_nan())
+}
+
+/// Whether the bank took a setpoint (as given or clamped).
+fn taken(outcome: SetpointOutcome) -> bool {
+    matches!(
+        outcome,
+        SetpointOutcome::Accepted | SetpointOutcome::Clamped
+    )
+}
+
 /// Wall time between ticks in the configured mode; `None` when the loop does not wait.
 fn wall_period(settings: &Settings, rate_hz: f64) -> Option<Duration> {
     let period = Duration::from_secs_f64(1.0 / rate_hz);
@@ -637,6 +853,8 @@ fn output_is_finite(o: &Output) -> bool {
     .chain(o.edge_mass_flow.iter())
     .all(|x| x.is_finite())
 }
+
+pub mod follow;
 
 #[cfg(test)]
 pub(crate) mod tests;

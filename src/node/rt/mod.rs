@@ -51,15 +51,16 @@ use futures::StreamExt;
 use ros2_client::Subscription;
 use tokio::sync::oneshot;
 
-use crate::model::BankSpec;
-use crate::msgs::{Float64, Float64MultiArray, Time};
+use crate::model::{BankSpec, JointTarget};
+use crate::msgs::{Float64, Float64MultiArray, JointState, StepRequest, Time};
 
+pub use self::core::follow::{Ending, Feedback, Goal, Report, FEEDBACK_HZ};
 pub use self::core::{
-    ClockMode, Command, Core, Effect, LoopCounts, Notice, Now, Settings, StepError, Update,
-    ValveCounts, MAX_STEP_TICKS, RESYNC_AFTER,
+    ClockMode, Command, Core, Effect, LoopCounts, Notice, Now, Settings, StepError, StepReply,
+    Update, ValveCounts, MAX_STEP_TICKS, RESYNC_AFTER,
 };
 
-use super::sink::{Event, Sink, Sinks, TickEvent};
+use super::sink::{Event, Sink, Sinks};
 use margin::SpinMargin;
 pub use os::now_stamp;
 pub use stats::{LoopStats, Window};
@@ -87,15 +88,35 @@ pub enum Control {
     Command(Command),
     /// `command_voltages`: one setpoint per valve (NaN keeps one); `command.valve` unused.
     CommandAll { values: Vec<f64>, command: Command },
+    /// A pressure setpoint, Pa, from `pressure_setpoint` (or a valve's
+    /// `name/pressure_setpoint`).
+    Pressure(Command),
+    /// `pressure_setpoints`: one pressure setpoint per valve (NaN keeps one); `command.valve`
+    /// and `command.value` unused.
+    PressureAll { values: Vec<f64>, command: Command },
+    /// Joint targets (`joint_commands`): (joint index, target), and how many entries named
+    /// no joint of the bank (refused, counted); `command` carries the times only.
+    Targets {
+        targets: Vec<(usize, JointTarget)>,
+        unknown: usize,
+        command: Command,
+    },
+    /// `~/follow_joint_trajectory`: run a goal (preempting the active one), reporting to
+    /// `reports`.
+    Follow {
+        goal: Box<Goal>,
+        reports: tokio::sync::mpsc::Sender<Report>,
+    },
+    /// `~/follow_joint_trajectory`: cancel goal `id` if it runs.
+    CancelFollow { id: u64 },
     /// A validated update of the settings and plants.
     Config(Box<Update>),
     /// Return the model to its initial state; replies with the last tick before the reset.
     Reset(oneshot::Sender<u64>),
-    /// `lockstep`: apply `command` (NaN = keep the setpoint) and advance `ticks` ticks.
+    /// `lockstep`: apply the request's setpoints and advance its `ticks` ticks.
     Step {
-        command: f64,
-        ticks: u32,
-        reply: oneshot::Sender<Result<TickEvent, StepError>>,
+        request: Box<StepRequest>,
+        reply: oneshot::Sender<Result<StepReply, StepError>>,
     },
 }
 
@@ -118,6 +139,8 @@ struct Outlets {
     stats: Arc<LoopStats>,
     /// `lockstep`: wait for room in the sinks instead of dropping (no deadline to keep).
     wait: bool,
+    /// The action server's reports ([`Control::Follow`]); a full queue drops a report.
+    follow: Option<tokio::sync::mpsc::Sender<Report>>,
 }
 
 impl Outlets {
@@ -134,6 +157,11 @@ impl Outlets {
                 Effect::Valve { valve, event } => self.sinks.emit(Some(valve), event, self.wait),
                 Effect::Bank(event) => self.sinks.emit(None, event, self.wait),
                 Effect::Notice(n) => self.notify(LoopNotice::Core(n)),
+                Effect::Follow(r) => {
+                    if let Some(tx) = &self.follow {
+                        let _ = tx.try_send(r);
+                    }
+                }
             }
         }
     }
@@ -189,6 +217,7 @@ impl Loop {
                 notices,
                 stats,
                 wait,
+                follow: None,
             },
             control,
             stop,
@@ -300,28 +329,48 @@ impl Loop {
         match c {
             Control::Command(c) => self.core.command(c, out),
             Control::CommandAll { values, command } => self.core.command_all(values, command, out),
+            Control::Pressure(c) => {
+                self.core
+                    .pressure(c.valve, c.value, c.receive_time, c.source_time, out);
+            }
+            Control::PressureAll { values, command: c } => {
+                self.core
+                    .pressure_all(&values, c.receive_time, c.source_time, out);
+            }
+            Control::Targets {
+                targets,
+                unknown,
+                command: c,
+            } => {
+                for (joint, t) in targets {
+                    self.core
+                        .target(joint, t, c.receive_time, c.source_time, out);
+                }
+                (0..unknown).for_each(|_| self.core.refuse_target());
+            }
+            Control::Follow { goal, reports } => {
+                self.core.follow(*goal, out);
+                self.outlets.follow = Some(reports);
+            }
+            Control::CancelFollow { id } => self.core.cancel_follow(id, out),
             Control::Config(update) => self.core.configure(*update, out),
             Control::Reset(reply) => {
                 let after_tick = self.core.reset(out);
                 self.outlets.flush(&self.core, out);
                 let _ = reply.send(after_tick);
             }
-            Control::Step {
-                command,
-                ticks,
-                reply,
-            } => {
-                let _ = reply.send(self.step(command, ticks));
+            Control::Step { request, reply } => {
+                let _ = reply.send(self.step(&request));
             }
         }
         self.outlets.flush(&self.core, &mut self.effects);
     }
 
     /// `~/step`: each tick's effects leave before the next tick runs.
-    fn step(&mut self, command: f64, ticks: u32) -> Result<TickEvent, StepError> {
+    fn step(&mut self, request: &StepRequest) -> Result<StepReply, StepError> {
         let result = self
             .core
-            .begin_step(command, ticks, now_stamp(), &mut self.effects);
+            .begin_step(request, now_stamp(), &mut self.effects);
         self.outlets.flush(&self.core, &mut self.effects);
         for _ in 0..result? {
             let t0 = Instant::now();
@@ -333,17 +382,18 @@ impl Loop {
     }
 }
 
-/// Feeds `command_voltage` samples to the loop as setpoints of valve `valve`, counting samples
-/// that did not decode and commands lost to a full control queue.
-pub async fn receive_commands(
+/// Feeds the samples of a valve's `command_voltage` (`as_control`: [`Control::Command`]) or
+/// `pressure_setpoint` ([`Control::Pressure`]) to the loop as setpoints of valve `valve`,
+/// counting samples that did not decode and inputs lost to a full control queue.
+pub async fn receive_setpoints(
     sub: Subscription<Float64>,
-    valve: usize,
+    (valve, as_control): (usize, fn(Command) -> Control),
     control: SyncSender<Control>,
     undecodable: Arc<AtomicU64>,
     dropped: Arc<AtomicU64>,
 ) {
     receive(sub, control, undecodable, dropped, move |msg, command| {
-        Control::Command(Command {
+        as_control(Command {
             valve,
             value: msg.data,
             ..command
@@ -352,21 +402,65 @@ pub async fn receive_commands(
     .await
 }
 
-/// Feeds `command_voltages` arrays to the loop (one setpoint per valve), counting as
-/// [`receive_commands`] does.
-pub async fn receive_command_arrays(
+/// Feeds `command_voltages` arrays (`as_control`: a [`Control::CommandAll`]) or
+/// `pressure_setpoints` arrays ([`Control::PressureAll`]) to the loop, one setpoint per valve,
+/// counting as [`receive_setpoints`] does.
+pub async fn receive_arrays(
     sub: Subscription<Float64MultiArray>,
+    as_control: fn(Vec<f64>, Command) -> Control,
     control: SyncSender<Control>,
     undecodable: Arc<AtomicU64>,
     dropped: Arc<AtomicU64>,
 ) {
-    receive(sub, control, undecodable, dropped, |msg, command| {
-        Control::CommandAll {
-            values: msg.data,
+    receive(sub, control, undecodable, dropped, move |msg, command| {
+        as_control(msg.data, command)
+    })
+    .await
+}
+
+/// Feeds `joint_commands` to the loop as the targets of the joints `joints` (the actuated
+/// joints' names, in bank order), counting as [`receive_setpoints`] does.
+pub async fn receive_joint_commands(
+    sub: Subscription<JointState>,
+    joints: Vec<String>,
+    control: SyncSender<Control>,
+    undecodable: Arc<AtomicU64>,
+    dropped: Arc<AtomicU64>,
+) {
+    receive(sub, control, undecodable, dropped, move |msg, command| {
+        let (targets, unknown) = targets_of(&msg, &joints);
+        Control::Targets {
+            targets,
+            unknown,
             command,
         }
     })
     .await
+}
+
+/// The targets of a `joint_commands` message: each entry whose name is one of `joints`, with
+/// its `position` and, where the message has one per name, its `velocity` and `effort` as
+/// feed-forward (else 0); and how many entries it refuses: names no joint has, or every entry
+/// when `position` has not one value per name.
+pub fn targets_of(msg: &JointState, joints: &[String]) -> (Vec<(usize, JointTarget)>, usize) {
+    let n = msg.name.len();
+    if msg.position.len() != n {
+        return (Vec::new(), n);
+    }
+    let per_name = |v: &[f64], i: usize| if v.len() == n { v[i] } else { 0.0 };
+    let targets: Vec<(usize, JointTarget)> = (msg.name.iter().enumerate())
+        .filter_map(|(i, name)| {
+            let joint = joints.iter().position(|j| j == name)?;
+            let t = JointTarget {
+                position: msg.position[i],
+                velocity: per_name(&msg.velocity, i),
+                effort: per_name(&msg.effort, i),
+            };
+            Some((joint, t))
+        })
+        .collect();
+    let unknown = n - targets.len();
+    (targets, unknown)
 }
 
 /// Reads `sub` until it ends, handing each sample to the loop as `control(sample, command)`,
