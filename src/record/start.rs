@@ -48,10 +48,14 @@ pub fn loop_floats(p: &PressureState) -> [f64; 2] {
     [p.setpoint, p.integral]
 }
 
-/// `servo.<j>`: a joint's target (position, velocity, effort) and its servo's integral.
-pub fn servo_floats((t, s): &(JointTarget, ServoState)) -> [f64; 4] {
-    [t.position, t.velocity, t.effort, s.integral]
+/// `servo.<j>`: a joint's target (position, velocity, effort) and its servo's state
+/// (integral, filtered force).
+pub fn servo_floats((t, s): &(JointTarget, ServoState)) -> [f64; SERVO_WORDS] {
+    [t.position, t.velocity, t.effort, s.integral, s.force]
 }
+
+/// The words of a `servo.<j>` entry.
+const SERVO_WORDS: usize = 5;
 
 /// `valve.<i>`: the integrator, the setpoints, the counters ([`ValveState::words`]).
 fn valve_words(v: &ValveState) -> String {
@@ -147,14 +151,18 @@ impl Start {
                 s.pressure_loops = loops;
                 let mut servos = Vec::new();
                 for j in 0..s.joints.len() {
-                    match floats(&format!("servo.{j}"), 4)? {
+                    match floats(&format!("servo.{j}"), SERVO_WORDS)? {
                         Some(w) => {
                             let t = JointTarget {
                                 position: w[0],
                                 velocity: w[1],
                                 effort: w[2],
                             };
-                            servos.push((t, ServoState { integral: w[3] }));
+                            let servo = ServoState {
+                                integral: w[3],
+                                force: w[4],
+                            };
+                            servos.push((t, servo));
                         }
                         None if j == 0 => break,
                         None => return Err(missing(&format!("servo.{j}"))),
@@ -207,7 +215,10 @@ mod tests {
                         velocity: -0.0,
                         effort: 12.5,
                     },
-                    ServoState { integral: 1e-300 },
+                    ServoState {
+                        integral: 1e-300,
+                        force: -12.5,
+                    },
                 )],
                 ..BankState::default()
             }),
@@ -243,7 +254,7 @@ mod tests {
         assert_eq!(Start::from_metadata(&m).unwrap(), start);
         m.insert("servo.0".into(), "00".into());
         let e = Start::from_metadata(&m).unwrap_err().to_string();
-        assert!(e.contains("`servo.0` = `00` is not 4"), "{e}");
+        assert!(e.contains("`servo.0` = `00` is not 5"), "{e}");
     }
 
     #[test]

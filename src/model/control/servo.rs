@@ -9,16 +9,20 @@
 //!
 //! ```text
 //! e     = y_t - y
-//! F_ref = F_t + F_c tanh(e / e_f)                     feed-forward effort + Coulomb friction
-//! u     = K_p e + K_v (v_t - v) - K_f (F_p - F_ref) + I,     I <- I + K_i e dt
-//! U     = 5 V + u + U_db tanh(u / U_db)               (the valve's dead band, as the pressure loop)
+//! F_w   = F_w + (F_p - F_w) dt / tau_w                 the pressure force, low-passed
+//! F_ref = F_t + F_c tanh(e / e_f)                      feed-forward effort + Coulomb friction
+//! u     = K_p e + K_v (v_t - v) - K_f (F_p - F_w - F_ref) + I,   I <- I + K_i e dt
+//! U     = 5 V + u + U_db tanh(u / (0.1 U_db))          (the valve's dead band, as the pressure loop)
 //! ```
 //!
 //! `F_p = p_A A_A - p_B A_B - p_atm A_rod` is the pressure force the joint reports as its
-//! effort. The force feedback damps the chambers' pneumatic spring (the inner loop of the
-//! classic state controller of a servo-pneumatic axis: position, velocity, acceleration ~
-//! force); holding a load takes a pressure force, which the integral supplies, so the piston
-//! comes back to the target. `e_f` = 1 mm.
+//! effort. Its feedback is the inner loop of the classic state controller of a servo-pneumatic
+//! axis (position, velocity, acceleration ~ force); washed out (`tau_w` = 20 ms), it damps the
+//! chambers' pneumatic spring without fighting the steady force that holds a load. The closed-
+//! centre valve makes the axis an integrator (flow -> position), so the piston comes back to
+//! its target under a load with no integral: `K_i` is 0 by default (an integral winds against
+//! the seals' breakaway and makes a limit cycle), there for an axis with a leaking valve.
+//! `e_f` = 1 mm.
 //!
 //! # Muscle pair ([`PairServo`])
 //! The angle through the pressure difference of the two muscles about the co-contraction
@@ -38,15 +42,34 @@
 //! harder against each other) and leaves less pressure difference to move it.
 //!
 //! # Gains
-//! Chosen on the lock-step goals (docs/control.md: the step responses and load steps at 6 bar),
-//! starting from the linearised plants: the cylinder as mass on the chambers' pneumatic spring
-//! (DSNU-25 at mid-stroke and 4 bar: `k = n p A^2 / V` about 7 kN/m on 1 kg, 13 Hz), the
-//! valve's flow gain from [`crate::model::linear`]; the muscle pair as inertia on the muscles'
-//! passive stiffness behind the pressure loops' lag.
+//! The cylinder's by pole placement on its linearised plant, third order about mid-stroke:
+//!
+//! ```text
+//! M y'' = F_p - b y',   F_p' = K_u U - k y'             (F_p' the valve's force rate)
+//! M s^3 + (b + M K_f K_u) s^2 + (k + K_v K_u) s + K_p K_u = M (s + w)^3
+//! ```
+//!
+//! with the DSNU-25's M = 1 kg, b = 30 N s/m, the chambers' pneumatic stiffness `k = p A^2 / V`
+//! summed over both sides (about 4.5 kN/m at 4 bar, isothermal) and `K_u` about 1e4 N/(s V) (the
+//! valve's flow gain past its dead band, 5e-3 kg/(s V), into both chambers). `w` = 120 rad/s
+//! gives `K_p = M w^3 / K_u` = 170 V/m, `K_v = (3 M w^2 - k) / K_u` = 3.9 V s/m and
+//! `K_f = (3 M w - b) / (M K_u)` = 0.033 V/N: the 10 -> 90 mm move settles within 0.5 mm in
+//! 90 ms with 0.1 mm of overshoot; `w` = 150 is as good, 200 limit-cycles (the valve's spool loop
+//! and the tick of dead time).
+//!
+//! The muscle pair's by its stiffness and damping: `K_p` = 80 N m/rad against the joint's
+//! 0.02 kg m^2 (about 10 Hz), `K_v` = 3 N m s/rad (with the joint's own 0.5, about critical),
+//! `K_i` = 300 N m/(rad s) to take out a load within a few tenths of a second; `p_0` = 4 bar
+//! absolute leaves 3 bar of pressure difference each way at 6 bar. A 0.5 rad step settles
+//! within 0.02 rad in 0.18 s without overshoot, a 1 N m load step leaves 0.3 mrad after 1 s.
+//! Larger `K_p` with this `K_v` is slower (the pressure loops saturate and the integral takes
+//! over). Figures: docs/control.md, `cargo bench --bench control`.
 
 use super::pressure::drive;
 use super::JointTarget;
 
+/// The washout's time constant tau_w, s (module docs).
+const WASHOUT: f64 = 0.02;
 /// The friction compensation's error scale e_f, m.
 const FRICTION_SCALE: f64 = 1.0e-3;
 /// The pressure difference over which the muscle pair's torque gain is taken, Pa.
@@ -69,10 +92,10 @@ pub struct CylinderServo {
 impl Default for CylinderServo {
     fn default() -> Self {
         CylinderServo {
-            position_gain: 400.0,
-            velocity_gain: 20.0,
-            force_gain: 0.01,
-            integral_gain: 2000.0,
+            position_gain: 170.0,
+            velocity_gain: 3.9,
+            force_gain: 0.033,
+            integral_gain: 0.0,
         }
     }
 }
@@ -91,9 +114,10 @@ impl CylinderServo {
         dt: f64,
     ) -> f64 {
         let e = t.position - f.position;
+        s.force += (f.effort - s.force) * (dt / WASHOUT).min(1.0);
         let f_ref = t.effort + coulomb * (e / FRICTION_SCALE).tanh();
         let p = self.position_gain * e + self.velocity_gain * (t.velocity - f.velocity)
-            - self.force_gain * (f.effort - f_ref);
+            - self.force_gain * (f.effort - s.force - f_ref);
         drive(p, &mut s.integral, self.integral_gain * e * dt, deadband)
     }
 }
@@ -116,9 +140,9 @@ impl Default for PairServo {
     fn default() -> Self {
         PairServo {
             co_pressure: 4.0e5,
-            position_gain: 40.0,
-            velocity_gain: 1.5,
-            integral_gain: 100.0,
+            position_gain: 80.0,
+            velocity_gain: 3.0,
+            integral_gain: 300.0,
         }
     }
 }
@@ -156,6 +180,8 @@ impl PairServo {
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct ServoState {
     pub integral: f64,
+    /// The cylinder's pressure force, low-passed (the washout's), N.
+    pub force: f64,
 }
 
 /// What a servo measured at the end of the last tick: position, velocity, effort (the
