@@ -10,23 +10,32 @@ use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use ros2_client::ParameterValue;
+use valve_sim::model::JointTarget;
 use valve_sim::msgs::Time;
 use valve_sim::node::params::{ClockMode, Config};
 use valve_sim::node::ros_args::{Origin, ParamAssignment};
 use valve_sim::node::rt::core::{Command, Core};
 
+fn assign(name: &str, value: ParameterValue) -> ParamAssignment {
+    ParamAssignment {
+        name: name.into(),
+        value,
+        origin: Origin::CommandLine,
+    }
+}
+
+/// The lock-step loop core of the node configured by `assignments`.
+fn core_of(assignments: &[ParamAssignment]) -> Core {
+    let (mut config, _) = Config::from_assignments(assignments).expect("a configuration");
+    config.node.clock_mode = ClockMode::Lockstep;
+    let spec = config.bank_spec().expect("a bank");
+    Core::new(&spec, config.settings())
+}
+
 /// A lock-step terminal of `n` valves `v0`.. with every valve's setpoint at 7.5 V.
 fn terminal(n: usize) -> Core {
     let names = (0..n).map(|i| format!("v{i}")).collect();
-    let assignment = ParamAssignment {
-        name: "valves".into(),
-        value: ParameterValue::StringArray(names),
-        origin: Origin::CommandLine,
-    };
-    let (mut config, _) = Config::from_assignments(&[assignment]).expect("a terminal");
-    config.node.clock_mode = ClockMode::Lockstep;
-    let spec = config.bank_spec().expect("a bank");
-    let mut core = Core::new(&spec, config.settings());
+    let mut core = core_of(&[assign("valves", ParameterValue::StringArray(names))]);
     let command = Command {
         valve: 0,
         value: f64::NAN,
@@ -53,5 +62,58 @@ fn tick(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, tick);
+/// The muscle-pair elbow (10 substeps), its valves at 6 V and 4 V (`control` = `voltage`) or
+/// its servo holding 0.3 rad (`position`): the servo's and the pressure loops' cost per tick.
+fn elbow(control: &str) -> Core {
+    let strings =
+        |v: &[&str]| ParameterValue::StringArray(v.iter().map(|s| s.to_string()).collect());
+    let string = |s: &str| ParameterValue::String(s.into());
+    let mut assignments = vec![
+        assign("valves", strings(&["flexor", "extensor"])),
+        assign("joints", strings(&["elbow"])),
+        assign("elbow.actuator", string("muscle_pair")),
+        assign("elbow.valves", strings(&["flexor", "extensor"])),
+        assign("substeps", ParameterValue::Integer(10)),
+    ];
+    for v in ["flexor", "extensor"] {
+        assignments.push(assign(&format!("{v}.chambers"), ParameterValue::Integer(1)));
+        assignments.push(assign(&format!("{v}.control"), string(control)));
+    }
+    let mut core = core_of(&assignments);
+    let command = |valve, value| Command {
+        valve,
+        value,
+        receive_time: Time::default(),
+        source_time: None,
+    };
+    if control == "voltage" {
+        core.command(command(0, 6.0), &mut Vec::new());
+        core.command(command(1, 4.0), &mut Vec::new());
+    } else {
+        let target = JointTarget {
+            position: 0.3,
+            ..Default::default()
+        };
+        core.target(0, target, Time::default(), None, &mut Vec::new());
+    }
+    core
+}
+
+fn control(c: &mut Criterion) {
+    let mut g = c.benchmark_group("core_tick_1khz_elbow");
+    for mode in ["voltage", "position"] {
+        let mut core = elbow(mode);
+        let mut out = Vec::with_capacity(16);
+        g.bench_function(mode, |b| {
+            b.iter(|| {
+                out.clear();
+                core.step_tick(&mut out);
+                black_box(out.len())
+            })
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, tick, control);
 criterion_main!(benches);

@@ -20,6 +20,10 @@ Then the marginal cost per valve (CPU and step time between the smallest and the
 With `--singles K` (default 40) it also runs K single-valve processes side by side (the way
 without a terminal: each its own participant and threads, nobody subscribed) and reports their summed CPU and RSS.
 
+With `--position-pairs K` the first 2 K valves of each terminal are K muscle-pair joints in
+position mode (`joints`, `<joint>.control: position`): the servos and pressure loops of a
+pneumatic arm; goals as without.
+
 Goals: 40 valves, 0 missed ticks over 60 s, p99 jitter <= 100 us, CPU <= 35 % of a
 core, RSS <= 64 MiB. Run through tests/bench/terminal.sh (same environment as the tests):
     tests/bench/terminal.sh --duration 60
@@ -83,6 +87,24 @@ def loop_windows(diags: list, t0: float, t1: float) -> list[dict]:
     return [v for v in values if "jitter_p99_us" in v]
 
 
+def position_pairs(tmp: Path, names: list[str], pairs: int) -> list[str]:
+    """The node arguments that make the first 2 `pairs` valves muscle-pair joints `j00`, ...
+    in position mode (each servo holding its rest position: it runs every tick all the same)."""
+    pairs = min(pairs, len(names) // 2)
+    if pairs == 0:
+        return []
+    joints = [f"j{i:02d}" for i in range(pairs)]
+    params: dict = {"joints": joints}
+    for i, j in enumerate(joints):
+        flexor, extensor = names[2 * i], names[2 * i + 1]
+        params[j] = {"actuator": "muscle_pair", "valves": [flexor, extensor], "control": "position"}
+        for v in (flexor, extensor):
+            params[v] = {"chambers": 1}
+    path = tmp / "position_pairs.yaml"
+    path.write_text(json.dumps({"/**": {"ros__parameters": params}}))
+    return ["--params-file", str(path)]
+
+
 def terminal_run(args: argparse.Namespace, n: int) -> dict:
     """One node serving `n` valves, a client on `states`."""
     lease = harness.DomainLease()
@@ -93,7 +115,8 @@ def terminal_run(args: argparse.Namespace, n: int) -> dict:
         try:
             node = group.valve_sim(
                 "--ros-args", "-p", f"valves:=[{','.join(names)}]", "-p", f"rate_hz:={args.rate:g}",
-                "-p", "record:=false", "-p", "preset:=mpye_5_1_8_hf", *args.node_arg,
+                "-p", "record:=false", "-p", "preset:=mpye_5_1_8_hf",
+                *position_pairs(Path(tmp), names, args.position_pairs), *args.node_arg,
             )  # fmt: skip
             peer = harness.RosPeer(lease.domain_id, "valve_sim_terminal_bench")
             reliability = ReliabilityPolicy[args.states_reliability.upper()]
@@ -204,6 +227,10 @@ def main() -> int:
     ap.add_argument(
         "--states-reliability", choices=["reliable", "best_effort"], default="reliable",
         help="the client's subscription to states (default reliable, as rclpy's default QoS)",
+    )  # fmt: skip
+    ap.add_argument(
+        "--position-pairs", type=int, default=0,
+        help="make the first 2 K valves of each terminal K muscle-pair joints in position mode (default 0)",
     )  # fmt: skip
     ap.add_argument("--node-arg", action="append", default=[], help="extra argument for the terminal node")
     ap.add_argument("--json", type=Path, help="also write the results as JSON here")
