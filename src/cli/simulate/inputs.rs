@@ -10,11 +10,12 @@
 //!
 //! Every profile reaches the bank by the same path: before each tick's step its
 //! [`ProfileDriver`] samples it and a changed value goes to [`Bank::command`],
-//! [`Bank::set_pressure`] or [`Bank::set_target`] ([`Setpoint::before_step`]). Only a voltage
-//! makes a command event ([`ProfileCommand`]), the stream a recording holds.
+//! [`Bank::set_pressure`] or [`Bank::set_target`] ([`Setpoint::before_step`]). A voltage makes
+//! a command event ([`ProfileCommand`]), a pressure or a target a loop input ([`LoopInput`]):
+//! the streams a recording holds.
 
 use super::csv::RowColumns;
-use super::ticks::{ProfileCommand, ProfileDriver, Setpoints};
+use super::ticks::{LoopInput, LoopSetpoint, ProfileCommand, ProfileDriver, Setpoints};
 use crate::cli::profile::{Profile, ProfileError};
 use crate::model::{
     Bank, BankSpec, ControlMode, JointTarget, Motion, SetpointOutcome, CENTRE_VOLTAGE,
@@ -110,34 +111,51 @@ impl Setpoint {
     }
 
     /// Before the step of tick `i` (at `rate_hz`): `driver`'s profile, sampled, hands a changed
-    /// value to `bank`; a voltage's command event, for its valve.
+    /// value to `bank`; what it handed over, for the recording.
     pub fn before_step(
         self,
         driver: &mut ProfileDriver,
         bank: &mut Bank,
         rate_hz: f64,
         i: u64,
-    ) -> Option<(usize, ProfileCommand)> {
+    ) -> Option<Given> {
         if let Setpoint::Voltage { valve } = self {
             let c = driver.before_step_with(rate_hz, i, |v| bank.command(valve, v));
-            return c.map(|c| (valve, c));
+            return c.map(|command| Given::Command { valve, command });
         }
-        let value = driver.sample(rate_hz, i)?.value;
-        let outcome = match self {
-            Setpoint::Pressure { valve } => bank.set_pressure(valve, value),
-            Setpoint::Target { joint } => {
-                let target = JointTarget {
-                    position: value,
+        let s = driver.sample(rate_hz, i)?;
+        let setpoint = match self {
+            Setpoint::Pressure { valve } => LoopSetpoint::Pressure { valve, pa: s.value },
+            Setpoint::Target { joint } => LoopSetpoint::Target {
+                joint,
+                target: JointTarget {
+                    position: s.value,
                     ..JointTarget::default()
-                };
-                bank.set_target(joint, target)
-            }
+                },
+            },
             Setpoint::Voltage { .. } => unreachable!("sent above"),
         };
+        let outcome = setpoint.hand_to(bank);
         // The mode is the setpoint's and the profile within its range: checked by Input::parse.
-        debug_assert_eq!(outcome, SetpointOutcome::Accepted, "{self:?} = {value}");
-        None
+        debug_assert_eq!(outcome, SetpointOutcome::Accepted, "{self:?} = {}", s.value);
+        Some(Given::Loop(LoopInput {
+            effective_tick: s.effective_tick,
+            time_s: s.time_s,
+            setpoint,
+        }))
     }
+}
+
+/// What a profile handed the bank before a step ([`Setpoint::before_step`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Given {
+    /// A voltage command to valve `valve` (a command event).
+    Command {
+        valve: usize,
+        command: ProfileCommand,
+    },
+    /// A pressure setpoint or a joint target.
+    Loop(LoopInput),
 }
 
 /// A profile for a setpoint, as written and parsed, checked against the setpoint's range.

@@ -12,12 +12,12 @@ use std::time::Instant;
 use clap::builder::TypedValueParser;
 use strum::VariantNames;
 
-use super::ticks::{ProfileCommand, TickSink};
-use crate::model::{Bank, BankSpec, BankState, ControlMode, JointState, Output, ValveParams};
+use super::ticks::{LoopInput, LoopSetpoint, ProfileCommand, TickSink};
+use crate::model::{Bank, BankState, JointState, Output, ValveParams};
 use crate::record::split::{Create, SplitPolicy, SplitRun};
 use crate::record::{
     with_causes, CommandOrigin, CommandRecord, Compression, Error, Joints, RecordOptions, Recorder,
-    RecorderStats, RunInfo,
+    RecorderStats, RunInfo, SetpointEvent,
 };
 
 /// Recording flags of `simulate` (on by default).
@@ -75,32 +75,6 @@ impl RecordArgs {
         })
     }
 
-    /// The recording options for a run of `spec`'s bank ([`Self::options`]). A recording holds
-    /// each valve's voltage commands, not pressure setpoints or joint targets, so a run with a
-    /// valve in another `control` than `voltage` could not be replayed from it: it needs
-    /// `--no-record`.
-    pub fn options_for(&self, spec: &BankSpec) -> Result<Option<RecordOptions>, Error> {
-        let options = self.options();
-        let looped = (spec.valves().iter()).find(|v| v.params.control != ControlMode::Voltage);
-        match (options, looped) {
-            (Some(_), Some(v)) => Err(Error::Option {
-                field: "control",
-                value: format!(
-                    "`{}`{}",
-                    v.params.control,
-                    if v.name.is_empty() {
-                        String::new()
-                    } else {
-                        format!(" (valve `{}`)", v.name)
-                    }
-                ),
-                allowed: "`voltage` in a recorded run (a recording holds voltage commands, not \
-                          pressure setpoints or joint targets): run it with --no-record",
-            }),
-            (options, _) => Ok(options),
-        }
-    }
-
     /// The split policy of `--record-max-duration`, checked.
     pub fn split(&self) -> Result<SplitPolicy, Error> {
         SplitPolicy::new(self.record_max_duration, 0)
@@ -124,12 +98,19 @@ fn rename(e: Error, flag: &'static str) -> Error {
 /// bounded queue to one writer thread (the model and the recording run on two cores; the
 /// queue is lossless, so a slow disk slows the run down instead of losing ticks).
 pub struct McapSink {
-    batch: Vec<TickRecord>,
-    tx: Option<SyncSender<Vec<TickRecord>>>,
+    batch: Vec<Item>,
+    tx: Option<SyncSender<Vec<Item>>>,
     writer: Option<JoinHandle<Result<RecorderStats, Error>>>,
     step: u64,
     /// An actuated run's joint state for the next tick (`None`: no joint).
     joint: Option<JointState>,
+}
+
+/// What the writer thread records, in the run's order.
+enum Item {
+    /// A loop input, before the tick of its step.
+    Setpoint(SetpointEvent),
+    Tick(TickRecord),
 }
 
 /// One tick as the writer thread records it.
@@ -140,7 +121,7 @@ struct TickRecord {
     joint: Option<JointState>,
 }
 
-/// Ticks per batch: one queue operation (and at most one wake-up of the writer) per batch.
+/// Items (mostly ticks) per batch: one queue operation (and at most one wake-up of the writer) per batch.
 const BATCH: usize = 256;
 /// Batches the queue holds (about 16 000 ticks).
 const QUEUE: usize = 64;
@@ -198,9 +179,16 @@ impl McapSink {
 }
 
 /// The writer thread: record every batch, flush when due, finalize when the run is over.
-fn write(mut rec: Recorder, rx: Receiver<Vec<TickRecord>>) -> Result<RecorderStats, Error> {
+fn write(mut rec: Recorder, rx: Receiver<Vec<Item>>) -> Result<RecorderStats, Error> {
     for batch in rx {
-        for t in batch {
+        for item in batch {
+            let t = match item {
+                Item::Setpoint(ev) => {
+                    rec.setpoint(&ev);
+                    continue;
+                }
+                Item::Tick(t) => t,
+            };
             if let Some(c) = &t.command {
                 rec.command(c);
             }
@@ -215,15 +203,36 @@ fn write(mut rec: Recorder, rx: Receiver<Vec<TickRecord>>) -> Result<RecorderSta
     rec.finish()
 }
 
+/// The step and the times (received, sent), ns, of an input given at `time_s` that first
+/// shows in tick `effective_tick`'s output: the step before which it takes effect, as the
+/// node records its inputs, and the simulated time for both stamps.
+fn given_at(effective_tick: u64, time_s: f64) -> (u64, (i64, i64)) {
+    let t = nanos(time_s);
+    (effective_tick.saturating_sub(1), (t, t))
+}
+
 /// The recorded command of a profile command.
 fn command_record(c: &ProfileCommand) -> CommandRecord {
-    let t = nanos(c.time_s);
+    let (step, (receive_time_ns, source_time_ns)) = given_at(c.effective_tick, c.time_s);
     CommandRecord {
-        step: c.effective_tick.saturating_sub(1),
-        receive_time_ns: t,
-        source_time_ns: t,
+        step,
+        receive_time_ns,
+        source_time_ns,
         voltage: c.voltage,
         origin: CommandOrigin::Profile,
+    }
+}
+
+/// The recorded setpoint of a loop input.
+fn setpoint_record(input: &LoopInput) -> SetpointEvent {
+    let (step, times) = given_at(input.effective_tick, input.time_s);
+    match input.setpoint {
+        LoopSetpoint::Pressure { valve, pa } => {
+            SetpointEvent::pressure(step, times, valve as u32, pa)
+        }
+        LoopSetpoint::Target { joint, target } => {
+            SetpointEvent::target(step, times, joint as u32, &target)
+        }
     }
 }
 
@@ -287,6 +296,11 @@ impl TerminalRecording {
         self.rec.valve_command(valve, &command_record(c));
     }
 
+    /// A loop input (a run with loops), before the step it takes effect in.
+    pub fn loop_input(&mut self, input: &LoopInput) {
+        self.rec.setpoint(&setpoint_record(input));
+    }
+
     /// Tick `step`: every valve's output, in order, and every actuated joint's state (none
     /// for a terminal without joints).
     pub fn tick(&mut self, step: u64, outs: &[Output], joints: &[JointState]) {
@@ -317,14 +331,14 @@ impl TerminalRecording {
 impl TickSink for McapSink {
     fn tick(&mut self, command: Option<&ProfileCommand>, out: &Output) -> io::Result<()> {
         let command = command.map(command_record);
-        self.batch.push(TickRecord {
+        self.batch.push(Item::Tick(TickRecord {
             command,
             step: self.step,
             out: *out,
             joint: self.joint,
-        });
+        }));
         self.step += 1;
-        if self.batch.len() == BATCH {
+        if self.batch.len() >= BATCH {
             self.send()?;
         }
         Ok(())
@@ -352,5 +366,9 @@ impl TickSink for McapSink {
         if let (Some(j), Some(state)) = (&mut self.joint, state) {
             *j = *state;
         }
+    }
+
+    fn loop_input(&mut self, input: &LoopInput) {
+        self.batch.push(Item::Setpoint(setpoint_record(input)));
     }
 }

@@ -19,7 +19,7 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use super::csv::{open_csv, CsvSink};
-use super::inputs::{row_columns, row_setpoints, Input, Setpoint};
+use super::inputs::{row_columns, row_setpoints, Given, Input, Setpoint};
 use super::interrupt::Interrupt;
 use super::recording::McapSink;
 use super::ticks::{tick_count, ProfileDriver, ProgressSink, TickSink};
@@ -148,7 +148,7 @@ pub fn run(args: Args, interrupt: &Interrupt) -> Result<ExitCode, simulate::Erro
         .into());
     }
     // The recording starts first, so a recording that cannot start leaves no CSV behind.
-    let mcap = match args.record.options_for(&spec)? {
+    let mcap = match args.record.options() {
         Some(o) => Some(McapSink::start(
             &o,
             &params,
@@ -172,13 +172,19 @@ pub fn run(args: Args, interrupt: &Interrupt) -> Result<ExitCode, simulate::Erro
             done = i;
             break;
         }
-        let command = setpoint.before_step(&mut driver, &mut bank, params.rate_hz, i);
+        let command = match setpoint.before_step(&mut driver, &mut bank, params.rate_hz, i) {
+            Some(Given::Command { command, .. }) => Some(command),
+            Some(Given::Loop(input)) => {
+                sinks.loop_input(&input);
+                None
+            }
+            None => None,
+        };
         bank.step(&mut ());
         sinks.joint(bank.joint_states().first());
         let pressure = bank.pressure_setpoints().next().expect("one valve");
         let target = bank.targets().next().map(|t| t.position);
         sinks.setpoints(row_setpoints(&row, pressure, target));
-        let command = command.map(|(_, c)| c);
         sinks
             .tick(command.as_ref(), &bank.outputs()[0])
             .map_err(write)?;

@@ -57,7 +57,7 @@ use serde::Deserialize;
 use strum::VariantNames;
 
 use super::csv::{open_csv, CsvSink, RowColumns};
-use super::inputs::{row_columns, row_setpoints, Input, InputError, Setpoint};
+use super::inputs::{row_columns, row_setpoints, Given, Input, InputError, Setpoint};
 use super::interrupt::Interrupt;
 use super::recording::TerminalRecording;
 use super::ticks::{tick_count, ProfileDriver, ProgressSink, TickSink};
@@ -474,11 +474,8 @@ pub fn run(args: Args, interrupt: &Interrupt) -> Result<ExitCode, simulate::Erro
     let ticks = tick_count(args.duration, rate_hz)?;
     let mut bank = Bank::new(spec);
     let mut follow = terminal.trajectory.clone();
-    if follow.is_some() && args.record.options().is_some() {
-        return Err(Error::Trajectory(super::trajectory::Error::Recorded).into());
-    }
     // The recording starts first, so a recording that cannot start leaves no CSV behind.
-    let mut rec = match args.record.options_for(spec)? {
+    let mut rec = match args.record.options() {
         Some(o) => Some(TerminalRecording::start(
             &o,
             &run_info(&terminal, args.duration),
@@ -507,15 +504,27 @@ pub fn run(args: Args, interrupt: &Interrupt) -> Result<ExitCode, simulate::Erro
         }
         commands.fill(None);
         for (input, driver) in terminal.inputs.iter().zip(&mut drivers) {
-            if let Some((k, c)) = input.setpoint.before_step(driver, &mut bank, rate_hz, i) {
-                if let Some(rec) = &mut rec {
-                    rec.command(k, &c);
+            match input.setpoint.before_step(driver, &mut bank, rate_hz, i) {
+                Some(Given::Command { valve, command }) => {
+                    if let Some(rec) = &mut rec {
+                        rec.command(valve, &command);
+                    }
+                    commands[valve] = Some(command);
                 }
-                commands[k] = Some(c);
+                Some(Given::Loop(l)) => {
+                    if let Some(rec) = &mut rec {
+                        rec.loop_input(&l);
+                    }
+                }
+                None => {}
             }
         }
         if let Some(f) = &mut follow {
-            f.before_step(&mut bank, i, rate_hz);
+            f.before_step(&mut bank, i, rate_hz, |l| {
+                if let Some(rec) = &mut rec {
+                    rec.loop_input(l);
+                }
+            });
         }
         bank.step(&mut ());
         let (outs, states) = (bank.outputs(), bank.joint_states());

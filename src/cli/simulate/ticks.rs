@@ -2,8 +2,9 @@
 //! CSV writer, the progress bar ([`ProgressSink`]) and any recorder are sinks, combined as
 //! tuples, so a second output plugs in without touching the loop. Sinks see the command events
 //! ([`ProfileCommand`]: time, voltage, outcome) as well as the outputs, because a recorder logs
-//! the command stream, and the setpoints of the control loops ([`Setpoints`]) with the joint's
-//! state before each row. A [`ProfileDriver`] samples the input profile before each step;
+//! the command stream, the control loops' inputs handed to the bank ([`LoopInput`]: pressure
+//! setpoints and joint targets, which a recorder logs too), and the setpoints of the control
+//! loops in force ([`Setpoints`]) with the joint's state before each row. A [`ProfileDriver`] samples the input profile before each step;
 //! [`run_ticks`] is the loop of a lone valve, [`tick_count`] a run's length.
 
 use std::io::{self, IsTerminal};
@@ -11,7 +12,7 @@ use std::time::{Duration, Instant};
 
 use super::Error;
 use crate::cli::profile::Profile;
-use crate::model::{CommandOutcome, JointState, Output, Valve};
+use crate::model::{Bank, CommandOutcome, JointState, JointTarget, Output, SetpointOutcome, Valve};
 
 /// Upper bound on the number of output ticks of one run (1e9 ticks is a CSV of ~300 GB).
 pub const MAX_TICKS: u64 = 1_000_000_000;
@@ -30,6 +31,42 @@ pub struct ProfileCommand {
     pub outcome: CommandOutcome,
 }
 
+/// A control loop's input handed to the bank before a tick's step (a run with loops): what the
+/// node records on its setpoint schedule.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LoopInput {
+    /// As [`ProfileCommand::effective_tick`].
+    pub effective_tick: u64,
+    /// Simulated time at which it was given (start of that tick), s.
+    pub time_s: f64,
+    pub setpoint: LoopSetpoint,
+}
+
+/// What a [`LoopInput`] sets, as handed to the bank (before the bank limits or refuses it).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum LoopSetpoint {
+    /// Valve `valve`'s chamber A pressure setpoint, Pa absolute ([`crate::model::Bank::set_pressure`]).
+    Pressure { valve: usize, pa: f64 },
+    /// Joint `joint`'s target ([`crate::model::Bank::set_target`]).
+    Target { joint: usize, target: JointTarget },
+}
+
+impl LoopSetpoint {
+    /// Hand the setpoint to `bank`, effective from its next step.
+    pub fn hand_to(self, bank: &mut Bank) -> SetpointOutcome {
+        match self {
+            LoopSetpoint::Pressure { valve, pa } => bank.set_pressure(valve, pa),
+            LoopSetpoint::Target { joint, target } => bank.set_target(joint, target),
+        }
+    }
+}
+
+/// The effective tick and the time, s, of an input given before the step of tick `i` at
+/// `rate_hz`: it first shows in that tick's output, given at the tick's start.
+pub fn given_before_step(rate_hz: f64, i: u64) -> (u64, f64) {
+    (i + 1, i as f64 / rate_hz)
+}
+
 /// A consumer of the per-tick stream of a simulation run.
 pub trait TickSink {
     /// One output tick: the command event that preceded the step, if any, and the step's output.
@@ -44,6 +81,9 @@ pub trait TickSink {
     /// next [`Self::tick`]'s valve and its joint, given just before that tick. Sinks without
     /// their columns ignore them.
     fn setpoints(&mut self, _setpoints: Setpoints) {}
+    /// A control loop's input handed to the bank before the next [`Self::tick`]'s step, in
+    /// the order the bank received it. Sinks that record no inputs ignore it.
+    fn loop_input(&mut self, _input: &LoopInput) {}
 }
 
 /// The setpoints of a row's control loops ([`TickSink::setpoints`]).
@@ -72,6 +112,10 @@ impl<A: TickSink, B: TickSink> TickSink for (A, B) {
         self.0.setpoints(setpoints);
         self.1.setpoints(setpoints);
     }
+    fn loop_input(&mut self, input: &LoopInput) {
+        self.0.loop_input(input);
+        self.1.loop_input(input);
+    }
 }
 
 /// An optional sink (`None` ignores the stream).
@@ -90,6 +134,11 @@ impl<S: TickSink> TickSink for Option<S> {
     fn setpoints(&mut self, setpoints: Setpoints) {
         if let Some(s) = self {
             s.setpoints(setpoints);
+        }
+    }
+    fn loop_input(&mut self, input: &LoopInput) {
+        if let Some(s) = self {
+            s.loop_input(input);
         }
     }
 }
@@ -153,12 +202,12 @@ impl<'a> ProfileDriver<'a> {
     /// Before the step of tick `i` at `rate_hz`: the profile's value, if it differs from the
     /// last one sampled (always at the first tick), to be sent for this step.
     pub fn sample(&mut self, rate_hz: f64, i: u64) -> Option<Sample> {
-        let time_s = i as f64 / rate_hz;
+        let (effective_tick, time_s) = given_before_step(rate_hz, i);
         let value = self.profile.voltage_at(time_s);
         (self.last_sent != Some(value.to_bits())).then(|| {
             self.last_sent = Some(value.to_bits());
             Sample {
-                effective_tick: i + 1,
+                effective_tick,
                 time_s,
                 value,
             }

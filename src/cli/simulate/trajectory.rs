@@ -17,13 +17,14 @@
 //!
 //! The trajectory starts at time 0 from the joints' rest states, and its last point holds
 //! after its time; it is validated once against the bank, by the rules of a goal
-//! ([`crate::model::control::trajectory`]). Its targets are not recorded: a run with a
-//! trajectory needs `--no-record`.
+//! ([`crate::model::control::trajectory`]). A recording holds every sample handed to the bank,
+//! as the node records the targets of a goal: the run replays bit for bit.
 
 use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
+use super::ticks::{given_before_step, LoopInput, LoopSetpoint};
 use crate::model::control::trajectory::{
     PointDraft, Sample, Trajectory, TrajectoryDraft, TrajectoryError,
 };
@@ -47,8 +48,6 @@ pub enum Error {
         path: PathBuf,
         source: TrajectoryError,
     },
-    #[error("a run with a `trajectory` needs --no-record: its joint targets are not recorded")]
-    Recorded,
 }
 
 /// A point as the file gives it.
@@ -114,9 +113,16 @@ pub fn load(path: &Path, bank: &BankSpec) -> Result<Follow, Error> {
 }
 
 impl Follow {
-    /// Before tick `i`'s step (at `i / rate_hz` s): the sample becomes each joint's target. The
-    /// first call takes the joints' states as the start.
-    pub fn before_step(&mut self, bank: &mut Bank, i: u64, rate_hz: f64) {
+    /// Before tick `i`'s step (at `i / rate_hz` s): the sample becomes each joint's target, each
+    /// handed to `given` too (in the order the bank received them). The first call takes the
+    /// joints' states as the start.
+    pub fn before_step(
+        &mut self,
+        bank: &mut Bank,
+        i: u64,
+        rate_hz: f64,
+        mut given: impl FnMut(&LoopInput),
+    ) {
         let joints = self.trajectory.joints();
         if i == 0 {
             for (s, &j) in self.start.iter_mut().zip(joints) {
@@ -128,10 +134,20 @@ impl Follow {
                 };
             }
         }
-        let t = i as f64 / rate_hz;
-        self.trajectory.sample(t, &self.start, &mut self.samples);
-        for (s, &j) in self.samples.iter().zip(joints) {
-            bank.set_target(j, s.target());
+        let (effective_tick, time_s) = given_before_step(rate_hz, i);
+        self.trajectory
+            .sample(time_s, &self.start, &mut self.samples);
+        for (s, &joint) in self.samples.iter().zip(joints) {
+            let setpoint = LoopSetpoint::Target {
+                joint,
+                target: s.target(),
+            };
+            setpoint.hand_to(bank);
+            given(&LoopInput {
+                effective_tick,
+                time_s,
+                setpoint,
+            });
         }
     }
 }
