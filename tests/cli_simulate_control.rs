@@ -212,7 +212,7 @@ fn inputs_in_another_unit_or_mode_exit_2_naming_the_field_the_value_and_the_rang
         }
         assert!(!Path::new(out).exists(), "{text}: a CSV was left");
     }
-    // One valve: position control needs a joint with a servo; a recording needs voltage.
+    // One valve: position control needs a joint with a servo.
     let records = dir.path().join("recordings");
     let records = records.to_str().unwrap();
     let base = [
@@ -239,10 +239,6 @@ fn inputs_in_another_unit_or_mode_exit_2_naming_the_field_the_value_and_the_rang
                 "step:to=0",
             ][..],
             &["--set control=position", "single muscle"][..],
-        ),
-        (
-            &["--set", "control=pressure", "--input", "step:to=2e5"][..],
-            &["`control` = `pressure`", "--no-record"][..],
         ),
     ] {
         let o = run(&[&base[..], args].concat());

@@ -1,6 +1,7 @@
 //! `simulate --terminal FILE.yaml` with `trajectory: FILE.yaml`: the muscle-pair elbow in
-//! position mode follows the trajectory's samples headless; a trajectory the bank cannot run
-//! exits 2 naming the field.
+//! position mode follows the trajectory's samples headless (and takes no `input` of its own); a
+//! trajectory the bank cannot run exits 2 naming the field. Its recording:
+//! tests/record_simulate_loops.rs.
 
 mod common;
 
@@ -15,10 +16,10 @@ fn elbow(dir: &Path, trajectory: &str) -> String {
     std::fs::write(
         &file,
         "valves:\n\
-         - {name: flexor, input: 'step:to=5', params: {substeps: 10, chambers: 1, control: position}}\n\
-         - {name: extensor, input: 'step:to=5', params: {substeps: 10, chambers: 1, control: position}}\n\
+         - {name: flexor, params: {substeps: 10, chambers: 1}}\n\
+         - {name: extensor, params: {substeps: 10, chambers: 1}}\n\
          joints:\n\
-         - {name: elbow, actuator: muscle_pair, valves: [flexor, extensor]}\n\
+         - {name: elbow, actuator: muscle_pair, valves: [flexor, extensor], control: position}\n\
          trajectory: move.yaml\n",
     )
     .unwrap();
@@ -97,25 +98,23 @@ fn a_trajectory_outside_the_joint_or_for_an_unknown_joint_exits_2_naming_it() {
 }
 
 #[test]
-fn a_trajectory_run_needs_no_record() {
+fn a_joint_the_trajectory_drives_takes_no_input() {
     let dir = tempfile::tempdir().unwrap();
     let file = elbow(
         dir.path(),
         "joint_names: [elbow]\npoints:\n- {positions: [0.1], time_from_start: 1.0}\n",
     );
-    let csv = dir.path().join("run.csv");
-    let mcap = dir.path().join("run.mcap");
-    let o = run(&[
-        "simulate",
-        "--terminal",
-        &file,
-        "--duration",
-        "0.1",
-        "--out",
-        csv.to_str().unwrap(),
-        "--mcap",
-        mcap.to_str().unwrap(),
-    ]);
+    let text = std::fs::read_to_string(&file).unwrap();
+    let text = text.replace(
+        "control: position}",
+        "control: position, input: 'step:to=0.2'}",
+    );
+    std::fs::write(&file, text).unwrap();
+    let o = simulate(dir.path(), &file, "0.1");
     assert_eq!(o.status.code(), Some(2));
-    assert!(stderr(&o).contains("--no-record"), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(
+        e.contains("`joints[0].input` = `step:to=0.2`") && e.contains("the `trajectory`"),
+        "{e}"
+    );
 }

@@ -40,7 +40,7 @@
 //! ```
 //!
 //! A `trajectory: FILE.yaml` entry drives the position-mode joints along a joint trajectory
-//! ([`super::trajectory`]).
+//! ([`super::trajectory`]); the joints it names take no `input`.
 //!
 //! It is validated once, before anything runs, by the rules every bank obeys
 //! ([`BankSpec::new`]); errors name the field (`valves[1].input`, `joints[0].params.bore`), the
@@ -297,6 +297,15 @@ pub fn parse_file(path: &Path, text: &str) -> Result<Terminal, Error> {
         joints.push(joint_from_entry(i, j)?);
     }
     let bank = BankSpec::new(valves, joints).map_err(|e| spec_error(e, &valve_field))?;
+    let dir = path.parent().unwrap_or(Path::new("."));
+    let trajectory = (file.trajectory)
+        .map(|t| super::trajectory::load(&dir.join(t), &bank))
+        .transpose()?;
+    // A joint the trajectory drives takes its targets from it, not from an input.
+    let followed = |s: Option<Setpoint>| match (s, &trajectory) {
+        (Some(Setpoint::Target { joint }), Some(f)) => f.drives(joint),
+        _ => false,
+    };
     let mut inputs = Vec::with_capacity(texts.len() + joint_texts.len());
     let valve_inputs = texts.into_iter().enumerate().map(|(v, text)| {
         (
@@ -314,6 +323,11 @@ pub fn parse_file(path: &Path, text: &str) -> Result<Terminal, Error> {
     });
     for (f, setpoint, text) in valve_inputs.chain(joint_inputs) {
         let input = match (setpoint, text) {
+            (s, None) if followed(s) => continue,
+            (s, Some(text)) if followed(s) => {
+                let allowed = "none: the `trajectory` gives the joint its targets";
+                return Err(field(f, format!("`{text}`"), allowed));
+            }
             (Some(setpoint), Some(text)) => Input::parse(&bank, setpoint, &text)
                 .map_err(|source| Error::Input { field: f, source })?,
             (Some(setpoint), None) => {
@@ -336,10 +350,6 @@ pub fn parse_file(path: &Path, text: &str) -> Result<Terminal, Error> {
         };
         inputs.push(input);
     }
-    let dir = path.parent().unwrap_or(Path::new("."));
-    let trajectory = (file.trajectory)
-        .map(|t| super::trajectory::load(&dir.join(t), &bank))
-        .transpose()?;
     Ok(Terminal {
         bank,
         inputs,

@@ -113,6 +113,11 @@ pub fn load(path: &Path, bank: &BankSpec) -> Result<Follow, Error> {
 }
 
 impl Follow {
+    /// Whether the trajectory gives joint `joint` (of the bank) its targets.
+    pub fn drives(&self, joint: usize) -> bool {
+        self.trajectory.joints().contains(&joint)
+    }
+
     /// Before tick `i`'s step (at `i / rate_hz` s): the sample becomes each joint's target, each
     /// handed to `given` too (in the order the bank received them). The first call takes the
     /// joints' states as the start.
