@@ -98,30 +98,28 @@ fn rename(e: Error, flag: &'static str) -> Error {
 /// bounded queue to one writer thread (the model and the recording run on two cores; the
 /// queue is lossless, so a slow disk slows the run down instead of losing ticks).
 pub struct McapSink {
-    batch: Vec<Item>,
-    tx: Option<SyncSender<Vec<Item>>>,
+    batch: Vec<TickRecord>,
+    tx: Option<SyncSender<Vec<TickRecord>>>,
     writer: Option<JoinHandle<Result<RecorderStats, Error>>>,
     step: u64,
     /// An actuated run's joint state for the next tick (`None`: no joint).
     joint: Option<JointState>,
-}
-
-/// What the writer thread records, in the run's order.
-enum Item {
-    /// A loop input, before the tick of its step.
-    Setpoint(SetpointEvent),
-    Tick(TickRecord),
+    /// The loop input handed to the bank before the next tick's step, if any.
+    setpoint: Option<SetpointEvent>,
 }
 
 /// One tick as the writer thread records it.
 struct TickRecord {
+    /// The loop input handed to the bank before the tick's step (one valve has one profile:
+    /// at most one a tick), recorded before the tick.
+    setpoint: Option<SetpointEvent>,
     command: Option<CommandRecord>,
     step: u64,
     out: Output,
     joint: Option<JointState>,
 }
 
-/// Items (mostly ticks) per batch: one queue operation (and at most one wake-up of the writer) per batch.
+/// Ticks per batch: one queue operation (and at most one wake-up of the writer) per batch.
 const BATCH: usize = 256;
 /// Batches the queue holds (about 16 000 ticks).
 const QUEUE: usize = 64;
@@ -166,6 +164,7 @@ impl McapSink {
             writer: Some(writer),
             step: 0,
             joint: joint_state,
+            setpoint: None,
         })
     }
 
@@ -179,16 +178,12 @@ impl McapSink {
 }
 
 /// The writer thread: record every batch, flush when due, finalize when the run is over.
-fn write(mut rec: Recorder, rx: Receiver<Vec<Item>>) -> Result<RecorderStats, Error> {
+fn write(mut rec: Recorder, rx: Receiver<Vec<TickRecord>>) -> Result<RecorderStats, Error> {
     for batch in rx {
-        for item in batch {
-            let t = match item {
-                Item::Setpoint(ev) => {
-                    rec.setpoint(&ev);
-                    continue;
-                }
-                Item::Tick(t) => t,
-            };
+        for t in batch {
+            if let Some(ev) = &t.setpoint {
+                rec.setpoint(ev);
+            }
             if let Some(c) = &t.command {
                 rec.command(c);
             }
@@ -331,14 +326,15 @@ impl TerminalRecording {
 impl TickSink for McapSink {
     fn tick(&mut self, command: Option<&ProfileCommand>, out: &Output) -> io::Result<()> {
         let command = command.map(command_record);
-        self.batch.push(Item::Tick(TickRecord {
+        self.batch.push(TickRecord {
+            setpoint: self.setpoint.take(),
             command,
             step: self.step,
             out: *out,
             joint: self.joint,
-        }));
+        });
         self.step += 1;
-        if self.batch.len() >= BATCH {
+        if self.batch.len() == BATCH {
             self.send()?;
         }
         Ok(())
@@ -369,6 +365,7 @@ impl TickSink for McapSink {
     }
 
     fn loop_input(&mut self, input: &LoopInput) {
-        self.batch.push(Item::Setpoint(setpoint_record(input)));
+        let earlier = self.setpoint.replace(setpoint_record(input));
+        debug_assert!(earlier.is_none(), "one valve: one loop input a tick");
     }
 }
