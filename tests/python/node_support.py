@@ -5,8 +5,13 @@ is discovered, parameter-service calls, lock-step stepping (one valve or a termi
 
 from __future__ import annotations
 
+import json
 import math
+import os
 import struct
+import subprocess
+import sys
+from pathlib import Path
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -70,6 +75,22 @@ def to_value(v: Any) -> ParameterValue:
 
 def list_params(ros: harness.RosPeer, node: str = "/valve_sim") -> list[str]:
     return list(ros.call(ListParameters, f"{node}/list_parameters", ListParameters.Request()).result.names)
+
+
+LOOPBACK_PROFILE = Path(__file__).resolve().parents[2] / "launch_configs" / "fastdds_localhost.xml"
+
+
+def list_params_on_this_host(ros: harness.RosPeer, node: str = "/valve_sim") -> list[str]:
+    """`ros2 param list` of a node on this host, in ONE call: from a client process with the
+    loopback-only profile, because a single valve's list (about 1.3 kB) no longer fits one
+    datagram of this machine's 1400-byte MTU and rustdds fragments service replies wrongly
+    (README.md, "Known limitations"; on a 1500-byte MTU, or across hosts, it fits)."""
+    profile = {"FASTDDS_DEFAULT_PROFILES_FILE": str(LOOPBACK_PROFILE), "FASTRTPS_DEFAULT_PROFILES_FILE": str(LOOPBACK_PROFILE)}
+    client = Path(__file__).resolve().parent / "param_dump_client.py"
+    run = [sys.executable, str(client), str(ros.domain_id), node, "--list"]
+    out = subprocess.run(run, env={**os.environ, **profile}, capture_output=True, text=True, timeout=90)
+    assert out.returncode == 0, out.stderr
+    return json.loads(out.stdout)
 
 
 # rustdds 0.15 splits a reply larger than one datagram (~1.3 kB with this machine's 1400-byte

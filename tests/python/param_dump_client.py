@@ -5,7 +5,8 @@ A process of its own because Fast DDS reads its XML profile (FASTDDS_DEFAULT_PRO
 once per process, before the first participant: the test runs this with the loopback profile
 in launch_configs/ while its own peer keeps the default transports.
 
-    python param_dump_client.py DOMAIN_ID /valve_sim
+    python param_dump_client.py DOMAIN_ID /valve_sim           # the dump
+    python param_dump_client.py DOMAIN_ID /valve_sim --list    # only the names (`ros2 param list`)
 """
 
 from __future__ import annotations
@@ -24,6 +25,9 @@ def main() -> int:
     peer = harness.RosPeer(domain, "param_dump_client")
     try:
         names = list(peer.call(ListParameters, f"{node}/list_parameters", ListParameters.Request()).result.names)
+        if sys.argv[3:] == ["--list"]:
+            print(json.dumps(names))
+            return 0
         values = peer.call(GetParameters, f"{node}/get_parameters", GetParameters.Request(names=names)).values
         descriptors = peer.call(
             DescribeParameters, f"{node}/describe_parameters", DescribeParameters.Request(names=names)

@@ -61,7 +61,7 @@ def test_use_sim_time_is_accepted_on_the_command_line_and_from_a_wildcard_params
     proc = ns.start(valve_sim, ros, *args, name="valve_b")
     assert ns.get_params(ros, ["use_sim_time"], node="/valve_b")["use_sim_time"] is True
     assert "this node is the time source" in proc.stderr(), proc.stderr()
-    assert "use_sim_time" in ns.list_params(ros, node="/valve_b")
+    assert "use_sim_time" in ns.list_params_on_this_host(ros, node="/valve_b")
 
 
 #: The services of the node in every clock mode: ~/reset and the parameter services.

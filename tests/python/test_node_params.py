@@ -33,7 +33,7 @@ MODEL_PARAMS = ["flow_model", "rate_hz", "substeps", "supply_pressure", "exhaust
 
 def test_list_get_describe(valve_sim, ros):
     ns.start(valve_sim, ros, "-p", "record:=false", "-p", "failsafe_voltage:=4.5")
-    names = ns.list_params(ros)
+    names = ns.list_params_on_this_host(ros)
     assert names == sorted(names)
     for n in [*NODE_PARAMS, *MODEL_PARAMS]:
         assert n in names, n
@@ -99,7 +99,7 @@ def test_valid_set_changes_behaviour(valve_sim, ros):
 )
 def test_invalid_set_is_rejected_and_changes_nothing(valve_sim, ros, name, value, reason):
     p = ns.lockstep(valve_sim, ros)
-    names = ns.list_params(ros)
+    names = ns.list_params_on_this_host(ros)
     before = ns.get_params(ros, names)
     s0 = ns.step(ros, 7.5, 100, procs=[p])
     (r,) = ns.set_params(ros, {name: value})
@@ -139,7 +139,7 @@ def test_param_dump_in_one_call_with_the_loopback_fast_dds_profile(valve_sim, ro
     """`ros2 param dump` asks for every value in one call; the reply is larger than a 1400-byte
     datagram. A Fast DDS client that uses launch_configs/fastdds_localhost.xml gets it whole."""
     p = ns.start(valve_sim, ros, "-p", "record:=false", "-p", "failsafe_voltage:=4.5")
-    names = ns.list_params(ros)
+    names = ns.list_params_on_this_host(ros)
     client = procs.start(
         [sys.executable, str(HERE / "param_dump_client.py"), str(ros.domain_id), "/valve_sim"],
         # Fast DDS 3 (Kilted) reads FASTDDS_DEFAULT_PROFILES_FILE, Fast DDS 2 (Jazzy's 2.14,
