@@ -119,8 +119,16 @@ fn the_cylinder_in_position_control_moves_from_10_to_90_mm() {
     let off = |from: usize, to: usize, want: f64| {
         (position[from..to].iter()).fold(0.0_f64, |m, y| m.max((y - want).abs()))
     };
-    assert!(off(300, 500, 0.01) < 0.5e-3, "{} m off 10 mm", off(300, 500, 0.01));
-    assert!(off(800, 1500, 0.09) < 0.5e-3, "{} m off 90 mm", off(800, 1500, 0.09));
+    assert!(
+        off(300, 500, 0.01) < 0.5e-3,
+        "{} m off 10 mm",
+        off(300, 500, 0.01)
+    );
+    assert!(
+        off(800, 1500, 0.09) < 0.5e-3,
+        "{} m off 90 mm",
+        off(800, 1500, 0.09)
+    );
 }
 
 #[test]

@@ -15,8 +15,8 @@ fn elbow(dir: &Path, trajectory: &str) -> String {
     std::fs::write(
         &file,
         "valves:\n\
-         - {name: flexor, input: 'step:to=5', params: {substeps: 10, chambers: 1, control: position}}\n\
-         - {name: extensor, input: 'step:to=5', params: {substeps: 10, chambers: 1, control: position}}\n\
+         - {name: flexor, params: {substeps: 10, chambers: 1, control: position}}\n\
+         - {name: extensor, params: {substeps: 10, chambers: 1, control: position}}\n\
          joints:\n\
          - {name: elbow, actuator: muscle_pair, valves: [flexor, extensor]}\n\
          trajectory: move.yaml\n",

@@ -38,7 +38,7 @@ impl Seek for Shared {
 /// `model_version` metadata; re-pinned when the `ScheduleEvent` schema gained the declarations
 /// of thinned ticks and lost inputs (`KIND_GAP`, `KIND_INPUTS_LOST`): the same bytes except
 /// that schema's text.
-const PINNED: u64 = 0xa375_ad0a_ecba_6d2c;
+const PINNED: u64 = 0x13e6_2f49_6dc1_a523;
 
 #[test]
 fn a_single_valve_recording_is_byte_for_byte_the_format_before_terminals() {

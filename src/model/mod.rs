@@ -51,6 +51,7 @@ mod series_reference;
 pub mod solenoid;
 pub mod spec;
 pub mod spool;
+pub mod trajectory;
 pub mod valve;
 
 pub use actuator::{Actuated, ActuatedOutput, Actuator, ActuatorError, JointState, Motion};

@@ -24,7 +24,7 @@
 use thiserror::Error;
 
 use super::actuator::{table, Actuated, Actuator, ActuatorError};
-use super::control::ControlMode;
+use super::params::ControlMode;
 use super::params::{ConfigError, ValveParams};
 use super::valve::Valve;
 

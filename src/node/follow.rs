@@ -14,7 +14,7 @@
 //!   (system time in `wall`, simulated time in `sim` and `lockstep`), starts it then; one whose
 //!   last point is already past aborts with `OLD_HEADER_TIMESTAMP`.
 //! - While it runs, every tick samples it into its joints' targets
-//!   ([`crate::model::control::trajectory`]); feedback (desired, actual, error) goes out at
+//!   ([`crate::model::trajectory`]); feedback (desired, actual, error) goes out at
 //!   [`super::rt::FEEDBACK_HZ`] of the node's clock.
 //! - It ends as JTC's `update` ends it: `PATH_TOLERANCE_VIOLATED` (aborted) as soon as a joint
 //!   leaves its `path_tolerance` before the last point's time; from then on `SUCCESSFUL`
@@ -38,7 +38,7 @@ use ros2_client::{
     ActionTypeName, AsyncActionServer, Name, Node, QosProfile, ServiceMapping,
 };
 
-use crate::model::control::trajectory::{
+use crate::model::trajectory::{
     PointDraft, Sample, ToleranceDraft, Trajectory, TrajectoryDraft, TrajectoryError,
 };
 use crate::msgs::control::{

@@ -265,6 +265,7 @@ pub fn parse_file(path: &Path, text: &str) -> Result<Terminal, Error> {
         source,
     })?;
     let names: Vec<String> = file.valves.iter().map(|v| v.name.clone()).collect();
+    let has_trajectory = file.trajectory.is_some();
     let valve_field = |i: usize| format!("valves[{i}].name");
     check_names(&names, &valve_field)?;
     let mut valves = Vec::with_capacity(names.len());
@@ -316,6 +317,8 @@ pub fn parse_file(path: &Path, text: &str) -> Result<Terminal, Error> {
         let input = match (setpoint, text) {
             (Some(setpoint), Some(text)) => Input::parse(&bank, setpoint, &text)
                 .map_err(|source| Error::Input { field: f, source })?,
+            // A trajectory drives position-mode joints that have no profile of their own.
+            (Some(_), None) if has_trajectory && f.starts_with("joints") => continue,
             (Some(setpoint), None) => {
                 let allowed = format!(
                     "a profile of its setpoint in {} (see README.md, \"Input profiles\")",

@@ -17,16 +17,14 @@
 //!
 //! The trajectory starts at time 0 from the joints' rest states, and its last point holds
 //! after its time; it is validated once against the bank, by the rules of a goal
-//! ([`crate::model::control::trajectory`]). Its targets are not recorded: a run with a
+//! ([`crate::model::trajectory`]). Its targets are not recorded: a run with a
 //! trajectory needs `--no-record`.
 
 use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
-use crate::model::control::trajectory::{
-    PointDraft, Sample, Trajectory, TrajectoryDraft, TrajectoryError,
-};
+use crate::model::trajectory::{PointDraft, Sample, Trajectory, TrajectoryDraft, TrajectoryError};
 use crate::model::{Bank, BankSpec};
 
 /// Why a trajectory file was refused.

@@ -26,7 +26,6 @@
 
 pub mod pressure;
 pub mod servo;
-pub mod trajectory;
 
 use strum::IntoStaticStr;
 

@@ -139,20 +139,28 @@ mod tests {
         let mut i = 0.0;
         assert_eq!(drive(0.0, &mut i, 0.0, 0.5), CENTRE_VOLTAGE);
         let v = drive(1.0, &mut i, 0.0, 0.5);
-        assert!(v > 6.45 && v < 6.5, "{v}");
+        assert!(
+            (v - 6.5).abs() < 1e-9,
+            "past a fifth of the step, all of it: {v}"
+        );
+        let v = drive(0.02, &mut i, 0.0, 0.5);
+        assert!(v > 5.2 && v < 5.25, "a small output, part of the step: {v}");
         assert_eq!(drive(100.0, &mut i, 0.0, 0.5), VOLTAGE_MAX);
         assert_eq!(drive(-100.0, &mut i, 0.0, 0.5), VOLTAGE_MIN);
         assert_eq!(drive(1.0, &mut i, 0.0, 0.0), 6.0);
     }
 
     #[test]
-    fn the_integral_does_not_wind_up_at_a_limit() {
+    fn the_integral_runs_only_near_the_setpoint_and_does_not_wind_up_at_a_limit() {
         let mut i = 0.0;
-        for _ in 0..1000 {
-            drive(10.0, &mut i, 0.1, 0.5);
-        }
-        assert_eq!(i, 0.0, "saturated high: no growth");
-        drive(10.0, &mut i, -0.1, 0.5);
-        assert_eq!(i, -0.1, "an unwinding step is taken");
+        drive(1.0, &mut i, 0.1, 0.5);
+        assert_eq!(i, 0.0, "far from the setpoint: the proportional term's");
+        drive(0.05, &mut i, 0.1, 0.5);
+        assert_eq!(i, 0.1, "near it: the integral runs");
+        let mut i = 5.0;
+        drive(0.05, &mut i, 0.1, 0.5);
+        assert_eq!(i, 5.0, "at 10 V: no growth");
+        drive(0.05, &mut i, -0.1, 0.5);
+        assert_eq!(i, 4.9, "an unwinding step is taken");
     }
 }

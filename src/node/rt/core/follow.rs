@@ -13,7 +13,7 @@
 //! violation hold each joint where it is (target = its position, no velocity), a success holds
 //! the last point, as ros2_controllers' joint_trajectory_controller does.
 
-use crate::model::control::trajectory::{Sample, Trajectory, Verdict};
+use crate::model::trajectory::{Sample, Trajectory, Verdict};
 use crate::model::JointTarget;
 use crate::msgs::Time;
 

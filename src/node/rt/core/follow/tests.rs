@@ -1,7 +1,7 @@
 //! The active goal under simulated time.
 
 use super::*;
-use crate::model::control::trajectory::{PointDraft, ToleranceDraft, TrajectoryDraft};
+use crate::model::trajectory::{PointDraft, ToleranceDraft, TrajectoryDraft};
 use crate::model::ControlMode;
 use crate::node::rt::core::tests::{cylinder_core_in, voltage_step};
 use crate::node::rt::ClockMode;

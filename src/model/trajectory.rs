@@ -34,7 +34,7 @@
 
 use thiserror::Error;
 
-use super::{ControlMode, JointTarget};
+use super::control::{ControlMode, JointTarget};
 use crate::model::{BankSpec, JointSpec};
 
 /// JTC's `stopped_velocity_tolerance` default: the goal velocity tolerance when none is given.
