@@ -40,7 +40,7 @@
 //! ```
 //!
 //! A `trajectory: FILE.yaml` entry drives the position-mode joints along a joint trajectory
-//! ([`super::trajectory`]); the joints it names take no `input`.
+//! ([`super::trajectory`]).
 //!
 //! It is validated once, before anything runs, by the rules every bank obeys
 //! ([`BankSpec::new`]); errors name the field (`valves[1].input`, `joints[0].params.bore`), the
@@ -265,6 +265,7 @@ pub fn parse_file(path: &Path, text: &str) -> Result<Terminal, Error> {
         source,
     })?;
     let names: Vec<String> = file.valves.iter().map(|v| v.name.clone()).collect();
+    let has_trajectory = file.trajectory.is_some();
     let valve_field = |i: usize| format!("valves[{i}].name");
     check_names(&names, &valve_field)?;
     let mut valves = Vec::with_capacity(names.len());
@@ -297,15 +298,6 @@ pub fn parse_file(path: &Path, text: &str) -> Result<Terminal, Error> {
         joints.push(joint_from_entry(i, j)?);
     }
     let bank = BankSpec::new(valves, joints).map_err(|e| spec_error(e, &valve_field))?;
-    let dir = path.parent().unwrap_or(Path::new("."));
-    let trajectory = (file.trajectory)
-        .map(|t| super::trajectory::load(&dir.join(t), &bank))
-        .transpose()?;
-    // A joint the trajectory drives takes its targets from it, not from an input.
-    let followed = |s: Option<Setpoint>| match (s, &trajectory) {
-        (Some(Setpoint::Target { joint }), Some(f)) => f.drives(joint),
-        _ => false,
-    };
     let mut inputs = Vec::with_capacity(texts.len() + joint_texts.len());
     let valve_inputs = texts.into_iter().enumerate().map(|(v, text)| {
         (
@@ -323,13 +315,10 @@ pub fn parse_file(path: &Path, text: &str) -> Result<Terminal, Error> {
     });
     for (f, setpoint, text) in valve_inputs.chain(joint_inputs) {
         let input = match (setpoint, text) {
-            (s, None) if followed(s) => continue,
-            (s, Some(text)) if followed(s) => {
-                let allowed = "none: the `trajectory` gives the joint its targets";
-                return Err(field(f, format!("`{text}`"), allowed));
-            }
             (Some(setpoint), Some(text)) => Input::parse(&bank, setpoint, &text)
                 .map_err(|source| Error::Input { field: f, source })?,
+            // A trajectory drives position-mode joints that have no profile of their own.
+            (Some(_), None) if has_trajectory && f.starts_with("joints") => continue,
             (Some(setpoint), None) => {
                 let allowed = format!(
                     "a profile of its setpoint in {} (see README.md, \"Input profiles\")",
@@ -350,6 +339,10 @@ pub fn parse_file(path: &Path, text: &str) -> Result<Terminal, Error> {
         };
         inputs.push(input);
     }
+    let dir = path.parent().unwrap_or(Path::new("."));
+    let trajectory = (file.trajectory)
+        .map(|t| super::trajectory::load(&dir.join(t), &bank))
+        .transpose()?;
     Ok(Terminal {
         bank,
         inputs,

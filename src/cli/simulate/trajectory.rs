@@ -17,17 +17,15 @@
 //!
 //! The trajectory starts at time 0 from the joints' rest states, and its last point holds
 //! after its time; it is validated once against the bank, by the rules of a goal
-//! ([`crate::model::control::trajectory`]). A recording holds every sample handed to the bank,
-//! as the node records the targets of a goal: the run replays bit for bit.
+//! ([`crate::model::trajectory`]). A recording holds every sample handed to the bank, as the
+//! node records the targets of a goal: the run replays bit for bit.
 
 use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
 use super::ticks::{given_before_step, LoopInput, LoopSetpoint};
-use crate::model::control::trajectory::{
-    PointDraft, Sample, Trajectory, TrajectoryDraft, TrajectoryError,
-};
+use crate::model::trajectory::{PointDraft, Sample, Trajectory, TrajectoryDraft, TrajectoryError};
 use crate::model::{Bank, BankSpec};
 
 /// Why a trajectory file was refused.
@@ -113,11 +111,6 @@ pub fn load(path: &Path, bank: &BankSpec) -> Result<Follow, Error> {
 }
 
 impl Follow {
-    /// Whether the trajectory gives joint `joint` (of the bank) its targets.
-    pub fn drives(&self, joint: usize) -> bool {
-        self.trajectory.joints().contains(&joint)
-    }
-
     /// Before tick `i`'s step (at `i / rate_hz` s): the sample becomes each joint's target, each
     /// handed to `given` too (in the order the bank received them). The first call takes the
     /// joints' states as the start.
