@@ -1,4 +1,4 @@
-# `valve_sim simulate --terminal docs/examples/cylinder_position.yaml --duration 1.5 --out cylinder.csv --no-record`
+# `valve_sim simulate --terminal docs/examples/cylinder_position.yaml --duration 1.5 --out cylinder.csv`
 # A DSNU-25 cylinder (stroke 100 mm) in position control: its servo sets the valve's voltage;
 # the joint's `input` is the piston's target position, m. It moves to 10 mm first, then
 # from 10 to 90 mm.

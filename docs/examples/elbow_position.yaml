@@ -1,4 +1,4 @@
-# `valve_sim simulate --terminal docs/examples/elbow_position.yaml --duration 1.5 --out elbow.csv --no-record`
+# `valve_sim simulate --terminal docs/examples/elbow_position.yaml --duration 1.5 --out elbow.csv`
 # A muscle-pair elbow (two DMSP-20 on two valves) in position control: its servo drives the
 # valves through their pressure loops; the joint's `input` is its target angle, rad (from its
 # rest, 0 rad). The valves take no `input` of their own.

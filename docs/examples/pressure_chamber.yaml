@@ -1,4 +1,4 @@
-# `valve_sim simulate --terminal docs/examples/pressure_chamber.yaml --duration 1 --out chamber.csv --no-record`
+# `valve_sim simulate --terminal docs/examples/pressure_chamber.yaml --duration 1 --out chamber.csv`
 # One valve in pressure control on a closed 50 cm^3 chamber: its pressure loop holds chamber A
 # at the `input`, Pa absolute (not volts): 2 bar, then 5 bar from 0.4 s.
 valves:
