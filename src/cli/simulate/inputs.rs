@@ -15,7 +15,7 @@
 //! the streams a recording holds.
 
 use super::csv::RowColumns;
-use super::ticks::{LoopInput, LoopSetpoint, ProfileCommand, ProfileDriver, Setpoints};
+use super::ticks::{hand_to, LoopInput, LoopSetpoint, ProfileCommand, ProfileDriver, Setpoints};
 use crate::cli::profile::{Profile, ProfileError};
 use crate::model::{
     Bank, BankSpec, ControlMode, JointTarget, Motion, SetpointOutcome, CENTRE_VOLTAGE,
@@ -135,7 +135,7 @@ impl Setpoint {
             },
             Setpoint::Voltage { .. } => unreachable!("sent above"),
         };
-        let outcome = setpoint.hand_to(bank);
+        let outcome = hand_to(bank, setpoint);
         // The mode is the setpoint's and the profile within its range: checked by Input::parse.
         debug_assert_eq!(outcome, SetpointOutcome::Accepted, "{self:?} = {}", s.value);
         Some(Given::Loop(LoopInput {

@@ -12,7 +12,9 @@ use std::time::{Duration, Instant};
 
 use super::Error;
 use crate::cli::profile::Profile;
-use crate::model::{Bank, CommandOutcome, JointState, JointTarget, Output, SetpointOutcome, Valve};
+use crate::model::{Bank, CommandOutcome, JointState, Output, SetpointOutcome, Valve};
+/// What a [`LoopInput`] sets: the node's setpoint as it hands it to the bank.
+pub use crate::node::sink::Setpoint as LoopSetpoint;
 
 /// Upper bound on the number of output ticks of one run (1e9 ticks is a CSV of ~300 GB).
 pub const MAX_TICKS: u64 = 1_000_000_000;
@@ -39,25 +41,15 @@ pub struct LoopInput {
     pub effective_tick: u64,
     /// Simulated time at which it was given (start of that tick), s.
     pub time_s: f64,
+    /// What it sets, as handed to the bank (the node's setpoint event carries the same).
     pub setpoint: LoopSetpoint,
 }
 
-/// What a [`LoopInput`] sets, as handed to the bank (before the bank limits or refuses it).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum LoopSetpoint {
-    /// Valve `valve`'s chamber A pressure setpoint, Pa absolute ([`crate::model::Bank::set_pressure`]).
-    Pressure { valve: usize, pa: f64 },
-    /// Joint `joint`'s target ([`crate::model::Bank::set_target`]).
-    Target { joint: usize, target: JointTarget },
-}
-
-impl LoopSetpoint {
-    /// Hand the setpoint to `bank`, effective from its next step.
-    pub fn hand_to(self, bank: &mut Bank) -> SetpointOutcome {
-        match self {
-            LoopSetpoint::Pressure { valve, pa } => bank.set_pressure(valve, pa),
-            LoopSetpoint::Target { joint, target } => bank.set_target(joint, target),
-        }
+/// Hand `setpoint` to `bank`, effective from its next step.
+pub fn hand_to(bank: &mut Bank, setpoint: LoopSetpoint) -> SetpointOutcome {
+    match setpoint {
+        LoopSetpoint::Pressure { valve, pa } => bank.set_pressure(valve, pa),
+        LoopSetpoint::Target { joint, target } => bank.set_target(joint, target),
     }
 }
 

@@ -24,7 +24,7 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
-use super::ticks::{given_before_step, LoopInput, LoopSetpoint};
+use super::ticks::{given_before_step, hand_to, LoopInput, LoopSetpoint};
 use crate::model::trajectory::{PointDraft, Sample, Trajectory, TrajectoryDraft, TrajectoryError};
 use crate::model::{Bank, BankSpec};
 
@@ -140,7 +140,7 @@ impl Follow {
                 joint,
                 target: s.target(),
             };
-            setpoint.hand_to(bank);
+            hand_to(bank, setpoint);
             given(&LoopInput {
                 effective_tick,
                 time_s,
