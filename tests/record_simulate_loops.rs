@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 use common::{run, text};
 use record_common::*;
 use valve_sim::record::cdr::encode;
-use valve_sim::record::verify::{verify, Divergence, Outcome, Report};
+use valve_sim::record::verify::{verify, Divergence, Outcome};
 use valve_sim::record::SetpointEvent;
 
 fn example(name: &str) -> String {
@@ -36,14 +36,15 @@ fn record(dir: &Path, args: &[&str], duration: &str) -> PathBuf {
     mcap
 }
 
-/// `valve_sim replay FILE` exits 0 and `verify` finds the file identical: its report.
-fn replays(path: &Path) -> Report {
+/// `valve_sim replay FILE` exits 0 and `verify` finds the file identical, `steps` steps with
+/// `applied` setpoints.
+fn replays(path: &Path, steps: u64, applied: u64) {
     let o = run(&["replay", path.to_str().unwrap()]);
     let (out, err) = text(&o);
     assert_eq!(o.status.code(), Some(0), "{out}{err}");
     assert!(out.contains("identical"), "{out}");
     match verify(path, false).unwrap() {
-        Outcome::Identical(r) => r,
+        Outcome::Identical(r) => assert_eq!((r.steps, r.setpoints_applied), (steps, applied)),
         other => panic!("{other:?}"),
     }
 }
@@ -60,14 +61,16 @@ fn setpoints(path: &Path) -> Vec<SetpointEvent> {
     events
 }
 
-/// `path` with `edit` applied to each of its setpoints, replayed: its divergence (`valve_sim
-/// replay` exits 1 naming it).
-fn tampered(path: &Path, edit: impl Fn(&mut SetpointEvent)) -> Divergence {
+/// `path` with `edit` applied to its setpoint of step `at`, replayed: its divergence, within
+/// 50 steps of `at` (`valve_sim replay` exits 1 naming it).
+fn tampered(path: &Path, at: u64, edit: impl Fn(&mut SetpointEvent)) -> Divergence {
     let dst = path.with_extension("tampered.mcap");
     rewrite(path, &dst, |topic, _, data| {
         if topic == "/valve_sim/setpoint_schedule" {
             let mut ev: SetpointEvent = body(data);
-            edit(&mut ev);
+            if ev.step == at {
+                edit(&mut ev);
+            }
             *data = encode(&ev);
         }
     });
@@ -75,10 +78,12 @@ fn tampered(path: &Path, edit: impl Fn(&mut SetpointEvent)) -> Divergence {
     let (out, err) = text(&o);
     assert_eq!(o.status.code(), Some(1), "{out}{err}");
     assert!(err.contains("first divergence"), "{err}");
-    match verify(&dst, false).unwrap() {
+    let d = match verify(&dst, false).unwrap() {
         Outcome::Diverged(d, _) => *d,
         other => panic!("a tampered setpoint replayed: {other:?}"),
-    }
+    };
+    assert!((at..at + 50).contains(&d.step), "{d}");
+    d
 }
 
 /// (kind, step, index, value) of each event.
@@ -99,14 +104,8 @@ fn a_recorded_pressure_mode_terminal_run_replays_and_a_tampered_setpoint_diverge
         steps(&setpoints(&path)),
         [(p, 0, 0, 2.0e5), (p, 400, 0, 5.0e5)]
     );
-    let r = replays(&path);
-    assert_eq!((r.steps, r.setpoints_applied), (600, 2));
-    let d = tampered(&path, |ev| {
-        if ev.step == 400 {
-            ev.value = 4.5e5;
-        }
-    });
-    assert!((400..450).contains(&d.step), "{d}");
+    replays(&path, 600, 2);
+    let d = tampered(&path, 400, |ev| ev.value = 4.5e5);
     assert_eq!(d.valve.as_deref(), Some("chamber"), "{d}");
 }
 
@@ -117,14 +116,8 @@ fn a_recorded_position_mode_elbow_step_replays_and_a_tampered_target_diverges() 
     let path = record(tmp.path(), &["--terminal", &terminal], "0.3");
     let t = SetpointEvent::KIND_TARGET;
     assert_eq!(steps(&setpoints(&path)), [(t, 0, 0, 0.0), (t, 100, 0, 0.5)]);
-    let r = replays(&path);
-    assert_eq!((r.steps, r.setpoints_applied), (300, 2));
-    let d = tampered(&path, |ev| {
-        if ev.step == 100 {
-            ev.value = 0.4;
-        }
-    });
-    assert!((100..150).contains(&d.step), "{d}");
+    replays(&path, 300, 2);
+    tampered(&path, 100, |ev| ev.value = 0.4);
 }
 
 #[test]
@@ -148,14 +141,8 @@ fn a_recorded_single_cylinder_in_position_mode_replays_and_a_tampered_target_div
         steps(&setpoints(&path)),
         [(t, 0, 0, 0.0), (t, 100, 0, 0.05)]
     );
-    let r = replays(&path);
-    assert_eq!((r.steps, r.setpoints_applied), (300, 2));
-    let d = tampered(&path, |ev| {
-        if ev.step == 100 {
-            ev.value = 0.06;
-        }
-    });
-    assert!((100..150).contains(&d.step), "{d}");
+    replays(&path, 300, 2);
+    let d = tampered(&path, 100, |ev| ev.value = 0.06);
     assert_eq!(d.valve, None, "{d}");
 }
 
@@ -194,12 +181,6 @@ fn a_recorded_trajectory_run_replays_every_sample_and_a_tampered_sample_diverges
         events[50]
     );
     assert_eq!((events[299].value, events[299].velocity), (0.3, 0.0));
-    let r = replays(&path);
-    assert_eq!((r.steps, r.setpoints_applied), (300, 300));
-    let d = tampered(&path, |ev| {
-        if ev.step == 150 {
-            ev.value += 0.01;
-        }
-    });
-    assert!((150..200).contains(&d.step), "{d}");
+    replays(&path, 300, 300);
+    tampered(&path, 150, |ev| ev.value += 0.01);
 }
