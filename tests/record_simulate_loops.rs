@@ -1,8 +1,8 @@
 //! `valve_sim simulate` records the runs that use the control loops: every pressure setpoint
 //! and joint target it hands the bank (a profile's changes, a trajectory's samples) is on the
 //! setpoint schedule at the step before which it takes effect, the step a voltage command of
-//! the same profile gets, so `valve_sim replay` re-simulates the run bit for bit; a tampered
-//! setpoint is a divergence.
+//! the same profile gets, so `valve_sim replay` re-simulates the run bit for bit (a split one
+//! file by file and as a run); a tampered setpoint is a divergence.
 
 mod common;
 mod record_common;
@@ -183,4 +183,22 @@ fn a_recorded_trajectory_run_replays_every_sample_and_a_tampered_sample_diverges
     assert_eq!((events[299].value, events[299].velocity), (0.3, 0.0));
     replays(&path, 300, 300);
     tampered(&path, 150, |ev| ev.value += 0.01);
+}
+
+#[test]
+fn a_split_recording_with_loops_replays_file_by_file_and_as_a_run() {
+    let tmp = tempfile::tempdir().unwrap();
+    let terminal = example("pressure_chamber.yaml");
+    // Files of 0.25 s: the 5 bar step (0.4 s) in the second, which holds 2 bar from its start
+    // state until then (steps count from the run's start).
+    let args = ["--terminal", &terminal, "--record-max-duration", "0.25"];
+    let path = record(tmp.path(), &args, "0.6");
+    let dir = path.with_extension("");
+    let file = |i: usize| dir.join(format!("run_{i}.mcap"));
+    for (i, (steps, applied)) in [(250, 1), (500, 1), (600, 0)].into_iter().enumerate() {
+        replays(&file(i), steps, applied);
+    }
+    let o = run(&["replay", dir.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{:?}", text(&o));
+    tampered(&file(1), 400, |ev| ev.value = 4.5e5);
 }
