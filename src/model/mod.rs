@@ -12,6 +12,8 @@
 //! - [`actuator`]: what the valve drives: fixed chambers (default), a cylinder, a fluidic
 //!   muscle, a muscle pair on a joint; [`actuator::Actuated`] integrates valve(s) and actuator
 //!   in one RK4 step; [`actuator::table`]: the actuators and their parameters by name.
+//! - [`control`]: the loops real axes close in the device: a valve's pressure loop, a joint's
+//!   position servo; [`trajectory`]: a joint trajectory sampled into position targets.
 //! - [`spec`]: a bank's description (valves, joints), validated once by one set of rules;
 //!   [`bank`]: the bank of plants that the node, `simulate` and replay all step.
 //! - [`gas`]: air properties, the critical-flow constant, normal conditions.
