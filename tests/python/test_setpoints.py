@@ -18,7 +18,6 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray
 from std_srvs.srv import Trigger
-from valve_sim_msgs.msg import ValveStateArray
 from valve_sim_msgs.srv import Step
 
 import harness
@@ -66,8 +65,7 @@ def test_setpoint_topics_drive_the_loops_refuse_what_they_cannot_and_replay_bit_
     p = ns.lockstep(valve_sim, ros, *TERMINAL, "-p", "record:=true")
     diags = ros.subscribe("/diagnostics", DiagnosticArray)
     joints = ros.subscribe("/joint_states", JointState, harness.SENSOR_QOS)
-    states = ros.subscribe("/states", ValveStateArray, harness.DEEP)
-    for col in (diags, joints, states):
+    for col in (diags, joints):
         ros.wait_matched(col, procs=[p])
     targets_reliable = ros.publisher("/joint_commands", JointState, RELIABLE_1)
     targets_best_effort = ros.publisher("/joint_commands", JointState, harness.SENSOR_QOS)
@@ -87,10 +85,9 @@ def test_setpoint_topics_drive_the_loops_refuse_what_they_cannot_and_replay_bit_
     step_until_counted(ros, diags, lambda: volts.publish(Float64(data=9.0)), "commands", {"refused_loop_driven": 1}, p)
     # The held target and setpoint drive the joint and the chamber; the refused ones change
     # nothing (the NaN target did not replace 0.05 m, 9 V did not reach the slide's valve).
-    n = len(states)
-    ns.step(ros, math.nan, 1500, procs=[p])
-    last = states.wait_for_count(n + 1500, procs=[p])[-1]
-    assert abs(last.states[0].pressure_a - 3.0e5) < 0.2e5, last.states[0].pressure_a
+    # The burst's last state from the reply: a reader of `states` may lose samples of a burst.
+    last = ns.step(ros, math.nan, 1500, procs=[p])
+    assert abs(last.pressure_a - 3.0e5) < 0.2e5, last.pressure_a
     # A best-effort reader may lose samples of a burst: one more tick at a time until one
     # arrives from after it.
     def after_burst() -> Any:
