@@ -62,8 +62,9 @@ fn tick(c: &mut Criterion) {
     g.finish();
 }
 
-/// The muscle-pair elbow (10 substeps), its valves at 6 V and 4 V (`control` = `voltage`) or
-/// its servo holding 0.3 rad (`position`): the servo's and the pressure loops' cost per tick.
+/// The muscle-pair elbow (10 substeps) held at rest, by its valves closed at 5 V (`control` =
+/// `voltage`) or by its servo holding 0 rad (`position`): the same still plant, so the
+/// difference is the servo's and the two pressure loops' cost per tick.
 fn elbow(control: &str) -> Core {
     let strings =
         |v: &[&str]| ParameterValue::StringArray(v.iter().map(|s| s.to_string()).collect());
@@ -87,11 +88,11 @@ fn elbow(control: &str) -> Core {
         source_time: None,
     };
     if control == "voltage" {
-        core.command(command(0, 6.0), &mut Vec::new());
-        core.command(command(1, 4.0), &mut Vec::new());
+        core.command(command(0, 5.0), &mut Vec::new());
+        core.command(command(1, 5.0), &mut Vec::new());
     } else {
         let target = JointTarget {
-            position: 0.3,
+            position: 0.0,
             ..Default::default()
         };
         core.target(0, target, Time::default(), None, &mut Vec::new());
