@@ -277,7 +277,7 @@ impl Bank {
     /// commands the valves it drives for the next step.
     fn run_controls(&mut self) {
         for (joint, j) in self.joints.iter().enumerate() {
-            if self.params[j.valves[0]].control != ControlMode::Position {
+            if !self.is_position_controlled(joint) {
                 continue;
             }
             let dt = 1.0 / self.params[j.valves[0]].rate_hz;

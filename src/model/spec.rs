@@ -287,6 +287,12 @@ impl BankSpec {
         &self.joints
     }
 
+    /// Whether joint `joint`'s servo drives its valves: its valves are in `position` mode (all
+    /// or none are, [`BankSpec::new`] checks).
+    pub fn is_position_controlled(&self, joint: usize) -> bool {
+        self.valves[self.joints[joint].valves[0]].params.control == ControlMode::Position
+    }
+
     /// Whether valve `valve` runs its pressure loop ([`runs_pressure_loop`]).
     pub fn runs_pressure_loop(&self, valve: usize) -> bool {
         let joint = self.joints.iter().find(|j| j.valves.contains(&valve));

@@ -34,7 +34,7 @@
 
 use thiserror::Error;
 
-use super::control::{ControlMode, JointTarget};
+use super::control::JointTarget;
 use crate::model::{BankSpec, JointSpec};
 
 /// JTC's `stopped_velocity_tolerance` default: the goal velocity tolerance when none is given.
@@ -381,10 +381,7 @@ impl Trajectory {
     /// Validates `draft` against the joints of `bank` (a joint is in position mode when its
     /// valves' `control` is).
     pub fn on_bank(draft: &TrajectoryDraft, bank: &BankSpec) -> Result<Self, TrajectoryError> {
-        let (valves, joints) = (bank.valves(), bank.joints());
-        Self::new(draft, joints, |j| {
-            valves[joints[j].valves[0]].params.control == ControlMode::Position
-        })
+        Self::new(draft, bank.joints(), |j| bank.is_position_controlled(j))
     }
 
     /// The bank's joints this trajectory drives, in its order.

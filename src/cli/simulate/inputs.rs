@@ -66,8 +66,7 @@ impl Setpoint {
 
     /// Joint `joint`'s target, if its valves are in `position` control.
     pub fn of_joint(spec: &BankSpec, joint: usize) -> Option<Self> {
-        let valve = spec.joints()[joint].valves[0];
-        (spec.valves()[valve].params.control == ControlMode::Position)
+        spec.is_position_controlled(joint)
             .then_some(Setpoint::Target { joint })
     }
 
